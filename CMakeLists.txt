@@ -1,0 +1,59 @@
+cmake_minimum_required(VERSION 3.25)
+project(difftop VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(DIFFTOP_NATIVE "Build for this machine's CPU (-march=native); turn off for portable binaries" ON)
+option(DIFFTOP_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(DIFFTOP_BUILD_BENCH "Build difftop_bench (Google Benchmark)" ON)
+
+# Release flags: -O3 (toolchain.md: -O2 loses 3.4x on Eigen GEMM) and, by default, the host's ISA.
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+if(DIFFTOP_NATIVE)
+  add_compile_options(-march=native)
+endif()
+add_compile_options(-Wall -Wextra -Wpedantic)
+add_link_options(-fuse-ld=lld)
+
+# The repository root, so that the program finds tasks/configs and assets/ without installation.
+# DIFFTOP_ROOT in the environment overrides it at run time.
+add_compile_definitions(DIFFTOP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS CXX)
+find_package(Threads REQUIRED)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io filters search kdtree)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(Bullet REQUIRED)
+find_package(Ceres 2.1 REQUIRED)
+find_package(assimp REQUIRED)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+find_package(Boost REQUIRED)
+
+# Includes are rooted at the repository: #include "policy/trajectory_optimizer.h".
+include_directories(${CMAKE_SOURCE_DIR})
+
+add_subdirectory(core)
+add_subdirectory(perception)
+add_subdirectory(envs)
+add_subdirectory(tasks)
+add_subdirectory(baselines)
+add_subdirectory(policy)
+add_subdirectory(apps)
+if(DIFFTOP_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()
+if(DIFFTOP_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,9 @@
+add_library(difftop_apps
+  apps.cc
+)
+add_library(difftop::apps ALIAS difftop_apps)
+target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines)
+
+add_executable(difftop main.cc)
+target_link_libraries(difftop PRIVATE difftop::apps)
+set_target_properties(difftop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

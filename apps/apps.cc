@@ -1,0 +1,1 @@
+// apps/: the difftop command line.

@@ -1,0 +1,1 @@
+// baselines/: BC, BC-RNN, Residual, IBC, Diffusion.

@@ -1,0 +1,31 @@
+#pragma once
+/// Where difftop finds its own files (task configs, suites, assets) without installation.
+
+#include <string>
+#include <vector>
+
+namespace difftop {
+
+/// The repository root: $DIFFTOP_ROOT if set, else the source directory the program was built from.
+std::string RepoRoot();
+
+/// Resolves an asset reference such as "meshes/t_block.obj": an absolute path is used as is; a relative
+/// one is looked up relative to `relative_to` (the directory of the YAML that named it) and then under
+/// <root>/assets/. Throws DataError naming the reference and every place it looked.
+std::string ResolveAsset(const std::string& reference, const std::string& relative_to = "");
+
+/// The directory part of a path ("a/b/c.yaml" -> "a/b"; "c.yaml" -> ".").
+std::string DirName(const std::string& path);
+
+bool FileExists(const std::string& path);
+
+/// Creates a directory and its parents; throws ConfigError on failure.
+void MakeDirs(const std::string& path);
+
+/// Writes `contents` to `path` atomically (write to a temporary file, then rename).
+void WriteFileAtomic(const std::string& path, const std::string& contents);
+
+/// Reads a whole file; throws DataError if it cannot be opened.
+std::string ReadFile(const std::string& path);
+
+}  // namespace difftop

@@ -1,0 +1,335 @@
+#pragma once
+/// Typed YAML loading (Drake-style): a config is a plain struct whose in-class default member values are
+/// the single source of truth, plus a Serialize() that names its fields:
+///
+///   struct CameraConfig {
+///     std::string name = "front";
+///     int width = 84;
+///     double fov_deg = 60.0;
+///     std::string mount = "world";
+///     template <class Archive>
+///     void Serialize(Archive* a) {
+///       a->Visit("name", &name);
+///       a->Visit("width", &width, Constraint::Positive());
+///       a->Visit("fov_deg", &fov_deg, Constraint::Range(1.0, 179.0));
+///       a->Visit("mount", &mount, Constraint::OneOf({"world", "gripper"}));
+///     }
+///   };
+///   CameraConfig c = LoadYamlFile<CameraConfig>("cam.yaml", "camera");
+///   std::cout << ToYaml(c);   // the fully resolved config
+///
+/// Keys absent from the file keep their defaults. Unknown keys, values of the wrong type and values that
+/// violate their constraint throw ConfigError located at the offending key:
+///   cam.yaml:3:1: unknown key 'fov' in camera (valid: name, width, fov_deg, mount)
+///   cam.yaml:2:8: 'width' in camera = -3 is out of range: expected width > 0
+/// Code receives the typed struct, never a YAML::Node.
+///
+/// Supported field types: bool, integers, float, double, std::string, std::vector<T>,
+/// std::array<T, N>, std::optional<T>, std::map<std::string, T>, and structs with Serialize().
+/// Serialize() may also call a->Location(&loc) to remember where the struct was written (for checks made
+/// after loading) and a->Require(ok, message) for checks that involve several fields.
+
+#include <yaml-cpp/yaml.h>
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "core/errors.h"
+
+namespace difftop {
+
+/// A constraint on a field's value, checked when it is loaded (elementwise for sequences).
+class Constraint {
+ public:
+  Constraint() = default;
+  /// lo <= x <= hi
+  static Constraint Range(double lo, double hi);
+  /// x > 0
+  static Constraint Positive();
+  /// x >= 0
+  static Constraint NonNegative();
+  /// x >= lo
+  static Constraint AtLeast(double lo);
+  /// x is one of `options` (strings).
+  static Constraint OneOf(std::vector<std::string> options);
+  /// The sequence or string is not empty.
+  static Constraint NonEmpty();
+
+  /// Empty if x satisfies the constraint; else the expectation, e.g. "expected 1 <= fov_deg <= 179".
+  std::string CheckNumber(double x, const std::string& key) const;
+  std::string CheckString(const std::string& s, const std::string& key) const;
+  bool non_empty() const { return kind_ == Kind::kNonEmpty; }
+
+ private:
+  enum class Kind { kNone, kRange, kLowerOpen, kLower, kOneOf, kNonEmpty };
+  Kind kind_ = Kind::kNone;
+  double lo_ = 0.0, hi_ = 0.0;
+  std::vector<std::string> options_;
+};
+
+namespace yaml_internal {
+
+template <class T, class = void>
+struct HasSerialize : std::false_type {};
+class ProbeArchive;
+template <class T>
+struct HasSerialize<T, std::void_t<decltype(std::declval<T&>().Serialize(static_cast<ProbeArchive*>(nullptr)))>>
+    : std::true_type {};
+class ProbeArchive {
+ public:
+  template <class T>
+  void Visit(const char*, T*, const Constraint& = {}) {}
+  void Location(SourceLocation*) {}
+  void Require(bool, const std::string&) {}
+};
+
+template <class T>
+struct IsVector : std::false_type {};
+template <class T, class A>
+struct IsVector<std::vector<T, A>> : std::true_type {};
+template <class T>
+struct IsArray : std::false_type {};
+template <class T, std::size_t N>
+struct IsArray<std::array<T, N>> : std::true_type {};
+template <class T>
+struct IsOptional : std::false_type {};
+template <class T>
+struct IsOptional<std::optional<T>> : std::true_type {};
+template <class T>
+struct IsStringMap : std::false_type {};
+template <class T>
+struct IsStringMap<std::map<std::string, T>> : std::true_type {};
+
+/// Shortest decimal text that reads back to the same double.
+std::string FormatDouble(double x);
+std::string Describe(const YAML::Node& node);  // "'abc'", "a sequence", "a map", "null"
+SourceLocation Locate(const std::string& file, const YAML::Mark& mark);
+std::string JoinKeys(const std::vector<std::string>& keys);
+
+}  // namespace yaml_internal
+
+/// Reads one YAML map into a struct. Normally used through LoadYaml*().
+class YamlReadArchive {
+ public:
+  /// `context` names the map in messages, e.g. "task.cameras[0]".
+  YamlReadArchive(const YAML::Node& node, std::string file, std::string context);
+
+  template <class T>
+  void Visit(const char* key, T* value, const Constraint& constraint = {}) {
+    visited_.push_back(key);
+    if (!node_.IsMap()) return;
+    const YAML::Node& map = node_;
+    const YAML::Node child = map[key];
+    if (!child.IsDefined()) return;
+    ReadValue(child, KeyLocation(key), std::string("'") + key + "' in " + context_, key, value, constraint);
+  }
+  void Location(SourceLocation* where) const { *where = map_location_; }
+  /// Throws a ConfigError at this map when !ok.
+  void Require(bool ok, const std::string& message) const;
+  /// Throws on keys that Serialize() did not visit.
+  void Finish() const;
+
+  /// Reads `node` into `*value` (any supported type) with full checking.
+  template <class T>
+  static void Read(const YAML::Node& node, const std::string& file, const std::string& context, T* value) {
+    YamlReadArchive archive(node, file, context);
+    archive.ReadValue(node, Locate(file, node), context, context, value, Constraint());
+  }
+
+ private:
+  static SourceLocation Locate(const std::string& file, const YAML::Node& node);
+  SourceLocation KeyLocation(const char* key) const;
+  [[noreturn]] void Fail(const SourceLocation& where, const std::string& message) const;
+  void CheckNumber(double x, const SourceLocation& where, const std::string& what, const std::string& key,
+                   const Constraint& c) const;
+
+  template <class T>
+  void ReadValue(const YAML::Node& node, const SourceLocation& where, const std::string& what,
+                 const std::string& key, T* value, const Constraint& c) const {
+    using yaml_internal::Describe;
+    if constexpr (std::is_same_v<T, bool>) {
+      if (!node.IsScalar() || !YAML::convert<bool>::decode(node, *value))
+        Fail(where, what + ": expected true or false, found " + Describe(node));
+    } else if constexpr (std::is_integral_v<T>) {
+      long long v = 0;
+      if (!node.IsScalar() || !YAML::convert<long long>::decode(node, v))
+        Fail(where, what + ": expected an integer, found " + Describe(node));
+      if constexpr (std::is_unsigned_v<T>) {
+        if (v < 0) Fail(where, what + ": expected a non-negative integer, found " + Describe(node));
+      }
+      if (static_cast<long long>(static_cast<T>(v)) != v)
+        Fail(where, what + ": integer " + std::to_string(v) + " does not fit the field");
+      CheckNumber(static_cast<double>(v), where, what, key, c);
+      *value = static_cast<T>(v);
+    } else if constexpr (std::is_floating_point_v<T>) {
+      double v = 0.0;
+      if (!node.IsScalar() || !YAML::convert<double>::decode(node, v))
+        Fail(where, what + ": expected a number, found " + Describe(node));
+      CheckNumber(v, where, what, key, c);
+      *value = static_cast<T>(v);
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      if (!node.IsScalar()) Fail(where, what + ": expected a string, found " + Describe(node));
+      *value = node.Scalar();
+      if (const std::string e = c.CheckString(*value, key); !e.empty())
+        Fail(where, what + " = '" + *value + "': " + e);
+    } else if constexpr (yaml_internal::IsOptional<T>::value) {
+      if (node.IsNull()) {
+        value->reset();
+        return;
+      }
+      typename T::value_type inner{};
+      if (value->has_value()) inner = **value;
+      ReadValue(node, where, what, key, &inner, c);
+      *value = std::move(inner);
+    } else if constexpr (yaml_internal::IsVector<T>::value) {
+      if (!node.IsSequence()) Fail(where, what + ": expected a sequence, found " + Describe(node));
+      if (c.non_empty() && node.size() == 0) Fail(where, what + ": expected a non-empty sequence");
+      T out(node.size());
+      for (std::size_t i = 0; i < node.size(); ++i) {
+        ReadElement(node[i], what, key, i, &out[i], c);
+      }
+      *value = std::move(out);
+    } else if constexpr (yaml_internal::IsArray<T>::value) {
+      if (!node.IsSequence() || node.size() != std::tuple_size_v<T>)
+        Fail(where, what + ": expected a sequence of " + std::to_string(std::tuple_size_v<T>) + " values, found " +
+                        Describe(node));
+      for (std::size_t i = 0; i < node.size(); ++i) ReadElement(node[i], what, key, i, &(*value)[i], c);
+    } else if constexpr (yaml_internal::IsStringMap<T>::value) {
+      if (!node.IsMap()) Fail(where, what + ": expected a map, found " + Describe(node));
+      T out;
+      for (auto it = node.begin(); it != node.end(); ++it) {
+        const std::string k = it->first.Scalar();
+        typename T::mapped_type inner{};
+        if (auto found = value->find(k); found != value->end()) inner = found->second;
+        const std::string sub = StripQuotes(what) + "." + k;
+        ReadNested(it->second, sub, &inner, c, Locate(file_, it->first));
+        out[k] = std::move(inner);
+      }
+      *value = std::move(out);
+    } else if constexpr (yaml_internal::HasSerialize<T>::value) {
+      // A null (an empty document or "key:") means "all defaults".
+      if (!node.IsMap() && !node.IsNull()) Fail(where, what + ": expected a map, found " + Describe(node));
+      YamlReadArchive sub(node, file_, StripQuotes(what));
+      value->Serialize(&sub);
+      sub.Finish();
+    } else {
+      static_assert(sizeof(T) == 0, "YamlReadArchive: unsupported field type");
+    }
+  }
+
+  template <class T>
+  void ReadElement(const YAML::Node& node, const std::string& what, const std::string& /*key*/, std::size_t i,
+                   T* value, const Constraint& c) const {
+    const std::string sub = StripQuotes(what) + "[" + std::to_string(i) + "]";
+    ReadNested(node, sub, value, c, Locate(file_, node));
+  }
+
+  template <class T>
+  void ReadNested(const YAML::Node& node, const std::string& context, T* value, const Constraint& c,
+                  const SourceLocation& where) const {
+    if constexpr (yaml_internal::HasSerialize<T>::value) {
+      if (!node.IsMap() && !node.IsNull())
+        Fail(where, context + ": expected a map, found " + yaml_internal::Describe(node));
+      YamlReadArchive sub(node, file_, context);
+      value->Serialize(&sub);
+      sub.Finish();
+    } else {
+      ReadValue(node, where, context, LastKey(context), value, c);
+    }
+  }
+
+  // "'width' in camera" -> "camera.width"
+  static std::string StripQuotes(const std::string& what);
+  static std::string LastKey(const std::string& context);
+
+  YAML::Node node_;
+  std::string file_;
+  std::string context_;
+  SourceLocation map_location_;
+  std::vector<std::string> visited_;
+};
+
+/// Writes a struct as YAML (the resolved config).
+class YamlWriteArchive {
+ public:
+  YamlWriteArchive() : node_(YAML::NodeType::Map) {}
+  template <class T>
+  void Visit(const char* key, const T* value, const Constraint& = {}) {
+    if constexpr (yaml_internal::IsOptional<T>::value) {
+      if (!value->has_value()) return;
+    }
+    node_[key] = Encode(*value);
+  }
+  void Location(SourceLocation*) const {}
+  void Require(bool, const std::string&) const {}
+  const YAML::Node& node() const { return node_; }
+
+  template <class T>
+  static YAML::Node Encode(const T& value) {
+    if constexpr (std::is_same_v<T, bool>) {
+      return YAML::Node(value ? "true" : "false");
+    } else if constexpr (std::is_integral_v<T>) {
+      return YAML::Node(std::to_string(value));
+    } else if constexpr (std::is_floating_point_v<T>) {
+      return YAML::Node(yaml_internal::FormatDouble(static_cast<double>(value)));
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      return YAML::Node(value);
+    } else if constexpr (yaml_internal::IsOptional<T>::value) {
+      return value.has_value() ? Encode(*value) : YAML::Node(YAML::NodeType::Null);
+    } else if constexpr (yaml_internal::IsVector<T>::value || yaml_internal::IsArray<T>::value) {
+      YAML::Node seq(YAML::NodeType::Sequence);
+      for (const auto& v : value) seq.push_back(Encode(v));
+      if constexpr (!yaml_internal::HasSerialize<typename T::value_type>::value) {
+        seq.SetStyle(YAML::EmitterStyle::Flow);
+      }
+      return seq;
+    } else if constexpr (yaml_internal::IsStringMap<T>::value) {
+      YAML::Node map(YAML::NodeType::Map);
+      for (const auto& [k, v] : value) map[k] = Encode(v);
+      return map;
+    } else if constexpr (yaml_internal::HasSerialize<T>::value) {
+      YamlWriteArchive sub;
+      const_cast<T&>(value).Serialize(&sub);
+      return sub.node_;
+    } else {
+      static_assert(sizeof(T) == 0, "YamlWriteArchive: unsupported field type");
+    }
+  }
+
+ private:
+  YAML::Node node_;
+};
+
+/// Parses YAML text; throws ConfigError "<file>:<line>:<col>: YAML syntax error: ...".
+YAML::Node ParseYamlString(const std::string& text, const std::string& file);
+/// Reads and parses a YAML file; a missing file is a ConfigError naming the path.
+YAML::Node ParseYamlFile(const std::string& path);
+
+/// Loads a struct from a parsed node; `context` names the top-level map in messages ("task").
+template <class T>
+T LoadYamlNode(const YAML::Node& node, const std::string& file, const std::string& context, T value = T{}) {
+  YamlReadArchive::Read(node, file, context, &value);
+  return value;
+}
+template <class T>
+T LoadYamlFile(const std::string& path, const std::string& context, T value = T{}) {
+  return LoadYamlNode<T>(ParseYamlFile(path), path, context, std::move(value));
+}
+template <class T>
+T LoadYamlString(const std::string& text, const std::string& file, const std::string& context, T value = T{}) {
+  return LoadYamlNode<T>(ParseYamlString(text, file), file, context, std::move(value));
+}
+
+/// YAML text of any supported value (usually a config struct).
+std::string EmitYaml(const YAML::Node& node);
+template <class T>
+std::string ToYaml(const T& value) {
+  return EmitYaml(YamlWriteArchive::Encode(value));
+}
+
+}  // namespace difftop

@@ -1,0 +1,12 @@
+add_library(difftop_envs
+  envs.cc
+)
+add_library(difftop::envs ALIAS difftop_envs)
+target_link_libraries(difftop_envs PUBLIC difftop::core difftop::perception ${BULLET_LIBRARIES}
+  PRIVATE OpenGL::OpenGL OpenGL::EGL assimp::assimp)
+target_include_directories(difftop_envs SYSTEM PUBLIC ${BULLET_INCLUDE_DIRS})
+foreach(sub render)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()

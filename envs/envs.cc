@@ -1,0 +1,1 @@
+// envs/: Bullet world, robot, controller, cameras, Env.

@@ -1,0 +1,1 @@
+// perception/: image preprocessing, point clouds, encoders.

@@ -1,0 +1,1 @@
+// tasks/: task classes and the registry.

@@ -1,0 +1,36 @@
+# One test program per module, mirroring the sources (tests/<module>/<file>_test.cc). Files named
+# *_learning_test.cc are longer, bounded learning checks: they build into difftop_<module>_learning_tests
+# and carry the ctest label "learning" (everything else is labelled "unit").
+set(DIFFTOP_TEST_LIBS
+  core difftop::core
+  perception difftop::perception
+  envs difftop::envs
+  tasks difftop::tasks
+  baselines difftop::baselines
+  policy difftop::policy
+  apps difftop::apps
+)
+list(LENGTH DIFFTOP_TEST_LIBS n)
+math(EXPR last "${n} - 1")
+foreach(i RANGE 0 ${last} 2)
+  math(EXPR j "${i} + 1")
+  list(GET DIFFTOP_TEST_LIBS ${i} module)
+  list(GET DIFFTOP_TEST_LIBS ${j} lib)
+  file(GLOB all_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cc)
+  file(GLOB learning_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_learning_test.cc)
+  set(unit_tests ${all_tests})
+  if(learning_tests)
+    list(REMOVE_ITEM unit_tests ${learning_tests})
+  endif()
+  file(GLOB helpers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_testing.cc)
+  if(unit_tests)
+    add_executable(difftop_${module}_tests ${unit_tests} ${helpers})
+    target_link_libraries(difftop_${module}_tests PRIVATE ${lib} GTest::gmock GTest::gtest_main)
+    gtest_discover_tests(difftop_${module}_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+  endif()
+  if(learning_tests)
+    add_executable(difftop_${module}_learning_tests ${learning_tests} ${helpers})
+    target_link_libraries(difftop_${module}_learning_tests PRIVATE ${lib} GTest::gmock GTest::gtest_main)
+    gtest_discover_tests(difftop_${module}_learning_tests PROPERTIES LABELS learning DISCOVERY_TIMEOUT 60)
+  endif()
+endforeach()
