@@ -1,1 +1,0 @@
-// envs/: Bullet world, robot, controller, cameras, Env.

@@ -1,0 +1,169 @@
+#pragma once
+/// The robot: a floating parallel-jaw gripper or a pusher tool, and the controller that turns
+/// normalized actions into motion.
+///
+/// Frames. W: world (table top at z = 0, z up). G: the tool-centre point (TCP) frame: for the gripper
+/// the point midway between the fingertips, for the pusher the centre of the pusher's bottom face; z up,
+/// so the gripper approaches along -z; x is the palm's long side, fingers close along y. The robot is
+/// a Bullet multibody (Featherstone) whose floating base (the palm, or the pusher rod) is pulled towards
+/// a target pose X_WT by a force-limited fixed constraint (max_force_n), like a motion-capture weld. The
+/// gripper's two fingers are prismatic links (along +y and -y) driven by force-limited position motors
+/// (finger_force_n), so a closed gripper squeezes what it holds with at most that force.
+///
+/// Actions (Controller). An action is a vector in [-1, 1]^na (values outside are clipped) whose
+/// components are named by RobotConfig::actions, a subset of, in this order:
+///   x, y, z   target position change, times max_delta_pos_m (metres per control step)
+///   yaw       target yaw change, times max_delta_yaw_rad (radians per control step)
+///   gripper   absolute finger command: -1 fully open, +1 closed (squeezing)
+/// The target is integrated from the previous target, clamped to the workspace box, and kept within
+/// max_target_lead_m of the actual TCP (no wind-up when blocked). Over one control period the target is
+/// interpolated linearly across the physics substeps.
+///
+/// Proprioception (Observation::proprio), 6 values: p_WG (3, metres), sin(yaw), cos(yaw), finger
+/// opening (metres; 0 for the pusher).
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <string>
+#include <vector>
+
+#include "core/yaml_io.h"
+#include "envs/world.h"
+
+class btMultiBodyFixedConstraint;
+class btMultiBodyJointMotor;
+
+namespace difftop {
+
+struct RobotConfig {
+  std::string kind = "gripper";  // gripper | pusher
+  std::vector<std::string> actions = {"x", "y", "z", "yaw", "gripper"};
+  double max_delta_pos_m = 0.02;
+  double max_delta_yaw_rad = 0.2;
+  double max_target_lead_m = 0.05;
+  std::array<double, 3> workspace_min_m = {-0.35, -0.35, 0.0};
+  std::array<double, 3> workspace_max_m = {0.35, 0.35, 0.4};
+  std::array<double, 3> home_position_m = {0.0, 0.0, 0.25};  // initial TCP position
+  double home_yaw_rad = 0.0;
+  double home_gripper = -1.0;  // initial gripper command (-1 open)
+  double max_force_n = 200.0;  // base constraint force limit
+  // Gripper geometry.
+  std::array<double, 3> palm_size_m = {0.03, 0.14, 0.03};
+  std::array<double, 3> finger_size_m = {0.02, 0.012, 0.06};  // x (width), y (thickness), z (length)
+  double finger_travel_m = 0.045;  // each finger; max opening 2 * travel
+  double finger_force_n = 30.0;
+  double finger_speed_mps = 0.25;
+  double friction = 1.2;
+  double palm_mass_kg = 0.4;
+  double finger_mass_kg = 0.05;
+  // Pusher geometry.
+  double pusher_radius_m = 0.012;
+  double pusher_height_m = 0.12;
+  double pusher_mass_kg = 0.3;
+  // The robot base frame B (for point clouds in "base" frame): where a real arm would be mounted.
+  std::array<double, 3> base_position_m = {-0.5, 0.0, 0.0};
+  double base_yaw_rad = 0.0;
+  std::array<double, 4> rgba = {0.25, 0.27, 0.3, 1.0};
+  std::array<double, 4> finger_rgba = {0.85, 0.55, 0.15, 1.0};
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("kind", &kind, Constraint::OneOf({"gripper", "pusher"}));
+    a->Visit("actions", &actions, Constraint::OneOf({"x", "y", "z", "yaw", "gripper"}));
+    a->Visit("max_delta_pos_m", &max_delta_pos_m, Constraint::Positive());
+    a->Visit("max_delta_yaw_rad", &max_delta_yaw_rad, Constraint::NonNegative());
+    a->Visit("max_target_lead_m", &max_target_lead_m, Constraint::Positive());
+    a->Visit("workspace_min_m", &workspace_min_m);
+    a->Visit("workspace_max_m", &workspace_max_m);
+    a->Visit("home_position_m", &home_position_m);
+    a->Visit("home_yaw_rad", &home_yaw_rad);
+    a->Visit("home_gripper", &home_gripper, Constraint::Range(-1.0, 1.0));
+    a->Visit("max_force_n", &max_force_n, Constraint::Positive());
+    a->Visit("palm_size_m", &palm_size_m, Constraint::Positive());
+    a->Visit("finger_size_m", &finger_size_m, Constraint::Positive());
+    a->Visit("finger_travel_m", &finger_travel_m, Constraint::Positive());
+    a->Visit("finger_force_n", &finger_force_n, Constraint::Positive());
+    a->Visit("finger_speed_mps", &finger_speed_mps, Constraint::Positive());
+    a->Visit("friction", &friction, Constraint::NonNegative());
+    a->Visit("palm_mass_kg", &palm_mass_kg, Constraint::Positive());
+    a->Visit("finger_mass_kg", &finger_mass_kg, Constraint::Positive());
+    a->Visit("pusher_radius_m", &pusher_radius_m, Constraint::Positive());
+    a->Visit("pusher_height_m", &pusher_height_m, Constraint::Positive());
+    a->Visit("pusher_mass_kg", &pusher_mass_kg, Constraint::Positive());
+    a->Visit("base_position_m", &base_position_m);
+    a->Visit("base_yaw_rad", &base_yaw_rad);
+    a->Visit("rgba", &rgba, Constraint::Range(0.0, 1.0));
+    a->Visit("finger_rgba", &finger_rgba, Constraint::Range(0.0, 1.0));
+    bool ordered = !actions.empty();
+    const std::vector<std::string> order = {"x", "y", "z", "yaw", "gripper"};
+    std::size_t k = 0;
+    for (const std::string& c : actions) {
+      while (k < order.size() && order[k] != c) ++k;
+      ordered = ordered && k < order.size();
+      ++k;
+    }
+    a->Require(ordered, "robot.actions must be a non-empty, duplicate-free subset of [x, y, z, yaw, gripper] in that order");
+    a->Require(kind == "gripper" || std::find(actions.begin(), actions.end(), "gripper") == actions.end(),
+               "a pusher has no 'gripper' action");
+    bool box_ok = true;
+    for (int i = 0; i < 3; ++i) {
+      box_ok = box_ok && workspace_min_m[i] < workspace_max_m[i] && home_position_m[i] >= workspace_min_m[i] &&
+               home_position_m[i] <= workspace_max_m[i];
+    }
+    a->Require(box_ok, "need workspace_min_m < workspace_max_m and home_position_m inside that box");
+  }
+  int action_dim() const { return static_cast<int>(actions.size()); }
+};
+
+class Robot {
+ public:
+  static constexpr int kProprioDim = 6;
+
+  /// Builds the robot into `world` at its home pose.
+  Robot(const RobotConfig& config, World* world);
+
+  /// Applies the changes of one control step: call before the substeps of a control period.
+  /// `action` has config.action_dim() entries.
+  void SetAction(const Eigen::VectorXf& action);
+  /// Updates the constraint and motors for substep s of n (1-based) of the current control period.
+  void ApplySubstep(int s, int n);
+
+  /// Current TCP pose in world.
+  Eigen::Isometry3d X_WG() const;
+  double yaw() const;
+  /// Distance between the fingers' inner faces (gripper), metres; 0 for the pusher.
+  double finger_opening() const;
+  double gripper_command() const { return gripper_command_; }
+  Eigen::Vector3d target_position() const { return target_pos_; }
+  double target_yaw() const { return target_yaw_; }
+  /// The robot base frame B (fixed).
+  Eigen::Isometry3d X_WB() const;
+  /// Proprioception (see the header comment).
+  Eigen::VectorXf Proprio() const;
+  /// Controller state (targets), appended to the flat state for determinism checks.
+  Eigen::VectorXd ControllerState() const;
+
+  const RobotConfig& config() const { return config_; }
+  btMultiBody* body() const { return body_; }
+  /// Collision objects of the fingers (for contact queries by tasks and experts); empty for the pusher.
+  const std::vector<btCollisionObject*>& finger_colliders() const { return finger_colliders_; }
+
+ private:
+  void BuildGripper();
+  void BuildPusher();
+  void SetTarget(const Eigen::Vector3d& p, double yaw);
+
+  RobotConfig config_;
+  World* world_;
+  btMultiBody* body_ = nullptr;
+  btMultiBodyFixedConstraint* weld_ = nullptr;
+  std::vector<btMultiBodyJointMotor*> finger_motors_;
+  std::vector<btCollisionObject*> finger_colliders_;
+  btVector3 tcp_in_base_;  // TCP position in the base (palm) frame
+  Eigen::Vector3d target_pos_, prev_target_pos_;
+  double target_yaw_ = 0.0, prev_target_yaw_ = 0.0;
+  double gripper_command_ = -1.0;
+};
+
+}  // namespace difftop

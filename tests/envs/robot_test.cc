@@ -1,0 +1,129 @@
+#include "envs/robot.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "envs/world.h"
+
+namespace difftop {
+namespace {
+
+// A table (static box, top at z = 0) and a cube on it.
+struct Scene {
+  explicit Scene(const RobotConfig& rc = {}) : world(PhysicsConfig{}) {
+    ShapeConfig table;
+    table.size_m = {1.0, 1.0, 0.05};
+    world.AddRigidBody("table", table, BodyProperties{}, btTransform(btQuaternion::getIdentity(), btVector3(0, 0, -0.025)),
+                       Eigen::Vector4f(0.8f, 0.8f, 0.8f, 1.f));
+    ShapeConfig cube;
+    cube.size_m = {0.04, 0.04, 0.04};
+    BodyProperties props;
+    props.mass_kg = 0.1;
+    props.friction = 1.0;
+    cube_index = world.AddRigidBody("cube", cube, props, btTransform(btQuaternion::getIdentity(), btVector3(0.05, 0.0, 0.02)),
+                                    Eigen::Vector4f(1.f, 0.f, 0.f, 1.f));
+    robot = std::make_unique<Robot>(rc, &world);
+  }
+  void ControlStep(const Eigen::VectorXf& a, int substeps = 24) {
+    robot->SetAction(a);
+    for (int s = 1; s <= substeps; ++s) {
+      robot->ApplySubstep(s, substeps);
+      world.Step();
+    }
+  }
+  Eigen::Vector3d cube() const { return ToEigen(world.rigid_body(cube_index)->getWorldTransform().getOrigin()); }
+  World world;
+  int cube_index = -1;
+  std::unique_ptr<Robot> robot;
+};
+
+Eigen::VectorXf Action(double x, double y, double z, double yaw, double g) {
+  Eigen::VectorXf a(5);
+  a << x, y, z, yaw, g;
+  return a;
+}
+
+// A proportional move of the TCP towards p (normalized, clipped).
+Eigen::VectorXf Towards(const Scene& s, const Eigen::Vector3d& p, double g) {
+  const Eigen::Vector3d d = (p - s.robot->X_WG().translation()) / s.robot->config().max_delta_pos_m;
+  return Action(std::clamp(d.x(), -1.0, 1.0), std::clamp(d.y(), -1.0, 1.0), std::clamp(d.z(), -1.0, 1.0), 0.0, g);
+}
+
+TEST(Robot, HoldsHomePoseAgainstGravity) {
+  Scene s;
+  for (int i = 0; i < 10; ++i) s.ControlStep(Action(0, 0, 0, 0, -1));
+  const Eigen::Vector3d p = s.robot->X_WG().translation();
+  EXPECT_NEAR(p.x(), 0.0, 1e-3);
+  EXPECT_NEAR(p.z(), 0.25, 2e-3);
+  EXPECT_NEAR(s.robot->finger_opening(), 2 * s.robot->config().finger_travel_m, 2e-3);
+}
+
+TEST(Robot, DeltaActionsMoveTheTcpByTheirScale) {
+  Scene s;
+  for (int i = 0; i < 5; ++i) s.ControlStep(Action(1, 0, 0, 0, -1));
+  for (int i = 0; i < 5; ++i) s.ControlStep(Action(0, 0, 0, 0, -1));
+  EXPECT_NEAR(s.robot->X_WG().translation().x(), 5 * 0.02, 2e-3);
+  for (int i = 0; i < 4; ++i) s.ControlStep(Action(0, 0, 0, 1, -1));
+  for (int i = 0; i < 5; ++i) s.ControlStep(Action(0, 0, 0, 0, -1));
+  EXPECT_NEAR(s.robot->yaw(), 4 * 0.2, 1e-2);
+}
+
+TEST(Robot, WorkspaceClampsTheTarget) {
+  Scene s;
+  for (int i = 0; i < 40; ++i) s.ControlStep(Action(0, 0, 1, 0, -1));
+  EXPECT_LE(s.robot->target_position().z(), 0.4 + 1e-12);
+  EXPECT_NEAR(s.robot->X_WG().translation().z(), 0.4, 3e-3);
+}
+
+TEST(Robot, GraspsAndLiftsACube) {
+  Scene s;
+  const Eigen::Vector3d above = s.cube() + Eigen::Vector3d(0, 0, 0.1);
+  for (int i = 0; i < 30; ++i) s.ControlStep(Towards(s, above, -1));
+  for (int i = 0; i < 20; ++i) s.ControlStep(Towards(s, s.cube(), -1));
+  EXPECT_NEAR(s.robot->X_WG().translation().z(), 0.02, 5e-3);
+  for (int i = 0; i < 10; ++i) s.ControlStep(Action(0, 0, 0, 0, 1));
+  EXPECT_NEAR(s.robot->finger_opening(), 0.04, 2e-3);  // squeezing the 4 cm cube
+  for (int i = 0; i < 15; ++i) s.ControlStep(Action(0, 0, 1, 0, 1));
+  EXPECT_GT(s.cube().z(), 0.15);
+  EXPECT_NEAR(s.cube().z() - s.robot->X_WG().translation().z(), 0.0, 0.01);
+}
+
+TEST(Robot, PusherMovesInThePlane) {
+  RobotConfig rc;
+  rc.kind = "pusher";
+  rc.actions = {"x", "y"};
+  rc.home_position_m = {-0.1, 0.0, 0.01};
+  Scene s(rc);
+  Eigen::VectorXf a(2);
+  a << 1.0, 0.0;
+  for (int i = 0; i < 10; ++i) s.ControlStep(a);
+  // The pusher reached the cube (at x = 0.05, half size 0.02) and pushed it along +x.
+  EXPECT_GT(s.cube().x(), 0.06);
+  EXPECT_NEAR(s.robot->X_WG().translation().z(), 0.01, 3e-3);
+}
+
+TEST(Robot, RejectsWrongActionSize) {
+  Scene s;
+  EXPECT_THROW(s.robot->SetAction(Eigen::VectorXf::Zero(3)), std::invalid_argument);
+}
+
+TEST(Robot, SameActionsGiveBitIdenticalStates) {
+  auto run = [] {
+    Scene s;
+    std::vector<Eigen::VectorXd> states;
+    for (int i = 0; i < 30; ++i) {
+      s.ControlStep(Towards(s, s.cube() + Eigen::Vector3d(0, 0, i < 15 ? 0.0 : 0.1), i < 12 ? -1 : 1));
+      states.push_back(s.world.FlatState());
+    }
+    return states;
+  };
+  const auto a = run(), b = run();
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].size(), b[i].size());
+    EXPECT_EQ(0, std::memcmp(a[i].data(), b[i].data(), sizeof(double) * a[i].size())) << "step " << i;
+  }
+}
+
+}  // namespace
+}  // namespace difftop
