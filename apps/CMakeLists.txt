@@ -1,5 +1,8 @@
 add_library(difftop_apps
-  apps.cc
+  cli.cc
+  commands.cc
+  config_command.cc
+  render_command.cc
 )
 add_library(difftop::apps ALIAS difftop_apps)
 target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines)

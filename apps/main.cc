@@ -1,2 +1,3 @@
-#include <cstdio>
-int main() { std::puts("difftop"); return 0; }
+#include "apps/commands.h"
+
+int main(int argc, char** argv) { return difftop::Main(argc, argv); }

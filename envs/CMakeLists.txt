@@ -1,5 +1,10 @@
 add_library(difftop_envs
+  camera.cc
+  env.cc
   robot.cc
+  scene.cc
+  scene_renderer.cc
+  task.cc
   shapes.cc
   world.cc
 )

@@ -1,5 +1,7 @@
 add_library(difftop_tasks
-  tasks.cc
+  common.cc
+  lift_cube.cc
+  registry.cc
 )
 add_library(difftop::tasks ALIAS difftop_tasks)
 target_link_libraries(difftop_tasks PUBLIC difftop::envs PRIVATE Boost::headers)

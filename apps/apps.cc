@@ -1,1 +1,0 @@
-// apps/: the difftop command line.

@@ -1,0 +1,155 @@
+#include "apps/cli.h"
+
+#include <sstream>
+
+#include "core/errors.h"
+
+namespace difftop {
+namespace {
+
+SourceLocation At(int index) { return {"command line", 1, index + 1}; }
+
+const OptionSpec* Find(const CommandSpec& spec, const std::string& name) {
+  for (const OptionSpec& o : spec.options) {
+    if (o.name == name) return &o;
+  }
+  return nullptr;
+}
+
+std::string ValidOptions(const CommandSpec& spec) {
+  std::string s;
+  for (const OptionSpec& o : spec.options) s += (s.empty() ? "--" : ", --") + o.name;
+  return s.empty() ? "none" : s;
+}
+
+}  // namespace
+
+std::string ParsedArgs::get(const std::string& name) const {
+  auto it = values_.find(name);
+  if (it != values_.end()) return it->second;
+  if (spec_ != nullptr) {
+    if (const OptionSpec* o = Find(*spec_, name)) return o->default_value;
+  }
+  return "";
+}
+
+int64_t ParsedArgs::GetInt64(const std::string& name) const {
+  const std::string v = get(name);
+  std::size_t used = 0;
+  int64_t x = 0;
+  try {
+    x = std::stoll(v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (v.empty() || used != v.size()) {
+    auto it = where_.find(name);
+    throw ConfigError(At(it == where_.end() ? 0 : it->second), "--" + name + ": expected an integer, found '" + v + "'");
+  }
+  return x;
+}
+
+int ParsedArgs::GetInt(const std::string& name) const { return static_cast<int>(GetInt64(name)); }
+
+double ParsedArgs::GetDouble(const std::string& name) const {
+  const std::string v = get(name);
+  std::size_t used = 0;
+  double x = 0;
+  try {
+    x = std::stod(v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (v.empty() || used != v.size()) {
+    auto it = where_.find(name);
+    throw ConfigError(At(it == where_.end() ? 0 : it->second), "--" + name + ": expected a number, found '" + v + "'");
+  }
+  return x;
+}
+
+ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& args) {
+  ParsedArgs out;
+  out.spec_ = &spec;
+  for (int i = 0; i < static_cast<int>(args.size()); ++i) {
+    const std::string& a = args[i];
+    if (a.rfind("--", 0) == 0) {
+      std::string name = a.substr(2);
+      std::string value;
+      bool inline_value = false;
+      if (const std::size_t eq = name.find('='); eq != std::string::npos) {
+        value = name.substr(eq + 1);
+        name = name.substr(0, eq);
+        inline_value = true;
+      }
+      const OptionSpec* o = Find(spec, name);
+      if (o == nullptr) {
+        throw ConfigError(At(i), "unknown option '--" + name + "' for '" + spec.name + "' (valid: " + ValidOptions(spec) +
+                                     "; see difftop " + spec.name + " --help)");
+      }
+      if (!o->value_name.empty() && !inline_value) {
+        if (i + 1 >= static_cast<int>(args.size())) {
+          throw ConfigError(At(i), "option '--" + name + "' needs a value " + o->value_name);
+        }
+        value = args[++i];
+      }
+      out.values_[name] = value;
+      out.where_[name] = i;
+    } else {
+      out.positionals_.push_back(a);
+    }
+  }
+  for (const OptionSpec& o : spec.options) {
+    if (o.required && !out.has(o.name)) {
+      throw ConfigError(At(static_cast<int>(args.size())), "'" + spec.name + "' needs --" + o.name + " " + o.value_name +
+                                                                 " (" + o.help + ")");
+    }
+  }
+  if (out.positionals_.size() < spec.positionals.size()) {
+    throw ConfigError(At(static_cast<int>(args.size())),
+                      "'" + spec.name + "' needs <" + spec.positionals[out.positionals_.size()] + ">");
+  }
+  if (out.positionals_.size() > spec.positionals.size()) {
+    throw ConfigError(At(0), "'" + spec.name + "' got an unexpected argument '" +
+                                 out.positionals_[spec.positionals.size()] + "'");
+  }
+  return out;
+}
+
+std::string CommandHelp(const CommandSpec& spec) {
+  std::ostringstream out;
+  out << "usage: difftop " << spec.name;
+  for (const std::string& p : spec.positionals) out << " <" << p << ">";
+  for (const OptionSpec& o : spec.options) {
+    std::string item = "--" + o.name + (o.value_name.empty() ? "" : " " + o.value_name);
+    out << " " << (o.required ? item : "[" + item + "]");
+  }
+  out << "\n\n" << spec.summary << "\n";
+  if (!spec.description.empty()) out << "\n" << spec.description << "\n";
+  if (!spec.options.empty()) out << "\noptions:\n";
+  for (const OptionSpec& o : spec.options) {
+    std::string item = "  --" + o.name + (o.value_name.empty() ? "" : " " + o.value_name);
+    if (item.size() < 28) item += std::string(28 - item.size(), ' ');
+    out << item << " " << o.help;
+    if (!o.default_value.empty()) out << " (default: " << o.default_value << ")";
+    out << "\n";
+  }
+  out << "  --help                     show this help\n";
+  return out.str();
+}
+
+std::vector<std::string> SplitList(const std::string& s) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == ',') {
+      if (!cur.empty()) out.push_back(cur);
+      cur.clear();
+    } else if (c != ' ') {
+      cur += c;
+    }
+  }
+  if (!cur.empty()) out.push_back(cur);
+  return out;
+}
+
+}  // namespace difftop

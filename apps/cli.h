@@ -1,0 +1,58 @@
+#pragma once
+/// A small command-line parser: `difftop <command> [--option value] [--flag] [positional]`.
+/// Every command declares its options with help text, so `difftop <command> --help` documents them all.
+/// Errors are ConfigErrors located at the argument ("command line:1:<arg index>: ...").
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace difftop {
+
+struct OptionSpec {
+  std::string name;        // without dashes: "task"
+  std::string value_name;  // "<name>"; empty for a flag
+  std::string help;
+  std::string default_value;  // shown in --help; empty: none
+  bool required = false;
+};
+
+struct CommandSpec {
+  std::string name;
+  std::string summary;      // one line
+  std::string description;  // paragraph(s) for --help
+  std::vector<OptionSpec> options;
+  std::vector<std::string> positionals;  // names, e.g. {"file.h5"}; all required
+};
+
+class ParsedArgs {
+ public:
+  bool has(const std::string& name) const { return values_.count(name) > 0; }
+  /// The option's value, its declared default, or "" when it has neither.
+  std::string get(const std::string& name) const;
+  int GetInt(const std::string& name) const;
+  int64_t GetInt64(const std::string& name) const;
+  double GetDouble(const std::string& name) const;
+  bool flag(const std::string& name) const { return has(name); }
+  const std::vector<std::string>& positionals() const { return positionals_; }
+
+ private:
+  friend ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& args);
+  const CommandSpec* spec_ = nullptr;
+  std::map<std::string, std::string> values_;
+  std::map<std::string, int> where_;  // argument index of each option
+  std::vector<std::string> positionals_;
+};
+
+/// Parses `args` (the arguments after the command name). Throws ConfigError on unknown options (listing
+/// the valid ones), a missing value, a missing required option or positional.
+ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& args);
+
+/// The --help text of a command.
+std::string CommandHelp(const CommandSpec& spec);
+
+/// Comma-separated list -> items ("rgb,state" -> {"rgb", "state"}).
+std::vector<std::string> SplitList(const std::string& s);
+
+}  // namespace difftop

@@ -1,0 +1,28 @@
+#pragma once
+/// The `difftop` commands. Each is a CommandSpec (options with help) and a function; Main() dispatches.
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "apps/cli.h"
+
+namespace difftop {
+
+struct Command {
+  CommandSpec spec;
+  std::function<int(const ParsedArgs&)> run;
+};
+
+/// Every command, in the order `difftop --help` lists them.
+const std::vector<Command>& Commands();
+
+/// Entry point of the program: returns the process exit status (0 success, 1 failure while running,
+/// 2 bad input: a usage, configuration or data error, printed as "difftop: <file>:<line>:<col>: ...").
+int Main(int argc, char** argv);
+
+// One function per command (apps/<command>_command.cc).
+Command RenderCommand();
+Command ConfigCommand();
+
+}  // namespace difftop

@@ -1,0 +1,187 @@
+#pragma once
+/// The uniform task schema: every task YAML (tasks/configs/<task>.yaml) has these keys. A variant of a
+/// task is another YAML file naming the same class. Defaults live here; `difftop config --task <name>`
+/// prints the fully resolved config. docs/adding_a_task.md walks through every key.
+///
+/// The task class declares which randomization ranges and success parameters it reads (TaskSpec); the
+/// loader (tasks/registry.h) rejects unknown ones and fills in the class's defaults, so a resolved
+/// TaskConfig always holds every parameter its class uses.
+
+#include <array>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/yaml_io.h"
+#include "envs/camera.h"
+#include "envs/robot.h"
+#include "envs/shapes.h"
+#include "envs/world.h"
+#include "perception/point_cloud.h"
+
+namespace difftop {
+
+/// A prismatic joint that attaches an object to a parent object (e.g. a drawer to its cabinet).
+struct JointConfig {
+  std::string type = "prismatic";
+  std::string parent;                            // name of the parent object (static or dynamic)
+  std::array<double, 3> axis = {1.0, 0.0, 0.0};  // in the parent frame
+  double lower_m = 0.0;                          // joint range, metres from the nominal pose
+  double upper_m = 0.2;
+  double friction_n = 1.0;                       // Coulomb friction force of the slide
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("type", &type, Constraint::OneOf({"prismatic"}));
+    a->Visit("parent", &parent, Constraint::NonEmpty());
+    a->Visit("axis", &axis);
+    a->Visit("lower_m", &lower_m);
+    a->Visit("upper_m", &upper_m);
+    a->Visit("friction_n", &friction_n, Constraint::NonNegative());
+    a->Require(lower_m < upper_m, "joint: need lower_m < upper_m");
+    a->Require(Eigen::Vector3d(axis.data()).norm() > 1e-9, "joint: axis must not be zero");
+  }
+};
+
+struct ObjectConfig {
+  std::string name;
+  ShapeConfig geometry;  // keys inline: shape, size_m, radius_m, height_m, mesh, mesh_scale, parts
+  double mass_kg = 0.0;  // 0 = static
+  double friction = 0.8;
+  double rolling_friction = 0.0;
+  double spinning_friction = 0.0;
+  double restitution = 0.0;
+  double linear_damping = 0.0;
+  double angular_damping = 0.0;
+  std::array<double, 4> rgba = {0.7, 0.7, 0.7, 1.0};
+  std::string texture;
+  std::array<double, 3> position_m = {0.0, 0.0, 0.0};  // nominal pose; the task's randomization moves it
+  std::array<double, 3> rpy_rad = {0.0, 0.0, 0.0};
+  std::optional<JointConfig> joint;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("name", &name, Constraint::NonEmpty());
+    geometry.Serialize(a);
+    a->Visit("mass_kg", &mass_kg, Constraint::NonNegative());
+    a->Visit("friction", &friction, Constraint::NonNegative());
+    a->Visit("rolling_friction", &rolling_friction, Constraint::NonNegative());
+    a->Visit("spinning_friction", &spinning_friction, Constraint::NonNegative());
+    a->Visit("restitution", &restitution, Constraint::Range(0.0, 1.0));
+    a->Visit("linear_damping", &linear_damping, Constraint::Range(0.0, 1.0));
+    a->Visit("angular_damping", &angular_damping, Constraint::Range(0.0, 1.0));
+    a->Visit("rgba", &rgba, Constraint::Range(0.0, 1.0));
+    a->Visit("texture", &texture);
+    a->Visit("position_m", &position_m);
+    a->Visit("rpy_rad", &rpy_rad);
+    a->Visit("joint", &joint);
+  }
+  BodyProperties properties() const {
+    BodyProperties p;
+    p.mass_kg = mass_kg;
+    p.friction = friction;
+    p.rolling_friction = rolling_friction;
+    p.spinning_friction = spinning_friction;
+    p.restitution = restitution;
+    p.linear_damping = linear_damping;
+    p.angular_damping = angular_damping;
+    return p;
+  }
+};
+
+/// A box of values: each component uniform in [low[i], high[i]].
+struct RangeConfig {
+  std::vector<double> low;
+  std::vector<double> high;
+  SourceLocation where;
+  template <class A>
+  void Serialize(A* a) {
+    a->Location(&where);
+    a->Visit("low", &low);
+    a->Visit("high", &high);
+    bool ok = low.size() == high.size();
+    for (std::size_t i = 0; ok && i < low.size(); ++i) ok = low[i] <= high[i];
+    a->Require(ok, "need low and high of the same length with low <= high");
+  }
+};
+
+/// Episodes of one split: indices 0..episodes-1 use seeds seed_start + index.
+struct SplitConfig {
+  int episodes = 50;
+  int64_t seed_start = 0;
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("episodes", &episodes, Constraint::NonNegative());
+    a->Visit("seed_start", &seed_start, Constraint::NonNegative());
+  }
+};
+
+struct TaskConfig {
+  std::string name;           // registered name; variants have their own
+  std::string task_class;     // YAML key "class": the C++ task class (default: name)
+  std::string description;
+  int horizon_steps = 100;    // control steps per episode (a step budget, never wall-clock)
+  double control_hz = 10.0;
+  PhysicsConfig physics;      // keys inline: physics_hz, solver_iterations, gravity_mps2
+  RobotConfig robot;
+  std::vector<ObjectConfig> objects;
+  std::map<std::string, RangeConfig> randomization;  // declared by the class (TaskSpec)
+  std::map<std::string, double> success;             // declared by the class (TaskSpec)
+  std::vector<std::string> metrics;                   // metrics to report; empty = all the class offers
+  std::vector<CameraConfig> cameras;
+  std::vector<std::string> observations = {"state", "rgb", "pointcloud"};  // modes this task supports
+  PointCloudConfig pointcloud;
+  SplitConfig demos{100, 0};
+  SplitConfig eval{50, 100000};
+  std::string source_file;  // the YAML this came from (not serialized)
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("name", &name, Constraint::NonEmpty());
+    a->Visit("class", &task_class);
+    a->Visit("description", &description);
+    a->Visit("horizon_steps", &horizon_steps, Constraint::Range(1, 100000));
+    a->Visit("control_hz", &control_hz, Constraint::Range(1.0, 1000.0));
+    physics.Serialize(a);
+    a->Visit("robot", &robot);
+    a->Visit("objects", &objects);
+    a->Visit("randomization", &randomization);
+    a->Visit("success", &success);
+    a->Visit("metrics", &metrics);
+    a->Visit("cameras", &cameras, Constraint::NonEmpty());
+    a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
+    a->Visit("pointcloud", &pointcloud);
+    a->Visit("demos", &demos);
+    a->Visit("eval", &eval);
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      for (std::size_t j = 0; j < i; ++j) a->Require(objects[i].name != objects[j].name, "duplicate object name '" + objects[i].name + "'");
+      if (objects[i].joint) {
+        a->Require(FindObject(objects[i].joint->parent) != nullptr,
+                   "object '" + objects[i].name + "': joint parent '" + objects[i].joint->parent + "' is not an object");
+      }
+    }
+    for (std::size_t i = 0; i < cameras.size(); ++i) {
+      for (std::size_t j = 0; j < i; ++j) a->Require(cameras[i].name != cameras[j].name, "duplicate camera name '" + cameras[i].name + "'");
+    }
+    for (const std::string& c : pointcloud.cameras) {
+      bool found = false;
+      for (const CameraConfig& cam : cameras) found = found || cam.name == c;
+      a->Require(found, "pointcloud.cameras names '" + c + "', which is not in cameras");
+    }
+    const double substeps = physics.physics_hz / control_hz;
+    a->Require(std::abs(substeps - std::round(substeps)) < 1e-9,
+               "physics_hz must be a whole multiple of control_hz");
+    const bool disjoint = demos.seed_start + demos.episodes <= eval.seed_start ||
+                          eval.seed_start + eval.episodes <= demos.seed_start;
+    a->Require(disjoint, "demos and eval seed ranges overlap: training and evaluation seeds must be disjoint");
+  }
+  int substeps() const { return static_cast<int>(std::lround(physics.physics_hz / control_hz)); }
+  const ObjectConfig* FindObject(const std::string& object_name) const {
+    for (const ObjectConfig& o : objects) {
+      if (o.name == object_name) return &o;
+    }
+    return nullptr;
+  }
+};
+
+}  // namespace difftop

@@ -1,1 +1,0 @@
-// tasks/: task classes and the registry.
