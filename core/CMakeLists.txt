@@ -1,7 +1,9 @@
 add_library(difftop_core
+  demo_file.cc
   errors.cc
   observation.cc
   paths.cc
+  progress.cc
   rng.cc
   yaml_io.cc
 )

@@ -1,0 +1,79 @@
+#include "core/progress.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+
+namespace difftop {
+
+ProgressBar::ProgressBar(std::string label, int64_t total)
+    : label_(std::move(label)), total_(total), tty_(isatty(fileno(stderr)) != 0) {
+  start_ = last_draw_ = std::chrono::steady_clock::now();
+}
+
+ProgressBar::~ProgressBar() {
+  if (!finished_ && tty_ && done_ > 0) std::fputc('\n', stderr);
+}
+
+double ProgressBar::elapsed_s() const {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+}
+
+std::string ProgressBar::FormatDuration(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  char buf[32];
+  const long t = std::lround(s);
+  if (t < 60) {
+    std::snprintf(buf, sizeof(buf), "%lds", t);
+  } else if (t < 3600) {
+    std::snprintf(buf, sizeof(buf), "%ldm%02lds", t / 60, t % 60);
+  } else {
+    std::snprintf(buf, sizeof(buf), "%ldh%02ldm", t / 3600, (t % 3600) / 60);
+  }
+  return buf;
+}
+
+void ProgressBar::Update(int64_t done, const std::string& status) {
+  done_ = done;
+  status_ = status;
+  const auto now = std::chrono::steady_clock::now();
+  if (tty_) {
+    if (std::chrono::duration<double>(now - last_draw_).count() < 0.1 && done_ < total_) return;
+    last_draw_ = now;
+    Draw(false);
+  } else {
+    const int decile = total_ > 0 ? static_cast<int>(10 * done_ / total_) : 0;
+    if (decile != last_decile_ && done_ < total_) {
+      last_decile_ = decile;
+      Draw(false);
+    }
+  }
+}
+
+void ProgressBar::Finish(const std::string& status) {
+  if (!status.empty()) status_ = status;
+  Draw(true);
+  finished_ = true;
+}
+
+void ProgressBar::Draw(bool final_line) {
+  const double elapsed = elapsed_s();
+  const double frac = total_ > 0 ? static_cast<double>(done_) / total_ : 1.0;
+  const int width = 24;
+  const int filled = static_cast<int>(std::round(frac * width));
+  std::string bar(filled, '#');
+  bar += std::string(width - filled, '.');
+  std::string timing;
+  if (final_line) {
+    timing = "in " + FormatDuration(elapsed);
+  } else if (done_ > 0) {
+    timing = "ETA " + FormatDuration(elapsed * (total_ - done_) / done_);
+  }
+  std::fprintf(stderr, "%s%s [%s] %lld/%lld %s%s%s%s", tty_ ? "\r\033[K" : "", label_.c_str(), bar.c_str(),
+               static_cast<long long>(done_), static_cast<long long>(total_), timing.c_str(),
+               status_.empty() ? "" : "  ", status_.c_str(), (tty_ && !final_line) ? "" : "\n");
+  std::fflush(stderr);
+}
+
+}  // namespace difftop
