@@ -1,5 +1,6 @@
 add_library(difftop_tasks
   common.cc
+  demos.cc
   lift_cube.cc
   registry.cc
 )
