@@ -2,6 +2,7 @@ add_library(difftop_apps
   cli.cc
   commands.cc
   config_command.cc
+  demos_command.cc
   render_command.cc
 )
 add_library(difftop::apps ALIAS difftop_apps)

@@ -11,6 +11,9 @@ const std::vector<Command>& Commands() {
   static const std::vector<Command> commands = {
       ConfigCommand(),
       RenderCommand(),
+      DemosCommand(),
+      InspectCommand(),
+      ReplayCommand(),
   };
   return commands;
 }

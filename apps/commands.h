@@ -24,5 +24,8 @@ int Main(int argc, char** argv);
 // One function per command (apps/<command>_command.cc).
 Command RenderCommand();
 Command ConfigCommand();
+Command DemosCommand();
+Command InspectCommand();
+Command ReplayCommand();
 
 }  // namespace difftop
