@@ -3,6 +3,7 @@ add_library(difftop_core
   errors.cc
   observation.cc
   paths.cc
+  policy.cc
   progress.cc
   rng.cc
   yaml_io.cc

@@ -1,0 +1,37 @@
+#include "core/policy.h"
+
+#include <stdexcept>
+
+namespace difftop {
+
+ChunkedPolicy::ChunkedPolicy(int n_obs, int horizon, int n_action_steps)
+    : n_obs_(n_obs), horizon_(horizon), n_action_steps_(n_action_steps) {
+  if (n_obs < 1 || horizon < 1 || n_action_steps < 1 || n_action_steps > horizon) {
+    throw std::invalid_argument("ChunkedPolicy: need n_obs >= 1, horizon >= 1 and 1 <= n_action_steps <= horizon");
+  }
+}
+
+void ChunkedPolicy::Reset(uint64_t seed) {
+  history_.clear();
+  chunk_.resize(0, 0);
+  next_ = 0;
+  OnReset(seed);
+}
+
+Eigen::VectorXf ChunkedPolicy::Act(const Observation& obs) {
+  history_.push_back(obs);
+  while (static_cast<int>(history_.size()) < n_obs_) history_.push_front(history_.front());
+  while (static_cast<int>(history_.size()) > n_obs_) history_.pop_front();
+  if (chunk_.cols() == 0 || next_ >= n_action_steps_) {
+    chunk_ = PredictChunk(history_);
+    if (chunk_.rows() != action_dim() || chunk_.cols() != horizon_) {
+      throw std::logic_error(kind() + ": PredictChunk returned " + std::to_string(chunk_.rows()) + "x" +
+                             std::to_string(chunk_.cols()) + ", expected " + std::to_string(action_dim()) + "x" +
+                             std::to_string(horizon_));
+    }
+    next_ = 0;
+  }
+  return chunk_.col(next_++).cwiseMax(-1.0f).cwiseMin(1.0f);
+}
+
+}  // namespace difftop
