@@ -196,8 +196,10 @@ void main() {
 }
 )";
 
-// llvmpipe keeps a program linked before the context's first draw call on a slow path (~7x slower,
-// toolchain.md): the constructor draws once with this throwaway program before linking the real one.
+// toolchain.md reports that on llvmpipe a program linked before the context's first draw call stays ~7x
+// slower, so the constructor draws once with this throwaway program before linking the real one. (With
+// Mesa 22.3.6 on this project's machine, bench/render_bench.cc shows no difference either way; the draw
+// costs well under a millisecond once per Renderer.)
 const char kWarmUpVertexShader[] = R"(#version 330 core
 void main() { gl_Position = vec4(float(gl_VertexID % 2), float(gl_VertexID / 2), 0.0, 1.0); }
 )";
@@ -647,7 +649,8 @@ void GlRenderer::Render(const Intrinsics& K, const Eigen::Isometry3d& X_WC, cons
   glBindVertexArray(0);
 
   // Read-back straight into the output vectors (resize() is a no-op when the size is unchanged). Colour
-  // comes back as RGBA, the renderbuffer's own layout (no conversion in the driver), then loses alpha.
+  // comes back as RGBA, the renderbuffer's own layout, then loses alpha here. On llvmpipe, GL_RGB
+  // measured as fast (within noise) and GL_BGRA slower (a swizzle: +40% per frame at 128x128).
   if (settings.rgb) {
     glReadBuffer(GL_COLOR_ATTACHMENT0);
     glReadPixels(0, 0, K.width, K.height, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
