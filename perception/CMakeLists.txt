@@ -1,5 +1,7 @@
 add_library(difftop_perception
-  perception.cc
+  analytic_scene.cc
+  farthest_point_sampling.cc
+  point_cloud.cc
 )
 add_library(difftop::perception ALIAS difftop_perception)
 target_link_libraries(difftop_perception PUBLIC difftop::core PRIVATE ${PCL_LIBRARIES} ${OpenCV_LIBS})

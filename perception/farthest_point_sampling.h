@@ -1,0 +1,66 @@
+#pragma once
+/// Farthest-point sampling (FPS): picks a subset of points that covers a cloud evenly, the standard
+/// down-sampling step in front of point-cloud encoders (PointNet and friends).
+///
+///   difftop::FpsWorkspace ws;
+///   std::vector<int> idx;
+///   difftop::FarthestPointSample(cloud, 1024, &ws, &idx);   // cloud: 3 x n, idx: exactly 1024 indices
+///
+/// Algorithm (deterministic, no randomness):
+///  - The first sample is the point farthest from the centroid of the cloud (or `start_index` when given).
+///  - Each next sample is the point whose distance to the samples chosen so far is largest. Distances are
+///    squared Euclidean distances in float; ties are broken by the lowest column index. A point is never
+///    chosen twice while unchosen points remain, even when points coincide.
+///  - When the cloud has fewer than `num_samples` points (n < num_samples), all n points are ordered by
+///    FPS and then repeated cyclically: indices[j] = indices[j % n]. With n == 0 the result is empty.
+/// The output therefore always has exactly num_samples entries (for n > 0), and its first k entries are
+/// the FPS sample of size k.
+///
+/// Implementation and speed: our own loop over structure-of-arrays float buffers with a running
+/// minimum distance per point, written as 16 independent lanes so that the compiler vectorizes it
+/// (AVX-512 with -O3 -march=native). Cost O(n * num_samples). PCL 1.13 has pcl::FarthestPointSampling;
+/// we measured it (bench/pointcloud_bench.cc, pointcloud/fps_*) and keep ours because PCL's is
+///  (a) seeded from std::random_device unless setSeed() is called and picks its start point with
+///      std::uniform_int_distribution, whose output is implementation-defined (style.md forbids both),
+///  (b) not exact-N: it throws when num_samples > n and returns the input order, not an FPS order,
+///      when num_samples == n, and
+///  (c) about 12-15x slower: on one core (Debian 12, g++ 12, AMD EPYC, -O3 -march=native), 7000 -> 1024
+///      points takes 2.9 ms with PCL and 0.21 ms with ours; 2000 -> 1024 takes 0.86 ms vs 0.06 ms.
+/// PclFarthestPointSample() wraps PCL's version for that comparison and for cross-checking in tests.
+///
+/// Thread-safety: the functions are reentrant; a workspace must not be shared between threads.
+
+#include <Eigen/Core>
+#include <vector>
+
+namespace difftop {
+
+/// Scratch for FarthestPointSample: grows to the largest cloud seen and is then reused, so repeated
+/// calls at the same size do not allocate.
+struct FpsWorkspace {
+  std::vector<float> x, y, z;  // coordinates, padded to a multiple of the lane count
+  std::vector<float> min_d2;   // running squared distance to the chosen set; -1 once chosen or padding
+};
+
+/// Start from the point farthest from the centroid (lowest index on ties).
+inline constexpr int kFpsStartFarthestFromCentroid = -1;
+
+/// Farthest-point sampling of the columns of `points` (3 x n, any unit, any frame). Writes exactly
+/// `num_samples` column indices into *indices (fewer only when n == 0: then *indices is empty), following
+/// the rules in the file comment. `start_index` is kFpsStartFarthestFromCentroid or a column in [0, n).
+/// Throws std::invalid_argument when num_samples < 0 or start_index is out of range.
+void FarthestPointSample(const Eigen::Ref<const Eigen::Matrix3Xf, 0, Eigen::OuterStride<>>& points,
+                         int num_samples, FpsWorkspace* ws, std::vector<int>* indices,
+                         int start_index = kFpsStartFarthestFromCentroid);
+
+/// Convenience form with a temporary workspace.
+std::vector<int> FarthestPointSample(const Eigen::Matrix3Xf& points, int num_samples,
+                                     int start_index = kFpsStartFarthestFromCentroid);
+
+/// PCL's pcl::FarthestPointSampling<pcl::PointXYZ> with a fixed seed, for benchmarks and cross-checks
+/// only: requires 0 < num_samples < n (PCL throws or returns the input order otherwise; here that is a
+/// std::invalid_argument). Its start point is drawn by std::mt19937(seed) with
+/// std::uniform_int_distribution, so it is reproducible on one standard library only.
+std::vector<int> PclFarthestPointSample(const Eigen::Matrix3Xf& points, int num_samples, unsigned int seed);
+
+}  // namespace difftop

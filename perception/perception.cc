@@ -1,1 +1,0 @@
-// perception/: image preprocessing, point clouds, encoders.
