@@ -1,13 +1,11 @@
 #include "perception/farthest_point_sampling.h"
 
-#include <pcl/filters/farthest_point_sampling.h>
-#include <pcl/point_cloud.h>
-#include <pcl/point_types.h>
-
 #include <algorithm>
 #include <limits>
 #include <stdexcept>
 #include <string>
+
+#include "perception/pcl_bridge.h"
 
 namespace difftop {
 namespace {
@@ -134,16 +132,8 @@ std::vector<int> PclFarthestPointSample(const Eigen::Matrix3Xf& points, int num_
     throw std::invalid_argument("PclFarthestPointSample: num_samples = " + std::to_string(num_samples) +
                                 ", expected 0 < num_samples < " + std::to_string(n));
   }
-  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-  cloud->resize(n);
-  for (int i = 0; i < n; ++i) (*cloud)[i] = pcl::PointXYZ(points(0, i), points(1, i), points(2, i));
-  pcl::FarthestPointSampling<pcl::PointXYZ> fps;
-  fps.setInputCloud(cloud);
-  fps.setSample(static_cast<std::size_t>(num_samples));
-  fps.setSeed(seed);
-  pcl::Indices out;
-  fps.filter(out);
-  return std::vector<int>(out.begin(), out.end());
+  return pcl_bridge::FarthestPointSampling(std::vector<float>(points.data(), points.data() + points.size()),
+                                           num_samples, seed);
 }
 
 }  // namespace difftop

@@ -1,65 +1,28 @@
 #include "perception/point_cloud.h"
 
-#include <pcl/PCLPointCloud2.h>
-#include <pcl/conversions.h>
-#include <pcl/exceptions.h>
-#include <pcl/filters/voxel_grid.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/point_cloud.h>
-#include <pcl/point_types.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <filesystem>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
-#include <type_traits>
 
 #include "core/errors.h"
 #include "perception/farthest_point_sampling.h"
+#include "perception/pcl_bridge.h"
 
 namespace difftop {
 
 using yaml_internal::FormatDouble;
 
 struct PointCloudWorkspace::Impl {
-  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz_fused{new pcl::PointCloud<pcl::PointXYZ>};
-  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz_voxels{new pcl::PointCloud<pcl::PointXYZ>};
-  pcl::PointCloud<pcl::PointXYZRGB>::Ptr rgb_fused{new pcl::PointCloud<pcl::PointXYZRGB>};
-  pcl::PointCloud<pcl::PointXYZRGB>::Ptr rgb_voxels{new pcl::PointCloud<pcl::PointXYZRGB>};
-  pcl::VoxelGrid<pcl::PointXYZ> xyz_grid;
-  pcl::VoxelGrid<pcl::PointXYZRGB> rgb_grid;
   std::vector<const CameraImage*> selected;
-  std::vector<float> ray_x;  // (u + 0.5 - cx) / fx for each column of the current camera
+  std::vector<float> ray_x;   // (u + 0.5 - cx) / fx for each column of the current camera
+  std::vector<float> fused;   // points after steps 1-3, `stride` floats each (x, y, z[, r, g, b as 0..255])
+  std::vector<float> voxels;  // after step 4, same layout
+  pcl_bridge::VoxelGridStatePtr grid;  // created on first use
   FpsWorkspace fps;
   std::vector<int> indices;
-
-  template <class PointT>
-  typename pcl::PointCloud<PointT>::Ptr& fused() {
-    if constexpr (std::is_same_v<PointT, pcl::PointXYZ>) {
-      return xyz_fused;
-    } else {
-      return rgb_fused;
-    }
-  }
-  template <class PointT>
-  typename pcl::PointCloud<PointT>::Ptr& voxels() {
-    if constexpr (std::is_same_v<PointT, pcl::PointXYZ>) {
-      return xyz_voxels;
-    } else {
-      return rgb_voxels;
-    }
-  }
-  template <class PointT>
-  pcl::VoxelGrid<PointT>& grid() {
-    if constexpr (std::is_same_v<PointT, pcl::PointXYZ>) {
-      return xyz_grid;
-    } else {
-      return rgb_grid;
-    }
-  }
 };
 
 PointCloudWorkspace::PointCloudWorkspace() = default;
@@ -144,12 +107,14 @@ void SelectCameras(const std::vector<CameraImage>& views, const PointCloudConfig
   for (const CameraImage* view : *selected) CheckImage(*view, config.color, "ProcessPointCloud");
 }
 
-template <class PointT>
 void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointCloudWorkspace::Impl* w,
          PointCloudResult* result) {
-  constexpr bool kColor = std::is_same_v<PointT, pcl::PointXYZRGB>;
-  pcl::PointCloud<PointT>& fused = *w->fused<PointT>();
-  fused.clear();
+  const bool color = config.color;
+  const int stride = color ? 6 : 3;
+  std::size_t max_points = 0;
+  for (const CameraImage* view : w->selected) max_points += view->depth_m.size();
+  w->fused.resize(stride * max_points);  // no reallocation once the buffer has reached this size
+  float* out = w->fused.data();
   const float lo_x = static_cast<float>(config.crop_min_m[0]), hi_x = static_cast<float>(config.crop_max_m[0]);
   const float lo_y = static_cast<float>(config.crop_min_m[1]), hi_y = static_cast<float>(config.crop_max_m[1]);
   const float lo_z = static_cast<float>(config.crop_min_m[2]), hi_z = static_cast<float>(config.crop_max_m[2]);
@@ -163,46 +128,42 @@ void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointClo
                                            z <= hi_z)) {
                                return;
                              }
-                             PointT p;
-                             p.x = x;
-                             p.y = y;
-                             p.z = z;
-                             if constexpr (kColor) {
-                               p.r = rgb[3 * pixel + 0];
-                               p.g = rgb[3 * pixel + 1];
-                               p.b = rgb[3 * pixel + 2];
-                               p.a = 255;
+                             out[0] = x;
+                             out[1] = y;
+                             out[2] = z;
+                             if (color) {
+                               out[3] = rgb[3 * pixel + 0];
+                               out[4] = rgb[3 * pixel + 1];
+                               out[5] = rgb[3 * pixel + 2];
                              }
-                             fused.push_back(p);
+                             out += stride;
                            });
   }
-  fused.is_dense = true;  // every point is finite
+  const int num_cropped = static_cast<int>((out - w->fused.data()) / stride);
+  w->fused.resize(static_cast<std::size_t>(stride) * num_cropped);
   result->num_raw = num_raw;
-  result->num_cropped = static_cast<int>(fused.size());
+  result->num_cropped = num_cropped;
   const int rows = config.num_rows();
-  if (fused.empty()) {
+  if (num_cropped == 0) {
     result->num_voxels = 0;
     result->empty = true;
     result->points.setZero(rows, config.num_points);
     return;
   }
 
-  const pcl::PointCloud<PointT>* cloud = &fused;
+  const std::vector<float>* cloud = &w->fused;
   if (config.voxel_size_m > 0.0) {
-    pcl::VoxelGrid<PointT>& grid = w->grid<PointT>();
-    const float leaf = static_cast<float>(config.voxel_size_m);
-    grid.setLeafSize(leaf, leaf, leaf);
-    grid.setInputCloud(w->fused<PointT>());
-    grid.filter(*w->voxels<PointT>());
-    cloud = w->voxels<PointT>().get();
+    if (!w->grid) w->grid = pcl_bridge::NewVoxelGridState();
+    pcl_bridge::VoxelGridFilter(w->fused, stride, static_cast<float>(config.voxel_size_m), w->grid.get(),
+                                &w->voxels);
+    cloud = &w->voxels;
   }
-  const int n = static_cast<int>(cloud->size());
+  const int n = static_cast<int>(cloud->size() / stride);
   result->num_voxels = n;
 
   if (config.num_points > 0) {
-    // PCL points store x, y, z as their first three floats, sizeof(PointT) / 4 floats apart.
-    const Eigen::Map<const Eigen::Matrix3Xf, 0, Eigen::OuterStride<>> xyz(
-        (*cloud)[0].data, 3, n, Eigen::OuterStride<>(sizeof(PointT) / sizeof(float)));
+    const Eigen::Map<const Eigen::Matrix3Xf, 0, Eigen::OuterStride<>> xyz(cloud->data(), 3, n,
+                                                                          Eigen::OuterStride<>(stride));
     FarthestPointSample(xyz, config.num_points, &w->fps, &w->indices);
   } else {
     w->indices.resize(n);
@@ -212,16 +173,15 @@ void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointClo
   const int cols = static_cast<int>(w->indices.size());
   result->points.resize(rows, cols);
   for (int j = 0; j < cols; ++j) {
-    const PointT& p = (*cloud)[w->indices[j]];
-    float* out = result->points.col(j).data();
-    out[0] = p.x;
-    out[1] = p.y;
-    out[2] = p.z;
-    if constexpr (kColor) {
-      constexpr float kScale = 1.0f / 255.0f;
-      out[3] = p.r * kScale;
-      out[4] = p.g * kScale;
-      out[5] = p.b * kScale;
+    const float* p = cloud->data() + static_cast<std::size_t>(stride) * w->indices[j];
+    float* q = result->points.col(j).data();
+    q[0] = p[0];
+    q[1] = p[1];
+    q[2] = p[2];
+    if (color) {
+      q[3] = p[3] / 255.0f;
+      q[4] = p[4] / 255.0f;
+      q[5] = p[5] / 255.0f;
     }
   }
   result->empty = false;
@@ -298,11 +258,7 @@ void ProcessPointCloud(const std::vector<CameraImage>& views, const Eigen::Isome
   if (!ws->impl_) ws->impl_ = std::make_unique<PointCloudWorkspace::Impl>();
   PointCloudWorkspace::Impl* w = ws->impl_.get();
   SelectCameras(views, config, &w->selected);
-  if (config.color) {
-    Run<pcl::PointXYZRGB>(X_FW, config, w, result);
-  } else {
-    Run<pcl::PointXYZ>(X_FW, config, w, result);
-  }
+  Run(X_FW, config, w, result);
 }
 
 PointCloudResult ProcessPointCloud(const std::vector<CameraImage>& views, const Eigen::Isometry3d& X_FW,
@@ -313,79 +269,26 @@ PointCloudResult ProcessPointCloud(const std::vector<CameraImage>& views, const 
 }
 
 void SavePcd(const std::string& path, const Eigen::MatrixXf& points) {
-  if (points.rows() != 3 && points.rows() != 6) {
-    throw std::invalid_argument("SavePcd: points has " + std::to_string(points.rows()) +
+  const int rows = static_cast<int>(points.rows());
+  if (rows != 3 && rows != 6) {
+    throw std::invalid_argument("SavePcd: points has " + std::to_string(rows) +
                                 " rows, expected 3 (x, y, z) or 6 (x, y, z, r, g, b)");
   }
-  const int n = static_cast<int>(points.cols());
-  const auto to_byte = [](float c) {
-    return static_cast<uint8_t>(std::lround(std::clamp(c, 0.0f, 1.0f) * 255.0f));
-  };
-  int status = 0;
-  try {
-    if (points.rows() == 3) {
-      pcl::PointCloud<pcl::PointXYZ> cloud;
-      cloud.resize(n);
-      for (int i = 0; i < n; ++i) cloud[i] = pcl::PointXYZ(points(0, i), points(1, i), points(2, i));
-      cloud.is_dense = points.allFinite();
-      status = pcl::io::savePCDFileBinary(path, cloud);
-    } else {
-      pcl::PointCloud<pcl::PointXYZRGB> cloud;
-      cloud.resize(n);
-      for (int i = 0; i < n; ++i) {
-        pcl::PointXYZRGB& p = cloud[i];
-        p.x = points(0, i);
-        p.y = points(1, i);
-        p.z = points(2, i);
-        p.r = to_byte(points(3, i));
-        p.g = to_byte(points(4, i));
-        p.b = to_byte(points(5, i));
-        p.a = 255;
-      }
-      cloud.is_dense = points.topRows(3).allFinite();
-      status = pcl::io::savePCDFileBinary(path, cloud);
+  std::vector<float> data(points.data(), points.data() + points.size());  // column-major: one point per column
+  if (rows == 6) {
+    for (Eigen::Index j = 0; j < points.cols(); ++j) {
+      for (int c = 3; c < 6; ++c) data[6 * j + c] = std::round(std::clamp(points(c, j), 0.0f, 1.0f) * 255.0f);
     }
-  } catch (const pcl::PCLException& e) {
-    throw DataError({path, 0, 0}, std::string("cannot write PCD file: ") + e.what());
   }
-  if (status != 0) throw DataError({path, 0, 0}, "cannot write PCD file (PCL status " + std::to_string(status) + ")");
+  pcl_bridge::SavePcdBinary(path, data, rows);
 }
 
 Eigen::MatrixXf LoadPcd(const std::string& path) {
-  if (!std::filesystem::is_regular_file(path)) throw DataError({path, 0, 0}, "PCD file not found");
-  pcl::PCLPointCloud2 blob;
-  int status = 0;
-  try {
-    status = pcl::io::loadPCDFile(path, blob);
-  } catch (const pcl::PCLException& e) {
-    throw DataError({path, 0, 0}, std::string("not a readable PCD file: ") + e.what());
-  }
-  if (status != 0) throw DataError({path, 0, 0}, "not a readable PCD file (PCL status " + std::to_string(status) + ")");
-  bool has_x = false, has_y = false, has_z = false, has_rgb = false;
-  for (const pcl::PCLPointField& f : blob.fields) {
-    has_x = has_x || f.name == "x";
-    has_y = has_y || f.name == "y";
-    has_z = has_z || f.name == "z";
-    has_rgb = has_rgb || f.name == "rgb" || f.name == "rgba";
-  }
-  if (!(has_x && has_y && has_z)) throw DataError({path, 0, 0}, "PCD file has no x, y, z fields");
-  Eigen::MatrixXf points;
-  if (has_rgb) {
-    pcl::PointCloud<pcl::PointXYZRGB> cloud;
-    pcl::fromPCLPointCloud2(blob, cloud);
-    points.resize(6, static_cast<Eigen::Index>(cloud.size()));
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      const pcl::PointXYZRGB& p = cloud[i];
-      points.col(static_cast<Eigen::Index>(i)) << p.x, p.y, p.z, p.r / 255.0f, p.g / 255.0f, p.b / 255.0f;
-    }
-  } else {
-    pcl::PointCloud<pcl::PointXYZ> cloud;
-    pcl::fromPCLPointCloud2(blob, cloud);
-    points.resize(3, static_cast<Eigen::Index>(cloud.size()));
-    for (std::size_t i = 0; i < cloud.size(); ++i) {
-      points.col(static_cast<Eigen::Index>(i)) << cloud[i].x, cloud[i].y, cloud[i].z;
-    }
-  }
+  std::vector<float> data;
+  const int stride = pcl_bridge::LoadPcd(path, &data);
+  const Eigen::Index n = static_cast<Eigen::Index>(data.size() / stride);
+  Eigen::MatrixXf points = Eigen::Map<const Eigen::MatrixXf>(data.data(), stride, n);
+  if (stride == 6) points.bottomRows(3) /= 255.0f;
   return points;
 }
 

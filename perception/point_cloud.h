@@ -19,7 +19,8 @@
 ///  4. Voxel grid (when voxel_size_m > 0), with pcl::VoxelGrid: the grid is aligned with F (voxel
 ///     (i, j, k) covers [i, i + 1) * voxel_size_m along x, etc.), and each occupied voxel yields one point,
 ///     the centroid of the points in it (its colour is the mean colour, truncated to 8 bits). So no two
-///     output points lie in the same voxel, but neighbours can be closer than voxel_size_m.
+///     output points come from the same voxel (a centroid of points on a voxel face can round onto the
+///     face), but neighbours can be closer than voxel_size_m.
 ///     Why not pcl::ApproximateVoxelGrid: it keeps a fixed 512-entry hash of voxels and flushes a voxel
 ///     whenever another one collides with it, so one voxel can emit several points and its outputs are
 ///     partial centroids; VoxelGrid is exact, and its sort costs ~0.1 ms on an 84x84 image (measured:
