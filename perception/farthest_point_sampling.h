@@ -31,15 +31,26 @@
 /// Thread-safety: the functions are reentrant; a workspace must not be shared between threads.
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <vector>
 
 namespace difftop {
 
-/// Scratch for FarthestPointSample: grows to the largest cloud seen and is then reused, so repeated
-/// calls at the same size do not allocate.
+/// Scratch for FarthestPointSample (its layout is internal): grows to the largest cloud seen and is then
+/// reused, so repeated calls at the same size do not allocate.
 struct FpsWorkspace {
-  std::vector<float> x, y, z;  // coordinates, padded to a multiple of the lane count
-  std::vector<float> min_d2;   // running squared distance to the chosen set; -1 once chosen or padding
+  // Points regrouped by block (the occupied cells of a uniform grid), each block padded to a multiple of
+  // the lane count.
+  std::vector<float> x, y, z;
+  std::vector<float> min_d2;  // running squared distance to the chosen set; -1 once chosen, and for padding
+  std::vector<int> original;  // column of each slot (-1: padding)
+  std::vector<int> slot_of;   // slot of each column
+  std::vector<int> cell, cell_start, cell_fill, order;  // counting sort by grid cell
+  // Per block: slots [begin, end), bounding box, largest running distance, best candidate, update flag.
+  std::vector<int> block_begin, block_end;
+  std::vector<float> block_lo_x, block_lo_y, block_lo_z, block_hi_x, block_hi_y, block_hi_z, block_max;
+  std::vector<uint64_t> block_key;
+  std::vector<uint8_t> block_update;
 };
 
 /// Start from the point farthest from the centroid (lowest index on ties).
@@ -48,7 +59,8 @@ inline constexpr int kFpsStartFarthestFromCentroid = -1;
 /// Farthest-point sampling of the columns of `points` (3 x n, any unit, any frame). Writes exactly
 /// `num_samples` column indices into *indices (fewer only when n == 0: then *indices is empty), following
 /// the rules in the file comment. `start_index` is kFpsStartFarthestFromCentroid or a column in [0, n).
-/// Throws std::invalid_argument when num_samples < 0 or start_index is out of range.
+/// Throws std::invalid_argument when num_samples < 0, start_index is out of range or a coordinate is not
+/// finite.
 void FarthestPointSample(const Eigen::Ref<const Eigen::Matrix3Xf, 0, Eigen::OuterStride<>>& points,
                          int num_samples, FpsWorkspace* ws, std::vector<int>* indices,
                          int start_index = kFpsStartFarthestFromCentroid);

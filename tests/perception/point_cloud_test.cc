@@ -328,6 +328,24 @@ TEST(FarthestPointSample, StartsFarthestFromTheCentroidAndFollowsTheReference) {
   EXPECT_EQ(FarthestPointSample(p, 300, 42), ReferenceFps(p, 300, 42));
 }
 
+TEST(FarthestPointSample, MatchesTheReferenceOnDepthCloudsAndDegenerateShapes) {
+  // A depth image: surfaces, dense regions (blocks cut into runs), the camera-facing box.
+  const Eigen::Matrix3Xf scene = DepthToPoints(ObliqueView(TestScene()));
+  ASSERT_GT(scene.cols(), 10000);
+  const std::vector<int> idx = FarthestPointSample(scene, 400);
+  EXPECT_EQ(idx, ReferenceFps(scene, 400, idx[0]));
+  // Points on a line (two zero extents), and a tight cluster plus one far point.
+  Eigen::Matrix3Xf line = Eigen::Matrix3Xf::Zero(3, 500);
+  for (int i = 0; i < 500; ++i) line(0, i) = 0.001f * static_cast<float>((i * 7) % 500);
+  EXPECT_EQ(FarthestPointSample(line, 100, 3), ReferenceFps(line, 100, 3));
+  Eigen::Matrix3Xf cluster = 1e-6f * RandomPoints(300, 12);
+  cluster.col(150) << 100.0f, -50.0f, 3.0f;
+  const std::vector<int> c = FarthestPointSample(cluster, 50);
+  EXPECT_EQ(c[0], 150);
+  EXPECT_EQ(c, ReferenceFps(cluster, 50, 150));
+  EXPECT_EQ(FarthestPointSample(Eigen::Matrix3Xf::Zero(3, 1), 3), (std::vector<int>{0, 0, 0}));
+}
+
 TEST(FarthestPointSample, BreaksTiesByLowestIndex) {
   // An integer grid: squared distances are exact small integers, so ties are everywhere.
   Eigen::Matrix3Xf p(3, 7 * 5 * 3);
@@ -380,6 +398,9 @@ TEST(FarthestPointSample, RejectsBadArguments) {
     EXPECT_THAT(e.what(), HasSubstr("num_samples = -1, expected >= 0"));
   }
   EXPECT_THROW(FarthestPointSample(p, 4, 10), std::invalid_argument);
+  Eigen::Matrix3Xf bad = p;
+  bad(1, 3) = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(FarthestPointSample(bad, 4), std::invalid_argument);
 }
 
 // --- Crop, voxel grid, colour, fusion ----------------------------------------------------------------
