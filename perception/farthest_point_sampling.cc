@@ -86,28 +86,36 @@ void Load(const PointsRef& points, FpsWorkspace* ws) {
   double edge = e[0] * e[1] > 0.0 ? std::sqrt(e[0] * e[1] * kBlockTarget / n) : e[0] * kBlockTarget / n;
   int cells[3] = {1, 1, 1};
   std::int64_t total = 1;
-  for (int pass = 0; pass < 2; ++pass) {
-    total = 1;
-    for (int a = 0; a < 3; ++a) {
-      cells[a] = edge > 0.0 ? static_cast<int>(std::min(1024.0, std::floor(extent[a] / edge) + 1.0)) : 1;
-      total *= cells[a];
+  // Bin the points; if the occupied cells hold far fewer than kBlockTarget points on average (a volume
+  // rather than a surface), enlarge the cells and bin again (at most twice).
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    for (int pass = 0; pass < 2; ++pass) {
+      total = 1;
+      for (int a = 0; a < 3; ++a) {
+        cells[a] = edge > 0.0 ? static_cast<int>(std::min(1024.0, std::floor(extent[a] / edge) + 1.0)) : 1;
+        total *= cells[a];
+      }
+      if (total <= 4 * static_cast<std::int64_t>(n)) break;
+      edge *= std::cbrt(static_cast<double>(total) / (4.0 * n)) * 1.01;  // at most ~4 cells per point
     }
-    if (total <= 4 * static_cast<std::int64_t>(n)) break;
-    edge *= std::cbrt(static_cast<double>(total) / (4.0 * n)) * 1.01;  // at most ~4 cells per point
-  }
-  const float inv_edge = edge > 0.0 ? static_cast<float>(1.0 / edge) : 0.0f;
-  ws->cell.resize(n);
-  for (int i = 0; i < n; ++i) {
-    int c = 0;
-    for (int a = 2; a >= 0; --a) {
-      const float t = (points(a, i) - lo[a]) * inv_edge;  // >= 0; clamped before the cast
-      const int k = t < static_cast<float>(cells[a] - 1) ? static_cast<int>(t) : cells[a] - 1;
-      c = c * cells[a] + k;
+    const float inv_edge = edge > 0.0 ? static_cast<float>(1.0 / edge) : 0.0f;
+    ws->cell.resize(n);
+    for (int i = 0; i < n; ++i) {
+      int c = 0;
+      for (int a = 2; a >= 0; --a) {
+        const float t = (points(a, i) - lo[a]) * inv_edge;  // >= 0; clamped before the cast
+        const int k = t < static_cast<float>(cells[a] - 1) ? static_cast<int>(t) : cells[a] - 1;
+        c = c * cells[a] + k;
+      }
+      ws->cell[i] = c;
     }
-    ws->cell[i] = c;
+    ws->cell_start.assign(total + 1, 0);
+    std::int64_t occupied = 0;
+    for (int i = 0; i < n; ++i) occupied += ws->cell_start[ws->cell[i] + 1]++ == 0;
+    const double mean = static_cast<double>(n) / static_cast<double>(occupied);
+    if (mean >= 0.5 * kBlockTarget || total == 1 || attempt == 2) break;
+    edge *= std::sqrt(kBlockTarget / mean);
   }
-  ws->cell_start.assign(total + 1, 0);
-  for (int i = 0; i < n; ++i) ++ws->cell_start[ws->cell[i] + 1];
   for (std::int64_t c = 0; c < total; ++c) ws->cell_start[c + 1] += ws->cell_start[c];
   ws->order.resize(n);
   ws->cell_fill.assign(ws->cell_start.begin(), ws->cell_start.end() - 1);
