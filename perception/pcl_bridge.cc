@@ -115,6 +115,9 @@ void Save(const std::string& path, const std::vector<float>& points, pcl::PointC
 void VoxelGridFilter(const std::vector<float>& points, int stride, float leaf_m, VoxelGridState* state,
                      std::vector<float>* out) {
   if (stride == 3) {
+    // x, y, z are all a PointXYZ holds: PCL's xyz-only centroid path gives the same points, faster than
+    // its generic all-fields path.
+    state->xyz_grid.setDownsampleAllData(false);
     RunGrid<pcl::PointXYZ>(points, leaf_m, state->xyz_in, &state->xyz_out, &state->xyz_grid, out);
   } else {
     RunGrid<pcl::PointXYZRGB>(points, leaf_m, state->rgb_in, &state->rgb_out, &state->rgb_grid, out);
