@@ -22,7 +22,7 @@ Command DemosCommand() {
       {"episodes", "<n>", "number of rollouts", "the task's demos.episodes"},
       {"obs", "<modes>", "comma-separated observation modes to store: state, rgb, pointcloud", "state"},
       {"out", "<file.h5>", "output file (overwritten)", "", true},
-      {"keep-failed", "", "keep unsuccessful rollouts too"},
+      {"keep-failed", "", "keep unsuccessful rollouts too", ""},
   };
   c.run = [](const ParsedArgs& args) {
     const TaskConfig config = LoadTaskConfig(args.get("task"));
@@ -94,7 +94,7 @@ Command ReplayCommand() {
   c.spec.positionals = {"file.h5"};
   c.spec.options = {
       {"demo", "<k>", "demonstration index", "0"},
-      {"video", "<file.mp4>", "also write a video of the replay"},
+      {"video", "<file.mp4>", "also write a video of the replay", ""},
       {"camera", "<name>", "camera for the video", "the task's first camera"},
   };
   c.run = [](const ParsedArgs& args) {

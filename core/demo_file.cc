@@ -158,7 +158,7 @@ DemoFileInfo ReadDemoFileInfo(const std::string& path) {
     info.episodes.push_back({static_cast<uint64_t>(g.GetIntAttribute("seed")), g.GetIntAttribute("success") != 0,
                              g.GetIntAttribute("num_samples"), g.GetStringAttribute("mode")});
     if (k == 0) {
-      for (const std::string& d : {"actions", "states", "rewards", "dones"}) info.datasets[d] = g.Info(d);
+      for (const char* d : {"actions", "states", "rewards", "dones"}) info.datasets[d] = g.Info(d);
       for (const std::string& key : info.obs_keys) info.datasets["obs/" + key] = g.Info("obs/" + key);
     }
   }

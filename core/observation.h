@@ -21,6 +21,12 @@ struct Intrinsics {
   static Intrinsics FromFov(int width, int height, double fov_deg);
 };
 
+/// The pose X_WC of a camera at p_WEye looking at p_WTarget, in OpenCV camera axes (z forward, x right,
+/// y down), with up_W pointing up in the image (the image's y axis is the projection of -up_W).
+/// Throws std::invalid_argument if the eye is at the target or the view direction is parallel to up_W.
+Eigen::Isometry3d LookAt(const Eigen::Vector3d& p_WEye, const Eigen::Vector3d& p_WTarget,
+                         const Eigen::Vector3d& up_W = Eigen::Vector3d::UnitZ());
+
 /// One rendered camera view. Images are row-major, row 0 at the top.
 struct CameraImage {
   std::string name;

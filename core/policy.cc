@@ -1,5 +1,6 @@
 #include "core/policy.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace difftop {
@@ -31,7 +32,9 @@ Eigen::VectorXf ChunkedPolicy::Act(const Observation& obs) {
     }
     next_ = 0;
   }
-  return chunk_.col(next_++).cwiseMax(-1.0f).cwiseMin(1.0f);
+  Eigen::VectorXf a = chunk_.col(next_++);
+  for (Eigen::Index i = 0; i < a.size(); ++i) a[i] = std::clamp(a[i], -1.0f, 1.0f);
+  return a;
 }
 
 }  // namespace difftop

@@ -54,7 +54,4 @@ struct CameraConfig {
 /// Camera pose X_WC (OpenCV axes: x right, y down, z forward) given the TCP pose X_WG.
 Eigen::Isometry3d CameraPose(const CameraConfig& camera, const Eigen::Isometry3d& X_WG);
 
-/// A look-at pose: camera at p looking at q, with `up` projecting to image-up (OpenCV axes).
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& p, const Eigen::Vector3d& q, const Eigen::Vector3d& up);
-
 }  // namespace difftop

@@ -7,26 +7,22 @@ namespace {
 
 constexpr int kCylinderSegments = 48;
 
-Eigen::Isometry3f PartPose(const ShapePart& part) {
-  Eigen::Isometry3f X = Eigen::Isometry3f::Identity();
-  X.translation() = Eigen::Vector3f(part.position_m[0], part.position_m[1], part.position_m[2]);
-  X.linear() = (Eigen::AngleAxisf(part.rpy_rad[2], Eigen::Vector3f::UnitZ()) *
-                Eigen::AngleAxisf(part.rpy_rad[1], Eigen::Vector3f::UnitY()) *
-                Eigen::AngleAxisf(part.rpy_rad[0], Eigen::Vector3f::UnitX()))
+Eigen::Isometry3d PartPose(const ShapePart& part) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.translation() = Eigen::Vector3d(part.position_m[0], part.position_m[1], part.position_m[2]);
+  X.linear() = (Eigen::AngleAxisd(part.rpy_rad[2], Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(part.rpy_rad[1], Eigen::Vector3d::UnitY()) *
+                Eigen::AngleAxisd(part.rpy_rad[0], Eigen::Vector3d::UnitX()))
                    .toRotationMatrix();
   return X;
 }
 
 TriangleMesh Primitive(const std::string& shape, const std::array<double, 3>& size_m, double radius_m,
                        double height_m) {
-  if (shape == "box") {
-    return MakeBox(Eigen::Vector3f(0.5f * size_m[0], 0.5f * size_m[1], 0.5f * size_m[2]));
-  }
-  if (shape == "sphere") return MakeSphere(static_cast<float>(radius_m));
-  if (shape == "cylinder") {
-    return MakeCylinderZ(static_cast<float>(radius_m), static_cast<float>(0.5 * height_m), kCylinderSegments);
-  }
-  return MakeCapsuleZ(static_cast<float>(radius_m), static_cast<float>(0.5 * height_m));
+  if (shape == "box") return MakeBox(0.5 * Eigen::Vector3d(size_m[0], size_m[1], size_m[2]));
+  if (shape == "sphere") return MakeSphere(radius_m);
+  if (shape == "cylinder") return MakeCylinderZ(radius_m, 0.5 * height_m, kCylinderSegments);
+  return MakeCapsuleZ(radius_m, 0.5 * height_m);
 }
 
 }  // namespace
@@ -40,8 +36,7 @@ TriangleMesh MeshForShape(const ShapeConfig& shape) {
     return MergeMeshes(parts);
   }
   if (shape.shape == "mesh") {
-    return LoadMesh(ResolveAsset(shape.mesh, shape.source_dir),
-                    Eigen::Vector3f(shape.mesh_scale[0], shape.mesh_scale[1], shape.mesh_scale[2]));
+    return LoadMesh(ResolveAsset(shape.mesh, shape.source_dir), shape.mesh_scale);
   }
   return Primitive(shape.shape, shape.size_m, shape.radius_m, shape.height_m);
 }
@@ -55,9 +50,7 @@ void SceneRenderer::SetScene(const Scene& scene) {
   for (const Visual& v : scene.world().visuals()) {
     int mesh = -1;
     if (v.shape.shape == "mesh") {
-      const std::string key = ResolveAsset(v.shape.mesh, v.shape.source_dir) + "@" +
-                              std::to_string(v.shape.mesh_scale[0]) + "," + std::to_string(v.shape.mesh_scale[1]) +
-                              "," + std::to_string(v.shape.mesh_scale[2]);
+      const std::string key = ResolveAsset(v.shape.mesh, v.shape.source_dir) + "@" + std::to_string(v.shape.mesh_scale);
       auto it = file_meshes_.find(key);
       if (it == file_meshes_.end()) it = file_meshes_.emplace(key, MeshForShape(v.shape)).first;
       mesh = renderer_->AddMesh(it->second);

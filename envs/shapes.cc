@@ -50,8 +50,7 @@ std::unique_ptr<CollisionGeometry> MakeCollisionShape(const ShapeConfig& config,
     geometry->shape = std::move(compound);
   } else if (config.shape == "mesh") {
     const std::string path = ResolveAsset(config.mesh, config.source_dir);
-    const TriangleMesh mesh = LoadMesh(path, Eigen::Vector3f(config.mesh_scale[0], config.mesh_scale[1],
-                                                             config.mesh_scale[2]));
+    const TriangleMesh mesh = LoadMesh(path, config.mesh_scale);
     if (dynamic) {
       auto hull = std::make_unique<btConvexHullShape>();
       for (const Eigen::Vector3f& p : mesh.positions) hull->addPoint(btVector3(p.x(), p.y(), p.z()), false);

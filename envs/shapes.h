@@ -47,7 +47,7 @@ struct ShapeConfig {
   double radius_m = 0.02;                             // sphere, cylinder, capsule
   double height_m = 0.04;                             // cylinder, capsule: length along z
   std::string mesh;                                   // mesh: OBJ/STL path, relative to assets/
-  std::array<double, 3> mesh_scale = {1.0, 1.0, 1.0};
+  double mesh_scale = 1.0;                            // mesh: uniform scale of the file's units to metres
   std::vector<ShapePart> parts;                       // compound
   std::string source_dir;  // directory of the YAML that named the mesh (not serialized)
   SourceLocation where;    // where the object was written (for errors found after loading)

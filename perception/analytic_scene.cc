@@ -80,23 +80,4 @@ CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& n
   return image;
 }
 
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& p_WEye, const Eigen::Vector3d& p_WTarget,
-                         const Eigen::Vector3d& up_W) {
-  const Eigen::Vector3d forward = p_WTarget - p_WEye;
-  if (forward.norm() == 0.0) throw std::invalid_argument("LookAt: the eye is at the target");
-  const Eigen::Vector3d z_C = forward.normalized();
-  const Eigen::Vector3d right = z_C.cross(up_W);
-  if (right.norm() < 1e-9 * up_W.norm() || up_W.norm() == 0.0) {
-    throw std::invalid_argument("LookAt: the viewing direction is parallel to up_W");
-  }
-  const Eigen::Vector3d x_C = right.normalized();
-  const Eigen::Vector3d y_C = z_C.cross(x_C);
-  Eigen::Isometry3d X_WC = Eigen::Isometry3d::Identity();
-  X_WC.linear().col(0) = x_C;
-  X_WC.linear().col(1) = y_C;
-  X_WC.linear().col(2) = z_C;
-  X_WC.translation() = p_WEye;
-  return X_WC;
-}
-
 }  // namespace difftop

@@ -47,10 +47,4 @@ struct AnalyticScene {
 CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& name, const Intrinsics& intrinsics,
                                 const Eigen::Isometry3d& X_WC);
 
-/// The pose X_WC of a camera at p_WEye looking at p_WTarget, OpenCV axes, with the image "up" (-y_C) as
-/// close to up_W as possible. Throws std::invalid_argument when the eye is at the target or the viewing
-/// direction is parallel to up_W.
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& p_WEye, const Eigen::Vector3d& p_WTarget,
-                         const Eigen::Vector3d& up_W = Eigen::Vector3d::UnitZ());
-
 }  // namespace difftop

@@ -680,22 +680,6 @@ std::string PlatformOverride(const RendererOptions& options) {
 
 }  // namespace
 
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& eye_W, const Eigen::Vector3d& target_W,
-                         const Eigen::Vector3d& up_W) {
-  const Eigen::Vector3d forward = target_W - eye_W;
-  const Eigen::Vector3d right = forward.cross(up_W);
-  if (!(forward.norm() > 0.0) || !(right.norm() > 1e-9 * forward.norm() * up_W.norm())) {
-    throw std::invalid_argument("LookAt: eye equals target or the view direction is parallel to up");
-  }
-  Eigen::Isometry3d X_WC = Eigen::Isometry3d::Identity();
-  const Eigen::Vector3d z = forward.normalized(), x = right.normalized();
-  X_WC.linear().col(0) = x;
-  X_WC.linear().col(1) = z.cross(x);
-  X_WC.linear().col(2) = z;
-  X_WC.translation() = eye_W;
-  return X_WC;
-}
-
 bool RendererOptions::IsValid(std::string* error) const {
   if (egl_platform != "auto" && egl_platform != "surfaceless" && egl_platform != "device") {
     if (error != nullptr) {

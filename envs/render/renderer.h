@@ -51,12 +51,6 @@
 
 namespace difftop {
 
-/// The pose X_WC of a camera at eye_W looking at target_W, in OpenCV camera axes (z forward, x right,
-/// y down), with up_W pointing up in the image (the image's y axis is the projection of -up_W).
-/// Throws std::invalid_argument if eye_W == target_W or the view direction is parallel to up_W.
-Eigen::Isometry3d LookAt(const Eigen::Vector3d& eye_W, const Eigen::Vector3d& target_W,
-                         const Eigen::Vector3d& up_W = Eigen::Vector3d::UnitZ());
-
 /// How to reach OpenGL through EGL.
 struct RendererOptions {
   /// "auto": the first hardware EGL device (a GPU) if the EGL device platform lists one, else Mesa's
