@@ -21,9 +21,9 @@ endif()
 add_compile_options(-Wall -Wextra -Wpedantic)
 add_link_options(-fuse-ld=lld)
 
-# The repository root, so that the program finds tasks/configs and assets/ without installation.
-# DIFFTOP_ROOT in the environment overrides it at run time.
-add_compile_definitions(DIFFTOP_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# The repository root (DIFFTOP_SOURCE_DIR, defined for core/paths.cc only, so that other objects do not
+# depend on where the checkout lives) lets the program find tasks/configs and assets/ without
+# installation; DIFFTOP_ROOT in the environment overrides it at run time.
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)

@@ -11,6 +11,7 @@ add_library(difftop_core
 )
 add_library(difftop::core ALIAS difftop_core)
 target_link_libraries(difftop_core PUBLIC Eigen3::Eigen yaml-cpp Threads::Threads)
+set_source_files_properties(paths.cc PROPERTIES COMPILE_DEFINITIONS "DIFFTOP_SOURCE_DIR=\"${CMAKE_SOURCE_DIR}\"")
 # HDF5 stays out of the public headers (core/h5.h is a pimpl), so it links privately.
 target_link_libraries(difftop_core PRIVATE HDF5::HDF5)
 # Subfolders add their sources to difftop_core.

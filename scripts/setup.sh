@@ -30,7 +30,9 @@ else
 fi
 
 jobs="${DIFFTOP_JOBS:-$(nproc)}"
+launcher=()
+if command -v ccache >/dev/null 2>&1; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache); fi
 cmake -S "$root" -B "$root/build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-  -DDIFFTOP_NATIVE="${DIFFTOP_NATIVE:-ON}" >/dev/null
+  -DDIFFTOP_NATIVE="${DIFFTOP_NATIVE:-ON}" "${launcher[@]}" >/dev/null
 cmake --build "$root/build" -j "$jobs"
 echo "setup: built $root/build/difftop"
