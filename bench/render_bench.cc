@@ -91,10 +91,23 @@ void ResetScene(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(BuildTabletop(renderer).movable.size());
 }
 
+/// Renderer::Create and destruction: EGL display, context, shader compilation.
+void CreateRenderer(benchmark::State& state) {
+  for (auto _ : state) {
+    try {
+      benchmark::DoNotOptimize(Renderer::Create().get());
+    } catch (const std::runtime_error& e) {
+      state.SkipWithError(e.what());
+      return;
+    }
+  }
+}
+
 BENCHMARK(RgbdFrame84)->Name("render/rgbd_84x84")->Unit(benchmark::kMillisecond);
 BENCHMARK(RgbdFrame128)->Name("render/rgbd_128x128")->Unit(benchmark::kMillisecond);
 BENCHMARK(DepthOnlyFrame84)->Name("render/depth_only_84x84")->Unit(benchmark::kMillisecond);
 BENCHMARK(ResetScene)->Name("render/reset_scene")->Unit(benchmark::kMillisecond);
+BENCHMARK(CreateRenderer)->Name("render/create")->Unit(benchmark::kMillisecond)->Iterations(5);
 
 }  // namespace
 }  // namespace difftop

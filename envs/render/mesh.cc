@@ -96,17 +96,20 @@ void CheckPositive(double x, const char* name, const char* function) {
 
 std::string TriangleMesh::Validate() const {
   if (normals.size() != positions.size()) {
-    return "normals.size() = " + std::to_string(normals.size()) + " but positions.size() = " +
-           std::to_string(positions.size());
+    return "normals.size() = " + std::to_string(normals.size()) +
+           " but positions.size() = " + std::to_string(positions.size());
   }
   if (!uvs.empty() && uvs.size() != positions.size()) {
-    return "uvs.size() = " + std::to_string(uvs.size()) + " but positions.size() = " +
-           std::to_string(positions.size()) + " (uvs must be empty or one per position)";
+    return "uvs.size() = " + std::to_string(uvs.size()) +
+           " but positions.size() = " + std::to_string(positions.size()) +
+           " (uvs must be empty or one per position)";
   }
-  if (indices.size() % 3 != 0) return "indices.size() = " + std::to_string(indices.size()) + " is not a multiple of 3";
+  if (indices.size() % 3 != 0)
+    return "indices.size() = " + std::to_string(indices.size()) + " is not a multiple of 3";
   for (uint32_t i : indices) {
     if (i >= positions.size()) {
-      return "index " + std::to_string(i) + " out of range (" + std::to_string(positions.size()) + " positions)";
+      return "index " + std::to_string(i) + " out of range (" + std::to_string(positions.size()) +
+             " positions)";
     }
   }
   for (const Eigen::Vector3f& p : positions) {
@@ -160,7 +163,8 @@ TriangleMesh MakeSphere(double radius, int rings, int segments) {
 TriangleMesh MakeCylinderZ(double radius, double half_height, int segments) {
   CheckPositive(radius, "radius", "MakeCylinderZ");
   CheckPositive(half_height, "half_height", "MakeCylinderZ");
-  if (segments < 3) throw std::invalid_argument("MakeCylinderZ: need segments >= 3, got " + std::to_string(segments));
+  if (segments < 3)
+    throw std::invalid_argument("MakeCylinderZ: need segments >= 3, got " + std::to_string(segments));
   const double r = radius, h = half_height;
   return MakeLathe({{{0.0, -h, 0.0, -1.0}, {r, -h, 0.0, -1.0}},
                     {{r, -h, 1.0, 0.0}, {r, h, 1.0, 0.0}},
@@ -196,11 +200,12 @@ TriangleMesh LoadMesh(const std::string& path, double scale) {
   CheckPositive(scale, "scale", "LoadMesh");
   Assimp::Importer importer;
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-  const aiScene* scene =
-      importer.ReadFile(path, aiProcess_Triangulate | aiProcess_GenSmoothNormals | aiProcess_JoinIdenticalVertices |
-                                  aiProcess_PreTransformVertices | aiProcess_SortByPType);
+  const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_GenSmoothNormals |
+                                                     aiProcess_JoinIdenticalVertices |
+                                                     aiProcess_PreTransformVertices | aiProcess_SortByPType);
   if (scene == nullptr || scene->mRootNode == nullptr || (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE) != 0) {
-    throw DataError({path, 0, 0}, std::string("cannot load mesh (assimp: ") + importer.GetErrorString() + ")");
+    throw DataError({path, 0, 0},
+                    std::string("cannot load mesh (assimp: ") + importer.GetErrorString() + ")");
   }
   std::vector<TriangleMesh> parts;
   bool all_have_uvs = true;

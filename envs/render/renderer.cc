@@ -31,22 +31,34 @@ const char kFixHint[] =
 
 std::string EglErrorName(EGLint error) {
   switch (error) {
-    case EGL_SUCCESS: return "EGL_SUCCESS";
-    case EGL_NOT_INITIALIZED: return "EGL_NOT_INITIALIZED";
-    case EGL_BAD_ACCESS: return "EGL_BAD_ACCESS";
-    case EGL_BAD_ALLOC: return "EGL_BAD_ALLOC";
-    case EGL_BAD_ATTRIBUTE: return "EGL_BAD_ATTRIBUTE";
-    case EGL_BAD_CONFIG: return "EGL_BAD_CONFIG";
-    case EGL_BAD_CONTEXT: return "EGL_BAD_CONTEXT";
-    case EGL_BAD_DISPLAY: return "EGL_BAD_DISPLAY";
-    case EGL_BAD_MATCH: return "EGL_BAD_MATCH";
-    case EGL_BAD_PARAMETER: return "EGL_BAD_PARAMETER";
-    case EGL_BAD_SURFACE: return "EGL_BAD_SURFACE";
-    default: return "EGL error 0x" + [&] {
-      char buf[16];
-      std::snprintf(buf, sizeof(buf), "%04x", static_cast<unsigned>(error));
-      return std::string(buf);
-    }();
+    case EGL_SUCCESS:
+      return "EGL_SUCCESS";
+    case EGL_NOT_INITIALIZED:
+      return "EGL_NOT_INITIALIZED";
+    case EGL_BAD_ACCESS:
+      return "EGL_BAD_ACCESS";
+    case EGL_BAD_ALLOC:
+      return "EGL_BAD_ALLOC";
+    case EGL_BAD_ATTRIBUTE:
+      return "EGL_BAD_ATTRIBUTE";
+    case EGL_BAD_CONFIG:
+      return "EGL_BAD_CONFIG";
+    case EGL_BAD_CONTEXT:
+      return "EGL_BAD_CONTEXT";
+    case EGL_BAD_DISPLAY:
+      return "EGL_BAD_DISPLAY";
+    case EGL_BAD_MATCH:
+      return "EGL_BAD_MATCH";
+    case EGL_BAD_PARAMETER:
+      return "EGL_BAD_PARAMETER";
+    case EGL_BAD_SURFACE:
+      return "EGL_BAD_SURFACE";
+    default:
+      return "EGL error 0x" + [&] {
+        char buf[16];
+        std::snprintf(buf, sizeof(buf), "%04x", static_cast<unsigned>(error));
+        return std::string(buf);
+      }();
   }
 }
 
@@ -140,9 +152,11 @@ DeviceList ListDevices(const char* client_extensions) {
     const bool software = HasExtension(extensions, "EGL_MESA_device_software");
     std::string details = software ? "software" : "hardware";
     if (HasExtension(extensions, "EGL_EXT_device_drm")) {
-      if (const char* file = query_string(devices[i], EGL_DRM_DEVICE_FILE_EXT)) details += std::string(", ") + file;
+      if (const char* file = query_string(devices[i], EGL_DRM_DEVICE_FILE_EXT))
+        details += std::string(", ") + file;
     }
-    EglTarget target{"device " + std::to_string(i) + " (" + details + ")", EGL_PLATFORM_DEVICE_EXT, devices[i], i};
+    EglTarget target{"device " + std::to_string(i) + " (" + details + ")", EGL_PLATFORM_DEVICE_EXT,
+                     devices[i], i};
     (software ? list.software : list.hardware).push_back(target);
   }
   return list;
@@ -323,8 +337,8 @@ GlRenderer::GlRenderer(const EglTarget& target) {
     if (!eglBindAPI(EGL_OPENGL_API)) ThrowEgl("eglBindAPI(EGL_OPENGL_API)");
     const char* extensions = eglQueryString(display_, EGL_EXTENSIONS);
     const bool surfaceless = HasExtension(extensions, "EGL_KHR_surfaceless_context");
-    const EGLint config_attributes[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT,
-                                        EGL_NONE};
+    const EGLint config_attributes[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE,
+                                        EGL_OPENGL_BIT, EGL_NONE};
     EGLConfig config = EGL_NO_CONFIG_KHR;
     EGLint num_configs = 0;
     if (!eglChooseConfig(display_, config_attributes, &config, 1, &num_configs) || num_configs < 1) {
@@ -333,8 +347,12 @@ GlRenderer::GlRenderer(const EglTarget& target) {
       }
       config = EGL_NO_CONFIG_KHR;
     }
-    const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 3,
-                                         EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+    const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                         3,
+                                         EGL_CONTEXT_MINOR_VERSION,
+                                         3,
+                                         EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                                         EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
                                          EGL_NONE};
     context_ = eglCreateContext(display_, config, EGL_NO_CONTEXT, context_attributes);
     if (context_ == EGL_NO_CONTEXT) ThrowEgl("eglCreateContext(OpenGL 3.3 core)");
@@ -527,8 +545,8 @@ int GlRenderer::AddTexture(const std::string& path) {
 
 int GlRenderer::AddInstance(int mesh, const Material& material, int segmentation_id) {
   if (mesh < 0 || mesh >= static_cast<int>(meshes_.size())) {
-    throw std::invalid_argument("Renderer::AddInstance: mesh id " + std::to_string(mesh) + " out of range [0, " +
-                                std::to_string(meshes_.size()) + ")");
+    throw std::invalid_argument("Renderer::AddInstance: mesh id " + std::to_string(mesh) +
+                                " out of range [0, " + std::to_string(meshes_.size()) + ")");
   }
   if (material.texture < -1 || material.texture >= static_cast<int>(textures_.size())) {
     throw std::invalid_argument("Renderer::AddInstance: texture id " + std::to_string(material.texture) +
@@ -536,7 +554,8 @@ int GlRenderer::AddInstance(int mesh, const Material& material, int segmentation
   }
   if (material.texture >= 0 && !meshes_[mesh].has_uvs) {
     throw std::invalid_argument("Renderer::AddInstance: mesh " + std::to_string(mesh) +
-                                " has no uvs, so it cannot carry texture " + std::to_string(material.texture));
+                                " has no uvs, so it cannot carry texture " +
+                                std::to_string(material.texture));
   }
   Instance instance;
   instance.mesh = mesh;
@@ -586,9 +605,10 @@ void GlRenderer::Render(const Intrinsics& K, const Eigen::Isometry3d& X_WC, cons
   if (out == nullptr) throw std::invalid_argument("Renderer::Render: out is null");
   if (K.width <= 0 || K.height <= 0 || !(K.fx > 0.0) || !(K.fy > 0.0) || !std::isfinite(K.cx) ||
       !std::isfinite(K.cy)) {
-    throw std::invalid_argument("Renderer::Render: intrinsics need width, height, fx, fy > 0 and finite cx, cy; got " +
-                                std::to_string(K.width) + "x" + std::to_string(K.height) + ", fx " +
-                                std::to_string(K.fx) + ", fy " + std::to_string(K.fy));
+    throw std::invalid_argument(
+        "Renderer::Render: intrinsics need width, height, fx, fy > 0 and finite cx, cy; got " +
+        std::to_string(K.width) + "x" + std::to_string(K.height) + ", fx " + std::to_string(K.fx) + ", fy " +
+        std::to_string(K.fy));
   }
   if (K.width > max_size_ || K.height > max_size_) {
     throw std::invalid_argument("Renderer::Render: image " + std::to_string(K.width) + "x" +
@@ -597,7 +617,8 @@ void GlRenderer::Render(const Intrinsics& K, const Eigen::Isometry3d& X_WC, cons
   }
   if (!(settings.near_m > 0.0) || !(settings.far_m > settings.near_m) || !std::isfinite(settings.far_m)) {
     throw std::invalid_argument("Renderer::Render: need 0 < near_m < far_m < inf, got near_m " +
-                                std::to_string(settings.near_m) + ", far_m " + std::to_string(settings.far_m));
+                                std::to_string(settings.near_m) + ", far_m " +
+                                std::to_string(settings.far_m));
   }
   out->intrinsics = K;
   out->X_WC = X_WC;
@@ -716,7 +737,8 @@ std::unique_ptr<Renderer> Renderer::Create(const RendererOptions& options_in) {
   std::string error;
   if (!options.IsValid(&error)) {
     const bool from_env = options.egl_platform != options_in.egl_platform;
-    throw std::runtime_error("Renderer::Create: " + error + (from_env ? " (from $DIFFTOP_EGL_PLATFORM)" : ""));
+    throw std::runtime_error("Renderer::Create: " + error +
+                             (from_env ? " (from $DIFFTOP_EGL_PLATFORM)" : ""));
   }
   const char* client_extensions = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
   std::vector<EglTarget> targets;
@@ -753,7 +775,8 @@ std::unique_ptr<Renderer> Renderer::Create(const RendererOptions& options_in) {
   } else {
     if (options.egl_platform == "auto") targets = devices.hardware;
     if (have_surfaceless) targets.push_back({"surfaceless", EGL_PLATFORM_SURFACELESS_MESA, nullptr});
-    if (options.egl_platform == "auto") targets.insert(targets.end(), devices.software.begin(), devices.software.end());
+    if (options.egl_platform == "auto")
+      targets.insert(targets.end(), devices.software.begin(), devices.software.end());
   }
   for (const EglTarget& target : targets) {
     try {

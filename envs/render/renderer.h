@@ -87,8 +87,8 @@ struct RenderSettings {
   bool segmentation = true;
   /// Direction in which the directional light travels, in the world frame (need not be unit length).
   Eigen::Vector3d light_direction_W = Eigen::Vector3d(0.3, 0.2, -1.0);
-  double ambient = 0.35;  // colour scale of the ambient term
-  double diffuse = 0.65;  // colour scale of the Lambert term
+  double ambient = 0.35;                                     // colour scale of the ambient term
+  double diffuse = 0.65;                                     // colour scale of the Lambert term
   Eigen::Vector3d background_rgb = Eigen::Vector3d::Zero();  // in [0, 1]
 };
 

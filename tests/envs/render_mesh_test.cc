@@ -23,7 +23,8 @@ void ExpectOutwardWinding(const TriangleMesh& mesh) {
   for (const Eigen::Vector3f& n : mesh.normals) ASSERT_NEAR(n.norm(), 1.0f, 1e-5f);
   for (int t = 0; t < mesh.num_triangles(); ++t) {
     const uint32_t a = mesh.indices[3 * t], b = mesh.indices[3 * t + 1], c = mesh.indices[3 * t + 2];
-    const Eigen::Vector3f face = (mesh.positions[b] - mesh.positions[a]).cross(mesh.positions[c] - mesh.positions[a]);
+    const Eigen::Vector3f face =
+        (mesh.positions[b] - mesh.positions[a]).cross(mesh.positions[c] - mesh.positions[a]);
     ASSERT_GT(face.norm(), 0.0f) << "degenerate triangle " << t;
     ASSERT_GT(face.dot(mesh.normals[a] + mesh.normals[b] + mesh.normals[c]), 0.0f) << "triangle " << t;
   }
@@ -143,7 +144,8 @@ void ExpectSameSupport(const TriangleMesh& mesh, const btConvexShape& shape, dou
     // Fibonacci sphere: evenly spread unit directions.
     const double z = 1.0 - 2.0 * (i + 0.5) / kDirections;
     const double phi = i * M_PI * (3.0 - std::sqrt(5.0));
-    const Eigen::Vector3d d(std::sqrt(1.0 - z * z) * std::cos(phi), std::sqrt(1.0 - z * z) * std::sin(phi), z);
+    const Eigen::Vector3d d(std::sqrt(1.0 - z * z) * std::cos(phi), std::sqrt(1.0 - z * z) * std::sin(phi),
+                            z);
     double h_mesh = -INFINITY;
     for (const Eigen::Vector3f& p : mesh.positions) h_mesh = std::max(h_mesh, d.dot(p.cast<double>()));
     const btVector3 s = shape.localGetSupportingVertex(btVector3(d.x(), d.y(), d.z()));
@@ -164,7 +166,8 @@ TEST(RenderMesh, PrimitivesMatchBulletShapes) {
   cylinder.setMargin(kMargin);
   ExpectSameSupport(MakeCylinderZ(0.03, 0.07, 48), cylinder, 0.03 * (1 - std::cos(M_PI / 48)), kMargin);
   btCapsuleShapeZ capsule(0.02, 2 * 0.05);
-  ExpectSameSupport(MakeCapsuleZ(0.02, 0.05, 32, 8), capsule, 0.02 * (1 - std::cos(M_PI / 32) * std::cos(M_PI / 32)));
+  ExpectSameSupport(MakeCapsuleZ(0.02, 0.05, 32, 8), capsule,
+                    0.02 * (1 - std::cos(M_PI / 32) * std::cos(M_PI / 32)));
 }
 
 TEST(RenderMesh, BuildersRejectBadSizes) {

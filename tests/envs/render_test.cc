@@ -1,10 +1,7 @@
-#include "envs/render/renderer.h"
-
 #include <BulletCollision/NarrowPhaseCollision/btRaycastCallback.h>
 #include <btBulletCollisionCommon.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,10 +13,12 @@
 #include <map>
 #include <memory>
 #include <set>
+#include <thread>
 
 #include "core/errors.h"
 #include "core/paths.h"
 #include "envs/render/mesh.h"
+#include "envs/render/renderer.h"
 
 namespace difftop {
 namespace {
@@ -54,8 +53,9 @@ std::string RenderTest::skip_reason_;
 btTransform ToBullet(const Eigen::Isometry3d& X) {
   const Eigen::Matrix3d& R = X.linear();
   const Eigen::Vector3d& p = X.translation();
-  return btTransform(btMatrix3x3(R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2)),
-                     btVector3(p.x(), p.y(), p.z()));
+  return btTransform(
+      btMatrix3x3(R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2)),
+      btVector3(p.x(), p.y(), p.z()));
 }
 
 Eigen::Isometry3d Pose(const Eigen::Vector3d& p, double angle, const Eigen::Vector3d& axis) {
@@ -224,10 +224,11 @@ TEST_F(RenderTest, DepthAndSegmentationAgreeWithBulletRayCasts) {
       }
     }
   }
-  std::printf("depth agrees on %d / %d pixels (max error %.3g mm), segmentation on %d; %d rays miss; "
-              "max relative error on %d exactly ray-cast pixels %.3g\n",
-              depth_agree, pixels, 1e3 * max_error_m, segmentation_agree, misses, exact_pixels,
-              max_exact_relative_error);
+  std::printf(
+      "depth agrees on %d / %d pixels (max error %.3g mm), segmentation on %d; %d rays miss; "
+      "max relative error on %d exactly ray-cast pixels %.3g\n",
+      depth_agree, pixels, 1e3 * max_error_m, segmentation_agree, misses, exact_pixels,
+      max_exact_relative_error);
   EXPECT_GE(depth_agree, 0.995 * pixels);
   EXPECT_GE(segmentation_agree, 0.995 * pixels);
   EXPECT_LE(max_exact_relative_error, 2e-5);
@@ -295,7 +296,8 @@ TEST_F(RenderTest, ReRenderingIsByteIdenticalAndDoesNotReallocate) {
   EXPECT_EQ(first.depth_m.data(), depth);
   EXPECT_EQ(first.segmentation.data(), segmentation);
   EXPECT_EQ(first.rgb, second.rgb);
-  EXPECT_EQ(0, std::memcmp(first.depth_m.data(), second.depth_m.data(), first.depth_m.size() * sizeof(float)));
+  EXPECT_EQ(0,
+            std::memcmp(first.depth_m.data(), second.depth_m.data(), first.depth_m.size() * sizeof(float)));
   EXPECT_EQ(first.segmentation, second.segmentation);
 
   // A fresh scene built the same way, and a second renderer, give the same bytes.
@@ -304,7 +306,8 @@ TEST_F(RenderTest, ReRenderingIsByteIdenticalAndDoesNotReallocate) {
   CameraImage rebuilt;
   renderer_->Render(TestIntrinsics(), TestCameraPose(), RenderSettings{}, &rebuilt);
   EXPECT_EQ(rebuilt.rgb, second.rgb);
-  EXPECT_EQ(0, std::memcmp(rebuilt.depth_m.data(), second.depth_m.data(), rebuilt.depth_m.size() * sizeof(float)));
+  EXPECT_EQ(
+      0, std::memcmp(rebuilt.depth_m.data(), second.depth_m.data(), rebuilt.depth_m.size() * sizeof(float)));
   EXPECT_EQ(rebuilt.segmentation, second.segmentation);
   std::unique_ptr<Renderer> other = Renderer::Create();
   BuildScene(other.get(), nullptr);
@@ -312,9 +315,37 @@ TEST_F(RenderTest, ReRenderingIsByteIdenticalAndDoesNotReallocate) {
   other->Render(TestIntrinsics(), TestCameraPose(), RenderSettings{}, &from_other);
   EXPECT_EQ(from_other.rgb, second.rgb);
   EXPECT_EQ(from_other.segmentation, second.segmentation);
-  // Back to the first renderer on the same thread: it makes its own context current again.
+  // Back to the first renderer on the same thread: it makes its own context current again, and it keeps
+  // working after the other one (on the same EGL display) is destroyed.
   renderer_->Render(TestIntrinsics(), TestCameraPose(), RenderSettings{}, &rebuilt);
   EXPECT_EQ(rebuilt.rgb, second.rgb);
+  other.reset();
+  renderer_->Render(TestIntrinsics(), TestCameraPose(), RenderSettings{}, &rebuilt);
+  EXPECT_EQ(rebuilt.rgb, second.rgb);
+  EXPECT_EQ(rebuilt.segmentation, second.segmentation);
+}
+
+TEST_F(RenderTest, OneRendererPerThreadGivesTheSameImages) {
+  BuildScene(renderer_.get(), nullptr);
+  CameraImage reference;
+  renderer_->Render(TestIntrinsics(), TestCameraPose(), RenderSettings{}, &reference);
+  std::vector<CameraImage> images(2);
+  std::vector<std::thread> workers;
+  for (CameraImage& image : images) {
+    workers.emplace_back([&image] {
+      std::unique_ptr<Renderer> renderer = Renderer::Create();
+      BuildScene(renderer.get(), nullptr);
+      for (int i = 0; i < 3; ++i)
+        renderer->Render(TestIntrinsics(), TestCameraPose(), RenderSettings{}, &image);
+    });
+  }
+  for (std::thread& worker : workers) worker.join();
+  for (const CameraImage& image : images) {
+    EXPECT_EQ(image.rgb, reference.rgb);
+    EXPECT_EQ(image.segmentation, reference.segmentation);
+    EXPECT_EQ(0, std::memcmp(image.depth_m.data(), reference.depth_m.data(),
+                             reference.depth_m.size() * sizeof(float)));
+  }
 }
 
 TEST_F(RenderTest, RequestedChannelsOnlyAndTheSameDepthAlone) {
@@ -329,7 +360,8 @@ TEST_F(RenderTest, RequestedChannelsOnlyAndTheSameDepthAlone) {
   EXPECT_TRUE(depth_only.rgb.empty());
   EXPECT_TRUE(depth_only.segmentation.empty());
   ASSERT_EQ(depth_only.depth_m.size(), all.depth_m.size());
-  EXPECT_EQ(0, std::memcmp(depth_only.depth_m.data(), all.depth_m.data(), all.depth_m.size() * sizeof(float)));
+  EXPECT_EQ(0,
+            std::memcmp(depth_only.depth_m.data(), all.depth_m.data(), all.depth_m.size() * sizeof(float)));
   EXPECT_EQ(depth_only.intrinsics.width, 128);
   EXPECT_TRUE(depth_only.X_WC.matrix() == TestCameraPose().matrix());
 }
@@ -453,8 +485,10 @@ TEST_F(RenderTest, ClearSceneFreesGpuMemoryAcrossManyResets) {
     renderer_->ClearScene();
     EXPECT_EQ(renderer_->AddMesh(big), 0);
     EXPECT_EQ(renderer_->AddTexture(checker), 0);
-    renderer_->SetPose(renderer_->AddInstance(0, Material{{1, 1, 1, 1}, 0}, 0), Pose({0, 0, 0}, 0, {0, 0, 1}));
-    renderer_->Render(Intrinsics::FromFov(32, 32, 60.0), LookAt({0.3, 0, 0}, {0, 0, 0}), RenderSettings{}, &image);
+    renderer_->SetPose(renderer_->AddInstance(0, Material{{1, 1, 1, 1}, 0}, 0),
+                       Pose({0, 0, 0}, 0, {0, 0, 1}));
+    renderer_->Render(Intrinsics::FromFov(32, 32, 60.0), LookAt({0.3, 0, 0}, {0, 0, 0}), RenderSettings{},
+                      &image);
   };
   for (int i = 0; i < 20; ++i) episode();
   const long before = ResidentBytes();
@@ -506,7 +540,8 @@ TEST_F(RenderTest, BadIdsAndSizesThrowInvalidArgument) {
   RenderSettings bad_clip;
   bad_clip.near_m = 1.0;
   bad_clip.far_m = 0.5;
-  EXPECT_THROW(renderer_->Render(TestIntrinsics(), TestCameraPose(), bad_clip, &image), std::invalid_argument);
+  EXPECT_THROW(renderer_->Render(TestIntrinsics(), TestCameraPose(), bad_clip, &image),
+               std::invalid_argument);
   EXPECT_THROW(renderer_->Render(Intrinsics::FromFov(100000, 10, 60.0), TestCameraPose(), {}, &image),
                std::invalid_argument);
 }
@@ -531,6 +566,24 @@ TEST(RendererOptions, EnvironmentVariableOverridesThePlatform) {
     EXPECT_THAT(e.what(), HasSubstr("$DIFFTOP_EGL_PLATFORM"));
   }
   unsetenv("DIFFTOP_EGL_PLATFORM");
+}
+
+TEST(RendererOptions, ExplicitPlatformIsTheOnlyOneTried) {
+  RendererOptions surfaceless;
+  surfaceless.egl_platform = "surfaceless";
+  RendererOptions device;
+  device.egl_platform = "device";
+  for (const RendererOptions& options : {surfaceless, device}) {
+    const std::string expected = "EGL " + options.egl_platform;
+    try {
+      EXPECT_THAT(Renderer::Create(options)->description(), ::testing::StartsWith(expected));
+    } catch (const std::runtime_error& e) {
+      // Not available here: then the message lists only attempts on that platform.
+      EXPECT_THAT(e.what(), HasSubstr("egl_platform '" + options.egl_platform + "'"));
+      EXPECT_THAT(e.what(), ::testing::Not(HasSubstr(options.egl_platform == "device" ? "  - surfaceless"
+                                                                                      : "  - device")));
+    }
+  }
 }
 
 TEST(RendererOptions, DeviceIndexOutOfRangeSaysWhatWasTried) {
