@@ -56,7 +56,7 @@ TriangleMesh MakeBox(const Eigen::Vector3d& half_extents);
 
 /// A sphere centred at the origin (btSphereShape): `rings` bands of latitude from +z to -z, `segments`
 /// meridians; smooth normals. Tessellation error <= r * (1 - cos(pi / segments) * cos(pi / (2 * rings)))
-/// (r = 0.02 m with the defaults: 0.12 mm). Requires rings >= 2, segments >= 3.
+/// (0.0096 r with the defaults: 0.19 mm for r = 0.02 m). Requires rings >= 2, segments >= 3.
 TriangleMesh MakeSphere(double radius, int rings = 16, int segments = 32);
 
 /// A cylinder about z (btCylinderShapeZ with half extents (radius, radius, half_height)): z in
@@ -69,14 +69,15 @@ TriangleMesh MakeCylinderZ(double radius, double half_height, int segments = 48)
 /// A capsule about z (btCapsuleShapeZ(radius, 2 * half_height)): a cylinder of half length `half_height`
 /// and two hemispherical caps, so z spans [-half_height - radius, half_height + radius]; smooth normals.
 /// `cap_rings` latitude bands per hemisphere. Tessellation error
-/// <= r * (1 - cos(pi / segments) * cos(pi / (4 * cap_rings))) on the caps, r * (1 - cos(pi / segments))
-/// on the cylinder. Requires segments >= 3, cap_rings >= 1.
+/// <= r * (1 - cos(pi / segments) * cos(pi / (4 * cap_rings))) on the caps (0.0096 r with the defaults),
+/// r * (1 - cos(pi / segments)) on the cylinder. Requires segments >= 3, cap_rings >= 1.
 TriangleMesh MakeCapsuleZ(double radius, double half_height, int segments = 32, int cap_rings = 8);
 
 /// Loads a mesh file with assimp (OBJ, STL, PLY, glTF, ... everything assimp reads): all meshes of the
 /// file, node transforms applied, polygons triangulated, smooth normals generated where the file has none,
-/// UVs kept if every part has them (else `uvs` is empty), points and lines dropped, positions multiplied
-/// by `scale`. `path` is used as is (resolve asset references with ResolveAsset first).
+/// flat face normals (from the winding) for parts whose file normals are zero, UVs kept if every part has
+/// them (else `uvs` is empty), points and lines dropped, positions multiplied by `scale` (> 0). `path` is
+/// used as is (resolve asset references with ResolveAsset first).
 /// Throws DataError "<path>:0:0: ..." with assimp's message if the file is missing or unreadable, or if it
 /// holds no triangles.
 TriangleMesh LoadMesh(const std::string& path, double scale = 1.0);

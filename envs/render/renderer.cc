@@ -9,12 +9,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <map>
 #include <mutex>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include "core/errors.h"
@@ -29,37 +31,28 @@ const char kFixHint[] =
     "NVIDIA_DRIVER_CAPABILITIES=graphics). Choose a platform with DIFFTOP_EGL_PLATFORM=surfaceless or "
     "DIFFTOP_EGL_PLATFORM=device.";
 
+std::string Hex(unsigned value) {
+  char buf[16];
+  std::snprintf(buf, sizeof(buf), "0x%04x", value);
+  return buf;
+}
+
 std::string EglErrorName(EGLint error) {
-  switch (error) {
-    case EGL_SUCCESS:
-      return "EGL_SUCCESS";
-    case EGL_NOT_INITIALIZED:
-      return "EGL_NOT_INITIALIZED";
-    case EGL_BAD_ACCESS:
-      return "EGL_BAD_ACCESS";
-    case EGL_BAD_ALLOC:
-      return "EGL_BAD_ALLOC";
-    case EGL_BAD_ATTRIBUTE:
-      return "EGL_BAD_ATTRIBUTE";
-    case EGL_BAD_CONFIG:
-      return "EGL_BAD_CONFIG";
-    case EGL_BAD_CONTEXT:
-      return "EGL_BAD_CONTEXT";
-    case EGL_BAD_DISPLAY:
-      return "EGL_BAD_DISPLAY";
-    case EGL_BAD_MATCH:
-      return "EGL_BAD_MATCH";
-    case EGL_BAD_PARAMETER:
-      return "EGL_BAD_PARAMETER";
-    case EGL_BAD_SURFACE:
-      return "EGL_BAD_SURFACE";
-    default:
-      return "EGL error 0x" + [&] {
-        char buf[16];
-        std::snprintf(buf, sizeof(buf), "%04x", static_cast<unsigned>(error));
-        return std::string(buf);
-      }();
+  static const std::pair<EGLint, const char*> kNames[] = {{EGL_NOT_INITIALIZED, "EGL_NOT_INITIALIZED"},
+                                                          {EGL_BAD_ACCESS, "EGL_BAD_ACCESS"},
+                                                          {EGL_BAD_ALLOC, "EGL_BAD_ALLOC"},
+                                                          {EGL_BAD_ATTRIBUTE, "EGL_BAD_ATTRIBUTE"},
+                                                          {EGL_BAD_CONFIG, "EGL_BAD_CONFIG"},
+                                                          {EGL_BAD_CONTEXT, "EGL_BAD_CONTEXT"},
+                                                          {EGL_BAD_DISPLAY, "EGL_BAD_DISPLAY"},
+                                                          {EGL_BAD_MATCH, "EGL_BAD_MATCH"},
+                                                          {EGL_BAD_PARAMETER, "EGL_BAD_PARAMETER"},
+                                                          {EGL_BAD_SURFACE, "EGL_BAD_SURFACE"},
+                                                          {EGL_SUCCESS, "no EGL error set"}};
+  for (const auto& [code, name] : kNames) {
+    if (code == error) return name;
   }
+  return "EGL error " + Hex(static_cast<unsigned>(error));
 }
 
 [[noreturn]] void ThrowEgl(const std::string& what) {
@@ -77,11 +70,7 @@ bool HasExtension(const char* extensions, const char* name) {
 
 void CheckGl(const char* what) {
   const GLenum error = glGetError();
-  if (error != GL_NO_ERROR) {
-    char buf[16];
-    std::snprintf(buf, sizeof(buf), "0x%04x", error);
-    throw std::runtime_error(std::string("OpenGL error ") + buf + " in " + what);
-  }
+  if (error != GL_NO_ERROR) throw std::runtime_error("OpenGL error " + Hex(error) + " in " + what);
 }
 
 /// eglInitialize / eglTerminate are per display, and a platform gives every caller the same display:
@@ -302,6 +291,8 @@ class GlRenderer final : public Renderer {
   };
 
   void MakeCurrent();
+  /// Destroys the context (and with it every GL object) and releases the display.
+  void DestroyContext();
   void DestroyScene();
   /// (Re)allocates the attachments if the size changed.
   void ResizeFramebuffer(int width, int height);
@@ -416,25 +407,19 @@ GlRenderer::GlRenderer(const EglTarget& target) {
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     CheckGl("renderer set-up");
   } catch (...) {
-    if (display_ != EGL_NO_DISPLAY) {
-      eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-      if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
-      if (surface_ != EGL_NO_SURFACE) eglDestroySurface(display_, surface_);
-      ReleaseDisplay(display_);
-    }
+    DestroyContext();
     throw;
   }
 }
 
-GlRenderer::~GlRenderer() {
-  MakeCurrent();
-  DestroyScene();
-  glDeleteProgram(program_);
-  const GLuint buffers[4] = {colour_buffer_, depth_m_buffer_, segmentation_buffer_, depth_test_buffer_};
-  glDeleteRenderbuffers(4, buffers);
-  glDeleteFramebuffers(1, &framebuffer_);
-  eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-  eglDestroyContext(display_, context_);
+GlRenderer::~GlRenderer() { DestroyContext(); }
+
+void GlRenderer::DestroyContext() {
+  // Destroying the context frees its buffers, textures, framebuffer and program (nothing is shared). Only
+  // this context is released from the thread; another Renderer's stays current.
+  if (eglGetCurrentContext() == context_)
+    eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+  if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
   if (surface_ != EGL_NO_SURFACE) eglDestroySurface(display_, surface_);
   ReleaseDisplay(display_);
 }
@@ -462,11 +447,8 @@ void GlRenderer::ResizeFramebuffer(int width, int height) {
   const GLenum draw_buffers[3] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
   glDrawBuffers(3, draw_buffers);
   const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
-  if (status != GL_FRAMEBUFFER_COMPLETE) {
-    char buf[16];
-    std::snprintf(buf, sizeof(buf), "0x%04x", status);
-    throw std::runtime_error(std::string("framebuffer incomplete (status ") + buf + ")");
-  }
+  if (status != GL_FRAMEBUFFER_COMPLETE)
+    throw std::runtime_error("framebuffer incomplete (status " + Hex(status) + ")");
   CheckGl("framebuffer allocation");
   framebuffer_width_ = width;
   framebuffer_height_ = height;

@@ -26,13 +26,19 @@
 ///  - depth_m: z along the optical axis in metres (not the distance along the ray), +inf where the ray
 ///    hits nothing between near_m and far_m (geometry outside [near_m, far_m] is clipped away).
 ///    Error bound: the rendered depth is the z of the mesh's triangle at the pixel centre to within
-///    1e-5 * z (float32 arithmetic: eye-space z is written to an R32F attachment, no depth-buffer
-///    inversion). Against the true shape add the mesh's tessellation error (mesh.h). Occlusion between
-///    surfaces less than ~1e-5 * z^2 / near_m apart may resolve either way (24-bit depth buffer).
+///    1e-5 * z (float32 arithmetic: eye-space z is interpolated and written to an R32F attachment; no
+///    depth-buffer inversion; measured <= 4e-7 * z in tests/envs/render_test.cc). Against the true shape
+///    add the mesh's tessellation error (mesh.h). The occlusion test uses a 24-bit depth buffer:
+///    surfaces closer than about 6e-8 * z^2 / near_m (6 um at z = 1 m with near_m = 0.01) may occlude
+///    each other either way.
 ///  - segmentation: the segmentation_id of the instance the pixel shows, -1 for the background.
 ///
-/// Cost (Mesa llvmpipe, this project's 2-core machine): an 84x84 RGB-D-segmentation frame of ~10 objects
-/// with read-back takes a fraction of a millisecond; see bench/render_bench.cc. Rendering the same image
+/// Cost (Mesa 22.3 llvmpipe on the project's 2-core machine, bench/render_bench.cc): an 84x84 frame of a
+/// table, 8 boxes and the T block with RGB, depth and segmentation read back takes ~0.2-0.35 ms of one
+/// core (LP_NUM_THREADS=0), 128x128 ~0.4-0.5 ms; depth only ~0.2 ms. By default llvmpipe spreads each
+/// frame over one worker thread per core; set LP_NUM_THREADS=0 in the environment (before the first
+/// Renderer is created) to render in the calling thread, e.g. when every core runs its own worker.
+/// Create() takes ~0.1 s for the first Renderer of a process and ~10 ms for more. Rendering the same image
 /// size again does not allocate: the output vectors are resized (a no-op) and read into directly.
 /// Determinism: the same scene, camera and settings give byte-identical images on the same machine and
 /// driver, run after run (not across drivers: llvmpipe and a GPU may round colours differently).
@@ -96,8 +102,8 @@ struct RenderSettings {
 /// in order); ClearScene() invalidates all of them. Invalid ids and sizes throw std::invalid_argument.
 class Renderer {
  public:
-  /// Creates the EGL display and an OpenGL 3.3 core context, current on the calling thread (~0.1 s on
-  /// llvmpipe). Throws std::runtime_error saying what was tried and how to fix it when no platform works.
+  /// Creates the EGL display and an OpenGL 3.3 core context, current on the calling thread. Throws
+  /// std::runtime_error saying what was tried and how to fix it when no platform works.
   static std::unique_ptr<Renderer> Create(const RendererOptions& options = {});
 
   virtual ~Renderer() = default;

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <thread>
 
@@ -192,7 +193,7 @@ TEST_F(RenderTest, DepthAndSegmentationAgreeWithBulletRayCasts) {
   // Tolerance 1 mm + 0.1% of the depth. Bullet's ray test against convex shapes (GJK convex cast) stops
   // within 1 mm of the surface, measured along the normal, so its spheres and box edges are off by up to
   // a few mm on some pixels; the renderer's own error is 1e-5 * z plus the tessellation error (sphere
-  // 0.13 mm, capsule 0.04 mm). Against Bullet's exact ray tests (triangle meshes: the mug and the
+  // 0.13 mm, capsule 0.09 mm). Against Bullet's exact ray tests (triangle meshes: the mug and the
   // cylinder; the ground box's large faces) the agreement must be within 2e-5 * z.
   const double kRayLength_m = 3.0;
   int depth_agree = 0, segmentation_agree = 0, misses = 0, pixels = 0, exact_pixels = 0;
@@ -546,7 +547,32 @@ TEST_F(RenderTest, BadIdsAndSizesThrowInvalidArgument) {
                std::invalid_argument);
 }
 
+/// Sets (or, with nullptr, unsets) an environment variable for one scope, restoring it afterwards.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    if (value != nullptr) {
+      setenv(name, value, 1);
+    } else {
+      unsetenv(name);
+    }
+  }
+  ~ScopedEnv() {
+    if (old_) {
+      setenv(name_.c_str(), old_->c_str(), 1);
+    } else {
+      unsetenv(name_.c_str());
+    }
+  }
+
+ private:
+  std::string name_;
+  std::optional<std::string> old_;
+};
+
 TEST(RendererOptions, InvalidPlatformIsReportedWithTheValidOnes) {
+  const ScopedEnv no_override("DIFFTOP_EGL_PLATFORM", nullptr);
   RendererOptions options;
   std::string error;
   EXPECT_TRUE(options.IsValid(&error));
@@ -557,7 +583,7 @@ TEST(RendererOptions, InvalidPlatformIsReportedWithTheValidOnes) {
 }
 
 TEST(RendererOptions, EnvironmentVariableOverridesThePlatform) {
-  ASSERT_EQ(setenv("DIFFTOP_EGL_PLATFORM", "wayland", 1), 0);
+  const ScopedEnv wayland("DIFFTOP_EGL_PLATFORM", "wayland");
   try {
     Renderer::Create();
     FAIL() << "expected runtime_error";
@@ -565,10 +591,10 @@ TEST(RendererOptions, EnvironmentVariableOverridesThePlatform) {
     EXPECT_THAT(e.what(), HasSubstr("'wayland' is not one of"));
     EXPECT_THAT(e.what(), HasSubstr("$DIFFTOP_EGL_PLATFORM"));
   }
-  unsetenv("DIFFTOP_EGL_PLATFORM");
 }
 
 TEST(RendererOptions, ExplicitPlatformIsTheOnlyOneTried) {
+  const ScopedEnv no_override("DIFFTOP_EGL_PLATFORM", nullptr);
   RendererOptions surfaceless;
   surfaceless.egl_platform = "surfaceless";
   RendererOptions device;
@@ -587,6 +613,7 @@ TEST(RendererOptions, ExplicitPlatformIsTheOnlyOneTried) {
 }
 
 TEST(RendererOptions, DeviceIndexOutOfRangeSaysWhatWasTried) {
+  const ScopedEnv no_override("DIFFTOP_EGL_PLATFORM", nullptr);
   RendererOptions options;
   options.egl_platform = "device";
   options.device_index = 999;
