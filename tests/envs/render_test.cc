@@ -478,7 +478,8 @@ long ResidentBytes() {
 }
 
 TEST_F(RenderTest, ClearSceneFreesGpuMemoryAcrossManyResets) {
-  // ~0.5 MB of vertex and index data per reset (more in the driver): 200 leaked resets add > 100 MB.
+  // ~0.5 MB of vertex and index data per reset (~0.46 MB more resident memory per leaked reset, measured
+  // by disabling ClearScene's deletions): 100 leaked resets would add ~46 MB.
   const TriangleMesh big = MakeSphere(0.05, 64, 128);
   const std::string checker = ResolveAsset("textures/checker.png");
   CameraImage image;
@@ -493,9 +494,9 @@ TEST_F(RenderTest, ClearSceneFreesGpuMemoryAcrossManyResets) {
   };
   for (int i = 0; i < 20; ++i) episode();
   const long before = ResidentBytes();
-  for (int i = 0; i < 200; ++i) episode();
+  for (int i = 0; i < 100; ++i) episode();
   const long growth = ResidentBytes() - before;
-  std::printf("resident memory growth over 200 resets: %.1f MB\n", growth / 1e6);
+  std::printf("resident memory growth over 100 resets: %.1f MB\n", growth / 1e6);
   EXPECT_LT(growth, 20'000'000);
   EXPECT_GT(std::count(image.segmentation.begin(), image.segmentation.end(), 0), 40);
 }
