@@ -740,25 +740,23 @@ std::unique_ptr<Renderer> Renderer::Create(const RendererOptions& options_in) {
   if (want_surfaceless && client_extensions != nullptr && !have_surfaceless) {
     note("surfaceless: EGL_MESA_platform_surfaceless is missing (Mesa's libEGL_mesa is not installed)");
   }
-  if (options.egl_platform == "device") {
+  const EglTarget surfaceless{"surfaceless", EGL_PLATFORM_SURFACELESS_MESA, nullptr};
+  if (options.egl_platform == "auto") {
+    targets = devices.hardware;
+    if (have_surfaceless) targets.push_back(surfaceless);
+    targets.insert(targets.end(), devices.software.begin(), devices.software.end());
+  } else if (options.egl_platform == "surfaceless") {
+    if (have_surfaceless) targets.push_back(surfaceless);
+  } else {
     std::vector<EglTarget> all = devices.hardware;
     all.insert(all.end(), devices.software.begin(), devices.software.end());
-    if (options.device_index >= 0) {
-      for (const EglTarget& t : all) {
-        if (t.device_index == options.device_index) targets.push_back(t);
-      }
-      if (targets.empty()) {
-        note("device_index " + std::to_string(options.device_index) + " is out of range (" +
-             std::to_string(all.size()) + " EGL devices)");
-      }
-    } else {
-      targets = all;
+    for (const EglTarget& t : all) {
+      if (options.device_index < 0 || t.device_index == options.device_index) targets.push_back(t);
     }
-  } else {
-    if (options.egl_platform == "auto") targets = devices.hardware;
-    if (have_surfaceless) targets.push_back({"surfaceless", EGL_PLATFORM_SURFACELESS_MESA, nullptr});
-    if (options.egl_platform == "auto")
-      targets.insert(targets.end(), devices.software.begin(), devices.software.end());
+    if (options.device_index >= 0 && targets.empty()) {
+      note("device_index " + std::to_string(options.device_index) + " is out of range (" +
+           std::to_string(all.size()) + " EGL devices)");
+    }
   }
   for (const EglTarget& target : targets) {
     try {

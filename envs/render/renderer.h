@@ -71,7 +71,8 @@ struct RendererOptions {
   /// "device": only EGL_EXT_platform_device (eglQueryDevicesEXT), device `device_index`.
   /// The environment variable DIFFTOP_EGL_PLATFORM, when set and not empty, overrides this field.
   std::string egl_platform = "auto";
-  /// With "device": the index into eglQueryDevicesEXT's list; -1 tries each device in turn.
+  /// With "device": the index into eglQueryDevicesEXT's list; -1 tries each device in turn, hardware
+  /// devices first. Ignored by the other platforms.
   int device_index = -1;
 
   /// True if the fields are valid; else false with the reason in *error.
