@@ -13,10 +13,16 @@
 namespace difftop {
 namespace {
 
-/// One renderer per process (its context stays current on the benchmark thread).
-Renderer* SharedRenderer() {
-  static std::unique_ptr<Renderer> renderer = Renderer::Create();
-  return renderer.get();
+/// One renderer per process (its context stays current on the benchmark thread), or null after marking
+/// the benchmark skipped if EGL is unavailable.
+Renderer* SharedRendererOrSkip(benchmark::State& state) {
+  try {
+    static std::unique_ptr<Renderer> renderer = Renderer::Create();
+    return renderer.get();
+  } catch (const std::runtime_error& e) {
+    state.SkipWithError(e.what());
+    return nullptr;
+  }
 }
 
 struct Tabletop {
@@ -52,13 +58,8 @@ void MoveObjects(Renderer* renderer, const Tabletop& scene, int frame) {
 }
 
 void RenderFrames(benchmark::State& state, int size, bool rgb, bool segmentation) {
-  Renderer* renderer = nullptr;
-  try {
-    renderer = SharedRenderer();
-  } catch (const std::runtime_error& e) {
-    state.SkipWithError(e.what());
-    return;
-  }
+  Renderer* renderer = SharedRendererOrSkip(state);
+  if (renderer == nullptr) return;
   const Tabletop scene = BuildTabletop(renderer);
   const Intrinsics K = Intrinsics::FromFov(size, size, 60.0);
   const Eigen::Isometry3d X_WC = LookAt({0.0, -0.45, 0.45}, {0.0, 0.0, 0.0});
@@ -81,13 +82,8 @@ void DepthOnlyFrame84(benchmark::State& state) { RenderFrames(state, 84, false, 
 
 /// An episode reset: ClearScene and rebuilding the tabletop (mesh loading, texture decoding, uploads).
 void ResetScene(benchmark::State& state) {
-  Renderer* renderer = nullptr;
-  try {
-    renderer = SharedRenderer();
-  } catch (const std::runtime_error& e) {
-    state.SkipWithError(e.what());
-    return;
-  }
+  Renderer* renderer = SharedRendererOrSkip(state);
+  if (renderer == nullptr) return;
   for (auto _ : state) benchmark::DoNotOptimize(BuildTabletop(renderer).movable.size());
 }
 
