@@ -94,28 +94,29 @@ void CheckPositive(double x, const char* name, const char* function) {
 
 }  // namespace
 
-std::string TriangleMesh::Validate() const {
+bool TriangleMesh::IsValid(std::string* error) const {
+  std::string problem;
   if (normals.size() != positions.size()) {
-    return "normals.size() = " + std::to_string(normals.size()) +
-           " but positions.size() = " + std::to_string(positions.size());
+    problem = "normals.size() = " + std::to_string(normals.size()) +
+              " but positions.size() = " + std::to_string(positions.size());
+  } else if (!uvs.empty() && uvs.size() != positions.size()) {
+    problem = "uvs.size() = " + std::to_string(uvs.size()) +
+              " but positions.size() = " + std::to_string(positions.size()) +
+              " (uvs must be empty or one per position)";
+  } else if (indices.size() % 3 != 0) {
+    problem = "indices.size() = " + std::to_string(indices.size()) + " is not a multiple of 3";
   }
-  if (!uvs.empty() && uvs.size() != positions.size()) {
-    return "uvs.size() = " + std::to_string(uvs.size()) +
-           " but positions.size() = " + std::to_string(positions.size()) +
-           " (uvs must be empty or one per position)";
-  }
-  if (indices.size() % 3 != 0)
-    return "indices.size() = " + std::to_string(indices.size()) + " is not a multiple of 3";
-  for (uint32_t i : indices) {
-    if (i >= positions.size()) {
-      return "index " + std::to_string(i) + " out of range (" + std::to_string(positions.size()) +
-             " positions)";
+  for (size_t k = 0; k < indices.size() && problem.empty(); ++k) {
+    if (indices[k] >= positions.size()) {
+      problem = "index " + std::to_string(indices[k]) + " out of range (" + std::to_string(positions.size()) +
+                " positions)";
     }
   }
-  for (const Eigen::Vector3f& p : positions) {
-    if (!p.allFinite()) return "a position is not finite";
+  for (size_t k = 0; k < positions.size() && problem.empty(); ++k) {
+    if (!positions[k].allFinite()) problem = "position " + std::to_string(k) + " is not finite";
   }
-  return "";
+  if (error != nullptr) *error = problem;
+  return problem.empty();
 }
 
 TriangleMesh MakeBox(const Eigen::Vector3d& half_extents) {

@@ -45,9 +45,9 @@ struct TriangleMesh {
 
   int num_vertices() const { return static_cast<int>(positions.size()); }
   int num_triangles() const { return static_cast<int>(indices.size() / 3); }
-  /// Empty if the mesh is well formed (sizes agree, indices in range, a multiple of 3 indices, finite
-  /// positions); otherwise what is wrong.
-  std::string Validate() const;
+  /// True if the mesh is well formed (sizes agree, indices in range, a multiple of 3 indices, finite
+  /// positions); else false with what is wrong in *error.
+  bool IsValid(std::string* error) const;
 };
 
 /// A box centred at the origin with the given half extents along x, y, z (btBoxShape). 24 vertices (4 per

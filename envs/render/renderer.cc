@@ -456,7 +456,7 @@ void GlRenderer::ResizeFramebuffer(int width, int height) {
 }
 
 int GlRenderer::AddMesh(const TriangleMesh& mesh) {
-  if (const std::string problem = mesh.Validate(); !problem.empty()) {
+  if (std::string problem; !mesh.IsValid(&problem)) {
     throw std::invalid_argument("Renderer::AddMesh: invalid mesh: " + problem);
   }
   MakeCurrent();

@@ -115,7 +115,7 @@ class Renderer {
   /// (Core Profile) Mesa 22.3.6".
   virtual const std::string& description() const = 0;
 
-  /// Uploads the mesh (mesh.Validate() must pass) to GPU buffers once; returns its id.
+  /// Uploads the mesh (mesh.IsValid() must hold) to GPU buffers once; returns its id.
   virtual int AddMesh(const TriangleMesh& mesh) = 0;
   /// Loads a PNG (8- or 16-bit, grey, RGB or RGBA; alpha ignored) into a mipmapped, repeating texture;
   /// returns its id. `path` is used as is. Throws DataError "<path>:0:0: ..." if the file is missing or

@@ -19,7 +19,8 @@ using ::testing::HasSubstr;
 /// Every triangle is counter-clockwise seen from the side its vertex normals point to, and the normals
 /// are unit length.
 void ExpectOutwardWinding(const TriangleMesh& mesh) {
-  ASSERT_EQ(mesh.Validate(), "");
+  std::string error;
+  ASSERT_TRUE(mesh.IsValid(&error)) << error;
   for (const Eigen::Vector3f& n : mesh.normals) ASSERT_NEAR(n.norm(), 1.0f, 1e-5f);
   for (int t = 0; t < mesh.num_triangles(); ++t) {
     const uint32_t a = mesh.indices[3 * t], b = mesh.indices[3 * t + 1], c = mesh.indices[3 * t + 2];
@@ -286,17 +287,26 @@ TEST(RenderMesh, TransformAndMergeKeepGeometry) {
   EXPECT_TRUE(MergeMeshes({box_B, no_uvs}).uvs.empty());
 }
 
-TEST(RenderMesh, ValidateFindsBrokenMeshes) {
+TEST(RenderMesh, IsValidFindsBrokenMeshes) {
   TriangleMesh m = MakeBox({0.1, 0.1, 0.1});
-  EXPECT_EQ(m.Validate(), "");
+  std::string error = "unchanged";
+  EXPECT_TRUE(m.IsValid(&error));
+  EXPECT_EQ(error, "");
   m.indices.push_back(99);
-  EXPECT_THAT(m.Validate(), HasSubstr("not a multiple of 3"));
+  EXPECT_FALSE(m.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("not a multiple of 3"));
   m.indices.push_back(0);
   m.indices.push_back(1);
-  EXPECT_THAT(m.Validate(), HasSubstr("index 99 out of range"));
+  EXPECT_FALSE(m.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("index 99 out of range"));
   m = MakeBox({0.1, 0.1, 0.1});
   m.normals.pop_back();
-  EXPECT_THAT(m.Validate(), HasSubstr("normals.size() = 23"));
+  EXPECT_FALSE(m.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("normals.size() = 23"));
+  m = MakeBox({0.1, 0.1, 0.1});
+  m.positions[3].x() = NAN;
+  EXPECT_FALSE(m.IsValid(&error));
+  EXPECT_THAT(error, HasSubstr("position 3 is not finite"));
 }
 
 }  // namespace
