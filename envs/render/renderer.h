@@ -121,7 +121,8 @@ class Renderer {
   /// returns its id. `path` is used as is. Throws DataError "<path>:0:0: ..." if the file is missing or
   /// not a readable PNG.
   virtual int AddTexture(const std::string& path) = 0;
-  /// Adds a visible instance of a mesh at the identity pose; returns its id.
+  /// Adds a visible instance of a mesh at the identity pose; returns its id. segmentation_id is what its
+  /// pixels hold in CameraImage::segmentation (any value; -1 is also the background's).
   virtual int AddInstance(int mesh, const Material& material, int segmentation_id) = 0;
   /// Sets the pose of the instance's object frame O in the world W.
   virtual void SetPose(int instance, const Eigen::Isometry3d& X_WO) = 0;
