@@ -38,7 +38,7 @@
 /// core (LP_NUM_THREADS=0), 128x128 ~0.4-0.5 ms; depth only ~0.2 ms. By default llvmpipe spreads each
 /// frame over one worker thread per core; set LP_NUM_THREADS=0 in the environment (before the first
 /// Renderer is created) to render in the calling thread, e.g. when every core runs its own worker.
-/// Create() takes ~0.1 s for the first Renderer of a process and ~10 ms for more. Rendering the same image
+/// Create() takes 0.1-0.3 s for the first Renderer of a process and ~10 ms for more. Rendering the same image
 /// size again does not allocate: the output vectors are resized (a no-op) and read into directly.
 /// Determinism: the same scene, camera and settings give byte-identical images on the same machine and
 /// driver, run after run (not across drivers: llvmpipe and a GPU may round colours differently).
