@@ -9,12 +9,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <map>
 #include <mutex>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include "core/errors.h"
@@ -29,25 +31,28 @@ const char kFixHint[] =
     "NVIDIA_DRIVER_CAPABILITIES=graphics). Choose a platform with DIFFTOP_EGL_PLATFORM=surfaceless or "
     "DIFFTOP_EGL_PLATFORM=device.";
 
+std::string Hex(unsigned value) {
+  char buf[16];
+  std::snprintf(buf, sizeof(buf), "0x%04x", value);
+  return buf;
+}
+
 std::string EglErrorName(EGLint error) {
-  switch (error) {
-    case EGL_SUCCESS: return "EGL_SUCCESS";
-    case EGL_NOT_INITIALIZED: return "EGL_NOT_INITIALIZED";
-    case EGL_BAD_ACCESS: return "EGL_BAD_ACCESS";
-    case EGL_BAD_ALLOC: return "EGL_BAD_ALLOC";
-    case EGL_BAD_ATTRIBUTE: return "EGL_BAD_ATTRIBUTE";
-    case EGL_BAD_CONFIG: return "EGL_BAD_CONFIG";
-    case EGL_BAD_CONTEXT: return "EGL_BAD_CONTEXT";
-    case EGL_BAD_DISPLAY: return "EGL_BAD_DISPLAY";
-    case EGL_BAD_MATCH: return "EGL_BAD_MATCH";
-    case EGL_BAD_PARAMETER: return "EGL_BAD_PARAMETER";
-    case EGL_BAD_SURFACE: return "EGL_BAD_SURFACE";
-    default: return "EGL error 0x" + [&] {
-      char buf[16];
-      std::snprintf(buf, sizeof(buf), "%04x", static_cast<unsigned>(error));
-      return std::string(buf);
-    }();
+  static const std::pair<EGLint, const char*> kNames[] = {{EGL_NOT_INITIALIZED, "EGL_NOT_INITIALIZED"},
+                                                          {EGL_BAD_ACCESS, "EGL_BAD_ACCESS"},
+                                                          {EGL_BAD_ALLOC, "EGL_BAD_ALLOC"},
+                                                          {EGL_BAD_ATTRIBUTE, "EGL_BAD_ATTRIBUTE"},
+                                                          {EGL_BAD_CONFIG, "EGL_BAD_CONFIG"},
+                                                          {EGL_BAD_CONTEXT, "EGL_BAD_CONTEXT"},
+                                                          {EGL_BAD_DISPLAY, "EGL_BAD_DISPLAY"},
+                                                          {EGL_BAD_MATCH, "EGL_BAD_MATCH"},
+                                                          {EGL_BAD_PARAMETER, "EGL_BAD_PARAMETER"},
+                                                          {EGL_BAD_SURFACE, "EGL_BAD_SURFACE"},
+                                                          {EGL_SUCCESS, "no EGL error set"}};
+  for (const auto& [code, name] : kNames) {
+    if (code == error) return name;
   }
+  return "EGL error " + Hex(static_cast<unsigned>(error));
 }
 
 [[noreturn]] void ThrowEgl(const std::string& what) {
@@ -65,11 +70,7 @@ bool HasExtension(const char* extensions, const char* name) {
 
 void CheckGl(const char* what) {
   const GLenum error = glGetError();
-  if (error != GL_NO_ERROR) {
-    char buf[16];
-    std::snprintf(buf, sizeof(buf), "0x%04x", error);
-    throw std::runtime_error(std::string("OpenGL error ") + buf + " in " + what);
-  }
+  if (error != GL_NO_ERROR) throw std::runtime_error("OpenGL error " + Hex(error) + " in " + what);
 }
 
 /// eglInitialize / eglTerminate are per display, and a platform gives every caller the same display:
@@ -140,9 +141,11 @@ DeviceList ListDevices(const char* client_extensions) {
     const bool software = HasExtension(extensions, "EGL_MESA_device_software");
     std::string details = software ? "software" : "hardware";
     if (HasExtension(extensions, "EGL_EXT_device_drm")) {
-      if (const char* file = query_string(devices[i], EGL_DRM_DEVICE_FILE_EXT)) details += std::string(", ") + file;
+      if (const char* file = query_string(devices[i], EGL_DRM_DEVICE_FILE_EXT))
+        details += std::string(", ") + file;
     }
-    EglTarget target{"device " + std::to_string(i) + " (" + details + ")", EGL_PLATFORM_DEVICE_EXT, devices[i], i};
+    EglTarget target{"device " + std::to_string(i) + " (" + details + ")", EGL_PLATFORM_DEVICE_EXT,
+                     devices[i], i};
     (software ? list.software : list.hardware).push_back(target);
   }
   return list;
@@ -288,6 +291,8 @@ class GlRenderer final : public Renderer {
   };
 
   void MakeCurrent();
+  /// Destroys the context (and with it every GL object) and releases the display.
+  void DestroyContext();
   void DestroyScene();
   /// (Re)allocates the attachments if the size changed.
   void ResizeFramebuffer(int width, int height);
@@ -323,8 +328,8 @@ GlRenderer::GlRenderer(const EglTarget& target) {
     if (!eglBindAPI(EGL_OPENGL_API)) ThrowEgl("eglBindAPI(EGL_OPENGL_API)");
     const char* extensions = eglQueryString(display_, EGL_EXTENSIONS);
     const bool surfaceless = HasExtension(extensions, "EGL_KHR_surfaceless_context");
-    const EGLint config_attributes[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT,
-                                        EGL_NONE};
+    const EGLint config_attributes[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE,
+                                        EGL_OPENGL_BIT, EGL_NONE};
     EGLConfig config = EGL_NO_CONFIG_KHR;
     EGLint num_configs = 0;
     if (!eglChooseConfig(display_, config_attributes, &config, 1, &num_configs) || num_configs < 1) {
@@ -333,8 +338,12 @@ GlRenderer::GlRenderer(const EglTarget& target) {
       }
       config = EGL_NO_CONFIG_KHR;
     }
-    const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 3,
-                                         EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+    const EGLint context_attributes[] = {EGL_CONTEXT_MAJOR_VERSION,
+                                         3,
+                                         EGL_CONTEXT_MINOR_VERSION,
+                                         3,
+                                         EGL_CONTEXT_OPENGL_PROFILE_MASK,
+                                         EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
                                          EGL_NONE};
     context_ = eglCreateContext(display_, config, EGL_NO_CONTEXT, context_attributes);
     if (context_ == EGL_NO_CONTEXT) ThrowEgl("eglCreateContext(OpenGL 3.3 core)");
@@ -398,25 +407,19 @@ GlRenderer::GlRenderer(const EglTarget& target) {
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     CheckGl("renderer set-up");
   } catch (...) {
-    if (display_ != EGL_NO_DISPLAY) {
-      eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-      if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
-      if (surface_ != EGL_NO_SURFACE) eglDestroySurface(display_, surface_);
-      ReleaseDisplay(display_);
-    }
+    DestroyContext();
     throw;
   }
 }
 
-GlRenderer::~GlRenderer() {
-  MakeCurrent();
-  DestroyScene();
-  glDeleteProgram(program_);
-  const GLuint buffers[4] = {colour_buffer_, depth_m_buffer_, segmentation_buffer_, depth_test_buffer_};
-  glDeleteRenderbuffers(4, buffers);
-  glDeleteFramebuffers(1, &framebuffer_);
-  eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
-  eglDestroyContext(display_, context_);
+GlRenderer::~GlRenderer() { DestroyContext(); }
+
+void GlRenderer::DestroyContext() {
+  // Destroying the context frees its buffers, textures, framebuffer and program (nothing is shared). Only
+  // this context is released from the thread; another Renderer's stays current.
+  if (eglGetCurrentContext() == context_)
+    eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+  if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
   if (surface_ != EGL_NO_SURFACE) eglDestroySurface(display_, surface_);
   ReleaseDisplay(display_);
 }
@@ -444,11 +447,8 @@ void GlRenderer::ResizeFramebuffer(int width, int height) {
   const GLenum draw_buffers[3] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
   glDrawBuffers(3, draw_buffers);
   const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
-  if (status != GL_FRAMEBUFFER_COMPLETE) {
-    char buf[16];
-    std::snprintf(buf, sizeof(buf), "0x%04x", status);
-    throw std::runtime_error(std::string("framebuffer incomplete (status ") + buf + ")");
-  }
+  if (status != GL_FRAMEBUFFER_COMPLETE)
+    throw std::runtime_error("framebuffer incomplete (status " + Hex(status) + ")");
   CheckGl("framebuffer allocation");
   framebuffer_width_ = width;
   framebuffer_height_ = height;
@@ -456,7 +456,7 @@ void GlRenderer::ResizeFramebuffer(int width, int height) {
 }
 
 int GlRenderer::AddMesh(const TriangleMesh& mesh) {
-  if (const std::string problem = mesh.Validate(); !problem.empty()) {
+  if (std::string problem; !mesh.IsValid(&problem)) {
     throw std::invalid_argument("Renderer::AddMesh: invalid mesh: " + problem);
   }
   MakeCurrent();
@@ -527,8 +527,8 @@ int GlRenderer::AddTexture(const std::string& path) {
 
 int GlRenderer::AddInstance(int mesh, const Material& material, int segmentation_id) {
   if (mesh < 0 || mesh >= static_cast<int>(meshes_.size())) {
-    throw std::invalid_argument("Renderer::AddInstance: mesh id " + std::to_string(mesh) + " out of range [0, " +
-                                std::to_string(meshes_.size()) + ")");
+    throw std::invalid_argument("Renderer::AddInstance: mesh id " + std::to_string(mesh) +
+                                " out of range [0, " + std::to_string(meshes_.size()) + ")");
   }
   if (material.texture < -1 || material.texture >= static_cast<int>(textures_.size())) {
     throw std::invalid_argument("Renderer::AddInstance: texture id " + std::to_string(material.texture) +
@@ -536,7 +536,8 @@ int GlRenderer::AddInstance(int mesh, const Material& material, int segmentation
   }
   if (material.texture >= 0 && !meshes_[mesh].has_uvs) {
     throw std::invalid_argument("Renderer::AddInstance: mesh " + std::to_string(mesh) +
-                                " has no uvs, so it cannot carry texture " + std::to_string(material.texture));
+                                " has no uvs, so it cannot carry texture " +
+                                std::to_string(material.texture));
   }
   Instance instance;
   instance.mesh = mesh;
@@ -586,9 +587,10 @@ void GlRenderer::Render(const Intrinsics& K, const Eigen::Isometry3d& X_WC, cons
   if (out == nullptr) throw std::invalid_argument("Renderer::Render: out is null");
   if (K.width <= 0 || K.height <= 0 || !(K.fx > 0.0) || !(K.fy > 0.0) || !std::isfinite(K.cx) ||
       !std::isfinite(K.cy)) {
-    throw std::invalid_argument("Renderer::Render: intrinsics need width, height, fx, fy > 0 and finite cx, cy; got " +
-                                std::to_string(K.width) + "x" + std::to_string(K.height) + ", fx " +
-                                std::to_string(K.fx) + ", fy " + std::to_string(K.fy));
+    throw std::invalid_argument(
+        "Renderer::Render: intrinsics need width, height, fx, fy > 0 and finite cx, cy; got " +
+        std::to_string(K.width) + "x" + std::to_string(K.height) + ", fx " + std::to_string(K.fx) + ", fy " +
+        std::to_string(K.fy));
   }
   if (K.width > max_size_ || K.height > max_size_) {
     throw std::invalid_argument("Renderer::Render: image " + std::to_string(K.width) + "x" +
@@ -597,7 +599,8 @@ void GlRenderer::Render(const Intrinsics& K, const Eigen::Isometry3d& X_WC, cons
   }
   if (!(settings.near_m > 0.0) || !(settings.far_m > settings.near_m) || !std::isfinite(settings.far_m)) {
     throw std::invalid_argument("Renderer::Render: need 0 < near_m < far_m < inf, got near_m " +
-                                std::to_string(settings.near_m) + ", far_m " + std::to_string(settings.far_m));
+                                std::to_string(settings.near_m) + ", far_m " +
+                                std::to_string(settings.far_m));
   }
   out->intrinsics = K;
   out->X_WC = X_WC;
@@ -700,7 +703,8 @@ std::unique_ptr<Renderer> Renderer::Create(const RendererOptions& options_in) {
   std::string error;
   if (!options.IsValid(&error)) {
     const bool from_env = options.egl_platform != options_in.egl_platform;
-    throw std::runtime_error("Renderer::Create: " + error + (from_env ? " (from $DIFFTOP_EGL_PLATFORM)" : ""));
+    throw std::runtime_error("Renderer::Create: " + error +
+                             (from_env ? " (from $DIFFTOP_EGL_PLATFORM)" : ""));
   }
   const char* client_extensions = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
   std::vector<EglTarget> targets;
@@ -720,24 +724,23 @@ std::unique_ptr<Renderer> Renderer::Create(const RendererOptions& options_in) {
   if (want_surfaceless && client_extensions != nullptr && !have_surfaceless) {
     note("surfaceless: EGL_MESA_platform_surfaceless is missing (Mesa's libEGL_mesa is not installed)");
   }
-  if (options.egl_platform == "device") {
+  const EglTarget surfaceless{"surfaceless", EGL_PLATFORM_SURFACELESS_MESA, nullptr};
+  if (options.egl_platform == "auto") {
+    targets = devices.hardware;
+    if (have_surfaceless) targets.push_back(surfaceless);
+    targets.insert(targets.end(), devices.software.begin(), devices.software.end());
+  } else if (options.egl_platform == "surfaceless") {
+    if (have_surfaceless) targets.push_back(surfaceless);
+  } else {
     std::vector<EglTarget> all = devices.hardware;
     all.insert(all.end(), devices.software.begin(), devices.software.end());
-    if (options.device_index >= 0) {
-      for (const EglTarget& t : all) {
-        if (t.device_index == options.device_index) targets.push_back(t);
-      }
-      if (targets.empty()) {
-        note("device_index " + std::to_string(options.device_index) + " is out of range (" +
-             std::to_string(all.size()) + " EGL devices)");
-      }
-    } else {
-      targets = all;
+    for (const EglTarget& t : all) {
+      if (options.device_index < 0 || t.device_index == options.device_index) targets.push_back(t);
     }
-  } else {
-    if (options.egl_platform == "auto") targets = devices.hardware;
-    if (have_surfaceless) targets.push_back({"surfaceless", EGL_PLATFORM_SURFACELESS_MESA, nullptr});
-    if (options.egl_platform == "auto") targets.insert(targets.end(), devices.software.begin(), devices.software.end());
+    if (options.device_index >= 0 && targets.empty()) {
+      note("device_index " + std::to_string(options.device_index) + " is out of range (" +
+           std::to_string(all.size()) + " EGL devices)");
+    }
   }
   for (const EglTarget& target : targets) {
     try {
