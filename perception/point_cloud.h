@@ -23,8 +23,10 @@
 ///     face), but neighbours can be closer than voxel_size_m.
 ///     Why not pcl::ApproximateVoxelGrid: it keeps a fixed 512-entry hash of voxels and flushes a voxel
 ///     whenever another one collides with it, so one voxel can emit several points and its outputs are
-///     partial centroids; VoxelGrid is exact, and its sort costs ~0.1 ms on an 84x84 image (measured:
-///     pointcloud/voxel_grid_84x84).
+///     partial centroids; VoxelGrid is exact, and costs ~0.13 ms on an 84x84 image (the difference of
+///     pointcloud/stage_backproject_crop_voxel_84x84 and pointcloud/stage_backproject_crop_84x84).
+///     At 84x84 a pixel covers ~1 cm of the table, so 5 mm voxels merge few points of one camera; they
+///     matter when cameras are close or several are fused.
 ///  5. Farthest-point sampling to exactly num_points (perception/farthest_point_sampling.h: starts from the
 ///     point farthest from the centroid, ties to the lowest index; with fewer points than num_points the
 ///     FPS order is repeated cyclically). num_points = 0 keeps every point, in the order of step 4.
@@ -33,8 +35,10 @@
 /// builds it from config.frame and the robot poses. The crop box is expressed in F, so a config that
 /// changes `frame` must also move the crop box.
 ///
-/// Speed (one core, -O3 -march=native, bench/pointcloud_bench.cc): an 84x84 tabletop depth image
-/// (~6300 valid points, table kept) to 1024 points takes ~0.4 ms; see the benchmark for the breakdown.
+/// Speed (one core of the project's 2-core AMD EPYC machine, -O3 -march=native, bench/pointcloud_bench.cc):
+/// an 84x84 tabletop depth image (6800 valid pixels, 5300 in the crop box with the table kept) to 1024
+/// points takes ~0.52 ms (back-projection and crop 0.02 ms, voxel grid 0.13 ms, FPS 0.35 ms); with the
+/// default crop, which removes the table, 0.05 ms; 128x128 (12350 points) ~1.1 ms.
 ///
 /// Thread-safety: all functions are reentrant; a PointCloudWorkspace must not be shared between threads.
 /// This header uses Eigen and core types only (no PCL, no OpenCV), so policy/ may include it.
