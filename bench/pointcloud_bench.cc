@@ -80,7 +80,8 @@ void BM_VoxelGrid84(benchmark::State& state) {
 Eigen::Matrix3Xf RandomTabletop(int n) {
   Rng rng(3);
   Eigen::Matrix3Xf p(3, n);
-  for (int i = 0; i < n; ++i) p.col(i) << rng.Uniform(-0.4, 0.4), rng.Uniform(-0.4, 0.4), rng.Uniform(0.0, 0.1);
+  for (int i = 0; i < n; ++i)
+    p.col(i) << rng.Uniform(-0.4, 0.4), rng.Uniform(-0.4, 0.4), rng.Uniform(0.0, 0.1);
   return p;
 }
 
@@ -106,11 +107,19 @@ BENCHMARK(BM_Process84To1024)->Name("pointcloud/process_84x84_to_1024")->Unit(be
 BENCHMARK(BM_Process84To1024TableCropped)
     ->Name("pointcloud/process_84x84_to_1024_table_cropped")
     ->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_Process84To1024Colour)->Name("pointcloud/process_84x84_to_1024_color")->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Process84To1024Colour)
+    ->Name("pointcloud/process_84x84_to_1024_color")
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Process128To1024)->Name("pointcloud/process_128x128_to_1024")->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Backproject84)->Name("pointcloud/stage_backproject_crop_84x84")->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_VoxelGrid84)->Name("pointcloud/stage_backproject_crop_voxel_84x84")->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_FpsOurs)->Name("pointcloud/fps_ours_to_1024")->Arg(2000)->Arg(7000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_VoxelGrid84)
+    ->Name("pointcloud/stage_backproject_crop_voxel_84x84")
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_FpsOurs)
+    ->Name("pointcloud/fps_ours_to_1024")
+    ->Arg(2000)
+    ->Arg(7000)
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FpsPcl)->Name("pointcloud/fps_pcl_to_1024")->Arg(2000)->Arg(7000)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

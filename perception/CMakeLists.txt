@@ -13,4 +13,6 @@ target_compile_definitions(difftop_perception PRIVATE ${PCL_DEFINITIONS})
 # uses its own 64-byte aligned malloc, so a cloud that libpcl allocates and our code frees (pcl::VoxelGrid
 # resizes its output) corrupts the heap. The bridge is compiled for libpcl's ISA, which gives it libpcl's
 # Eigen memory ABI; its interface carries no Eigen types (see pcl_bridge.h). Its own work is a few copies.
-set_source_files_properties(pcl_bridge.cc PROPERTIES COMPILE_OPTIONS "-march=x86-64;-mtune=generic")
+if(DIFFTOP_NATIVE AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set_source_files_properties(pcl_bridge.cc PROPERTIES COMPILE_OPTIONS "-march=x86-64;-mtune=generic")
+endif()

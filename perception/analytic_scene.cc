@@ -32,8 +32,8 @@ double IntersectBox(const AnalyticBox& box, const Eigen::Vector3d& o_W, const Ei
 
 }  // namespace
 
-CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& name, const Intrinsics& intrinsics,
-                                const Eigen::Isometry3d& X_WC) {
+CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& name,
+                                const Intrinsics& intrinsics, const Eigen::Isometry3d& X_WC) {
   CameraImage image;
   image.name = name;
   image.intrinsics = intrinsics;
@@ -47,8 +47,8 @@ CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& n
   for (int v = 0; v < height; ++v) {
     for (int u = 0; u < width; ++u) {
       // Ray with unit z in the camera frame, so the ray parameter is the z-depth.
-      const Eigen::Vector3d d_C((u + 0.5 - intrinsics.cx) / intrinsics.fx, (v + 0.5 - intrinsics.cy) / intrinsics.fy,
-                                1.0);
+      const Eigen::Vector3d d_C((u + 0.5 - intrinsics.cx) / intrinsics.fx,
+                                (v + 0.5 - intrinsics.cy) / intrinsics.fy, 1.0);
       const Eigen::Vector3d d_W = X_WC.linear() * d_C;
       double best = kInf;
       const std::array<uint8_t, 3>* rgb = nullptr;
@@ -56,7 +56,8 @@ CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& n
       if (scene.table && d_W.z() != 0.0) {
         const double s = -o_W.z() / d_W.z();
         const Eigen::Vector3d p = o_W + s * d_W;
-        if (s > 0.0 && std::abs(p.x()) <= scene.table_half_size_m && std::abs(p.y()) <= scene.table_half_size_m) {
+        if (s > 0.0 && std::abs(p.x()) <= scene.table_half_size_m &&
+            std::abs(p.y()) <= scene.table_half_size_m) {
           best = s;
           rgb = &scene.table_rgb;
           id = scene.table_id;

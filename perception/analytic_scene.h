@@ -44,8 +44,8 @@ struct AnalyticScene {
 /// Ray-casts `scene` from a camera at X_WC (OpenCV axes: x right, y down, z forward). Fills depth_m
 /// (z-depth of the nearest hit, +inf for none), rgb (object colour, black for none) and segmentation
 /// (object id, -1 for none). Hits behind the camera or with the camera inside a box are ignored.
-CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& name, const Intrinsics& intrinsics,
-                                const Eigen::Isometry3d& X_WC);
+CameraImage RenderAnalyticScene(const AnalyticScene& scene, const std::string& name,
+                                const Intrinsics& intrinsics, const Eigen::Isometry3d& X_WC);
 
 /// The pose X_WC of a camera at p_WEye looking at p_WTarget, OpenCV axes, with the image "up" (-y_C) as
 /// close to up_W as possible. Throws std::invalid_argument when the eye is at the target or the viewing

@@ -54,7 +54,8 @@ int FarthestFromCentroid(const PointsRef& points) {
     cy += points(1, i);
     cz += points(2, i);
   }
-  const float mx = static_cast<float>(cx / n), my = static_cast<float>(cy / n), mz = static_cast<float>(cz / n);
+  const float mx = static_cast<float>(cx / n), my = static_cast<float>(cy / n),
+              mz = static_cast<float>(cz / n);
   int best = 0;
   float best_d2 = -1.0f;
   for (int i = 0; i < n; ++i) {

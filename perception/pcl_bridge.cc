@@ -18,7 +18,8 @@
 #include "core/errors.h"
 
 #if EIGEN_DEFAULT_ALIGN_BYTES != 16 || !EIGEN_MALLOC_ALREADY_ALIGNED
-#error "pcl_bridge.cc must be compiled with libpcl's Eigen memory ABI (plain malloc, 16 bytes): see pcl_bridge.h"
+#error \
+    "pcl_bridge.cc must be compiled with libpcl's Eigen memory ABI (plain malloc, 16 bytes): see pcl_bridge.h"
 #endif
 
 namespace difftop::pcl_bridge {
@@ -43,7 +44,8 @@ uint8_t ToByte(float c) { return static_cast<uint8_t>(std::lround(c)); }
 void Fill(const std::vector<float>& points, pcl::PointCloud<pcl::PointXYZ>* cloud) {
   const std::size_t n = points.size() / 3;
   cloud->resize(n);
-  for (std::size_t i = 0; i < n; ++i) (*cloud)[i] = pcl::PointXYZ(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
+  for (std::size_t i = 0; i < n; ++i)
+    (*cloud)[i] = pcl::PointXYZ(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
 }
 
 void Fill(const std::vector<float>& points, pcl::PointCloud<pcl::PointXYZRGB>* cloud) {
@@ -100,14 +102,16 @@ template <class PointT>
 void Save(const std::string& path, const std::vector<float>& points, pcl::PointCloud<PointT>* cloud) {
   Fill(points, cloud);
   cloud->is_dense = true;
-  for (const PointT& p : *cloud) cloud->is_dense = cloud->is_dense && std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+  for (const PointT& p : *cloud)
+    cloud->is_dense = cloud->is_dense && std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
   int status = 0;
   try {
     status = pcl::io::savePCDFileBinary(path, *cloud);
   } catch (const pcl::PCLException& e) {
     throw DataError({path, 0, 0}, std::string("cannot write PCD file: ") + e.what());
   }
-  if (status != 0) throw DataError({path, 0, 0}, "cannot write PCD file (PCL status " + std::to_string(status) + ")");
+  if (status != 0)
+    throw DataError({path, 0, 0}, "cannot write PCD file (PCL status " + std::to_string(status) + ")");
 }
 
 }  // namespace
@@ -143,7 +147,8 @@ int LoadPcd(const std::string& path, std::vector<float>* points) {
   } catch (const pcl::PCLException& e) {
     throw DataError({path, 0, 0}, std::string("not a readable PCD file: ") + e.what());
   }
-  if (status != 0) throw DataError({path, 0, 0}, "not a readable PCD file (PCL status " + std::to_string(status) + ")");
+  if (status != 0)
+    throw DataError({path, 0, 0}, "not a readable PCD file (PCL status " + std::to_string(status) + ")");
   bool has_x = false, has_y = false, has_z = false, has_rgb = false;
   for (const pcl::PCLPointField& f : blob.fields) {
     has_x = has_x || f.name == "x";

@@ -7,7 +7,6 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "core/errors.h"
 #include "perception/farthest_point_sampling.h"
 #include "perception/pcl_bridge.h"
 
@@ -35,18 +34,19 @@ namespace {
 void CheckImage(const CameraImage& image, bool need_rgb, const char* caller) {
   const Intrinsics& k = image.intrinsics;
   if (k.width < 0 || k.height < 0) {
-    throw std::invalid_argument(std::string(caller) + ": camera '" + image.name + "' has a negative image size");
+    throw std::invalid_argument(std::string(caller) + ": camera '" + image.name +
+                                "' has a negative image size");
   }
   const std::size_t pixels = static_cast<std::size_t>(k.width) * static_cast<std::size_t>(k.height);
   if (image.depth_m.size() != pixels) {
     throw std::invalid_argument(std::string(caller) + ": camera '" + image.name + "': depth_m has " +
-                                std::to_string(image.depth_m.size()) + " values, expected width * height = " +
-                                std::to_string(pixels));
+                                std::to_string(image.depth_m.size()) +
+                                " values, expected width * height = " + std::to_string(pixels));
   }
   if (need_rgb && image.rgb.size() != 3 * pixels) {
-    throw std::invalid_argument(std::string(caller) + ": camera '" + image.name + "': rgb has " +
-                                std::to_string(image.rgb.size()) + " values, expected width * height * 3 = " +
-                                std::to_string(3 * pixels) + " (colour is on)");
+    throw std::invalid_argument(
+        std::string(caller) + ": camera '" + image.name + "': rgb has " + std::to_string(image.rgb.size()) +
+        " values, expected width * height * 3 = " + std::to_string(3 * pixels) + " (colour is on)");
   }
   if (pixels > 0 && !(k.fx > 0.0 && k.fy > 0.0)) {
     throw std::invalid_argument(std::string(caller) + ": camera '" + image.name +
@@ -98,8 +98,9 @@ void SelectCameras(const std::vector<CameraImage>& views, const PointCloudConfig
       if (found == nullptr) {
         std::string names;
         for (const CameraImage& view : views) names += (names.empty() ? "'" : ", '") + view.name + "'";
-        throw std::invalid_argument("ProcessPointCloud: camera '" + name + "' is not in the observation (views: " +
-                                    (names.empty() ? std::string("none") : names) + ")");
+        throw std::invalid_argument(
+            "ProcessPointCloud: camera '" + name +
+            "' is not in the observation (views: " + (names.empty() ? std::string("none") : names) + ")");
       }
       selected->push_back(found);
     }
@@ -115,29 +116,31 @@ void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointClo
   for (const CameraImage* view : w->selected) max_points += view->depth_m.size();
   w->fused.resize(stride * max_points);  // no reallocation once the buffer has reached this size
   float* out = w->fused.data();
-  const float lo_x = static_cast<float>(config.crop_min_m[0]), hi_x = static_cast<float>(config.crop_max_m[0]);
-  const float lo_y = static_cast<float>(config.crop_min_m[1]), hi_y = static_cast<float>(config.crop_max_m[1]);
-  const float lo_z = static_cast<float>(config.crop_min_m[2]), hi_z = static_cast<float>(config.crop_max_m[2]);
+  const float lo_x = static_cast<float>(config.crop_min_m[0]),
+              hi_x = static_cast<float>(config.crop_max_m[0]);
+  const float lo_y = static_cast<float>(config.crop_min_m[1]),
+              hi_y = static_cast<float>(config.crop_max_m[1]);
+  const float lo_z = static_cast<float>(config.crop_min_m[2]),
+              hi_z = static_cast<float>(config.crop_max_m[2]);
   const bool crop = config.crop;
   int num_raw = 0;
   for (const CameraImage* view : w->selected) {
     const uint8_t* rgb = view->rgb.data();
-    num_raw += BackProject(*view, X_FW * view->X_WC, config.max_depth_m, &w->ray_x,
-                           [&](float x, float y, float z, int pixel) {
-                             if (crop && !(x >= lo_x && x <= hi_x && y >= lo_y && y <= hi_y && z >= lo_z &&
-                                           z <= hi_z)) {
-                               return;
-                             }
-                             out[0] = x;
-                             out[1] = y;
-                             out[2] = z;
-                             if (color) {
-                               out[3] = rgb[3 * pixel + 0];
-                               out[4] = rgb[3 * pixel + 1];
-                               out[5] = rgb[3 * pixel + 2];
-                             }
-                             out += stride;
-                           });
+    num_raw += BackProject(
+        *view, X_FW * view->X_WC, config.max_depth_m, &w->ray_x, [&](float x, float y, float z, int pixel) {
+          if (crop && !(x >= lo_x && x <= hi_x && y >= lo_y && y <= hi_y && z >= lo_z && z <= hi_z)) {
+            return;
+          }
+          out[0] = x;
+          out[1] = y;
+          out[2] = z;
+          if (color) {
+            out[3] = rgb[3 * pixel + 0];
+            out[4] = rgb[3 * pixel + 1];
+            out[5] = rgb[3 * pixel + 2];
+          }
+          out += stride;
+        });
   }
   const int num_cropped = static_cast<int>((out - w->fused.data()) / stride);
   w->fused.resize(static_cast<std::size_t>(stride) * num_cropped);
@@ -196,7 +199,8 @@ std::string PointCloudConfig::Validate() const {
   for (std::size_t i = 0; i < cameras.size(); ++i) {
     if (cameras[i].empty()) return "cameras[" + std::to_string(i) + "] is empty: expected a camera name";
     for (std::size_t j = 0; j < i; ++j) {
-      if (cameras[j] == cameras[i]) return "cameras[" + std::to_string(i) + "] = '" + cameras[i] + "' is listed twice";
+      if (cameras[j] == cameras[i])
+        return "cameras[" + std::to_string(i) + "] = '" + cameras[i] + "' is listed twice";
     }
   }
   for (int i = 0; i < 3; ++i) {
@@ -220,8 +224,9 @@ std::string PointCloudConfig::Validate() const {
       voxels *= std::floor(extent / voxel_size_m) + 1.0;
     }
     if (finite && voxels > static_cast<double>(std::numeric_limits<int32_t>::max())) {
-      return "voxel_size_m = " + FormatDouble(voxel_size_m) + " is too small for the crop box: " +
-             FormatDouble(voxels) + " voxels exceed pcl::VoxelGrid's limit of 2^31 - 1";
+      return "voxel_size_m = " + FormatDouble(voxel_size_m) +
+             " is too small for the crop box: " + FormatDouble(voxels) +
+             " voxels exceed pcl::VoxelGrid's limit of 2^31 - 1";
     }
   }
   return "";
@@ -274,7 +279,8 @@ void SavePcd(const std::string& path, const Eigen::MatrixXf& points) {
     throw std::invalid_argument("SavePcd: points has " + std::to_string(rows) +
                                 " rows, expected 3 (x, y, z) or 6 (x, y, z, r, g, b)");
   }
-  std::vector<float> data(points.data(), points.data() + points.size());  // column-major: one point per column
+  std::vector<float> data(points.data(),
+                          points.data() + points.size());  // column-major: one point per column
   if (rows == 6) {
     for (Eigen::Index j = 0; j < points.cols(); ++j) {
       for (int c = 3; c < 6; ++c) data[6 * j + c] = std::round(std::clamp(points(c, j), 0.0f, 1.0f) * 255.0f);

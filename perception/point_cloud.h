@@ -128,7 +128,8 @@ class PointCloudWorkspace {
 
  private:
   friend void ProcessPointCloud(const std::vector<CameraImage>& views, const Eigen::Isometry3d& X_FW,
-                                const PointCloudConfig& config, PointCloudWorkspace* ws, PointCloudResult* result);
+                                const PointCloudConfig& config, PointCloudWorkspace* ws,
+                                PointCloudResult* result);
   std::unique_ptr<Impl> impl_;
 };
 

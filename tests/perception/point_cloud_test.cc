@@ -128,8 +128,8 @@ TEST(DepthToPoints, PixelCentreRaysOnAPlaneSeenFromAbove) {
   AnalyticScene scene;  // table only
   const double height = 0.5;
   const Intrinsics k = Intrinsics::FromFov(16, 12, 60.0);
-  CameraImage view =
-      RenderAnalyticScene(scene, "top", k, LookAt({0.0, 0.0, height}, {0.0, 0.0, 0.0}, Eigen::Vector3d::UnitY()));
+  CameraImage view = RenderAnalyticScene(
+      scene, "top", k, LookAt({0.0, 0.0, height}, {0.0, 0.0, 0.0}, Eigen::Vector3d::UnitY()));
   // With this LookAt, x_C = x_W and y_C = -y_W: pixel (u, v) sees (a_u * h, -b_v * h, 0).
   std::vector<int> pixels;
   const Eigen::Matrix3Xf p_W = DepthToPoints(view, 10.0, &pixels);
@@ -227,7 +227,8 @@ TEST_P(FrameTest, BoxShowsUpWhereItIs) {
     EXPECT_LT(DistanceToSurface(X_OW * p_W, box.half_extents_m), 1e-5) << frame << " point " << j;
     ++box_points;
   }
-  const int box_pixels = static_cast<int>(std::count(oblique.segmentation.begin(), oblique.segmentation.end(), box.id));
+  const int box_pixels =
+      static_cast<int>(std::count(oblique.segmentation.begin(), oblique.segmentation.end(), box.id));
   EXPECT_GT(box_points, 500);
   EXPECT_LE(box_points, box_pixels);
   EXPECT_GT(box_points, 0.95 * box_pixels);
@@ -245,7 +246,8 @@ TEST_P(FrameTest, BoxShowsUpWhereItIs) {
   Eigen::Vector3d expected_lo = Eigen::Vector3d::Constant(1e9), expected_hi = -expected_lo;
   for (const double sx : {-1.0, 1.0}) {
     for (const double sy : {-1.0, 1.0}) {
-      const Eigen::Vector3d corner_O(sx * box.half_extents_m.x(), sy * box.half_extents_m.y(), box.half_extents_m.z());
+      const Eigen::Vector3d corner_O(sx * box.half_extents_m.x(), sy * box.half_extents_m.y(),
+                                     box.half_extents_m.z());
       const Eigen::Vector3d corner_F = X_FW * (box.X_WO * corner_O);
       expected_lo = expected_lo.cwiseMin(corner_F);
       expected_hi = expected_hi.cwiseMax(corner_F);
@@ -266,7 +268,8 @@ TEST(ProcessPointCloud, DefaultConfigKeepsTheBoxAndDropsTheTable) {
   const AnalyticBox box = TestBox();
   const PointCloudConfig config;  // world, crop above the table, 5 mm voxels, 1024 points
   PointCloudWorkspace ws;
-  const PointCloudResult r = ProcessPointCloud({ObliqueView(scene)}, Eigen::Isometry3d::Identity(), config, &ws);
+  const PointCloudResult r =
+      ProcessPointCloud({ObliqueView(scene)}, Eigen::Isometry3d::Identity(), config, &ws);
   ASSERT_FALSE(r.empty);
   ASSERT_EQ(r.points.rows(), 3);
   ASSERT_EQ(r.points.cols(), 1024);
@@ -352,7 +355,8 @@ TEST(FarthestPointSample, BreaksTiesByLowestIndex) {
   int n = 0;
   for (int i = 0; i < 7; ++i) {
     for (int j = 0; j < 5; ++j) {
-      for (int k = 0; k < 3; ++k) p.col(n++) << static_cast<float>(i), static_cast<float>(j), static_cast<float>(k);
+      for (int k = 0; k < 3; ++k)
+        p.col(n++) << static_cast<float>(i), static_cast<float>(j), static_cast<float>(k);
     }
   }
   const std::vector<int> idx = FarthestPointSample(p, 60, 0);
@@ -520,8 +524,10 @@ TEST(ProcessPointCloud, ColourRowsArePixelColours) {
 TEST(ProcessPointCloud, FusesCamerasInSelectionOrder) {
   const AnalyticScene scene = TestScene();
   const AnalyticBox box = TestBox();
-  const CameraImage left = RenderAnalyticScene(scene, "left", kIntrinsics, LookAt({0.5, 0.1, 0.5}, {0, 0, 0}));
-  const CameraImage right = RenderAnalyticScene(scene, "right", kIntrinsics, LookAt({-0.5, -0.1, 0.5}, {0, 0, 0}));
+  const CameraImage left =
+      RenderAnalyticScene(scene, "left", kIntrinsics, LookAt({0.5, 0.1, 0.5}, {0, 0, 0}));
+  const CameraImage right =
+      RenderAnalyticScene(scene, "right", kIntrinsics, LookAt({-0.5, -0.1, 0.5}, {0, 0, 0}));
   const std::vector<CameraImage> views = {left, right};
   const Eigen::Matrix3Xf p_left = DepthToPoints(left, 2.0), p_right = DepthToPoints(right, 2.0);
   PointCloudConfig config = KeepAllConfig();
@@ -547,7 +553,8 @@ TEST(ProcessPointCloud, FusesCamerasInSelectionOrder) {
   const PointCloudResult swapped = ProcessPointCloud(views, Eigen::Isometry3d::Identity(), config, &ws);
   EXPECT_EQ(Eigen::Matrix3Xf(swapped.points.leftCols(p_right.cols())), p_right);
   config.cameras = {"right"};
-  EXPECT_EQ(ProcessPointCloud(views, Eigen::Isometry3d::Identity(), config, &ws).points.cols(), p_right.cols());
+  EXPECT_EQ(ProcessPointCloud(views, Eigen::Isometry3d::Identity(), config, &ws).points.cols(),
+            p_right.cols());
   config.cameras = {"wrist"};
   try {
     ProcessPointCloud(views, Eigen::Isometry3d::Identity(), config, &ws);
@@ -607,7 +614,8 @@ TEST(ProcessPointCloud, RejectsMismatchedImagesAndInvalidConfigs) {
     ProcessPointCloud({view}, Eigen::Isometry3d::Identity(), config, &ws);
     FAIL() << "expected std::invalid_argument";
   } catch (const std::invalid_argument& e) {
-    EXPECT_THAT(e.what(), HasSubstr("camera 'oblique': rgb has 10 values, expected width * height * 3 = 49152"));
+    EXPECT_THAT(e.what(),
+                HasSubstr("camera 'oblique': rgb has 10 values, expected width * height * 3 = 49152"));
   }
   config.color = false;
   config.num_points = -4;
@@ -646,17 +654,20 @@ TEST(PointCloudConfig, LoadsAndRoundTrips) {
 }
 
 TEST(PointCloudConfig, ErrorsNameTheProblem) {
-  EXPECT_THAT(ConfigErrorOf("voxel_size: 0.01\n"),
-              HasSubstr("pc.yaml:1:1: unknown key 'voxel_size' in point_cloud (valid: frame, cameras, crop,"));
+  EXPECT_THAT(
+      ConfigErrorOf("voxel_size: 0.01\n"),
+      HasSubstr("pc.yaml:1:1: unknown key 'voxel_size' in point_cloud (valid: frame, cameras, crop,"));
   const std::string crop = ConfigErrorOf("crop_min_m: [0, 0, 0.5]\ncrop_max_m: [1, 1, 0.1]\n");
   EXPECT_THAT(crop, StartsWith("pc.yaml:"));
   EXPECT_THAT(crop, HasSubstr("crop_min_m[2] = 0.5 must be < crop_max_m[2] = 0.1"));
   EXPECT_THAT(ConfigErrorOf("crop_min_m: [0.2, 0, 0]\ncrop_max_m: [0.2, 1, 1]\n"),
               HasSubstr("crop_min_m[0] = 0.2 must be < crop_max_m[0] = 0.2"));
-  EXPECT_THAT(ConfigErrorOf("num_points: -1\n"),
-              HasSubstr("pc.yaml:1:1: 'num_points' in point_cloud = -1.0 is out of range: expected num_points >= 0"));
-  EXPECT_THAT(ConfigErrorOf("frame: camera\n"),
-              HasSubstr("'frame' in point_cloud = 'camera': expected frame to be one of: world, base, gripper"));
+  EXPECT_THAT(
+      ConfigErrorOf("num_points: -1\n"),
+      HasSubstr("pc.yaml:1:1: 'num_points' in point_cloud = -1.0 is out of range: expected num_points >= 0"));
+  EXPECT_THAT(
+      ConfigErrorOf("frame: camera\n"),
+      HasSubstr("'frame' in point_cloud = 'camera': expected frame to be one of: world, base, gripper"));
   EXPECT_THAT(ConfigErrorOf("voxel_size_m: -0.01\n"), HasSubstr("expected voxel_size_m >= 0"));
   EXPECT_THAT(ConfigErrorOf("max_depth_m: 0\n"), HasSubstr("expected max_depth_m > 0"));
   EXPECT_THAT(ConfigErrorOf("cameras: [front, front]\n"), HasSubstr("cameras[1] = 'front' is listed twice"));
