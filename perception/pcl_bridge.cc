@@ -41,18 +41,16 @@ namespace {
 
 uint8_t ToByte(float c) { return static_cast<uint8_t>(std::lround(c)); }
 
-void Fill(const std::vector<float>& points, pcl::PointCloud<pcl::PointXYZ>* cloud) {
-  const std::size_t n = points.size() / 3;
+void Fill(const float* points, std::size_t n, pcl::PointCloud<pcl::PointXYZ>* cloud) {
   cloud->resize(n);
   for (std::size_t i = 0; i < n; ++i)
     (*cloud)[i] = pcl::PointXYZ(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
 }
 
-void Fill(const std::vector<float>& points, pcl::PointCloud<pcl::PointXYZRGB>* cloud) {
-  const std::size_t n = points.size() / 6;
+void Fill(const float* points, std::size_t n, pcl::PointCloud<pcl::PointXYZRGB>* cloud) {
   cloud->resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const float* q = points.data() + 6 * i;
+    const float* q = points + 6 * i;
     pcl::PointXYZRGB& p = (*cloud)[i];
     p.x = q[0];
     p.y = q[1];
@@ -88,9 +86,9 @@ void Drain(const pcl::PointCloud<pcl::PointXYZRGB>& cloud, std::vector<float>* o
 }
 
 template <class PointT>
-void RunGrid(const std::vector<float>& points, float leaf_m, typename pcl::PointCloud<PointT>::Ptr& in,
+void RunGrid(const float* points, std::size_t n, float leaf_m, typename pcl::PointCloud<PointT>::Ptr& in,
              pcl::PointCloud<PointT>* out, pcl::VoxelGrid<PointT>* grid, std::vector<float>* result) {
-  Fill(points, in.get());
+  Fill(points, n, in.get());
   in->is_dense = true;  // skip PCL's per-point finiteness check
   grid->setLeafSize(leaf_m, leaf_m, leaf_m);
   grid->setInputCloud(in);
@@ -99,8 +97,9 @@ void RunGrid(const std::vector<float>& points, float leaf_m, typename pcl::Point
 }
 
 template <class PointT>
-void Save(const std::string& path, const std::vector<float>& points, pcl::PointCloud<PointT>* cloud) {
-  Fill(points, cloud);
+void Save(const std::string& path, const std::vector<float>& points, int stride,
+          pcl::PointCloud<PointT>* cloud) {
+  Fill(points.data(), points.size() / stride, cloud);
   cloud->is_dense = true;
   for (const PointT& p : *cloud)
     cloud->is_dense = cloud->is_dense && std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
@@ -116,25 +115,25 @@ void Save(const std::string& path, const std::vector<float>& points, pcl::PointC
 
 }  // namespace
 
-void VoxelGridFilter(const std::vector<float>& points, int stride, float leaf_m, VoxelGridState* state,
+void VoxelGridFilter(const float* points, int n, int stride, float leaf_m, VoxelGridState* state,
                      std::vector<float>* out) {
   if (stride == 3) {
     // x, y, z are all a PointXYZ holds: PCL's xyz-only centroid path gives the same points, faster than
     // its generic all-fields path.
     state->xyz_grid.setDownsampleAllData(false);
-    RunGrid<pcl::PointXYZ>(points, leaf_m, state->xyz_in, &state->xyz_out, &state->xyz_grid, out);
+    RunGrid<pcl::PointXYZ>(points, n, leaf_m, state->xyz_in, &state->xyz_out, &state->xyz_grid, out);
   } else {
-    RunGrid<pcl::PointXYZRGB>(points, leaf_m, state->rgb_in, &state->rgb_out, &state->rgb_grid, out);
+    RunGrid<pcl::PointXYZRGB>(points, n, leaf_m, state->rgb_in, &state->rgb_out, &state->rgb_grid, out);
   }
 }
 
 void SavePcdBinary(const std::string& path, const std::vector<float>& points, int stride) {
   if (stride == 3) {
     pcl::PointCloud<pcl::PointXYZ> cloud;
-    Save(path, points, &cloud);
+    Save(path, points, stride, &cloud);
   } else {
     pcl::PointCloud<pcl::PointXYZRGB> cloud;
-    Save(path, points, &cloud);
+    Save(path, points, stride, &cloud);
   }
 }
 
@@ -171,7 +170,7 @@ int LoadPcd(const std::string& path, std::vector<float>* points) {
 
 std::vector<int> FarthestPointSampling(const std::vector<float>& xyz, int num_samples, unsigned int seed) {
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-  Fill(xyz, cloud.get());
+  Fill(xyz.data(), xyz.size() / 3, cloud.get());
   pcl::FarthestPointSampling<pcl::PointXYZ> fps;
   fps.setInputCloud(cloud);
   fps.setSample(static_cast<std::size_t>(num_samples));

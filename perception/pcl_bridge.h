@@ -26,11 +26,11 @@ struct VoxelGridStateDeleter {
 using VoxelGridStatePtr = std::unique_ptr<VoxelGridState, VoxelGridStateDeleter>;
 VoxelGridStatePtr NewVoxelGridState();
 
-/// pcl::VoxelGrid with cubic voxels of edge leaf_m. `points` holds n = points.size() / stride points of
-/// `stride` floats: 3 (x, y, z) or 6 (x, y, z, r, g, b with colours as byte values 0..255). Writes the
-/// voxel centroids in the same layout to *out (colours: PCL's mean, truncated to a byte), in PCL's order
-/// (sorted by voxel index). The points must be finite.
-void VoxelGridFilter(const std::vector<float>& points, int stride, float leaf_m, VoxelGridState* state,
+/// pcl::VoxelGrid with cubic voxels of edge leaf_m on the n points at `points`, `stride` floats each: 3
+/// (x, y, z) or 6 (x, y, z, r, g, b with colours as byte values 0..255). Writes the voxel centroids in the
+/// same layout to *out (colours: PCL's mean, truncated to a byte), in PCL's order (sorted by voxel index).
+/// The points must be finite.
+void VoxelGridFilter(const float* points, int n, int stride, float leaf_m, VoxelGridState* state,
                      std::vector<float>* out);
 
 /// pcl::io::savePCDFileBinary of n points of `stride` floats (3: pcl::PointXYZ; 6: pcl::PointXYZRGB, colours

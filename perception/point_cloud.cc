@@ -16,9 +16,11 @@ using yaml_internal::FormatDouble;
 
 struct PointCloudWorkspace::Impl {
   std::vector<const CameraImage*> selected;
-  std::vector<float> ray_x;   // (u + 0.5 - cx) / fx for each column of the current camera
-  std::vector<float> fused;   // points after steps 1-3, `stride` floats each (x, y, z[, r, g, b as 0..255])
-  std::vector<float> voxels;  // after step 4, same layout
+  std::vector<float> ray_x;  // (u + 0.5 - cx) / fx for each column of the current camera
+  // Points after steps 1-3 at the front, `stride` floats each (x, y, z[, r, g, b as 0..255]); sized for
+  // every pixel of the selected cameras, so it only grows.
+  std::vector<float> fused;
+  std::vector<float> voxels;           // after step 4, same layout, exactly the voxel points
   pcl_bridge::VoxelGridStatePtr grid;  // created on first use
   FpsWorkspace fps;
   std::vector<int> indices;
@@ -114,7 +116,7 @@ void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointClo
   const int stride = color ? 6 : 3;
   std::size_t max_points = 0;
   for (const CameraImage* view : w->selected) max_points += view->depth_m.size();
-  w->fused.resize(stride * max_points);  // no reallocation once the buffer has reached this size
+  if (w->fused.size() < stride * max_points) w->fused.resize(stride * max_points);
   float* out = w->fused.data();
   const float lo_x = static_cast<float>(config.crop_min_m[0]),
               hi_x = static_cast<float>(config.crop_max_m[0]);
@@ -143,7 +145,6 @@ void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointClo
         });
   }
   const int num_cropped = static_cast<int>((out - w->fused.data()) / stride);
-  w->fused.resize(static_cast<std::size_t>(stride) * num_cropped);
   result->num_raw = num_raw;
   result->num_cropped = num_cropped;
   const int rows = config.num_rows();
@@ -154,18 +155,19 @@ void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointClo
     return;
   }
 
-  const std::vector<float>* cloud = &w->fused;
+  const float* cloud = w->fused.data();
+  int n = num_cropped;
   if (config.voxel_size_m > 0.0) {
     if (!w->grid) w->grid = pcl_bridge::NewVoxelGridState();
-    pcl_bridge::VoxelGridFilter(w->fused, stride, static_cast<float>(config.voxel_size_m), w->grid.get(),
-                                &w->voxels);
-    cloud = &w->voxels;
+    pcl_bridge::VoxelGridFilter(w->fused.data(), num_cropped, stride, static_cast<float>(config.voxel_size_m),
+                                w->grid.get(), &w->voxels);
+    cloud = w->voxels.data();
+    n = static_cast<int>(w->voxels.size()) / stride;
   }
-  const int n = static_cast<int>(cloud->size() / stride);
   result->num_voxels = n;
 
   if (config.num_points > 0) {
-    const Eigen::Map<const Eigen::Matrix3Xf, 0, Eigen::OuterStride<>> xyz(cloud->data(), 3, n,
+    const Eigen::Map<const Eigen::Matrix3Xf, 0, Eigen::OuterStride<>> xyz(cloud, 3, n,
                                                                           Eigen::OuterStride<>(stride));
     FarthestPointSample(xyz, config.num_points, &w->fps, &w->indices);
   } else {
@@ -176,7 +178,7 @@ void Run(const Eigen::Isometry3d& X_FW, const PointCloudConfig& config, PointClo
   const int cols = static_cast<int>(w->indices.size());
   result->points.resize(rows, cols);
   for (int j = 0; j < cols; ++j) {
-    const float* p = cloud->data() + static_cast<std::size_t>(stride) * w->indices[j];
+    const float* p = cloud + static_cast<std::size_t>(stride) * w->indices[j];
     float* q = result->points.col(j).data();
     q[0] = p[0];
     q[1] = p[1];
