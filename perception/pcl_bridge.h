@@ -10,7 +10,10 @@
 /// output). EIGEN_MAX_ALIGN_BYTES=16 does not help: Eigen 3.4 keeps its 64-byte heap scheme. So
 /// pcl_bridge.cc is compiled for libpcl's ISA (perception/CMakeLists.txt; checked by an #error), every PCL
 /// object is created and destroyed inside it, and no other file may include PCL headers: the inline PCL
-/// templates they would instantiate would then exist with two memory ABIs in one program.
+/// templates they would instantiate would then exist with two memory ABIs in one program. Checked with
+/// nm: the bridge's object shares only std::string, shared_ptr, exception and
+/// Eigen::internal::throw_std_bad_alloc symbols with the other objects, none of which allocates through
+/// Eigen.
 
 #include <memory>
 #include <string>
