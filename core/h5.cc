@@ -1,0 +1,857 @@
+#include "core/h5.h"
+
+#include <H5Cpp.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <sstream>
+
+#include "core/errors.h"
+
+namespace difftop::h5 {
+
+struct FileState {
+  std::string path;
+  H5::H5File file;
+};
+
+class Group::Impl {
+ public:
+  std::shared_ptr<FileState> file;
+  H5::Group group;
+  std::string path;  // absolute, "/" for the root
+};
+
+namespace {
+
+// HDF5's automatic error printing is per thread in a thread-safe build: turn it off in every thread that
+// calls into the library, before the first call.
+void Quiet() {
+  thread_local bool quiet = false;
+  if (!quiet) {
+    H5::Exception::dontPrint();
+    quiet = true;
+  }
+}
+
+herr_t CollectError(unsigned /*n*/, const H5E_error2_t* err, void* data) {
+  auto* out = static_cast<std::vector<std::string>*>(data);
+  if (err->desc != nullptr && err->desc[0] != '\0') out->push_back(err->desc);
+  return 0;
+}
+
+// The HDF5 error stack of this thread, most specific message first ("truncated file: eof = ...").
+// H5Ewalk2 does not clear the stack, so call it first thing in a catch block.
+std::string ErrorStackText() {
+  std::vector<std::string> messages;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, CollectError, &messages);
+  std::string out;
+  for (std::size_t i = 0; i < messages.size() && i < 3; ++i) {
+    if (i) out += "; ";
+    out += messages[i];
+  }
+  return out.empty() ? "unknown HDF5 error" : out;
+}
+
+[[noreturn]] void Fail(const std::string& file, const std::string& object, const std::string& message) {
+  throw DataError({file, 0, 0}, object + ": " + message);
+}
+
+[[noreturn]] void FailHdf(const std::string& file, const std::string& object, const std::string& what) {
+  Fail(file, object, what + " (HDF5: " + ErrorStackText() + ")");
+}
+
+std::vector<std::string> Split(const std::string& path) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : path) {
+    if (c == '/') {
+      if (!cur.empty()) out.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  if (!cur.empty()) out.push_back(cur);
+  return out;
+}
+
+std::string JoinComponents(const std::vector<std::string>& comps, std::size_t n) {
+  if (n == 0) return "/";
+  std::string out;
+  for (std::size_t i = 0; i < n; ++i) out += "/" + comps[i];
+  return out;
+}
+
+// The components of `path` seen from the group at absolute path `base`.
+std::vector<std::string> Resolve(const std::string& base, const std::string& path) {
+  if (!path.empty() && path[0] == '/') return Split(path);
+  return Split(base + "/" + path);
+}
+
+std::string ListForMessage(const std::vector<std::string>& names) {
+  if (names.empty()) return "it is empty";
+  std::string out = "it has: ";
+  const std::size_t shown = std::min<std::size_t>(names.size(), 12);
+  for (std::size_t i = 0; i < shown; ++i) out += (i ? ", " : "") + names[i];
+  if (shown < names.size()) out += ", ... (" + std::to_string(names.size()) + " in all)";
+  return out;
+}
+
+std::vector<std::string> ChildNames(const H5::Group& g) {
+  std::vector<std::string> out;
+  const hsize_t n = g.getNumObjs();
+  out.reserve(n);
+  for (hsize_t i = 0; i < n; ++i) out.push_back(g.getObjnameByIdx(i));
+  return out;
+}
+
+std::string TypeWord(H5O_type_t t) {
+  switch (t) {
+    case H5O_TYPE_GROUP:
+      return "a group";
+    case H5O_TYPE_DATASET:
+      return "a dataset";
+    case H5O_TYPE_NAMED_DATATYPE:
+      return "a named datatype";
+    default:
+      return "an object of unknown kind";
+  }
+}
+
+// Walks `comps` from the root. Returns the parent group of the last component and sets *type to the
+// last component's object type. Missing components (or intermediate non-groups) throw DataError naming
+// `what` ("group", "dataset", "object").
+struct Found {
+  H5::Group parent;
+  H5O_type_t type = H5O_TYPE_UNKNOWN;
+  bool exists = false;
+};
+
+Found Walk(const FileState& file, const std::vector<std::string>& comps, bool throw_if_missing,
+           const std::string& what) {
+  Found f;
+  H5::Group cur = file.file.openGroup("/");
+  if (comps.empty()) {
+    f.parent = cur;
+    f.type = H5O_TYPE_GROUP;
+    f.exists = true;
+    return f;
+  }
+  for (std::size_t i = 0; i < comps.size(); ++i) {
+    const bool last = i + 1 == comps.size();
+    if (!cur.nameExists(comps[i])) {
+      if (!throw_if_missing) return f;
+      const std::string here = JoinComponents(comps, i);
+      const std::string target = JoinComponents(comps, comps.size());
+      std::string msg = "no such " + what;
+      if (!last) msg += " ('" + comps[i] + "' is missing in " + here + ")";
+      Fail(file.path, target, msg + "; " + here + " " + ListForMessage(ChildNames(cur)));
+    }
+    const H5O_type_t t = cur.childObjType(comps[i]);
+    if (last) {
+      f.parent = cur;
+      f.type = t;
+      f.exists = true;
+      return f;
+    }
+    if (t != H5O_TYPE_GROUP) {
+      if (!throw_if_missing) return f;
+      Fail(file.path, JoinComponents(comps, comps.size()),
+           "no such " + what + ": " + JoinComponents(comps, i + 1) + " is " + TypeWord(t) + ", not a group");
+    }
+    cur = cur.openGroup(comps[i]);
+  }
+  return f;
+}
+
+// Opens or creates the groups comps[0, n); `target` names the object being made, for messages.
+H5::Group EnsureGroups(const FileState& file, const std::vector<std::string>& comps, std::size_t n,
+                       const std::string& target) {
+  H5::Group cur = file.file.openGroup("/");
+  for (std::size_t i = 0; i < n; ++i) {
+    if (cur.nameExists(comps[i])) {
+      const H5O_type_t t = cur.childObjType(comps[i]);
+      if (t != H5O_TYPE_GROUP) {
+        Fail(file.path, target,
+             "cannot create it: " + JoinComponents(comps, i + 1) + " is " + TypeWord(t) + ", not a group");
+      }
+      cur = cur.openGroup(comps[i]);
+    } else {
+      cur = cur.createGroup(comps[i]);
+    }
+  }
+  return cur;
+}
+
+template <class T>
+const H5::PredType& FileType() {
+  if constexpr (std::is_same_v<T, float>) return H5::PredType::IEEE_F32LE;
+  if constexpr (std::is_same_v<T, double>) return H5::PredType::IEEE_F64LE;
+  if constexpr (std::is_same_v<T, int32_t>) return H5::PredType::STD_I32LE;
+  if constexpr (std::is_same_v<T, int64_t>) return H5::PredType::STD_I64LE;
+  if constexpr (std::is_same_v<T, uint8_t>) return H5::PredType::STD_U8LE;
+}
+
+template <class T>
+const H5::PredType& MemType() {
+  if constexpr (std::is_same_v<T, float>) return H5::PredType::NATIVE_FLOAT;
+  if constexpr (std::is_same_v<T, double>) return H5::PredType::NATIVE_DOUBLE;
+  if constexpr (std::is_same_v<T, int32_t>) return H5::PredType::NATIVE_INT32;
+  if constexpr (std::is_same_v<T, int64_t>) return H5::PredType::NATIVE_INT64;
+  if constexpr (std::is_same_v<T, uint8_t>) return H5::PredType::NATIVE_UINT8;
+}
+
+// Our DType of a stored dataset type, or a description of the unsupported type in *other.
+bool ToDType(const H5::DataSet& ds, DType* out, std::string* other) {
+  const H5T_class_t cls = ds.getTypeClass();
+  const std::size_t size = ds.getDataType().getSize();
+  if (cls == H5T_FLOAT) {
+    if (size == 4) return *out = DType::kFloat32, true;
+    if (size == 8) return *out = DType::kFloat64, true;
+    *other = "float" + std::to_string(size * 8);
+    return false;
+  }
+  if (cls == H5T_INTEGER) {
+    const bool is_signed = ds.getIntType().getSign() != H5T_SGN_NONE;
+    if (is_signed && size == 4) return *out = DType::kInt32, true;
+    if (is_signed && size == 8) return *out = DType::kInt64, true;
+    if (!is_signed && size == 1) return *out = DType::kUint8, true;
+    *other = std::string(is_signed ? "int" : "uint") + std::to_string(size * 8);
+    return false;
+  }
+  switch (cls) {
+    case H5T_STRING:
+      *other = "string";
+      break;
+    case H5T_COMPOUND:
+      *other = "compound";
+      break;
+    case H5T_ENUM:
+      *other = "enum (e.g. h5py bool)";
+      break;
+    default:
+      *other = "HDF5 type class " + std::to_string(static_cast<int>(cls));
+  }
+  return false;
+}
+
+Shape ShapeOf(const H5::DataSpace& space) {
+  const int rank = space.getSimpleExtentNdims();
+  std::vector<hsize_t> dims(rank);
+  if (rank > 0) space.getSimpleExtentDims(dims.data());
+  return Shape(dims.begin(), dims.end());
+}
+
+// Opens the dataset at absolute components `comps`, throwing DataError if missing or not a dataset.
+H5::DataSet OpenDataSet(const FileState& file, const std::vector<std::string>& comps) {
+  const std::string abs = JoinComponents(comps, comps.size());
+  if (comps.empty()) Fail(file.path, abs, "the root is a group, not a dataset");
+  const Found f = Walk(file, comps, true, "dataset");
+  if (f.type != H5O_TYPE_DATASET) Fail(file.path, abs, "is " + TypeWord(f.type) + ", expected a dataset");
+  return f.parent.openDataSet(comps.back());
+}
+
+bool ShapeMatches(const Shape& found, const Shape& expected) {
+  if (found.size() != expected.size()) return false;
+  for (std::size_t i = 0; i < found.size(); ++i) {
+    if (expected[i] >= 0 && expected[i] != found[i]) return false;
+  }
+  return true;
+}
+
+void CheckStringAttributeName(const std::string& file, const std::string& path, const std::string& name) {
+  if (name.empty()) Fail(file, path, "an attribute name must not be empty");
+}
+
+}  // namespace
+
+const char* DTypeName(DType dtype) {
+  switch (dtype) {
+    case DType::kFloat32:
+      return "float32";
+    case DType::kFloat64:
+      return "float64";
+    case DType::kInt32:
+      return "int32";
+    case DType::kInt64:
+      return "int64";
+    case DType::kUint8:
+      return "uint8";
+  }
+  return "?";
+}
+
+std::string ShapeToString(const Shape& shape) {
+  std::string out = "(";
+  for (std::size_t i = 0; i < shape.size(); ++i) out += (i ? ", " : "") + std::to_string(shape[i]);
+  if (shape.size() == 1) out += ",";
+  return out + ")";
+}
+
+int64_t NumElements(const Shape& shape) {
+  int64_t n = 1;
+  for (int64_t d : shape) n *= d;
+  return n;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// File
+
+File File::Create(const std::string& path) {
+  Quiet();
+  const std::filesystem::path p(path);
+  const std::filesystem::path dir = p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) {
+    Fail(path, "/", "cannot create the file: directory '" + dir.string() + "' does not exist");
+  }
+  auto state = std::make_shared<FileState>();
+  state->path = path;
+  try {
+    state->file = H5::H5File(path, H5F_ACC_TRUNC);
+    auto impl = std::make_shared<Impl>();
+    impl->file = state;
+    impl->group = state->file.openGroup("/");
+    impl->path = "/";
+    return File(impl);
+  } catch (const H5::Exception&) {
+    FailHdf(path, "/", "cannot create the file (is it open elsewhere, or the directory read-only?)");
+  }
+}
+
+File File::Open(const std::string& path, Mode mode) {
+  Quiet();
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) {
+    Fail(path, "/", "no such file (check the path; relative paths are relative to the current directory)");
+  }
+  if (std::filesystem::is_directory(status)) Fail(path, "/", "is a directory, expected an HDF5 file");
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!ec && size == 0)
+    Fail(path, "/", "the file is empty (0 bytes): not an HDF5 file; was it written completely?");
+  const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
+  if (is_hdf5 == 0) {
+    Fail(path, "/", "not an HDF5 file (no HDF5 signature found): is this the right file?");
+  }
+  auto state = std::make_shared<FileState>();
+  state->path = path;
+  try {
+    state->file = H5::H5File(path, mode == Mode::kReadOnly ? H5F_ACC_RDONLY : H5F_ACC_RDWR);
+    auto impl = std::make_shared<Impl>();
+    impl->file = state;
+    impl->group = state->file.openGroup("/");
+    impl->path = "/";
+    return File(impl);
+  } catch (const H5::Exception&) {
+    const std::string detail = ErrorStackText();
+    if (detail.find("truncated") != std::string::npos) {
+      Fail(path, "/",
+           "the file is truncated (HDF5: " + detail +
+               "): it was not completely written or copied; write or copy it again");
+    }
+    Fail(path, "/",
+         "cannot open the HDF5 file (HDF5: " + detail +
+             "): is it corrupt, or open for writing in another program?");
+  }
+}
+
+void File::Flush() const {
+  Quiet();
+  try {
+    impl_->file->file.flush(H5F_SCOPE_GLOBAL);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, "/", "cannot flush the file");
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Group
+
+Group::Group(std::shared_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+const std::string& Group::path() const { return impl_->path; }
+const std::string& Group::file_path() const { return impl_->file->path; }
+
+Group Group::CreateGroup(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  const std::string abs = JoinComponents(comps, comps.size());
+  try {
+    if (comps.empty()) Fail(impl_->file->path, abs, "cannot create the root group: it always exists");
+    if (Walk(*impl_->file, comps, false, "group").exists) {
+      Fail(impl_->file->path, abs,
+           "cannot create the group: it already exists (use RequireGroup to reuse it)");
+    }
+    auto impl = std::make_shared<Impl>();
+    impl->file = impl_->file;
+    impl->group = EnsureGroups(*impl_->file, comps, comps.size(), abs);
+    impl->path = abs;
+    return Group(impl);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, abs, "cannot create the group (is the file open read-only?)");
+  }
+}
+
+Group Group::RequireGroup(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  const std::string abs = JoinComponents(comps, comps.size());
+  try {
+    auto impl = std::make_shared<Impl>();
+    impl->file = impl_->file;
+    impl->group = EnsureGroups(*impl_->file, comps, comps.size(), abs);
+    impl->path = abs;
+    return Group(impl);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, abs, "cannot open or create the group (is the file open read-only?)");
+  }
+}
+
+Group Group::OpenGroup(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  const std::string abs = JoinComponents(comps, comps.size());
+  try {
+    const Found f = Walk(*impl_->file, comps, true, "group");
+    if (f.type != H5O_TYPE_GROUP)
+      Fail(impl_->file->path, abs, "is " + TypeWord(f.type) + ", expected a group");
+    auto impl = std::make_shared<Impl>();
+    impl->file = impl_->file;
+    impl->group = comps.empty() ? f.parent : f.parent.openGroup(comps.back());
+    impl->path = abs;
+    return Group(impl);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, abs, "cannot open the group");
+  }
+}
+
+bool Group::Exists(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  try {
+    return Walk(*impl_->file, comps, false, "object").exists;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, JoinComponents(comps, comps.size()), "cannot look up the object");
+  }
+}
+
+bool Group::HasGroup(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  try {
+    const Found f = Walk(*impl_->file, comps, false, "group");
+    return f.exists && f.type == H5O_TYPE_GROUP;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, JoinComponents(comps, comps.size()), "cannot look up the group");
+  }
+}
+
+bool Group::HasDataset(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  try {
+    const Found f = Walk(*impl_->file, comps, false, "dataset");
+    return f.exists && f.type == H5O_TYPE_DATASET;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, JoinComponents(comps, comps.size()), "cannot look up the dataset");
+  }
+}
+
+std::vector<std::string> Group::ListChildren() const {
+  Quiet();
+  try {
+    return ChildNames(impl_->group);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, impl_->path, "cannot list the group");
+  }
+}
+
+std::vector<std::string> Group::ListGroups() const {
+  Quiet();
+  try {
+    std::vector<std::string> out;
+    for (const std::string& name : ChildNames(impl_->group)) {
+      if (impl_->group.childObjType(name) == H5O_TYPE_GROUP) out.push_back(name);
+    }
+    return out;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, impl_->path, "cannot list the group");
+  }
+}
+
+std::vector<std::string> Group::ListDatasets() const {
+  Quiet();
+  try {
+    std::vector<std::string> out;
+    for (const std::string& name : ChildNames(impl_->group)) {
+      if (impl_->group.childObjType(name) == H5O_TYPE_DATASET) out.push_back(name);
+    }
+    return out;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, impl_->path, "cannot list the group");
+  }
+}
+
+template <class T>
+void Group::Write(const std::string& path, const T* data, const Shape& shape,
+                  const WriteOptions& options) const {
+  Quiet();
+  const std::string& file = impl_->file->path;
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  const std::string abs = JoinComponents(comps, comps.size());
+  if (comps.empty()) Fail(file, abs, "cannot write a dataset at the root group");
+  for (int64_t d : shape) {
+    if (d < 0)
+      Fail(file, abs, "cannot write a dataset of shape " + ShapeToString(shape) + ": negative extent");
+  }
+  const int64_t n = NumElements(shape);
+  if (n > 0 && data == nullptr) Fail(file, abs, "no data given for shape " + ShapeToString(shape));
+  if (options.gzip_level < 0 || options.gzip_level > 9) {
+    Fail(file, abs, "gzip_level must be in [0, 9], got " + std::to_string(options.gzip_level));
+  }
+  try {
+    const H5::Group parent = EnsureGroups(*impl_->file, comps, comps.size() - 1, abs);
+    if (parent.nameExists(comps.back())) {
+      Fail(file, abs,
+           "cannot write the dataset: the name already exists (datasets are written once; use a new name "
+           "or a new file)");
+    }
+    const int rank = static_cast<int>(shape.size());
+    const std::vector<hsize_t> dims(shape.begin(), shape.end());
+    const H5::DataSpace space = rank == 0 ? H5::DataSpace(H5S_SCALAR) : H5::DataSpace(rank, dims.data());
+    H5::DSetCreatPropList plist;
+    const bool want_chunks = !options.chunk.empty() || options.gzip_level > 0;
+    if (want_chunks && n > 0) {
+      if (rank == 0) Fail(file, abs, "a scalar dataset cannot be chunked or compressed");
+      Shape chunk = options.chunk;
+      if (chunk.empty()) {
+        const int64_t row_bytes = NumElements(Shape(shape.begin() + 1, shape.end())) * int64_t{sizeof(T)};
+        const int64_t rows =
+            std::clamp<int64_t>((int64_t{256} << 10) / std::max<int64_t>(row_bytes, 1), 1, shape[0]);
+        chunk = shape;
+        chunk[0] = rows;
+      }
+      if (chunk.size() != shape.size()) {
+        Fail(file, abs,
+             "chunk " + ShapeToString(chunk) + " must have the rank of the shape " + ShapeToString(shape));
+      }
+      for (std::size_t i = 0; i < chunk.size(); ++i) {
+        if (chunk[i] < 1 || chunk[i] > shape[i]) {
+          Fail(file, abs,
+               "chunk " + ShapeToString(chunk) + " must lie within 1 and the shape " + ShapeToString(shape));
+        }
+      }
+      const std::vector<hsize_t> cdims(chunk.begin(), chunk.end());
+      plist.setChunk(rank, cdims.data());
+      if (options.gzip_level > 0) {
+        if (H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0) {
+          Fail(file, abs,
+               "gzip compression is not available in this HDF5 library; write with gzip_level = 0");
+        }
+        plist.setShuffle();
+        plist.setDeflate(static_cast<unsigned>(options.gzip_level));
+      }
+    }
+    H5::DataSet ds = parent.createDataSet(comps.back(), FileType<T>(), space, plist);
+    if (n > 0) ds.write(data, MemType<T>());
+  } catch (const H5::Exception&) {
+    FailHdf(file, abs, "cannot write the dataset (is the file open read-only, or the disk full?)");
+  }
+}
+
+template <class T>
+void Group::Write(const std::string& path, const std::vector<T>& data, const Shape& shape,
+                  const WriteOptions& options) const {
+  if (static_cast<int64_t>(data.size()) != NumElements(shape)) {
+    const std::vector<std::string> comps = Resolve(impl_->path, path);
+    Fail(impl_->file->path, JoinComponents(comps, comps.size()),
+         "cannot write " + std::to_string(data.size()) + " values as shape " + ShapeToString(shape) + " (" +
+             std::to_string(NumElements(shape)) + " values)");
+  }
+  Write<T>(path, data.data(), shape, options);
+}
+
+DatasetInfo Group::Info(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  const std::string abs = JoinComponents(comps, comps.size());
+  try {
+    const H5::DataSet ds = OpenDataSet(*impl_->file, comps);
+    DatasetInfo info;
+    std::string other;
+    if (!ToDType(ds, &info.dtype, &other)) {
+      Fail(impl_->file->path, abs,
+           "dataset has element type " + other +
+               ", which difftop does not read (use float32, float64, int32, "
+               "int64 or uint8)");
+    }
+    info.shape = ShapeOf(ds.getSpace());
+    return info;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, abs, "cannot read the dataset's type and shape");
+  }
+}
+
+namespace {
+
+template <class T>
+Array<T> ReadDataset(const FileState& file, const std::vector<std::string>& comps, const Shape* expected,
+                     const int64_t* first, const int64_t* count) {
+  const std::string abs = JoinComponents(comps, comps.size());
+  try {
+    const H5::DataSet ds = OpenDataSet(file, comps);
+    DType dtype;
+    std::string other;
+    if (!ToDType(ds, &dtype, &other)) {
+      Fail(file.path, abs,
+           std::string("dataset has element type ") + other + ", expected " + DTypeName(DTypeOf<T>()));
+    }
+    if (dtype != DTypeOf<T>()) {
+      Fail(file.path, abs,
+           std::string("dataset has element type ") + DTypeName(dtype) + ", expected " +
+               DTypeName(DTypeOf<T>()) + " (write it with that type, e.g. numpy a.astype(np." +
+               DTypeName(DTypeOf<T>()) + "))");
+    }
+    H5::DataSpace space = ds.getSpace();
+    const Shape shape = ShapeOf(space);
+    if (expected != nullptr && !ShapeMatches(shape, *expected)) {
+      Fail(file.path, abs,
+           "dataset has shape " + ShapeToString(shape) + ", expected " + ShapeToString(*expected) +
+               " (-1 = any extent)");
+    }
+    Array<T> out;
+    out.shape = shape;
+    if (first != nullptr) {
+      if (shape.empty()) Fail(file.path, abs, "cannot read rows of a scalar dataset");
+      if (*first < 0 || *count < 0 || *first + *count > shape[0]) {
+        Fail(file.path, abs,
+             "rows [" + std::to_string(*first) + ", " + std::to_string(*first + *count) +
+                 ") are out of range for shape " + ShapeToString(shape));
+      }
+      out.shape[0] = *count;
+    }
+    out.data.resize(static_cast<std::size_t>(NumElements(out.shape)));
+    if (out.data.empty()) return out;
+    if (first != nullptr) {
+      std::vector<hsize_t> start(shape.size(), 0), cnt(out.shape.begin(), out.shape.end());
+      start[0] = static_cast<hsize_t>(*first);
+      space.selectHyperslab(H5S_SELECT_SET, cnt.data(), start.data());
+      const H5::DataSpace mem(static_cast<int>(cnt.size()), cnt.data());
+      ds.read(out.data.data(), MemType<T>(), mem, space);
+    } else {
+      ds.read(out.data.data(), MemType<T>());
+    }
+    return out;
+  } catch (const H5::Exception&) {
+    FailHdf(file.path, abs, "cannot read the dataset (is the file corrupt?)");
+  }
+}
+
+}  // namespace
+
+template <class T>
+Array<T> Group::Read(const std::string& path) const {
+  Quiet();
+  return ReadDataset<T>(*impl_->file, Resolve(impl_->path, path), nullptr, nullptr, nullptr);
+}
+
+template <class T>
+Array<T> Group::Read(const std::string& path, const Shape& expected) const {
+  Quiet();
+  return ReadDataset<T>(*impl_->file, Resolve(impl_->path, path), &expected, nullptr, nullptr);
+}
+
+template <class T>
+Array<T> Group::ReadRows(const std::string& path, int64_t first, int64_t count) const {
+  Quiet();
+  return ReadDataset<T>(*impl_->file, Resolve(impl_->path, path), nullptr, &first, &count);
+}
+
+void Group::WriteString(const std::string& path, const std::string& text) const {
+  Quiet();
+  const std::string& file = impl_->file->path;
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  const std::string abs = JoinComponents(comps, comps.size());
+  if (comps.empty()) Fail(file, abs, "cannot write a dataset at the root group");
+  try {
+    const H5::Group parent = EnsureGroups(*impl_->file, comps, comps.size() - 1, abs);
+    if (parent.nameExists(comps.back())) {
+      Fail(file, abs, "cannot write the text: the name already exists (use a new name or a new file)");
+    }
+    H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+    type.setCset(H5T_CSET_UTF8);
+    H5::DataSet ds = parent.createDataSet(comps.back(), type, H5::DataSpace(H5S_SCALAR));
+    ds.write(text, type);
+  } catch (const H5::Exception&) {
+    FailHdf(file, abs, "cannot write the text dataset (is the file open read-only?)");
+  }
+}
+
+std::string Group::ReadString(const std::string& path) const {
+  Quiet();
+  const std::vector<std::string> comps = Resolve(impl_->path, path);
+  const std::string abs = JoinComponents(comps, comps.size());
+  try {
+    const H5::DataSet ds = OpenDataSet(*impl_->file, comps);
+    if (ds.getTypeClass() != H5T_STRING) Fail(impl_->file->path, abs, "dataset is numeric, expected text");
+    if (ds.getSpace().getSimpleExtentNpoints() != 1) {
+      Fail(impl_->file->path, abs, "text dataset must hold one string (a scalar), found an array");
+    }
+    std::string out;
+    ds.read(out, ds.getStrType());
+    return out;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, abs, "cannot read the text dataset");
+  }
+}
+
+namespace {
+
+H5::Attribute NewAttribute(const H5::Group& g, const std::string& name, const H5::DataType& type) {
+  if (g.attrExists(name)) g.removeAttr(name);
+  return g.createAttribute(name, type, H5::DataSpace(H5S_SCALAR));
+}
+
+// "<group path>@<attribute>" names an attribute in messages.
+std::string AttrPath(const std::string& group, const std::string& name) { return group + "@" + name; }
+
+H5::Attribute OpenAttribute(const H5::Group& h5, const std::string& name, const std::string& file,
+                            const std::string& group_path) {
+  if (!h5.attrExists(name)) {
+    std::vector<std::string> names;
+    for (int i = 0; i < h5.getNumAttrs(); ++i)
+      names.push_back(h5.openAttribute(static_cast<unsigned>(i)).getName());
+    std::sort(names.begin(), names.end());
+    Fail(file, AttrPath(group_path, name), "no such attribute; " + group_path + " " + ListForMessage(names));
+  }
+  H5::Attribute a = h5.openAttribute(name);
+  if (a.getSpace().getSimpleExtentNpoints() != 1) {
+    Fail(file, AttrPath(group_path, name), "attribute holds an array, expected a single value");
+  }
+  return a;
+}
+
+}  // namespace
+
+void Group::SetStringAttribute(const std::string& name, const std::string& value) const {
+  Quiet();
+  CheckStringAttributeName(impl_->file->path, impl_->path, name);
+  try {
+    H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+    type.setCset(H5T_CSET_UTF8);
+    NewAttribute(impl_->group, name, type).write(type, value);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, AttrPath(impl_->path, name), "cannot write the attribute");
+  }
+}
+
+void Group::SetDoubleAttribute(const std::string& name, double value) const {
+  Quiet();
+  CheckStringAttributeName(impl_->file->path, impl_->path, name);
+  try {
+    NewAttribute(impl_->group, name, H5::PredType::IEEE_F64LE).write(H5::PredType::NATIVE_DOUBLE, &value);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, AttrPath(impl_->path, name), "cannot write the attribute");
+  }
+}
+
+void Group::SetIntAttribute(const std::string& name, int64_t value) const {
+  Quiet();
+  CheckStringAttributeName(impl_->file->path, impl_->path, name);
+  try {
+    NewAttribute(impl_->group, name, H5::PredType::STD_I64LE).write(H5::PredType::NATIVE_INT64, &value);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, AttrPath(impl_->path, name), "cannot write the attribute");
+  }
+}
+
+bool Group::HasAttribute(const std::string& name) const {
+  Quiet();
+  try {
+    return impl_->group.attrExists(name);
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, AttrPath(impl_->path, name), "cannot look up the attribute");
+  }
+}
+
+std::vector<std::string> Group::ListAttributes() const {
+  Quiet();
+  try {
+    std::vector<std::string> names;
+    for (int i = 0; i < impl_->group.getNumAttrs(); ++i) {
+      names.push_back(impl_->group.openAttribute(static_cast<unsigned>(i)).getName());
+    }
+    std::sort(names.begin(), names.end());
+    return names;
+  } catch (const H5::Exception&) {
+    FailHdf(impl_->file->path, impl_->path, "cannot list the attributes");
+  }
+}
+
+std::string Group::GetStringAttribute(const std::string& name) const {
+  Quiet();
+  const std::string& file = impl_->file->path;
+  try {
+    H5::Attribute a = OpenAttribute(impl_->group, name, file, impl_->path);
+    if (a.getTypeClass() != H5T_STRING)
+      Fail(file, AttrPath(impl_->path, name), "attribute is numeric, expected text");
+    std::string out;
+    a.read(a.getStrType(), out);
+    return out;
+  } catch (const H5::Exception&) {
+    FailHdf(file, AttrPath(impl_->path, name), "cannot read the attribute");
+  }
+}
+
+double Group::GetDoubleAttribute(const std::string& name) const {
+  Quiet();
+  const std::string& file = impl_->file->path;
+  try {
+    H5::Attribute a = OpenAttribute(impl_->group, name, file, impl_->path);
+    const H5T_class_t cls = a.getTypeClass();
+    if (cls != H5T_FLOAT && cls != H5T_INTEGER) {
+      Fail(file, AttrPath(impl_->path, name), "attribute is not a number (it is text or another kind)");
+    }
+    double out = 0.0;
+    a.read(H5::PredType::NATIVE_DOUBLE, &out);
+    return out;
+  } catch (const H5::Exception&) {
+    FailHdf(file, AttrPath(impl_->path, name), "cannot read the attribute");
+  }
+}
+
+int64_t Group::GetIntAttribute(const std::string& name) const {
+  Quiet();
+  const std::string& file = impl_->file->path;
+  try {
+    H5::Attribute a = OpenAttribute(impl_->group, name, file, impl_->path);
+    if (a.getTypeClass() != H5T_INTEGER) {
+      Fail(file, AttrPath(impl_->path, name),
+           "attribute is not an integer (it is a float, text or another kind)");
+    }
+    int64_t out = 0;
+    a.read(H5::PredType::NATIVE_INT64, &out);
+    return out;
+  } catch (const H5::Exception&) {
+    FailHdf(file, AttrPath(impl_->path, name), "cannot read the attribute");
+  }
+}
+
+#define DIFFTOP_H5_INSTANTIATE(T)                                                                       \
+  template void Group::Write<T>(const std::string&, const T*, const Shape&, const WriteOptions&) const; \
+  template void Group::Write<T>(const std::string&, const std::vector<T>&, const Shape&,                \
+                                const WriteOptions&) const;                                             \
+  template Array<T> Group::Read<T>(const std::string&) const;                                           \
+  template Array<T> Group::Read<T>(const std::string&, const Shape&) const;                             \
+  template Array<T> Group::ReadRows<T>(const std::string&, int64_t, int64_t) const;
+
+DIFFTOP_H5_INSTANTIATE(float)
+DIFFTOP_H5_INSTANTIATE(double)
+DIFFTOP_H5_INSTANTIATE(int32_t)
+DIFFTOP_H5_INSTANTIATE(int64_t)
+DIFFTOP_H5_INSTANTIATE(uint8_t)
+#undef DIFFTOP_H5_INSTANTIATE
+
+}  // namespace difftop::h5
