@@ -19,6 +19,11 @@ if(DIFFTOP_NATIVE)
   add_compile_options(-march=native)
 endif()
 add_compile_options(-Wall -Wextra -Wpedantic)
+# GCC < 13 warns about its own AVX-512 intrinsics headers (_mm512_undefined_* self-initialization, GCC
+# PR 105593) wherever Eigen's vectorized kernels are inlined: a known false positive, not ours.
+if(DIFFTOP_NATIVE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 add_link_options(-fuse-ld=lld)
 
 # The repository root, so that the program finds tasks/configs and assets/ without installation.

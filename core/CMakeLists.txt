@@ -1,4 +1,5 @@
 add_library(difftop_core
+  checkpoint.cc
   errors.cc
   h5.cc
   observation.cc
@@ -10,6 +11,10 @@ add_library(difftop::core ALIAS difftop_core)
 target_link_libraries(difftop_core PUBLIC Eigen3::Eigen yaml-cpp Threads::Threads)
 # HDF5 stays out of the public headers (core/h5.h is a pimpl), so it links privately.
 target_link_libraries(difftop_core PRIVATE HDF5::HDF5)
+# Eigen packs GEMM blocks on the stack up to this size (default 128 KiB), else on the heap: 1 MiB keeps
+# the products of the networks' hot loops (layers up to 512 wide) allocation-free. PUBLIC so that every
+# translation unit instantiates Eigen's kernels the same way.
+target_compile_definitions(difftop_core PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=1048576)
 # Subfolders add their sources to difftop_core.
 foreach(sub nn)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)

@@ -1,0 +1,70 @@
+#pragma once
+/// 2-D convolution over image columns (conventions: core/nn/layer.h).
+///
+/// Input column: one image of C x H x W values, channel-major: index (c * H + y) * W + x (the memory
+/// layout of a torch (C, H, W) tensor). Output column: Cout x Ho x Wo the same way, with
+/// Ho = (H + 2 padding - k) / stride + 1 (and likewise Wo); padding is zeros.
+/// Parameters: "weight" (Cout, C, k, k) and "bias" (Cout), torch's layout on disk. In the flat vector the
+/// weight is column-major of that shape, i.e. an Eigen Cout x (C k k) matrix whose column
+/// c + C (ky + k kx) holds kernel entry (c, ky, kx).
+/// Implementation: per sample, im2col into a (Ho Wo) x (C k k) matrix and one Eigen GEMM with the weight;
+/// Backward recomputes the im2col matrix (no per-batch storage of patches).
+
+#include "core/nn/layer.h"
+
+namespace difftop::nn {
+
+struct Conv2dShape {
+  Index in_channels = 1;
+  Index in_height = 1;
+  Index in_width = 1;
+  Index out_channels = 1;
+  Index kernel = 3;
+  Index stride = 1;
+  Index padding = 0;
+
+  Index out_height() const { return (in_height + 2 * padding - kernel) / stride + 1; }
+  Index out_width() const { return (in_width + 2 * padding - kernel) / stride + 1; }
+};
+
+template <class T>
+class Conv2d final : public Layer<T> {
+ public:
+  /// Throws std::invalid_argument if the kernel does not fit the padded input or a size is not positive.
+  explicit Conv2d(const Conv2dShape& shape, InitSpec init = {});
+  std::unique_ptr<Layer<T>> Clone() const override { return std::make_unique<Conv2d>(*this); }
+  std::string type_name() const override { return "Conv2d"; }
+  Index in_rows() const override { return s_.in_channels * s_.in_height * s_.in_width; }
+  Index out_rows() const override { return s_.out_channels * s_.out_height() * s_.out_width(); }
+  std::vector<ParameterTensor> parameter_tensors() const override;
+  void InitializeParameters(Rng* rng, T* theta) const override;
+  std::unique_ptr<LayerCache> NewCache() const override;
+  bool supports_tangent_backward() const override { return true; }
+  const Conv2dShape& shape() const { return s_; }
+
+  void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+               const ForwardContext& ctx) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
+                Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
+               Matrix<T>* Ydot) const override;
+  /// The convolution is linear in its input: Xbar = conv^T(Ybar), Xdotbar = conv^T(Ydotbar).
+  void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
+                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+
+ private:
+  // Applies the convolution (without bias when !with_bias) to every column of X.
+  void Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache, Matrix<T>* Y) const;
+  // For every column b: dW += dY_b^T cols(X_b), db += column sums (if db), dX_b = col2im(dY_b W) (if dX).
+  void Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache, Matrix<T>* dX, T* dW,
+               T* db) const;
+
+  Conv2dShape s_;
+  InitSpec init_;
+};
+
+extern template class Conv2d<float>;
+extern template class Conv2d<double>;
+
+}  // namespace difftop::nn

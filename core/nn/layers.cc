@@ -1,0 +1,622 @@
+#include "core/nn/layers.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "core/errors.h"
+#include "core/nn/init.h"
+
+namespace difftop::nn {
+
+// ---------------------------------------------------------------------------------------------------
+// Layer
+
+Index ParameterTensor::size() const {
+  Index n = 1;
+  for (int64_t d : shape) n *= static_cast<Index>(d);
+  return n;
+}
+
+std::string ShapeString(const std::vector<int64_t>& shape) {
+  std::string out = "(";
+  for (std::size_t i = 0; i < shape.size(); ++i) out += (i ? ", " : "") + std::to_string(shape[i]);
+  if (shape.size() == 1) out += ",";
+  return out + ")";
+}
+
+template <class T>
+Index Layer<T>::num_parameters() const {
+  Index n = 0;
+  for (const ParameterTensor& t : parameter_tensors()) n += t.size();
+  return n;
+}
+
+template <class T>
+void Layer<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
+                               const Matrix<T>&, const Matrix<T>&, LayerCache*, Matrix<T>*, Matrix<T>*, T*) const {
+  throw std::logic_error(type_name() + " does not implement TangentBackward");
+}
+
+namespace {
+
+// out.col(b * K + k) = d.col(b) .* xdot.col(b * K + k), K = xdot.cols() / d.cols().
+template <class T>
+void BroadcastMultiply(const Matrix<T>& d, const Matrix<T>& xdot, Matrix<T>* out) {
+  const Index batch = d.cols();
+  const Index k = xdot.cols() / batch;
+  out->resize(xdot.rows(), xdot.cols());
+  if (k == 1) {
+    out->array() = d.array() * xdot.array();
+    return;
+  }
+  for (Index b = 0; b < batch; ++b) {
+    out->middleCols(b * k, k).array() = xdot.middleCols(b * k, k).array().colwise() * d.col(b).array();
+  }
+}
+
+template <class T>
+using ConstMap = Eigen::Map<const Matrix<T>>;
+template <class T>
+using ConstVecMap = Eigen::Map<const Vector<T>>;
+template <class T>
+using MatMap = Eigen::Map<Matrix<T>>;
+template <class T>
+using VecMap = Eigen::Map<Vector<T>>;
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------
+// Linear
+
+template <class T>
+Linear<T>::Linear(Index in, Index out, InitSpec init) : in_(in), out_(out), init_(init) {
+  if (in < 1 || out < 1) {
+    throw std::invalid_argument("Linear: dimensions must be positive, got in = " + std::to_string(in) +
+                                ", out = " + std::to_string(out));
+  }
+}
+
+template <class T>
+std::vector<ParameterTensor> Linear<T>::parameter_tensors() const {
+  return {{"weight", {out_, in_}, 0}, {"bias", {out_}, out_ * in_}};
+}
+
+template <class T>
+void Linear<T>::InitializeParameters(Rng* rng, T* theta) const {
+  InitializeWeight(init_, out_, in_, in_, rng, theta);
+  VecMap<T>(theta + out_ * in_, out_).setZero();
+}
+
+template <class T>
+void Linear<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache*, const ForwardContext&) const {
+  const ConstMap<T> W(theta, out_, in_);
+  const ConstVecMap<T> b(theta + out_ * in_, out_);
+  Y->resize(out_, X.cols());
+  Y->colwise() = b;
+  Y->noalias() += W * X;  // Eigen switches to GEMV at batch 1
+}
+
+template <class T>
+void Linear<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY, LayerCache*,
+                         Matrix<T>* dX, T* grad) const {
+  if (grad != nullptr) {
+    MatMap<T> dW(grad, out_, in_);
+    VecMap<T> db(grad + out_ * in_, out_);
+    if (X.cols() == 1) {
+      dW.noalias() += dY.col(0) * X.col(0).transpose();  // rank-1 update, not a depth-1 GEMM
+      db += dY.col(0);
+    } else {
+      dW.noalias() += dY * X.transpose();
+      db += dY.rowwise().sum();
+    }
+  }
+  if (dX != nullptr) {
+    const ConstMap<T> W(theta, out_, in_);
+    dX->resize(in_, dY.cols());
+    dX->noalias() = W.transpose() * dY;
+  }
+}
+
+template <class T>
+void Linear<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache*,
+                        Matrix<T>* Ydot) const {
+  const ConstMap<T> W(theta, out_, in_);
+  Ydot->resize(out_, Xdot.cols());
+  Ydot->noalias() = W * Xdot;
+}
+
+template <class T>
+void Linear<T>::TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& Xdot,
+                                const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache*,
+                                Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const {
+  // Y = W X + b, Ydot = W Xdot: dS/dW = Ybar X^T + Ydotbar Xdot^T, dS/db = Ybar 1.
+  if (grad != nullptr) {
+    MatMap<T> dW(grad, out_, in_);
+    VecMap<T> db(grad + out_ * in_, out_);
+    if (X.cols() == 1) {
+      dW.noalias() += Ybar.col(0) * X.col(0).transpose();
+      dW.noalias() += Ydotbar.col(0) * Xdot.col(0).transpose();
+      db += Ybar.col(0);
+    } else {
+      dW.noalias() += Ybar * X.transpose();
+      dW.noalias() += Ydotbar * Xdot.transpose();
+      db += Ybar.rowwise().sum();
+    }
+  }
+  const ConstMap<T> W(theta, out_, in_);
+  if (Xbar != nullptr) {
+    Xbar->resize(in_, Ybar.cols());
+    Xbar->noalias() = W.transpose() * Ybar;
+  }
+  if (Xdotbar != nullptr) {
+    Xdotbar->resize(in_, Ydotbar.cols());
+    Xdotbar->noalias() = W.transpose() * Ydotbar;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Activations
+
+const char* ActivationName(Activation a) {
+  switch (a) {
+    case Activation::kIdentity:
+      return "identity";
+    case Activation::kReLU:
+      return "relu";
+    case Activation::kELU:
+      return "elu";
+    case Activation::kMish:
+      return "mish";
+    case Activation::kTanh:
+      return "tanh";
+  }
+  return "?";
+}
+
+Activation ParseActivation(const std::string& name) {
+  for (Activation a : {Activation::kIdentity, Activation::kReLU, Activation::kELU, Activation::kMish,
+                       Activation::kTanh}) {
+    if (name == ActivationName(a)) return a;
+  }
+  throw std::invalid_argument("unknown activation '" + name + "' (valid: identity, relu, elu, mish, tanh)");
+}
+
+double InitGain(Activation a) {
+  switch (a) {
+    case Activation::kTanh:
+      return 5.0 / 3.0;
+    case Activation::kIdentity:
+      return 1.0;
+    default:
+      return std::sqrt(2.0);
+  }
+}
+
+namespace {
+
+template <class T>
+struct ActivationCache : LayerCache {
+  Matrix<T> e;    // Mish: exp(min(x, 20))
+  Matrix<T> d;    // y'(x) at the last Tangent
+  Matrix<T> dd;   // y''(x) (scratch of TangentBackward)
+};
+
+// Mish pieces from e = exp(min(x, 20)): t = tanh(softplus(x)) = n / (n + 2) with n = e (e + 2) (exact
+// for x <= 20; above, t = 1 to working precision), s = sigmoid(x) = e / (1 + e).
+template <class T>
+void MishDerivative(const Matrix<T>& X, const Matrix<T>& e, Matrix<T>* d) {
+  const auto n = e.array() * (e.array() + T(2));
+  const auto t = n / (n + T(2));
+  const auto s = e.array() / (e.array() + T(1));
+  d->array() = t + X.array() * (T(1) - t * t) * s;
+}
+
+template <class T>
+void MishSecondDerivative(const Matrix<T>& X, const Matrix<T>& e, Matrix<T>* dd) {
+  const auto n = e.array() * (e.array() + T(2));
+  const auto t = n / (n + T(2));
+  const auto s = e.array() / (e.array() + T(1));
+  // y'' = (1 - t^2) s (2 + x (1 - s - 2 t s))
+  dd->array() = (T(1) - t * t) * s * (T(2) + X.array() * (T(1) - s - T(2) * t * s));
+}
+
+}  // namespace
+
+template <class T>
+ActivationLayer<T>::ActivationLayer(Activation kind, Index dim) : kind_(kind), dim_(dim) {
+  if (dim < 1) throw std::invalid_argument("activation: dimension must be positive");
+}
+
+template <class T>
+std::unique_ptr<LayerCache> ActivationLayer<T>::NewCache() const {
+  return std::make_unique<ActivationCache<T>>();
+}
+
+template <class T>
+void ActivationLayer<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+                                 const ForwardContext&) const {
+  Y->resize(X.rows(), X.cols());
+  switch (kind_) {
+    case Activation::kIdentity:
+      *Y = X;
+      break;
+    case Activation::kReLU:
+      Y->array() = X.array().max(T(0));
+      break;
+    case Activation::kELU:
+      Y->array() = (X.array() > T(0)).select(X.array(), X.array().expm1());
+      break;
+    case Activation::kMish: {
+      Matrix<T>& e = static_cast<ActivationCache<T>*>(cache)->e;
+      e.resize(X.rows(), X.cols());
+      e.array() = X.array().min(T(20)).exp();
+      const auto n = e.array() * (e.array() + T(2));
+      Y->array() = X.array() * n / (n + T(2));
+      break;
+    }
+    case Activation::kTanh:
+      Y->array() = X.array().tanh();
+      break;
+  }
+}
+
+template <class T>
+void ActivationLayer<T>::Backward(const T*, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                                  LayerCache* cache, Matrix<T>* dX, T*) const {
+  if (dX == nullptr) return;
+  dX->resize(X.rows(), X.cols());
+  switch (kind_) {
+    case Activation::kIdentity:
+      *dX = dY;
+      break;
+    case Activation::kReLU:
+      dX->array() = (X.array() > T(0)).select(dY.array(), T(0));
+      break;
+    case Activation::kELU:
+      dX->array() = (X.array() > T(0)).select(dY.array(), dY.array() * (Y.array() + T(1)));
+      break;
+    case Activation::kMish:
+      MishDerivative(X, static_cast<ActivationCache<T>*>(cache)->e, dX);
+      dX->array() *= dY.array();
+      break;
+    case Activation::kTanh:
+      dX->array() = dY.array() * (T(1) - Y.array().square());
+      break;
+  }
+}
+
+template <class T>
+void ActivationLayer<T>::Tangent(const T*, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                                 LayerCache* cache, Matrix<T>* Ydot) const {
+  auto* c = static_cast<ActivationCache<T>*>(cache);
+  Matrix<T>& d = c->d;
+  d.resize(X.rows(), X.cols());
+  switch (kind_) {
+    case Activation::kIdentity:
+      d.setOnes();
+      break;
+    case Activation::kReLU:
+      d.array() = (X.array() > T(0)).template cast<T>();
+      break;
+    case Activation::kELU:
+      d.array() = (X.array() > T(0)).select(T(1), Y.array() + T(1));
+      break;
+    case Activation::kMish:
+      MishDerivative(X, c->e, &d);
+      break;
+    case Activation::kTanh:
+      d.array() = T(1) - Y.array().square();
+      break;
+  }
+  BroadcastMultiply(d, Xdot, Ydot);
+}
+
+template <class T>
+void ActivationLayer<T>::TangentBackward(const T*, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                                         const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                                         LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T*) const {
+  // y = s(x), ydot = s'(x) xdot: xbar = s'(x) ybar + s''(x) xdot ydotbar, xdotbar = s'(x) ydotbar.
+  auto* c = static_cast<ActivationCache<T>*>(cache);
+  const Matrix<T>& d = c->d;
+  if (Xdotbar != nullptr) {
+    Xdotbar->resize(X.rows(), X.cols());
+    Xdotbar->array() = d.array() * Ydotbar.array();
+  }
+  if (Xbar == nullptr) return;
+  Xbar->resize(X.rows(), X.cols());
+  Matrix<T>& dd = c->dd;
+  switch (kind_) {
+    case Activation::kIdentity:
+    case Activation::kReLU:
+      Xbar->array() = d.array() * Ybar.array();
+      return;
+    case Activation::kELU:
+      dd.resize(X.rows(), X.cols());
+      dd.array() = (X.array() > T(0)).select(T(0), Y.array() + T(1));
+      break;
+    case Activation::kMish:
+      dd.resize(X.rows(), X.cols());
+      MishSecondDerivative(X, c->e, &dd);
+      break;
+    case Activation::kTanh:
+      dd.resize(X.rows(), X.cols());
+      dd.array() = T(-2) * Y.array() * (T(1) - Y.array().square());
+      break;
+  }
+  Xbar->array() = d.array() * Ybar.array() + dd.array() * Xdot.array() * Ydotbar.array();
+}
+
+// ---------------------------------------------------------------------------------------------------
+// LayerNorm
+
+namespace {
+
+template <class T>
+struct LayerNormCache : LayerCache {
+  Matrix<T> xhat;      // normalized input, D x B
+  Vector<T> rstd;      // 1 / sqrt(var + eps) per column
+  Matrix<T> xhat_dot;  // tangent of xhat, D x (B K)
+  Vector<T> a, v;      // scratch columns
+};
+
+// P v = v - mean(v) - xhat mean(xhat .* v): the (symmetric) Jacobian of xhat w.r.t. x, divided by rstd.
+template <class T, class V, class X>
+auto Project(const V& v, const X& xhat) {
+  const Index n = v.size();
+  return (v.array() - v.sum() / T(n) - xhat.array() * (xhat.dot(v) / T(n)));
+}
+
+}  // namespace
+
+template <class T>
+LayerNorm<T>::LayerNorm(Index dim, double eps) : dim_(dim), eps_(eps) {
+  if (dim < 1) throw std::invalid_argument("LayerNorm: dimension must be positive");
+}
+
+template <class T>
+std::vector<ParameterTensor> LayerNorm<T>::parameter_tensors() const {
+  return {{"weight", {dim_}, 0}, {"bias", {dim_}, dim_}};
+}
+
+template <class T>
+void LayerNorm<T>::InitializeParameters(Rng*, T* theta) const {
+  VecMap<T>(theta, dim_).setOnes();
+  VecMap<T>(theta + dim_, dim_).setZero();
+}
+
+template <class T>
+std::unique_ptr<LayerCache> LayerNorm<T>::NewCache() const {
+  return std::make_unique<LayerNormCache<T>>();
+}
+
+template <class T>
+void LayerNorm<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+                           const ForwardContext&) const {
+  auto* c = static_cast<LayerNormCache<T>*>(cache);
+  const ConstVecMap<T> g(theta, dim_), beta(theta + dim_, dim_);
+  const Index batch = X.cols();
+  c->xhat.resize(dim_, batch);
+  c->rstd.resize(batch);
+  Y->resize(dim_, batch);
+  for (Index b = 0; b < batch; ++b) {
+    const T mean = X.col(b).mean();
+    c->xhat.col(b).array() = X.col(b).array() - mean;
+    const T r = T(1) / std::sqrt(c->xhat.col(b).squaredNorm() / T(dim_) + T(eps_));
+    c->rstd(b) = r;
+    c->xhat.col(b) *= r;
+    Y->col(b).array() = g.array() * c->xhat.col(b).array() + beta.array();
+  }
+}
+
+template <class T>
+void LayerNorm<T>::Backward(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY,
+                            LayerCache* cache, Matrix<T>* dX, T* grad) const {
+  auto* c = static_cast<LayerNormCache<T>*>(cache);
+  const ConstVecMap<T> g(theta, dim_);
+  const Index batch = dY.cols();
+  if (grad != nullptr) {
+    VecMap<T> dg(grad, dim_), db(grad + dim_, dim_);
+    for (Index b = 0; b < batch; ++b) {
+      dg.array() += dY.col(b).array() * c->xhat.col(b).array();
+      db += dY.col(b);
+    }
+  }
+  if (dX == nullptr) return;
+  dX->resize(dim_, batch);
+  c->a.resize(dim_);
+  for (Index b = 0; b < batch; ++b) {
+    c->a.array() = g.array() * dY.col(b).array();
+    dX->col(b).array() = c->rstd(b) * Project<T>(c->a, c->xhat.col(b));
+  }
+}
+
+template <class T>
+void LayerNorm<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot,
+                           LayerCache* cache, Matrix<T>* Ydot) const {
+  auto* c = static_cast<LayerNormCache<T>*>(cache);
+  const ConstVecMap<T> g(theta, dim_);
+  const Index batch = c->xhat.cols();
+  const Index k = Xdot.cols() / batch;
+  c->xhat_dot.resize(dim_, Xdot.cols());
+  Ydot->resize(dim_, Xdot.cols());
+  for (Index b = 0; b < batch; ++b) {
+    for (Index j = b * k; j < (b + 1) * k; ++j) {
+      c->xhat_dot.col(j).array() = c->rstd(b) * Project<T>(Xdot.col(j), c->xhat.col(b));
+      Ydot->col(j).array() = g.array() * c->xhat_dot.col(j).array();
+    }
+  }
+}
+
+template <class T>
+void LayerNorm<T>::TangentBackward(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot,
+                                   const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                                   LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const {
+  // With r = rstd, xhat_dot = r P xdot and a = g .* ydotbar, q = <a, xhat_dot>:
+  //   dS/dxdot = r P a
+  //   dS/dx    = r P (g .* ybar + c) - (r q / D) xhat,  c = -(r <a, xhat> / D) (xdot - mean(xdot)) - r m a,
+  //              m = mean(xhat .* xdot)
+  //   dS/dgain = ybar .* xhat + ydotbar .* xhat_dot,  dS/dbias = ybar.
+  auto* c = static_cast<LayerNormCache<T>*>(cache);
+  const ConstVecMap<T> g(theta, dim_);
+  const Index batch = c->xhat.cols();
+  const T dim = T(dim_);
+  if (grad != nullptr) {
+    VecMap<T> dg(grad, dim_), db(grad + dim_, dim_);
+    for (Index b = 0; b < batch; ++b) {
+      dg.array() += Ybar.col(b).array() * c->xhat.col(b).array() + Ydotbar.col(b).array() * c->xhat_dot.col(b).array();
+      db += Ybar.col(b);
+    }
+  }
+  if (Xbar != nullptr) Xbar->resize(dim_, batch);
+  if (Xdotbar != nullptr) Xdotbar->resize(dim_, batch);
+  c->a.resize(dim_);
+  c->v.resize(dim_);
+  for (Index b = 0; b < batch; ++b) {
+    const T r = c->rstd(b);
+    const auto xhat = c->xhat.col(b);
+    c->a.array() = g.array() * Ydotbar.col(b).array();
+    if (Xdotbar != nullptr) Xdotbar->col(b).array() = r * Project<T>(c->a, xhat);
+    if (Xbar != nullptr) {
+      const auto xdot = Xdot.col(b);
+      const T q = c->a.dot(c->xhat_dot.col(b));
+      const T m = xhat.dot(xdot) / dim;
+      const T a_xhat = c->a.dot(xhat);
+      const T xdot_mean = xdot.mean();
+      c->v.array() = g.array() * Ybar.col(b).array() - (r * a_xhat / dim) * (xdot.array() - xdot_mean) -
+                     (r * m) * c->a.array();
+      Xbar->col(b).array() = r * Project<T>(c->v, xhat) - (r * q / dim) * xhat.array();
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Dropout
+
+namespace {
+
+template <class T>
+struct DropoutCache : LayerCache {
+  Matrix<T> mask;  // 0 or 1 / (1 - p)
+  bool active = false;
+};
+
+}  // namespace
+
+template <class T>
+Dropout<T>::Dropout(Index dim, double p) : dim_(dim), p_(p) {
+  if (dim < 1) throw std::invalid_argument("Dropout: dimension must be positive");
+  if (!(p >= 0.0 && p < 1.0)) throw std::invalid_argument("Dropout: p must be in [0, 1), got " + std::to_string(p));
+}
+
+template <class T>
+std::unique_ptr<LayerCache> Dropout<T>::NewCache() const {
+  return std::make_unique<DropoutCache<T>>();
+}
+
+template <class T>
+void Dropout<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+                         const ForwardContext& ctx) const {
+  auto* c = static_cast<DropoutCache<T>*>(cache);
+  c->active = ctx.training && p_ > 0.0;
+  if (!c->active) {
+    *Y = X;
+    return;
+  }
+  if (ctx.rng == nullptr) throw std::invalid_argument("Dropout: training mode needs ForwardContext::rng");
+  const T scale = T(1.0 / (1.0 - p_));
+  c->mask.resize(X.rows(), X.cols());
+  T* m = c->mask.data();
+  for (Index i = 0; i < c->mask.size(); ++i) m[i] = ctx.rng->Uniform() < p_ ? T(0) : scale;
+  Y->resize(X.rows(), X.cols());
+  Y->array() = X.array() * c->mask.array();
+}
+
+template <class T>
+void Dropout<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY, LayerCache* cache,
+                          Matrix<T>* dX, T*) const {
+  if (dX == nullptr) return;
+  const auto* c = static_cast<const DropoutCache<T>*>(cache);
+  if (!c->active) {
+    *dX = dY;
+    return;
+  }
+  dX->resize(dY.rows(), dY.cols());
+  dX->array() = dY.array() * c->mask.array();
+}
+
+template <class T>
+void Dropout<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache* cache,
+                         Matrix<T>* Ydot) const {
+  const auto* c = static_cast<const DropoutCache<T>*>(cache);
+  if (!c->active) {
+    *Ydot = Xdot;
+    return;
+  }
+  BroadcastMultiply(c->mask, Xdot, Ydot);
+}
+
+template <class T>
+void Dropout<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
+                                 const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache, Matrix<T>* Xbar,
+                                 Matrix<T>* Xdotbar, T*) const {
+  const auto* c = static_cast<const DropoutCache<T>*>(cache);
+  if (Xbar != nullptr) {
+    if (c->active) {
+      Xbar->resize(Ybar.rows(), Ybar.cols());
+      Xbar->array() = Ybar.array() * c->mask.array();
+    } else {
+      *Xbar = Ybar;
+    }
+  }
+  if (Xdotbar != nullptr) {
+    if (c->active) {
+      Xdotbar->resize(Ydotbar.rows(), Ydotbar.cols());
+      Xdotbar->array() = Ydotbar.array() * c->mask.array();
+    } else {
+      *Xdotbar = Ydotbar;
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Identity
+
+template <class T>
+void Identity<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache*, const ForwardContext&) const {
+  *Y = X;
+}
+
+template <class T>
+void Identity<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY, LayerCache*,
+                           Matrix<T>* dX, T*) const {
+  if (dX != nullptr) *dX = dY;
+}
+
+template <class T>
+void Identity<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache*,
+                          Matrix<T>* Ydot) const {
+  *Ydot = Xdot;
+}
+
+template <class T>
+void Identity<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
+                                  const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache*, Matrix<T>* Xbar,
+                                  Matrix<T>* Xdotbar, T*) const {
+  if (Xbar != nullptr) *Xbar = Ybar;
+  if (Xdotbar != nullptr) *Xdotbar = Ydotbar;
+}
+
+template class Layer<float>;
+template class Layer<double>;
+template class Linear<float>;
+template class Linear<double>;
+template class ActivationLayer<float>;
+template class ActivationLayer<double>;
+template class LayerNorm<float>;
+template class LayerNorm<double>;
+template class Dropout<float>;
+template class Dropout<double>;
+template class Identity<float>;
+template class Identity<double>;
+
+}  // namespace difftop::nn

@@ -1,0 +1,185 @@
+#pragma once
+/// Dense layers: Linear, the elementwise activations (ReLU, ELU, Mish, Tanh), LayerNorm, Dropout and
+/// Identity. Conventions: core/nn/layer.h. Conv2d, MaxPoolGroups and Gru have their own headers.
+
+#include <memory>
+#include <string>
+
+#include "core/nn/layer.h"
+
+namespace difftop::nn {
+
+/// Y = W X + b. Parameters: "weight" (out, in), "bias" (out). Default initialization: `init` for the
+/// weight (fan_in = in), bias zero.
+template <class T>
+class Linear final : public Layer<T> {
+ public:
+  Linear(Index in, Index out, InitSpec init = {});
+  std::unique_ptr<Layer<T>> Clone() const override { return std::make_unique<Linear>(*this); }
+  std::string type_name() const override { return "Linear"; }
+  Index in_rows() const override { return in_; }
+  Index out_rows() const override { return out_; }
+  std::vector<ParameterTensor> parameter_tensors() const override;
+  void InitializeParameters(Rng* rng, T* theta) const override;
+  bool supports_tangent_backward() const override { return true; }
+  const InitSpec& init() const { return init_; }
+
+  void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+               const ForwardContext& ctx) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
+                Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
+               Matrix<T>* Ydot) const override;
+  void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
+                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+
+ private:
+  Index in_, out_;
+  InitSpec init_;
+};
+
+/// Elementwise activations.
+///  - kIdentity: y = x.
+///  - kReLU:  y = max(x, 0). Derivative at exactly x = 0 is taken as 0 (torch's convention); the second
+///            derivative is 0 everywhere.
+///  - kELU:   y = x for x > 0, exp(x) - 1 otherwise (alpha = 1). y' = 1 / exp(x) (continuous at 0);
+///            y'' = 0 for x > 0, exp(x) for x <= 0 (the jump at 0 is assigned to the x <= 0 side).
+///  - kMish:  y = x tanh(softplus(x)) (Misra 2019), smooth.
+///  - kTanh:  y = tanh(x), smooth.
+enum class Activation { kIdentity, kReLU, kELU, kMish, kTanh };
+
+/// "identity", "relu", "elu", "mish", "tanh".
+const char* ActivationName(Activation a);
+/// The inverse of ActivationName; throws std::invalid_argument listing the valid names.
+Activation ParseActivation(const std::string& name);
+/// Initialization gain for weights feeding this activation: sqrt(2) for the ReLU family (ReLU, ELU,
+/// Mish), 5/3 for tanh, 1 for identity (torch.nn.init.calculate_gain; ELU and Mish use ReLU's).
+double InitGain(Activation a);
+
+template <class T>
+class ActivationLayer final : public Layer<T> {
+ public:
+  ActivationLayer(Activation kind, Index dim);
+  std::unique_ptr<Layer<T>> Clone() const override { return std::make_unique<ActivationLayer>(*this); }
+  std::string type_name() const override { return ActivationName(kind_); }
+  Index in_rows() const override { return dim_; }
+  Index out_rows() const override { return dim_; }
+  std::unique_ptr<LayerCache> NewCache() const override;
+  bool supports_tangent_backward() const override { return true; }
+  Activation kind() const { return kind_; }
+
+  void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+               const ForwardContext& ctx) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
+                Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
+               Matrix<T>* Ydot) const override;
+  void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
+                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+
+ private:
+  Activation kind_;
+  Index dim_;
+};
+
+/// Layer normalization over the rows of each column (Ba et al. 2016):
+///   y = gain * (x - mean(x)) / sqrt(var(x) + eps) + bias,  var = mean((x - mean(x))^2) (biased), eps = 1e-5.
+/// Parameters: "weight" (dim) = gain, initialized to 1; "bias" (dim), initialized to 0 (torch names).
+template <class T>
+class LayerNorm final : public Layer<T> {
+ public:
+  explicit LayerNorm(Index dim, double eps = 1e-5);
+  std::unique_ptr<Layer<T>> Clone() const override { return std::make_unique<LayerNorm>(*this); }
+  std::string type_name() const override { return "LayerNorm"; }
+  Index in_rows() const override { return dim_; }
+  Index out_rows() const override { return dim_; }
+  std::vector<ParameterTensor> parameter_tensors() const override;
+  void InitializeParameters(Rng* rng, T* theta) const override;
+  std::unique_ptr<LayerCache> NewCache() const override;
+  bool supports_tangent_backward() const override { return true; }
+
+  void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+               const ForwardContext& ctx) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
+                Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
+               Matrix<T>* Ydot) const override;
+  void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
+                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+
+ private:
+  Index dim_;
+  double eps_;
+};
+
+/// Inverted dropout. Training (ctx.training): each entry is kept with probability 1 - p and scaled by
+/// 1 / (1 - p), with the mask drawn from ctx.rng (required); Backward and Tangent use the same mask.
+/// Evaluation: identity. p in [0, 1).
+template <class T>
+class Dropout final : public Layer<T> {
+ public:
+  Dropout(Index dim, double p);
+  std::unique_ptr<Layer<T>> Clone() const override { return std::make_unique<Dropout>(*this); }
+  std::string type_name() const override { return "Dropout"; }
+  Index in_rows() const override { return dim_; }
+  Index out_rows() const override { return dim_; }
+  std::unique_ptr<LayerCache> NewCache() const override;
+  bool supports_tangent_backward() const override { return true; }
+  double p() const { return p_; }
+
+  void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+               const ForwardContext& ctx) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
+                Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
+               Matrix<T>* Ydot) const override;
+  void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
+                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+
+ private:
+  Index dim_;
+  double p_;
+};
+
+/// Y = X. Also serves as Flatten: inputs are already flat columns (e.g. a C x H x W image is one column
+/// of C * H * W values, channel-major).
+template <class T>
+class Identity final : public Layer<T> {
+ public:
+  explicit Identity(Index dim) : dim_(dim) {}
+  std::unique_ptr<Layer<T>> Clone() const override { return std::make_unique<Identity>(*this); }
+  std::string type_name() const override { return "Identity"; }
+  Index in_rows() const override { return dim_; }
+  Index out_rows() const override { return dim_; }
+  bool supports_tangent_backward() const override { return true; }
+
+  void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
+               const ForwardContext& ctx) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
+                Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
+               Matrix<T>* Ydot) const override;
+  void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
+                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+
+ private:
+  Index dim_;
+};
+
+extern template class Linear<float>;
+extern template class Linear<double>;
+extern template class ActivationLayer<float>;
+extern template class ActivationLayer<double>;
+extern template class LayerNorm<float>;
+extern template class LayerNorm<double>;
+extern template class Dropout<float>;
+extern template class Dropout<double>;
+extern template class Identity<float>;
+extern template class Identity<double>;
+
+}  // namespace difftop::nn

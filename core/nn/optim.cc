@@ -1,0 +1,116 @@
+#include "core/nn/optim.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace difftop::nn {
+
+double LrMultiplier(const LrScheduleConfig& s, int64_t step) {
+  if (step < s.warmup_steps) return static_cast<double>(step) / static_cast<double>(s.warmup_steps);
+  if (s.kind == "constant") return 1.0;
+  if (s.kind == "cosine") {
+    const double span = static_cast<double>(std::max<int64_t>(s.total_steps - s.warmup_steps, 1));
+    const double progress = std::clamp(static_cast<double>(step - s.warmup_steps) / span, 0.0, 1.0);
+    return s.min_lr_ratio + (1.0 - s.min_lr_ratio) * 0.5 * (1.0 + std::cos(M_PI * progress));
+  }
+  throw std::invalid_argument("LrMultiplier: unknown schedule kind '" + s.kind + "' (valid: constant, cosine)");
+}
+
+template <class T>
+double ClipGradNorm(double max_norm, Vector<T>* grad) {
+  const double norm = static_cast<double>(grad->template cast<double>().norm());
+  if (max_norm > 0.0 && norm > max_norm) *grad *= static_cast<T>(max_norm / (norm + 1e-6));
+  return norm;
+}
+
+template <class T>
+Adam<T>::Adam(Index num_parameters, const AdamConfig& config)
+    : config_(config), m_(Vector<T>::Zero(num_parameters)), v_(Vector<T>::Zero(num_parameters)),
+      g_(num_parameters) {}
+
+template <class T>
+AdamStepInfo Adam<T>::Step(const Vector<T>& grad, Vector<T>* params) {
+  if (grad.size() != m_.size() || params->size() != m_.size()) {
+    throw std::invalid_argument("Adam::Step: expected " + std::to_string(m_.size()) + " values, got grad " +
+                                std::to_string(grad.size()) + " and params " + std::to_string(params->size()));
+  }
+  AdamStepInfo info;
+  info.lr = current_lr();
+  g_ = grad;
+  info.grad_norm = ClipGradNorm(config_.grad_clip_norm, &g_);
+  const T lr = static_cast<T>(info.lr);
+  const T wd = static_cast<T>(config_.weight_decay);
+  if (config_.weight_decay > 0.0) {
+    if (config_.kind == "adamw") {
+      *params *= T(1) - lr * wd;
+    } else {
+      g_ += wd * *params;
+    }
+  }
+  ++step_;
+  const T b1 = static_cast<T>(config_.beta1), b2 = static_cast<T>(config_.beta2);
+  m_ = b1 * m_ + (T(1) - b1) * g_;
+  v_ = b2 * v_ + (T(1) - b2) * g_.cwiseAbs2();
+  const double bc1 = 1.0 - std::pow(config_.beta1, static_cast<double>(step_));
+  const double bc2 = 1.0 - std::pow(config_.beta2, static_cast<double>(step_));
+  // torch's form: theta -= (lr / bc1) * m / (sqrt(v) / sqrt(bc2) + eps)
+  const T step_size = static_cast<T>(info.lr / bc1);
+  const T inv_sqrt_bc2 = static_cast<T>(1.0 / std::sqrt(bc2));
+  const T eps = static_cast<T>(config_.eps);
+  params->array() -= step_size * m_.array() / (v_.array().sqrt() * inv_sqrt_bc2 + eps);
+  return info;
+}
+
+template <class T>
+void Adam<T>::SetState(int64_t step, const Vector<T>& first_moment, const Vector<T>& second_moment) {
+  if (first_moment.size() != m_.size() || second_moment.size() != m_.size() || step < 0) {
+    throw std::invalid_argument("Adam::SetState: expected moments of " + std::to_string(m_.size()) +
+                                " values and step >= 0");
+  }
+  step_ = step;
+  m_ = first_moment;
+  v_ = second_moment;
+}
+
+template <class T>
+Ema<T>::Ema(const Vector<T>& initial, const EmaConfig& config) : config_(config), weights_(initial) {}
+
+template <class T>
+double Ema<T>::decay() const {
+  if (!config_.warmup) return config_.max_decay;
+  const double step = static_cast<double>(std::max<int64_t>(0, step_ - config_.update_after_step - 1));
+  if (step <= 0.0) return 0.0;
+  const double value = 1.0 - std::pow(1.0 + step / config_.inv_gamma, -config_.power);
+  return std::clamp(value, config_.min_decay, config_.max_decay);
+}
+
+template <class T>
+void Ema<T>::Update(const Vector<T>& params) {
+  if (params.size() != weights_.size()) {
+    throw std::invalid_argument("Ema::Update: expected " + std::to_string(weights_.size()) + " values, got " +
+                                std::to_string(params.size()));
+  }
+  const T d = static_cast<T>(decay());
+  weights_ = d * weights_ + (T(1) - d) * params;
+  ++step_;
+}
+
+template <class T>
+void Ema<T>::SetState(int64_t optimization_step, const Vector<T>& weights) {
+  if (weights.size() != weights_.size() || optimization_step < 0) {
+    throw std::invalid_argument("Ema::SetState: expected " + std::to_string(weights_.size()) +
+                                " weights and a step >= 0");
+  }
+  step_ = optimization_step;
+  weights_ = weights;
+}
+
+template double ClipGradNorm<float>(double, Vector<float>*);
+template double ClipGradNorm<double>(double, Vector<double>*);
+template class Adam<float>;
+template class Adam<double>;
+template class Ema<float>;
+template class Ema<double>;
+
+}  // namespace difftop::nn

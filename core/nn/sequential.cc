@@ -1,0 +1,334 @@
+#include "core/nn/sequential.h"
+
+#include <atomic>
+#include <stdexcept>
+
+#include "core/nn/init.h"
+
+namespace difftop::nn {
+namespace {
+
+uint64_t NextNetworkId() {
+  static std::atomic<uint64_t> next{1};
+  return next.fetch_add(1);
+}
+
+std::string Dims(Index rows, Index cols) { return std::to_string(rows) + " x " + std::to_string(cols); }
+
+}  // namespace
+
+template <class T>
+Sequential<T>::Sequential() : id_(NextNetworkId()) {}
+
+template <class T>
+Sequential<T>::Sequential(const Sequential& other)
+    : offsets_(other.offsets_), params_(other.params_), id_(NextNetworkId()) {
+  layers_.reserve(other.layers_.size());
+  for (const auto& l : other.layers_) layers_.push_back(l->Clone());
+}
+
+template <class T>
+Sequential<T>& Sequential<T>::operator=(const Sequential& other) {
+  if (this != &other) {
+    Sequential copy(other);
+    *this = std::move(copy);
+  }
+  return *this;
+}
+
+template <class T>
+Sequential<T>::Sequential(Sequential&& other) noexcept = default;
+template <class T>
+Sequential<T>& Sequential<T>::operator=(Sequential&& other) noexcept = default;
+template <class T>
+Sequential<T>::~Sequential() = default;
+
+template <class T>
+void Sequential<T>::NewId() {
+  id_ = NextNetworkId();
+}
+
+template <class T>
+Sequential<T>& Sequential<T>::Add(std::unique_ptr<Layer<T>> layer, Rng* rng) {
+  if (!layers_.empty() && layer->in_rows() != out_rows()) {
+    throw std::invalid_argument("Sequential::Add: layer " + std::to_string(layers_.size()) + " (" +
+                                layer->type_name() + ") takes " + std::to_string(layer->in_rows()) +
+                                " rows, but the network outputs " + std::to_string(out_rows()));
+  }
+  const Index offset = params_.size();
+  const Index n = layer->num_parameters();
+  params_.conservativeResize(offset + n);
+  params_.segment(offset, n).setZero();
+  if (rng != nullptr && n > 0) layer->InitializeParameters(rng, params_.data() + offset);
+  offsets_.push_back(offset);
+  layers_.push_back(std::move(layer));
+  NewId();
+  return *this;
+}
+
+template <class T>
+Index Sequential<T>::in_rows() const {
+  return layers_.empty() ? 0 : layers_.front()->in_rows();
+}
+
+template <class T>
+Index Sequential<T>::out_rows() const {
+  return layers_.empty() ? 0 : layers_.back()->out_rows();
+}
+
+template <class T>
+Index Sequential<T>::OutputCols(Index in_cols) const {
+  for (const auto& l : layers_) in_cols = l->OutputCols(in_cols);
+  return in_cols;
+}
+
+template <class T>
+void Sequential<T>::set_parameters(const Vector<T>& theta) {
+  if (theta.size() != params_.size()) {
+    throw std::invalid_argument("Sequential::set_parameters: expected " + std::to_string(params_.size()) +
+                                " values, got " + std::to_string(theta.size()));
+  }
+  params_ = theta;
+}
+
+template <class T>
+std::vector<ParameterTensor> Sequential<T>::parameter_tensors() const {
+  std::vector<ParameterTensor> out;
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    for (ParameterTensor t : layers_[i]->parameter_tensors()) {
+      t.name = std::to_string(i) + "." + t.name;
+      t.offset += offsets_[i];
+      out.push_back(std::move(t));
+    }
+  }
+  return out;
+}
+
+template <class T>
+void Sequential<T>::Initialize(Rng* rng) {
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    if (layers_[i]->num_parameters() > 0) layers_[i]->InitializeParameters(rng, params_.data() + offsets_[i]);
+  }
+}
+
+template <class T>
+void Sequential<T>::InitializeLayer(Index i, const InitSpec& spec, Rng* rng) {
+  if (i < 0 || i >= num_layers()) {
+    throw std::invalid_argument("Sequential::InitializeLayer: no layer " + std::to_string(i) + " (the network has " +
+                                std::to_string(num_layers()) + ")");
+  }
+  T* theta = params_.data() + offsets_[i];
+  const Layer<T>& l = *layers_[i];
+  if (spec.scheme == InitScheme::kZero) {
+    std::fill(theta, theta + l.num_parameters(), T(0));
+    return;
+  }
+  bool has_weight = false;
+  for (const ParameterTensor& t : l.parameter_tensors()) {
+    T* w = theta + t.offset;
+    if (t.shape.size() >= 2) {
+      const Index rows = static_cast<Index>(t.shape[0]);
+      const Index cols = t.size() / rows;
+      InitializeWeight(spec, rows, cols, cols, rng, w);
+      has_weight = true;
+    } else {
+      std::fill(w, w + t.size(), T(0));
+    }
+  }
+  if (!has_weight) {
+    throw std::invalid_argument("Sequential::InitializeLayer: layer " + std::to_string(i) + " (" + l.type_name() +
+                                ") has no weight matrix to initialize (only kZero applies)");
+  }
+}
+
+template <class T>
+bool Sequential<T>::supports_tangent_backward() const {
+  for (const auto& l : layers_) {
+    if (!l->supports_tangent_backward()) return false;
+  }
+  return true;
+}
+
+template <class T>
+std::string Sequential<T>::Summary() const {
+  std::string out;
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    const Layer<T>& l = *layers_[i];
+    out += std::to_string(i) + ": " + l.type_name() + " " + std::to_string(l.in_rows()) + " -> " +
+           std::to_string(l.out_rows()) + " (" + std::to_string(l.num_parameters()) + " parameters)\n";
+  }
+  return out;
+}
+
+template <class T>
+void Sequential<T>::Prepare(Workspace* ws) const {
+  if (ws->network_id_ == id_) return;
+  ws->network_id_ = id_;
+  ws->caches_.clear();
+  for (const auto& l : layers_) ws->caches_.push_back(l->NewCache());
+  ws->y_.assign(layers_.size() + 1, Matrix<T>());
+  ws->ydot_.assign(layers_.size() + 1, Matrix<T>());
+  ws->forward_cols_ = -1;
+  ws->tangent_k_ = 0;
+}
+
+template <class T>
+const Matrix<T>& Sequential<T>::Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws,
+                                        const ForwardContext& ctx) const {
+  if (layers_.empty()) throw std::invalid_argument("Sequential::Forward: the network has no layers");
+  if (X.rows() != in_rows()) {
+    throw std::invalid_argument("Sequential::Forward: expected " + std::to_string(in_rows()) + " input rows, got " +
+                                Dims(X.rows(), X.cols()));
+  }
+  OutputCols(X.cols());  // validates column grouping (throws)
+  Prepare(ws);
+  ws->y_[0] = X;
+  const T* theta = params_.data();
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    layers_[i]->Forward(theta + offsets_[i], ws->y_[i], &ws->y_[i + 1], ws->caches_[i].get(), ctx);
+  }
+  ws->forward_cols_ = X.cols();
+  ws->tangent_k_ = 0;
+  return ws->y_.back();
+}
+
+template <class T>
+void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* ws, Matrix<T>* dX,
+                             Vector<T>* grad) const {
+  if (ws->network_id_ != id_ || ws->forward_cols_ < 0) {
+    throw std::logic_error("Sequential::Backward: call Forward with this workspace first");
+  }
+  const Matrix<T>& y = ws->y_.back();
+  if (dY.rows() != y.rows() || dY.cols() != y.cols()) {
+    throw std::invalid_argument("Sequential::Backward: dY must be " + Dims(y.rows(), y.cols()) + " (the output), got " +
+                                Dims(dY.rows(), dY.cols()));
+  }
+  if (grad != nullptr && grad->size() != params_.size()) {
+    throw std::invalid_argument("Sequential::Backward: grad must have " + std::to_string(params_.size()) +
+                                " entries, got " + std::to_string(grad->size()));
+  }
+  const T* theta = params_.data();
+  T* g = grad != nullptr ? grad->data() : nullptr;
+  int cur = 0;
+  ws->g_[cur] = dY;
+  for (std::size_t i = layers_.size(); i-- > 0;) {
+    Matrix<T>* out = i == 0 ? dX : &ws->g_[1 - cur];
+    layers_[i]->Backward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->g_[cur], ws->caches_[i].get(), out,
+                         g != nullptr ? g + offsets_[i] : nullptr);
+    cur = 1 - cur;
+  }
+}
+
+template <class T>
+const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws) const {
+  if (ws->network_id_ != id_ || ws->forward_cols_ < 0) {
+    throw std::logic_error("Sequential::Tangent: call Forward with this workspace first");
+  }
+  const Index cols = ws->forward_cols_;
+  if (Xdot.rows() != in_rows() || cols == 0 || Xdot.cols() % cols != 0 || Xdot.cols() == 0) {
+    throw std::invalid_argument("Sequential::Tangent: Xdot must have " + std::to_string(in_rows()) +
+                                " rows and a positive multiple of " + std::to_string(cols) + " columns, got " +
+                                Dims(Xdot.rows(), Xdot.cols()));
+  }
+  ws->ydot_[0] = Xdot;
+  const T* theta = params_.data();
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    layers_[i]->Tangent(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->ydot_[i], ws->caches_[i].get(),
+                        &ws->ydot_[i + 1]);
+  }
+  ws->tangent_k_ = Xdot.cols() / cols;
+  return ws->ydot_.back();
+}
+
+template <class T>
+void Sequential<T>::TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar, const Eigen::Ref<const Matrix<T>>& Ydotbar,
+                                    Workspace* ws, Matrix<T>* Xbar, Matrix<T>* Xdotbar, Vector<T>* grad) const {
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    if (!layers_[i]->supports_tangent_backward()) {
+      throw std::logic_error("Sequential::TangentBackward: layer " + std::to_string(i) + " (" +
+                             layers_[i]->type_name() + ") does not implement TangentBackward");
+    }
+  }
+  if (ws->network_id_ != id_ || ws->tangent_k_ != 1) {
+    throw std::logic_error(
+        "Sequential::TangentBackward: call Forward, then Tangent with one tangent column per sample (K = 1), "
+        "with this workspace first");
+  }
+  const Matrix<T>& y = ws->y_.back();
+  const bool zero_ybar = Ybar.size() == 0;
+  if ((!zero_ybar && (Ybar.rows() != y.rows() || Ybar.cols() != y.cols())) || Ydotbar.rows() != y.rows() ||
+      Ydotbar.cols() != y.cols()) {
+    throw std::invalid_argument("Sequential::TangentBackward: Ybar (or 0 x 0) and Ydotbar must be " +
+                                Dims(y.rows(), y.cols()) + ", got " + Dims(Ybar.rows(), Ybar.cols()) + " and " +
+                                Dims(Ydotbar.rows(), Ydotbar.cols()));
+  }
+  if (grad != nullptr && grad->size() != params_.size()) {
+    throw std::invalid_argument("Sequential::TangentBackward: grad must have " + std::to_string(params_.size()) +
+                                " entries, got " + std::to_string(grad->size()));
+  }
+  const T* theta = params_.data();
+  T* g = grad != nullptr ? grad->data() : nullptr;
+  int cur = 0;
+  if (zero_ybar) {
+    ws->bar_[cur].setZero(y.rows(), y.cols());
+  } else {
+    ws->bar_[cur] = Ybar;
+  }
+  ws->dotbar_[cur] = Ydotbar;
+  for (std::size_t i = layers_.size(); i-- > 0;) {
+    Matrix<T>* xbar = i == 0 ? Xbar : &ws->bar_[1 - cur];
+    Matrix<T>* xdotbar = i == 0 ? Xdotbar : &ws->dotbar_[1 - cur];
+    layers_[i]->TangentBackward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->ydot_[i], ws->ydot_[i + 1],
+                                ws->bar_[cur], ws->dotbar_[cur], ws->caches_[i].get(), xbar, xdotbar,
+                                g != nullptr ? g + offsets_[i] : nullptr);
+    cur = 1 - cur;
+  }
+}
+
+namespace {
+
+template <class T>
+Sequential<T> BuildMlp(const std::vector<int>& dims, Activation activation, bool layer_norm,
+                       Activation output_activation, double dropout, Rng* rng) {
+  if (dims.size() < 2) throw std::invalid_argument("MakeMlp: dims needs at least {in, out}");
+  for (int d : dims) {
+    if (d < 1) throw std::invalid_argument("MakeMlp: every width must be positive");
+  }
+  Sequential<T> net;
+  for (std::size_t i = 0; i + 1 < dims.size(); ++i) {
+    const bool last = i + 2 == dims.size();
+    const Activation act = last ? output_activation : activation;
+    net.Add(std::make_unique<Linear<T>>(dims[i], dims[i + 1], InitSpec{InitScheme::kKaimingUniform, InitGain(act)}),
+            rng);
+    if (!last && layer_norm) net.Add(std::make_unique<LayerNorm<T>>(dims[i + 1]), rng);
+    if (act != Activation::kIdentity) net.Add(std::make_unique<ActivationLayer<T>>(act, dims[i + 1]), rng);
+    if (!last && dropout > 0.0) net.Add(std::make_unique<Dropout<T>>(dims[i + 1], dropout), rng);
+  }
+  return net;
+}
+
+}  // namespace
+
+template <class T>
+Sequential<T> MakeMlp(const std::vector<int>& dims, Activation activation, bool layer_norm,
+                      Activation output_activation, Rng* rng) {
+  return BuildMlp<T>(dims, activation, layer_norm, output_activation, 0.0, rng);
+}
+
+template <class T>
+Sequential<T> MakeMlp(int in_dim, int out_dim, const MlpConfig& config, Rng* rng) {
+  std::vector<int> dims = {in_dim};
+  dims.insert(dims.end(), config.hidden_dims.begin(), config.hidden_dims.end());
+  dims.push_back(out_dim);
+  return BuildMlp<T>(dims, ParseActivation(config.activation), config.layer_norm,
+                     ParseActivation(config.output_activation), config.dropout, rng);
+}
+
+template class Sequential<float>;
+template class Sequential<double>;
+template Sequential<float> MakeMlp<float>(const std::vector<int>&, Activation, bool, Activation, Rng*);
+template Sequential<double> MakeMlp<double>(const std::vector<int>&, Activation, bool, Activation, Rng*);
+template Sequential<float> MakeMlp<float>(int, int, const MlpConfig&, Rng*);
+template Sequential<double> MakeMlp<double>(int, int, const MlpConfig&, Rng*);
+
+}  // namespace difftop::nn

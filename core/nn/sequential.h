@@ -1,0 +1,174 @@
+#pragma once
+/// Sequential<T>: a stack of layers with one flat parameter vector, and MakeMlp.
+///
+///   difftop::Rng rng(1);
+///   auto net = difftop::nn::MakeMlp<float>({36, 256, 256, 32}, Activation::kELU, /*layer_norm=*/false,
+///                                          Activation::kIdentity, &rng);
+///   difftop::nn::Sequential<float>::Workspace ws;          // one per thread; reused across calls
+///   const Eigen::MatrixXf& y = net.Forward(x, &ws);        // x: 36 x B, y: 32 x B (lives in ws)
+///   Eigen::VectorXf grad = Eigen::VectorXf::Zero(net.num_parameters());
+///   net.Backward(dL_dy, &ws, /*dX=*/nullptr, &grad);       // accumulates dL/dtheta
+///   const Eigen::MatrixXf& jv = net.Tangent(v, &ws);       // J v, v: 36 x (K B)
+///   net.TangentBackward(Eigen::MatrixXf(), u, &ws, &xbar, &vbar, &grad);  // d/d(x, v, theta) of u^T J v
+///
+/// Parameters: one flat vector, the layers' slices concatenated in order; parameter_tensors() names them
+/// "<layer index>.<tensor>" ("0.weight", "0.bias", "2.weight", ...) as torch.nn.Sequential does.
+///
+/// Thread safety: the network is const in Forward / Backward / Tangent / TangentBackward; use one
+/// Workspace per thread. Changing parameters (mutable_parameters) while another thread evaluates is a
+/// data race.
+///
+/// Allocation: the first call with a Workspace (or a call after a batch-size change) allocates its
+/// buffers; later calls at the same shapes allocate nothing. (Eigen's GEMM packs blocks on the stack up to
+/// EIGEN_STACK_ALLOCATION_LIMIT, which difftop raises to 1 MiB: products of layers wider than ~512 with
+/// more than ~256 columns still heap-allocate their packing buffer inside Eigen.)
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/nn/layer.h"
+#include "core/nn/layers.h"
+#include "core/yaml_io.h"
+
+namespace difftop::nn {
+
+template <class T>
+class Sequential;
+
+/// Everything one evaluation writes: per-layer activations, tangents, adjoints and caches. Belongs to one
+/// thread at a time; bound to the network it was last used with (using it with another network rebuilds
+/// it, which allocates).
+template <class T>
+class SequentialWorkspace {
+ public:
+  SequentialWorkspace() = default;
+  SequentialWorkspace(SequentialWorkspace&&) = default;
+  SequentialWorkspace& operator=(SequentialWorkspace&&) = default;
+
+  /// Output of layer i (i in [0, num_layers)) of the last Forward; input() is the copy of X.
+  const Matrix<T>& output(Index i) const { return y_[i + 1]; }
+  const Matrix<T>& input() const { return y_[0]; }
+
+ private:
+  friend class Sequential<T>;
+  uint64_t network_id_ = 0;
+  std::vector<std::unique_ptr<LayerCache>> caches_;
+  std::vector<Matrix<T>> y_;     // y_[0] = X, y_[i + 1] = output of layer i
+  std::vector<Matrix<T>> ydot_;  // tangents, same indexing
+  Matrix<T> g_[2];               // Backward ping-pong
+  Matrix<T> bar_[2], dotbar_[2];
+  Matrix<T> zero_;               // Ybar when the caller passes none
+  Index forward_cols_ = -1;      // columns of the last Forward's input; -1: none yet
+  Index tangent_k_ = 0;          // K of the last Tangent; 0: none since the last Forward
+};
+
+template <class T>
+class Sequential {
+ public:
+  using Workspace = SequentialWorkspace<T>;
+
+  Sequential();
+  Sequential(const Sequential& other);
+  Sequential& operator=(const Sequential& other);
+  Sequential(Sequential&&) noexcept;
+  Sequential& operator=(Sequential&&) noexcept;
+  ~Sequential();
+
+  /// Appends a layer; its in_rows() must equal the current out_rows(). Its parameters are appended to
+  /// the flat vector and set by its InitializeParameters when `rng` is given, else zero.
+  Sequential& Add(std::unique_ptr<Layer<T>> layer, Rng* rng = nullptr);
+
+  Index num_layers() const { return static_cast<Index>(layers_.size()); }
+  const Layer<T>& layer(Index i) const { return *layers_[i]; }
+  /// Rows of an input / output column (0 for an empty network).
+  Index in_rows() const;
+  Index out_rows() const;
+  Index OutputCols(Index in_cols) const;
+
+  Index num_parameters() const { return params_.size(); }
+  const Vector<T>& parameters() const { return params_; }
+  Vector<T>* mutable_parameters() { return &params_; }
+  /// Replaces all parameters; throws std::invalid_argument on a size mismatch.
+  void set_parameters(const Vector<T>& theta);
+  /// Offset of layer i's slice in the flat vector.
+  Index parameter_offset(Index i) const { return offsets_[i]; }
+  /// All parameter tensors, named "<layer>.<tensor>", with absolute offsets.
+  std::vector<ParameterTensor> parameter_tensors() const;
+
+  /// Re-initializes every layer's parameters with its own InitializeParameters.
+  void Initialize(Rng* rng);
+  /// Re-initializes layer i's weight by `spec` (Linear / Conv2d: weight per spec, bias zero;
+  /// kZero zeroes the whole slice of any layer, e.g. the last layer of a residual policy).
+  void InitializeLayer(Index i, const InitSpec& spec, Rng* rng);
+
+  /// Y = f(X). X: in_rows() x B. Returns the output (stored in ws, valid until the next Forward).
+  const Matrix<T>& Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws, const ForwardContext& ctx = {}) const;
+  /// Reverse pass for dY = dL/dY (out_rows() x B of the last Forward). Writes dX = dL/dX if dX is not
+  /// null, and ACCUMULATES dL/dtheta into *grad (size num_parameters()) if grad is not null.
+  void Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* ws, Matrix<T>* dX, Vector<T>* grad) const;
+  /// Jacobian-vector product at the last Forward's point: Xdot has K columns per input column (column
+  /// b * K + k = tangent k of sample b); returns Ydot with the same layout (valid until the next call).
+  const Matrix<T>& Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws) const;
+  /// Reverse pass of (Forward, Tangent) after Tangent with K = 1: for S = <Ybar, Y> + <Ydotbar, Ydot>,
+  /// writes Xbar = dS/dX and Xdotbar = dS/dXdot (each if not null) and accumulates dS/dtheta into *grad.
+  /// An empty Ybar (0 x 0) means zero: with Ydotbar = u and Xdot = v this is the gradient of u^T J(x) v
+  /// w.r.t. x, v and theta. Throws std::logic_error if a layer lacks TangentBackward.
+  void TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar, const Eigen::Ref<const Matrix<T>>& Ydotbar,
+                       Workspace* ws, Matrix<T>* Xbar, Matrix<T>* Xdotbar, Vector<T>* grad) const;
+
+  /// J^T U at the last Forward's point (Backward without parameter gradients).
+  void Vjp(const Eigen::Ref<const Matrix<T>>& U, Workspace* ws, Matrix<T>* JtU) const { Backward(U, ws, JtU, nullptr); }
+  /// J V at the last Forward's point (Tangent).
+  const Matrix<T>& Jvp(const Eigen::Ref<const Matrix<T>>& V, Workspace* ws) const { return Tangent(V, ws); }
+
+  /// Whether every layer implements TangentBackward.
+  bool supports_tangent_backward() const;
+  /// One line per layer: "0: Linear 36 -> 256 (9472 parameters)".
+  std::string Summary() const;
+
+ private:
+  void Prepare(Workspace* ws) const;
+  void NewId();
+
+  std::vector<std::unique_ptr<Layer<T>>> layers_;
+  std::vector<Index> offsets_;
+  Vector<T> params_;
+  uint64_t id_ = 0;
+};
+
+/// A multilayer perceptron: for each hidden width, Linear -> [LayerNorm] -> activation; then a Linear to
+/// the last width and the output activation. dims = {in, hidden..., out} (at least 2 entries). Weights are
+/// Kaiming-uniform with the gain of the activation they feed (InitGain), biases zero.
+template <class T>
+Sequential<T> MakeMlp(const std::vector<int>& dims, Activation activation, bool layer_norm,
+                      Activation output_activation, Rng* rng);
+
+/// YAML form of an MLP head (hidden widths and activations; input and output widths come from the caller).
+struct MlpConfig {
+  std::vector<int> hidden_dims = {256, 256};
+  std::string activation = "relu";
+  bool layer_norm = false;
+  std::string output_activation = "identity";
+  /// Dropout after each hidden activation (0 = none).
+  double dropout = 0.0;
+
+  template <class Archive>
+  void Serialize(Archive* a) {
+    a->Visit("hidden_dims", &hidden_dims, Constraint::Positive());
+    a->Visit("activation", &activation, Constraint::OneOf({"identity", "relu", "elu", "mish", "tanh"}));
+    a->Visit("layer_norm", &layer_norm);
+    a->Visit("output_activation", &output_activation,
+             Constraint::OneOf({"identity", "relu", "elu", "mish", "tanh"}));
+    a->Visit("dropout", &dropout, Constraint::Range(0.0, 0.95));
+  }
+};
+
+/// MakeMlp from a config: in_dim -> hidden_dims -> out_dim.
+template <class T>
+Sequential<T> MakeMlp(int in_dim, int out_dim, const MlpConfig& config, Rng* rng);
+
+extern template class Sequential<float>;
+extern template class Sequential<double>;
+
+}  // namespace difftop::nn
