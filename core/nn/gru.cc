@@ -15,6 +15,7 @@ struct GruCache : LayerCache {
   Matrix<T> zero;             // H x B zeros (h_{-1})
   Matrix<T> dh, dh_next, dgh, dgi;
   Matrix<T> gidot, ghdot, hdot, hdot_next, rdot, zdot, ndot;
+  Matrix<T> dr, dz, dn, omz, hmn;  // per-step r', z', tanh', 1 - z, h_{t-1} - n (H x B)
 };
 
 template <class T>
@@ -169,6 +170,7 @@ void Gru<T>::Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>&, const
   c->hdot_next.resize(H, batch * K);
   c->ghdot.resize(3 * H, batch * K);
   for (Matrix<T>* m : {&c->rdot, &c->zdot, &c->ndot}) m->resize(H, K);
+  for (Matrix<T>* m : {&c->dr, &c->dz, &c->dn, &c->omz, &c->hmn}) m->resize(H, batch);
   if (s_.return_sequence) Ydot->resize(H, Xdot.cols());
   for (Index t = 0; t < L; ++t) {
     if (t == 0) {
@@ -176,26 +178,27 @@ void Gru<T>::Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>&, const
     } else {
       c->ghdot.noalias() = W_hh * c->hdot;
     }
+    // Primal factors of step t as plain H x B matrices (their columns broadcast over the K tangents).
+    const ConstStrided<T> r = StepOf<T>(std::as_const(c->r), t, L), z = StepOf<T>(std::as_const(c->z), t, L);
+    const ConstStrided<T> n = StepOf<T>(std::as_const(c->n), t, L);
+    const ConstStrided<T> h_prev = t == 0 ? AsStrided<T>(c->zero) : StepOf<T>(std::as_const(c->h), t - 1, L);
+    c->dr.array() = r.array() * (T(1) - r.array());
+    c->dz.array() = z.array() * (T(1) - z.array());
+    c->dn.array() = T(1) - n.array().square();
+    c->omz.array() = T(1) - z.array();
+    c->hmn = h_prev - n;
     for (Index b = 0; b < batch; ++b) {
       const Index col = b * L + t;
-      const auto r = c->r.col(col).array(), z = c->z.col(col).array(), n = c->n.col(col).array();
-      const auto ghn = c->ghn.col(col).array();
       const auto gid = c->gidot.middleCols(col * K, K);
       const auto ghd = c->ghdot.middleCols(b * K, K);
-      c->rdot.array() = (gid.topRows(H) + ghd.topRows(H)).array().colwise() * (r * (T(1) - r));
-      c->zdot.array() = (gid.middleRows(H, H) + ghd.middleRows(H, H)).array().colwise() * (z * (T(1) - z));
-      c->ndot.array() = (gid.bottomRows(H).array() + c->rdot.array().colwise() * ghn +
-                         ghd.bottomRows(H).array().colwise() * r)
-                            .colwise() *
-                        (T(1) - n.square());
-      auto out = c->hdot_next.middleCols(b * K, K).array();
-      if (t == 0) {
-        out = c->zdot.array().colwise() * (-n) + c->ndot.array().colwise() * (T(1) - z);
-      } else {
-        const auto h_prev = c->h.col(col - 1).array();
-        out = c->zdot.array().colwise() * (h_prev - n) + c->ndot.array().colwise() * (T(1) - z) +
-              c->hdot.middleCols(b * K, K).array().colwise() * z;
-      }
+      c->rdot.array() = (gid.topRows(H) + ghd.topRows(H)).array().colwise() * c->dr.col(b).array();
+      c->zdot.array() = (gid.middleRows(H, H) + ghd.middleRows(H, H)).array().colwise() * c->dz.col(b).array();
+      c->ndot.array() = gid.bottomRows(H).array() + c->rdot.array().colwise() * c->ghn.col(col).array() +
+                        ghd.bottomRows(H).array().colwise() * c->r.col(col).array();
+      c->ndot.array().colwise() *= c->dn.col(b).array();
+      c->hdot_next.middleCols(b * K, K).array() = c->zdot.array().colwise() * c->hmn.col(b).array() +
+                                                  c->ndot.array().colwise() * c->omz.col(b).array() +
+                                                  c->hdot.middleCols(b * K, K).array().colwise() * c->z.col(col).array();
       if (s_.return_sequence) Ydot->middleCols(col * K, K) = c->hdot_next.middleCols(b * K, K);
     }
     c->hdot.swap(c->hdot_next);

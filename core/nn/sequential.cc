@@ -168,6 +168,9 @@ void Sequential<T>::Prepare(Workspace* ws) const {
   for (const auto& l : layers_) ws->caches_.push_back(l->NewCache());
   ws->y_.assign(layers_.size() + 1, Matrix<T>());
   ws->ydot_.assign(layers_.size() + 1, Matrix<T>());
+  ws->dy_.assign(layers_.size() + 1, Matrix<T>());
+  ws->bar_.assign(layers_.size() + 1, Matrix<T>());
+  ws->dotbar_.assign(layers_.size() + 1, Matrix<T>());
   ws->forward_cols_ = -1;
   ws->tangent_k_ = 0;
 }
@@ -209,13 +212,11 @@ void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* w
   }
   const T* theta = params_.data();
   T* g = grad != nullptr ? grad->data() : nullptr;
-  int cur = 0;
-  ws->g_[cur] = dY;
+  ws->dy_.back() = dY;
   for (std::size_t i = layers_.size(); i-- > 0;) {
-    Matrix<T>* out = i == 0 ? dX : &ws->g_[1 - cur];
-    layers_[i]->Backward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->g_[cur], ws->caches_[i].get(), out,
+    Matrix<T>* out = i == 0 ? dX : &ws->dy_[i];
+    layers_[i]->Backward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->dy_[i + 1], ws->caches_[i].get(), out,
                          g != nullptr ? g + offsets_[i] : nullptr);
-    cur = 1 - cur;
   }
 }
 
@@ -268,20 +269,18 @@ void Sequential<T>::TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar, con
   }
   const T* theta = params_.data();
   T* g = grad != nullptr ? grad->data() : nullptr;
-  int cur = 0;
   if (zero_ybar) {
-    ws->bar_[cur].setZero(y.rows(), y.cols());
+    ws->bar_.back().setZero(y.rows(), y.cols());
   } else {
-    ws->bar_[cur] = Ybar;
+    ws->bar_.back() = Ybar;
   }
-  ws->dotbar_[cur] = Ydotbar;
+  ws->dotbar_.back() = Ydotbar;
   for (std::size_t i = layers_.size(); i-- > 0;) {
-    Matrix<T>* xbar = i == 0 ? Xbar : &ws->bar_[1 - cur];
-    Matrix<T>* xdotbar = i == 0 ? Xdotbar : &ws->dotbar_[1 - cur];
+    Matrix<T>* xbar = i == 0 ? Xbar : &ws->bar_[i];
+    Matrix<T>* xdotbar = i == 0 ? Xdotbar : &ws->dotbar_[i];
     layers_[i]->TangentBackward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->ydot_[i], ws->ydot_[i + 1],
-                                ws->bar_[cur], ws->dotbar_[cur], ws->caches_[i].get(), xbar, xdotbar,
+                                ws->bar_[i + 1], ws->dotbar_[i + 1], ws->caches_[i].get(), xbar, xdotbar,
                                 g != nullptr ? g + offsets_[i] : nullptr);
-    cur = 1 - cur;
   }
 }
 

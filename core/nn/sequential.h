@@ -18,10 +18,13 @@
 /// Workspace per thread. Changing parameters (mutable_parameters) while another thread evaluates is a
 /// data race.
 ///
-/// Allocation: the first call with a Workspace (or a call after a batch-size change) allocates its
-/// buffers; later calls at the same shapes allocate nothing. (Eigen's GEMM packs blocks on the stack up to
-/// EIGEN_STACK_ALLOCATION_LIMIT, which difftop raises to 1 MiB: products of layers wider than ~512 with
-/// more than ~256 columns still heap-allocate their packing buffer inside Eigen.)
+/// Allocation: the first call with a Workspace allocates its buffers; later calls allocate nothing as
+/// long as the shapes stay the same (batch size, and K for Tangent). A shape change resizes the affected
+/// buffers, so use one workspace per call pattern (e.g. one for the solver's 60-column Jacobian passes,
+/// one for K = 1 second-order passes). Eigen's GEMM packs its blocks on the stack up to
+/// EIGEN_STACK_ALLOCATION_LIMIT, which difftop_core raises to 1 MiB: float layers up to 512 wide at up
+/// to 256 columns are allocation-free; larger products (or double ones about half that size)
+/// heap-allocate Eigen's packing buffer per product, negligible next to the product itself.
 
 #include <memory>
 #include <string>
@@ -56,9 +59,8 @@ class SequentialWorkspace {
   std::vector<std::unique_ptr<LayerCache>> caches_;
   std::vector<Matrix<T>> y_;     // y_[0] = X, y_[i + 1] = output of layer i
   std::vector<Matrix<T>> ydot_;  // tangents, same indexing
-  Matrix<T> g_[2];               // Backward ping-pong
-  Matrix<T> bar_[2], dotbar_[2];
-  Matrix<T> zero_;               // Ybar when the caller passes none
+  // Adjoints, same indexing (one buffer per layer boundary, so that no buffer changes shape in a pass).
+  std::vector<Matrix<T>> dy_, bar_, dotbar_;
   Index forward_cols_ = -1;      // columns of the last Forward's input; -1: none yet
   Index tangent_k_ = 0;          // K of the last Tangent; 0: none since the last Forward
 };

@@ -1,0 +1,202 @@
+// Sequential networks and MLPs: finite differences for every activation with and without LayerNorm,
+// multi-column tangents, float / double agreement, threads, errors.
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "core/nn/sequential.h"
+#include "tests/core/nn_testing.h"
+
+namespace difftop::nn {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::ExpectDerivativesMatch;
+using testing::FdOptions;
+using testing::RandomMatrix;
+
+TEST(NnSequential, MlpsMatchFiniteDifferencesForEveryActivation) {
+  for (Activation a : {Activation::kReLU, Activation::kELU, Activation::kMish, Activation::kTanh}) {
+    for (bool layer_norm : {false, true}) {
+      for (Activation out : {Activation::kIdentity, Activation::kTanh}) {
+        SCOPED_TRACE(std::string(ActivationName(a)) + (layer_norm ? " + layer_norm" : "") + " -> " +
+                     ActivationName(out));
+        for (uint64_t seed : {101, 102}) {
+          Rng rng(seed);
+          Sequential<double> net = MakeMlp<double>({5, 7, 6, 3}, a, layer_norm, out, &rng);
+          ExpectDerivativesMatch(&net, RandomMatrix(5, 3, &rng), seed);
+        }
+        FdOptions multi;
+        multi.k = 3;
+        Rng rng(103);
+        Sequential<double> net = MakeMlp<double>({4, 6, 2}, a, layer_norm, out, &rng);
+        ExpectDerivativesMatch(&net, RandomMatrix(4, 2, &rng), 103, 1e-6, multi);
+      }
+    }
+  }
+}
+
+TEST(NnSequential, JacobianProductsAreConsistent) {
+  // u^T (J v) == (J^T u)^T v, and Jvp with K = n identity columns is the full Jacobian.
+  Rng rng(111);
+  Sequential<double> net = MakeMlp<double>({4, 8, 3}, Activation::kMish, true, Activation::kIdentity, &rng);
+  Sequential<double>::Workspace ws;
+  const Eigen::MatrixXd x = RandomMatrix(4, 1, &rng), u = RandomMatrix(3, 1, &rng), v = RandomMatrix(4, 1, &rng);
+  net.Forward(x, &ws);
+  const double ujv = u.col(0).dot(net.Jvp(v, &ws).col(0));
+  Eigen::MatrixXd jtu;
+  net.Vjp(u, &ws, &jtu);
+  EXPECT_NEAR(ujv, jtu.col(0).dot(v.col(0)), 1e-12);
+  const Eigen::MatrixXd J = net.Jvp(Eigen::MatrixXd::Identity(4, 4), &ws);  // 3 x 4: the Jacobian
+  EXPECT_LT((J.transpose() * u - jtu).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(NnSequential, FloatAndDoubleAgree) {
+  Rng rng(121);
+  Sequential<double> d = MakeMlp<double>({6, 16, 16, 4}, Activation::kELU, true, Activation::kIdentity, &rng);
+  Sequential<float> f = MakeMlp<float>({6, 16, 16, 4}, Activation::kELU, true, Activation::kIdentity, &rng);
+  f.set_parameters(d.parameters().cast<float>());
+  const Eigen::MatrixXd x = RandomMatrix(6, 5, &rng), dy = RandomMatrix(4, 5, &rng), v = RandomMatrix(6, 5, &rng);
+  Sequential<double>::Workspace wd;
+  Sequential<float>::Workspace wf;
+  const Eigen::MatrixXd yd = d.Forward(x, &wd);
+  const Eigen::MatrixXf yf = f.Forward(x.cast<float>(), &wf);
+  EXPECT_LT(testing::RelativeError(yf.cast<double>(), yd), 1e-5);
+  Eigen::VectorXd gd = Eigen::VectorXd::Zero(d.num_parameters());
+  Eigen::VectorXf gf = Eigen::VectorXf::Zero(f.num_parameters());
+  Eigen::MatrixXd dxd;
+  Eigen::MatrixXf dxf;
+  d.Backward(dy, &wd, &dxd, &gd);
+  f.Backward(dy.cast<float>(), &wf, &dxf, &gf);
+  EXPECT_LT(testing::RelativeError(dxf.cast<double>(), dxd), 1e-5);
+  EXPECT_LT(testing::RelativeError(gf.cast<double>(), gd), 1e-5);
+  EXPECT_LT(testing::RelativeError(f.Tangent(v.cast<float>(), &wf).cast<double>(), d.Tangent(v, &wd)), 1e-5);
+  Eigen::MatrixXd xbd, vbd;
+  Eigen::MatrixXf xbf, vbf;
+  d.TangentBackward(Eigen::MatrixXd(), dy, &wd, &xbd, &vbd, nullptr);
+  f.TangentBackward(Eigen::MatrixXf(), dy.cast<float>(), &wf, &xbf, &vbf, nullptr);
+  EXPECT_LT(testing::RelativeError(xbf.cast<double>(), xbd), 1e-4);
+  EXPECT_LT(testing::RelativeError(vbf.cast<double>(), vbd), 1e-5);
+}
+
+TEST(NnSequential, OneNetworkManyThreadsOneWorkspaceEach) {
+  Rng rng(131);
+  const Sequential<float> net = MakeMlp<float>({8, 32, 32, 4}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  const Eigen::MatrixXf x = RandomMatrix(8, 3, &rng).cast<float>();
+  Sequential<float>::Workspace ws;
+  const Eigen::MatrixXf expected = net.Forward(x, &ws);
+  std::vector<Eigen::MatrixXf> results(4);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      Sequential<float>::Workspace mine;
+      for (int i = 0; i < 50; ++i) results[t] = net.Forward(x, &mine);
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  for (const Eigen::MatrixXf& r : results) EXPECT_EQ(r, expected);
+}
+
+TEST(NnSequential, ParameterTensorsAreNamedLikeTorch) {
+  Rng rng(141);
+  const Sequential<float> net = MakeMlp<float>({36, 256, 256, 32}, Activation::kELU, false, Activation::kIdentity, &rng);
+  const std::vector<ParameterTensor> t = net.parameter_tensors();
+  ASSERT_EQ(t.size(), 6u);
+  EXPECT_EQ(t[0].name, "0.weight");
+  EXPECT_EQ(t[0].shape, (std::vector<int64_t>{256, 36}));
+  EXPECT_EQ(t[2].name, "2.weight");  // layers: 0 Linear, 1 ELU, 2 Linear, 3 ELU, 4 Linear
+  EXPECT_EQ(t[5].name, "4.bias");
+  EXPECT_EQ(t[5].offset, net.num_parameters() - 32);
+  EXPECT_EQ(net.num_parameters(), 36 * 256 + 256 + 256 * 256 + 256 + 256 * 32 + 32);
+  EXPECT_THAT(net.Summary(), HasSubstr("1: elu 256 -> 256 (0 parameters)"));
+  // Kaiming uniform with ReLU-family gain: |w| <= sqrt(2) * sqrt(3 / fan_in); biases zero.
+  const Eigen::Map<const Eigen::MatrixXf> w0(net.parameters().data(), 256, 36);
+  EXPECT_LE(w0.cwiseAbs().maxCoeff(), std::sqrt(2.0f) * std::sqrt(3.0f / 36.0f));
+  EXPECT_GT(w0.cwiseAbs().maxCoeff(), 0.9f * std::sqrt(2.0f) * std::sqrt(3.0f / 36.0f));
+  EXPECT_EQ(net.parameters().segment(t[1].offset, 256).cwiseAbs().maxCoeff(), 0.0f);
+}
+
+TEST(NnSequential, ZeroInitializedLastLayerOutputsZero) {
+  Rng rng(151);
+  Sequential<double> net = MakeMlp<double>({3, 8, 2}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  net.InitializeLayer(net.num_layers() - 1, {InitScheme::kZero, 1.0}, &rng);
+  Sequential<double>::Workspace ws;
+  EXPECT_EQ(net.Forward(RandomMatrix(3, 4, &rng), &ws), Eigen::MatrixXd::Zero(2, 4));
+  // ... but gradients still flow into its weight.
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(net.num_parameters());
+  net.Backward(Eigen::MatrixXd::Ones(2, 4), &ws, nullptr, &g);
+  EXPECT_GT(g.tail(2 * 8 + 2).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_THROW(net.InitializeLayer(1, {InitScheme::kOrthogonal, 1.0}, &rng), std::invalid_argument);
+}
+
+TEST(NnSequential, MakeMlpFromYaml) {
+  const MlpConfig c = LoadYamlString<MlpConfig>("hidden_dims: [16, 8]\nactivation: mish\nlayer_norm: true\n",
+                                                 "mlp.yaml", "head");
+  Rng rng(161);
+  const Sequential<float> net = MakeMlp<float>(10, 4, c, &rng);
+  EXPECT_EQ(net.num_layers(), 3 + 3 + 1);
+  EXPECT_EQ(net.layer(1).type_name(), "LayerNorm");
+  EXPECT_EQ(net.layer(2).type_name(), "mish");
+  EXPECT_EQ(net.out_rows(), 4);
+  try {
+    LoadYamlString<MlpConfig>("activation: gelu\n", "mlp.yaml", "head");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("mlp.yaml:1:1: 'activation' in head = 'gelu': expected activation to be one of"));
+  }
+  const MlpConfig d = LoadYamlString<MlpConfig>("dropout: 0.1\n", "mlp.yaml", "head");
+  EXPECT_EQ(MakeMlp<float>(10, 4, d, &rng).layer(2).type_name(), "Dropout");
+}
+
+TEST(NnSequential, ShapeAndOrderErrorsAreExplicit) {
+  Rng rng(171);
+  const Sequential<float> net = MakeMlp<float>({3, 4, 2}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  Sequential<float>::Workspace ws;
+  auto message = [](auto f) -> std::string {
+    try {
+      f();
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_THAT(message([&] { net.Backward(Eigen::MatrixXf::Zero(2, 1), &ws, nullptr, nullptr); }),
+              HasSubstr("call Forward with this workspace first"));
+  EXPECT_THAT(message([&] { net.Forward(Eigen::MatrixXf::Zero(4, 2), &ws); }),
+              HasSubstr("expected 3 input rows, got 4 x 2"));
+  net.Forward(Eigen::MatrixXf::Zero(3, 2), &ws);
+  EXPECT_THAT(message([&] { net.Backward(Eigen::MatrixXf::Zero(2, 3), &ws, nullptr, nullptr); }),
+              HasSubstr("dY must be 2 x 2 (the output), got 2 x 3"));
+  Eigen::VectorXf small(3);
+  EXPECT_THAT(message([&] { net.Backward(Eigen::MatrixXf::Zero(2, 2), &ws, nullptr, &small); }),
+              HasSubstr("grad must have 26 entries, got 3"));
+  EXPECT_THAT(message([&] { net.Tangent(Eigen::MatrixXf::Zero(3, 3), &ws); }),
+              HasSubstr("a positive multiple of 2 columns, got 3 x 3"));
+  net.Tangent(Eigen::MatrixXf::Zero(3, 4), &ws);  // K = 2
+  EXPECT_THAT(message([&] { net.TangentBackward(Eigen::MatrixXf(), Eigen::MatrixXf::Zero(2, 2), &ws, nullptr, nullptr,
+                                                nullptr); }),
+              HasSubstr("K = 1"));
+  Sequential<float> bad;
+  bad.Add(std::make_unique<Linear<float>>(3, 4));
+  EXPECT_THAT(message([&] { bad.Add(std::make_unique<Linear<float>>(5, 2)); }),
+              HasSubstr("layer 1 (Linear) takes 5 rows, but the network outputs 4"));
+}
+
+TEST(NnSequential, CopiesAreIndependentAndWorkspacesRebind) {
+  Rng rng(181);
+  Sequential<double> a = MakeMlp<double>({3, 5, 2}, Activation::kTanh, false, Activation::kIdentity, &rng);
+  Sequential<double> b = a;
+  (*b.mutable_parameters())(0) += 1.0;
+  const Eigen::MatrixXd x = RandomMatrix(3, 2, &rng);
+  Sequential<double>::Workspace ws;
+  const Eigen::MatrixXd ya = a.Forward(x, &ws);
+  const Eigen::MatrixXd yb = b.Forward(x, &ws);  // same workspace, other network
+  EXPECT_NE(ya, yb);
+  EXPECT_EQ(a.Forward(x, &ws), ya);
+  EXPECT_THROW(b.Backward(Eigen::MatrixXd::Zero(2, 2), &ws, nullptr, nullptr), std::logic_error);
+}
+
+}  // namespace
+}  // namespace difftop::nn
