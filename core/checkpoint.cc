@@ -52,20 +52,23 @@ std::vector<T> ToRowMajor(const T* flat, const nn::ParameterTensor& t) {
 template <class S, class T>
 void FromRowMajor(const std::vector<S>& rows, const nn::ParameterTensor& t, T* flat) {
   T* dst = flat + t.offset;
-  for (int64_t i = 0; i < static_cast<int64_t>(rows.size()); ++i) dst[FortranIndex(i, t.shape)] = static_cast<T>(rows[i]);
+  for (int64_t i = 0; i < static_cast<int64_t>(rows.size()); ++i)
+    dst[FortranIndex(i, t.shape)] = static_cast<T>(rows[i]);
 }
 
-void CheckTensorsFit(const std::vector<nn::ParameterTensor>& tensors, nn::Index size, const std::string& what) {
+void CheckTensorsFit(const std::vector<nn::ParameterTensor>& tensors, nn::Index size,
+                     const std::string& what) {
   for (const nn::ParameterTensor& t : tensors) {
     if (t.offset < 0 || t.offset + t.size() > size) {
-      throw std::invalid_argument(what + ": tensor " + t.name + " does not lie within the " + std::to_string(size) +
-                                  " values given");
+      throw std::invalid_argument(what + ": tensor " + t.name + " does not lie within the " +
+                                  std::to_string(size) + " values given");
     }
   }
 }
 
 template <class T>
-void WriteTensors(const h5::Group& g, const std::vector<nn::ParameterTensor>& tensors, const nn::Vector<T>& flat) {
+void WriteTensors(const h5::Group& g, const std::vector<nn::ParameterTensor>& tensors,
+                  const nn::Vector<T>& flat) {
   CheckTensorsFit(tensors, flat.size(), "CheckpointWriter");
   for (const nn::ParameterTensor& t : tensors) {
     g.Write<T>(t.name, ToRowMajor(flat.data(), t), h5::Shape(t.shape.begin(), t.shape.end()));
@@ -86,9 +89,10 @@ void ReadTensors(const h5::File& file, const std::string& path, const std::strin
   const std::string& f = file.file_path();
   if (!file.HasGroup(path)) {
     const std::string parent = path.substr(0, path.rfind('/'));
-    const std::vector<std::string> have = file.HasGroup(parent) ? file.OpenGroup(parent).ListGroups()
-                                                                 : std::vector<std::string>{};
-    Fail(f, path, "no such " + what + " in the checkpoint (it has: " + Join(have) + "); written for another policy?");
+    const std::vector<std::string> have =
+        file.HasGroup(parent) ? file.OpenGroup(parent).ListGroups() : std::vector<std::string>{};
+    Fail(f, path,
+         "no such " + what + " in the checkpoint (it has: " + Join(have) + "); written for another policy?");
   }
   const h5::Group g = file.OpenGroup(path);
   const std::vector<std::string> stored = g.ListDatasets();
@@ -107,8 +111,8 @@ void ReadTensors(const h5::File& file, const std::string& path, const std::strin
     const std::string object = g.path() + "/" + t.name;
     if (std::find(stored.begin(), stored.end(), t.name) == stored.end()) {
       Fail(f, object,
-           "missing tensor (the network expects shape " + nn::ShapeString(t.shape) + "; the checkpoint has: " +
-               Join(stored) + "); written with a different config?");
+           "missing tensor (the network expects shape " + nn::ShapeString(t.shape) +
+               "; the checkpoint has: " + Join(stored) + "); written with a different config?");
     }
     const h5::DatasetInfo info = g.Info(t.name);
     if (info.shape != h5::Shape(t.shape.begin(), t.shape.end())) {
@@ -121,8 +125,9 @@ void ReadTensors(const h5::File& file, const std::string& path, const std::strin
     } else if (info.dtype == h5::DType::kFloat64) {
       FromRowMajor(g.Read<double>(t.name).data, t, flat->data());
     } else {
-      Fail(f, object, std::string("tensor has element type ") + h5::DTypeName(info.dtype) +
-                          ", expected float32 or float64");
+      Fail(f, object,
+           std::string("tensor has element type ") + h5::DTypeName(info.dtype) +
+               ", expected float32 or float64");
     }
   }
 }
@@ -161,7 +166,8 @@ void CheckpointWriter::SetMetadata(const std::string& key, const std::string& va
 }
 
 template <class T>
-void CheckpointWriter::WriteParameters(const std::string& name, const std::vector<nn::ParameterTensor>& tensors,
+void CheckpointWriter::WriteParameters(const std::string& name,
+                                       const std::vector<nn::ParameterTensor>& tensors,
                                        const nn::Vector<T>& flat) {
   WriteTensors(file().CreateGroup("networks/" + name), tensors, flat);
 }
@@ -209,10 +215,12 @@ void CheckpointWriter::Commit() {
 
 CheckpointReader::CheckpointReader(const std::string& path) : path_(path), file_(h5::File::Open(path)) {
   if (!file_.HasAttribute("format") || file_.GetStringAttribute("format") != kFormat) {
-    Fail(path_, "/", std::string("not a difftop checkpoint (no attribute format = '") + kFormat +
-                         "'): is it a demonstration or results file?");
+    Fail(path_, "/",
+         std::string("not a difftop checkpoint (no attribute format = '") + kFormat +
+             "'): is it a demonstration or results file?");
   }
-  if (!file_.HasAttribute("format_version")) Fail(path_, "/", "checkpoint without a format_version attribute");
+  if (!file_.HasAttribute("format_version"))
+    Fail(path_, "/", "checkpoint without a format_version attribute");
   const int64_t version = file_.GetIntAttribute("format_version");
   if (version != kCheckpointFormatVersion) {
     Fail(path_, "/",
@@ -223,7 +231,9 @@ CheckpointReader::CheckpointReader(const std::string& path) : path_(path), file_
   }
 }
 
-bool CheckpointReader::HasMetadata(const std::string& key) const { return file_.HasDataset("metadata/" + key); }
+bool CheckpointReader::HasMetadata(const std::string& key) const {
+  return file_.HasDataset("metadata/" + key);
+}
 
 std::string CheckpointReader::GetMetadata(const std::string& key) const {
   if (!HasMetadata(key)) {
@@ -239,7 +249,8 @@ std::vector<std::string> CheckpointReader::ListNetworks() const {
 }
 
 template <class T>
-void CheckpointReader::ReadParameters(const std::string& name, const std::vector<nn::ParameterTensor>& tensors,
+void CheckpointReader::ReadParameters(const std::string& name,
+                                      const std::vector<nn::ParameterTensor>& tensors,
                                       nn::Vector<T>* flat) const {
   ReadTensors(file_, "/networks/" + name, "network", tensors, flat);
 }
@@ -260,8 +271,9 @@ void CheckpointReader::ReadAdam(const std::string& name, const std::vector<nn::P
   ReadTensors(file_, path + "/v", "optimizer state", tensors, &v);
   const h5::Group g = file_.OpenGroup(path);
   if (g.GetStringAttribute("kind") != adam->config().kind) {
-    Fail(path_, path, "optimizer kind '" + g.GetStringAttribute("kind") + "' in the checkpoint, but the config says '" +
-                          adam->config().kind + "'");
+    Fail(path_, path,
+         "optimizer kind '" + g.GetStringAttribute("kind") + "' in the checkpoint, but the config says '" +
+             adam->config().kind + "'");
   }
   adam->SetState(g.GetIntAttribute("step"), m, v);
 }
@@ -278,39 +290,41 @@ void CheckpointReader::ReadEma(const std::string& name, const std::vector<nn::Pa
 nn::Normalizer CheckpointReader::ReadNormalizer(const std::string& name) const {
   const std::string path = "/normalizers/" + name;
   if (!file_.HasGroup(path)) {
-    const std::vector<std::string> have =
-        file_.HasGroup("normalizers") ? file_.OpenGroup("normalizers").ListGroups() : std::vector<std::string>{};
+    const std::vector<std::string> have = file_.HasGroup("normalizers")
+                                              ? file_.OpenGroup("normalizers").ListGroups()
+                                              : std::vector<std::string>{};
     Fail(path_, path, "no such normalizer in the checkpoint (it has: " + Join(have) + ")");
   }
   const h5::Group g = file_.OpenGroup(path);
   const h5::Array<double> scale = g.Read<double>("scale"), offset = g.Read<double>("offset");
   if (scale.shape.size() != 1 || offset.shape != scale.shape) {
-    Fail(path_, path, "scale " + h5::ShapeToString(scale.shape) + " and offset " + h5::ShapeToString(offset.shape) +
-                          " must be vectors of one length");
+    Fail(path_, path,
+         "scale " + h5::ShapeToString(scale.shape) + " and offset " + h5::ShapeToString(offset.shape) +
+             " must be vectors of one length");
   }
   const std::string kind = g.GetStringAttribute("kind");
   try {
-    return nn::Normalizer::FromScaleOffset(nn::ParseNormalizerKind(kind),
-                                           Eigen::Map<const Eigen::VectorXd>(scale.data.data(), scale.shape[0]),
-                                           Eigen::Map<const Eigen::VectorXd>(offset.data.data(), offset.shape[0]));
+    return nn::Normalizer::FromScaleOffset(
+        nn::ParseNormalizerKind(kind), Eigen::Map<const Eigen::VectorXd>(scale.data.data(), scale.shape[0]),
+        Eigen::Map<const Eigen::VectorXd>(offset.data.data(), offset.shape[0]));
   } catch (const std::invalid_argument& e) {
     Fail(path_, path, e.what());
   }
 }
 
-#define DIFFTOP_CHECKPOINT_INSTANTIATE(T)                                                                         \
-  template void CheckpointWriter::WriteParameters<T>(const std::string&, const std::vector<nn::ParameterTensor>&, \
-                                                     const nn::Vector<T>&);                                     \
-  template void CheckpointWriter::WriteAdam<T>(const std::string&, const std::vector<nn::ParameterTensor>&,       \
-                                               const nn::Adam<T>&);                                             \
-  template void CheckpointWriter::WriteEma<T>(const std::string&, const std::vector<nn::ParameterTensor>&,        \
-                                              const nn::Ema<T>&);                                               \
-  template void CheckpointReader::ReadParameters<T>(const std::string&, const std::vector<nn::ParameterTensor>&,  \
-                                                    nn::Vector<T>*) const;                                      \
-  template void CheckpointReader::ReadNetwork<T>(const std::string&, nn::Sequential<T>*) const;                   \
-  template void CheckpointReader::ReadAdam<T>(const std::string&, const std::vector<nn::ParameterTensor>&,        \
-                                              nn::Adam<T>*) const;                                              \
-  template void CheckpointReader::ReadEma<T>(const std::string&, const std::vector<nn::ParameterTensor>&,         \
+#define DIFFTOP_CHECKPOINT_INSTANTIATE(T)                                                                   \
+  template void CheckpointWriter::WriteParameters<T>(                                                       \
+      const std::string&, const std::vector<nn::ParameterTensor>&, const nn::Vector<T>&);                   \
+  template void CheckpointWriter::WriteAdam<T>(const std::string&, const std::vector<nn::ParameterTensor>&, \
+                                               const nn::Adam<T>&);                                         \
+  template void CheckpointWriter::WriteEma<T>(const std::string&, const std::vector<nn::ParameterTensor>&,  \
+                                              const nn::Ema<T>&);                                           \
+  template void CheckpointReader::ReadParameters<T>(                                                        \
+      const std::string&, const std::vector<nn::ParameterTensor>&, nn::Vector<T>*) const;                   \
+  template void CheckpointReader::ReadNetwork<T>(const std::string&, nn::Sequential<T>*) const;             \
+  template void CheckpointReader::ReadAdam<T>(const std::string&, const std::vector<nn::ParameterTensor>&,  \
+                                              nn::Adam<T>*) const;                                          \
+  template void CheckpointReader::ReadEma<T>(const std::string&, const std::vector<nn::ParameterTensor>&,   \
                                              nn::Ema<T>*) const;
 DIFFTOP_CHECKPOINT_INSTANTIATE(float)
 DIFFTOP_CHECKPOINT_INSTANTIATE(double)

@@ -60,9 +60,11 @@ class CheckpointWriter {
   }
   /// Adam's moments laid out like the parameters they belong to, and its step.
   template <class T>
-  void WriteAdam(const std::string& name, const std::vector<nn::ParameterTensor>& tensors, const nn::Adam<T>& adam);
+  void WriteAdam(const std::string& name, const std::vector<nn::ParameterTensor>& tensors,
+                 const nn::Adam<T>& adam);
   template <class T>
-  void WriteEma(const std::string& name, const std::vector<nn::ParameterTensor>& tensors, const nn::Ema<T>& ema);
+  void WriteEma(const std::string& name, const std::vector<nn::ParameterTensor>& tensors,
+                const nn::Ema<T>& ema);
   void WriteNormalizer(const std::string& name, const nn::Normalizer& normalizer);
 
   /// Closes the file and renames it to `path` (replacing an existing file). Further writes are errors.
@@ -94,9 +96,11 @@ class CheckpointReader {
   template <class T>
   void ReadNetwork(const std::string& name, nn::Sequential<T>* net) const;
   template <class T>
-  void ReadAdam(const std::string& name, const std::vector<nn::ParameterTensor>& tensors, nn::Adam<T>* adam) const;
+  void ReadAdam(const std::string& name, const std::vector<nn::ParameterTensor>& tensors,
+                nn::Adam<T>* adam) const;
   template <class T>
-  void ReadEma(const std::string& name, const std::vector<nn::ParameterTensor>& tensors, nn::Ema<T>* ema) const;
+  void ReadEma(const std::string& name, const std::vector<nn::ParameterTensor>& tensors,
+               nn::Ema<T>* ema) const;
   nn::Normalizer ReadNormalizer(const std::string& name) const;
 
  private:

@@ -76,16 +76,17 @@ Conv2d<T>::Conv2d(const Conv2dShape& shape, InitSpec init) : s_(shape), init_(in
     throw std::invalid_argument("Conv2d: channels, sizes, kernel and stride must be positive, padding >= 0");
   }
   if (s.in_height + 2 * s.padding < s.kernel || s.in_width + 2 * s.padding < s.kernel) {
-    throw std::invalid_argument("Conv2d: kernel " + std::to_string(s.kernel) + " does not fit the padded input " +
-                                std::to_string(s.in_height + 2 * s.padding) + " x " +
-                                std::to_string(s.in_width + 2 * s.padding));
+    throw std::invalid_argument(
+        "Conv2d: kernel " + std::to_string(s.kernel) + " does not fit the padded input " +
+        std::to_string(s.in_height + 2 * s.padding) + " x " + std::to_string(s.in_width + 2 * s.padding));
   }
 }
 
 template <class T>
 std::vector<ParameterTensor> Conv2d<T>::parameter_tensors() const {
   const Index n = s_.out_channels * s_.in_channels * s_.kernel * s_.kernel;
-  return {{"weight", {s_.out_channels, s_.in_channels, s_.kernel, s_.kernel}, 0}, {"bias", {s_.out_channels}, n}};
+  return {{"weight", {s_.out_channels, s_.in_channels, s_.kernel, s_.kernel}, 0},
+          {"bias", {s_.out_channels}, n}};
 }
 
 template <class T>
@@ -101,7 +102,8 @@ std::unique_ptr<LayerCache> Conv2d<T>::NewCache() const {
 }
 
 template <class T>
-void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache, Matrix<T>* Y) const {
+void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache,
+                      Matrix<T>* Y) const {
   auto* c = static_cast<Conv2dCache<T>*>(cache);
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
   const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
@@ -117,8 +119,8 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
 }
 
 template <class T>
-void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache, Matrix<T>* dX,
-                        T* dW, T* db) const {
+void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache,
+                        Matrix<T>* dX, T* dW, T* db) const {
   auto* c = static_cast<Conv2dCache<T>*>(cache);
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
   const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
@@ -145,22 +147,22 @@ void Conv2d<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerC
 }
 
 template <class T>
-void Conv2d<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY, LayerCache* cache,
-                         Matrix<T>* dX, T* grad) const {
+void Conv2d<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY,
+                         LayerCache* cache, Matrix<T>* dX, T* grad) const {
   const Index nw = s_.out_channels * s_.in_channels * s_.kernel * s_.kernel;
   Adjoint(theta, X, dY, cache, dX, grad, grad != nullptr ? grad + nw : nullptr);
 }
 
 template <class T>
-void Conv2d<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache* cache,
-                        Matrix<T>* Ydot) const {
+void Conv2d<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot,
+                        LayerCache* cache, Matrix<T>* Ydot) const {
   Apply(theta, Xdot, false, cache, Ydot);
 }
 
 template <class T>
 void Conv2d<T>::TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& Xdot,
-                                const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                                Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const {
+                                const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                                LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const {
   // Y = conv(X) + b, Ydot = conv(Xdot): the weight gradient collects both, the bias only Ybar's.
   const Index nw = s_.out_channels * s_.in_channels * s_.kernel * s_.kernel;
   Adjoint(theta, X, Ybar, cache, Xbar, grad, grad != nullptr ? grad + nw : nullptr);

@@ -44,21 +44,21 @@ class Conv2d final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
   /// The convolution is linear in its input: Xbar = conv^T(Ybar), Xdotbar = conv^T(Ydotbar).
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                       LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
   // Applies the convolution (without bias when !with_bias) to every column of X.
   void Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache, Matrix<T>* Y) const;
   // For every column b: dW += dY_b^T cols(X_b), db += column sums (if db), dX_b = col2im(dY_b W) (if dX).
-  void Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache, Matrix<T>* dX, T* dW,
-               T* db) const;
+  void Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache, Matrix<T>* dX,
+               T* dW, T* db) const;
 
   Conv2dShape s_;
   InitSpec init_;

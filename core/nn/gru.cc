@@ -26,7 +26,8 @@ using ConstStrided = Eigen::Map<const Matrix<T>, 0, Eigen::OuterStride<>>;
 // Step t of every sample of a (rows x B L) matrix in sample-major layout: columns b L + t.
 template <class T>
 Strided<T> StepOf(Matrix<T>& m, Index t, Index seq_len) {
-  return Strided<T>(m.data() + t * m.rows(), m.rows(), m.cols() / seq_len, Eigen::OuterStride<>(m.rows() * seq_len));
+  return Strided<T>(m.data() + t * m.rows(), m.rows(), m.cols() / seq_len,
+                    Eigen::OuterStride<>(m.rows() * seq_len));
 }
 template <class T>
 ConstStrided<T> StepOf(const Matrix<T>& m, Index t, Index seq_len) {
@@ -84,7 +85,8 @@ void Gru<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCach
   auto* c = static_cast<GruCache<T>*>(cache);
   const Index H = s_.hidden_dim, L = s_.seq_len, in = s_.input_dim, cols = X.cols(), batch = cols / L;
   const Eigen::Map<const Matrix<T>> W_ih(theta, 3 * H, in), W_hh(theta + 3 * H * in, 3 * H, H);
-  const Eigen::Map<const Vector<T>> b_ih(theta + 3 * H * (in + H), 3 * H), b_hh(theta + 3 * H * (in + H + 1), 3 * H);
+  const Eigen::Map<const Vector<T>> b_ih(theta + 3 * H * (in + H), 3 * H),
+      b_hh(theta + 3 * H * (in + H + 1), 3 * H);
   c->gi.resize(3 * H, cols);
   c->gi.colwise() = b_ih;
   c->gi.noalias() += W_ih * X;
@@ -113,8 +115,8 @@ void Gru<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCach
 }
 
 template <class T>
-void Gru<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY, LayerCache* cache,
-                      Matrix<T>* dX, T* grad) const {
+void Gru<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY,
+                      LayerCache* cache, Matrix<T>* dX, T* grad) const {
   auto* c = static_cast<GruCache<T>*>(cache);
   const Index H = s_.hidden_dim, L = s_.seq_len, in = s_.input_dim, cols = X.cols(), batch = cols / L;
   const Eigen::Map<const Matrix<T>> W_ih(theta, 3 * H, in), W_hh(theta + 3 * H * in, 3 * H, H);
@@ -130,7 +132,8 @@ void Gru<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, cons
     }
     const ConstStrided<T> h_prev = t == 0 ? AsStrided<T>(c->zero) : StepOf<T>(std::as_const(c->h), t - 1, L);
     const ConstStrided<T> r = StepOf<T>(std::as_const(c->r), t, L), z = StepOf<T>(std::as_const(c->z), t, L);
-    const ConstStrided<T> n = StepOf<T>(std::as_const(c->n), t, L), ghn = StepOf<T>(std::as_const(c->ghn), t, L);
+    const ConstStrided<T> n = StepOf<T>(std::as_const(c->n), t, L),
+                          ghn = StepOf<T>(std::as_const(c->ghn), t, L);
     Strided<T> dgi = StepOf<T>(c->dgi, t, L);
     const auto dh = c->dh.array();
     // d(pre-activation of n) = dh (1 - z) (1 - n^2); it reaches W_hn h + b_hn through r.
@@ -158,8 +161,8 @@ void Gru<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, cons
 }
 
 template <class T>
-void Gru<T>::Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache* cache,
-                     Matrix<T>* Ydot) const {
+void Gru<T>::Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& Xdot,
+                     LayerCache* cache, Matrix<T>* Ydot) const {
   auto* c = static_cast<GruCache<T>*>(cache);
   const Index H = s_.hidden_dim, L = s_.seq_len, in = s_.input_dim, batch = X.cols() / L;
   const Index K = Xdot.cols() / X.cols();
@@ -192,13 +195,15 @@ void Gru<T>::Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>&, const
       const auto gid = c->gidot.middleCols(col * K, K);
       const auto ghd = c->ghdot.middleCols(b * K, K);
       c->rdot.array() = (gid.topRows(H) + ghd.topRows(H)).array().colwise() * c->dr.col(b).array();
-      c->zdot.array() = (gid.middleRows(H, H) + ghd.middleRows(H, H)).array().colwise() * c->dz.col(b).array();
+      c->zdot.array() =
+          (gid.middleRows(H, H) + ghd.middleRows(H, H)).array().colwise() * c->dz.col(b).array();
       c->ndot.array() = gid.bottomRows(H).array() + c->rdot.array().colwise() * c->ghn.col(col).array() +
                         ghd.bottomRows(H).array().colwise() * c->r.col(col).array();
       c->ndot.array().colwise() *= c->dn.col(b).array();
-      c->hdot_next.middleCols(b * K, K).array() = c->zdot.array().colwise() * c->hmn.col(b).array() +
-                                                  c->ndot.array().colwise() * c->omz.col(b).array() +
-                                                  c->hdot.middleCols(b * K, K).array().colwise() * c->z.col(col).array();
+      c->hdot_next.middleCols(b * K, K).array() =
+          c->zdot.array().colwise() * c->hmn.col(b).array() +
+          c->ndot.array().colwise() * c->omz.col(b).array() +
+          c->hdot.middleCols(b * K, K).array().colwise() * c->z.col(col).array();
       if (s_.return_sequence) Ydot->middleCols(col * K, K) = c->hdot_next.middleCols(b * K, K);
     }
     c->hdot.swap(c->hdot_next);

@@ -43,10 +43,10 @@ class Gru final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
 
  private:
   GruShape s_;

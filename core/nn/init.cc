@@ -56,10 +56,10 @@ void InitializeWeight(const InitSpec& spec, Index rows, Index cols, Index fan_in
   throw std::invalid_argument("InitializeWeight: unknown scheme");
 }
 
-#define DIFFTOP_NN_INIT(T)                                                               \
-  template void KaimingUniform<T>(Index, Index, Index, double, Rng*, T*);                \
-  template void KaimingNormal<T>(Index, Index, Index, double, Rng*, T*);                 \
-  template void Orthogonal<T>(Index, Index, double, Rng*, T*);                           \
+#define DIFFTOP_NN_INIT(T)                                                \
+  template void KaimingUniform<T>(Index, Index, Index, double, Rng*, T*); \
+  template void KaimingNormal<T>(Index, Index, Index, double, Rng*, T*);  \
+  template void Orthogonal<T>(Index, Index, double, Rng*, T*);            \
   template void InitializeWeight<T>(const InitSpec&, Index, Index, Index, Rng*, T*);
 DIFFTOP_NN_INIT(float)
 DIFFTOP_NN_INIT(double)

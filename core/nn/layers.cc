@@ -32,8 +32,9 @@ Index Layer<T>::num_parameters() const {
 }
 
 template <class T>
-void Layer<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
-                               const Matrix<T>&, const Matrix<T>&, LayerCache*, Matrix<T>*, Matrix<T>*, T*) const {
+void Layer<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
+                               const Matrix<T>&, const Matrix<T>&, const Matrix<T>&, LayerCache*, Matrix<T>*,
+                               Matrix<T>*, T*) const {
   throw std::logic_error(type_name() + " does not implement TangentBackward");
 }
 
@@ -88,7 +89,8 @@ void Linear<T>::InitializeParameters(Rng* rng, T* theta) const {
 }
 
 template <class T>
-void Linear<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache*, const ForwardContext&) const {
+void Linear<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache*,
+                        const ForwardContext&) const {
   const ConstMap<T> W(theta, out_, in_);
   const ConstVecMap<T> b(theta + out_ * in_, out_);
   Y->resize(out_, X.cols());
@@ -97,8 +99,8 @@ void Linear<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerC
 }
 
 template <class T>
-void Linear<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY, LayerCache*,
-                         Matrix<T>* dX, T* grad) const {
+void Linear<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY,
+                         LayerCache*, Matrix<T>* dX, T* grad) const {
   if (grad != nullptr) {
     MatMap<T> dW(grad, out_, in_);
     VecMap<T> db(grad + out_ * in_, out_);
@@ -118,8 +120,8 @@ void Linear<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, c
 }
 
 template <class T>
-void Linear<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache*,
-                        Matrix<T>* Ydot) const {
+void Linear<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot,
+                        LayerCache*, Matrix<T>* Ydot) const {
   const ConstMap<T> W(theta, out_, in_);
   Ydot->resize(out_, Xdot.cols());
   Ydot->noalias() = W * Xdot;
@@ -127,8 +129,8 @@ void Linear<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, cons
 
 template <class T>
 void Linear<T>::TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& Xdot,
-                                const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache*,
-                                Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const {
+                                const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                                LayerCache*, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const {
   // Y = W X + b, Ydot = W Xdot: dS/dW = Ybar X^T + Ydotbar Xdot^T, dS/db = Ybar 1.
   if (grad != nullptr) {
     MatMap<T> dW(grad, out_, in_);
@@ -174,8 +176,8 @@ const char* ActivationName(Activation a) {
 }
 
 Activation ParseActivation(const std::string& name) {
-  for (Activation a : {Activation::kIdentity, Activation::kReLU, Activation::kELU, Activation::kMish,
-                       Activation::kTanh}) {
+  for (Activation a :
+       {Activation::kIdentity, Activation::kReLU, Activation::kELU, Activation::kMish, Activation::kTanh}) {
     if (name == ActivationName(a)) return a;
   }
   throw std::invalid_argument("unknown activation '" + name + "' (valid: identity, relu, elu, mish, tanh)");
@@ -196,9 +198,9 @@ namespace {
 
 template <class T>
 struct ActivationCache : LayerCache {
-  Matrix<T> e;    // Mish: exp(min(x, 20))
-  Matrix<T> d;    // y'(x) at the last Tangent
-  Matrix<T> dd;   // y''(x) (scratch of TangentBackward)
+  Matrix<T> e;   // Mish: exp(min(x, 20))
+  Matrix<T> d;   // y'(x) at the last Tangent
+  Matrix<T> dd;  // y''(x) (scratch of TangentBackward)
 };
 
 // Mish pieces from e = exp(min(x, 20)): t = tanh(softplus(x)) = n / (n + 2) with n = e (e + 2) (exact
@@ -244,7 +246,8 @@ void ActivationLayer<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, Lay
       Y->array() = X.array().max(T(0));
       break;
     case Activation::kELU:
-      Y->array() = (X.array() > T(0)).select(X.array(), X.array().expm1());
+      // max(x, 0) + exp(min(x, 0)) - 1: vectorized (Eigen's select and expm1 are not), exact for x > 0.
+      Y->array() = X.array().max(T(0)) + (X.array().min(T(0)).exp() - T(1));
       break;
     case Activation::kMish: {
       Matrix<T>& e = static_cast<ActivationCache<T>*>(cache)->e;
@@ -273,7 +276,7 @@ void ActivationLayer<T>::Backward(const T*, const Matrix<T>& X, const Matrix<T>&
       dX->array() = (X.array() > T(0)).select(dY.array(), T(0));
       break;
     case Activation::kELU:
-      dX->array() = (X.array() > T(0)).select(dY.array(), dY.array() * (Y.array() + T(1)));
+      dX->array() = dY.array() * (Y.array().min(T(0)) + T(1));  // 1 for x > 0, exp(x) = y + 1 otherwise
       break;
     case Activation::kMish:
       MishDerivative(X, static_cast<ActivationCache<T>*>(cache)->e, dX);
@@ -299,7 +302,7 @@ void ActivationLayer<T>::Tangent(const T*, const Matrix<T>& X, const Matrix<T>& 
       d.array() = (X.array() > T(0)).template cast<T>();
       break;
     case Activation::kELU:
-      d.array() = (X.array() > T(0)).select(T(1), Y.array() + T(1));
+      d.array() = Y.array().min(T(0)) + T(1);
       break;
     case Activation::kMish:
       MishDerivative(X, c->e, &d);
@@ -312,9 +315,10 @@ void ActivationLayer<T>::Tangent(const T*, const Matrix<T>& X, const Matrix<T>& 
 }
 
 template <class T>
-void ActivationLayer<T>::TangentBackward(const T*, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                                         const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
-                                         LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T*) const {
+void ActivationLayer<T>::TangentBackward(const T*, const Matrix<T>& X, const Matrix<T>& Y,
+                                         const Matrix<T>& Xdot, const Matrix<T>&, const Matrix<T>& Ybar,
+                                         const Matrix<T>& Ydotbar, LayerCache* cache, Matrix<T>* Xbar,
+                                         Matrix<T>* Xdotbar, T*) const {
   // y = s(x), ydot = s'(x) xdot: xbar = s'(x) ybar + s''(x) xdot ydotbar, xdotbar = s'(x) ydotbar.
   auto* c = static_cast<ActivationCache<T>*>(cache);
   const Matrix<T>& d = c->d;
@@ -463,7 +467,8 @@ void LayerNorm<T>::TangentBackward(const T* theta, const Matrix<T>&, const Matri
   if (grad != nullptr) {
     VecMap<T> dg(grad, dim_), db(grad + dim_, dim_);
     for (Index b = 0; b < batch; ++b) {
-      dg.array() += Ybar.col(b).array() * c->xhat.col(b).array() + Ydotbar.col(b).array() * c->xhat_dot.col(b).array();
+      dg.array() +=
+          Ybar.col(b).array() * c->xhat.col(b).array() + Ydotbar.col(b).array() * c->xhat_dot.col(b).array();
       db += Ybar.col(b);
     }
   }
@@ -505,7 +510,8 @@ struct DropoutCache : LayerCache {
 template <class T>
 Dropout<T>::Dropout(Index dim, double p) : dim_(dim), p_(p) {
   if (dim < 1) throw std::invalid_argument("Dropout: dimension must be positive");
-  if (!(p >= 0.0 && p < 1.0)) throw std::invalid_argument("Dropout: p must be in [0, 1), got " + std::to_string(p));
+  if (!(p >= 0.0 && p < 1.0))
+    throw std::invalid_argument("Dropout: p must be in [0, 1), got " + std::to_string(p));
 }
 
 template <class T>
@@ -532,8 +538,8 @@ void Dropout<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache*
 }
 
 template <class T>
-void Dropout<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY, LayerCache* cache,
-                          Matrix<T>* dX, T*) const {
+void Dropout<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY,
+                          LayerCache* cache, Matrix<T>* dX, T*) const {
   if (dX == nullptr) return;
   const auto* c = static_cast<const DropoutCache<T>*>(cache);
   if (!c->active) {
@@ -545,8 +551,8 @@ void Dropout<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Ma
 }
 
 template <class T>
-void Dropout<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache* cache,
-                         Matrix<T>* Ydot) const {
+void Dropout<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot,
+                         LayerCache* cache, Matrix<T>* Ydot) const {
   const auto* c = static_cast<const DropoutCache<T>*>(cache);
   if (!c->active) {
     *Ydot = Xdot;
@@ -556,9 +562,9 @@ void Dropout<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Mat
 }
 
 template <class T>
-void Dropout<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
-                                 const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache, Matrix<T>* Xbar,
-                                 Matrix<T>* Xdotbar, T*) const {
+void Dropout<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
+                                 const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                                 LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T*) const {
   const auto* c = static_cast<const DropoutCache<T>*>(cache);
   if (Xbar != nullptr) {
     if (c->active) {
@@ -582,7 +588,8 @@ void Dropout<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, c
 // Identity
 
 template <class T>
-void Identity<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache*, const ForwardContext&) const {
+void Identity<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache*,
+                          const ForwardContext&) const {
   *Y = X;
 }
 
@@ -599,9 +606,9 @@ void Identity<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Ma
 }
 
 template <class T>
-void Identity<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
-                                  const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache*, Matrix<T>* Xbar,
-                                  Matrix<T>* Xdotbar, T*) const {
+void Identity<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
+                                  const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                                  LayerCache*, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T*) const {
   if (Xbar != nullptr) *Xbar = Ybar;
   if (Xdotbar != nullptr) *Xdotbar = Ydotbar;
 }

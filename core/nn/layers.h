@@ -26,13 +26,13 @@ class Linear final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                       LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
   Index in_, out_;
@@ -71,13 +71,13 @@ class ActivationLayer final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                       LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
   Activation kind_;
@@ -102,13 +102,13 @@ class LayerNorm final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                       LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
   Index dim_;
@@ -132,13 +132,13 @@ class Dropout final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                       LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
   Index dim_;
@@ -159,13 +159,13 @@ class Identity final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                       LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
   Index dim_;

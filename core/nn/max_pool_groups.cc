@@ -17,7 +17,8 @@ void Gather(const MaxPoolCache& cache, Index n, const Matrix<T>& in, Matrix<T>* 
   out->resize(channels, batch * k);
   for (Index b = 0; b < batch; ++b) {
     for (Index kk = 0; kk < k; ++kk) {
-      for (Index c = 0; c < channels; ++c) (*out)(c, b * k + kk) = in(c, (b * n + cache.argmax(c, b)) * k + kk);
+      for (Index c = 0; c < channels; ++c)
+        (*out)(c, b * k + kk) = in(c, (b * n + cache.argmax(c, b)) * k + kk);
     }
   }
 }
@@ -34,7 +35,8 @@ void Scatter(const MaxPoolCache& cache, Index n, const Matrix<T>& in, Matrix<T>*
 }  // namespace
 
 template <class T>
-MaxPoolGroups<T>::MaxPoolGroups(Index channels, Index group_size) : channels_(channels), group_size_(group_size) {
+MaxPoolGroups<T>::MaxPoolGroups(Index channels, Index group_size)
+    : channels_(channels), group_size_(group_size) {
   if (channels < 1 || group_size < 1) throw std::invalid_argument("MaxPoolGroups: sizes must be positive");
 }
 
@@ -42,7 +44,8 @@ template <class T>
 Index MaxPoolGroups<T>::OutputCols(Index in_cols) const {
   if (in_cols < group_size_ || in_cols % group_size_ != 0) {
     throw std::invalid_argument("MaxPoolGroups: input columns (" + std::to_string(in_cols) +
-                                ") must be a positive multiple of the group size " + std::to_string(group_size_));
+                                ") must be a positive multiple of the group size " +
+                                std::to_string(group_size_));
   }
   return in_cols / group_size_;
 }
@@ -76,14 +79,14 @@ void MaxPoolGroups<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, Layer
 }
 
 template <class T>
-void MaxPoolGroups<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY, LayerCache* cache,
-                                Matrix<T>* dX, T*) const {
+void MaxPoolGroups<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY,
+                                LayerCache* cache, Matrix<T>* dX, T*) const {
   if (dX != nullptr) Scatter(*static_cast<const MaxPoolCache*>(cache), group_size_, dY, dX);
 }
 
 template <class T>
-void MaxPoolGroups<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot, LayerCache* cache,
-                               Matrix<T>* Ydot) const {
+void MaxPoolGroups<T>::Tangent(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& Xdot,
+                               LayerCache* cache, Matrix<T>* Ydot) const {
   Gather(*static_cast<const MaxPoolCache*>(cache), group_size_, Xdot, Ydot);
 }
 

@@ -26,13 +26,13 @@ class MaxPoolGroups final : public Layer<T> {
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
-  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY, LayerCache* cache,
-                Matrix<T>* dX, T* grad) const override;
-  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot, LayerCache* cache,
-               Matrix<T>* Ydot) const override;
+  void Backward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& dY,
+                LayerCache* cache, Matrix<T>* dX, T* grad) const override;
+  void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
+               LayerCache* cache, Matrix<T>* Ydot) const override;
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
-                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar, LayerCache* cache,
-                       Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+                       const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
+                       LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
   Index channels_, group_size_;

@@ -35,10 +35,11 @@ Normalizer Normalizer::FitMeanStd(const Eigen::MatrixXd& data, double std_eps) {
   return FromScaleOffset(Kind::kMeanStd, scale, -mean.cwiseProduct(scale));
 }
 
-Normalizer Normalizer::FromScaleOffset(Kind kind, const Eigen::VectorXd& scale, const Eigen::VectorXd& offset) {
+Normalizer Normalizer::FromScaleOffset(Kind kind, const Eigen::VectorXd& scale,
+                                       const Eigen::VectorXd& offset) {
   if (scale.size() != offset.size()) {
-    throw std::invalid_argument("Normalizer: scale has " + std::to_string(scale.size()) + " entries, offset " +
-                                std::to_string(offset.size()));
+    throw std::invalid_argument("Normalizer: scale has " + std::to_string(scale.size()) +
+                                " entries, offset " + std::to_string(offset.size()));
   }
   for (Index i = 0; i < scale.size(); ++i) {
     if (!(std::isfinite(scale(i)) && scale(i) != 0.0) || !std::isfinite(offset(i))) {
@@ -86,7 +87,8 @@ const char* NormalizerKindName(Normalizer::Kind kind) {
 }
 
 Normalizer::Kind ParseNormalizerKind(const std::string& name) {
-  for (Normalizer::Kind k : {Normalizer::Kind::kIdentity, Normalizer::Kind::kMinMax, Normalizer::Kind::kMeanStd}) {
+  for (Normalizer::Kind k :
+       {Normalizer::Kind::kIdentity, Normalizer::Kind::kMinMax, Normalizer::Kind::kMeanStd}) {
     if (name == NormalizerKindName(k)) return k;
   }
   throw std::invalid_argument("unknown normalizer kind '" + name + "' (valid: identity, min_max, mean_std)");

@@ -14,7 +14,8 @@ double LrMultiplier(const LrScheduleConfig& s, int64_t step) {
     const double progress = std::clamp(static_cast<double>(step - s.warmup_steps) / span, 0.0, 1.0);
     return s.min_lr_ratio + (1.0 - s.min_lr_ratio) * 0.5 * (1.0 + std::cos(M_PI * progress));
   }
-  throw std::invalid_argument("LrMultiplier: unknown schedule kind '" + s.kind + "' (valid: constant, cosine)");
+  throw std::invalid_argument("LrMultiplier: unknown schedule kind '" + s.kind +
+                              "' (valid: constant, cosine)");
 }
 
 template <class T>
@@ -26,14 +27,17 @@ double ClipGradNorm(double max_norm, Vector<T>* grad) {
 
 template <class T>
 Adam<T>::Adam(Index num_parameters, const AdamConfig& config)
-    : config_(config), m_(Vector<T>::Zero(num_parameters)), v_(Vector<T>::Zero(num_parameters)),
+    : config_(config),
+      m_(Vector<T>::Zero(num_parameters)),
+      v_(Vector<T>::Zero(num_parameters)),
       g_(num_parameters) {}
 
 template <class T>
 AdamStepInfo Adam<T>::Step(const Vector<T>& grad, Vector<T>* params) {
   if (grad.size() != m_.size() || params->size() != m_.size()) {
     throw std::invalid_argument("Adam::Step: expected " + std::to_string(m_.size()) + " values, got grad " +
-                                std::to_string(grad.size()) + " and params " + std::to_string(params->size()));
+                                std::to_string(grad.size()) + " and params " +
+                                std::to_string(params->size()));
   }
   AdamStepInfo info;
   info.lr = current_lr();

@@ -41,8 +41,8 @@ struct LrScheduleConfig {
     a->Visit("total_steps", &total_steps, Constraint::NonNegative());
     a->Visit("min_lr_ratio", &min_lr_ratio, Constraint::Range(0.0, 1.0));
     a->Require(kind != "cosine" || total_steps > warmup_steps,
-               "a cosine schedule needs total_steps > warmup_steps (got total_steps = " + std::to_string(total_steps) +
-                   ", warmup_steps = " + std::to_string(warmup_steps) + ")");
+               "a cosine schedule needs total_steps > warmup_steps (got total_steps = " +
+                   std::to_string(total_steps) + ", warmup_steps = " + std::to_string(warmup_steps) + ")");
   }
 };
 

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <stdexcept>
 
+#include "core/errors.h"
 #include "core/nn/init.h"
 
 namespace difftop::nn {
@@ -22,7 +23,10 @@ Sequential<T>::Sequential() : id_(NextNetworkId()) {}
 
 template <class T>
 Sequential<T>::Sequential(const Sequential& other)
-    : offsets_(other.offsets_), params_(other.params_), id_(NextNetworkId()) {
+    : offsets_(other.offsets_),
+      params_(other.params_),
+      num_parameters_(other.num_parameters_),
+      id_(NextNetworkId()) {
   layers_.reserve(other.layers_.size());
   for (const auto& l : other.layers_) layers_.push_back(l->Clone());
 }
@@ -36,10 +40,37 @@ Sequential<T>& Sequential<T>::operator=(const Sequential& other) {
   return *this;
 }
 
+// A moved-from network gets a fresh id, so that a workspace bound to the moved-to one never matches it.
 template <class T>
-Sequential<T>::Sequential(Sequential&& other) noexcept = default;
+Sequential<T>::Sequential(Sequential&& other) noexcept
+    : layers_(std::move(other.layers_)),
+      offsets_(std::move(other.offsets_)),
+      params_(std::move(other.params_)),
+      num_parameters_(other.num_parameters_),
+      id_(other.id_) {
+  other.layers_.clear();
+  other.offsets_.clear();
+  other.params_.resize(0);
+  other.num_parameters_ = 0;
+  other.NewId();
+}
+
 template <class T>
-Sequential<T>& Sequential<T>::operator=(Sequential&& other) noexcept = default;
+Sequential<T>& Sequential<T>::operator=(Sequential&& other) noexcept {
+  if (this != &other) {
+    layers_ = std::move(other.layers_);
+    offsets_ = std::move(other.offsets_);
+    params_ = std::move(other.params_);
+    num_parameters_ = other.num_parameters_;
+    id_ = other.id_;
+    other.layers_.clear();
+    other.offsets_.clear();
+    other.params_.resize(0);
+    other.num_parameters_ = 0;
+    other.NewId();
+  }
+  return *this;
+}
 template <class T>
 Sequential<T>::~Sequential() = default;
 
@@ -58,6 +89,7 @@ Sequential<T>& Sequential<T>::Add(std::unique_ptr<Layer<T>> layer, Rng* rng) {
   const Index offset = params_.size();
   const Index n = layer->num_parameters();
   params_.conservativeResize(offset + n);
+  num_parameters_ = offset + n;
   params_.segment(offset, n).setZero();
   if (rng != nullptr && n > 0) layer->InitializeParameters(rng, params_.data() + offset);
   offsets_.push_back(offset);
@@ -114,8 +146,8 @@ void Sequential<T>::Initialize(Rng* rng) {
 template <class T>
 void Sequential<T>::InitializeLayer(Index i, const InitSpec& spec, Rng* rng) {
   if (i < 0 || i >= num_layers()) {
-    throw std::invalid_argument("Sequential::InitializeLayer: no layer " + std::to_string(i) + " (the network has " +
-                                std::to_string(num_layers()) + ")");
+    throw std::invalid_argument("Sequential::InitializeLayer: no layer " + std::to_string(i) +
+                                " (the network has " + std::to_string(num_layers()) + ")");
   }
   T* theta = params_.data() + offsets_[i];
   const Layer<T>& l = *layers_[i];
@@ -136,8 +168,8 @@ void Sequential<T>::InitializeLayer(Index i, const InitSpec& spec, Rng* rng) {
     }
   }
   if (!has_weight) {
-    throw std::invalid_argument("Sequential::InitializeLayer: layer " + std::to_string(i) + " (" + l.type_name() +
-                                ") has no weight matrix to initialize (only kZero applies)");
+    throw std::invalid_argument("Sequential::InitializeLayer: layer " + std::to_string(i) + " (" +
+                                l.type_name() + ") has no weight matrix to initialize (only kZero applies)");
   }
 }
 
@@ -180,10 +212,12 @@ const Matrix<T>& Sequential<T>::Forward(const Eigen::Ref<const Matrix<T>>& X, Wo
                                         const ForwardContext& ctx) const {
   if (layers_.empty()) throw std::invalid_argument("Sequential::Forward: the network has no layers");
   if (X.rows() != in_rows()) {
-    throw std::invalid_argument("Sequential::Forward: expected " + std::to_string(in_rows()) + " input rows, got " +
-                                Dims(X.rows(), X.cols()));
+    throw std::invalid_argument("Sequential::Forward: expected " + std::to_string(in_rows()) +
+                                " input rows, got " + Dims(X.rows(), X.cols()));
   }
   OutputCols(X.cols());  // validates column grouping (throws)
+  DIFFTOP_CHECK_MSG(params_.size() == num_parameters_,
+                    "the parameter vector was resized through mutable_parameters()");
   Prepare(ws);
   ws->y_[0] = X;
   const T* theta = params_.data();
@@ -203,8 +237,8 @@ void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* w
   }
   const Matrix<T>& y = ws->y_.back();
   if (dY.rows() != y.rows() || dY.cols() != y.cols()) {
-    throw std::invalid_argument("Sequential::Backward: dY must be " + Dims(y.rows(), y.cols()) + " (the output), got " +
-                                Dims(dY.rows(), dY.cols()));
+    throw std::invalid_argument("Sequential::Backward: dY must be " + Dims(y.rows(), y.cols()) +
+                                " (the output), got " + Dims(dY.rows(), dY.cols()));
   }
   if (grad != nullptr && grad->size() != params_.size()) {
     throw std::invalid_argument("Sequential::Backward: grad must have " + std::to_string(params_.size()) +
@@ -215,8 +249,8 @@ void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* w
   ws->dy_.back() = dY;
   for (std::size_t i = layers_.size(); i-- > 0;) {
     Matrix<T>* out = i == 0 ? dX : &ws->dy_[i];
-    layers_[i]->Backward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->dy_[i + 1], ws->caches_[i].get(), out,
-                         g != nullptr ? g + offsets_[i] : nullptr);
+    layers_[i]->Backward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->dy_[i + 1], ws->caches_[i].get(),
+                         out, g != nullptr ? g + offsets_[i] : nullptr);
   }
 }
 
@@ -228,8 +262,8 @@ const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot,
   const Index cols = ws->forward_cols_;
   if (Xdot.rows() != in_rows() || cols == 0 || Xdot.cols() % cols != 0 || Xdot.cols() == 0) {
     throw std::invalid_argument("Sequential::Tangent: Xdot must have " + std::to_string(in_rows()) +
-                                " rows and a positive multiple of " + std::to_string(cols) + " columns, got " +
-                                Dims(Xdot.rows(), Xdot.cols()));
+                                " rows and a positive multiple of " + std::to_string(cols) +
+                                " columns, got " + Dims(Xdot.rows(), Xdot.cols()));
   }
   ws->ydot_[0] = Xdot;
   const T* theta = params_.data();
@@ -242,8 +276,9 @@ const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot,
 }
 
 template <class T>
-void Sequential<T>::TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar, const Eigen::Ref<const Matrix<T>>& Ydotbar,
-                                    Workspace* ws, Matrix<T>* Xbar, Matrix<T>* Xdotbar, Vector<T>* grad) const {
+void Sequential<T>::TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar,
+                                    const Eigen::Ref<const Matrix<T>>& Ydotbar, Workspace* ws,
+                                    Matrix<T>* Xbar, Matrix<T>* Xdotbar, Vector<T>* grad) const {
   for (std::size_t i = 0; i < layers_.size(); ++i) {
     if (!layers_[i]->supports_tangent_backward()) {
       throw std::logic_error("Sequential::TangentBackward: layer " + std::to_string(i) + " (" +
@@ -260,12 +295,13 @@ void Sequential<T>::TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar, con
   if ((!zero_ybar && (Ybar.rows() != y.rows() || Ybar.cols() != y.cols())) || Ydotbar.rows() != y.rows() ||
       Ydotbar.cols() != y.cols()) {
     throw std::invalid_argument("Sequential::TangentBackward: Ybar (or 0 x 0) and Ydotbar must be " +
-                                Dims(y.rows(), y.cols()) + ", got " + Dims(Ybar.rows(), Ybar.cols()) + " and " +
-                                Dims(Ydotbar.rows(), Ydotbar.cols()));
+                                Dims(y.rows(), y.cols()) + ", got " + Dims(Ybar.rows(), Ybar.cols()) +
+                                " and " + Dims(Ydotbar.rows(), Ydotbar.cols()));
   }
   if (grad != nullptr && grad->size() != params_.size()) {
-    throw std::invalid_argument("Sequential::TangentBackward: grad must have " + std::to_string(params_.size()) +
-                                " entries, got " + std::to_string(grad->size()));
+    throw std::invalid_argument("Sequential::TangentBackward: grad must have " +
+                                std::to_string(params_.size()) + " entries, got " +
+                                std::to_string(grad->size()));
   }
   const T* theta = params_.data();
   T* g = grad != nullptr ? grad->data() : nullptr;
@@ -297,7 +333,8 @@ Sequential<T> BuildMlp(const std::vector<int>& dims, Activation activation, bool
   for (std::size_t i = 0; i + 1 < dims.size(); ++i) {
     const bool last = i + 2 == dims.size();
     const Activation act = last ? output_activation : activation;
-    net.Add(std::make_unique<Linear<T>>(dims[i], dims[i + 1], InitSpec{InitScheme::kKaimingUniform, InitGain(act)}),
+    net.Add(std::make_unique<Linear<T>>(dims[i], dims[i + 1],
+                                        InitSpec{InitScheme::kKaimingUniform, InitGain(act)}),
             rng);
     if (!last && layer_norm) net.Add(std::make_unique<LayerNorm<T>>(dims[i + 1]), rng);
     if (act != Activation::kIdentity) net.Add(std::make_unique<ActivationLayer<T>>(act, dims[i + 1]), rng);

@@ -61,8 +61,8 @@ class SequentialWorkspace {
   std::vector<Matrix<T>> ydot_;  // tangents, same indexing
   // Adjoints, same indexing (one buffer per layer boundary, so that no buffer changes shape in a pass).
   std::vector<Matrix<T>> dy_, bar_, dotbar_;
-  Index forward_cols_ = -1;      // columns of the last Forward's input; -1: none yet
-  Index tangent_k_ = 0;          // K of the last Tangent; 0: none since the last Forward
+  Index forward_cols_ = -1;  // columns of the last Forward's input; -1: none yet
+  Index tangent_k_ = 0;      // K of the last Tangent; 0: none since the last Forward
 };
 
 template <class T>
@@ -90,6 +90,7 @@ class Sequential {
 
   Index num_parameters() const { return params_.size(); }
   const Vector<T>& parameters() const { return params_; }
+  /// For optimizers and tests; the vector must keep its size (checked in Forward).
   Vector<T>* mutable_parameters() { return &params_; }
   /// Replaces all parameters; throws std::invalid_argument on a size mismatch.
   void set_parameters(const Vector<T>& theta);
@@ -105,7 +106,8 @@ class Sequential {
   void InitializeLayer(Index i, const InitSpec& spec, Rng* rng);
 
   /// Y = f(X). X: in_rows() x B. Returns the output (stored in ws, valid until the next Forward).
-  const Matrix<T>& Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws, const ForwardContext& ctx = {}) const;
+  const Matrix<T>& Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws,
+                           const ForwardContext& ctx = {}) const;
   /// Reverse pass for dY = dL/dY (out_rows() x B of the last Forward). Writes dX = dL/dX if dX is not
   /// null, and ACCUMULATES dL/dtheta into *grad (size num_parameters()) if grad is not null.
   void Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* ws, Matrix<T>* dX, Vector<T>* grad) const;
@@ -120,7 +122,9 @@ class Sequential {
                        Workspace* ws, Matrix<T>* Xbar, Matrix<T>* Xdotbar, Vector<T>* grad) const;
 
   /// J^T U at the last Forward's point (Backward without parameter gradients).
-  void Vjp(const Eigen::Ref<const Matrix<T>>& U, Workspace* ws, Matrix<T>* JtU) const { Backward(U, ws, JtU, nullptr); }
+  void Vjp(const Eigen::Ref<const Matrix<T>>& U, Workspace* ws, Matrix<T>* JtU) const {
+    Backward(U, ws, JtU, nullptr);
+  }
   /// J V at the last Forward's point (Tangent).
   const Matrix<T>& Jvp(const Eigen::Ref<const Matrix<T>>& V, Workspace* ws) const { return Tangent(V, ws); }
 
@@ -136,6 +140,7 @@ class Sequential {
   std::vector<std::unique_ptr<Layer<T>>> layers_;
   std::vector<Index> offsets_;
   Vector<T> params_;
+  Index num_parameters_ = 0;  // params_.size() as built by Add
   uint64_t id_ = 0;
 };
 

@@ -96,7 +96,8 @@ TEST(NnLayers, ActivationValues) {
     Sequential<double>::Workspace ws;
     return Eigen::MatrixXd(net.Forward(x, &ws));
   };
-  const Eigen::MatrixXd relu = eval(Activation::kReLU), elu = eval(Activation::kELU), mish = eval(Activation::kMish);
+  const Eigen::MatrixXd relu = eval(Activation::kReLU), elu = eval(Activation::kELU),
+                        mish = eval(Activation::kMish);
   EXPECT_EQ(relu(0), 0.0);
   EXPECT_EQ(relu(2), 0.5);
   EXPECT_DOUBLE_EQ(elu(0), std::expm1(-1.0));
@@ -126,7 +127,8 @@ TEST(NnLayers, LayerNormNormalizesEachColumn) {
   Sequential<double> net = Single(std::make_unique<LayerNorm<double>>(8));
   net.Initialize(&rng);  // gain 1, bias 0
   Sequential<double>::Workspace ws;
-  const Eigen::MatrixXd y = net.Forward(5.0 * RandomMatrix(8, 3, &rng) + Eigen::MatrixXd::Constant(8, 3, 2.0), &ws);
+  const Eigen::MatrixXd y =
+      net.Forward(5.0 * RandomMatrix(8, 3, &rng) + Eigen::MatrixXd::Constant(8, 3, 2.0), &ws);
   for (Index b = 0; b < 3; ++b) {
     EXPECT_NEAR(y.col(b).mean(), 0.0, 1e-12);
     EXPECT_NEAR(y.col(b).squaredNorm() / 8.0, 1.0, 1e-5);  // var / (var + eps)
@@ -175,7 +177,8 @@ TEST(NnLayers, ParseActivationListsValidNames) {
     ParseActivation("gelu");
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_THAT(e.what(), ::testing::HasSubstr("unknown activation 'gelu' (valid: identity, relu, elu, mish, tanh)"));
+    EXPECT_THAT(e.what(),
+                ::testing::HasSubstr("unknown activation 'gelu' (valid: identity, relu, elu, mish, tanh)"));
   }
 }
 

@@ -116,7 +116,8 @@ TEST(NnSchedule, AdamUsesTheScheduleAndCountsSteps) {
 
 TEST(NnSchedule, YamlChecksTheCosineSpan) {
   const AdamConfig ok = LoadYamlString<AdamConfig>(
-      "kind: adamw\nlr: 3e-4\nweight_decay: 1e-6\nschedule: {kind: cosine, warmup_steps: 500, total_steps: 10000}\n",
+      "kind: adamw\nlr: 3e-4\nweight_decay: 1e-6\nschedule: {kind: cosine, warmup_steps: 500, total_steps: "
+      "10000}\n",
       "train.yaml", "optimizer");
   EXPECT_EQ(ok.kind, "adamw");
   EXPECT_EQ(ok.schedule.total_steps, 10000);
@@ -186,7 +187,8 @@ TEST(NnInit, KaimingScales) {
   KaimingNormal<double>(200, 100, 100, std::sqrt(2.0), &rng, n.data());
   const double bound = std::sqrt(2.0) * std::sqrt(3.0 / 100.0), stddev = std::sqrt(2.0) / 10.0;
   EXPECT_LE(u.cwiseAbs().maxCoeff(), bound);
-  EXPECT_NEAR(std::sqrt(u.array().square().mean()), stddev, 0.01 * stddev * 3);  // U(-b, b) has std b / sqrt(3)
+  EXPECT_NEAR(std::sqrt(u.array().square().mean()), stddev,
+              0.01 * stddev * 3);  // U(-b, b) has std b / sqrt(3)
   EXPECT_NEAR(std::sqrt(n.array().square().mean()), stddev, 0.03 * stddev);
   EXPECT_NEAR(n.mean(), 0.0, 0.01);
 }

@@ -12,9 +12,9 @@
 namespace difftop::nn {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::ExpectDerivativesMatch;
 using testing::FdOptions;
+using ::testing::HasSubstr;
 using testing::RandomMatrix;
 
 TEST(NnSequential, MlpsMatchFiniteDifferencesForEveryActivation) {
@@ -43,7 +43,8 @@ TEST(NnSequential, JacobianProductsAreConsistent) {
   Rng rng(111);
   Sequential<double> net = MakeMlp<double>({4, 8, 3}, Activation::kMish, true, Activation::kIdentity, &rng);
   Sequential<double>::Workspace ws;
-  const Eigen::MatrixXd x = RandomMatrix(4, 1, &rng), u = RandomMatrix(3, 1, &rng), v = RandomMatrix(4, 1, &rng);
+  const Eigen::MatrixXd x = RandomMatrix(4, 1, &rng), u = RandomMatrix(3, 1, &rng),
+                        v = RandomMatrix(4, 1, &rng);
   net.Forward(x, &ws);
   const double ujv = u.col(0).dot(net.Jvp(v, &ws).col(0));
   Eigen::MatrixXd jtu;
@@ -58,7 +59,8 @@ TEST(NnSequential, FloatAndDoubleAgree) {
   Sequential<double> d = MakeMlp<double>({6, 16, 16, 4}, Activation::kELU, true, Activation::kIdentity, &rng);
   Sequential<float> f = MakeMlp<float>({6, 16, 16, 4}, Activation::kELU, true, Activation::kIdentity, &rng);
   f.set_parameters(d.parameters().cast<float>());
-  const Eigen::MatrixXd x = RandomMatrix(6, 5, &rng), dy = RandomMatrix(4, 5, &rng), v = RandomMatrix(6, 5, &rng);
+  const Eigen::MatrixXd x = RandomMatrix(6, 5, &rng), dy = RandomMatrix(4, 5, &rng),
+                        v = RandomMatrix(6, 5, &rng);
   Sequential<double>::Workspace wd;
   Sequential<float>::Workspace wf;
   const Eigen::MatrixXd yd = d.Forward(x, &wd);
@@ -83,7 +85,8 @@ TEST(NnSequential, FloatAndDoubleAgree) {
 
 TEST(NnSequential, OneNetworkManyThreadsOneWorkspaceEach) {
   Rng rng(131);
-  const Sequential<float> net = MakeMlp<float>({8, 32, 32, 4}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  const Sequential<float> net =
+      MakeMlp<float>({8, 32, 32, 4}, Activation::kReLU, false, Activation::kIdentity, &rng);
   const Eigen::MatrixXf x = RandomMatrix(8, 3, &rng).cast<float>();
   Sequential<float>::Workspace ws;
   const Eigen::MatrixXf expected = net.Forward(x, &ws);
@@ -101,7 +104,8 @@ TEST(NnSequential, OneNetworkManyThreadsOneWorkspaceEach) {
 
 TEST(NnSequential, ParameterTensorsAreNamedLikeTorch) {
   Rng rng(141);
-  const Sequential<float> net = MakeMlp<float>({36, 256, 256, 32}, Activation::kELU, false, Activation::kIdentity, &rng);
+  const Sequential<float> net =
+      MakeMlp<float>({36, 256, 256, 32}, Activation::kELU, false, Activation::kIdentity, &rng);
   const std::vector<ParameterTensor> t = net.parameter_tensors();
   ASSERT_EQ(t.size(), 6u);
   EXPECT_EQ(t[0].name, "0.weight");
@@ -133,7 +137,7 @@ TEST(NnSequential, ZeroInitializedLastLayerOutputsZero) {
 
 TEST(NnSequential, MakeMlpFromYaml) {
   const MlpConfig c = LoadYamlString<MlpConfig>("hidden_dims: [16, 8]\nactivation: mish\nlayer_norm: true\n",
-                                                 "mlp.yaml", "head");
+                                                "mlp.yaml", "head");
   Rng rng(161);
   const Sequential<float> net = MakeMlp<float>(10, 4, c, &rng);
   EXPECT_EQ(net.num_layers(), 3 + 3 + 1);
@@ -144,7 +148,8 @@ TEST(NnSequential, MakeMlpFromYaml) {
     LoadYamlString<MlpConfig>("activation: gelu\n", "mlp.yaml", "head");
     FAIL();
   } catch (const ConfigError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("mlp.yaml:1:1: 'activation' in head = 'gelu': expected activation to be one of"));
+    EXPECT_THAT(e.what(),
+                HasSubstr("mlp.yaml:1:1: 'activation' in head = 'gelu': expected activation to be one of"));
   }
   const MlpConfig d = LoadYamlString<MlpConfig>("dropout: 0.1\n", "mlp.yaml", "head");
   EXPECT_EQ(MakeMlp<float>(10, 4, d, &rng).layer(2).type_name(), "Dropout");
@@ -152,7 +157,8 @@ TEST(NnSequential, MakeMlpFromYaml) {
 
 TEST(NnSequential, ShapeAndOrderErrorsAreExplicit) {
   Rng rng(171);
-  const Sequential<float> net = MakeMlp<float>({3, 4, 2}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  const Sequential<float> net =
+      MakeMlp<float>({3, 4, 2}, Activation::kReLU, false, Activation::kIdentity, &rng);
   Sequential<float>::Workspace ws;
   auto message = [](auto f) -> std::string {
     try {
@@ -175,8 +181,10 @@ TEST(NnSequential, ShapeAndOrderErrorsAreExplicit) {
   EXPECT_THAT(message([&] { net.Tangent(Eigen::MatrixXf::Zero(3, 3), &ws); }),
               HasSubstr("a positive multiple of 2 columns, got 3 x 3"));
   net.Tangent(Eigen::MatrixXf::Zero(3, 4), &ws);  // K = 2
-  EXPECT_THAT(message([&] { net.TangentBackward(Eigen::MatrixXf(), Eigen::MatrixXf::Zero(2, 2), &ws, nullptr, nullptr,
-                                                nullptr); }),
+  EXPECT_THAT(message([&] {
+                net.TangentBackward(Eigen::MatrixXf(), Eigen::MatrixXf::Zero(2, 2), &ws, nullptr, nullptr,
+                                    nullptr);
+              }),
               HasSubstr("K = 1"));
   Sequential<float> bad;
   bad.Add(std::make_unique<Linear<float>>(3, 4));
@@ -196,6 +204,11 @@ TEST(NnSequential, CopiesAreIndependentAndWorkspacesRebind) {
   EXPECT_NE(ya, yb);
   EXPECT_EQ(a.Forward(x, &ws), ya);
   EXPECT_THROW(b.Backward(Eigen::MatrixXd::Zero(2, 2), &ws, nullptr, nullptr), std::logic_error);
+  // A moved-from network does not match the workspace of the network it moved into.
+  Sequential<double> c = std::move(a);
+  EXPECT_EQ(c.Forward(x, &ws), ya);
+  EXPECT_EQ(a.num_layers(), 0);
+  EXPECT_THROW(a.Backward(Eigen::MatrixXd::Zero(2, 2), &ws, nullptr, nullptr), std::logic_error);
 }
 
 }  // namespace

@@ -12,9 +12,9 @@
 namespace difftop::nn {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::ExpectDerivativesMatch;
 using testing::FdOptions;
+using ::testing::HasSubstr;
 using testing::RandomMatrix;
 
 Conv2dShape Shape(Index c, Index h, Index w, Index cout, Index k, Index stride, Index pad) {
@@ -49,7 +49,8 @@ double ConvAt(const Conv2dShape& s, const Eigen::VectorXd& theta, const Eigen::V
 }
 
 TEST(NnConv2d, MatchesTheDirectDefinition) {
-  for (const Conv2dShape& s : {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 7, 5, 4, 3, 3, 2)}) {
+  for (const Conv2dShape& s :
+       {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 7, 5, 4, 3, 3, 2)}) {
     Rng rng(s.kernel * 10 + s.stride);
     Sequential<double> net;
     net.Add(std::make_unique<Conv2d<double>>(s), &rng);
@@ -63,7 +64,8 @@ TEST(NnConv2d, MatchesTheDirectDefinition) {
       for (Index o = 0; o < s.out_channels; ++o) {
         for (Index oy = 0; oy < s.out_height(); ++oy) {
           for (Index ox = 0; ox < s.out_width(); ++ox) {
-            EXPECT_NEAR(y((o * s.out_height() + oy) * s.out_width() + ox, b), ConvAt(s, *p, x.col(b), o, oy, ox), 1e-12);
+            EXPECT_NEAR(y((o * s.out_height() + oy) * s.out_width() + ox, b),
+                        ConvAt(s, *p, x.col(b), o, oy, ox), 1e-12);
           }
         }
       }
@@ -185,12 +187,15 @@ TEST(NnGru, MatchesAStepByStepReference) {
   const Eigen::MatrixXd x = RandomMatrix(2, 2 * 3, &rng);
   Sequential<double>::Workspace ws;
   const Eigen::MatrixXd y = net.Forward(x, &ws);
-  auto sigmoid = [](const Eigen::VectorXd& v) { return Eigen::VectorXd((1.0 + (-v.array()).exp()).inverse()); };
+  auto sigmoid = [](const Eigen::VectorXd& v) {
+    return Eigen::VectorXd((1.0 + (-v.array()).exp()).inverse());
+  };
   for (Index b = 0; b < 2; ++b) {
     Eigen::VectorXd h = Eigen::VectorXd::Zero(H);
     for (Index t = 0; t < 3; ++t) {
       const Eigen::VectorXd gi = W_ih * x.col(b * 3 + t) + b_ih, gh = W_hh * h + b_hh;
-      const Eigen::VectorXd r = sigmoid(gi.head(H) + gh.head(H)), z = sigmoid(gi.segment(H, H) + gh.segment(H, H));
+      const Eigen::VectorXd r = sigmoid(gi.head(H) + gh.head(H)),
+                            z = sigmoid(gi.segment(H, H) + gh.segment(H, H));
       const Eigen::VectorXd n = (gi.tail(H) + r.cwiseProduct(gh.tail(H))).array().tanh();
       h = (1.0 - z.array()) * n.array() + z.array() * h.array();
       EXPECT_LT((y.col(b * 3 + t) - h).cwiseAbs().maxCoeff(), 1e-14);

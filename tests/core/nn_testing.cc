@@ -10,7 +10,9 @@
 namespace difftop::nn::testing {
 namespace {
 
-double Step(double x) { return std::cbrt(std::numeric_limits<double>::epsilon()) * std::max(1.0, std::abs(x)); }
+double Step(double x) {
+  return std::cbrt(std::numeric_limits<double>::epsilon()) * std::max(1.0, std::abs(x));
+}
 
 // Central difference of the scalar f(x) with respect to every entry of *x (restored afterwards).
 template <class Derived>
@@ -44,7 +46,8 @@ Eigen::MatrixXd RandomMatrix(Index rows, Index cols, Rng* rng, double min_abs) {
 }
 
 double RelativeError(const Eigen::MatrixXd& actual, const Eigen::MatrixXd& expected) {
-  if (actual.rows() != expected.rows() || actual.cols() != expected.cols()) return std::numeric_limits<double>::infinity();
+  if (actual.rows() != expected.rows() || actual.cols() != expected.cols())
+    return std::numeric_limits<double>::infinity();
   if (actual.size() == 0) return 0.0;
   const double scale = std::max(1.0, expected.cwiseAbs().maxCoeff());
   return (actual - expected).cwiseAbs().maxCoeff() / scale;
@@ -52,13 +55,14 @@ double RelativeError(const Eigen::MatrixXd& actual, const Eigen::MatrixXd& expec
 
 std::string FdErrors::ToString() const {
   std::ostringstream s;
-  s << "input_gradient " << input_gradient << ", parameter_gradient " << parameter_gradient << ", tangent " << tangent
-    << ", tb_input " << tb_input << ", tb_tangent " << tb_tangent << ", tb_parameter " << tb_parameter
-    << ", tb_zero_ybar " << tb_zero_ybar;
+  s << "input_gradient " << input_gradient << ", parameter_gradient " << parameter_gradient << ", tangent "
+    << tangent << ", tb_input " << tb_input << ", tb_tangent " << tb_tangent << ", tb_parameter "
+    << tb_parameter << ", tb_zero_ybar " << tb_zero_ybar;
   return s.str();
 }
 
-FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X0, uint64_t seed, const FdOptions& options) {
+FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X0, uint64_t seed,
+                          const FdOptions& options) {
   Rng rng(seed);
   if (options.randomize_parameters) {
     Eigen::VectorXd* p = net->mutable_parameters();

@@ -41,10 +41,11 @@ struct FdErrors {
 };
 
 /// Runs all checks; TangentBackward ones only if net.supports_tangent_backward().
-FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X, uint64_t seed, const FdOptions& options = {});
+FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X, uint64_t seed,
+                          const FdOptions& options = {});
 
 /// EXPECTs every applicable error below `tol`.
-void ExpectDerivativesMatch(Sequential<double>* net, const Eigen::MatrixXd& X, uint64_t seed, double tol = 1e-6,
-                            const FdOptions& options = {});
+void ExpectDerivativesMatch(Sequential<double>* net, const Eigen::MatrixXd& X, uint64_t seed,
+                            double tol = 1e-6, const FdOptions& options = {});
 
 }  // namespace difftop::nn::testing

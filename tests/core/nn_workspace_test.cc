@@ -14,7 +14,6 @@
 
 extern "C" void* __libc_malloc(std::size_t size);  // glibc's allocator
 
-
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_mallocs{0};
