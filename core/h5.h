@@ -79,7 +79,8 @@ int64_t NumElements(const Shape& shape);
 /// How a dataset is stored. Defaults: contiguous, uncompressed.
 struct WriteOptions {
   /// Chunk extents (same rank as the dataset, each in [1, extent]). Empty: contiguous storage, or, when
-  /// gzip_level > 0, chunks of whole slices of the first dimension of about 256 KiB.
+  /// gzip_level > 0, chunks of whole slices of the first dimension of about 256 KiB. A dataset with a
+  /// zero extent is always stored contiguous (HDF5 chunks cannot be empty).
   Shape chunk;
   /// gzip (deflate) level 1-9 with the byte-shuffle filter; 0 = uncompressed. Needs chunked storage.
   int gzip_level = 0;

@@ -43,9 +43,11 @@ class Linear final : public Layer<T> {
 ///  - kIdentity: y = x.
 ///  - kReLU:  y = max(x, 0). Derivative at exactly x = 0 is taken as 0 (torch's convention); the second
 ///            derivative is 0 everywhere.
-///  - kELU:   y = x for x > 0, exp(x) - 1 otherwise (alpha = 1). y' = 1 / exp(x) (continuous at 0);
-///            y'' = 0 for x > 0, exp(x) for x <= 0 (the jump at 0 is assigned to the x <= 0 side).
-///  - kMish:  y = x tanh(softplus(x)) (Misra 2019), smooth.
+///  - kELU:   y = x for x > 0, exp(x) - 1 otherwise (alpha = 1). y' = 1 for x > 0, exp(x) otherwise
+///            (continuous at 0); y'' = 0 for x > 0, exp(x) for x <= 0 (the jump at 0 goes to the x <= 0
+///            side).
+///  - kMish:  y = x tanh(softplus(x)) (Misra 2019), smooth; for x > 20, tanh(softplus(x)) = 1 to double
+///            precision and is taken as 1.
 ///  - kTanh:  y = tanh(x), smooth.
 enum class Activation { kIdentity, kReLU, kELU, kMish, kTanh };
 

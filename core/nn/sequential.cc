@@ -208,6 +208,22 @@ void Sequential<T>::Prepare(Workspace* ws) const {
 }
 
 template <class T>
+void Sequential<T>::RequireForward(const Workspace& ws, const char* method) const {
+  if (ws.network_id_ != id_ || ws.forward_cols_ < 0) {
+    throw std::logic_error(std::string("Sequential::") + method + ": call Forward with this workspace first");
+  }
+}
+
+template <class T>
+void Sequential<T>::CheckGradient(const Vector<T>* grad, const char* method) const {
+  if (grad != nullptr && grad->size() != params_.size()) {
+    throw std::invalid_argument(std::string("Sequential::") + method + ": grad must have " +
+                                std::to_string(params_.size()) + " entries, got " +
+                                std::to_string(grad->size()));
+  }
+}
+
+template <class T>
 const Matrix<T>& Sequential<T>::Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws,
                                         const ForwardContext& ctx) const {
   if (layers_.empty()) throw std::invalid_argument("Sequential::Forward: the network has no layers");
@@ -232,18 +248,13 @@ const Matrix<T>& Sequential<T>::Forward(const Eigen::Ref<const Matrix<T>>& X, Wo
 template <class T>
 void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* ws, Matrix<T>* dX,
                              Vector<T>* grad) const {
-  if (ws->network_id_ != id_ || ws->forward_cols_ < 0) {
-    throw std::logic_error("Sequential::Backward: call Forward with this workspace first");
-  }
+  RequireForward(*ws, "Backward");
   const Matrix<T>& y = ws->y_.back();
   if (dY.rows() != y.rows() || dY.cols() != y.cols()) {
     throw std::invalid_argument("Sequential::Backward: dY must be " + Dims(y.rows(), y.cols()) +
                                 " (the output), got " + Dims(dY.rows(), dY.cols()));
   }
-  if (grad != nullptr && grad->size() != params_.size()) {
-    throw std::invalid_argument("Sequential::Backward: grad must have " + std::to_string(params_.size()) +
-                                " entries, got " + std::to_string(grad->size()));
-  }
+  CheckGradient(grad, "Backward");
   const T* theta = params_.data();
   T* g = grad != nullptr ? grad->data() : nullptr;
   ws->dy_.back() = dY;
@@ -256,9 +267,7 @@ void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* w
 
 template <class T>
 const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws) const {
-  if (ws->network_id_ != id_ || ws->forward_cols_ < 0) {
-    throw std::logic_error("Sequential::Tangent: call Forward with this workspace first");
-  }
+  RequireForward(*ws, "Tangent");
   const Index cols = ws->forward_cols_;
   if (Xdot.rows() != in_rows() || cols == 0 || Xdot.cols() % cols != 0 || Xdot.cols() == 0) {
     throw std::invalid_argument("Sequential::Tangent: Xdot must have " + std::to_string(in_rows()) +
@@ -298,11 +307,7 @@ void Sequential<T>::TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar,
                                 Dims(y.rows(), y.cols()) + ", got " + Dims(Ybar.rows(), Ybar.cols()) +
                                 " and " + Dims(Ydotbar.rows(), Ydotbar.cols()));
   }
-  if (grad != nullptr && grad->size() != params_.size()) {
-    throw std::invalid_argument("Sequential::TangentBackward: grad must have " +
-                                std::to_string(params_.size()) + " entries, got " +
-                                std::to_string(grad->size()));
-  }
+  CheckGradient(grad, "TangentBackward");
   const T* theta = params_.data();
   T* g = grad != nullptr ? grad->data() : nullptr;
   if (zero_ybar) {

@@ -135,6 +135,9 @@ class Sequential {
 
  private:
   void Prepare(Workspace* ws) const;
+  // Throw std::logic_error / std::invalid_argument naming `method`.
+  void RequireForward(const Workspace& ws, const char* method) const;
+  void CheckGradient(const Vector<T>* grad, const char* method) const;
   void NewId();
 
   std::vector<std::unique_ptr<Layer<T>>> layers_;
