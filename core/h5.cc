@@ -24,6 +24,14 @@ class Group::Impl {
 
 namespace {
 
+std::shared_ptr<Group::Impl> NewImpl(std::shared_ptr<FileState> file, H5::Group group, std::string path) {
+  auto impl = std::make_shared<Group::Impl>();
+  impl->file = std::move(file);
+  impl->group = std::move(group);
+  impl->path = std::move(path);
+  return impl;
+}
+
 // HDF5's automatic error printing is per thread in a thread-safe build: turn it off in every thread that
 // calls into the library, before the first call.
 void Quiet() {
@@ -310,11 +318,7 @@ File File::Create(const std::string& path) {
   state->path = path;
   try {
     state->file = H5::H5File(path, H5F_ACC_TRUNC);
-    auto impl = std::make_shared<Impl>();
-    impl->file = state;
-    impl->group = state->file.openGroup("/");
-    impl->path = "/";
-    return File(impl);
+    return File(NewImpl(state, state->file.openGroup("/"), "/"));
   } catch (const H5::Exception&) {
     FailHdf(path, "/", "cannot create the file (is it open elsewhere, or the directory read-only?)");
   }
@@ -339,11 +343,7 @@ File File::Open(const std::string& path, Mode mode) {
   state->path = path;
   try {
     state->file = H5::H5File(path, mode == Mode::kReadOnly ? H5F_ACC_RDONLY : H5F_ACC_RDWR);
-    auto impl = std::make_shared<Impl>();
-    impl->file = state;
-    impl->group = state->file.openGroup("/");
-    impl->path = "/";
-    return File(impl);
+    return File(NewImpl(state, state->file.openGroup("/"), "/"));
   } catch (const H5::Exception&) {
     const std::string detail = ErrorStackText();
     if (detail.find("truncated") != std::string::npos) {
@@ -384,11 +384,7 @@ Group Group::CreateGroup(const std::string& path) const {
       Fail(impl_->file->path, abs,
            "cannot create the group: it already exists (use RequireGroup to reuse it)");
     }
-    auto impl = std::make_shared<Impl>();
-    impl->file = impl_->file;
-    impl->group = EnsureGroups(*impl_->file, comps, comps.size(), abs);
-    impl->path = abs;
-    return Group(impl);
+    return Group(NewImpl(impl_->file, EnsureGroups(*impl_->file, comps, comps.size(), abs), abs));
   } catch (const H5::Exception&) {
     FailHdf(impl_->file->path, abs, "cannot create the group (is the file open read-only?)");
   }
@@ -399,11 +395,7 @@ Group Group::RequireGroup(const std::string& path) const {
   const std::vector<std::string> comps = Resolve(impl_->path, path);
   const std::string abs = JoinComponents(comps, comps.size());
   try {
-    auto impl = std::make_shared<Impl>();
-    impl->file = impl_->file;
-    impl->group = EnsureGroups(*impl_->file, comps, comps.size(), abs);
-    impl->path = abs;
-    return Group(impl);
+    return Group(NewImpl(impl_->file, EnsureGroups(*impl_->file, comps, comps.size(), abs), abs));
   } catch (const H5::Exception&) {
     FailHdf(impl_->file->path, abs, "cannot open or create the group (is the file open read-only?)");
   }
@@ -417,11 +409,7 @@ Group Group::OpenGroup(const std::string& path) const {
     const Found f = Walk(*impl_->file, comps, true, "group");
     if (f.type != H5O_TYPE_GROUP)
       Fail(impl_->file->path, abs, "is " + TypeWord(f.type) + ", expected a group");
-    auto impl = std::make_shared<Impl>();
-    impl->file = impl_->file;
-    impl->group = comps.empty() ? f.parent : f.parent.openGroup(comps.back());
-    impl->path = abs;
-    return Group(impl);
+    return Group(NewImpl(impl_->file, comps.empty() ? f.parent : f.parent.openGroup(comps.back()), abs));
   } catch (const H5::Exception&) {
     FailHdf(impl_->file->path, abs, "cannot open the group");
   }
@@ -468,25 +456,16 @@ std::vector<std::string> Group::ListChildren() const {
   }
 }
 
-std::vector<std::string> Group::ListGroups() const {
-  Quiet();
-  try {
-    std::vector<std::string> out;
-    for (const std::string& name : ChildNames(impl_->group)) {
-      if (impl_->group.childObjType(name) == H5O_TYPE_GROUP) out.push_back(name);
-    }
-    return out;
-  } catch (const H5::Exception&) {
-    FailHdf(impl_->file->path, impl_->path, "cannot list the group");
-  }
-}
+std::vector<std::string> Group::ListGroups() const { return ListOfType(H5O_TYPE_GROUP); }
 
-std::vector<std::string> Group::ListDatasets() const {
+std::vector<std::string> Group::ListDatasets() const { return ListOfType(H5O_TYPE_DATASET); }
+
+std::vector<std::string> Group::ListOfType(int type) const {
   Quiet();
   try {
     std::vector<std::string> out;
     for (const std::string& name : ChildNames(impl_->group)) {
-      if (impl_->group.childObjType(name) == H5O_TYPE_DATASET) out.push_back(name);
+      if (impl_->group.childObjType(name) == static_cast<H5O_type_t>(type)) out.push_back(name);
     }
     return out;
   } catch (const H5::Exception&) {

@@ -191,6 +191,8 @@ class Group {
 
  private:
   friend class File;
+  // Children whose H5O_type_t is `type`.
+  std::vector<std::string> ListOfType(int type) const;
 };
 
 /// An open HDF5 file; also its root group "/".

@@ -2,12 +2,11 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <unistd.h>
 
-#include <algorithm>
 #include <filesystem>
 
 #include "core/errors.h"
+#include "tests/core/scratch_dir_testing.h"
 
 namespace difftop {
 namespace {
@@ -15,27 +14,7 @@ namespace {
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
-class CheckpointTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("difftop_ckpt_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-  std::vector<std::string> Files() const {
-    std::vector<std::string> out;
-    for (const auto& e : std::filesystem::directory_iterator(dir_))
-      out.push_back(e.path().filename().string());
-    std::sort(out.begin(), out.end());
-    return out;
-  }
-
-  std::filesystem::path dir_;
-};
+using CheckpointTest = testing::ScratchDirTest;
 
 nn::Sequential<float> Net(Rng* rng, int hidden = 16) {
   return nn::MakeMlp<float>({6, hidden, hidden, 3}, nn::Activation::kMish, true, nn::Activation::kIdentity,
@@ -44,12 +23,7 @@ nn::Sequential<float> Net(Rng* rng, int hidden = 16) {
 
 template <class F>
 std::string ErrorOf(F f) {
-  try {
-    f();
-  } catch (const DataError& e) {
-    return e.what();
-  }
-  return "";
+  return testing::ErrorOf<DataError>(f);
 }
 
 TEST_F(CheckpointTest, RoundTripGivesIdenticalOutputsAndState) {

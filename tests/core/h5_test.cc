@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/errors.h"
+#include "tests/core/scratch_dir_testing.h"
 
 namespace difftop::h5 {
 namespace {
@@ -18,30 +19,12 @@ using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
-class H5Test : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("difftop_h5_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
-  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
-
-  std::filesystem::path dir_;
-};
+using H5Test = difftop::testing::ScratchDirTest;
 
 // The DataError message of `f()`, or "" if it did not throw one.
 template <class F>
 std::string ErrorOf(F f) {
-  try {
-    f();
-  } catch (const DataError& e) {
-    return e.what();
-  }
-  return "";
+  return difftop::testing::ErrorOf<DataError>(f);
 }
 
 TEST_F(H5Test, RoundTripsEveryTypeWithShape) {
