@@ -505,6 +505,17 @@ struct DropoutCache : LayerCache {
   bool active = false;
 };
 
+// out = mask .* in (identity when dropout was inactive); `in` has the primal's shape.
+template <class T>
+void ApplyMask(const DropoutCache<T>& c, const Matrix<T>& in, Matrix<T>* out) {
+  if (!c.active) {
+    *out = in;
+    return;
+  }
+  out->resize(in.rows(), in.cols());
+  out->array() = in.array() * c.mask.array();
+}
+
 }  // namespace
 
 template <class T>
@@ -540,14 +551,7 @@ void Dropout<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache*
 template <class T>
 void Dropout<T>::Backward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>& dY,
                           LayerCache* cache, Matrix<T>* dX, T*) const {
-  if (dX == nullptr) return;
-  const auto* c = static_cast<const DropoutCache<T>*>(cache);
-  if (!c->active) {
-    *dX = dY;
-    return;
-  }
-  dX->resize(dY.rows(), dY.cols());
-  dX->array() = dY.array() * c->mask.array();
+  if (dX != nullptr) ApplyMask(*static_cast<const DropoutCache<T>*>(cache), dY, dX);
 }
 
 template <class T>
@@ -565,23 +569,9 @@ template <class T>
 void Dropout<T>::TangentBackward(const T*, const Matrix<T>&, const Matrix<T>&, const Matrix<T>&,
                                  const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
                                  LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T*) const {
-  const auto* c = static_cast<const DropoutCache<T>*>(cache);
-  if (Xbar != nullptr) {
-    if (c->active) {
-      Xbar->resize(Ybar.rows(), Ybar.cols());
-      Xbar->array() = Ybar.array() * c->mask.array();
-    } else {
-      *Xbar = Ybar;
-    }
-  }
-  if (Xdotbar != nullptr) {
-    if (c->active) {
-      Xdotbar->resize(Ydotbar.rows(), Ydotbar.cols());
-      Xdotbar->array() = Ydotbar.array() * c->mask.array();
-    } else {
-      *Xdotbar = Ydotbar;
-    }
-  }
+  const auto& c = *static_cast<const DropoutCache<T>*>(cache);
+  if (Xbar != nullptr) ApplyMask(c, Ybar, Xbar);
+  if (Xdotbar != nullptr) ApplyMask(c, Ydotbar, Xdotbar);
 }
 
 // ---------------------------------------------------------------------------------------------------
