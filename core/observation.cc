@@ -20,8 +20,9 @@ Eigen::Isometry3d LookAt(const Eigen::Vector3d& p_WEye, const Eigen::Vector3d& p
                          const Eigen::Vector3d& up_W) {
   const Eigen::Vector3d forward = p_WTarget - p_WEye;
   const Eigen::Vector3d right = forward.cross(up_W);
-  if (!(forward.norm() > 0.0) || !(right.norm() > 1e-9 * forward.norm() * up_W.norm())) {
-    throw std::invalid_argument("LookAt: the eye is at the target or the view direction is parallel to up");
+  if (!(forward.norm() > 0.0)) throw std::invalid_argument("LookAt: the eye is at the target");
+  if (!(right.norm() > 1e-9 * forward.norm() * up_W.norm())) {
+    throw std::invalid_argument("LookAt: the view direction is parallel to up_W");
   }
   Eigen::Isometry3d X_WC = Eigen::Isometry3d::Identity();
   const Eigen::Vector3d z = forward.normalized(), x = right.normalized();

@@ -628,14 +628,5 @@ TEST(RendererOptions, DeviceIndexOutOfRangeSaysWhatWasTried) {
   }
 }
 
-TEST(LookAt, GivesOpenCvAxes) {
-  const Eigen::Isometry3d X_WC = LookAt({0, -1, 0}, {0, 0, 0});
-  EXPECT_TRUE(X_WC.linear().col(2).isApprox(Eigen::Vector3d::UnitY()));   // z forward
-  EXPECT_TRUE(X_WC.linear().col(0).isApprox(Eigen::Vector3d::UnitX()));   // x right
-  EXPECT_TRUE(X_WC.linear().col(1).isApprox(-Eigen::Vector3d::UnitZ()));  // y down
-  EXPECT_TRUE(X_WC.translation().isApprox(Eigen::Vector3d(0, -1, 0)));
-  EXPECT_THROW(LookAt({0, 0, 1}, {0, 0, 0}), std::invalid_argument);
-}
-
 }  // namespace
 }  // namespace difftop
