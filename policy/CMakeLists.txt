@@ -1,5 +1,5 @@
 add_library(difftop_policy
-  policy.cc
+  trajectory_problem.cc
 )
 add_library(difftop::policy ALIAS difftop_policy)
 target_link_libraries(difftop_policy PUBLIC difftop::core difftop::perception difftop::baselines PRIVATE Ceres::ceres)
