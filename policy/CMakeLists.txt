@@ -1,4 +1,5 @@
 add_library(difftop_policy
+  trajectory_optimizer.cc
   trajectory_problem.cc
 )
 add_library(difftop::policy ALIAS difftop_policy)

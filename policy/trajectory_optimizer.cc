@@ -1,0 +1,462 @@
+#include "policy/trajectory_optimizer.h"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+
+namespace difftop {
+
+// The stacked residual as a Ceres cost function: one parameter block (A), analytic Jacobian from the
+// networks' forward-mode pass. It records the points where Ceres asks for a Jacobian: Ceres does so at
+// the initial point and after every accepted step, which is the trajectory the unrolled backward needs.
+//
+// Active bounds: a coordinate at a bound whose gradient (J^T R) points out of the box gets a zero
+// Jacobian column, so that the LM step leaves it where it is and the step of the free coordinates is
+// the LM step of the reduced problem (projected Levenberg-Marquardt with an active set). Without this,
+// the unconstrained step of the free coordinates assumes that the clamped one moves, the projected step
+// often increases the cost, and the solver stalls at a point that is not stationary in the free
+// coordinates.
+template <class T>
+class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
+ public:
+  CeresCost(TrajectoryResidual<T>* residual, double lower, double upper)
+      : residual_(residual), lower_(lower), upper_(upper) {
+    set_num_residuals(residual->num_residuals());
+    mutable_parameter_block_sizes()->push_back(residual->num_actions());
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    const int nA = residual_->num_actions(), nR = residual_->num_residuals();
+    a_ = Eigen::Map<const Eigen::VectorXd>(parameters[0], nA).template cast<T>();
+    const bool want_jacobian = jacobians != nullptr && jacobians[0] != nullptr;
+    if (!residual_->Evaluate(a_, &r_, want_jacobian ? &j_ : nullptr)) return false;
+    flops_ += residual_->last_evaluate_flops();
+    Eigen::Map<Eigen::VectorXd>(residuals, nR) = r_.template cast<double>();
+    if (want_jacobian) {
+      Eigen::VectorXi free = Eigen::VectorXi::Ones(nA);
+      const Vec g = j_.transpose() * r_;
+      for (int i = 0; i < nA; ++i) {
+        const double a = parameters[0][i];
+        if ((a <= lower_ && g[i] > 0) || (a >= upper_ && g[i] < 0)) {
+          free[i] = 0;
+          j_.col(i).setZero();
+        }
+      }
+      free_masks_.push_back(free);
+      // Ceres wants row-major nR x nA.
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(jacobians[0], nR, nA) =
+          j_.template cast<double>();
+      jacobian_points_.push_back(Eigen::Map<const Eigen::VectorXd>(parameters[0], nA));
+    }
+    return true;
+  }
+
+  std::vector<Eigen::VectorXd>& jacobian_points() const { return jacobian_points_; }
+  std::vector<Eigen::VectorXi>& free_masks() const { return free_masks_; }
+  double& flops() const { return flops_; }
+
+ private:
+  TrajectoryResidual<T>* residual_;
+  double lower_, upper_;
+  mutable std::vector<Eigen::VectorXi> free_masks_;
+  mutable Vec a_, r_;
+  mutable Mat j_;
+  mutable std::vector<Eigen::VectorXd> jacobian_points_;
+  mutable double flops_ = 0.0;
+};
+
+template <class T>
+TrajectoryOptimizer<T>::TrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver,
+                                            const BackwardConfig& backward)
+    : model_(model), solver_(solver), backward_(backward), residual_(model) {
+  cost_ = std::make_unique<CeresCost>(&residual_, solver.action_lower, solver.action_upper);
+}
+
+template <class T>
+TrajectoryOptimizer<T>::~TrajectoryOptimizer() = default;
+
+template <class T>
+Eigen::VectorXd TrajectoryOptimizer<T>::Clamp(const Eigen::VectorXd& x) const {
+  return x.cwiseMax(solver_.action_lower).cwiseMin(solver_.action_upper);
+}
+
+template <class T>
+bool TrajectoryOptimizer<T>::RunCeres(Eigen::VectorXd* x, double radius, int iterations, SolveSummary* summary,
+                                      double* final_radius) {
+  const int nA = residual_.num_actions();
+  ceres::Problem::Options problem_options;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.enable_fast_removal = false;
+  ceres::Problem problem(problem_options);
+  problem.AddResidualBlock(cost_.get(), nullptr, x->data());
+  for (int i = 0; i < nA; ++i) {
+    problem.SetParameterLowerBound(x->data(), i, solver_.action_lower);
+    problem.SetParameterUpperBound(x->data(), i, solver_.action_upper);
+  }
+  ceres::Solver::Options options;
+  options.minimizer_type = ceres::TRUST_REGION;
+  options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  options.linear_solver_type =
+      solver_.linear_solver == "dense_normal_cholesky" ? ceres::DENSE_NORMAL_CHOLESKY : ceres::DENSE_QR;
+  options.max_num_iterations = iterations;
+  options.initial_trust_region_radius = radius;
+  options.max_trust_region_radius = solver_.adaptive_damping ? 1e16 : 1.0 / solver_.damping;
+  options.min_trust_region_radius = 1e-32;
+  // Levenberg's damping mu I: the LM diagonal is clamped to exactly 1, and no Jacobi scaling.
+  options.min_lm_diagonal = 1.0;
+  options.max_lm_diagonal = 1.0;
+  options.jacobi_scaling = false;
+  // Bounds are enforced by projecting x + delta onto the box; no projected line search, so that every
+  // step is x+ = clamp(x + delta) (what the unrolled backward differentiates).
+  options.max_num_line_search_step_size_iterations = 0;
+  options.use_nonmonotonic_steps = false;
+  options.use_inner_iterations = false;
+  options.function_tolerance = solver_.function_tolerance;
+  options.gradient_tolerance = solver_.gradient_tolerance;
+  options.parameter_tolerance = solver_.parameter_tolerance;
+  options.num_threads = 1;
+  options.logging_type = ceres::SILENT;
+  options.minimizer_progress_to_stdout = false;
+  std::string why;
+  if (!options.IsValid(&why)) throw std::logic_error("TrajectoryOptimizer: invalid Ceres options: " + why);
+  ceres::Solver::Summary s;
+  ceres::Solve(options, &problem, &s);
+  summary->termination = s.message;
+  if (s.termination_type == ceres::FAILURE || !s.IsSolutionUsable() || !x->allFinite()) {
+    summary->numerical_failure = true;
+    summary->failure = "Ceres: " + s.message;
+    return false;
+  }
+  // Reconstruct the accepted steps: Ceres evaluates the Jacobian at the initial point and after each
+  // accepted step; the damping of the step taken at iteration i is 1 / (radius after iteration i - 1).
+  const std::vector<Eigen::VectorXd>& points = cost_->jacobian_points();
+  const std::vector<Eigen::VectorXi>& masks = cost_->free_masks();
+  std::vector<Step> steps;
+  for (std::size_t i = 1; i < s.iterations.size(); ++i) {
+    if (!s.iterations[i].step_is_successful) continue;
+    const std::size_t j = steps.size();
+    if (j + 1 >= points.size()) break;
+    steps.push_back({points[j], masks[j], 1.0 / s.iterations[i - 1].trust_region_radius, 1.0});
+  }
+  if (steps.size() + 1 != points.size()) {
+    throw std::logic_error("TrajectoryOptimizer: Ceres evaluated " + std::to_string(points.size()) +
+                           " Jacobians for " + std::to_string(steps.size()) + " accepted steps");
+  }
+  for (Step& st : steps) steps_.push_back(std::move(st));
+  summary->iterations += static_cast<int>(s.iterations.size()) - 1;
+  summary->successful_steps += static_cast<int>(steps.size());
+  *final_radius = s.iterations.empty() ? radius : s.iterations.back().trust_region_radius;
+  return true;
+}
+
+template <class T>
+SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Vec& A_init, Vec* A_star) {
+  const int nA = residual_.num_actions();
+  if (A_init.size() != nA) {
+    throw std::invalid_argument("TrajectoryOptimizer::Solve: expected " + std::to_string(nA) +
+                                " initial actions, got " + std::to_string(A_init.size()));
+  }
+  residual_.SetContext(z0, c);
+  steps_.clear();
+  cost_->jacobian_points().clear();
+  cost_->free_masks().clear();
+  cost_->flops() = 0.0;
+  SolveSummary summary;
+  const Eigen::VectorXd x_init = Clamp(A_init.template cast<double>());
+  Eigen::VectorXd x = x_init;
+  Vec r;
+  const bool init_ok = A_init.allFinite() && residual_.Evaluate(x_init.template cast<T>(), &r, nullptr);
+  summary.initial_cost = init_ok ? 0.5 * static_cast<double>(r.squaredNorm()) : 0.0;
+  bool ok = init_ok;
+  if (!init_ok) {
+    summary.numerical_failure = true;
+    summary.failure = "non-finite initial actions or residual at the initial actions";
+  } else if (solver_.adaptive_damping && solver_.step_size >= 1.0) {
+    double radius = 0.0;
+    ok = RunCeres(&x, 1.0 / solver_.damping, solver_.max_iterations, &summary, &radius);
+  } else {
+    // Fixed damping and/or partial steps: one Ceres LM iteration at a time, then
+    // x <- x + s (x_LM - x). With fixed damping every step uses mu = damping (Ceres would otherwise shrink
+    // its radius after low-quality steps, as a smooth function of theta); a rejected step means no step
+    // with this damping decreases the cost, and the next iterations would repeat it: stop.
+    double radius = 1.0 / solver_.damping;
+    for (int it = 0; it < solver_.max_iterations && ok; ++it) {
+      Eigen::VectorXd x_lm = x;
+      cost_->jacobian_points().clear();
+      cost_->free_masks().clear();
+      const std::size_t before = steps_.size();
+      ok = RunCeres(&x_lm, radius, 1, &summary, &radius);
+      if (!ok) break;
+      if (steps_.size() == before) {
+        if (!solver_.adaptive_damping) break;
+      } else {
+        steps_.back().step_size = solver_.step_size;
+        x = x + solver_.step_size * (x_lm - x);
+      }
+      if (!solver_.adaptive_damping) radius = 1.0 / solver_.damping;
+    }
+  }
+  if (ok && !residual_.Evaluate(x.template cast<T>(), &r, nullptr)) {
+    ok = false;
+    summary.numerical_failure = true;
+    summary.failure = "non-finite residual at the solution";
+  }
+  if (!ok) {
+    x = x_init;
+    steps_.clear();
+    summary.final_cost = summary.initial_cost;
+  } else {
+    summary.final_cost = 0.5 * static_cast<double>(r.squaredNorm());
+  }
+  for (int i = 0; i < nA; ++i) {
+    summary.active_bounds += (x[i] <= solver_.action_lower || x[i] >= solver_.action_upper) ? 1 : 0;
+  }
+  solve_flops_ = cost_->flops();
+  a_star_ = x.template cast<T>();
+  *A_star = a_star_;
+  solved_ = true;
+  failed_ = !ok;
+  return summary;
+}
+
+template <class T>
+BackwardSummary TrajectoryOptimizer<T>::Backward(const Vec& dL_dA, Vec* grad, Vec* dL_dz0, Vec* dL_dc, Vec* dL_dinit) {
+  if (!solved_) throw std::logic_error("TrajectoryOptimizer::Backward before Solve");
+  const int nA = residual_.num_actions();
+  if (dL_dA.size() != nA) {
+    throw std::invalid_argument("TrajectoryOptimizer::Backward: expected dL/dA* of " + std::to_string(nA) +
+                                " values, got " + std::to_string(dL_dA.size()));
+  }
+  const LatentModelConfig& cfg = model_->config();
+  Vec g_theta = Vec::Zero(model_->num_parameters()), g_z0 = Vec::Zero(cfg.latent_dim), g_c = Vec::Zero(cfg.cvae_dim);
+  Vec g_init = Vec::Zero(nA);
+  BackwardSummary b;
+  if (failed_) {
+    b.ok = false;
+    b.failure = "the solve fell back to the initial actions: no gradient";
+  } else {
+    const std::string& mode = backward_.mode;
+    if (mode == "implicit_gn" || mode == "implicit_exact") {
+      b = BackwardImplicit(dL_dA, &g_theta, &g_z0, &g_c);
+    } else {
+      const int max_steps = mode == "truncated" ? backward_.truncated_steps : static_cast<int>(steps_.size());
+      b = BackwardUnrolled(dL_dA, max_steps, &g_theta, &g_z0, &g_c, &g_init);
+    }
+    if (b.ok && !(g_theta.allFinite() && g_z0.allFinite() && g_c.allFinite() && g_init.allFinite())) {
+      b.ok = false;
+      b.failure = "non-finite gradient";
+    }
+    if (!b.ok) {
+      g_theta.setZero();
+      g_z0.setZero();
+      g_c.setZero();
+      g_init.setZero();
+    }
+  }
+  if (grad != nullptr) *grad += g_theta;
+  if (dL_dz0 != nullptr) *dL_dz0 = g_z0;
+  if (dL_dc != nullptr) *dL_dc = g_c;
+  if (dL_dinit != nullptr) *dL_dinit = g_init;
+  return b;
+}
+
+template <class T>
+BackwardSummary TrajectoryOptimizer<T>::BackwardImplicit(const Vec& dL_dA, Vec* grad, Vec* dL_dz0, Vec* dL_dc) {
+  BackwardSummary b;
+  const int nA = residual_.num_actions();
+  Vec R;
+  Mat J;
+  residual_.Evaluate(a_star_, &R, &J);
+  Mat H;
+  if (backward_.mode == "implicit_exact") {
+    // Column j: grad_A [R^T (J e_j)] = (J^T J + sum_i R_i d2R_i/dA2) e_j.
+    const Mat E = Mat::Identity(nA, nA);
+    residual_.TangentBackward(a_star_, E, J, R.replicate(1, nA), &H, nullptr, nullptr, nullptr);
+    H = (0.5 * (H + H.transpose())).eval();
+  } else {
+    H.noalias() = J.transpose() * J;
+  }
+  // Free coordinates: all but those at a bound with the gradient pointing out of the box (those are
+  // locally constant: zero gradient).
+  std::vector<int> free;
+  const Vec g_A = J.transpose() * R;
+  for (int i = 0; i < nA; ++i) {
+    const double a = static_cast<double>(a_star_[i]);
+    if ((a <= solver_.action_lower && g_A[i] > 0) || (a >= solver_.action_upper && g_A[i] < 0)) {
+      ++b.active_bounds;
+    } else {
+      free.push_back(i);
+    }
+  }
+  Vec v = Vec::Zero(nA);
+  if (!free.empty()) {
+    const int n = static_cast<int>(free.size());
+    Eigen::MatrixXd Hf(n, n);
+    Eigen::VectorXd gf(n);
+    for (int i = 0; i < n; ++i) {
+      gf[i] = static_cast<double>(dL_dA[free[i]]);
+      for (int j = 0; j < n; ++j) Hf(i, j) = static_cast<double>(H(free[i], free[j]));
+      Hf(i, i) += backward_.implicit_damping;
+    }
+    Eigen::LDLT<Eigen::MatrixXd> ldlt(Hf);
+    Eigen::VectorXd vf = ldlt.info() == Eigen::Success ? Eigen::VectorXd(ldlt.solve(gf)) : Eigen::VectorXd();
+    if (ldlt.info() != Eigen::Success || !vf.allFinite() || (Hf * vf - gf).norm() > 1e-6 * (1.0 + gf.norm())) {
+      b.ok = false;
+      b.failure = "implicit backward: the Hessian on the free coordinates is singular (add implicit_damping)";
+      return b;
+    }
+    for (int i = 0; i < n; ++i) v[free[i]] = static_cast<T>(vf[i]);
+  }
+  // dL/d(theta, z0, c) = -d/d(.) [R^T (J v)] with A* and v fixed.
+  const Mat Rbar = J * v;
+  Mat Abar, z0bar, cbar;
+  Vec g = Vec::Zero(model_->num_parameters());
+  residual_.TangentBackward(a_star_, v, Rbar, R, &Abar, &z0bar, &cbar, &g);
+  *grad -= g;
+  *dL_dz0 = -z0bar.col(0);
+  *dL_dc = -cbar.col(0);
+  return b;
+}
+
+template <class T>
+BackwardSummary TrajectoryOptimizer<T>::BackwardUnrolled(const Vec& dL_dA, int max_steps, Vec* grad, Vec* dL_dz0,
+                                                         Vec* dL_dc, Vec* dL_dinit) {
+  BackwardSummary b;
+  const int nA = residual_.num_actions(), nR = residual_.num_residuals();
+  const LatentModelConfig& cfg = model_->config();
+  Vec xbar = dL_dA;
+  Vec R;
+  Mat J, Abar, z0bar, cbar;
+  Mat V(nA, 2), Rbar(nR, 2), Rdotbar(nR, 2);
+  const int first = std::max(0, static_cast<int>(steps_.size()) - max_steps);
+  for (int j = static_cast<int>(steps_.size()) - 1; j >= first; --j) {
+    const Step& st = steps_[j];
+    const Vec x = st.x.template cast<T>();
+    residual_.Evaluate(x, &R, &J);
+    // With P = diag(free): delta = -(P J^T J P + mu I)^{-1} P J^T R, u = x + delta,
+    // x+ = (1 - s) x + s clamp(u). The active set is held fixed (it is piecewise constant).
+    Mat Jf = J;
+    for (int i = 0; i < nA; ++i) {
+      if (st.free[i] == 0) Jf.col(i).setZero();
+    }
+    Eigen::MatrixXd M = (Jf.transpose() * Jf).template cast<double>();
+    M.diagonal().array() += st.mu;
+    Eigen::LLT<Eigen::MatrixXd> llt(M);
+    if (llt.info() != Eigen::Success) {
+      b.ok = false;
+      b.failure = "unrolled backward: failed Cholesky of J^T J + mu I at step " + std::to_string(j);
+      return b;
+    }
+    const Eigen::VectorXd delta = -llt.solve((Jf.transpose() * R).template cast<double>());
+    const Eigen::VectorXd u = st.x + delta;
+    Eigen::VectorXd ubar(nA);
+    for (int i = 0; i < nA; ++i) {
+      const bool clamped = u[i] <= solver_.action_lower || u[i] >= solver_.action_upper;
+      ubar[i] = clamped ? 0.0 : st.step_size * static_cast<double>(xbar[i]);
+    }
+    // Identity paths: (1 - s) x and, through u = x + delta, s * mask.
+    Vec xbar_prev = static_cast<T>(1.0 - st.step_size) * xbar + ubar.template cast<T>();
+    // Through delta: with w = P M^{-1} ubar, p = J delta + R, q = J w, the adjoint contribution is
+    // -[p^T dJ w + q^T dJ delta + q^T dR].
+    Eigen::VectorXd w = llt.solve(ubar);
+    for (int i = 0; i < nA; ++i) {
+      if (st.free[i] == 0) w[i] = 0.0;
+    }
+    const Vec wT = w.template cast<T>(), dT = delta.template cast<T>();
+    const Vec p = J * dT + R, q = J * wT;
+    V.col(0) = wT;
+    V.col(1) = dT;
+    Rbar.col(0).setZero();
+    Rbar.col(1) = -q;
+    Rdotbar.col(0) = -p;
+    Rdotbar.col(1) = -q;
+    residual_.TangentBackward(x, V, Rbar, Rdotbar, &Abar, &z0bar, &cbar, grad);
+    xbar_prev += Abar.col(0) + Abar.col(1);
+    *dL_dz0 += z0bar.rowwise().sum();
+    if (cfg.cvae_dim > 0) *dL_dc += cbar.rowwise().sum();
+    xbar = xbar_prev;
+    ++b.steps;
+  }
+  // Gradient w.r.t. the initial actions (through the initial projection onto the box).
+  if (first == 0 && dL_dinit != nullptr) {
+    *dL_dinit = xbar;
+  }
+  return b;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+
+template <class T>
+BatchTrajectoryOptimizer<T>::BatchTrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver,
+                                                      const BackwardConfig& backward, int num_threads) {
+  for (int i = 0; i < std::max(1, num_threads); ++i) {
+    optimizers_.push_back(std::make_unique<TrajectoryOptimizer<T>>(model, solver, backward));
+  }
+}
+
+template <class T>
+void BatchTrajectoryOptimizer<T>::SolveAndBackward(const std::vector<Vec>& z0, const std::vector<Vec>& c,
+                                                   const std::vector<Vec>& A_init, std::vector<Vec>* A_star,
+                                                   std::vector<SolveSummary>* summaries,
+                                                   const LossGradient& loss_gradient, std::vector<Vec>* grads,
+                                                   std::vector<Vec>* dz0, std::vector<Vec>* dc,
+                                                   std::vector<BackwardSummary>* backward) {
+  const int B = static_cast<int>(z0.size());
+  if (static_cast<int>(c.size()) != B || static_cast<int>(A_init.size()) != B) {
+    throw std::invalid_argument("BatchTrajectoryOptimizer: z0, c and A_init must have the same length");
+  }
+  A_star->assign(B, Vec());
+  summaries->assign(B, SolveSummary());
+  const bool with_backward = static_cast<bool>(loss_gradient);
+  if (with_backward) {
+    const Eigen::Index np = optimizers_[0]->model().num_parameters();
+    if (grads) grads->assign(B, Vec::Zero(np));
+    if (dz0) dz0->assign(B, Vec());
+    if (dc) dc->assign(B, Vec());
+    if (backward) backward->assign(B, BackwardSummary());
+  }
+  // Each problem is solved entirely by one optimizer; which one does not affect the result.
+  std::atomic<int> next{0};
+  std::exception_ptr error;
+  std::atomic<bool> failed{false};
+  auto work = [&](TrajectoryOptimizer<T>* opt) {
+    try {
+      for (int b = next++; b < B && !failed; b = next++) {
+        (*summaries)[b] = opt->Solve(z0[b], c[b], A_init[b], &(*A_star)[b]);
+        if (with_backward) {
+          Vec g = Vec::Zero(opt->model().num_parameters()), gz, gc;
+          const BackwardSummary bs = opt->Backward(loss_gradient(b, (*A_star)[b]), &g, &gz, &gc);
+          if (grads) (*grads)[b] = std::move(g);
+          if (dz0) (*dz0)[b] = std::move(gz);
+          if (dc) (*dc)[b] = std::move(gc);
+          if (backward) (*backward)[b] = bs;
+        }
+      }
+    } catch (...) {
+      failed = true;
+      error = std::current_exception();
+    }
+  };
+  if (optimizers_.size() == 1 || B <= 1) {
+    work(optimizers_[0].get());
+  } else {
+    std::vector<std::thread> threads;
+    for (std::size_t t = 1; t < optimizers_.size(); ++t) threads.emplace_back(work, optimizers_[t].get());
+    work(optimizers_[0].get());
+    for (std::thread& t : threads) t.join();
+  }
+  if (error) std::rethrow_exception(error);
+}
+
+template class TrajectoryOptimizer<float>;
+template class TrajectoryOptimizer<double>;
+template class BatchTrajectoryOptimizer<float>;
+template class BatchTrajectoryOptimizer<double>;
+
+}  // namespace difftop
