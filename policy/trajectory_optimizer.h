@@ -61,7 +61,7 @@ struct SolverConfig {
   double function_tolerance = 0.0;
   double gradient_tolerance = 0.0;
   double parameter_tolerance = 0.0;
-  std::string linear_solver = "dense_qr";  // dense_qr | dense_normal_cholesky
+  std::string linear_solver = "dense_normal_cholesky";  // dense_normal_cholesky | dense_qr
   double action_lower = -1.0;
   double action_upper = 1.0;
 

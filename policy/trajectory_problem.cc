@@ -218,32 +218,37 @@ bool TrajectoryResidual<T>::EvaluateVector(const Vector<T>& A, Vector<T>* R, Mat
       cost_in_.middleRows(nz, na) = A.segment(k * na, na);
     }
     cost_in_.bottomRows(nc) = c_;
-    R->segment(k * nr, nr) = scale * cost.Forward(cost_in_, &cost_ws_[k]).col(0);
-    flops_ += 2.0 * cost_macs;
     if (J != nullptr) {
+      // Primal and tangent columns in one pass (one GEMM per layer).
       Matrix<T>& xd = cost_xd_[k];
       xd.setZero(nz + na + nc, K);
       xd.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
       if (!terminal) xd.block(nz, na * k, na, na).setIdentity();
-      J->block(k * nr, 0, nr, K).noalias() = scale * cost.Tangent(xd, &cost_ws_[k]);
-      flops_ += 2.0 * cost_macs * K;
+      R->segment(k * nr, nr) = scale * cost.ForwardTangent(cost_in_, xd, &cost_ws_[k]).col(0);
+      J->block(k * nr, 0, nr, K).noalias() = scale * nn::Sequential<T>::output_tangent(cost_ws_[k]);
+      flops_ += 2.0 * cost_macs * (K + 1);
+    } else {
+      R->segment(k * nr, nr) = scale * cost.Forward(cost_in_, &cost_ws_[k]).col(0);
+      flops_ += 2.0 * cost_macs;
     }
     if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
     // Dynamics: z_{k+1} = [z_k +] d([z_k; a_k]).
     dyn_in_.topRows(nz) = z_[k];
     dyn_in_.bottomRows(na) = A.segment(k * na, na);
-    z_[k + 1] = dyn.Forward(dyn_in_, &dyn_ws_[k]);
-    if (c.residual_dynamics) z_[k + 1] += z_[k];
-    flops_ += 2.0 * dyn_macs;
     if (J != nullptr) {
       Matrix<T>& xd = dyn_xd_[k];
       xd.setZero(nz + na, K);
       xd.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
       xd.block(nz, na * k, na, na).setIdentity();
-      zdot_[k + 1] = dyn.Tangent(xd, &dyn_ws_[k]);
+      z_[k + 1] = dyn.ForwardTangent(dyn_in_, xd, &dyn_ws_[k]);
+      zdot_[k + 1] = nn::Sequential<T>::output_tangent(dyn_ws_[k]);
       if (c.residual_dynamics) zdot_[k + 1].leftCols(zdot_[k].cols()) += zdot_[k];
-      flops_ += 2.0 * dyn_macs * K;
+      flops_ += 2.0 * dyn_macs * (K + 1);
+    } else {
+      z_[k + 1] = dyn.Forward(dyn_in_, &dyn_ws_[k]);
+      flops_ += 2.0 * dyn_macs;
     }
+    if (c.residual_dynamics) z_[k + 1] += z_[k];
   }
   LinearResiduals(A, R, J);
   return true;
@@ -328,8 +333,7 @@ void TrajectoryResidual<T>::TangentBackward(const Vector<T>& A, const Matrix<T>&
       }
       x.bottomRows(nc) = c_.replicate(1, B);
       xd.bottomRows(nc).setZero();
-      cost.Forward(x, &cost_dual_ws_[k]);
-      cost.Tangent(xd, &cost_dual_ws_[k]);
+      cost.ForwardTangent(x, xd, &cost_dual_ws_[k]);
       if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
       x.resize(nz + na, B);
       xd.resize(nz + na, B);
@@ -337,9 +341,9 @@ void TrajectoryResidual<T>::TangentBackward(const Vector<T>& A, const Matrix<T>&
       x.bottomRows(na) = A.segment(k * na, na).replicate(1, B);
       xd.topRows(nz) = zd_[k];
       xd.bottomRows(na) = V.middleRows(k * na, na);
-      const Matrix<T>& y = dyn.Forward(x, &dyn_dual_ws_[k]);
+      const Matrix<T>& y = dyn.ForwardTangent(x, xd, &dyn_dual_ws_[k]);
       zb_[k + 1] = c.residual_dynamics ? Matrix<T>(zb_[k] + y) : y;
-      const Matrix<T>& yd = dyn.Tangent(xd, &dyn_dual_ws_[k]);
+      const Matrix<T>& yd = nn::Sequential<T>::output_tangent(dyn_dual_ws_[k]);
       zd_[k + 1] = c.residual_dynamics ? Matrix<T>(zd_[k] + yd) : yd;
     }
     // Reverse pass. zbar / zdbar: adjoints of z_k and zdot_k.

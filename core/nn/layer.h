@@ -121,6 +121,14 @@ class Layer {
   /// per primal column.
   virtual void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
                        LayerCache* cache, Matrix<T>* Ydot) const = 0;
+  /// Forward then Tangent in one call (same results and cache state as the two calls); layers override
+  /// it where fusing pays (Linear: one GEMM over [X | Xdot] instead of a GEMV and a GEMM that each read
+  /// and pack the weight matrix).
+  virtual void ForwardTangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Xdot, Matrix<T>* Y,
+                              Matrix<T>* Ydot, LayerCache* cache, const ForwardContext& ctx) const {
+    Forward(theta, X, Y, cache, ctx);
+    Tangent(theta, X, *Y, Xdot, cache, Ydot);
+  }
   /// The reverse pass of (Forward, Tangent) with K = 1: for the scalar S = <Ybar, Y> + <Ydotbar, Ydot>
   /// (Y = f(X), Ydot = J(X) Xdot), computes Xbar = dS/dX and Xdotbar = dS/dXdot (both optional) and
   /// accumulates dS/dtheta into `grad`. Needs the second derivative of the layer. Call after Forward and

@@ -285,6 +285,33 @@ const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot,
 }
 
 template <class T>
+const Matrix<T>& Sequential<T>::ForwardTangent(const Eigen::Ref<const Matrix<T>>& X,
+                                               const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws,
+                                               const ForwardContext& ctx) const {
+  if (layers_.empty()) throw std::invalid_argument("Sequential::ForwardTangent: the network has no layers");
+  if (X.rows() != in_rows() || Xdot.rows() != in_rows() || X.cols() == 0 || Xdot.cols() == 0 ||
+      Xdot.cols() % X.cols() != 0) {
+    throw std::invalid_argument("Sequential::ForwardTangent: X must have " + std::to_string(in_rows()) +
+                                " rows and Xdot a positive multiple of X's columns, got X " +
+                                Dims(X.rows(), X.cols()) + " and Xdot " + Dims(Xdot.rows(), Xdot.cols()));
+  }
+  OutputCols(X.cols());
+  DIFFTOP_CHECK_MSG(params_.size() == num_parameters_,
+                    "the parameter vector was resized through mutable_parameters()");
+  Prepare(ws);
+  ws->y_[0] = X;
+  ws->ydot_[0] = Xdot;
+  const T* theta = params_.data();
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    layers_[i]->ForwardTangent(theta + offsets_[i], ws->y_[i], ws->ydot_[i], &ws->y_[i + 1], &ws->ydot_[i + 1],
+                               ws->caches_[i].get(), ctx);
+  }
+  ws->forward_cols_ = X.cols();
+  ws->tangent_k_ = Xdot.cols() / X.cols();
+  return ws->y_.back();
+}
+
+template <class T>
 void Sequential<T>::TangentBackward(const Eigen::Ref<const Matrix<T>>& Ybar,
                                     const Eigen::Ref<const Matrix<T>>& Ydotbar, Workspace* ws,
                                     Matrix<T>* Xbar, Matrix<T>* Xdotbar, Vector<T>* grad) const {

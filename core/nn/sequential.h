@@ -114,6 +114,12 @@ class Sequential {
   /// Jacobian-vector product at the last Forward's point: Xdot has K columns per input column (column
   /// b * K + k = tangent k of sample b); returns Ydot with the same layout (valid until the next call).
   const Matrix<T>& Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws) const;
+  /// Forward(X) and Tangent(Xdot) in one pass (fused per layer where it pays); the same results and
+  /// workspace state as the two calls. Returns Y; Ydot is output_tangent(ws).
+  const Matrix<T>& ForwardTangent(const Eigen::Ref<const Matrix<T>>& X, const Eigen::Ref<const Matrix<T>>& Xdot,
+                                  Workspace* ws, const ForwardContext& ctx = {}) const;
+  /// The output tangent of the last Tangent / ForwardTangent.
+  static const Matrix<T>& output_tangent(const Workspace& ws) { return ws.ydot_.back(); }
   /// Reverse pass of (Forward, Tangent) after Tangent with K = 1: for S = <Ybar, Y> + <Ydotbar, Ydot>,
   /// writes Xbar = dS/dX and Xdotbar = dS/dXdot (each if not null) and accumulates dS/dtheta into *grad.
   /// An empty Ybar (0 x 0) means zero: with Ydotbar = u and Xdot = v this is the gradient of u^T J(x) v

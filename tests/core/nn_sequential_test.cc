@@ -213,3 +213,34 @@ TEST(NnSequential, CopiesAreIndependentAndWorkspacesRebind) {
 
 }  // namespace
 }  // namespace difftop::nn
+
+namespace difftop::nn {
+namespace {
+
+TEST(SequentialForwardTangent, EqualsForwardThenTangent) {
+  Rng rng(21);
+  for (bool layer_norm : {false, true}) {
+    Sequential<double> net = MakeMlp<double>({5, 16, 16, 3}, Activation::kELU, layer_norm, Activation::kTanh, &rng);
+    const Matrix<double> X = Matrix<double>::Random(5, 2), Xdot = Matrix<double>::Random(5, 6);  // K = 3
+    Sequential<double>::Workspace a, b;
+    const Matrix<double> y1 = net.Forward(X, &a);
+    const Matrix<double> yd1 = net.Tangent(Xdot, &a);
+    const Matrix<double> y2 = net.ForwardTangent(X, Xdot, &b);
+    const Matrix<double> yd2 = Sequential<double>::output_tangent(b);
+    EXPECT_LE((y1 - y2).cwiseAbs().maxCoeff(), 1e-13);
+    EXPECT_LE((yd1 - yd2).cwiseAbs().maxCoeff(), 1e-13);
+    // The workspace is ready for TangentBackward after either path (K = 1 here).
+    const Matrix<double> v = Xdot.leftCols(2), u = Matrix<double>::Random(3, 2);
+    Matrix<double> xb1, xdb1, xb2, xdb2;
+    net.Forward(X, &a);
+    net.Tangent(v, &a);
+    net.TangentBackward(u, u, &a, &xb1, &xdb1, nullptr);
+    net.ForwardTangent(X, v, &b);
+    net.TangentBackward(u, u, &b, &xb2, &xdb2, nullptr);
+    EXPECT_LE((xb1 - xb2).cwiseAbs().maxCoeff(), 1e-13);
+    EXPECT_LE((xdb1 - xdb2).cwiseAbs().maxCoeff(), 1e-13);
+  }
+}
+
+}  // namespace
+}  // namespace difftop::nn
