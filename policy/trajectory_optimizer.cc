@@ -39,6 +39,10 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
     flops_ += residual_->last_evaluate_flops();
     Eigen::Map<Eigen::VectorXd>(residuals, nR) = r_.template cast<double>();
     if (want_jacobian) {
+      // Keep the unmodified R and J of the last Jacobian point: the implicit backward needs them at A*.
+      last_point_ = Eigen::Map<const Eigen::VectorXd>(parameters[0], nA);
+      last_r_ = r_;
+      last_j_ = j_;
       Eigen::VectorXi free = Eigen::VectorXi::Ones(nA);
       const Vec g = j_.transpose() * r_;
       for (int i = 0; i < nA; ++i) {
@@ -59,12 +63,22 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
 
   std::vector<Eigen::VectorXd>& jacobian_points() const { return jacobian_points_; }
   std::vector<Eigen::VectorXi>& free_masks() const { return free_masks_; }
+  /// R and J (before the active-set masking) at `x` if that was the last Jacobian point.
+  bool LastJacobianAt(const Eigen::VectorXd& x, Vec* R, Mat* J) const {
+    if (last_point_.size() != x.size() || last_point_ != x) return false;
+    *R = last_r_;
+    *J = last_j_;
+    return true;
+  }
   double& flops() const { return flops_; }
 
  private:
   TrajectoryResidual<T>* residual_;
   double lower_, upper_;
   mutable std::vector<Eigen::VectorXi> free_masks_;
+  mutable Eigen::VectorXd last_point_;
+  mutable Vec last_r_;
+  mutable Mat last_j_;
   mutable Vec a_, r_;
   mutable Mat j_;
   mutable std::vector<Eigen::VectorXd> jacobian_points_;
@@ -272,7 +286,7 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardImplicit(const Vec& dL_dA, Vec* 
   const int nA = residual_.num_actions();
   Vec R;
   Mat J;
-  residual_.Evaluate(a_star_, &R, &J);
+  if (!cost_->LastJacobianAt(a_star_.template cast<double>(), &R, &J)) residual_.Evaluate(a_star_, &R, &J);
   Mat H;
   if (backward_.mode == "implicit_exact") {
     // Column j: grad_A [R^T (J e_j)] = (J^T J + sum_i R_i d2R_i/dA2) e_j.
