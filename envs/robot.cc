@@ -1,6 +1,7 @@
 #include "envs/robot.h"
 
 #include <BulletDynamics/Featherstone/btMultiBodyFixedConstraint.h>
+#include <BulletDynamics/Featherstone/btMultiBodyGearConstraint.h>
 #include <BulletDynamics/Featherstone/btMultiBodyJointLimitConstraint.h>
 #include <BulletDynamics/Featherstone/btMultiBodyJointMotor.h>
 
@@ -24,6 +25,8 @@ ShapeConfig BoxShape(const btVector3& size) {
 }
 
 constexpr double kTipBelowTcpM = 0.012;  // fingertips are this far below the TCP
+constexpr double kFingerCouplingErp = 0.2;       // per physics step, of the fingers' position mismatch
+constexpr double kFingerCouplingForceN = 200.0;  // most force the finger linkage transmits
 
 }  // namespace
 
@@ -125,6 +128,15 @@ void Robot::BuildGripper() {
     motor->setRhsClamp(config_.finger_speed_mps);
     finger_motors_.push_back(static_cast<btMultiBodyJointMotor*>(world_->AddMultiBodyConstraint(std::move(motor))));
   }
+  // Couple the fingers like the linkage of a real parallel gripper: q0 = q1. Without it the pair has no
+  // common-mode stiffness while both motors squeeze at their force limit, so a held object slides
+  // along the finger axis whenever the palm accelerates.
+  auto gear = std::make_unique<btMultiBodyGearConstraint>(body_, 0, body_, 1, btVector3(0, 0, 0), btVector3(0, 0, 0),
+                                                          btMatrix3x3::getIdentity(), btMatrix3x3::getIdentity());
+  gear->setGearRatio(-1.0);
+  gear->setErp(kFingerCouplingErp);
+  gear->setMaxAppliedImpulse(kFingerCouplingForceN * world_->dt());
+  world_->AddMultiBodyConstraint(std::move(gear));
   auto weld = std::make_unique<btMultiBodyFixedConstraint>(body_, -1, static_cast<btRigidBody*>(nullptr),
                                                            tcp_in_base_, X_WT.getOrigin(), btMatrix3x3::getIdentity(),
                                                            X_WT.getBasis());

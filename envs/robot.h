@@ -8,7 +8,9 @@
 /// a Bullet multibody (Featherstone) whose floating base (the palm, or the pusher rod) is pulled towards
 /// a target pose X_WT by a force-limited fixed constraint (max_force_n), like a motion-capture weld. The
 /// gripper's two fingers are prismatic links (along +y and -y) driven by force-limited position motors
-/// (finger_force_n), so a closed gripper squeezes what it holds with at most that force.
+/// (finger_force_n), so a closed gripper squeezes what it holds with at most that force; a gear
+/// constraint couples them (equal positions, like a parallel gripper's linkage), so they stay symmetric
+/// about the TCP and a held object does not slide along the finger axis when the palm accelerates.
 ///
 /// Actions (Controller). An action is a vector in [-1, 1]^na (values outside are clipped) whose
 /// components are named by RobotConfig::actions, a subset of, in this order:

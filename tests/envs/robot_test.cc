@@ -88,6 +88,27 @@ TEST(Robot, GraspsAndLiftsACube) {
   EXPECT_NEAR(s.cube().z() - s.robot->X_WG().translation().z(), 0.0, 0.01);
 }
 
+// The fingers are coupled like a parallel gripper's linkage: a held cube stays centred between them when
+// the palm accelerates back and forth along the finger axis (y), and when it closes on an off-centre cube.
+TEST(Robot, FingersStaySymmetricWhileSqueezing) {
+  Scene s;
+  const Eigen::Vector3d off_centre = s.cube() + Eigen::Vector3d(0, 0.015, 0);  // the cube 1.5 cm off in -y
+  for (int i = 0; i < 30; ++i) s.ControlStep(Towards(s, off_centre + Eigen::Vector3d(0, 0, 0.1), -1));
+  for (int i = 0; i < 20; ++i) s.ControlStep(Towards(s, off_centre, -1));
+  for (int i = 0; i < 10; ++i) s.ControlStep(Action(0, 0, 0, 0, 1));
+  for (int i = 0; i < 10; ++i) s.ControlStep(Action(0, 0, 1, 0, 1));
+  double max_offset = 0.0, max_mismatch = 0.0;
+  for (int i = 0; i < 16; ++i) {
+    s.ControlStep(Action(0, (i / 4) % 2 == 0 ? 1 : -1, 0, 0, 1));
+    const Eigen::Vector3d p_GC = s.robot->X_WG().inverse() * s.cube();
+    max_offset = std::max(max_offset, std::abs(p_GC.y()));
+    max_mismatch = std::max(max_mismatch, std::abs(s.robot->body()->getJointPos(0) - s.robot->body()->getJointPos(1)));
+  }
+  EXPECT_GT(s.cube().z(), 0.1);
+  EXPECT_LT(max_offset, 2e-3);
+  EXPECT_LT(max_mismatch, 2e-3);
+}
+
 TEST(Robot, PusherMovesInThePlane) {
   RobotConfig rc;
   rc.kind = "pusher";
