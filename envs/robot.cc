@@ -131,8 +131,9 @@ void Robot::BuildGripper() {
   // Couple the fingers like the linkage of a real parallel gripper: q0 = q1. Without it the pair has no
   // common-mode stiffness while both motors squeeze at their force limit, so a held object slides
   // along the finger axis whenever the palm accelerates.
-  auto gear = std::make_unique<btMultiBodyGearConstraint>(body_, 0, body_, 1, btVector3(0, 0, 0), btVector3(0, 0, 0),
-                                                          btMatrix3x3::getIdentity(), btMatrix3x3::getIdentity());
+  auto gear =
+      std::make_unique<btMultiBodyGearConstraint>(body_, 0, body_, 1, btVector3(0, 0, 0), btVector3(0, 0, 0),
+                                                  btMatrix3x3::getIdentity(), btMatrix3x3::getIdentity());
   gear->setGearRatio(-1.0);
   gear->setErp(kFingerCouplingErp);
   gear->setMaxAppliedImpulse(kFingerCouplingForceN * world_->dt());

@@ -3,6 +3,7 @@ add_library(difftop_tasks
   demos.cc
   lift_cube.cc
   registry.cc
+  stack_cube.cc
 )
 add_library(difftop::tasks ALIAS difftop_tasks)
 target_link_libraries(difftop_tasks PUBLIC difftop::envs PRIVATE Boost::headers)

@@ -102,7 +102,8 @@ TEST(Robot, FingersStaySymmetricWhileSqueezing) {
     s.ControlStep(Action(0, (i / 4) % 2 == 0 ? 1 : -1, 0, 0, 1));
     const Eigen::Vector3d p_GC = s.robot->X_WG().inverse() * s.cube();
     max_offset = std::max(max_offset, std::abs(p_GC.y()));
-    max_mismatch = std::max(max_mismatch, std::abs(s.robot->body()->getJointPos(0) - s.robot->body()->getJointPos(1)));
+    const double mismatch = s.robot->body()->getJointPos(0) - s.robot->body()->getJointPos(1);
+    max_mismatch = std::max(max_mismatch, std::abs(mismatch));
   }
   EXPECT_GT(s.cube().z(), 0.1);
   EXPECT_LT(max_offset, 2e-3);
