@@ -2,6 +2,7 @@ add_library(difftop_tasks
   common.cc
   demos.cc
   lift_cube.cc
+  peg_insertion.cc
   registry.cc
   stack_cube.cc
 )

@@ -5,6 +5,7 @@
 #include "core/paths.h"
 #include "core/yaml_io.h"
 #include "tasks/lift_cube.h"
+#include "tasks/peg_insertion.h"
 #include "tasks/stack_cube.h"
 
 namespace difftop {
@@ -127,6 +128,7 @@ const std::vector<TaskEntry>& TaskRegistry() {
   static const std::vector<TaskEntry> registry = {
       Entry<LiftCube>("lift_cube"),
       Entry<StackCube>("stack_cube"),
+      Entry<PegInsertion>("peg_insertion"),
   };
   return registry;
 }

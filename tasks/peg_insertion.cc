@@ -1,0 +1,344 @@
+#include "tasks/peg_insertion.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/errors.h"
+#include "tasks/common.h"
+
+namespace difftop {
+namespace {
+
+constexpr double kQuarterTurn = M_PI / 2;
+constexpr double kSeparationMarginM = 0.03;  // between the footprints' circumscribed circles
+constexpr int kPlacementTries = 1000;
+constexpr double kMinWallM = 0.005;
+constexpr double kFingerSpareM = 0.01;     // open fingers clear the widest peg by this much in all
+constexpr double kGraspBelowTopM = 0.013;  // TCP below the peg's top when grasping
+
+Eigen::Vector4f Quaternion(const Eigen::Isometry3d& X) {
+  Eigen::Quaterniond q(X.linear());
+  if (q.w() < 0) q.coeffs() = -q.coeffs();  // one sign per orientation
+  return q.coeffs().cast<float>();          // (x, y, z, w)
+}
+
+SourceLocation Where(const SourceLocation& where, const TaskConfig& config) {
+  SourceLocation w = where;
+  if (w.file.empty()) w.file = config.source_file;
+  return w;
+}
+
+class PegInsertionExpert : public Expert {
+ public:
+  explicit PegInsertionExpert(const PegInsertion* task) : task_(task) {}
+  void Reset(Rng* rng) override {
+    rng_ = rng->Fork(1);
+    phase_ = Phase::kApproach;
+    phase_steps_ = 0;
+    retries_ = 0;
+    grasp_yaw_set_ = false;
+    wiggle_ = 0.0;
+  }
+  Eigen::VectorXf Act(const Scene& scene) override {
+    const Robot& robot = scene.robot();
+    const Eigen::Isometry3d X_WP = scene.X_WO("peg");
+    const Eigen::Isometry3d X_WH = task_->X_WH(scene);
+    const Eigen::Vector3d p_tcp = robot.X_WG().translation();
+    const Eigen::Vector3d p_bottom = task_->PegBottom(scene);
+    const Eigen::Vector3d p_hole = X_WH.translation();
+    const double depth = task_->InsertionDepth(scene);
+    const double required = task_->success_param("insertion_depth_m");
+    // TCP target that moves the peg's bottom-face centre to p (the grasp is rigid).
+    const auto tcp_for_bottom = [&](const Eigen::Vector3d& p) -> Eigen::Vector3d {
+      return p_tcp + (p - p_bottom);
+    };
+    // The yaw change that turns the peg's faces parallel to the hole's (quarter-turn symmetry).
+    const double peg_yaw = YawOf(X_WP);
+    const double yaw_error = NearestSymmetricYaw(YawOf(X_WH), kQuarterTurn, peg_yaw) - peg_yaw;
+    ++phase_steps_;
+    switch (phase_) {
+      case Phase::kApproach: {
+        if (!grasp_yaw_set_) {
+          grasp_yaw_ = GraspYaw(peg_yaw, robot.yaw(), (p_hole - X_WP.translation()).head<2>());
+          grasp_yaw_set_ = true;
+        }
+        const double yaw = NearestSymmetricYaw(peg_yaw, kQuarterTurn, grasp_yaw_);
+        const Eigen::Vector3d above = GraspPoint(X_WP) + Eigen::Vector3d(0, 0, 0.06);
+        if ((above - p_tcp).head<2>().norm() < 0.003 && std::abs(WrapAngle(yaw - robot.yaw())) < 0.03 &&
+            std::abs(above.z() - p_tcp.z()) < 0.02) {
+          Next(Phase::kDescend);
+        }
+        return ActionTowards(robot, above, yaw, -1.0);
+      }
+      case Phase::kDescend: {
+        const double yaw = NearestSymmetricYaw(peg_yaw, kQuarterTurn, grasp_yaw_);
+        const Eigen::Vector3d grasp = GraspPoint(X_WP);
+        if (std::abs(p_tcp.z() - grasp.z()) < 0.003 || phase_steps_ > 20) Next(Phase::kClose);
+        return ActionTowards(robot, grasp, yaw, -1.0, 0.8);
+      }
+      case Phase::kClose: {
+        if (phase_steps_ > 5) Next(Phase::kLift);
+        return ActionTowards(robot, p_tcp, robot.yaw(), 1.0, 0.0);
+      }
+      case Phase::kLift: {
+        const double z = tcp_for_bottom(p_hole + Eigen::Vector3d(0, 0, 0.03)).z();
+        if (p_tcp.z() > z - 0.01) Next(Phase::kAlign);
+        return ActionTowards(robot, Eigen::Vector3d(p_tcp.x(), p_tcp.y(), z), robot.yaw(), 1.0, 0.8);
+      }
+      case Phase::kAlign: {
+        const Eigen::Vector3d above = p_hole + Eigen::Vector3d(0, 0, 0.015);
+        const double xy_error = (p_bottom - p_hole).head<2>().norm();
+        if (xy_error < 0.001 && std::abs(yaw_error) < 0.02 && std::abs(p_bottom.z() - above.z()) < 0.003) {
+          Next(Phase::kInsert);
+          last_depth_ = depth;
+        }
+        return ActionTowards(robot, tcp_for_bottom(above), robot.yaw() + yaw_error, 1.0);
+      }
+      case Phase::kInsert: {
+        // Guarded entry: the peg enters only while aligned; above the opening it holds and re-aligns.
+        const double xy_error = (p_bottom - p_hole).head<2>().norm();
+        if (depth < 0.003 && (xy_error > 0.0015 || std::abs(yaw_error) > 0.03)) {
+          last_depth_ = depth;
+          stalled_steps_ = 0;
+          const Eigen::Vector3d hold(p_hole.x(), p_hole.y(), std::max(p_bottom.z(), p_hole.z() + 0.002));
+          return ActionTowards(robot, tcp_for_bottom(hold), robot.yaw() + yaw_error, 1.0);
+        }
+        const bool full = depth > task_->hole_depth() - 0.003;
+        const bool progressing = depth - last_depth_ > 0.0005;
+        last_depth_ = depth;
+        stalled_steps_ = progressing ? 0 : stalled_steps_ + 1;
+        if (full || (depth > required + 0.003 && stalled_steps_ >= 2)) {
+          Next(Phase::kRelease);
+        } else if (stalled_steps_ >= 2 || phase_steps_ > 30) {
+          ++retries_;
+          wiggle_ = 0.02 * std::min(retries_, 3) * (rng_.Bernoulli(0.5) ? 1.0 : -1.0);
+          Next(Phase::kBackOff);
+        }
+        // After a retry, a small yaw wiggle (alternating every step) helps a wedged peg slide in.
+        const double wiggle = phase_steps_ % 2 == 0 ? wiggle_ : -wiggle_;
+        // Once the bottom is in the hole, servo the peg's axis at the TCP's height (not the bottom) onto
+        // the hole's axis: the walls then hold the bottom while the grasp pivots a tilted peg upright.
+        const Eigen::Vector3d axis = X_WP.linear().col(2);  // unit
+        const Eigen::Vector3d p_axis = p_bottom + axis * (p_tcp - p_bottom).dot(axis);
+        const Eigen::Vector3d p_ref = depth > 0.004 ? p_axis : p_bottom;
+        Eigen::Vector3d target = p_tcp + (p_hole - p_ref);
+        target.z() = p_tcp.z() - 0.004;
+        return ActionTowards(robot, target, robot.yaw() + yaw_error + wiggle, 1.0);
+      }
+      case Phase::kBackOff: {
+        const Eigen::Vector3d above = p_hole + Eigen::Vector3d(0, 0, 0.01);
+        if (p_bottom.z() > above.z() - 0.002 || phase_steps_ > 6) Next(Phase::kAlign);
+        return ActionTowards(robot, tcp_for_bottom(above), robot.yaw() + yaw_error, 1.0);
+      }
+      case Phase::kRelease: {
+        if (phase_steps_ > 2) Next(Phase::kRetreat);
+        return ActionTowards(robot, p_tcp, robot.yaw(), -1.0, 0.0);
+      }
+      case Phase::kRetreat:
+        return ActionTowards(robot, Eigen::Vector3d(p_tcp.x(), p_tcp.y(), p_hole.z() + 0.15), robot.yaw(),
+                             -1.0, 0.5);
+    }
+    return ActionTowards(robot, p_tcp, robot.yaw(), -1.0);
+  }
+
+ private:
+  enum class Phase { kApproach, kDescend, kClose, kLift, kAlign, kInsert, kBackOff, kRelease, kRetreat };
+  void Next(Phase p) {
+    phase_ = p;
+    phase_steps_ = 0;
+    stalled_steps_ = 0;
+  }
+  Eigen::Vector3d GraspPoint(const Eigen::Isometry3d& X_WP) const {
+    return X_WP * Eigen::Vector3d(0, 0, 0.5 * task_->peg_height() - kGraspBelowTopM);
+  }
+  // Of the two finger axes a square peg offers, prefer the one more perpendicular to the direction from
+  // the peg to the block; returns a yaw near the current one with that finger axis (the fingers close
+  // along the TCP's y axis).
+  static double GraspYaw(double peg_yaw, double current_yaw, const Eigen::Vector2d& to_block) {
+    const double a = NearestSymmetricYaw(peg_yaw, kQuarterTurn, current_yaw);
+    const double b = a + (WrapAngle(current_yaw - a) >= 0 ? kQuarterTurn : -kQuarterTurn);
+    const Eigen::Vector2d dir =
+        to_block.norm() > 1e-9 ? Eigen::Vector2d(to_block.normalized()) : Eigen::Vector2d::UnitX();
+    const auto finger_alignment = [&](double yaw) {
+      return std::abs(-std::sin(yaw) * dir.x() + std::cos(yaw) * dir.y());
+    };
+    return finger_alignment(b) + 0.2 < finger_alignment(a) ? b : a;
+  }
+
+  const PegInsertion* task_;
+  Rng rng_{0};
+  Phase phase_ = Phase::kApproach;
+  int phase_steps_ = 0;
+  int stalled_steps_ = 0;
+  int retries_ = 0;
+  double grasp_yaw_ = 0.0;
+  bool grasp_yaw_set_ = false;
+  double last_depth_ = 0.0;
+  double wiggle_ = 0.0;
+};
+
+}  // namespace
+
+PegInsertion::PegInsertion(const TaskConfig& config) : Task(config) {
+  const ObjectConfig& peg = object("peg");
+  const ObjectConfig& hole = object("hole");
+  for (const ObjectConfig* o : {&peg, &hole}) {
+    if (o->geometry.shape != "box") {
+      throw ConfigError(Where(o->geometry.where, config),
+                        "peg_insertion: object '" + o->name + "' must have shape 'box', found '" +
+                            o->geometry.shape + "' (the hole is a box block the class cuts the hole from)");
+    }
+  }
+  const double widest = range("peg_width_m").high[0];
+  const double side = widest + success_param("clearance_m");
+  const double outer = std::min(hole.geometry.size_m[0], hole.geometry.size_m[1]);
+  if (outer - side < 2 * kMinWallM) {
+    throw ConfigError(Where(hole.geometry.where, config),
+                      "peg_insertion: the hole block (" + std::to_string(outer) +
+                          " m across) is too small for a " + std::to_string(side) +
+                          " m hole (widest peg_width_m plus clearance_m) with 5 mm walls");
+  }
+  const double opening = 2 * config.robot.finger_travel_m;
+  if (widest > opening - kFingerSpareM) {
+    throw ConfigError(Where(range("peg_width_m").where, config),
+                      "peg_insertion: peg_width_m up to " + std::to_string(widest) +
+                          " m does not fit between the open fingers (" + std::to_string(opening) +
+                          " m, 2 * robot.finger_travel_m) with 1 cm to spare");
+  }
+}
+
+TaskSpec PegInsertion::Spec() {
+  TaskSpec spec;
+  spec.randomization = {
+      {"peg_width_m", {0.022}, {0.03}, "side of the peg's square cross-section, metres"},
+      {"peg_height_m", {0.08}, {0.1}, "length of the peg, metres"},
+      {"peg_xy_m", {-0.15, -0.15}, {0.15, 0.15}, "x, y of the peg's centre, metres"},
+      {"peg_yaw_rad", {-M_PI}, {M_PI}, "peg yaw, radians"},
+      {"hole_xy_m", {-0.1, -0.1}, {0.1, 0.1}, "x, y of the hole block's centre, metres"},
+      {"hole_yaw_rad", {-M_PI}, {M_PI}, "hole block yaw, radians"},
+  };
+  spec.success = {
+      {"insertion_depth_m", 0.025, 0.002, 0.5,
+       "the peg's bottom at least this far below the hole's top, metres"},
+      {"clearance_m", 0.004, 0.0005, 0.02, "hole side minus peg width (total, both sides together), metres"},
+      {"max_tilt_rad", 0.2, 0.01, 1.0, "the peg's axis within this angle of vertical, radians"},
+  };
+  spec.metrics = {"insertion_depth_m", "xy_misalignment_m"};
+  spec.objects = {"table", "peg", "hole"};
+  return spec;
+}
+
+ShapeConfig PegInsertion::HoleBlockShape(const std::array<double, 3>& outer_m, double side) {
+  const double lx = outer_m[0], ly = outer_m[1], h = outer_m[2];
+  const double wall_x = 0.5 * (lx - side);  // thickness of the walls at +-x
+  const double wall_y = 0.5 * (ly - side);
+  ShapeConfig shape;
+  shape.shape = "compound";
+  for (double s : {1.0, -1.0}) {
+    ShapePart x_wall;
+    x_wall.size_m = {wall_x, ly, h};
+    x_wall.position_m = {s * 0.5 * (side + wall_x), 0.0, 0.0};
+    shape.parts.push_back(x_wall);
+  }
+  for (double s : {1.0, -1.0}) {
+    ShapePart y_wall;
+    y_wall.size_m = {side, wall_y, h};
+    y_wall.position_m = {0.0, s * 0.5 * (side + wall_y), 0.0};
+    shape.parts.push_back(y_wall);
+  }
+  return shape;
+}
+
+void PegInsertion::BuildScene(Scene* scene, Rng* rng) {
+  const ObjectConfig& peg_config = object("peg");
+  const ObjectConfig& hole_config = object("hole");
+  peg_width_ = Sample("peg_width_m", rng)[0];
+  peg_height_ = Sample("peg_height_m", rng)[0];
+  hole_side_ = peg_width_ + success_param("clearance_m");
+  hole_depth_ = hole_config.geometry.size_m[2];
+  const std::vector<double> hole_xy = Sample("hole_xy_m", rng);
+  const double hole_yaw = Sample("hole_yaw_rad", rng)[0];
+  const double separation =
+      std::hypot(0.5 * hole_config.geometry.size_m[0], 0.5 * hole_config.geometry.size_m[1]) +
+      std::sqrt(0.5) * peg_width_ + kSeparationMarginM;
+  std::vector<double> peg_xy;
+  bool placed = false;
+  for (int i = 0; i < kPlacementTries && !placed; ++i) {
+    peg_xy = Sample("peg_xy_m", rng);
+    placed = std::hypot(peg_xy[0] - hole_xy[0], peg_xy[1] - hole_xy[1]) >= separation;
+  }
+  if (!placed) {
+    throw ConfigError(Where(range("peg_xy_m").where, config()),
+                      "randomization ranges peg_xy_m and hole_xy_m leave no room to place the peg " +
+                          std::to_string(separation) + " m from the hole block's centre (tried " +
+                          std::to_string(kPlacementTries) + " positions)");
+  }
+  const double peg_yaw = Sample("peg_yaw_rad", rng)[0];
+
+  ObjectConfig peg = peg_config;
+  peg.geometry.size_m = {peg_width_, peg_width_, peg_height_};
+  ObjectConfig hole = hole_config;
+  hole.geometry = HoleBlockShape(hole_config.geometry.size_m, hole_side_);
+  hole.geometry.where = hole_config.geometry.where;
+  for (const ObjectConfig& o : config().objects) {
+    if (o.name == "peg") {
+      scene->AddObject(peg, PlanarPose(peg_xy[0], peg_xy[1], 0.5 * peg_height_, peg_yaw));
+    } else if (o.name == "hole") {
+      scene->AddObject(hole, PlanarPose(hole_xy[0], hole_xy[1], 0.5 * hole_depth_, hole_yaw));
+    } else {
+      scene->AddObject(o);
+    }
+  }
+  for (const ObjectConfig& o : config().objects) {
+    if (o.joint) scene->AddJoint(o);
+  }
+}
+
+Eigen::Isometry3d PegInsertion::X_WH(const Scene& scene) const {
+  return scene.X_WO("hole") * Eigen::Translation3d(0, 0, 0.5 * hole_depth_);
+}
+
+Eigen::Vector3d PegInsertion::PegBottom(const Scene& scene) const {
+  return scene.X_WO("peg") * Eigen::Vector3d(0, 0, -0.5 * peg_height_);
+}
+
+double PegInsertion::InsertionDepth(const Scene& scene) const {
+  const Eigen::Vector3d p_HB = X_WH(scene).inverse() * PegBottom(scene);
+  const bool inside = std::abs(p_HB.x()) <= 0.5 * hole_side_ && std::abs(p_HB.y()) <= 0.5 * hole_side_;
+  return inside ? -p_HB.z() : std::min(-p_HB.z(), 0.0);
+}
+
+double PegInsertion::XyMisalignment(const Scene& scene) const {
+  return (PegBottom(scene) - X_WH(scene).translation()).head<2>().norm();
+}
+
+double PegInsertion::PegTilt(const Scene& scene) const {
+  return std::acos(std::clamp(scene.X_WO("peg").linear()(2, 2), -1.0, 1.0));
+}
+
+bool PegInsertion::Success(const Scene& scene) const {
+  return InsertionDepth(scene) >= success_param("insertion_depth_m") &&
+         PegTilt(scene) <= success_param("max_tilt_rad");
+}
+
+std::map<std::string, double> PegInsertion::Metrics(const Scene& scene) const {
+  return {{"insertion_depth_m", InsertionDepth(scene)}, {"xy_misalignment_m", XyMisalignment(scene)}};
+}
+
+Eigen::VectorXf PegInsertion::PrivilegedState(const Scene& scene) const {
+  const Eigen::Isometry3d X_WP = scene.X_WO("peg");
+  const Eigen::Isometry3d X_WHole = X_WH(scene);
+  const Eigen::Vector3d p_GP = X_WP.translation() - scene.robot().X_WG().translation();
+  const Eigen::Vector3d p_BH = X_WHole.translation() - PegBottom(scene);
+  Eigen::VectorXf s(23);
+  s << X_WP.translation().cast<float>(), Quaternion(X_WP), X_WHole.translation().cast<float>(),
+      Quaternion(X_WHole), static_cast<float>(peg_width_), static_cast<float>(peg_height_),
+      static_cast<float>(hole_side_), p_GP.cast<float>(), p_BH.cast<float>();
+  return s;
+}
+
+std::unique_ptr<Expert> PegInsertion::MakeExpert() const {
+  return std::make_unique<PegInsertionExpert>(this);
+}
+
+}  // namespace difftop
