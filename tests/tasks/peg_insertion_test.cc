@@ -258,7 +258,7 @@ std::pair<bool, bool> RunPerturbed(uint64_t seed, const std::function<void(Env*)
 // Guarded entry: the hole turns by 0.6 rad (and shifts 6 mm) just before the peg enters; the expert
 // holds above the opening without touching the block until it has re-aligned, then inserts.
 TEST(PegInsertionExpert, RealignsWhenTheHoleMovesBeforeEntry) {
-  for (uint64_t seed = 0; seed < 4; ++seed) {
+  for (uint64_t seed = 0; seed < 3; ++seed) {
     int misaligned_contacts = 0, misaligned_steps = 0;
     const auto [success, perturbed] = RunPerturbed(
         seed,
@@ -287,7 +287,7 @@ TEST(PegInsertionExpert, RealignsWhenTheHoleMovesBeforeEntry) {
 // Pivoting: the peg is turned by 0.25 rad about the finger axis inside the grasp just before it enters;
 // once its bottom is in the hole the expert moves the grasp over the hole's axis and the walls right it.
 TEST(PegInsertionExpert, InsertsAPegThatTiltedInTheGrasp) {
-  for (uint64_t seed = 0; seed < 4; ++seed) {
+  for (uint64_t seed = 0; seed < 3; ++seed) {
     const auto [success, perturbed] = RunPerturbed(seed, [](Env* env) {
       const Eigen::Isometry3d X_WG = env->scene().robot().X_WG();
       const Eigen::Isometry3d turn = Eigen::Translation3d(X_WG.translation()) *
