@@ -5,6 +5,8 @@
 #include "core/paths.h"
 #include "core/yaml_io.h"
 #include "tasks/lift_cube.h"
+#include "tasks/peg_insertion.h"
+#include "tasks/stack_cube.h"
 
 namespace difftop {
 namespace {
@@ -125,6 +127,8 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
 const std::vector<TaskEntry>& TaskRegistry() {
   static const std::vector<TaskEntry> registry = {
       Entry<LiftCube>("lift_cube"),
+      Entry<StackCube>("stack_cube"),
+      Entry<PegInsertion>("peg_insertion"),
   };
   return registry;
 }
