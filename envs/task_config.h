@@ -30,8 +30,10 @@ struct JointConfig {
   double lower_m = 0.0;                          // joint range, metres from the nominal pose
   double upper_m = 0.2;
   double friction_n = 1.0;                       // Coulomb friction force of the slide
+  SourceLocation where;  // where the joint was written (the loader checks `parent` against the objects)
   template <class A>
   void Serialize(A* a) {
+    a->Location(&where);
     a->Visit("type", &type, Constraint::OneOf({"prismatic"}));
     a->Visit("parent", &parent, Constraint::NonEmpty());
     a->Visit("axis", &axis);
@@ -153,12 +155,13 @@ struct TaskConfig {
     a->Visit("pointcloud", &pointcloud);
     a->Visit("demos", &demos);
     a->Visit("eval", &eval);
+    a->Require(!name.empty(), "missing key 'name' (every task config names itself: name: <task>)");
+    a->Require(!cameras.empty(),
+               "missing key 'cameras' (a task needs at least one camera, e.g. cameras: [{name: front, "
+               "position_m: [0.45, 0, 0.4], look_at_m: [0, 0, 0.05]}])");
+    // Joint parents are checked by the loader (tasks/registry.h), located at the joint.
     for (std::size_t i = 0; i < objects.size(); ++i) {
       for (std::size_t j = 0; j < i; ++j) a->Require(objects[i].name != objects[j].name, "duplicate object name '" + objects[i].name + "'");
-      if (objects[i].joint) {
-        a->Require(FindObject(objects[i].joint->parent) != nullptr,
-                   "object '" + objects[i].name + "': joint parent '" + objects[i].joint->parent + "' is not an object");
-      }
     }
     for (std::size_t i = 0; i < cameras.size(); ++i) {
       for (std::size_t j = 0; j < i; ++j) a->Require(cameras[i].name != cameras[j].name, "duplicate camera name '" + cameras[i].name + "'");

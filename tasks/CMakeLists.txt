@@ -2,6 +2,7 @@ add_library(difftop_tasks
   common.cc
   demos.cc
   lift_cube.cc
+  open_drawer.cc
   registry.cc
 )
 add_library(difftop::tasks ALIAS difftop_tasks)

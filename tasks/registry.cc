@@ -4,7 +4,9 @@
 
 #include "core/paths.h"
 #include "core/yaml_io.h"
+#include "envs/render/mesh.h"
 #include "tasks/lift_cube.h"
+#include "tasks/open_drawer.h"
 
 namespace difftop {
 namespace {
@@ -100,13 +102,35 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
                                                                 "' needs an object named '" + name + "'");
     }
   }
-  // Assets must exist (fail at load time, not mid-run).
+  // Joints hang on another object of the task.
+  std::vector<std::string> object_names;
+  for (const ObjectConfig& o : config.objects) object_names.push_back(o.name);
+  for (const ObjectConfig& o : config.objects) {
+    if (!o.joint) continue;
+    if (o.joint->parent == o.name) {
+      throw ConfigError(o.joint->where, "object '" + o.name + "': joint parent '" + o.name +
+                                            "' is the object itself; name another object (objects: " +
+                                            Join(object_names) + ")");
+    }
+    if (config.FindObject(o.joint->parent) == nullptr) {
+      throw ConfigError(o.joint->where, "object '" + o.name + "': joint parent '" + o.joint->parent +
+                                            "' is not an object (objects: " + Join(object_names) + ")");
+    }
+  }
+  // Assets must exist and meshes must load (fail at load time, not mid-run).
   for (const ObjectConfig& o : config.objects) {
     if (o.geometry.shape == "mesh") {
+      std::string path;
       try {
-        ResolveAsset(o.geometry.mesh, DirName(file));
+        path = ResolveAsset(o.geometry.mesh, DirName(file));
       } catch (const DataError& e) {
         throw ConfigError(o.geometry.where, "object '" + o.name + "': " + e.message());
+      }
+      try {
+        LoadMesh(path, o.geometry.mesh_scale);
+      } catch (const DataError& e) {
+        throw ConfigError(o.geometry.where, "object '" + o.name + "': mesh '" + o.geometry.mesh + "' (" +
+                                                path + "): " + e.message());
       }
     }
     if (!o.texture.empty()) {
@@ -117,6 +141,8 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
       }
     }
   }
+  // The class's own checks (its constructor throws a located ConfigError) run now, not at the first reset.
+  entry->make(config);
   return config;
 }
 
@@ -125,6 +151,7 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
 const std::vector<TaskEntry>& TaskRegistry() {
   static const std::vector<TaskEntry> registry = {
       Entry<LiftCube>("lift_cube"),
+      Entry<OpenDrawer>("open_drawer"),
   };
   return registry;
 }

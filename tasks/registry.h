@@ -32,7 +32,9 @@ std::string ResolveTaskPath(const std::string& name_or_path);
 
 /// Loads and fully resolves a task config: typed schema, then the class's declared randomization ranges
 /// and success parameters (unknown ones rejected, missing ones filled with the class's defaults),
-/// required objects, and metric names. Every error is a located ConfigError.
+/// required objects, metric names, joint parents, assets (meshes are loaded, textures must exist), and
+/// the class's own checks (a task class's constructor may throw a located ConfigError; the loader
+/// constructs it once). Every error is a located ConfigError.
 TaskConfig LoadTaskConfig(const std::string& name_or_path);
 /// The same from YAML text (e.g. the env_meta stored in a demonstration file); `file` names it in errors.
 TaskConfig LoadTaskConfigFromString(const std::string& yaml, const std::string& file);

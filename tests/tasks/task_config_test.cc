@@ -1,7 +1,9 @@
 // Bad task YAML of every kind fails with a located message; good YAML resolves fully.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -105,6 +107,124 @@ TEST(TaskConfig, ClassSpecificChecks) {
 TEST(TaskConfig, SeedRangesMustBeDisjoint) {
   EXPECT_THAT(ErrorOf(Edit("eval: {episodes: 50, seed_start: 100000}", "eval: {episodes: 50, seed_start: 50}")),
               HasSubstr("demos and eval seed ranges overlap"));
+}
+
+// "bad.yaml:<line>:<col>: " of the first occurrence of `text` in `yaml` (1-based, like yaml-cpp's marks).
+std::string At(const std::string& yaml, const std::string& text) {
+  const std::size_t at = yaml.find(text);
+  EXPECT_NE(at, std::string::npos) << text;
+  const std::size_t line_start = yaml.rfind('\n', at) == std::string::npos ? 0 : yaml.rfind('\n', at) + 1;
+  const int line = 1 + static_cast<int>(std::count(yaml.begin(), yaml.begin() + at, '\n'));
+  return "bad.yaml:" + std::to_string(line) + ":" + std::to_string(at - line_start + 1) + ": ";
+}
+
+// The base config with a jointed cube: `joint_yaml` is the block under "joint:".
+std::string WithJoint(const std::string& joint_yaml) {
+  return Edit("    rgba: [0.85, 0.15, 0.12, 1.0]\n",
+              "    rgba: [0.85, 0.15, 0.12, 1.0]\n    joint:\n" + joint_yaml);
+}
+
+TEST(TaskConfig, BadJointParentIsLocatedAtTheJointAndListsTheObjects) {
+  const std::string yaml = WithJoint("      parent: tabel\n");
+  EXPECT_THAT(ErrorOf(yaml),
+              StartsWith(At(yaml, "parent: tabel") +
+                         "object 'cube': joint parent 'tabel' is not an object (objects: table, cube)"));
+  const std::string self = WithJoint("      parent: cube\n");
+  EXPECT_THAT(ErrorOf(self), StartsWith(At(self, "parent: cube") +
+                                        "object 'cube': joint parent 'cube' is the object itself"));
+}
+
+TEST(TaskConfig, BadJointValuesAreLocated) {
+  const std::string limits = WithJoint("      parent: table\n      lower_m: 0.2\n      upper_m: 0.1\n");
+  EXPECT_THAT(ErrorOf(limits), StartsWith(At(limits, "parent: table") +
+                                          "in task.objects[1].joint: joint: need lower_m < upper_m"));
+  EXPECT_THAT(ErrorOf(WithJoint("      parent: table\n      axis: [0, 0, 0]\n")),
+              HasSubstr("joint: axis must not be zero"));
+  EXPECT_THAT(
+      ErrorOf(WithJoint("      parent: table\n      type: revolute\n")),
+      HasSubstr("'type' in task.objects[1].joint = 'revolute': expected type to be one of: prismatic"));
+  EXPECT_THAT(ErrorOf(WithJoint("      parent: table\n      friction_n: -1\n")),
+              HasSubstr("'friction_n' in task.objects[1].joint = -1.0 is out of range"));
+  EXPECT_THAT(ErrorOf(WithJoint("      parent: table\n      axis: [1, 0]\n")),
+              HasSubstr("'axis' in task.objects[1].joint: expected a sequence of 3 values"));
+  EXPECT_THAT(ErrorOf(Edit("    rgba: [0.85, 0.15, 0.12, 1.0]\n",
+                           "    rgba: [0.85, 0.15, 0.12, 1.0]\n    joint: prismatic\n")),
+              HasSubstr("'joint' in task.objects[1]: expected a map, found 'prismatic'"));
+}
+
+// Writes the base config with the cube made of mesh `mesh_name` (holding `mesh_text`) beside it, and
+// returns the loader's error.
+std::string MeshError(const std::string& mesh_name, const std::string& mesh_text) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("difftop_task_config_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / mesh_name, std::ios::binary) << mesh_text;
+  const std::string yaml =
+      Edit("    shape: box\n    size_m: [0.04, 0.04, 0.04]", "    shape: mesh\n    mesh: " + mesh_name);
+  std::ofstream(dir / "bad.yaml") << yaml;
+  std::string message = "(no error)";
+  try {
+    LoadTaskConfig((dir / "bad.yaml").string());
+  } catch (const ConfigError& e) {
+    message = e.what();
+  }
+  std::filesystem::remove_all(dir);
+  return message;
+}
+
+TEST(TaskConfig, BadMeshFileContentsAreLocatedAtTheObject) {
+  // The mesh is found (beside the YAML), but it is not a mesh: the loader reads it, not the first reset.
+  const std::string garbage = MeshError("garbage.obj", "this is not a mesh\n");
+  EXPECT_THAT(garbage, HasSubstr("bad.yaml:23:5: object 'cube': mesh 'garbage.obj' ("));
+  EXPECT_THAT(garbage, HasSubstr("garbage.obj): mesh file holds no triangles"));
+  EXPECT_THAT(MeshError("empty.obj", ""), HasSubstr("object 'cube': mesh 'empty.obj' ("));
+  EXPECT_THAT(MeshError("faces.obj", "v 0 0 0\nf 1 2 3\n"), HasSubstr("vertex index out of range"));
+  EXPECT_THAT(MeshError("junk.stl", std::string("\x01\x02\x03\x04 not an STL", 17)),
+              HasSubstr("cannot load mesh (assimp: "));
+}
+
+TEST(TaskConfig, MissingRequiredKeysAreErrors) {
+  EXPECT_THAT(ErrorOf(Edit("name: lift_cube\n", "")), HasSubstr("in task: missing key 'name'"));
+  std::string s = Base();
+  s = s.substr(0, s.find("cameras:")) + s.substr(s.find("observations:"));
+  EXPECT_THAT(ErrorOf(s),
+              StartsWith("bad.yaml:2:1: in task: missing key 'cameras' (a task needs at least one camera"));
+  EXPECT_THAT(ErrorOf(""), HasSubstr("missing key 'name'"));
+}
+
+TEST(TaskConfig, CrossReferencesAreChecked) {
+  EXPECT_THAT(ErrorOf(Edit("  - name: cube\n", "  - name: table\n")),
+              HasSubstr("duplicate object name 'table'"));
+  EXPECT_THAT(ErrorOf(Edit("observations:", "  - {name: front}\nobservations:")),
+              HasSubstr("duplicate camera name 'front'"));
+  EXPECT_THAT(ErrorOf(Edit("  frame: world\n", "  frame: world\n  cameras: [wrist]\n")),
+              HasSubstr("pointcloud.cameras names 'wrist', which is not in cameras"));
+  EXPECT_THAT(
+      ErrorOf(Edit("observations: [state, rgb, pointcloud]", "metrics: [height]\nobservations: [state]")),
+      HasSubstr("unknown metric 'height' for task class 'lift_cube' (valid: lift_height_m)"));
+  EXPECT_THAT(
+      ErrorOf(Edit("observations: [state, rgb, pointcloud]", "observations: [state, depth]")),
+      HasSubstr(
+          "task.observations[1] = 'depth': expected observations to be one of: state, rgb, pointcloud"));
+}
+
+TEST(TaskConfig, BadShapesAreLocated) {
+  EXPECT_THAT(
+      ErrorOf(Edit("    shape: box\n    size_m: [0.04, 0.04, 0.04]", "    shape: compound")),
+      HasSubstr("bad.yaml:23:5: in task.objects[1]: shape 'compound' needs a non-empty 'parts' list"));
+  EXPECT_THAT(
+      ErrorOf(Edit("    shape: box\n    size_m: [0.04, 0.04, 0.04]",
+                   "    shape: compound\n    parts:\n      - {shape: box, size: [0.1, 0.1, 0.1]}")),
+      HasSubstr("unknown key 'size' in task.objects[1].parts[0] (valid: shape, size_m, radius_m, height_m"));
+  EXPECT_THAT(ErrorOf(Edit("    shape: box\n    size_m: [0.04, 0.04, 0.04]", "    shape: cone")),
+              HasSubstr("expected shape to be one of: box, sphere, cylinder, capsule, mesh, compound"));
+  EXPECT_THAT(ErrorOf(Edit("    rgba: [0.85, 0.15, 0.12, 1.0]\n",
+                           "    rgba: [0.85, 0.15, 0.12, 1.0]\n    texture: textures/nope.png\n")),
+              HasSubstr("object 'cube': texture asset not found; looked in:"));
+  EXPECT_THAT(
+      ErrorOf(Edit("cube_xy_m: {low: [-0.1, -0.1], high: [0.1, 0.1]}",
+                   "cube_xy_m: {low: [0.1, -0.1], high: [-0.1, 0.1]}")),
+      HasSubstr("in task.randomization.cube_xy_m: need low and high of the same length with low <= high"));
 }
 
 TEST(TaskConfig, SyntaxErrorIsLocated) {
