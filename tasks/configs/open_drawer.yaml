@@ -75,9 +75,9 @@ cameras:
   - name: front
     width: 84
     height: 84
-    fov_deg: 55
-    position_m: [0.5, 0.22, 0.42]
-    look_at_m: [-0.02, 0.0, 0.05]
+    fov_deg: 50
+    position_m: [0.45, 0.35, 0.55]
+    look_at_m: [0.02, 0.02, 0.06]
 
 observations: [state, rgb, pointcloud]
 
