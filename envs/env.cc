@@ -27,7 +27,11 @@ bool Env::Wants(const std::string& mode) const {
 }
 
 SceneRenderer* Env::renderer() {
-  if (!renderer_) renderer_ = std::make_unique<SceneRenderer>(options_.renderer);
+  if (!renderer_) {
+    // Created on first use (Reset, or RenderAll on a state-only Env): it starts with the current scene.
+    renderer_ = std::make_unique<SceneRenderer>(options_.renderer);
+    if (scene_) renderer_->SetScene(*scene_);
+  }
   return renderer_.get();
 }
 
@@ -41,7 +45,11 @@ Observation Env::Reset(uint64_t seed) {
   scene_ = std::make_unique<Scene>(task_->config());
   Rng rng(EpisodeSeed(task_->config().name, "reset", seed));
   task_->BuildScene(scene_.get(), &rng);
-  if (renderer_ || Wants("rgb") || Wants("pointcloud") || options_.keep_depth) renderer()->SetScene(*scene_);
+  if (renderer_) {
+    renderer_->SetScene(*scene_);
+  } else if (Wants("rgb") || Wants("pointcloud") || options_.keep_depth) {
+    renderer();
+  }
   // Let the scene settle for one control period with the robot holding its home pose.
   for (int s = 1; s <= task_->config().substeps(); ++s) {
     scene_->robot().ApplySubstep(s, task_->config().substeps());
