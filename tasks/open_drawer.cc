@@ -101,16 +101,17 @@ OpenDrawer::OpenDrawer(const TaskConfig& config) : Task(config) {
   const ObjectConfig& drawer = object("drawer");
   const ShapeConfig& g = drawer.geometry;
   if (g.shape != "compound" || g.parts.empty() || g.parts.back().shape != "box") {
+    std::string found = "'" + g.shape + "'";
+    if (g.shape == "compound" && !g.parts.empty()) found += " ending in a '" + g.parts.back().shape + "'";
     throw ConfigError(g.where,
                       "object 'drawer': open_drawer needs a compound whose last part is a box (the "
-                      "handle's grip), found shape '" +
-                          g.shape + "'" +
-                          (g.shape == "compound" ? " ending in a '" + g.parts.back().shape + "'" : ""));
+                      "handle's grip), found shape " +
+                          found);
   }
   if (!drawer.joint || drawer.joint->parent != "cabinet") {
-    throw ConfigError(g.where,
-                      "object 'drawer': open_drawer needs a 'joint:' whose parent is 'cabinet'" +
-                          (drawer.joint ? ", found parent '" + drawer.joint->parent + "'" : std::string()));
+    const std::string found = drawer.joint ? "parent '" + drawer.joint->parent + "'" : "no joint";
+    throw ConfigError(
+        g.where, "object 'drawer': open_drawer needs a 'joint:' whose parent is 'cabinet', found " + found);
   }
   const ShapePart& grip = g.parts.back();
   p_DH_ = Eigen::Vector3d(grip.position_m[0], grip.position_m[1], grip.position_m[2]);

@@ -61,7 +61,7 @@ objects:
       axis: [1.0, 0.0, 0.0]
       lower_m: 0.0
       upper_m: 0.18
-      friction_n: 4.0
+      friction_n: 4.0  # nominal; each episode samples randomization.joint_friction_n instead
 
 randomization:
   cabinet_xy_m: {low: [-0.16, -0.08], high: [-0.08, 0.08]}

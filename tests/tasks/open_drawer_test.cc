@@ -269,6 +269,13 @@ TEST(OpenDrawer, ClassChecksAreLocatedConfigErrors) {
       ErrorOf("      parent: cabinet", "      parent: table"),
       HasSubstr(
           "object 'drawer': open_drawer needs a 'joint:' whose parent is 'cabinet', found parent 'table'"));
+  {
+    // Without its joint the drawer would just be a box lying in the cabinet.
+    const std::string yaml = Shipped();
+    const std::size_t from = yaml.find("    joint:\n"), to = yaml.find("\nrandomization:");
+    EXPECT_THAT(ErrorOf(yaml.substr(from, to - from), ""),
+                HasSubstr("open_drawer needs a 'joint:' whose parent is 'cabinet', found no joint"));
+  }
   EXPECT_THAT(
       ErrorOf("success:\n  open_fraction: 0.9", "success:\n  open_fraction: 1.5"),
       HasSubstr("success.open_fraction = 1.5 is out of range: expected 0.05 <= open_fraction <= 1.0"));
