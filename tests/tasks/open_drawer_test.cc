@@ -68,16 +68,19 @@ TEST(OpenDrawer, ClosedDrawerDoesNotMoveByItself) {
   EXPECT_LT(Eigen::AngleAxisd(X_WD.linear() * X_WD0.linear().transpose()).angle(), 2e-3);
 }
 
-TEST(OpenDrawer, OpenDrawerStaysWhereItIsLeft) {
-  Built b(ConfigWithFriction(2.0));
-  PushFor(&b, 10.0, 0.15);
-  const double q = b.task.JointPosition(b.scene);
-  ASSERT_GT(q, 0.03);
-  PushFor(&b, 0.0, 1.0);  // friction stops it, and nothing pulls it back
-  const double q_rest = b.task.JointPosition(b.scene);
+TEST(OpenDrawer, FrictionStopsASlidingDrawerAndItStaysWhereItStopped) {
+  const double friction_n = 2.0, mass_kg = 0.5, force_n = 5.0, t = 0.1;
+  Built b(ConfigWithFriction(friction_n));
+  PushFor(&b, force_n, t);
+  // Pushed: a = (F - f) / m for t; then friction alone decelerates it at f / m until it stops, at
+  // a t^2 / 2 + (a t)^2 / (2 f / m) = 0.03 + 0.045 m, well inside the range.
+  const double a = (force_n - friction_n) / mass_kg;
+  const double expected = 0.5 * a * t * t + (a * t) * (a * t) / (2.0 * friction_n / mass_kg);
   PushFor(&b, 0.0, 1.0);
+  const double q_rest = b.task.JointPosition(b.scene);
+  EXPECT_NEAR(q_rest, expected, 0.1 * expected);
+  PushFor(&b, 0.0, 1.0);  // nothing pulls it back or further
   EXPECT_NEAR(b.task.JointPosition(b.scene), q_rest, 1e-4);
-  EXPECT_LT(q_rest, kRangeM);
 }
 
 TEST(OpenDrawer, FrictionHoldsAForceBelowItAndResistsOneAbove) {
