@@ -53,6 +53,9 @@ struct ObjectConfig {
   double restitution = 0.0;
   double linear_damping = 0.0;
   double angular_damping = 0.0;
+  // false: a visual-only marker (e.g. a goal outline): rendered and segmented like any object, but it
+  // takes part in no collision, contact query or ray test. Only static objects (mass_kg 0) may opt out.
+  bool collision = true;
   std::array<double, 4> rgba = {0.7, 0.7, 0.7, 1.0};
   std::string texture;
   std::array<double, 3> position_m = {0.0, 0.0, 0.0};  // nominal pose; the task's randomization moves it
@@ -70,11 +73,14 @@ struct ObjectConfig {
     a->Visit("restitution", &restitution, Constraint::Range(0.0, 1.0));
     a->Visit("linear_damping", &linear_damping, Constraint::Range(0.0, 1.0));
     a->Visit("angular_damping", &angular_damping, Constraint::Range(0.0, 1.0));
+    a->Visit("collision", &collision);
     a->Visit("rgba", &rgba, Constraint::Range(0.0, 1.0));
     a->Visit("texture", &texture);
     a->Visit("position_m", &position_m);
     a->Visit("rpy_rad", &rpy_rad);
     a->Visit("joint", &joint);
+    a->Require(collision || mass_kg == 0.0, "object '" + name + "': collision: false needs a static object (mass_kg: 0)");
+    a->Require(collision || !joint, "object '" + name + "': collision: false cannot have a joint");
   }
   BodyProperties properties() const {
     BodyProperties p;
@@ -85,6 +91,7 @@ struct ObjectConfig {
     p.restitution = restitution;
     p.linear_damping = linear_damping;
     p.angular_damping = angular_damping;
+    p.collision = collision;
     return p;
   }
 };

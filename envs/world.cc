@@ -1,5 +1,7 @@
 #include "envs/world.h"
 
+#include <stdexcept>
+
 #include "core/errors.h"
 
 namespace difftop {
@@ -46,6 +48,9 @@ World::~World() {
 int World::AddRigidBody(const std::string& name, const ShapeConfig& shape, const BodyProperties& props,
                         const btTransform& X_WO, const Eigen::Vector4f& rgba, const std::string& texture) {
   const bool dynamic = props.mass_kg > 0.0;
+  if (dynamic && !props.collision) {
+    throw std::invalid_argument("World::AddRigidBody: '" + name + "' is dynamic but has collision disabled");
+  }
   std::unique_ptr<CollisionGeometry> geometry = MakeCollisionShape(shape, dynamic);
   btVector3 inertia(0, 0, 0);
   if (dynamic) geometry->shape->calculateLocalInertia(props.mass_kg, inertia);
@@ -61,7 +66,13 @@ int World::AddRigidBody(const std::string& name, const ShapeConfig& shape, const
   if (dynamic) body->setActivationState(DISABLE_DEACTIVATION);  // sleeping would hide motion from tests
   const int index = static_cast<int>(bodies_.size());
   body->setUserIndex(index);
-  world_->addRigidBody(body.get());
+  if (props.collision) {
+    world_->addRigidBody(body.get());
+  } else {
+    // Group and mask 0: the broadphase pairs it with nothing and ray tests skip it.
+    body->setCollisionFlags(body->getCollisionFlags() | btCollisionObject::CF_NO_CONTACT_RESPONSE);
+    world_->addRigidBody(body.get(), /*group=*/0, /*mask=*/0);
+  }
   Visual v;
   v.name = name;
   v.shape = shape;

@@ -61,6 +61,7 @@ struct BodyProperties {
   double restitution = 0.0;
   double linear_damping = 0.0;
   double angular_damping = 0.0;
+  bool collision = true;  // false: static visual-only body, outside every collision pair and ray test
 };
 
 class World {
@@ -71,7 +72,8 @@ class World {
   World& operator=(const World&) = delete;
 
   /// Adds a rigid body with the given shape at pose X_WO; returns its index. The body is also a visual
-  /// with segmentation id = its visual index.
+  /// with segmentation id = its visual index. A body with props.collision == false must be static
+  /// (throws std::invalid_argument otherwise); it joins no broadphase pair and no ray test.
   int AddRigidBody(const std::string& name, const ShapeConfig& shape, const BodyProperties& props,
                    const btTransform& X_WO, const Eigen::Vector4f& rgba, const std::string& texture = "");
   btRigidBody* rigid_body(int index) const { return bodies_[index].get(); }
