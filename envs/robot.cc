@@ -215,6 +215,23 @@ void Robot::ApplySubstep(int s, int n) {
   }
 }
 
+void Robot::ResetPose(const Eigen::Vector3d& p_WG, double yaw) {
+  Eigen::Vector3d p = p_WG;
+  for (int i = 0; i < 3; ++i) p[i] = std::clamp(p[i], config_.workspace_min_m[i], config_.workspace_max_m[i]);
+  target_pos_ = prev_target_pos_ = p;
+  target_yaw_ = prev_target_yaw_ = yaw;
+  const btTransform X_WT(btQuaternion(btVector3(0, 0, 1), yaw), btVector3(p.x(), p.y(), p.z()));
+  body_->setBaseWorldTransform(X_WT * btTransform(btQuaternion::getIdentity(), -tcp_in_base_));
+  body_->setBaseVel(btVector3(0, 0, 0));
+  body_->setBaseOmega(btVector3(0, 0, 0));
+  for (int i = 0; i < body_->getNumLinks(); ++i) body_->setJointVel(i, 0.0);
+  btAlignedObjectArray<btQuaternion> scratch_q;
+  btAlignedObjectArray<btVector3> scratch_m;
+  body_->forwardKinematics(scratch_q, scratch_m);
+  body_->updateCollisionObjectWorldTransforms(scratch_q, scratch_m);
+  ApplySubstep(1, 1);
+}
+
 Eigen::Isometry3d Robot::X_WG() const {
   const btTransform X_WBase = body_->getBaseWorldTransform();
   return ToEigen(X_WBase * btTransform(btQuaternion::getIdentity(), tcp_in_base_));

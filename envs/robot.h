@@ -128,6 +128,10 @@ class Robot {
   void SetAction(const Eigen::VectorXf& action);
   /// Updates the constraint and motors for substep s of n (1-based) of the current control period.
   void ApplySubstep(int s, int n);
+  /// Moves the robot at once to TCP position p_WG (clamped to the workspace box) with yaw `yaw`, at rest,
+  /// and puts the controller's target there (the gripper command is kept). For a task's BuildScene, to
+  /// randomize the start pose before the episode's first step; anything in the way is not pushed aside.
+  void ResetPose(const Eigen::Vector3d& p_WG, double yaw);
 
   /// Current TCP pose in world.
   Eigen::Isometry3d X_WG() const;
