@@ -79,7 +79,8 @@ struct ObjectConfig {
     a->Visit("position_m", &position_m);
     a->Visit("rpy_rad", &rpy_rad);
     a->Visit("joint", &joint);
-    a->Require(collision || mass_kg == 0.0, "object '" + name + "': collision: false needs a static object (mass_kg: 0)");
+    a->Require(collision || mass_kg == 0.0,
+               "object '" + name + "': collision: false needs a static object (mass_kg: 0)");
     a->Require(collision || !joint, "object '" + name + "': collision: false cannot have a joint");
   }
   BodyProperties properties() const {

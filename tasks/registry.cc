@@ -5,6 +5,7 @@
 #include "core/paths.h"
 #include "core/yaml_io.h"
 #include "tasks/lift_cube.h"
+#include "tasks/push_t.h"
 
 namespace difftop {
 namespace {
@@ -125,6 +126,7 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
 const std::vector<TaskEntry>& TaskRegistry() {
   static const std::vector<TaskEntry> registry = {
       Entry<LiftCube>("lift_cube"),
+      Entry<PushT>("push_t"),
   };
   return registry;
 }

@@ -103,19 +103,20 @@ TEST(Robot, PusherMovesInThePlane) {
 }
 
 TEST(Robot, ResetPoseMovesTheRobotAndItsTarget) {
-  for (const std::string kind : {"gripper", "pusher"}) {
+  for (const std::string& kind : std::vector<std::string>{"gripper", "pusher"}) {
     RobotConfig rc;
     rc.kind = kind;
     rc.actions = kind == "pusher" ? std::vector<std::string>{"x", "y"} : rc.actions;
     Scene s(rc);
-    s.robot->ResetPose(Eigen::Vector3d(-0.2, 0.15, 0.1), 0.5);
-    EXPECT_NEAR((s.robot->X_WG().translation() - Eigen::Vector3d(-0.2, 0.15, 0.1)).norm(), 0.0, 1e-12) << kind;
+    const Eigen::Vector3d p_WG(-0.2, 0.15, 0.1);
+    s.robot->ResetPose(p_WG, 0.5);
+    EXPECT_NEAR((s.robot->X_WG().translation() - p_WG).norm(), 0.0, 1e-12) << kind;
     EXPECT_NEAR(s.robot->yaw(), 0.5, 1e-12) << kind;
-    EXPECT_EQ(s.robot->target_position(), Eigen::Vector3d(-0.2, 0.15, 0.1)) << kind;
+    EXPECT_EQ(s.robot->target_position(), p_WG) << kind;
     // It holds the new pose (no pull back towards home) and later actions move it from there.
     const Eigen::VectorXf zero = Eigen::VectorXf::Zero(rc.action_dim());
     for (int i = 0; i < 10; ++i) s.ControlStep(zero);
-    EXPECT_NEAR((s.robot->X_WG().translation() - Eigen::Vector3d(-0.2, 0.15, 0.1)).norm(), 0.0, 2e-3) << kind;
+    EXPECT_NEAR((s.robot->X_WG().translation() - p_WG).norm(), 0.0, 2e-3) << kind;
     Eigen::VectorXf ax = zero;
     ax[1] = -1.0;  // y
     for (int i = 0; i < 5; ++i) s.ControlStep(ax);
@@ -125,7 +126,7 @@ TEST(Robot, ResetPoseMovesTheRobotAndItsTarget) {
   // The workspace box clamps the requested pose.
   Scene s;
   s.robot->ResetPose(Eigen::Vector3d(0.0, 0.0, 2.0), 0.0);
-  EXPECT_EQ(s.robot->X_WG().translation().z(), s.robot->config().workspace_max_m[2]);
+  EXPECT_NEAR(s.robot->X_WG().translation().z(), s.robot->config().workspace_max_m[2], 1e-12);
 }
 
 TEST(Robot, RejectsWrongActionSize) {
