@@ -12,8 +12,8 @@ namespace {
 
 using ::testing::HasSubstr;
 
-ObjectConfig Box(const std::string& name, const std::array<double, 3>& size_m, const std::array<double, 3>& p_m,
-                 double mass_kg) {
+ObjectConfig Box(const std::string& name, const std::array<double, 3>& size_m,
+                 const std::array<double, 3>& p_m, double mass_kg) {
   ObjectConfig o;
   o.name = name;
   o.geometry.shape = "box";
@@ -76,7 +76,8 @@ TEST(Scene, VisualOnlySlabIsRenderedButNotCollided) {
 
 TEST(Scene, VisualOnlyObjectsMustBeStatic) {
   try {
-    LoadYamlString<ObjectConfig>("name: ghost\nshape: box\nmass_kg: 0.1\ncollision: false\n", "ghost.yaml", "object");
+    LoadYamlString<ObjectConfig>("name: ghost\nshape: box\nmass_kg: 0.1\ncollision: false\n", "ghost.yaml",
+                                 "object");
     FAIL() << "expected a ConfigError";
   } catch (const ConfigError& e) {
     EXPECT_THAT(e.what(), HasSubstr("ghost.yaml:"));
