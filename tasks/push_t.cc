@@ -513,8 +513,8 @@ class PushTExpert : public Expert {
       std::vector<Candidate> candidates;
       for (int i = 0; i < static_cast<int>(poly_.size()); ++i)
         AddCandidates(i, X, E, restrict_mode, &candidates);
-      std::sort(candidates.begin(), candidates.end(),
-                [](const Candidate& a, const Candidate& b) { return a.gain > b.gain; });
+      std::stable_sort(candidates.begin(), candidates.end(),
+                       [](const Candidate& a, const Candidate& b) { return a.gain > b.gain; });
       if (candidates.size() > kPathCandidates) candidates.resize(kPathCandidates);
       Candidate* best = nullptr;
       for (Candidate& k : candidates) {
