@@ -8,6 +8,7 @@
 #include "tasks/lift_cube.h"
 #include "tasks/open_drawer.h"
 #include "tasks/peg_insertion.h"
+#include "tasks/push_t.h"
 #include "tasks/stack_cube.h"
 
 namespace difftop {
@@ -153,6 +154,7 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
 const std::vector<TaskEntry>& TaskRegistry() {
   static const std::vector<TaskEntry> registry = {
       Entry<LiftCube>("lift_cube"),
+      Entry<PushT>("push_t"),
       Entry<StackCube>("stack_cube"),
       Entry<PegInsertion>("peg_insertion"),
       Entry<OpenDrawer>("open_drawer"),
