@@ -33,9 +33,24 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     const int nA = residual_->num_actions(), nR = residual_->num_residuals();
-    a_ = Eigen::Map<const Eigen::VectorXd>(parameters[0], nA).template cast<T>();
+    const Eigen::Map<const Eigen::VectorXd> x(parameters[0], nA);
     const bool want_jacobian = jacobians != nullptr && jacobians[0] != nullptr;
-    if (!residual_->Evaluate(a_, &r_, want_jacobian ? &j_ : nullptr)) return false;
+    // Ceres asks for the Jacobian at an accepted candidate right after evaluating its residual: reuse
+    // that forward pass.
+    if (want_jacobian && forward_only_valid_ && forward_only_generation_ == residual_->generation() &&
+        forward_only_point_ == x) {
+      r_ = forward_only_r_;
+      if (!residual_->JacobianAtLastPoint(&j_)) return false;
+    } else {
+      a_ = x.template cast<T>();
+      if (!residual_->Evaluate(a_, &r_, want_jacobian ? &j_ : nullptr)) return false;
+    }
+    forward_only_valid_ = !want_jacobian;
+    if (!want_jacobian) {
+      forward_only_point_ = x;
+      forward_only_r_ = r_;
+      forward_only_generation_ = residual_->generation();
+    }
     flops_ += residual_->last_evaluate_flops();
     Eigen::Map<Eigen::VectorXd>(residuals, nR) = r_.template cast<double>();
     if (want_jacobian) {
@@ -63,6 +78,8 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
 
   std::vector<Eigen::VectorXd>& jacobian_points() const { return jacobian_points_; }
   std::vector<Eigen::VectorXi>& free_masks() const { return free_masks_; }
+  /// Forgets the cached forward pass (the context or the model changed).
+  void Invalidate() const { forward_only_valid_ = false; }
   /// R and J (before the active-set masking) at `x` if that was the last Jacobian point.
   bool LastJacobianAt(const Eigen::VectorXd& x, Vec* R, Mat* J) const {
     if (last_point_.size() != x.size() || last_point_ != x) return false;
@@ -77,6 +94,10 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
   double lower_, upper_;
   mutable std::vector<Eigen::VectorXi> free_masks_;
   mutable Eigen::VectorXd last_point_;
+  mutable bool forward_only_valid_ = false;
+  mutable uint64_t forward_only_generation_ = 0;
+  mutable Eigen::VectorXd forward_only_point_;
+  mutable Vec forward_only_r_;
   mutable Vec last_r_;
   mutable Mat last_j_;
   mutable Vec a_, r_;
@@ -177,6 +198,7 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
                                 " initial actions, got " + std::to_string(A_init.size()));
   }
   residual_.SetContext(z0, c);
+  cost_->Invalidate();
   steps_.clear();
   cost_->jacobian_points().clear();
   cost_->free_masks().clear();

@@ -148,6 +148,8 @@ void TrajectoryResidual<T>::SetContext(const Vector<T>& z0, const Vector<T>& c) 
   }
   z0_ = z0;
   c_ = c;
+  forward_valid_ = false;
+  ++generation_;
 }
 
 template <class T>
@@ -191,25 +193,33 @@ bool TrajectoryResidual<T>::Evaluate(const Vector<T>& A, Vector<T>* R, Matrix<T>
   }
   R->resize(num_residuals());
   if (J != nullptr) J->setZero(num_residuals(), num_actions());
+  last_a_ = A;
+  ++generation_;
   const bool ok = model_->vector_form() ? EvaluateVector(A, R, J) : EvaluateScalar(A, R, J);
+  forward_valid_ = true;
   return ok && R->allFinite() && (J == nullptr || J->allFinite());
 }
 
 template <class T>
 bool TrajectoryResidual<T>::EvaluateVector(const Vector<T>& A, Vector<T>* R, Matrix<T>* J) {
+  ForwardVector(A, R);
+  if (J != nullptr) TangentVector(J);
+  LinearResiduals(A, R, J);
+  return true;
+}
+
+template <class T>
+void TrajectoryResidual<T>::ForwardVector(const Vector<T>& A, Vector<T>* R) {
   const LatentModelConfig& c = model_->config();
   const int H = c.horizon, na = c.action_dim, nz = c.latent_dim, nc = c.cvae_dim, nr = c.residual_dim;
   const nn::Sequential<T>& dyn = model_->dynamics();
   const nn::Sequential<T>& cost = model_->cost();
-  const double dyn_macs = model_->dynamics_macs(), cost_macs = model_->cost_macs();
   flops_ = 0.0;
   z_[0] = z0_;
-  zdot_[0].resize(nz, 0);
   const int steps = H + (c.terminal_cost ? 1 : 0);
   for (int k = 0; k < steps; ++k) {
     const bool terminal = k == H;
     const T scale = static_cast<T>(std::pow(c.gamma, 0.5 * k));
-    const int K = na * (terminal ? H : k + 1);  // tangent columns at this step
     // Cost residual at step k: f([z_k; a_k; c]) (a_H = 0 for the terminal cost).
     cost_in_.topRows(nz) = z_[k];
     if (terminal) {
@@ -218,40 +228,62 @@ bool TrajectoryResidual<T>::EvaluateVector(const Vector<T>& A, Vector<T>* R, Mat
       cost_in_.middleRows(nz, na) = A.segment(k * na, na);
     }
     cost_in_.bottomRows(nc) = c_;
-    if (J != nullptr) {
-      // Primal and tangent columns in one pass (one GEMM per layer).
-      Matrix<T>& xd = cost_xd_[k];
-      xd.setZero(nz + na + nc, K);
-      xd.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
-      if (!terminal) xd.block(nz, na * k, na, na).setIdentity();
-      R->segment(k * nr, nr) = scale * cost.ForwardTangent(cost_in_, xd, &cost_ws_[k]).col(0);
-      J->block(k * nr, 0, nr, K).noalias() = scale * nn::Sequential<T>::output_tangent(cost_ws_[k]);
-      flops_ += 2.0 * cost_macs * (K + 1);
-    } else {
-      R->segment(k * nr, nr) = scale * cost.Forward(cost_in_, &cost_ws_[k]).col(0);
-      flops_ += 2.0 * cost_macs;
-    }
+    R->segment(k * nr, nr) = scale * cost.Forward(cost_in_, &cost_ws_[k]).col(0);
+    flops_ += 2.0 * model_->cost_macs();
     if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
     // Dynamics: z_{k+1} = [z_k +] d([z_k; a_k]).
     dyn_in_.topRows(nz) = z_[k];
     dyn_in_.bottomRows(na) = A.segment(k * na, na);
-    if (J != nullptr) {
-      Matrix<T>& xd = dyn_xd_[k];
-      xd.setZero(nz + na, K);
-      xd.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
-      xd.block(nz, na * k, na, na).setIdentity();
-      z_[k + 1] = dyn.ForwardTangent(dyn_in_, xd, &dyn_ws_[k]);
-      zdot_[k + 1] = nn::Sequential<T>::output_tangent(dyn_ws_[k]);
-      if (c.residual_dynamics) zdot_[k + 1].leftCols(zdot_[k].cols()) += zdot_[k];
-      flops_ += 2.0 * dyn_macs * (K + 1);
-    } else {
-      z_[k + 1] = dyn.Forward(dyn_in_, &dyn_ws_[k]);
-      flops_ += 2.0 * dyn_macs;
-    }
+    z_[k + 1] = dyn.Forward(dyn_in_, &dyn_ws_[k]);
     if (c.residual_dynamics) z_[k + 1] += z_[k];
+    flops_ += 2.0 * model_->dynamics_macs();
   }
-  LinearResiduals(A, R, J);
-  return true;
+}
+
+template <class T>
+void TrajectoryResidual<T>::TangentVector(Matrix<T>* J) {
+  // Forward mode at the point of the last ForwardVector (its workspaces), with causality: the inputs
+  // of step k carry the na * (k + 1) tangent columns of a_0 .. a_k.
+  const LatentModelConfig& c = model_->config();
+  const int H = c.horizon, na = c.action_dim, nz = c.latent_dim, nc = c.cvae_dim, nr = c.residual_dim;
+  const nn::Sequential<T>& dyn = model_->dynamics();
+  const nn::Sequential<T>& cost = model_->cost();
+  zdot_[0].resize(nz, 0);
+  const int steps = H + (c.terminal_cost ? 1 : 0);
+  for (int k = 0; k < steps; ++k) {
+    const bool terminal = k == H;
+    const T scale = static_cast<T>(std::pow(c.gamma, 0.5 * k));
+    const int K = na * (terminal ? H : k + 1);
+    Matrix<T>& xc = cost_xd_[k];
+    xc.setZero(nz + na + nc, K);
+    xc.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
+    if (!terminal) xc.block(nz, na * k, na, na).setIdentity();
+    J->block(k * nr, 0, nr, K).noalias() = scale * cost.Tangent(xc, &cost_ws_[k]);
+    flops_ += 2.0 * model_->cost_macs() * K;
+    if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
+    Matrix<T>& xd = dyn_xd_[k];
+    xd.setZero(nz + na, K);
+    xd.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
+    xd.block(nz, na * k, na, na).setIdentity();
+    zdot_[k + 1] = dyn.Tangent(xd, &dyn_ws_[k]);
+    if (c.residual_dynamics) zdot_[k + 1].leftCols(zdot_[k].cols()) += zdot_[k];
+    flops_ += 2.0 * model_->dynamics_macs() * K;
+  }
+}
+
+template <class T>
+bool TrajectoryResidual<T>::JacobianAtLastPoint(Matrix<T>* J) {
+  if (!forward_valid_) throw std::logic_error("TrajectoryResidual::JacobianAtLastPoint without a prior Evaluate");
+  J->setZero(num_residuals(), num_actions());
+  if (model_->vector_form()) {
+    TangentVector(J);
+    Vector<T> scratch(num_residuals());
+    LinearResiduals(last_a_, &scratch, J);
+  } else {
+    Vector<T> R(1);
+    EvaluateScalar(last_a_, &R, J);
+  }
+  return J->allFinite();
 }
 
 template <class T>

@@ -132,6 +132,13 @@ class TrajectoryResidual {
   /// unspecified) if anything is not finite.
   bool Evaluate(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J);
 
+  /// J at the point of the immediately preceding Evaluate (which may have skipped J): reuses that call's
+  /// forward pass. Only valid if nothing (no other Evaluate, SetContext or parameter change) happened in
+  /// between; returns false if J is not finite.
+  bool JacobianAtLastPoint(nn::Matrix<T>* J);
+  /// Counts Evaluate / SetContext calls (so a caller can tell whether the last point is still current).
+  uint64_t generation() const { return generation_; }
+
   /// For B directions V (num_actions x B) and adjoints Rbar, Rdotbar (num_residuals x B; an empty Rbar
   /// means zero), with S_b = <Rbar_b, R(A)> + <Rdotbar_b, J(A) V_b>: writes Abar (num_actions x B,
   /// column b = dS_b/dA), and, each if not null, z0bar (latent_dim x B), cbar (cvae_dim x B), and
@@ -147,6 +154,8 @@ class TrajectoryResidual {
  private:
   using Ws = typename nn::Sequential<T>::Workspace;
   bool EvaluateVector(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J);
+  void ForwardVector(const nn::Vector<T>& A, nn::Vector<T>* R);
+  void TangentVector(nn::Matrix<T>* J);
   bool EvaluateScalar(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J);
   void LinearResiduals(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J) const;
   int linear_offset() const;
@@ -164,6 +173,9 @@ class TrajectoryResidual {
   std::vector<Ws> dyn_dual_ws_, cost_dual_ws_;
   std::vector<nn::Matrix<T>> zb_, zdb_, zd_;  // per step: z (nz x B), zdot (nz x B), and their adjoints
   double flops_ = 0.0;
+  nn::Vector<T> last_a_;
+  bool forward_valid_ = false;
+  uint64_t generation_ = 0;
 };
 
 extern template class LatentModel<float>;

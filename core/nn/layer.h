@@ -121,9 +121,9 @@ class Layer {
   /// per primal column.
   virtual void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
                        LayerCache* cache, Matrix<T>* Ydot) const = 0;
-  /// Forward then Tangent in one call (same results and cache state as the two calls); layers override
-  /// it where fusing pays (Linear: one GEMM over [X | Xdot] instead of a GEMV and a GEMM that each read
-  /// and pack the weight matrix).
+  /// Forward then Tangent in one call (same results and cache state as the two calls); a layer may
+  /// override it to fuse the two. (Fusing Linear's GEMV and GEMM into one GEMM over [X | Xdot] was
+  /// measured on the solver's problem and gained nothing, so no layer does today.)
   virtual void ForwardTangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Xdot, Matrix<T>* Y,
                               Matrix<T>* Ydot, LayerCache* cache, const ForwardContext& ctx) const {
     Forward(theta, X, Y, cache, ctx);

@@ -127,37 +127,6 @@ void Linear<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, cons
   Ydot->noalias() = W * Xdot;
 }
 
-namespace {
-template <class T>
-struct LinearCache final : LayerCache {
-  Matrix<T> xx, yy;  // [X | Xdot] and W [X | Xdot] of the fused pass
-};
-}  // namespace
-
-template <class T>
-std::unique_ptr<LayerCache> Linear<T>::NewCache() const {
-  return std::make_unique<LinearCache<T>>();
-}
-
-template <class T>
-void Linear<T>::ForwardTangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Xdot, Matrix<T>* Y,
-                               Matrix<T>* Ydot, LayerCache* cache, const ForwardContext&) const {
-  auto* c = static_cast<LinearCache<T>*>(cache);
-  const ConstMap<T> W(theta, out_, in_);
-  const ConstVecMap<T> b(theta + out_ * in_, out_);
-  const Index B = X.cols(), BK = Xdot.cols();
-  c->xx.resize(in_, B + BK);
-  c->xx.leftCols(B) = X;
-  c->xx.rightCols(BK) = Xdot;
-  c->yy.resize(out_, B + BK);
-  c->yy.noalias() = W * c->xx;
-  Y->resize(out_, B);
-  *Y = c->yy.leftCols(B);
-  Y->colwise() += b;
-  Ydot->resize(out_, BK);
-  *Ydot = c->yy.rightCols(BK);
-}
-
 template <class T>
 void Linear<T>::TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& Xdot,
                                 const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,

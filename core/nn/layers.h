@@ -30,10 +30,6 @@ class Linear final : public Layer<T> {
                 LayerCache* cache, Matrix<T>* dX, T* grad) const override;
   void Tangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
                LayerCache* cache, Matrix<T>* Ydot) const override;
-  /// One GEMM W [X | Xdot] (the weights are read and packed once for the primal and tangent columns).
-  void ForwardTangent(const T* theta, const Matrix<T>& X, const Matrix<T>& Xdot, Matrix<T>* Y, Matrix<T>* Ydot,
-                      LayerCache* cache, const ForwardContext& ctx) const override;
-  std::unique_ptr<LayerCache> NewCache() const override;
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
                        const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
                        LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;

@@ -114,8 +114,8 @@ class Sequential {
   /// Jacobian-vector product at the last Forward's point: Xdot has K columns per input column (column
   /// b * K + k = tangent k of sample b); returns Ydot with the same layout (valid until the next call).
   const Matrix<T>& Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws) const;
-  /// Forward(X) and Tangent(Xdot) in one pass (fused per layer where it pays); the same results and
-  /// workspace state as the two calls. Returns Y; Ydot is output_tangent(ws).
+  /// Forward(X) and Tangent(Xdot) in one pass over the layers (Layer::ForwardTangent); the same results
+  /// and workspace state as the two calls. Returns Y; Ydot is output_tangent(ws).
   const Matrix<T>& ForwardTangent(const Eigen::Ref<const Matrix<T>>& X, const Eigen::Ref<const Matrix<T>>& Xdot,
                                   Workspace* ws, const ForwardContext& ctx = {}) const;
   /// The output tangent of the last Tangent / ForwardTangent.
