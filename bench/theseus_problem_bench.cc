@@ -129,3 +129,24 @@ BENCHMARK(BM_Batch64)
 
 }  // namespace
 }  // namespace difftop
+
+namespace difftop {
+namespace {
+// The backward pass alone (after one solve), per mode.
+void BackwardOnly(benchmark::State& state, const std::string& mode) {
+  BenchProblem p = MakeProblem(32, 256, 4);
+  BackwardConfig b;
+  b.mode = mode;
+  TrajectoryOptimizer<float> opt(p.model.get(), TenIterations(), b);
+  Eigen::VectorXf a, grad = Eigen::VectorXf::Zero(p.model->num_parameters()), dz0, dc;
+  opt.Solve(p.z0, p.c, p.a_init, &a);
+  const Eigen::VectorXf dL_da = Eigen::VectorXf::Ones(p.config.num_actions());
+  for (auto _ : state) {
+    opt.Backward(dL_da, &grad, &dz0, &dc);
+    benchmark::DoNotOptimize(grad.data());
+  }
+}
+BENCHMARK_CAPTURE(BackwardOnly, implicit_gn, std::string("implicit_gn"))
+    ->Name("theseus_problem/backward_only_implicit")->Unit(benchmark::kMicrosecond);
+}  // namespace
+}  // namespace difftop

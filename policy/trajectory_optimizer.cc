@@ -254,6 +254,7 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
     summary.active_bounds += (x[i] <= solver_.action_lower || x[i] >= solver_.action_upper) ? 1 : 0;
   }
   solve_flops_ = cost_->flops();
+  x_star_ = x;
   a_star_ = x.template cast<T>();
   *A_star = a_star_;
   solved_ = true;
@@ -270,7 +271,10 @@ BackwardSummary TrajectoryOptimizer<T>::Backward(const Vec& dL_dA, Vec* grad, Ve
                                 " values, got " + std::to_string(dL_dA.size()));
   }
   const LatentModelConfig& cfg = model_->config();
-  Vec g_theta = Vec::Zero(model_->num_parameters()), g_z0 = Vec::Zero(cfg.latent_dim), g_c = Vec::Zero(cfg.cvae_dim);
+  // Gradients are built in members (no allocation) and added to the caller's only when finite.
+  Vec& g_theta = g_theta_;
+  g_theta.setZero(model_->num_parameters());
+  Vec g_z0 = Vec::Zero(cfg.latent_dim), g_c = Vec::Zero(cfg.cvae_dim);
   Vec g_init = Vec::Zero(nA);
   BackwardSummary b;
   if (failed_) {
@@ -308,7 +312,7 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardImplicit(const Vec& dL_dA, Vec* 
   const int nA = residual_.num_actions();
   Vec R;
   Mat J;
-  if (!cost_->LastJacobianAt(a_star_.template cast<double>(), &R, &J)) residual_.Evaluate(a_star_, &R, &J);
+  if (!cost_->LastJacobianAt(x_star_, &R, &J)) residual_.Evaluate(a_star_, &R, &J);
   Mat H;
   if (backward_.mode == "implicit_exact") {
     // Column j: grad_A [R^T (J e_j)] = (J^T J + sum_i R_i d2R_i/dA2) e_j.
@@ -349,14 +353,14 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardImplicit(const Vec& dL_dA, Vec* 
     }
     for (int i = 0; i < n; ++i) v[free[i]] = static_cast<T>(vf[i]);
   }
-  // dL/d(theta, z0, c) = -d/d(.) [R^T (J v)] with A* and v fixed.
-  const Mat Rbar = J * v;
+  // dL/d(theta, z0, c) = -d/d(.) [R^T (J v)] with A* and v fixed: the reverse pass with negated
+  // adjoints accumulates the minus sign directly.
+  const Mat Rbar = -(J * v);
+  const Mat Rdotbar = -R;
   Mat Abar, z0bar, cbar;
-  Vec g = Vec::Zero(model_->num_parameters());
-  residual_.TangentBackward(a_star_, v, Rbar, R, &Abar, &z0bar, &cbar, &g);
-  *grad -= g;
-  *dL_dz0 = -z0bar.col(0);
-  *dL_dc = -cbar.col(0);
+  residual_.TangentBackward(a_star_, v, Rbar, Rdotbar, &Abar, &z0bar, &cbar, grad);
+  *dL_dz0 = z0bar.col(0);
+  *dL_dc = cbar.col(0);
   return b;
 }
 

@@ -161,6 +161,8 @@ class TrajectoryOptimizer {
   std::unique_ptr<CeresCost> cost_;
   std::vector<Step> steps_;
   Vec a_star_;
+  Eigen::VectorXd x_star_;  // A* in double, as Ceres returned it
+  Vec g_theta_;
   bool solved_ = false;
   bool failed_ = false;
   double solve_flops_ = 0.0;

@@ -326,8 +326,13 @@ void TrajectoryResidual<T>::TangentBackward(const Vector<T>& A, const Matrix<T>&
   }
   const nn::Sequential<T>& dyn = model_->dynamics();
   const nn::Sequential<T>& cost = model_->cost();
-  Vector<T> grad_dyn = Vector<T>::Zero(dyn.num_parameters());
-  Vector<T> grad_cost = Vector<T>::Zero(cost.num_parameters());
+  // Per-network gradient buffers (members: no allocation per call).
+  Vector<T>& grad_dyn = grad_dyn_;
+  Vector<T>& grad_cost = grad_cost_;
+  if (grad != nullptr) {
+    grad_dyn.setZero(dyn.num_parameters());
+    grad_cost.setZero(cost.num_parameters());
+  }
   Abar->setZero(nA, B);
   Matrix<T> cb = Matrix<T>::Zero(nc, B);
   Matrix<T> xbar, xdbar;

@@ -173,6 +173,7 @@ class TrajectoryResidual {
   std::vector<Ws> dyn_dual_ws_, cost_dual_ws_;
   std::vector<nn::Matrix<T>> zb_, zdb_, zd_;  // per step: z (nz x B), zdot (nz x B), and their adjoints
   double flops_ = 0.0;
+  nn::Vector<T> grad_dyn_, grad_cost_;
   nn::Vector<T> last_a_;
   bool forward_valid_ = false;
   uint64_t generation_ = 0;
