@@ -1,13 +1,17 @@
 add_library(difftop_core
   checkpoint.cc
+  dataset.cc
   demo_file.cc
   errors.cc
   h5.cc
+  json.cc
+  obs_batch.cc
   observation.cc
   paths.cc
   policy.cc
   progress.cc
   rng.cc
+  stats.cc
   yaml_io.cc
 )
 add_library(difftop::core ALIAS difftop_core)
