@@ -1,5 +1,6 @@
 add_library(difftop_perception
   analytic_scene.cc
+  encoders.cc
   farthest_point_sampling.cc
   image_io.cc
   pcl_bridge.cc
