@@ -1,5 +1,8 @@
 add_library(difftop_baselines
   baselines.cc
+  bc.cc
+  policy_checkpoint.cc
+  trainer.cc
 )
 add_library(difftop::baselines ALIAS difftop_baselines)
 target_link_libraries(difftop_baselines PUBLIC difftop::core difftop::perception)

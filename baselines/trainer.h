@@ -1,0 +1,161 @@
+#pragma once
+/// The training loop every learned policy reuses: the policy supplies "loss and gradient on a batch";
+/// the loop does batch sampling, the optimizer, its schedule and clipping, the EMA of the weights,
+/// validation, checkpoints, the log and the progress bar.
+///
+///   class MyPolicy : public ChunkedPolicy, public TrainableModel { ... };
+///   TrainOptions run;
+///   run.label = "train my";  run.out_dir = "runs/my_lift";  run.resolved_config_yaml = ...;
+///   TrainSummary s = RunTraining(config.train, dataset, &policy, run);
+///
+/// Each step: draw batch_size train samples, FillBatch (with next observations when the model asks),
+/// grad = 0, loss = model.Loss(batch, {training = true, rng}, &grad), Adam.Step(grad, theta) (clipping and
+/// schedule per TrainConfig::optimizer), model.SetParameters(theta), EMA update (when use_ema).
+///
+/// Weights. The loop owns the training weights theta (the model's GetParameters() at the start). The
+/// INFERENCE weights are the EMA's when use_ema, else theta; validation and checkpoints use them, and on
+/// return the model holds them, so the trained policy in memory acts exactly as the one loaded from its
+/// checkpoint.
+///
+/// Sampling and determinism. Batches come from shuffled epochs of DemoDataset::train_samples()
+/// (Fisher-Yates with Rng(seed).Fork(1); an epoch's remainder continues into the next epoch's
+/// permutation); augmentation and dropout draw from Rng(seed).Fork(2); the model initializes its networks
+/// itself (from Rng(seed) by convention). All math is single-threaded, so a run is a pure function of
+/// (config, data, seed): the same seed gives bit-identical weights, log and checkpoint tensors.
+///
+/// Validation: the mean per-sample loss over every validation sample (batches of batch_size, training =
+/// false), every val_every steps and at the end; skipped when the split is empty.
+///
+/// Files in options.out_dir (created; nothing is written when it is empty), see
+/// baselines/policy_checkpoint.h: config.yaml (options.resolved_config_yaml), train_log.jsonl (one line
+/// per logged step: {"step", "train_loss" (mean since the previous line), "val_loss" (when computed),
+/// "lr", "grad_norm" (mean before clipping)}, flushed line by line), checkpoint.h5 every
+/// checkpoint_every steps and at the end (one file, replaced atomically: the checkpoint rule is "last").
+/// The checkpoint holds what model.WriteCheckpoint writes (with the inference weights set) plus the
+/// training state: /metadata/train_step, /optimizers/train (Adam moments of theta, named like
+/// parameter_tensors()), and with EMA /ema/train and /networks/train_weights (theta).
+///
+/// Failure: a non-finite loss stops training with std::runtime_error naming the step (the checkpoint of
+/// the last good state stays on disk).
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/checkpoint.h"
+#include "core/dataset.h"
+#include "core/nn/optim.h"
+#include "core/yaml_io.h"
+
+namespace difftop {
+
+struct TrainConfig {
+  int64_t steps = 2000;
+  int batch_size = 64;
+  nn::AdamConfig optimizer;
+  /// Act (and validate) with the EMA of the weights (Diffusion Policy's EMAModel).
+  bool use_ema = false;
+  nn::EmaConfig ema;
+  int64_t log_every = 50;
+  /// Validation every this many steps (0: only at the end).
+  int64_t val_every = 500;
+  /// Checkpoint every this many steps (0: only at the end).
+  int64_t checkpoint_every = 0;
+  /// Seeds the networks' initialization, batch sampling, augmentation and the train / validation split.
+  uint64_t seed = 0;
+  /// Fraction of demonstration episodes held out for validation.
+  double val_fraction = 0.1;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("steps", &steps, Constraint::Positive());
+    a->Visit("batch_size", &batch_size, Constraint::Positive());
+    a->Visit("optimizer", &optimizer);
+    a->Visit("use_ema", &use_ema);
+    a->Visit("ema", &ema);
+    a->Visit("log_every", &log_every, Constraint::Positive());
+    a->Visit("val_every", &val_every, Constraint::NonNegative());
+    a->Visit("checkpoint_every", &checkpoint_every, Constraint::NonNegative());
+    a->Visit("seed", &seed);
+    a->Visit("val_fraction", &val_fraction, Constraint::Range(0.0, 0.9));
+  }
+};
+
+/// What a policy gives the training loop. The flat parameter vector is the concatenation the model
+/// chooses (e.g. [encoder; head]); gradients use the same layout.
+class TrainableModel {
+ public:
+  virtual ~TrainableModel() = default;
+  /// Names and offsets of the flat vector's tensors (e.g. "encoder.0.weight"), for the optimizer state in
+  /// checkpoints.
+  virtual std::vector<nn::ParameterTensor> parameter_tensors() const = 0;
+  virtual nn::Vector<float> GetParameters() const = 0;
+  virtual void SetParameters(const nn::Vector<float>& theta) = 0;
+  /// Whether Loss needs DemoBatch::next_obs (DiffTOP's latent dynamics).
+  virtual bool needs_next_obs() const { return false; }
+  /// Mean loss per sample of the batch; ACCUMULATES its gradient w.r.t. the flat parameters into *grad
+  /// when grad is not null. ctx.training: augmentation / dropout on, drawn from ctx.rng.
+  virtual double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) = 0;
+  /// Writes what the policy needs to act (networks with the current parameters, normalizers, metadata).
+  virtual void WriteCheckpoint(CheckpointWriter* writer) const = 0;
+};
+
+struct TrainOptions {
+  /// Progress-bar label, e.g. "train bc".
+  std::string label = "train";
+  /// Output directory; empty: write nothing (tests).
+  std::string out_dir;
+  /// Written to <out_dir>/config.yaml before the first step.
+  std::string resolved_config_yaml;
+  bool progress = true;
+};
+
+struct TrainSummary {
+  int64_t steps = 0;
+  double first_loss = std::numeric_limits<double>::quiet_NaN();   // train loss of step 1
+  double final_train_loss = std::numeric_limits<double>::quiet_NaN();  // mean over the last log interval
+  double final_val_loss = std::numeric_limits<double>::quiet_NaN();    // NaN without a validation split
+  double seconds = 0.0;  // wall-clock (reported, never used)
+};
+
+/// Runs config.steps steps (see the file comment). The dataset's split must be the one the model's
+/// normalizers were fitted on (the caller builds both).
+TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, TrainableModel* model,
+                         const TrainOptions& options);
+
+/// Mean per-sample loss of `model` over `samples` (batches of batch_size, evaluation mode).
+double EvaluateLoss(const DemoDataset& data, const std::vector<SampleIndex>& samples, int batch_size,
+                    TrainableModel* model);
+
+/// Everything `difftop train` passes a policy's train function (apps/policy_registry.h).
+struct TrainRequest {
+  /// The policy's YAML; empty: <root>/baselines/configs/<kind>.yaml.
+  std::string config_path;
+  std::string obs_mode;
+  std::string demos_path;
+  std::string out_dir;
+  /// The resolved task config, stored with the checkpoint (evaluation rebuilds the env from it).
+  std::string task_name;
+  std::string task_config_yaml;
+  /// Command-line overrides of train.steps and train.seed. Overriding steps also rescales a cosine
+  /// schedule's total_steps to the new count.
+  std::optional<int64_t> steps;
+  std::optional<uint64_t> seed;
+  bool progress = true;
+};
+
+/// <root>/baselines/configs/<kind>.yaml
+std::string DefaultPolicyConfigPath(const std::string& kind);
+
+/// Applies the request's steps / seed overrides to a TrainConfig (see TrainRequest).
+void ApplyTrainOverrides(const TrainRequest& request, TrainConfig* train);
+
+/// The resolved run config for <dir>/config.yaml: policy, obs, task, demos, and the policy's resolved
+/// config (YAML text) under `config`.
+std::string RunConfigYaml(const std::string& policy_kind, const TrainRequest& request,
+                          const std::string& policy_config_yaml);
+
+}  // namespace difftop

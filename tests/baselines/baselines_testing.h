@@ -1,0 +1,53 @@
+#pragma once
+// Test helpers for the learned policies: a scratch directory per test and small synthetic demonstration
+// files in every observation mode, whose actions are a fixed smooth function of the observations (so a
+// policy can fit them).
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "core/demo_file.h"
+
+namespace difftop::testing {
+
+/// A fixture whose tests each get an empty directory (removed afterwards).
+class ScratchDirTest : public ::testing::Test {
+ protected:
+  void SetUp() override;
+  void TearDown() override;
+  std::string Path(const std::string& name) const;
+
+ private:
+  std::filesystem::path dir_;
+};
+
+struct ToyDemoOptions {
+  int episodes = 4;
+  int steps = 6;               // per episode
+  int action_dim = 3;
+  bool rgb = true;             // rgb_front, image_size x image_size
+  int image_size = 16;
+  bool points = true;          // points, num_points x 3
+  int num_points = 24;
+  std::string task = "toy_task";
+};
+
+/// Writes a demonstration file: proprio (6) moves along a per-episode direction, object state (4) is a
+/// per-episode constant, images and points are functions of both, and a_t = tanh(W [p_t; s]) in [-1, 1].
+/// Seeds are 500 + episode.
+void WriteToyDemos(const std::string& path, const ToyDemoOptions& options = {});
+
+/// what() of the E that f() throws, or "" if it throws none.
+template <class E, class F>
+std::string ErrorOf(F f) {
+  try {
+    f();
+  } catch (const E& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace difftop::testing
