@@ -3,7 +3,11 @@ add_library(difftop_apps
   commands.cc
   config_command.cc
   demos_command.cc
+  eval_command.cc
+  evaluate.cc
+  policy_registry.cc
   render_command.cc
+  train_command.cc
 )
 add_library(difftop::apps ALIAS difftop_apps)
 target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines)

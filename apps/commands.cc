@@ -14,6 +14,8 @@ const std::vector<Command>& Commands() {
       DemosCommand(),
       InspectCommand(),
       ReplayCommand(),
+      TrainCommand(),
+      EvalCommand(),
   };
   return commands;
 }

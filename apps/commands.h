@@ -27,5 +27,7 @@ Command ConfigCommand();
 Command DemosCommand();
 Command InspectCommand();
 Command ReplayCommand();
+Command TrainCommand();
+Command EvalCommand();
 
 }  // namespace difftop

@@ -1,6 +1,7 @@
 # One test program per module, mirroring the sources (tests/<module>/<file>_test.cc). Files named
 # *_learning_test.cc are longer, bounded learning checks: they build into difftop_<module>_learning_tests
-# and carry the ctest label "learning" (everything else is labelled "unit").
+# and carry the ctest label "learning" (everything else is labelled "unit"). Learning checks are end to end
+# (record demonstrations, train, evaluate), so they also link the whole stack (difftop::apps).
 set(DIFFTOP_TEST_LIBS
   core difftop::core
   perception difftop::perception
@@ -30,7 +31,7 @@ foreach(i RANGE 0 ${last} 2)
   endif()
   if(learning_tests)
     add_executable(difftop_${module}_learning_tests ${learning_tests} ${helpers})
-    target_link_libraries(difftop_${module}_learning_tests PRIVATE ${lib} GTest::gmock GTest::gtest_main)
+    target_link_libraries(difftop_${module}_learning_tests PRIVATE ${lib} difftop::apps GTest::gmock GTest::gtest_main)
     gtest_discover_tests(difftop_${module}_learning_tests PROPERTIES LABELS learning DISCOVERY_TIMEOUT 60)
   endif()
 endforeach()

@@ -1,0 +1,87 @@
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "apps/commands.h"
+#include "apps/policy_registry.h"
+#include "core/errors.h"
+#include "core/paths.h"
+#include "core/progress.h"
+#include "core/yaml_io.h"
+#include "tasks/registry.h"
+
+namespace difftop {
+namespace {
+
+std::string RegisteredPolicies() {
+  std::string s;
+  for (const std::string& n : RegisteredPolicyNames()) s += (s.empty() ? "" : ", ") + n;
+  return s;
+}
+
+std::string Num(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.4g", x);
+  return buf;
+}
+
+}  // namespace
+
+Command TrainCommand() {
+  Command c;
+  c.spec.name = "train";
+  c.spec.summary = "train a policy on demonstrations";
+  c.spec.description =
+      "Trains a registered policy on a demonstration file (record one with `difftop demos`) and writes into\n"
+      "--out: checkpoint.h5 (networks, normalizers, optimizer state, and the resolved policy and task configs,\n"
+      "so `difftop eval --checkpoint <dir>` needs nothing else), config.yaml (the resolved run config),\n"
+      "task.yaml and train_log.jsonl (one line per logged step: step, train_loss, val_loss, lr, grad_norm).\n"
+      "Training is deterministic for a seed. Registered policies: " +
+      RegisteredPolicies() + ".";
+  c.spec.options = {
+      {"task", "<name|file.yaml>", "registered task name or path of a task YAML file", "", true},
+      {"policy", "<kind>", "policy to train (" + RegisteredPolicies() + ")", "", true},
+      {"obs", "<mode>", "observation mode: state, rgb or pointcloud (the demonstrations must hold it)", "", true},
+      {"demos", "<file.h5>", "demonstration file recorded for the task", "", true},
+      {"out", "<dir>", "output directory (created; existing files are replaced)", "", true},
+      {"config", "<file.yaml>", "policy config", "baselines/configs/<policy>.yaml"},
+      {"steps", "<n>", "override train.steps (a cosine schedule follows)", "the config's"},
+      {"seed", "<n>", "override train.seed (initialization, batches, augmentation, split)", "the config's"},
+      {"quiet", "", "no progress bar", ""},
+  };
+  c.run = [](const ParsedArgs& args) {
+    const TaskConfig task = LoadTaskConfig(args.get("task"));
+    const std::string obs = args.get("obs");
+    if (std::find(task.observations.begin(), task.observations.end(), obs) == task.observations.end()) {
+      std::string modes;
+      for (const std::string& m : task.observations) modes += (modes.empty() ? "" : ", ") + m;
+      throw ConfigError({"--obs", 0, 0}, "task '" + task.name + "' does not offer observation mode '" + obs +
+                                             "' (it offers: " + modes + ")");
+    }
+    TrainRequest request;
+    request.config_path = args.has("config") ? args.get("config") : "";
+    request.obs_mode = obs;
+    request.demos_path = args.get("demos");
+    request.out_dir = args.get("out");
+    request.task_name = task.name;
+    request.task_config_yaml = ToYaml(task);
+    if (args.has("steps")) request.steps = args.GetInt64("steps");
+    if (args.has("seed")) {
+      const int64_t seed = args.GetInt64("seed");
+      if (seed < 0) throw ConfigError({"--seed", 0, 0}, "--seed must be >= 0");
+      request.seed = static_cast<uint64_t>(seed);
+    }
+    request.progress = !args.flag("quiet");
+    const TrainedPolicy t = TrainPolicy(args.get("policy"), request);
+    std::cout << "trained " << t.policy->kind() << " on " << task.name << " (" << obs << ") for " << t.summary.steps
+              << " steps in " << ProgressBar::FormatDuration(t.summary.seconds) << ": train loss "
+              << Num(t.summary.first_loss) << " -> " << Num(t.summary.final_train_loss);
+    if (std::isfinite(t.summary.final_val_loss)) std::cout << ", val loss " << Num(t.summary.final_val_loss);
+    std::cout << "\nwrote " << CheckpointPath(request.out_dir) << "\n";
+    return 0;
+  };
+  return c;
+}
+
+}  // namespace difftop
