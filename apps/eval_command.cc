@@ -13,18 +13,22 @@ Command EvalCommand() {
   c.spec.name = "eval";
   c.spec.summary = "evaluate a trained policy on held-out seeds";
   c.spec.description =
-      "Loads the policy and its task config from a checkpoint directory (`difftop train --out <dir>`), runs one\n"
-      "episode per seed with receding-horizon execution of its action chunks, writes one JSON line per episode\n"
-      "(task, policy, obs, seed, success_once, success_at_end, the task's metrics at the end and their maxima,\n"
+      "Loads the policy and its task config from a checkpoint directory (`difftop train --out <dir>`), runs "
+      "one\n"
+      "episode per seed with receding-horizon execution of its action chunks, writes one JSON line per "
+      "episode\n"
+      "(task, policy, obs, seed, success_once, success_at_end, the task's metrics at the end and their "
+      "maxima,\n"
       "steps, ms_per_action, numerical_failures, failure) and prints the success rate with its 95% Wilson\n"
       "interval. Seeds default to the task's eval split and must not overlap the training seeds. Everything\n"
       "but ms_per_action is deterministic for a checkpoint and seeds.";
   c.spec.options = {
       {"checkpoint", "<dir>", "checkpoint directory written by `difftop train`", "", true},
       {"episodes", "<n>", "number of episodes", "the task's eval.episodes"},
-      {"seed-start", "<seed>", "first seed (seeds seed-start + 0 .. n-1)", "the task's eval.seed_start (100000)"},
+      {"seed-start", "<seed>", "first seed (seeds seed-start + 0 .. n-1)", "the task's eval.seed_start"},
       {"out", "<file.jsonl>", "per-episode results", "<checkpoint>/episodes.jsonl"},
-      {"stop-after-success", "<steps>", "end an episode once success held this many steps (0: full horizon)", "0"},
+      {"stop-after-success", "<steps>", "end an episode once success held this many steps (0: full horizon)",
+       "0"},
       {"quiet", "", "no progress bar", ""},
   };
   c.run = [](const ParsedArgs& args) {
@@ -32,9 +36,9 @@ Command EvalCommand() {
     std::unique_ptr<Policy> policy = LoadPolicy(dir);
     const TaskConfig task = TaskConfigOfCheckpoint(dir);
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
-    const std::vector<uint64_t> seeds =
-        EvalSeeds(task, args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
-                  args.has("episodes") ? std::optional<int>(args.GetInt("episodes")) : std::nullopt);
+    const std::vector<uint64_t> seeds = EvalSeeds(
+        task, args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
+        args.has("episodes") ? std::optional<int>(args.GetInt("episodes")) : std::nullopt);
     CheckSeedsDisjoint(seeds, task, meta.train_seeds);
     EvalOptions options;
     options.stop_after_success_steps = args.GetInt("stop-after-success");

@@ -27,8 +27,8 @@ std::string Fixed(double x, int digits) {
 
 }  // namespace
 
-std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task, const std::vector<uint64_t>& seeds,
-                                    const EvalOptions& options) {
+std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
+                                    const std::vector<uint64_t>& seeds, const EvalOptions& options) {
   EnvOptions env_options;
   env_options.observations = {policy->observation_mode()};
   env_options.stop_after_success_steps = options.stop_after_success_steps;
@@ -76,10 +76,12 @@ std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task, cons
     successes += r.success_once ? 1 : 0;
     records.push_back(std::move(r));
     if (options.progress) {
-      bar.Update(static_cast<int64_t>(i + 1), "success " + std::to_string(successes) + "/" + std::to_string(i + 1));
+      bar.Update(static_cast<int64_t>(i + 1),
+                 "success " + std::to_string(successes) + "/" + std::to_string(i + 1));
     }
   }
-  if (options.progress) bar.Finish("success " + std::to_string(successes) + "/" + std::to_string(seeds.size()));
+  if (options.progress)
+    bar.Finish("success " + std::to_string(successes) + "/" + std::to_string(seeds.size()));
   return records;
 }
 
@@ -89,15 +91,17 @@ Json EpisodeToJson(const EpisodeRecord& r) {
   j.Set("success_once", r.success_once).Set("success_at_end", r.success_at_end);
   for (const auto& [name, value] : r.metrics) j.Set(name, value);
   for (const auto& [name, value] : r.max_metrics) j.Set("max_" + name, value);
-  j.Set("steps", r.steps).Set("ms_per_action", r.ms_per_action).Set("numerical_failures", r.numerical_failures);
+  j.Set("steps", r.steps)
+      .Set("ms_per_action", r.ms_per_action)
+      .Set("numerical_failures", r.numerical_failures);
   j.Set("failure", r.failure.empty() ? Json() : Json(r.failure));
   return j;
 }
 
 EpisodeRecord EpisodeFromJson(const Json& j) {
-  static const std::set<std::string> fixed = {"task",  "policy",        "obs",
-                                              "seed",  "success_once",  "success_at_end",
-                                              "steps", "ms_per_action", "numerical_failures",
+  static const std::set<std::string> fixed = {"task",   "policy",        "obs",
+                                              "seed",   "success_once",  "success_at_end",
+                                              "steps",  "ms_per_action", "numerical_failures",
                                               "failure"};
   EpisodeRecord r;
   r.task = j.at("task").as_string();
@@ -170,13 +174,15 @@ EvalSummary Summarize(const std::vector<EpisodeRecord>& records) {
 std::string FormatSummary(const EvalSummary& s) {
   auto rate = [&](int k, const Interval& ci) {
     return Fixed(s.episodes ? static_cast<double>(k) / s.episodes : 0.0, 2) + " [" + Fixed(ci.lo, 2) + ", " +
-           Fixed(ci.hi, 2) + "] (" + std::to_string(k) + "/" + std::to_string(s.episodes) + " episodes, 95% Wilson)";
+           Fixed(ci.hi, 2) + "] (" + std::to_string(k) + "/" + std::to_string(s.episodes) +
+           " episodes, 95% Wilson)";
   };
   std::string out = "success        " + rate(s.successes_once, s.success_once_ci) + "\n";
   out += "success at end " + rate(s.successes_at_end, s.success_at_end_ci) + "\n";
   for (const auto& [k, v] : s.mean_metrics) {
     out += "mean " + k + " " + Fixed(v, 4);
-    if (s.mean_max_metrics.count(k)) out += " (mean max over the episode " + Fixed(s.mean_max_metrics.at(k), 4) + ")";
+    if (s.mean_max_metrics.count(k))
+      out += " (mean max over the episode " + Fixed(s.mean_max_metrics.at(k), 4) + ")";
     out += "\n";
   }
   out += "ms per action  " + Fixed(s.mean_ms_per_action, 3) + " (mean over episodes)\n";
@@ -201,13 +207,15 @@ std::vector<uint64_t> EvalSeeds(const TaskConfig& task, std::optional<int64_t> s
 void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& task,
                         const std::vector<uint64_t>& train_seeds) {
   const std::set<uint64_t> used(train_seeds.begin(), train_seeds.end());
-  const uint64_t lo = static_cast<uint64_t>(task.demos.seed_start), hi = lo + static_cast<uint64_t>(task.demos.episodes);
+  const uint64_t lo = static_cast<uint64_t>(task.demos.seed_start),
+                 hi = lo + static_cast<uint64_t>(task.demos.episodes);
   for (uint64_t s : seeds) {
     if ((s >= lo && s < hi) || used.count(s)) {
       throw ConfigError({"--seed-start", 0, 0},
-                        "evaluation seed " + std::to_string(s) + " is a training seed (the task's demonstrations use [" +
-                            std::to_string(lo) + ", " + std::to_string(hi) +
-                            ")" + (used.count(s) ? ", and the policy was trained on it" : "") +
+                        "evaluation seed " + std::to_string(s) +
+                            " is a training seed (the task's demonstrations use [" + std::to_string(lo) +
+                            ", " + std::to_string(hi) + ")" +
+                            (used.count(s) ? ", and the policy was trained on it" : "") +
                             "): evaluate on held-out seeds, e.g. the task's eval split from " +
                             std::to_string(task.eval.seed_start));
     }
@@ -216,7 +224,8 @@ void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& ta
 
 TaskConfig TaskConfigOfCheckpoint(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  return LoadTaskConfigFromString(r.GetMetadata("task_config_yaml"), r.path() + ":/metadata/task_config_yaml");
+  return LoadTaskConfigFromString(r.GetMetadata("task_config_yaml"),
+                                  r.path() + ":/metadata/task_config_yaml");
 }
 
 }  // namespace difftop

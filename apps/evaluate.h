@@ -62,8 +62,8 @@ struct EpisodeRecord {
 };
 
 /// Runs one episode per seed, in order (see the file comment).
-std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task, const std::vector<uint64_t>& seeds,
-                                    const EvalOptions& options = {});
+std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
+                                    const std::vector<uint64_t>& seeds, const EvalOptions& options = {});
 
 /// The JSON line of a record and back (DataError-free: std::invalid_argument naming a missing key).
 Json EpisodeToJson(const EpisodeRecord& record);
@@ -77,15 +77,17 @@ struct EvalSummary {
   int episodes = 0;
   int successes_once = 0;
   int successes_at_end = 0;
-  Interval success_once_ci;    // 95% Wilson
-  Interval success_at_end_ci;  // 95% Wilson
-  std::map<std::string, double> mean_metrics;      // over episodes where measured
+  Interval success_once_ci;                    // 95% Wilson
+  Interval success_at_end_ci;                  // 95% Wilson
+  std::map<std::string, double> mean_metrics;  // over episodes where measured
   std::map<std::string, double> mean_max_metrics;
   double mean_ms_per_action = 0.0;
   int failed_episodes = 0;  // with a failure reason
   int64_t numerical_failures = 0;
   double success_rate() const { return episodes ? static_cast<double>(successes_once) / episodes : 0.0; }
-  double success_at_end_rate() const { return episodes ? static_cast<double>(successes_at_end) / episodes : 0.0; }
+  double success_at_end_rate() const {
+    return episodes ? static_cast<double>(successes_at_end) / episodes : 0.0;
+  }
 };
 
 EvalSummary Summarize(const std::vector<EpisodeRecord>& records);

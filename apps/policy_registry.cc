@@ -55,7 +55,8 @@ std::vector<std::string> RegisteredPolicyNames() {
 const PolicyEntry& PolicyEntryOrThrow(const std::string& kind, const std::string& where) {
   const PolicyEntry* e = FindPolicy(kind);
   if (e == nullptr) {
-    throw ConfigError({where, 0, 0}, "unknown policy '" + kind + "' (registered: " + Join(RegisteredPolicyNames()) + ")");
+    throw ConfigError({where, 0, 0},
+                      "unknown policy '" + kind + "' (registered: " + Join(RegisteredPolicyNames()) + ")");
   }
   return *e;
 }
@@ -74,8 +75,9 @@ std::unique_ptr<Policy> LoadPolicy(const std::string& dir) {
   const std::string kind = CheckpointReader(path).GetMetadata("policy_kind");
   const PolicyEntry* e = FindPolicy(kind);
   if (e == nullptr) {
-    throw DataError({path, 0, 0}, "/metadata/policy_kind: '" + kind + "' is not a registered policy (registered: " +
-                                      Join(RegisteredPolicyNames()) + "); written by another version of difftop?");
+    throw DataError({path, 0, 0},
+                    "/metadata/policy_kind: '" + kind + "' is not a registered policy (registered: " +
+                        Join(RegisteredPolicyNames()) + "); written by another version of difftop?");
   }
   return e->load(dir);
 }

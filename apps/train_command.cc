@@ -34,7 +34,8 @@ Command TrainCommand() {
   c.spec.summary = "train a policy on demonstrations";
   c.spec.description =
       "Trains a registered policy on a demonstration file (record one with `difftop demos`) and writes into\n"
-      "--out: checkpoint.h5 (networks, normalizers, optimizer state, and the resolved policy and task configs,\n"
+      "--out: checkpoint.h5 (networks, normalizers, optimizer state, and the resolved policy and task "
+      "configs,\n"
       "so `difftop eval --checkpoint <dir>` needs nothing else), config.yaml (the resolved run config),\n"
       "task.yaml and train_log.jsonl (one line per logged step: step, train_loss, val_loss, lr, grad_norm).\n"
       "Training is deterministic for a seed. Registered policies: " +
@@ -42,7 +43,8 @@ Command TrainCommand() {
   c.spec.options = {
       {"task", "<name|file.yaml>", "registered task name or path of a task YAML file", "", true},
       {"policy", "<kind>", "policy to train (" + RegisteredPolicies() + ")", "", true},
-      {"obs", "<mode>", "observation mode: state, rgb or pointcloud (the demonstrations must hold it)", "", true},
+      {"obs", "<mode>", "observation mode: state, rgb or pointcloud (the demonstrations must hold it)", "",
+       true},
       {"demos", "<file.h5>", "demonstration file recorded for the task", "", true},
       {"out", "<dir>", "output directory (created; existing files are replaced)", "", true},
       {"config", "<file.yaml>", "policy config", "baselines/configs/<policy>.yaml"},
@@ -74,9 +76,9 @@ Command TrainCommand() {
     }
     request.progress = !args.flag("quiet");
     const TrainedPolicy t = TrainPolicy(args.get("policy"), request);
-    std::cout << "trained " << t.policy->kind() << " on " << task.name << " (" << obs << ") for " << t.summary.steps
-              << " steps in " << ProgressBar::FormatDuration(t.summary.seconds) << ": train loss "
-              << Num(t.summary.first_loss) << " -> " << Num(t.summary.final_train_loss);
+    std::cout << "trained " << t.policy->kind() << " on " << task.name << " (" << obs << ") for "
+              << t.summary.steps << " steps in " << ProgressBar::FormatDuration(t.summary.seconds)
+              << ": train loss " << Num(t.summary.first_loss) << " -> " << Num(t.summary.final_train_loss);
     if (std::isfinite(t.summary.final_val_loss)) std::cout << ", val loss " << Num(t.summary.final_val_loss);
     std::cout << "\nwrote " << CheckpointPath(request.out_dir) << "\n";
     return 0;

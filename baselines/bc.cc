@@ -54,8 +54,10 @@ BcPolicy::BcPolicy(const BcConfig& config, PolicyMetadata metadata)
   metadata_.policy_config_yaml = ToYaml(config_);
   if (metadata_.action_dim < 1) throw std::invalid_argument("BcPolicy: metadata.action_dim must be positive");
   Rng rng(config_.train.seed);
-  encoder_ = MakeEncoder<float>(config_.encoder, metadata_.observation_mode, metadata_.obs_dims, config_.n_obs, &rng);
-  head_ = nn::MakeMlp<float>(encoder_->latent_dim(), config_.horizon * metadata_.action_dim, config_.head, &rng);
+  encoder_ = MakeEncoder<float>(config_.encoder, metadata_.observation_mode, metadata_.obs_dims,
+                                config_.n_obs, &rng);
+  head_ =
+      nn::MakeMlp<float>(encoder_->latent_dim(), config_.horizon * metadata_.action_dim, config_.head, &rng);
   const ObsDims& d = metadata_.obs_dims;
   normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
   if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
@@ -64,7 +66,8 @@ BcPolicy::BcPolicy(const BcConfig& config, PolicyMetadata metadata)
 void BcPolicy::set_normalizers(ObsNormalizers normalizers) {
   const ObsDims& d = metadata_.obs_dims;
   if (normalizers.proprio.dim() != d.proprio_dim || normalizers.state.dim() != d.state_dim) {
-    throw std::invalid_argument("BcPolicy::set_normalizers: dims " + std::to_string(normalizers.proprio.dim()) + ", " +
+    throw std::invalid_argument("BcPolicy::set_normalizers: dims " +
+                                std::to_string(normalizers.proprio.dim()) + ", " +
                                 std::to_string(normalizers.state.dim()) + " do not fit proprio " +
                                 std::to_string(d.proprio_dim) + ", state " + std::to_string(d.state_dim));
   }
@@ -88,8 +91,8 @@ nn::Vector<float> BcPolicy::GetParameters() const {
 void BcPolicy::SetParameters(const nn::Vector<float>& theta) {
   const nn::Index ne = encoder_->num_parameters(), nh = head_.num_parameters();
   if (theta.size() != ne + nh) {
-    throw std::invalid_argument("BcPolicy::SetParameters: expected " + std::to_string(ne + nh) + " values, got " +
-                                std::to_string(theta.size()));
+    throw std::invalid_argument("BcPolicy::SetParameters: expected " + std::to_string(ne + nh) +
+                                " values, got " + std::to_string(theta.size()));
   }
   encoder_->mutable_parameters()->noalias() = theta.head(ne);
   head_.mutable_parameters()->noalias() = theta.tail(nh);
@@ -105,8 +108,9 @@ const Eigen::MatrixXf& BcPolicy::Forward(const ObsBatch& obs, const nn::ForwardC
 double BcPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) {
   const Eigen::MatrixXf& y = Forward(batch.obs, ctx);
   if (y.rows() != batch.actions.rows() || y.cols() != batch.actions.cols()) {
-    throw std::invalid_argument("BcPolicy::Loss: the batch's action chunks are " + std::to_string(batch.actions.rows()) +
-                                " x " + std::to_string(batch.actions.cols()) + ", the head predicts " +
+    throw std::invalid_argument("BcPolicy::Loss: the batch's action chunks are " +
+                                std::to_string(batch.actions.rows()) + " x " +
+                                std::to_string(batch.actions.cols()) + ", the head predicts " +
                                 std::to_string(y.rows()) + " x " + std::to_string(y.cols()));
   }
   dy_ = y - batch.actions;
@@ -170,7 +174,8 @@ std::unique_ptr<BcPolicy> BcPolicy::Load(const std::string& dir) {
     throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
                                           "' policy, not 'bc' (load it with LoadPolicy)");
   }
-  const BcConfig config = LoadYamlString<BcConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "bc");
+  const BcConfig config =
+      LoadYamlString<BcConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "bc");
   auto policy = std::make_unique<BcPolicy>(config, m);
   nn::Vector<float> flat;
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
@@ -189,8 +194,8 @@ std::unique_ptr<BcPolicy> TrainBc(const TrainRequest& request, TrainSummary* sum
   ApplyTrainOverrides(request, &config.train);
   const DemoDataset data(request.demos_path, BcDatasetOptions(config, request.obs_mode));
   if (!request.task_name.empty() && data.task() != request.task_name) {
-    throw ConfigError({"--demos", 0, 0}, request.demos_path + " holds demonstrations of task '" + data.task() +
-                                             "', not '" + request.task_name + "'");
+    throw ConfigError({"--demos", 0, 0}, request.demos_path + " holds demonstrations of task '" +
+                                             data.task() + "', not '" + request.task_name + "'");
   }
   auto policy = std::make_unique<BcPolicy>(
       config, MakeBcMetadata(config, request.obs_mode, data, request.task_name, request.task_config_yaml));

@@ -33,9 +33,11 @@ PolicyMetadata ReadPolicyMetadata(const CheckpointReader& r) {
   m.policy_config_yaml = r.GetMetadata("config_yaml");
   m.task_name = r.GetMetadata("task_name");
   m.task_config_yaml = r.GetMetadata("task_config_yaml");
-  m.obs_dims = LoadYamlString<ObsDims>(r.GetMetadata("obs_dims_yaml"), r.path() + ":/metadata/obs_dims_yaml", "obs_dims");
+  m.obs_dims = LoadYamlString<ObsDims>(r.GetMetadata("obs_dims_yaml"), r.path() + ":/metadata/obs_dims_yaml",
+                                       "obs_dims");
   auto bad = [&](const std::string& key, const std::string& value) {
-    return DataError({r.path(), 0, 0}, "/metadata/" + key + ": '" + value + "' is not a valid value (a damaged checkpoint?)");
+    return DataError({r.path(), 0, 0},
+                     "/metadata/" + key + ": '" + value + "' is not a valid value (a damaged checkpoint?)");
   };
   const std::string na = r.GetMetadata("action_dim");
   if (std::from_chars(na.data(), na.data() + na.size(), m.action_dim).ec != std::errc() || m.action_dim < 1) {

@@ -90,7 +90,8 @@ double EvaluateLoss(const DemoDataset& data, const std::vector<SampleIndex>& sam
 
 TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, TrainableModel* model,
                          const TrainOptions& options) {
-  if (data.train_samples().empty()) throw std::invalid_argument("RunTraining: the train split has no samples");
+  if (data.train_samples().empty())
+    throw std::invalid_argument("RunTraining: the train split has no samples");
   const auto start = std::chrono::steady_clock::now();
   const bool write = !options.out_dir.empty();
   std::ofstream log;
@@ -100,7 +101,8 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
       WriteFileAtomic(options.out_dir + "/config.yaml", options.resolved_config_yaml);
     }
     log.open(options.out_dir + "/train_log.jsonl", std::ios::trunc);
-    if (!log) throw ConfigError({options.out_dir + "/train_log.jsonl", 0, 0}, "cannot write the training log");
+    if (!log)
+      throw ConfigError({options.out_dir + "/train_log.jsonl", 0, 0}, "cannot write the training log");
   }
   const Rng root(config.seed);
   EpochSampler sampler(data.train_samples(), root.Fork(1));
@@ -148,8 +150,8 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
     const double lr = adam.current_lr();
     const double loss = model->Loss(batch, {true, &aug}, &grad);
     if (!std::isfinite(loss) || !grad.allFinite()) {
-      throw std::runtime_error(options.label + ": the loss or its gradient is not finite at step " + std::to_string(step) +
-                               " (loss " + Fmt(loss) + ", lr " + Fmt(lr) +
+      throw std::runtime_error(options.label + ": the loss or its gradient is not finite at step " +
+                               std::to_string(step) + " (loss " + Fmt(loss) + ", lr " + Fmt(lr) +
                                "); lower optimizer.lr or set optimizer.grad_clip_norm");
     }
     const nn::AdamStepInfo info = adam.Step(grad, &theta);

@@ -115,10 +115,10 @@ struct TrainOptions {
 
 struct TrainSummary {
   int64_t steps = 0;
-  double first_loss = std::numeric_limits<double>::quiet_NaN();   // train loss of step 1
+  double first_loss = std::numeric_limits<double>::quiet_NaN();        // train loss of step 1
   double final_train_loss = std::numeric_limits<double>::quiet_NaN();  // mean over the last log interval
   double final_val_loss = std::numeric_limits<double>::quiet_NaN();    // NaN without a validation split
-  double seconds = 0.0;  // wall-clock (reported, never used)
+  double seconds = 0.0;                                                // wall-clock (reported, never used)
 };
 
 /// Runs config.steps steps (see the file comment). The dataset's split must be the one the model's

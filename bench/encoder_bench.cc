@@ -53,8 +53,14 @@ ObsDims PointDims() {
 
 void BM_Image(benchmark::State& s) { FwdBwd(s, "rgb", ImageDims(), /*training=*/true); }
 void BM_PointNet(benchmark::State& s) { FwdBwd(s, "pointcloud", PointDims(), /*training=*/false); }
-BENCHMARK(BM_Image)->Name("encoder/image_84x84_2frames_fwd_bwd_batch64")->Unit(benchmark::kMillisecond)->MinTime(3);
-BENCHMARK(BM_PointNet)->Name("encoder/pointnet_1024_fwd_bwd_batch64")->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_Image)
+    ->Name("encoder/image_84x84_2frames_fwd_bwd_batch64")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(3);
+BENCHMARK(BM_PointNet)
+    ->Name("encoder/pointnet_1024_fwd_bwd_batch64")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(4);
 
 }  // namespace
 }  // namespace difftop

@@ -18,11 +18,13 @@ std::string Join(const std::vector<std::string>& v) {
   return s.empty() ? "none" : s;
 }
 
-bool Has(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+bool Has(const std::vector<std::string>& v, const std::string& x) {
+  return std::find(v.begin(), v.end(), x) != v.end();
+}
 
 std::string RecordHint(const std::string& task, const std::string& mode, const std::string& path) {
-  return "record them with `difftop demos --task " + (task.empty() ? std::string("<task>") : task) + " --obs " + mode +
-         " --out " + path + "`";
+  return "record them with `difftop demos --task " + (task.empty() ? std::string("<task>") : task) +
+         " --obs " + mode + " --out " + path + "`";
 }
 
 }  // namespace
@@ -36,8 +38,8 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
     : path_(path), options_(options) {
   const std::string& mode = options.obs_mode;
   if (!Has(ObservationModes(), mode)) {
-    throw std::invalid_argument("DemoDataset: unknown observation mode '" + mode + "' (valid: " +
-                                Join(ObservationModes()) + ")");
+    throw std::invalid_argument("DemoDataset: unknown observation mode '" + mode +
+                                "' (valid: " + Join(ObservationModes()) + ")");
   }
   if (options.n_obs < 1 || options.horizon < 1) {
     throw std::invalid_argument("DemoDataset: need n_obs >= 1 and horizon >= 1");
@@ -49,9 +51,9 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
   task_ = info.task;
   env_meta_ = info.env_meta;
   if (info.num_demos == 0) {
-    throw DataError({path, 0, 0}, "/data: the file holds no demonstrations (attempted " + std::to_string(info.attempted) +
-                                      ", dropped " + std::to_string(info.dropped) + "); " +
-                                      RecordHint(task_, mode, path));
+    throw DataError({path, 0, 0}, "/data: the file holds no demonstrations (attempted " +
+                                      std::to_string(info.attempted) + ", dropped " +
+                                      std::to_string(info.dropped) + "); " + RecordHint(task_, mode, path));
   }
   // The keys the mode needs.
   std::vector<std::string> cameras = options.cameras;
@@ -61,9 +63,10 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
     }
     std::sort(cameras.begin(), cameras.end());
     if (cameras.empty()) {
-      throw DataError({path, 0, 0}, "/data/demo_0/obs: observation mode 'rgb' needs an rgb_<camera> key, but the file "
-                                    "has obs keys: " +
-                                        Join(info.obs_keys) + "; " + RecordHint(task_, "rgb", path));
+      throw DataError({path, 0, 0},
+                      "/data/demo_0/obs: observation mode 'rgb' needs an rgb_<camera> key, but the file "
+                      "has obs keys: " +
+                          Join(info.obs_keys) + "; " + RecordHint(task_, "rgb", path));
     }
   }
   std::vector<std::string> keys = {"agent_pos"};
@@ -74,16 +77,17 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
   if (mode == "pointcloud") keys.push_back("points");
   for (const std::string& k : keys) {
     if (!Has(info.obs_keys, k)) {
-      throw DataError({path, 0, 0}, "/data/demo_0/obs/" + k + ": missing: observation mode '" + mode + "' needs key '" +
-                                        k + "', but the file has obs keys: " + Join(info.obs_keys) + "; " +
-                                        RecordHint(task_, mode, path));
+      throw DataError({path, 0, 0}, "/data/demo_0/obs/" + k + ": missing: observation mode '" + mode +
+                                        "' needs key '" + k + "', but the file has obs keys: " +
+                                        Join(info.obs_keys) + "; " + RecordHint(task_, mode, path));
     }
   }
   // Shapes from demo_0.
   auto shape_of = [&](const std::string& k) { return info.datasets.at("obs/" + k).shape; };
   auto bad_shape = [&](const std::string& k, const std::string& expected) {
-    return DataError({path, 0, 0}, "/data/demo_0/obs/" + k + ": shape " + h5::ShapeToString(shape_of(k)) + ", expected " +
-                                       expected + "; the file was not written by `difftop demos`?");
+    return DataError({path, 0, 0}, "/data/demo_0/obs/" + k + ": shape " + h5::ShapeToString(shape_of(k)) +
+                                       ", expected " + expected +
+                                       "; the file was not written by `difftop demos`?");
   };
   const h5::Shape ap = shape_of("agent_pos");
   if (ap.size() != 2) throw bad_shape("agent_pos", "(T, P)");
@@ -114,8 +118,8 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
     const std::string where = "/data/demo_" + std::to_string(e);
     if (e == 0) action_dim_ = d.action_dim;
     if (d.action_dim != action_dim_) {
-      throw DataError({path, 0, 0}, where + "/actions: " + std::to_string(d.action_dim) + " columns, demo_0 has " +
-                                        std::to_string(action_dim_));
+      throw DataError({path, 0, 0}, where + "/actions: " + std::to_string(d.action_dim) +
+                                        " columns, demo_0 has " + std::to_string(action_dim_));
     }
     Episode& ep = episodes_[e];
     ep.seed = d.seed;
@@ -135,7 +139,8 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
     if (dims_.state_dim > 0) ep.state = std::move(take("object", dims_.state_dim).f32);
     for (const CameraDims& c : dims_.cameras) {
       ObsArray& a = take("rgb_" + c.name, static_cast<int64_t>(c.height) * c.width * 3);
-      if (!a.is_uint8) throw DataError({path, 0, 0}, where + "/obs/rgb_" + c.name + ": expected uint8 images");
+      if (!a.is_uint8)
+        throw DataError({path, 0, 0}, where + "/obs/rgb_" + c.name + ": expected uint8 images");
       ep.rgb.push_back(std::move(a.u8));
     }
     if (dims_.point_rows > 0) {
@@ -165,7 +170,8 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
 Eigen::Map<const Eigen::VectorXf> DemoDataset::action(int e, int t) const {
   const Episode& ep = episodes_.at(e);
   if (t < 0 || t >= ep.length) throw std::out_of_range("DemoDataset::action: t out of range");
-  return Eigen::Map<const Eigen::VectorXf>(ep.actions.data() + static_cast<std::size_t>(t) * action_dim_, action_dim_);
+  return Eigen::Map<const Eigen::VectorXf>(ep.actions.data() + static_cast<std::size_t>(t) * action_dim_,
+                                           action_dim_);
 }
 
 ObsNormalizers DemoDataset::FitObsNormalizers(nn::Normalizer::Kind kind) const {
@@ -186,7 +192,8 @@ ObsNormalizers DemoDataset::FitObsNormalizers(nn::Normalizer::Kind kind) const {
           Eigen::Map<const Eigen::MatrixXf>((ep.*field).data(), dim, ep.length).cast<double>();
       col += ep.length;
     }
-    return kind == nn::Normalizer::Kind::kMinMax ? nn::Normalizer::FitMinMax(data) : nn::Normalizer::FitMeanStd(data);
+    return kind == nn::Normalizer::Kind::kMinMax ? nn::Normalizer::FitMinMax(data)
+                                                 : nn::Normalizer::FitMeanStd(data);
   };
   ObsNormalizers n;
   n.proprio = fit(dims_.proprio_dim, &Episode::proprio);
@@ -205,11 +212,13 @@ void DemoDataset::CopyFrame(const Episode& ep, int t, int sample, int frame, Obs
   const std::size_t index = static_cast<std::size_t>(sample) * out->n_obs + frame;
   for (std::size_t c = 0; c < dims_.cameras.size(); ++c) {
     const std::size_t bytes = static_cast<std::size_t>(dims_.cameras[c].height) * dims_.cameras[c].width * 3;
-    std::memcpy(out->rgb[c].data() + index * bytes, ep.rgb[c].data() + static_cast<std::size_t>(t) * bytes, bytes);
+    std::memcpy(out->rgb[c].data() + index * bytes, ep.rgb[c].data() + static_cast<std::size_t>(t) * bytes,
+                bytes);
   }
   if (dims_.point_rows > 0) {
     const std::size_t n = static_cast<std::size_t>(dims_.point_rows) * dims_.num_points;
-    std::memcpy(out->points.data() + index * n, ep.points.data() + static_cast<std::size_t>(t) * n, n * sizeof(float));
+    std::memcpy(out->points.data() + index * n, ep.points.data() + static_cast<std::size_t>(t) * n,
+                n * sizeof(float));
   }
 }
 
@@ -218,12 +227,13 @@ void DemoDataset::CopyWindow(const Episode& ep, int t, int sample, ObsBatch* out
   for (int f = 0; f < n; ++f) CopyFrame(ep, std::max(0, t - (n - 1) + f), sample, f, out);
 }
 
-void DemoDataset::FillBatch(std::span<const SampleIndex> samples, DemoBatch* batch, bool with_next_obs) const {
+void DemoDataset::FillBatch(std::span<const SampleIndex> samples, DemoBatch* batch,
+                            bool with_next_obs) const {
   const int B = static_cast<int>(samples.size()), H = options_.horizon, na = action_dim_;
   for (const SampleIndex& s : samples) {
     if (s.episode < 0 || s.episode >= num_episodes() || s.t < 0 || s.t >= episodes_[s.episode].length) {
-      throw std::out_of_range("DemoDataset::FillBatch: sample (episode " + std::to_string(s.episode) + ", t " +
-                              std::to_string(s.t) + ") is outside the data");
+      throw std::out_of_range("DemoDataset::FillBatch: sample (episode " + std::to_string(s.episode) +
+                              ", t " + std::to_string(s.t) + ") is outside the data");
     }
   }
   batch->obs.Resize(dims_, B, options_.n_obs);

@@ -140,11 +140,11 @@ class DemoDataset {
   struct Episode {
     uint64_t seed = 0;
     int length = 0;
-    std::vector<float> actions;                // T na
-    std::vector<float> proprio;                // T P
-    std::vector<float> state;                  // T S ("state" mode)
-    std::vector<std::vector<uint8_t>> rgb;     // per camera: T H W 3
-    std::vector<float> points;                 // T N R, each step R x N column-major
+    std::vector<float> actions;             // T na
+    std::vector<float> proprio;             // T P
+    std::vector<float> state;               // T S ("state" mode)
+    std::vector<std::vector<uint8_t>> rgb;  // per camera: T H W 3
+    std::vector<float> points;              // T N R, each step R x N column-major
   };
   // Copies o_t of episode e into frame `frame` of window `sample` of *out.
   void CopyFrame(const Episode& ep, int t, int sample, int frame, ObsBatch* out) const;

@@ -300,7 +300,8 @@ class Parser {
     if (AtEnd() || !std::isdigit(static_cast<unsigned char>(s_[pos_]))) Fail("expected a digit");
     if (s_[pos_] == '0') {
       ++pos_;
-      if (!AtEnd() && std::isdigit(static_cast<unsigned char>(s_[pos_]))) FailAt(start, "leading zeros are not allowed");
+      if (!AtEnd() && std::isdigit(static_cast<unsigned char>(s_[pos_])))
+        FailAt(start, "leading zeros are not allowed");
     } else {
       while (!AtEnd() && std::isdigit(static_cast<unsigned char>(s_[pos_]))) ++pos_;
     }
@@ -315,7 +316,8 @@ class Parser {
       integral = false;
       ++pos_;
       if (!AtEnd() && (s_[pos_] == '+' || s_[pos_] == '-')) ++pos_;
-      if (AtEnd() || !std::isdigit(static_cast<unsigned char>(s_[pos_]))) Fail("expected a digit in the exponent");
+      if (AtEnd() || !std::isdigit(static_cast<unsigned char>(s_[pos_])))
+        Fail("expected a digit in the exponent");
       while (!AtEnd() && std::isdigit(static_cast<unsigned char>(s_[pos_]))) ++pos_;
     }
     const char* first = s_.data() + start;
@@ -346,7 +348,8 @@ std::string FormatShortestDouble(double x) {
   char buf[400];
   const double a = std::abs(x);
   const bool plain = a == 0.0 || (a >= 1e-4 && a < 1e15);
-  const auto r = std::to_chars(buf, buf + sizeof(buf), x, plain ? std::chars_format::fixed : std::chars_format::scientific);
+  const auto r = std::to_chars(buf, buf + sizeof(buf), x,
+                               plain ? std::chars_format::fixed : std::chars_format::scientific);
   return std::string(buf, r.ptr);
 }
 
@@ -357,7 +360,9 @@ Json::Json(uint64_t v) : Json(static_cast<int64_t>(v)) {
 }
 
 void Json::Expect(Type t, const char* what) const {
-  if (type_ != t) throw std::invalid_argument(std::string("Json::") + what + ": expected " + TypeName(t) + ", found " + TypeName(type_));
+  if (type_ != t)
+    throw std::invalid_argument(std::string("Json::") + what + ": expected " + TypeName(t) + ", found " +
+                                TypeName(type_));
 }
 
 bool Json::as_bool() const {
@@ -385,12 +390,14 @@ const std::string& Json::as_string() const {
 std::size_t Json::size() const {
   if (type_ == Type::kArray) return array_.size();
   if (type_ == Type::kObject) return object_.size();
-  throw std::invalid_argument(std::string("Json::size: expected an array or an object, found ") + TypeName(type_));
+  throw std::invalid_argument(std::string("Json::size: expected an array or an object, found ") +
+                              TypeName(type_));
 }
 
 const Json& Json::operator[](std::size_t i) const {
   Expect(Type::kArray, "operator[]");
-  if (i >= array_.size()) throw std::out_of_range("Json: index " + std::to_string(i) + " past the end of the array");
+  if (i >= array_.size())
+    throw std::out_of_range("Json: index " + std::to_string(i) + " past the end of the array");
   return array_[i];
 }
 
@@ -420,7 +427,8 @@ const Json& Json::at(const std::string& key) const {
   }
   std::string keys;
   for (const auto& [k, v] : object_) keys += (keys.empty() ? "" : ", ") + k;
-  throw std::invalid_argument("Json::at: no member '" + key + "' (members: " + (keys.empty() ? "none" : keys) + ")");
+  throw std::invalid_argument("Json::at: no member '" + key +
+                              "' (members: " + (keys.empty() ? "none" : keys) + ")");
 }
 
 Json& Json::Set(const std::string& key, Json value) {

@@ -7,16 +7,20 @@
 namespace difftop {
 namespace {
 
-std::string Size(Eigen::Index rows, Eigen::Index cols) { return std::to_string(rows) + " x " + std::to_string(cols); }
+std::string Size(Eigen::Index rows, Eigen::Index cols) {
+  return std::to_string(rows) + " x " + std::to_string(cols);
+}
 
 // Applies y = x * scale + offset to every P-row block of `m` (P = normalizer.dim()).
 template <class T>
-void NormalizeBlocks(const nn::Normalizer& n, const char* what, Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>* m) {
+void NormalizeBlocks(const nn::Normalizer& n, const char* what,
+                     Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>* m) {
   if (m->size() == 0) return;
   const Eigen::Index p = n.dim();
   if (p == 0 || m->rows() % p != 0) {
-    throw std::invalid_argument(std::string("ObsNormalizers::Apply: ") + what + " has " + std::to_string(m->rows()) +
-                                " rows, not a multiple of the normalizer's " + std::to_string(p));
+    throw std::invalid_argument(std::string("ObsNormalizers::Apply: ") + what + " has " +
+                                std::to_string(m->rows()) + " rows, not a multiple of the normalizer's " +
+                                std::to_string(p));
   }
   Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>> frames(m->data(), p, m->size() / p);
   const Eigen::Array<T, Eigen::Dynamic, 1> s = n.scale().cast<T>().array(), o = n.offset().cast<T>().array();
@@ -66,8 +70,9 @@ void ObsBatchT<T>::Resize(const ObsDims& dims, int b, int n) {
 template <class T>
 void SetObsFrame(const Observation& obs, const ObsDims& dims, int sample, int frame, ObsBatchT<T>* batch) {
   if (sample < 0 || sample >= batch->batch_size || frame < 0 || frame >= batch->n_obs) {
-    throw std::invalid_argument("SetObsFrame: sample " + std::to_string(sample) + ", frame " + std::to_string(frame) +
-                                " is outside the batch (" + std::to_string(batch->batch_size) + " samples of " +
+    throw std::invalid_argument("SetObsFrame: sample " + std::to_string(sample) + ", frame " +
+                                std::to_string(frame) + " is outside the batch (" +
+                                std::to_string(batch->batch_size) + " samples of " +
                                 std::to_string(batch->n_obs) + " frames)");
   }
   const int P = dims.proprio_dim, S = dims.state_dim;
@@ -86,7 +91,8 @@ void SetObsFrame(const Observation& obs, const ObsDims& dims, int sample, int fr
   const int64_t index = static_cast<int64_t>(sample) * batch->n_obs + frame;
   for (std::size_t c = 0; c < dims.cameras.size(); ++c) {
     const CameraDims& cam = dims.cameras[c];
-    auto it = std::find_if(obs.images.begin(), obs.images.end(), [&](const CameraImage& v) { return v.name == cam.name; });
+    auto it = std::find_if(obs.images.begin(), obs.images.end(),
+                           [&](const CameraImage& v) { return v.name == cam.name; });
     if (it == obs.images.end()) {
       std::string have;
       for (const CameraImage& v : obs.images) have += (have.empty() ? "" : ", ") + v.name;
@@ -95,8 +101,9 @@ void SetObsFrame(const Observation& obs, const ObsDims& dims, int sample, int fr
     }
     const std::size_t bytes = static_cast<std::size_t>(cam.height) * cam.width * 3;
     if (it->intrinsics.height != cam.height || it->intrinsics.width != cam.width || it->rgb.size() != bytes) {
-      throw std::invalid_argument("SetObsFrame: camera '" + cam.name + "' gives " + Size(it->intrinsics.height, it->intrinsics.width) +
-                                  " images (" + std::to_string(it->rgb.size()) + " bytes), the policy expects " +
+      throw std::invalid_argument("SetObsFrame: camera '" + cam.name + "' gives " +
+                                  Size(it->intrinsics.height, it->intrinsics.width) + " images (" +
+                                  std::to_string(it->rgb.size()) + " bytes), the policy expects " +
                                   Size(cam.height, cam.width));
     }
     std::memcpy(batch->rgb[c].data() + index * bytes, it->rgb.data(), bytes);

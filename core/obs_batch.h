@@ -52,11 +52,11 @@ struct CameraDims {
 /// What an observation mode carries and its sizes (saved in checkpoints, so a policy can be rebuilt
 /// without the data). Fields of modalities the mode does not use are 0 / empty.
 struct ObsDims {
-  int proprio_dim = 0;               // P: every mode has proprioception (6 for the gripper)
-  int state_dim = 0;                 // S: privileged state, "state" mode only
-  std::vector<CameraDims> cameras;   // "rgb" mode only, in the order of ObsBatch::rgb
-  int point_rows = 0;                // 3 (x, y, z) or 6 (with colour), "pointcloud" mode only
-  int num_points = 0;                // N, "pointcloud" mode only
+  int proprio_dim = 0;              // P: every mode has proprioception (6 for the gripper)
+  int state_dim = 0;                // S: privileged state, "state" mode only
+  std::vector<CameraDims> cameras;  // "rgb" mode only, in the order of ObsBatch::rgb
+  int point_rows = 0;               // 3 (x, y, z) or 6 (with colour), "pointcloud" mode only
+  int num_points = 0;               // N, "pointcloud" mode only
 
   template <class A>
   void Serialize(A* a) {

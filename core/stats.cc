@@ -9,8 +9,8 @@ namespace difftop {
 
 Interval WilsonInterval(int64_t successes, int64_t trials, double z) {
   if (successes < 0 || trials < 0 || successes > trials) {
-    throw std::invalid_argument("WilsonInterval: need 0 <= successes <= trials, got " + std::to_string(successes) +
-                                " of " + std::to_string(trials));
+    throw std::invalid_argument("WilsonInterval: need 0 <= successes <= trials, got " +
+                                std::to_string(successes) + " of " + std::to_string(trials));
   }
   if (trials == 0) return {0.0, 1.0};
   const double n = static_cast<double>(trials), p = static_cast<double>(successes) / n, z2 = z * z;
@@ -18,7 +18,8 @@ Interval WilsonInterval(int64_t successes, int64_t trials, double z) {
   const double centre = (p + z2 / (2.0 * n)) / denom;
   const double half = z * std::sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / denom;
   // Exact at the ends (the formula gives 0 and 1 there up to rounding).
-  return {successes == 0 ? 0.0 : std::max(0.0, centre - half), successes == trials ? 1.0 : std::min(1.0, centre + half)};
+  return {successes == 0 ? 0.0 : std::max(0.0, centre - half),
+          successes == trials ? 1.0 : std::min(1.0, centre + half)};
 }
 
 double Mean(const std::vector<double>& values) {

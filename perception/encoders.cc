@@ -27,14 +27,17 @@ template <class T>
 class ConcatGroupedColumns final : public nn::Layer<T> {
  public:
   ConcatGroupedColumns(Index rows, Index group) : rows_(rows), group_(group) {}
-  std::unique_ptr<nn::Layer<T>> Clone() const override { return std::make_unique<ConcatGroupedColumns>(*this); }
+  std::unique_ptr<nn::Layer<T>> Clone() const override {
+    return std::make_unique<ConcatGroupedColumns>(*this);
+  }
   std::string type_name() const override { return "ConcatGroupedColumns"; }
   Index in_rows() const override { return rows_; }
   Index out_rows() const override { return rows_ * group_; }
   Index OutputCols(Index in_cols) const override {
     if (in_cols <= 0 || in_cols % group_ != 0) {
       throw std::invalid_argument("ConcatGroupedColumns: " + std::to_string(in_cols) +
-                                  " columns are not a positive multiple of the group size " + std::to_string(group_));
+                                  " columns are not a positive multiple of the group size " +
+                                  std::to_string(group_));
     }
     return in_cols / group_;
   }
@@ -44,24 +47,25 @@ class ConcatGroupedColumns final : public nn::Layer<T> {
                const nn::ForwardContext&) const override {
     *Y = Eigen::Map<const nn::Matrix<T>>(X.data(), out_rows(), X.cols() / group_);
   }
-  void Backward(const T*, const nn::Matrix<T>& X, const nn::Matrix<T>&, const nn::Matrix<T>& dY, nn::LayerCache*,
-                nn::Matrix<T>* dX, T*) const override {
+  void Backward(const T*, const nn::Matrix<T>& X, const nn::Matrix<T>&, const nn::Matrix<T>& dY,
+                nn::LayerCache*, nn::Matrix<T>* dX, T*) const override {
     if (dX != nullptr) *dX = Eigen::Map<const nn::Matrix<T>>(dY.data(), rows_, X.cols());
   }
   // Xdot column c K + k is tangent k of input column c = b g + f; Ydot column b K + k, rows f R.
-  void Tangent(const T*, const nn::Matrix<T>& X, const nn::Matrix<T>&, const nn::Matrix<T>& Xdot, nn::LayerCache*,
-               nn::Matrix<T>* Ydot) const override {
+  void Tangent(const T*, const nn::Matrix<T>& X, const nn::Matrix<T>&, const nn::Matrix<T>& Xdot,
+               nn::LayerCache*, nn::Matrix<T>* Ydot) const override {
     const Index K = Xdot.cols() / X.cols(), B = X.cols() / group_;
     Ydot->resize(out_rows(), B * K);
     for (Index b = 0; b < B; ++b) {
       for (Index f = 0; f < group_; ++f) {
-        for (Index k = 0; k < K; ++k) Ydot->block(f * rows_, b * K + k, rows_, 1) = Xdot.col((b * group_ + f) * K + k);
+        for (Index k = 0; k < K; ++k)
+          Ydot->block(f * rows_, b * K + k, rows_, 1) = Xdot.col((b * group_ + f) * K + k);
       }
     }
   }
   void TangentBackward(const T*, const nn::Matrix<T>& X, const nn::Matrix<T>&, const nn::Matrix<T>&,
-                       const nn::Matrix<T>&, const nn::Matrix<T>& Ybar, const nn::Matrix<T>& Ydotbar, nn::LayerCache*,
-                       nn::Matrix<T>* Xbar, nn::Matrix<T>* Xdotbar, T*) const override {
+                       const nn::Matrix<T>&, const nn::Matrix<T>& Ybar, const nn::Matrix<T>& Ydotbar,
+                       nn::LayerCache*, nn::Matrix<T>* Xbar, nn::Matrix<T>* Xdotbar, T*) const override {
     // K = 1: both passes are the reshape.
     if (Xbar != nullptr) *Xbar = Eigen::Map<const nn::Matrix<T>>(Ybar.data(), rows_, X.cols());
     if (Xdotbar != nullptr) *Xdotbar = Eigen::Map<const nn::Matrix<T>>(Ydotbar.data(), rows_, X.cols());
@@ -86,12 +90,13 @@ std::string ResolveEncoderKind(const EncoderConfig& config, const std::string& o
                               : obs_mode == "pointcloud" ? "pointnet"
                                                          : "";
   if (by_mode.empty()) {
-    throw ConfigError(Where(config), "unknown observation mode '" + obs_mode + "' (valid: state, rgb, pointcloud)");
+    throw ConfigError(Where(config),
+                      "unknown observation mode '" + obs_mode + "' (valid: state, rgb, pointcloud)");
   }
   if (config.kind == "auto") return by_mode;
   if (config.kind != by_mode) {
-    throw ConfigError(Where(config), "encoder.kind '" + config.kind + "' does not fit observation mode '" + obs_mode +
-                                         "' (it needs '" + by_mode + "', or 'auto')");
+    throw ConfigError(Where(config), "encoder.kind '" + config.kind + "' does not fit observation mode '" +
+                                         obs_mode + "' (it needs '" + by_mode + "', or 'auto')");
   }
   return config.kind;
 }
@@ -112,16 +117,19 @@ void Encoder<T>::CheckBatch(const ObsBatchT<T>& obs) const {
          Dims(n_obs_ * dims_.proprio_dim, B));
   }
   if (dims_.state_dim > 0 && (obs.state.rows() != n_obs_ * dims_.state_dim || obs.state.cols() != B)) {
-    fail("state is " + Dims(obs.state.rows(), obs.state.cols()) + ", expected " + Dims(n_obs_ * dims_.state_dim, B));
+    fail("state is " + Dims(obs.state.rows(), obs.state.cols()) + ", expected " +
+         Dims(n_obs_ * dims_.state_dim, B));
   }
   if (obs.rgb.size() < dims_.cameras.size()) {
-    fail("the batch has " + std::to_string(obs.rgb.size()) + " cameras, expected " + std::to_string(dims_.cameras.size()));
+    fail("the batch has " + std::to_string(obs.rgb.size()) + " cameras, expected " +
+         std::to_string(dims_.cameras.size()));
   }
   for (std::size_t c = 0; c < dims_.cameras.size(); ++c) {
-    const std::size_t bytes = static_cast<std::size_t>(B) * n_obs_ * dims_.cameras[c].height * dims_.cameras[c].width * 3;
+    const std::size_t bytes =
+        static_cast<std::size_t>(B) * n_obs_ * dims_.cameras[c].height * dims_.cameras[c].width * 3;
     if (obs.rgb[c].size() != bytes) {
-      fail("camera '" + dims_.cameras[c].name + "' has " + std::to_string(obs.rgb[c].size()) + " bytes, expected " +
-           std::to_string(bytes));
+      fail("camera '" + dims_.cameras[c].name + "' has " + std::to_string(obs.rgb[c].size()) +
+           " bytes, expected " + std::to_string(bytes));
     }
   }
   if (dims_.point_rows > 0 &&
@@ -132,7 +140,8 @@ void Encoder<T>::CheckBatch(const ObsBatchT<T>& obs) const {
 }
 
 template <class T>
-void Encoder<T>::Encode(const ObsBatchT<T>& obs, const nn::ForwardContext& ctx, Matrix* z, Workspace* ws) const {
+void Encoder<T>::Encode(const ObsBatchT<T>& obs, const nn::ForwardContext& ctx, Matrix* z,
+                        Workspace* ws) const {
   CheckBatch(obs);
   PrepareInput(obs, ctx, &ws->input);
   const Matrix& features = net_.Forward(ws->input, &ws->net, ctx);
@@ -144,10 +153,11 @@ void Encoder<T>::Encode(const ObsBatchT<T>& obs, const nn::ForwardContext& ctx, 
 
 template <class T>
 void Encoder<T>::Backward(const Matrix& dL_dz, Workspace* ws, Vector* grad, ObsBatchT<T>* d_obs) const {
-  if (ws->batch_size < 0) throw std::logic_error(kind() + " encoder: call Encode with this workspace before Backward");
+  if (ws->batch_size < 0)
+    throw std::logic_error(kind() + " encoder: call Encode with this workspace before Backward");
   if (dL_dz.rows() != latent_dim() || dL_dz.cols() != ws->batch_size) {
-    throw std::invalid_argument(kind() + " encoder: dL_dz must be " + Dims(latent_dim(), ws->batch_size) + ", got " +
-                                Dims(dL_dz.rows(), dL_dz.cols()));
+    throw std::invalid_argument(kind() + " encoder: dL_dz must be " + Dims(latent_dim(), ws->batch_size) +
+                                ", got " + Dims(dL_dz.rows(), dL_dz.cols()));
   }
   net_.Backward(dL_dz.topRows(feature_dim()), &ws->net, d_obs != nullptr ? &ws->dinput : nullptr, grad);
   if (d_obs == nullptr) return;
@@ -157,7 +167,8 @@ void Encoder<T>::Backward(const Matrix& dL_dz, Workspace* ws, Vector* grad, ObsB
   d_obs->proprio = dL_dz.bottomRows(proprio_rows());
   d_obs->state.setZero(dims_.state_dim > 0 ? n_obs_ * dims_.state_dim : 0, dims_.state_dim > 0 ? B : 0);
   d_obs->rgb.clear();
-  d_obs->points.setZero(dims_.point_rows, dims_.point_rows > 0 ? static_cast<Index>(B) * n_obs_ * dims_.num_points : 0);
+  d_obs->points.setZero(dims_.point_rows,
+                        dims_.point_rows > 0 ? static_cast<Index>(B) * n_obs_ * dims_.num_points : 0);
   InputGradient(ws->dinput, B, d_obs);
 }
 
@@ -167,7 +178,8 @@ void Encoder<T>::Backward(const Matrix& dL_dz, Workspace* ws, Vector* grad, ObsB
 template <class T>
 StateEncoder<T>::StateEncoder(const EncoderConfig& config, const ObsDims& dims, int n_obs, Rng* rng)
     : Encoder<T>(dims, n_obs) {
-  if (dims.state_dim <= 0) throw ConfigError(Where(config), "the state encoder needs privileged state (state_dim > 0)");
+  if (dims.state_dim <= 0)
+    throw ConfigError(Where(config), "the state encoder needs privileged state (state_dim > 0)");
   nn::MlpConfig mlp;
   mlp.hidden_dims = config.state.hidden_dims;
   mlp.activation = config.state.activation;
@@ -211,14 +223,16 @@ ImageEncoder<T>::ImageEncoder(const EncoderConfig& config, const ObsDims& dims, 
     s.stride = c.strides[i];
     if (size < s.kernel) {
       throw ConfigError(Where(config), "image: conv layer " + std::to_string(i) + " (kernel " +
-                                           std::to_string(s.kernel) + ") does not fit its " + std::to_string(size) +
-                                           " x " + std::to_string(size) + " input; use a larger image_size or "
+                                           std::to_string(s.kernel) + ") does not fit its " +
+                                           std::to_string(size) + " x " + std::to_string(size) +
+                                           " input; use a larger image_size or "
                                            "fewer / smaller layers");
     }
     this->net_.Add(std::make_unique<nn::Conv2d<T>>(s), rng);
     channels = c.channels;
     size = s.out_height();
-    this->net_.Add(std::make_unique<nn::ActivationLayer<T>>(nn::Activation::kReLU, channels * size * size), rng);
+    this->net_.Add(std::make_unique<nn::ActivationLayer<T>>(nn::Activation::kReLU, channels * size * size),
+                   rng);
   }
   this->net_.Add(std::make_unique<nn::Linear<T>>(channels * size * size, config.latent_dim,
                                                  nn::InitSpec{nn::InitScheme::kKaimingUniform, 1.0}),
@@ -227,7 +241,8 @@ ImageEncoder<T>::ImageEncoder(const EncoderConfig& config, const ObsDims& dims, 
 }
 
 template <class T>
-void ImageEncoder<T>::PrepareInput(const ObsBatchT<T>& obs, const nn::ForwardContext& ctx, Matrix* input) const {
+void ImageEncoder<T>::PrepareInput(const ObsBatchT<T>& obs, const nn::ForwardContext& ctx,
+                                   Matrix* input) const {
   const int S = config_.image_size, n = this->n_obs_, pad = config_.random_shift_pad;
   const bool shift = ctx.training && pad > 0;
   if (shift && ctx.rng == nullptr) {
@@ -302,7 +317,8 @@ PointNetEncoder<T>::PointNetEncoder(const EncoderConfig& config, const ObsDims& 
 }
 
 template <class T>
-void PointNetEncoder<T>::PrepareInput(const ObsBatchT<T>& obs, const nn::ForwardContext&, Matrix* input) const {
+void PointNetEncoder<T>::PrepareInput(const ObsBatchT<T>& obs, const nn::ForwardContext&,
+                                      Matrix* input) const {
   *input = obs.points.topRows(in_rows_);
 }
 
@@ -314,15 +330,17 @@ void PointNetEncoder<T>::InputGradient(const Matrix& dinput, int, ObsBatchT<T>* 
 // ---------------------------------------------------------------------------------------------------
 
 template <class T>
-std::unique_ptr<Encoder<T>> MakeEncoder(const EncoderConfig& config, const std::string& obs_mode, const ObsDims& dims,
-                                        int n_obs, Rng* rng) {
+std::unique_ptr<Encoder<T>> MakeEncoder(const EncoderConfig& config, const std::string& obs_mode,
+                                        const ObsDims& dims, int n_obs, Rng* rng) {
   if (n_obs < 1) throw std::invalid_argument("MakeEncoder: n_obs must be >= 1");
   const std::string kind = ResolveEncoderKind(config, obs_mode);
   for (const std::string& name : config.cameras) {
-    if (std::none_of(dims.cameras.begin(), dims.cameras.end(), [&](const CameraDims& c) { return c.name == name; })) {
+    if (std::none_of(dims.cameras.begin(), dims.cameras.end(),
+                     [&](const CameraDims& c) { return c.name == name; })) {
       std::string have;
       for (const CameraDims& c : dims.cameras) have += (have.empty() ? "" : ", ") + c.name;
-      throw ConfigError(Where(config), "encoder.cameras names '" + name + "', which the data does not have (cameras: " +
+      throw ConfigError(Where(config), "encoder.cameras names '" + name +
+                                           "', which the data does not have (cameras: " +
                                            (have.empty() ? "none" : have) + ")");
     }
   }
@@ -339,8 +357,8 @@ template class ImageEncoder<float>;
 template class ImageEncoder<double>;
 template class PointNetEncoder<float>;
 template class PointNetEncoder<double>;
-template std::unique_ptr<Encoder<float>> MakeEncoder<float>(const EncoderConfig&, const std::string&, const ObsDims&,
-                                                            int, Rng*);
+template std::unique_ptr<Encoder<float>> MakeEncoder<float>(const EncoderConfig&, const std::string&,
+                                                            const ObsDims&, int, Rng*);
 template std::unique_ptr<Encoder<double>> MakeEncoder<double>(const EncoderConfig&, const std::string&,
                                                               const ObsDims&, int, Rng*);
 

@@ -3,8 +3,8 @@
 /// backward passes for end-to-end training (BC, BC-RNN, Diffusion, IBC, DiffTOP all use them).
 ///
 ///   EncoderConfig config = LoadYamlFile<EncoderConfig>("bc.yaml", "encoder");  // or from a policy config
-///   std::unique_ptr<Encoder<float>> enc = MakeEncoder<float>(config, "rgb", dataset.dims(), /*n_obs=*/2, &rng);
-///   Encoder<float>::Workspace ws;                       // one per thread, reused across calls
+///   std::unique_ptr<Encoder<float>> enc = MakeEncoder<float>(config, "rgb", dataset.dims(), /*n_obs=*/2,
+///   &rng); Encoder<float>::Workspace ws;                       // one per thread, reused across calls
 ///   Eigen::MatrixXf z;
 ///   enc->Encode(batch.obs, {/*training=*/true, &rng}, &z, &ws);     // z: latent_dim() x B
 ///   Eigen::VectorXf grad = Eigen::VectorXf::Zero(enc->num_parameters());
@@ -249,8 +249,8 @@ class PointNetEncoder final : public Encoder<T> {
 /// subset of dims.cameras (ConfigError listing them otherwise); the encoder uses dims.cameras as given
 /// (the dataset loads exactly config.cameras).
 template <class T>
-std::unique_ptr<Encoder<T>> MakeEncoder(const EncoderConfig& config, const std::string& obs_mode, const ObsDims& dims,
-                                        int n_obs, Rng* rng);
+std::unique_ptr<Encoder<T>> MakeEncoder(const EncoderConfig& config, const std::string& obs_mode,
+                                        const ObsDims& dims, int n_obs, Rng* rng);
 
 extern template class Encoder<float>;
 extern template class Encoder<double>;

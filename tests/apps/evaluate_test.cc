@@ -38,8 +38,8 @@ class EvaluateTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = std::filesystem::temp_directory_path() /
-           ("difftop_test_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" + info->name());
+    dir_ = std::filesystem::temp_directory_path() / ("difftop_test_" + std::to_string(::getpid()) + "_" +
+                                                     info->test_suite_name() + "_" + info->name());
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
   }
@@ -189,7 +189,9 @@ TEST(EvalSeeds, DefaultToTheEvalSplitAndMustNotTouchTrainingSeeds) {
   EXPECT_NO_THROW(CheckSeedsDisjoint(seeds, task, {0, 1, 2}));
   EXPECT_THAT(ErrorOf<ConfigError>([&] { CheckSeedsDisjoint(EvalSeeds(task, 98, 5), task, {}); }),
               HasSubstr("evaluation seed 98 is a training seed (the task's demonstrations use [0, 100))"));
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { CheckSeedsDisjoint({500, 501}, task, {501}); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] {
+                CheckSeedsDisjoint({500, 501}, task, {501});
+              }),
               HasSubstr("evaluation seed 501 is a training seed"));
   EXPECT_THROW(EvalSeeds(task, 100000, 0), ConfigError);
 }
@@ -238,9 +240,9 @@ TEST_F(EvaluateTest, TrainAndEvalCommandsWriteTheirFilesAndRejectTrainingSeeds) 
   std::ofstream(config) << "head: {hidden_dims: [16]}\nencoder: {latent_dim: 8, state: {hidden_dims: [16]}}\n"
                            "train: {batch_size: 4, val_fraction: 0.0}\n";
   const std::string out = Path("run");
-  std::vector<std::string> train = {"difftop", "train",  "--task",  "lift_cube", "--policy", "bc",    "--obs",
-                                    "state",   "--demos", demos,    "--out",     out,        "--steps", "5",
-                                    "--config", config,  "--quiet"};
+  std::vector<std::string> train = {"difftop", "train", "--task",   "lift_cube", "--policy", "bc",
+                                    "--obs",   "state", "--demos",  demos,       "--out",    out,
+                                    "--steps", "5",     "--config", config,      "--quiet"};
   std::vector<char*> argv;
   for (std::string& s : train) argv.push_back(s.data());
   ASSERT_EQ(Main(static_cast<int>(argv.size()), argv.data()), 0);
@@ -248,22 +250,22 @@ TEST_F(EvaluateTest, TrainAndEvalCommandsWriteTheirFilesAndRejectTrainingSeeds) 
   EXPECT_TRUE(FileExists(out + "/config.yaml"));
   EXPECT_TRUE(FileExists(out + "/task.yaml"));
   EXPECT_TRUE(FileExists(out + "/train_log.jsonl"));
-  std::vector<std::string> eval = {"difftop", "eval", "--checkpoint", out, "--episodes", "2", "--out",
-                                   Path("e.jsonl"), "--quiet"};
+  std::vector<std::string> eval = {"difftop", "eval",  "--checkpoint",  out,      "--episodes",
+                                   "2",       "--out", Path("e.jsonl"), "--quiet"};
   argv.clear();
   for (std::string& s : eval) argv.push_back(s.data());
   ASSERT_EQ(Main(static_cast<int>(argv.size()), argv.data()), 0);
   EXPECT_EQ(ReadEpisodesJsonl(Path("e.jsonl")).size(), 2u);
   // Seeds 1 and 2 were recorded as demonstrations: exit status 2 (bad input), nothing written.
-  std::vector<std::string> overlap = {"difftop", "eval", "--checkpoint", out, "--seed-start", "1", "--out",
-                                      Path("bad.jsonl"), "--quiet"};
+  std::vector<std::string> overlap = {"difftop", "eval",  "--checkpoint",    out,      "--seed-start",
+                                      "1",       "--out", Path("bad.jsonl"), "--quiet"};
   argv.clear();
   for (std::string& s : overlap) argv.push_back(s.data());
   EXPECT_EQ(Main(static_cast<int>(argv.size()), argv.data()), 2);
   EXPECT_FALSE(FileExists(Path("bad.jsonl")));
   // An observation mode the demonstrations lack is a data error naming how to record it.
-  std::vector<std::string> rgb = {"difftop", "train", "--task", "lift_cube", "--policy", "bc", "--obs", "rgb",
-                                  "--demos", demos,   "--out",  Path("r"),   "--quiet"};
+  std::vector<std::string> rgb = {"difftop", "train",   "--task", "lift_cube", "--policy", "bc",     "--obs",
+                                  "rgb",     "--demos", demos,    "--out",     Path("r"),  "--quiet"};
   argv.clear();
   for (std::string& s : rgb) argv.push_back(s.data());
   EXPECT_EQ(Main(static_cast<int>(argv.size()), argv.data()), 2);

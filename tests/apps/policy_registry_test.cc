@@ -28,7 +28,8 @@ std::string ErrorOf(F f) {
 }
 
 std::string ScratchDir(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / ("difftop_registry_" + std::to_string(::getpid()) + "_" + name);
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("difftop_registry_" + std::to_string(::getpid()) + "_" + name);
   std::filesystem::remove_all(dir);
   return dir.string();
 }

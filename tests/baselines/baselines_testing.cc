@@ -40,7 +40,8 @@ void WriteToyDemos(const std::string& path, const ToyDemoOptions& o) {
       p[i] = static_cast<float>(rng.Uniform(-0.5, 0.5));
     }
     Eigen::MatrixXf cloud(3, o.num_points);
-    for (Eigen::Index i = 0; i < cloud.size(); ++i) cloud.data()[i] = static_cast<float>(rng.Uniform(-0.1, 0.1));
+    for (Eigen::Index i = 0; i < cloud.size(); ++i)
+      cloud.data()[i] = static_cast<float>(rng.Uniform(-0.1, 0.1));
     for (int t = 0; t < o.steps; ++t) {
       Eigen::VectorXf x(10);
       x << p, s;
@@ -56,7 +57,8 @@ void WriteToyDemos(const std::string& path, const ToyDemoOptions& o) {
         for (int y = 0; y < o.image_size; ++y) {
           for (int xx = 0; xx < o.image_size; ++xx) {
             for (int k = 0; k < 3; ++k) {
-              const double v = 0.5 + 0.25 * s[k] + 0.2 * std::sin(0.4 * xx + 3 * p[0]) * std::cos(0.3 * y + 3 * p[1]);
+              const double v =
+                  0.5 + 0.25 * s[k] + 0.2 * std::sin(0.4 * xx + 3 * p[0]) * std::cos(0.3 * y + 3 * p[1]);
               img[(y * o.image_size + xx) * 3 + k] = static_cast<uint8_t>(std::clamp(v, 0.0, 1.0) * 255);
             }
           }

@@ -25,11 +25,11 @@ class ScratchDirTest : public ::testing::Test {
 
 struct ToyDemoOptions {
   int episodes = 4;
-  int steps = 6;               // per episode
+  int steps = 6;  // per episode
   int action_dim = 3;
-  bool rgb = true;             // rgb_front, image_size x image_size
+  bool rgb = true;  // rgb_front, image_size x image_size
   int image_size = 16;
-  bool points = true;          // points, num_points x 3
+  bool points = true;  // points, num_points x 3
   int num_points = 24;
   std::string task = "toy_task";
 };

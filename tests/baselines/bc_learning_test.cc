@@ -49,7 +49,8 @@ TEST(BcLearning, StateBcLiftsTheCubeOnHeldOutSeeds) {
   const std::unique_ptr<Policy> policy = LoadPolicy(request.out_dir);
   const std::vector<uint64_t> seeds = EvalSeeds(task, std::nullopt, std::nullopt);
   ASSERT_EQ(seeds.size(), 50u);
-  CheckSeedsDisjoint(seeds, task, ReadPolicyMetadata(CheckpointReader(CheckpointPath(request.out_dir))).train_seeds);
+  CheckSeedsDisjoint(seeds, task,
+                     ReadPolicyMetadata(CheckpointReader(CheckpointPath(request.out_dir))).train_seeds);
   EvalOptions options;
   options.progress = false;
   const EvalSummary s = Summarize(Evaluate(policy.get(), task, seeds, options));

@@ -16,8 +16,8 @@
 namespace difftop {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::ErrorOf;
+using ::testing::HasSubstr;
 using testing::ToyDemoOptions;
 using testing::WriteToyDemos;
 

@@ -15,8 +15,8 @@
 namespace difftop {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::ErrorOf;
+using ::testing::HasSubstr;
 
 constexpr int kNa = 2, kP = 6, kS = 4, kH = 4, kW = 5, kN = 8;
 
@@ -60,7 +60,8 @@ class DemoDatasetTest : public testing::ScratchDirTest {
                     std::vector<int> lengths = {3, 5, 4, 6, 2}) {
     const std::string path = Path(name);
     DemoWriter w(path, "toy_task", "name: toy_task\n");
-    for (std::size_t e = 0; e < lengths.size(); ++e) w.Write(MakeEpisode(static_cast<int>(e), lengths[e], images, points));
+    for (std::size_t e = 0; e < lengths.size(); ++e)
+      w.Write(MakeEpisode(static_cast<int>(e), lengths[e], images, points));
     w.Finish(static_cast<int>(lengths.size()), 0);
     return path;
   }
@@ -108,7 +109,8 @@ TEST_F(DemoDatasetTest, WindowsRepeatTheFirstObservationAndChunksRepeatTheLastAc
     const int e = samples[b].episode;
     for (int f = 0; f < 3; ++f) {
       for (int i = 0; i < kP; ++i) {
-        EXPECT_FLOAT_EQ(batch.obs.proprio(f * kP + i, b), ProprioValue(e, expected_frames[b][f], i)) << b << " " << f;
+        EXPECT_FLOAT_EQ(batch.obs.proprio(f * kP + i, b), ProprioValue(e, expected_frames[b][f], i))
+            << b << " " << f;
       }
       for (int i = 0; i < kS; ++i) {
         EXPECT_FLOAT_EQ(batch.obs.state(f * kS + i, b), StateValue(e, expected_frames[b][f], i));
@@ -116,7 +118,8 @@ TEST_F(DemoDatasetTest, WindowsRepeatTheFirstObservationAndChunksRepeatTheLastAc
     }
     for (int k = 0; k < 4; ++k) {
       for (int i = 0; i < kNa; ++i) {
-        EXPECT_FLOAT_EQ(batch.actions(k * kNa + i, b), ActionValue(e, expected_actions[b][k], i)) << b << " " << k;
+        EXPECT_FLOAT_EQ(batch.actions(k * kNa + i, b), ActionValue(e, expected_actions[b][k], i))
+            << b << " " << k;
       }
     }
     EXPECT_EQ(batch.num_valid_actions[b], expected_valid[b]);
@@ -139,7 +142,8 @@ TEST_F(DemoDatasetTest, NextObservationsAreTheWindowsAfterEachActionClampedAtThe
       const int end = ends[b][k - 1];
       for (int f = 0; f < 2; ++f) {
         const int frame = std::max(0, end - 1 + f);
-        EXPECT_FLOAT_EQ(batch.next_obs.proprio(f * kP + 2, b * 3 + k - 1), ProprioValue(samples[b].episode, frame, 2));
+        EXPECT_FLOAT_EQ(batch.next_obs.proprio(f * kP + 2, b * 3 + k - 1),
+                        ProprioValue(samples[b].episode, frame, 2));
       }
     }
   }
@@ -268,7 +272,8 @@ TEST_F(DemoDatasetTest, NormalizersAreFittedOnTheTrainSplitOnly) {
   const ObsNormalizers mm = data.FitObsNormalizers(nn::Normalizer::Kind::kMinMax);
   const double lo = *std::min_element(p.begin(), p.end()), hi = *std::max_element(p.begin(), p.end());
   EXPECT_NEAR(mm.proprio.scale()(1), 2.0 / (hi - lo), 1e-6);
-  EXPECT_EQ(data.FitObsNormalizers(nn::Normalizer::Kind::kIdentity).state.kind(), nn::Normalizer::Kind::kIdentity);
+  EXPECT_EQ(data.FitObsNormalizers(nn::Normalizer::Kind::kIdentity).state.kind(),
+            nn::Normalizer::Kind::kIdentity);
   // Actions are already in [-1, 1]: the identity.
   const nn::Normalizer a = data.action_normalizer();
   EXPECT_EQ(a.dim(), kNa);
@@ -300,7 +305,8 @@ TEST_F(DemoDatasetTest, MissingKeysNameTheKeyAndHowToRecordIt) {
   EXPECT_THAT(e, HasSubstr("agent_pos, object"));
   EXPECT_THAT(e, HasSubstr("difftop demos --task toy_task --obs rgb --out " + state_only));
   e = ErrorOf<DataError>([&] { DemoDataset(state_only, Options("pointcloud")); });
-  EXPECT_THAT(e, HasSubstr("/data/demo_0/obs/points: missing: observation mode 'pointcloud' needs key 'points'"));
+  EXPECT_THAT(
+      e, HasSubstr("/data/demo_0/obs/points: missing: observation mode 'pointcloud' needs key 'points'"));
   EXPECT_THAT(e, HasSubstr("difftop demos --task toy_task --obs pointcloud"));
   DemoDatasetOptions wrist = Options("rgb");
   wrist.cameras = {"wrist"};
@@ -318,7 +324,8 @@ TEST_F(DemoDatasetTest, EmptyAndMissingFilesAreDataErrors) {
   const std::string e = ErrorOf<DataError>([&] { DemoDataset(path, Options("state")); });
   EXPECT_THAT(e, HasSubstr(path + ":0:0: /data: the file holds no demonstrations (attempted 4, dropped 4)"));
   EXPECT_THAT(e, HasSubstr("difftop demos --task toy_task --obs state"));
-  EXPECT_THAT(ErrorOf<DataError>([&] { DemoDataset(Path("nope.h5"), Options("state")); }), HasSubstr("nope.h5"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { DemoDataset(Path("nope.h5"), Options("state")); }),
+              HasSubstr("nope.h5"));
 }
 
 TEST_F(DemoDatasetTest, RejectsBadOptionsAndSamples) {

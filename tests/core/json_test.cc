@@ -14,15 +14,16 @@
 namespace difftop {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::ErrorOf;
+using ::testing::HasSubstr;
 
 TEST(Json, DumpsCompactTextInInsertionOrder) {
   Json line = Json::Object();
   line.Set("task", "lift_cube").Set("seed", int64_t{100000}).Set("success_once", true).Set("ms", 0.25);
   line.Set("failure", "").Set("none", Json()).Set("list", Json::Array().push_back(1).push_back(2.5));
-  EXPECT_EQ(line.Dump(),
-            R"({"task":"lift_cube","seed":100000,"success_once":true,"ms":0.25,"failure":"","none":null,"list":[1,2.5]})");
+  EXPECT_EQ(
+      line.Dump(),
+      R"({"task":"lift_cube","seed":100000,"success_once":true,"ms":0.25,"failure":"","none":null,"list":[1,2.5]})");
   line.Set("seed", 7);  // replaces in place
   EXPECT_EQ(line.members()[1].first, "seed");
   EXPECT_EQ(line.at("seed").as_int64(), 7);
@@ -99,9 +100,12 @@ TEST(Json, RejectsNonStrictTextWithTheLocation) {
 
 TEST(Json, AccessorsNameTheExpectedTypeAndMissingKeys) {
   const Json v = ParseJson(R"({"n": 1.5, "s": "x"})");
-  EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { v.at("s").as_double(); }), HasSubstr("expected a number, found a string"));
-  EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { v.at("n").as_int64(); }), HasSubstr("1.5 is not an integer"));
-  EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { v.at("seed"); }), HasSubstr("no member 'seed' (members: n, s)"));
+  EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { v.at("s").as_double(); }),
+              HasSubstr("expected a number, found a string"));
+  EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { v.at("n").as_int64(); }),
+              HasSubstr("1.5 is not an integer"));
+  EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { v.at("seed"); }),
+              HasSubstr("no member 'seed' (members: n, s)"));
 }
 
 class JsonLinesTest : public testing::ScratchDirTest {};

@@ -186,7 +186,8 @@ TEST(PointNetEncoder, DefaultWidthsMatchDiffTopsPointNet) {
   auto enc = MakeEncoder<float>(c, "pointcloud", dims, 2, &rng);
   EXPECT_EQ(enc->kind(), "pointnet");
   EXPECT_EQ(enc->network().Summary(),
-            "0: Linear 3 -> 64 (256 parameters)\n1: LayerNorm 64 -> 64 (128 parameters)\n2: relu 64 -> 64 (0 parameters)\n"
+            "0: Linear 3 -> 64 (256 parameters)\n1: LayerNorm 64 -> 64 (128 parameters)\n2: relu 64 -> 64 (0 "
+            "parameters)\n"
             "3: Linear 64 -> 128 (8320 parameters)\n4: LayerNorm 128 -> 128 (256 parameters)\n"
             "5: relu 128 -> 128 (0 parameters)\n6: Linear 128 -> 256 (33024 parameters)\n"
             "7: LayerNorm 256 -> 256 (512 parameters)\n8: relu 256 -> 256 (0 parameters)\n"
@@ -246,7 +247,8 @@ TEST(ImageEncoder, ResizeOfAnExactlyDoubledImageGivesTheSameLatent) {
   for (int n = 0; n < 2; ++n) {
     for (int y = 0; y < 22; ++y) {
       for (int x = 0; x < 22; ++x) {
-        for (int k = 0; k < 3; ++k) l.rgb[0][((n * 22 + y) * 22 + x) * 3 + k] = s.rgb[0][((n * 11 + y / 2) * 11 + x / 2) * 3 + k];
+        for (int k = 0; k < 3; ++k)
+          l.rgb[0][((n * 22 + y) * 22 + x) * 3 + k] = s.rgb[0][((n * 11 + y / 2) * 11 + x / 2) * 3 + k];
       }
     }
   }
@@ -284,7 +286,9 @@ TEST(ImageEncoder, RandomShiftIsTrainingOnlySeededAndReplicatesTheBorder) {
   enc->Encode(flat, {true, &e}, &f_train, &ws);
   EXPECT_EQ(f_eval, f_train);
   Rng* none = nullptr;
-  EXPECT_THAT(ErrorOf<std::logic_error>([&] { enc->Encode(obs, {true, none}, &f_train, &ws); }),
+  EXPECT_THAT(ErrorOf<std::logic_error>([&] {
+                enc->Encode(obs, {true, none}, &f_train, &ws);
+              }),
               HasSubstr("needs ForwardContext::rng"));
 }
 
@@ -335,12 +339,14 @@ TEST(Encoders, FloatMatchesDoubleAndClonesAgree) {
 }
 
 TEST(Encoders, ErrorsNameTheProblem) {
-  const ObsDims state = Dims(3, 2, {}, 0, 0), points = Dims(3, 0, {}, 3, 4), rgb = Dims(3, 0, {{"front", 11, 11}}, 0, 0);
+  const ObsDims state = Dims(3, 2, {}, 0, 0), points = Dims(3, 0, {}, 3, 4),
+                rgb = Dims(3, 0, {{"front", 11, 11}}, 0, 0);
   Rng rng(1);
   EncoderConfig c = SmallConfig();
   c.kind = "image";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { MakeEncoder<float>(c, "state", state, 2, &rng); }),
-              HasSubstr("encoder.kind 'image' does not fit observation mode 'state' (it needs 'state', or 'auto')"));
+  EXPECT_THAT(
+      ErrorOf<ConfigError>([&] { MakeEncoder<float>(c, "state", state, 2, &rng); }),
+      HasSubstr("encoder.kind 'image' does not fit observation mode 'state' (it needs 'state', or 'auto')"));
   c = SmallConfig();
   c.pointnet.color = true;
   EXPECT_THAT(ErrorOf<ConfigError>([&] { MakeEncoder<float>(c, "pointcloud", points, 2, &rng); }),
