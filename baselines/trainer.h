@@ -35,8 +35,9 @@
 /// training state: /metadata/train_step, /optimizers/train (Adam moments of theta, named like
 /// parameter_tensors()), and with EMA /ema/train and /networks/train_weights (theta).
 ///
-/// Failure: a non-finite loss stops training with std::runtime_error naming the step (the checkpoint of
-/// the last good state stays on disk).
+/// Failure: a non-finite loss or gradient stops training with std::runtime_error naming the step and the
+/// learning rate; checkpoints written before (checkpoint_every) stay on disk, the log holds every line
+/// up to the last interval.
 
 #include <cmath>
 #include <cstdint>
