@@ -255,6 +255,11 @@ TEST_F(BcTest, ErrorsNameTheProblem) {
   std::ofstream(request.config_path) << "n_obs: 2\nhorizon: 4\nn_action_steps: 8\n";
   EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBc(request); }),
               HasSubstr("n_action_steps (8) must not exceed horizon (4)"));
+  std::ofstream(request.config_path)
+      << "train: {steps: 5000, optimizer: {schedule: {kind: cosine, total_steps: 3000}}}\n";
+  EXPECT_THAT(
+      ErrorOf<ConfigError>([&] { TrainBc(request); }),
+      HasSubstr("optimizer.schedule.total_steps (3000) < steps (5000): the cosine schedule would reach"));
   std::ofstream(request.config_path) << "head: {widths: [3]}\n";
   EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBc(request); }), HasSubstr("unknown key 'widths' in bc.head"));
   EXPECT_THAT(ErrorOf<DataError>([&] { BcPolicy::Load(Path("nowhere")); }), HasSubstr("checkpoint.h5"));
