@@ -1,5 +1,7 @@
 // Encoder microbenchmarks (perception/encoders.h): forward + backward with parameter gradients at batch 64,
-// the training step of BC / Diffusion / DiffTOP's encoder, in samples per second.
+// the training step of BC / Diffusion / DiffTOP's encoder, in samples per second. Windows of 2 frames
+// (n_obs = 2) for both: the image encoder stacks them on channels (6 x 84 x 84, random shift on), PointNet
+// runs its shared MLP on 2 x 1024 points per sample.
 // Run: ./build/difftop_bench --benchmark_filter=encoder/
 #include <benchmark/benchmark.h>
 
@@ -27,6 +29,10 @@ void FwdBwd(benchmark::State& state, const std::string& mode, const ObsDims& dim
   const Eigen::MatrixXf dz = Eigen::MatrixXf::Random(enc->latent_dim(), batch);
   Eigen::VectorXf grad = Eigen::VectorXf::Zero(enc->num_parameters());
   Rng aug(2);
+  // One untimed pass: the first touch of the workspace's buffers (~1 GB of activations for PointNet at
+  // 131072 points) costs page faults that training pays once, not per step.
+  enc->Encode(obs, {training, &aug}, &z, &ws);
+  enc->Backward(dz, &ws, &grad);
   for (auto _ : state) {
     enc->Encode(obs, {training, &aug}, &z, &ws);
     enc->Backward(dz, &ws, &grad);
@@ -53,14 +59,8 @@ ObsDims PointDims() {
 
 void BM_Image(benchmark::State& s) { FwdBwd(s, "rgb", ImageDims(), /*training=*/true); }
 void BM_PointNet(benchmark::State& s) { FwdBwd(s, "pointcloud", PointDims(), /*training=*/false); }
-BENCHMARK(BM_Image)
-    ->Name("encoder/image_84x84_2frames_fwd_bwd_batch64")
-    ->Unit(benchmark::kMillisecond)
-    ->MinTime(3);
-BENCHMARK(BM_PointNet)
-    ->Name("encoder/pointnet_1024_fwd_bwd_batch64")
-    ->Unit(benchmark::kMillisecond)
-    ->Iterations(4);
+BENCHMARK(BM_Image)->Name("encoder/image_84x84_2frames_fwd_bwd_batch64")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PointNet)->Name("encoder/pointnet_1024_fwd_bwd_batch64")->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace difftop
