@@ -1,5 +1,5 @@
 add_library(difftop_baselines
-  baselines.cc
+  base_policy.cc
   bc.cc
   policy_checkpoint.cc
   trainer.cc

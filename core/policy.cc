@@ -12,6 +12,13 @@ ChunkedPolicy::ChunkedPolicy(int n_obs, int horizon, int n_action_steps)
   }
 }
 
+Eigen::MatrixXf ChunkedPolicy::PredictChunkFrom(const std::deque<Observation>& history) {
+  if (history.empty()) throw std::invalid_argument(kind() + ": PredictChunkFrom needs at least one observation");
+  std::deque<Observation> window(history.end() - std::min<std::ptrdiff_t>(history.size(), n_obs_), history.end());
+  while (static_cast<int>(window.size()) < n_obs_) window.push_front(window.front());
+  return PredictChunk(window);
+}
+
 void ChunkedPolicy::Reset(uint64_t seed) {
   history_.clear();
   chunk_.resize(0, 0);

@@ -61,6 +61,11 @@ class ChunkedPolicy : public Policy {
   int horizon() const { return horizon_; }
   int n_action_steps() const { return n_action_steps_; }
 
+  /// The chunk this policy would predict from `history` (oldest first; only its last n_obs() entries
+  /// are used, and the oldest is repeated if there are fewer). Lets another policy use this one as a
+  /// frozen base (Residual, DiffTOP's initializer) without disturbing its own receding-horizon state.
+  Eigen::MatrixXf PredictChunkFrom(const std::deque<Observation>& history);
+
  protected:
   /// Predicts an action chunk (action_dim() x horizon(), one column per step) from the last n_obs()
   /// observations, oldest first.

@@ -1,1 +1,0 @@
-// baselines/: BC, BC-RNN, Residual, IBC, Diffusion.

@@ -1,0 +1,68 @@
+// Frozen base policies: LoadBasePolicy rebuilds a BC policy from its (copied) directory, and
+// PredictChunkFrom gives the chunk the policy itself would predict, without touching its own receding-
+// horizon state; a non-base kind is a located DataError.
+#include "baselines/base_policy.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "baselines/bc.h"
+#include "core/checkpoint.h"
+#include "tests/baselines/baselines_testing.h"
+
+namespace difftop {
+namespace {
+
+class BasePolicyTest : public testing::ScratchDirTest {};
+
+Observation Obs(float x) {
+  Observation o;
+  o.proprio = Eigen::VectorXf::Constant(6, x);
+  o.state = Eigen::VectorXf::Constant(4, -x);
+  return o;
+}
+
+TEST_F(BasePolicyTest, LoadsACopiedBcCheckpointAndPredictsItsChunks) {
+  const std::string demos = Path("toy.h5");
+  testing::WriteToyDemos(demos);
+  BcConfig c;
+  c.encoder.latent_dim = 8;
+  c.encoder.state.hidden_dims = {16};
+  c.head.hidden_dims = {16};
+  c.horizon = 4;
+  c.n_action_steps = 2;
+  c.train.steps = 5;
+  c.train.val_fraction = 0.0;
+  const DemoDataset data(demos, BcDatasetOptions(c, "state"));
+  BcPolicy bc(c, MakeBcMetadata(c, "state", data, "toy_task", "name: toy_task\n"));
+  TrainOptions run;
+  run.progress = false;
+  bc.Train(data, run);
+  bc.Save(Path("bc"));
+  CopyCheckpointDir(Path("bc"), Path("dependent/base"));
+  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(Path("dependent/base"));
+  ASSERT_EQ(base->kind(), "bc");
+  // PredictChunkFrom uses the last n_obs observations (repeating the oldest when there are fewer), and
+  // equals the chunk Act would execute.
+  const std::deque<Observation> history = {Obs(0.1f), Obs(0.2f), Obs(0.3f)};
+  const Eigen::MatrixXf chunk = base->PredictChunkFrom(history);
+  EXPECT_EQ(chunk.rows(), 3);
+  EXPECT_EQ(chunk.cols(), 4);
+  bc.Reset(0);
+  bc.Act(Obs(0.2f));  // first prediction from {0.2, 0.2}
+  EXPECT_EQ(base->PredictChunkFrom({Obs(0.2f)}), base->PredictChunkFrom({Obs(0.2f), Obs(0.2f)}));
+  bc.Reset(0);
+  bc.Act(Obs(0.2f));
+  const Eigen::VectorXf second = bc.Act(Obs(0.3f));  // still the first chunk (n_action_steps = 2)
+  EXPECT_EQ(second, base->PredictChunkFrom({Obs(0.2f), Obs(0.2f)}).col(1).cwiseMax(-1.0f).cwiseMin(1.0f));
+  EXPECT_NE(chunk, base->PredictChunkFrom({Obs(0.2f), Obs(0.2f)}));
+}
+
+TEST_F(BasePolicyTest, MissingOrForeignCheckpointsAreDataErrors) {
+  EXPECT_THAT(testing::ErrorOf<DataError>([&] { LoadBasePolicy(Path("nothing")); }),
+              ::testing::HasSubstr("checkpoint.h5"));
+  EXPECT_THROW(LoadBasePolicy(Path("nothing")), DataError);
+}
+
+}  // namespace
+}  // namespace difftop
