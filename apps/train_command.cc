@@ -50,6 +50,7 @@ Command TrainCommand() {
       {"config", "<file.yaml>", "policy config", "baselines/configs/<policy>.yaml"},
       {"steps", "<n>", "override train.steps (a cosine schedule follows)", "the config's"},
       {"seed", "<n>", "override train.seed (initialization, batches, augmentation, split)", "the config's"},
+      {"base", "<checkpoint dir>", "trained base policy (residual, difftop, ibc seeded by another policy)", ""},
       {"quiet", "", "no progress bar", ""},
   };
   c.run = [](const ParsedArgs& args) {
@@ -75,6 +76,7 @@ Command TrainCommand() {
       request.seed = static_cast<uint64_t>(seed);
     }
     request.progress = !args.flag("quiet");
+    request.base_dir = args.get("base");
     const TrainedPolicy t = TrainPolicy(args.get("policy"), request);
     std::cout << "trained " << t.policy->kind() << " on " << task.name << " (" << obs << ") for "
               << t.summary.steps << " steps in " << ProgressBar::FormatDuration(t.summary.seconds)

@@ -189,6 +189,9 @@ std::unique_ptr<BcPolicy> BcPolicy::Load(const std::string& dir) {
 }
 
 std::unique_ptr<BcPolicy> TrainBc(const TrainRequest& request, TrainSummary* summary) {
+  if (!request.base_dir.empty()) {
+    throw ConfigError({"--base", 0, 0}, "bc trains from demonstrations alone and takes no base policy");
+  }
   const std::string path = request.config_path.empty() ? DefaultPolicyConfigPath("bc") : request.config_path;
   BcConfig config = LoadYamlFile<BcConfig>(path, "bc");
   ApplyTrainOverrides(request, &config.train);

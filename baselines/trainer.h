@@ -151,6 +151,10 @@ struct TrainRequest {
   /// schedule's total_steps to the new count.
   std::optional<int64_t> steps;
   std::optional<uint64_t> seed;
+  /// Checkpoint directory of a trained base policy (Residual, DiffTOP, IBC seeded by another policy;
+  /// baselines/base_policy.h); empty: none. Policies that need one reject an empty base_dir, and
+  /// policies that take none reject a non-empty one.
+  std::string base_dir;
   bool progress = true;
 };
 
