@@ -125,6 +125,30 @@ void ObsNormalizers::Apply(ObsBatchT<T>* batch) const {
 
 template struct ObsBatchT<float>;
 template struct ObsBatchT<double>;
+Observation GetObsFrame(const ObsBatch& batch, const ObsDims& dims, int sample, int frame) {
+  if (sample < 0 || sample >= batch.batch_size || frame < 0 || frame >= batch.n_obs) {
+    throw std::invalid_argument("GetObsFrame: sample " + std::to_string(sample) + ", frame " + std::to_string(frame) +
+                                " is outside the batch");
+  }
+  Observation obs;
+  const int P = dims.proprio_dim, S = dims.state_dim;
+  obs.proprio = batch.proprio.block(frame * P, sample, P, 1);
+  if (S > 0) obs.state = batch.state.block(frame * S, sample, S, 1);
+  const int64_t index = static_cast<int64_t>(sample) * batch.n_obs + frame;
+  for (std::size_t c = 0; c < dims.cameras.size(); ++c) {
+    const CameraDims& cam = dims.cameras[c];
+    const std::size_t bytes = static_cast<std::size_t>(cam.height) * cam.width * 3;
+    CameraImage img;
+    img.name = cam.name;
+    img.intrinsics.height = cam.height;
+    img.intrinsics.width = cam.width;
+    img.rgb.assign(batch.rgb[c].begin() + index * bytes, batch.rgb[c].begin() + (index + 1) * bytes);
+    obs.images.push_back(std::move(img));
+  }
+  if (dims.point_rows > 0) obs.points = batch.points.middleCols(index * dims.num_points, dims.num_points);
+  return obs;
+}
+
 template void SetObsFrame<float>(const Observation&, const ObsDims&, int, int, ObsBatchT<float>*);
 template void SetObsFrame<double>(const Observation&, const ObsDims&, int, int, ObsBatchT<double>*);
 template void ObsNormalizers::Apply<float>(ObsBatchT<float>*) const;

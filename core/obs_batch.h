@@ -93,6 +93,10 @@ using ObsBatch = ObsBatchT<float>;
 template <class T>
 void SetObsFrame(const Observation& obs, const ObsDims& dims, int sample, int frame, ObsBatchT<T>* batch);
 
+/// The inverse of SetObsFrame: frame `frame` of sample `sample` as an Observation (the fields `dims`
+/// names; images get their camera name and size, no intrinsics or pose).
+Observation GetObsFrame(const ObsBatch& batch, const ObsDims& dims, int sample, int frame);
+
 /// Normalization of the low-dimensional observations, per frame (the same statistics for every frame of
 /// a window): proprio always, state when the mode has it. Images (scaled by the image encoder) and points
 /// (metres in the task's frame) are not normalized here.

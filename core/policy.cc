@@ -19,6 +19,18 @@ Eigen::MatrixXf ChunkedPolicy::PredictChunkFrom(const std::deque<Observation>& h
   return PredictChunk(window);
 }
 
+Eigen::MatrixXf ChunkedPolicy::PredictChunks(const ObsBatch& windows, const ObsDims& dims) {
+  Eigen::MatrixXf out(horizon_ * action_dim(), windows.batch_size);
+  std::deque<Observation> history;
+  for (int b = 0; b < windows.batch_size; ++b) {
+    history.clear();
+    for (int f = 0; f < windows.n_obs; ++f) history.push_back(GetObsFrame(windows, dims, b, f));
+    const Eigen::MatrixXf chunk = PredictChunkFrom(history);
+    out.col(b) = Eigen::Map<const Eigen::VectorXf>(chunk.data(), chunk.size());
+  }
+  return out;
+}
+
 void ChunkedPolicy::Reset(uint64_t seed) {
   history_.clear();
   chunk_.resize(0, 0);

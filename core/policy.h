@@ -21,6 +21,7 @@
 #include <memory>
 #include <string>
 
+#include "core/obs_batch.h"
 #include "core/observation.h"
 
 namespace difftop {
@@ -65,6 +66,10 @@ class ChunkedPolicy : public Policy {
   /// are used, and the oldest is repeated if there are fewer). Lets another policy use this one as a
   /// frozen base (Residual, DiffTOP's initializer) without disturbing its own receding-horizon state.
   Eigen::MatrixXf PredictChunkFrom(const std::deque<Observation>& history);
+  /// PredictChunkFrom for every window of a batch of raw (unnormalized) windows with `dims` (core/
+  /// obs_batch.h layout, any n_obs): (horizon() * action_dim()) x B, rows k na .. k na + na - 1 of column b
+  /// = action k of sample b's chunk (DemoBatch::actions' layout).
+  Eigen::MatrixXf PredictChunks(const ObsBatch& windows, const ObsDims& dims);
 
  protected:
   /// Predicts an action chunk (action_dim() x horizon(), one column per step) from the last n_obs()

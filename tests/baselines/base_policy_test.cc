@@ -66,3 +66,36 @@ TEST_F(BasePolicyTest, MissingOrForeignCheckpointsAreDataErrors) {
 
 }  // namespace
 }  // namespace difftop
+
+namespace difftop {
+namespace {
+
+TEST(ObsBatchFrames, GetObsFrameInvertsSetObsFrame) {
+  ObsDims dims;
+  dims.proprio_dim = 3;
+  dims.state_dim = 2;
+  dims.cameras = {{"front", 2, 3}};
+  dims.point_rows = 3;
+  dims.num_points = 4;
+  ObsBatch batch;
+  batch.Resize(dims, 2, 2);
+  Observation o;
+  o.proprio = Eigen::VectorXf::Random(3);
+  o.state = Eigen::VectorXf::Random(2);
+  CameraImage img;
+  img.name = "front";
+  img.intrinsics.height = 2;
+  img.intrinsics.width = 3;
+  img.rgb = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18};
+  o.images = {img};
+  o.points = Eigen::MatrixXf::Random(3, 4);
+  SetObsFrame(o, dims, 1, 0, &batch);
+  const Observation back = GetObsFrame(batch, dims, 1, 0);
+  EXPECT_EQ(back.proprio, o.proprio);
+  EXPECT_EQ(back.state, o.state);
+  EXPECT_EQ(back.images.at(0).rgb, img.rgb);
+  EXPECT_EQ(back.points, o.points);
+}
+
+}  // namespace
+}  // namespace difftop
