@@ -1,6 +1,7 @@
 #include "apps/policy_registry.h"
 
 #include "baselines/bc.h"
+#include "policy/difftop_policy.h"
 #include "core/errors.h"
 #include "core/yaml_io.h"
 
@@ -30,11 +31,37 @@ PolicyEntry BcEntry() {
   return e;
 }
 
+PolicyEntry DiffTopEntry() {
+  PolicyEntry e;
+  e.name = "difftop";
+  e.summary = "DiffTOP: differentiable trajectory optimization over a learned latent model (policy/difftop_policy.h)";
+  e.make = [](const std::string& config_path, const PolicyMetadata& metadata) -> std::unique_ptr<Policy> {
+    const std::string path = config_path.empty() ? DiffTopConfigPath() : config_path;
+    const DiffTopConfig config = LoadYamlFile<DiffTopConfig>(path, "difftop");
+    std::unique_ptr<ChunkedPolicy> base;
+    if (config.init == "base") {
+      // An untrained DiffTOP gets an untrained default BC as its base.
+      PolicyMetadata m = metadata;
+      m.policy_kind = "bc";
+      base = std::make_unique<BcPolicy>(LoadYamlFile<BcConfig>(DefaultPolicyConfigPath("bc"), "bc"), m);
+    }
+    return std::make_unique<DiffTopPolicy>(config, metadata, std::move(base));
+  };
+  e.train = [](const TrainRequest& request) {
+    TrainedPolicy t;
+    t.policy = TrainDiffTop(request, &t.summary);
+    return t;
+  };
+  e.load = [](const std::string& dir) -> std::unique_ptr<Policy> { return DiffTopPolicy::Load(dir); };
+  return e;
+}
+
 }  // namespace
 
 const std::vector<PolicyEntry>& PolicyRegistry() {
   static const std::vector<PolicyEntry> registry = {
       BcEntry(),
+      DiffTopEntry(),
   };
   return registry;
 }

@@ -1,4 +1,5 @@
 add_library(difftop_policy
+  difftop_policy.cc
   trajectory_optimizer.cc
   trajectory_problem.cc
 )

@@ -1,0 +1,177 @@
+#pragma once
+/// DiffTOP: a policy whose action chunk is the solution of a trajectory optimization over a learned
+/// latent model, trained end to end through the solver (../shared/method.md, section 1).
+///
+///   z_0 = h(o)                     the shared encoders (perception/encoders.h): [features; proprio]
+///   A*  = argmin_{A in [-1,1]^(H na)}  1/2 ||R(A; theta, z_0, c)||^2     (policy/trajectory_problem.h)
+///   solved with Ceres LM from A_init (policy/trajectory_optimizer.h), A_init from `init`:
+///     base      the first H actions of a frozen base policy's chunk ("DiffTOP+BC", "DiffTOP+Diffusion")
+///     zero      A_init = 0                        (the paper's initialization ablation)
+///     gaussian  A_init ~ N(0, init_std^2), clipped (the paper's initialization ablation)
+///   c: the CVAE latent (cvae_dim > 0): posterior q(c | features(o), A_expert) in training, a sample
+///   of the prior N(0, I) (or its mean, test_latent: zero) at test time.
+///
+/// Training loss per sample (mean over the batch):
+///   w_bc  * mean_{k,i} (A*_{k,i} - A^expert_{k,i})^2          gradient through the solver (backward mode)
+/// + w_dyn * sum_k dyn_discount^k ||zhat_{k+1} - stopgrad(h(o_{t+k+1}))||^2 / nz,
+///           zhat_0 = z_0, zhat_{k+1} = dynamics(zhat_k, a^expert_k)  (latent consistency, real steps only)
+/// + w_kl  * KL(q(c | .) || N(0, I))
+/// The base policy is frozen; its chunks for the training windows are computed once and cached. The
+/// encoder, the latent dynamics, the cost and the posterior train jointly (dL/dz_0 from the solver
+/// reaches the encoder). Problems of a batch are solved on `threads` threads with results identical to
+/// serial.
+///
+/// Flat parameters (TrainableModel): [encoder; dynamics; cost; posterior] ("encoder.*", "dynamics.*",
+/// "cost.*", "posterior.*"; the scalar_chunk form keeps its scorer in "cost").
+///
+/// Checkpoint directory: checkpoint.h5 (metadata, /networks/{encoder, dynamics, cost, posterior},
+/// /normalizers), config.yaml, task.yaml, train_log.jsonl and, with init: base, base/ (a copy of the
+/// base policy's checkpoint directory, so the directory is self-contained).
+///
+/// Numerical failure of a solve (non-finite residual, failed factorization) falls back to A_init: the
+/// episode goes on with the initializer's actions, and stats().numerical_failures counts it. In
+/// training, such samples contribute no solver gradient and are counted in the log's failure rate.
+///
+/// Not thread-safe (one policy per thread); Act is a pure function of the weights, the Reset seed and
+/// the observations (the prior sample and the gaussian initialization draw from Rng(seed)).
+
+#include <deque>
+#include <map>
+#include <memory>
+#include <string>
+
+#include "baselines/policy_checkpoint.h"
+#include "baselines/trainer.h"
+#include "core/dataset.h"
+#include "core/nn/sequential.h"
+#include "core/policy.h"
+#include "perception/encoders.h"
+#include "policy/trajectory_optimizer.h"
+#include "policy/trajectory_problem.h"
+
+namespace difftop {
+
+struct DiffTopConfig {
+  EncoderConfig encoder;
+  /// latent_dim and action_dim are set from the encoder and the task; `horizon` is the chunk length H.
+  LatentModelConfig model;
+  int n_obs = 2;
+  int n_action_steps = 4;
+  std::string init = "base";  // base | zero | gaussian
+  double init_std = 1.0;
+  SolverConfig solver;
+  BackwardConfig backward;
+  /// q(c | features, A_expert) -> [mu; log var] (used when model.cvae_dim > 0).
+  nn::MlpConfig posterior{{256, 256}, "relu", false, "identity", 0.0};
+  std::string test_latent = "sample";  // sample (from the prior) | zero (the prior's mean)
+  double w_bc = 1.0;
+  double w_dyn = 1.0;
+  double w_kl = 1e-3;
+  double dyn_discount = 0.9;
+  int threads = 2;
+  std::string obs_normalizer = "mean_std";
+  TrainConfig train;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("encoder", &encoder);
+    a->Visit("model", &model);
+    a->Visit("n_obs", &n_obs, Constraint::Range(1, 64));
+    a->Visit("n_action_steps", &n_action_steps, Constraint::Range(1, 256));
+    a->Visit("init", &init, Constraint::OneOf({"base", "zero", "gaussian"}));
+    a->Visit("init_std", &init_std, Constraint::Positive());
+    a->Visit("solver", &solver);
+    a->Visit("backward", &backward);
+    a->Visit("posterior", &posterior);
+    a->Visit("test_latent", &test_latent, Constraint::OneOf({"sample", "zero"}));
+    a->Visit("w_bc", &w_bc, Constraint::NonNegative());
+    a->Visit("w_dyn", &w_dyn, Constraint::NonNegative());
+    a->Visit("w_kl", &w_kl, Constraint::NonNegative());
+    a->Visit("dyn_discount", &dyn_discount, Constraint::Range(0.0, 1.0));
+    a->Visit("threads", &threads, Constraint::Range(1, 64));
+    a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
+    a->Visit("train", &train);
+    a->Require(n_action_steps <= model.horizon, "n_action_steps (" + std::to_string(n_action_steps) +
+                                                    ") must not exceed model.horizon (" +
+                                                    std::to_string(model.horizon) + ")");
+    a->Require(model.form == "vector" || w_dyn == 0.0,
+               "the scalar_chunk form has no dynamics model: set w_dyn: 0");
+  }
+};
+
+/// The dataset options DiffTOP trains with (next observations are filled when w_dyn > 0).
+DemoDatasetOptions DiffTopDatasetOptions(const DiffTopConfig& config, const std::string& obs_mode);
+
+class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
+ public:
+  /// Networks initialized from Rng(config.train.seed). `base` is required when config.init is "base"
+  /// (its horizon must be at least config.model.horizon and its action_dim the task's).
+  DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base);
+  /// Reads <dir>/checkpoint.h5 and, for init: base, <dir>/base/.
+  static std::unique_ptr<DiffTopPolicy> Load(const std::string& dir);
+
+  TrainSummary Train(const DemoDataset& data, const TrainOptions& options);
+
+  // Policy
+  std::string kind() const override { return "difftop"; }
+  std::string observation_mode() const override { return metadata_.observation_mode; }
+  int action_dim() const override { return metadata_.action_dim; }
+  PolicyStats stats() const override { return stats_; }
+  void Save(const std::string& dir) const override;
+
+  // TrainableModel
+  std::vector<nn::ParameterTensor> parameter_tensors() const override;
+  nn::Vector<float> GetParameters() const override;
+  void SetParameters(const nn::Vector<float>& theta) override;
+  bool needs_next_obs() const override { return config_.w_dyn > 0.0; }
+  double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) override;
+  void WriteCheckpoint(CheckpointWriter* writer) const override;
+
+  const DiffTopConfig& config() const { return config_; }
+  const PolicyMetadata& metadata() const { return metadata_; }
+  const LatentModel<float>& model() const { return *model_; }
+  void set_normalizers(ObsNormalizers normalizers);
+  /// Solver failures over all training losses so far (samples that fell back to A_init).
+  int64_t training_failures() const { return training_failures_; }
+  /// The initial chunks for a batch ((H na) x B): base chunks (cached by sample when `samples` is given),
+  /// zero, or gaussian draws from `rng`.
+  Eigen::MatrixXf InitialChunks(const ObsBatch& raw, const std::vector<SampleIndex>* samples, Rng* rng);
+
+ protected:
+  Eigen::MatrixXf PredictChunk(const std::deque<Observation>& history) override;
+  void OnReset(uint64_t seed) override;
+
+ private:
+  int nz() const { return encoder_->latent_dim(); }
+  int nc() const { return config_.model.cvae_dim; }
+  int chunk_size() const { return config_.model.horizon * metadata_.action_dim; }
+
+  DiffTopConfig config_;
+  PolicyMetadata metadata_;
+  std::unique_ptr<ChunkedPolicy> base_;
+  std::unique_ptr<Encoder<float>> encoder_;
+  std::unique_ptr<LatentModel<float>> model_;
+  nn::Sequential<float> posterior_;  // empty when cvae_dim = 0
+  ObsNormalizers normalizers_;
+  std::unique_ptr<TrajectoryOptimizer<float>> optimizer_;        // Act
+  std::unique_ptr<BatchTrajectoryOptimizer<float>> batch_opt_;  // Loss
+  std::map<std::pair<int, int>, Eigen::VectorXf> base_cache_;  // (episode, t) -> base chunk
+  Rng rng_{0};
+  PolicyStats stats_;
+  int64_t training_failures_ = 0;
+  // Workspaces.
+  Encoder<float>::Workspace enc_ws_, target_ws_;
+  nn::Sequential<float>::Workspace post_ws_;
+  std::vector<nn::Sequential<float>::Workspace> dyn_ws_;
+  ObsBatch obs_, next_obs_, window_;
+};
+
+/// `difftop train --policy difftop`: loads the config (request.config_path or
+/// policy/configs/difftop.yaml), the base from request.base_dir (copied into <out>/base/; required for
+/// init: base, rejected otherwise), reads the demonstrations, trains into request.out_dir.
+std::unique_ptr<DiffTopPolicy> TrainDiffTop(const TrainRequest& request, TrainSummary* summary = nullptr);
+
+/// <root>/policy/configs/<name>.yaml
+std::string DiffTopConfigPath(const std::string& name = "difftop");
+
+}  // namespace difftop
