@@ -142,6 +142,7 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
 
   ProgressBar bar(options.label, config.steps);
   double loss_sum = 0.0, norm_sum = 0.0, last_val = std::numeric_limits<double>::quiet_NaN();
+  std::map<std::string, double> term_sums;
   int64_t interval = 0;
   for (int64_t step = 1; step <= config.steps; ++step) {
     sampler.Next(config.batch_size, &indices);
@@ -158,6 +159,7 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
     model->SetParameters(theta);
     if (ema) ema->Update(theta);
     if (step == 1) summary.first_loss = loss;
+    for (const auto& [name, value] : model->LastLossTerms()) term_sums[name] += value;
     loss_sum += loss;
     norm_sum += info.grad_norm;
     ++interval;
@@ -172,10 +174,12 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
         line.Set("step", step).Set("train_loss", mean_loss);
         if (do_val) line.Set("val_loss", last_val);
         line.Set("lr", lr).Set("grad_norm", norm_sum / static_cast<double>(interval));
+        for (const auto& [name, sum] : term_sums) line.Set("loss_" + name, sum / static_cast<double>(interval));
         log << line.Dump() << "\n";
         log.flush();
       }
       loss_sum = norm_sum = 0.0;
+      term_sums.clear();
       interval = 0;
     }
     if (!last && config.checkpoint_every > 0 && step % config.checkpoint_every == 0) save(step);

@@ -42,6 +42,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -106,6 +107,9 @@ class TrainableModel {
   /// Mean loss per sample of the batch; ACCUMULATES its gradient w.r.t. the flat parameters into *grad
   /// when grad is not null. ctx.training: augmentation / dropout on, drawn from ctx.rng.
   virtual double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) = 0;
+  /// Named terms of the last Loss call (e.g. {"bc": .., "dyn": ..}), averaged per log interval into
+  /// train_log.jsonl as "loss_<name>". Default: none.
+  virtual std::map<std::string, double> LastLossTerms() const { return {}; }
   /// Writes what the policy needs to act (networks with the current parameters, normalizers, metadata).
   virtual void WriteCheckpoint(CheckpointWriter* writer) const = 0;
 };

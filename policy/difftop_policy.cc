@@ -246,6 +246,9 @@ double DiffTopPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx
     dyn /= B;
   }
   const double loss = config_.w_bc * bc + config_.w_dyn * dyn + config_.w_kl * kl;
+  int failures = 0;
+  for (const SolveSummary& s : summaries) failures += s.numerical_failure ? 1 : 0;
+  last_terms_ = {{"bc", bc}, {"dyn", dyn}, {"kl", kl}, {"solver_failures", static_cast<double>(failures) / B}};
   if (!want_grad) return loss;
 
   // Gradients, in the flat layout [encoder; dynamics; cost; posterior].

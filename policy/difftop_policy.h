@@ -126,6 +126,8 @@ class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
   bool needs_next_obs() const override { return config_.w_dyn > 0.0; }
   double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) override;
   void WriteCheckpoint(CheckpointWriter* writer) const override;
+  /// bc, dyn, kl (unweighted) and failures (fraction of the batch whose solve fell back to A_init).
+  std::map<std::string, double> LastLossTerms() const override { return last_terms_; }
 
   const DiffTopConfig& config() const { return config_; }
   const PolicyMetadata& metadata() const { return metadata_; }
@@ -159,6 +161,7 @@ class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
   Rng rng_{0};
   PolicyStats stats_;
   int64_t training_failures_ = 0;
+  std::map<std::string, double> last_terms_;
   // Workspaces.
   Encoder<float>::Workspace enc_ws_, target_ws_;
   nn::Sequential<float>::Workspace post_ws_;
