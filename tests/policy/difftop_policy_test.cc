@@ -1,0 +1,245 @@
+// DiffTOP as a policy: the gradient of its whole training loss (BC through the solver + latent
+// consistency + KL, into encoder, dynamics, cost and posterior) against a finite difference of the loss,
+// learning on toy data, save / load with a copied base, the three initializers, and the numerical
+// fallback.
+#include "policy/difftop_policy.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "baselines/base_policy.h"
+#include "baselines/bc.h"
+#include "core/errors.h"
+#include "tests/baselines/baselines_testing.h"
+
+namespace difftop {
+namespace {
+
+using ::testing::HasSubstr;
+
+DiffTopConfig SmallConfig() {
+  DiffTopConfig c;
+  c.encoder.latent_dim = 8;
+  c.encoder.state.hidden_dims = {16};
+  c.model.horizon = 3;
+  c.model.residual_dim = 4;
+  c.model.cvae_dim = 2;
+  c.model.dynamics.hidden_dims = {16};
+  c.model.dynamics.activation = "tanh";
+  c.model.cost.hidden_dims = {16};
+  c.model.cost.activation = "tanh";
+  c.posterior.hidden_dims = {16};
+  c.n_obs = 2;
+  c.n_action_steps = 2;
+  c.init = "zero";
+  c.threads = 2;
+  c.train.steps = 150;
+  c.train.batch_size = 8;
+  c.train.val_fraction = 0.0;
+  c.train.log_every = 50;
+  c.train.val_every = 0;
+  return c;
+}
+
+PolicyMetadata Metadata(const DemoDataset& data) {
+  PolicyMetadata m;
+  m.observation_mode = "state";
+  m.obs_dims = data.dims();
+  m.action_dim = data.action_dim();
+  m.task_name = "toy_task";
+  m.task_config_yaml = "name: toy_task\n";
+  return m;
+}
+
+class DiffTopPolicyTest : public testing::ScratchDirTest {
+ protected:
+  void SetUp() override {
+    ScratchDirTest::SetUp();
+    demos_ = Path("toy.h5");
+    testing::WriteToyDemos(demos_);
+  }
+  std::string demos_;
+};
+
+// The loss's directional derivative along random directions against central differences (float, so a
+// moderate step), with the unrolled backward and fixed damping: the exact derivative of the 6-iteration
+// solve. The latent-consistency targets stopgrad(h(o_{t+k})) are constants of the gradient by design, so
+// directions that move the encoder are checked with w_dyn = 0 and the dynamics term with the encoder
+// held fixed.
+void CheckLossGradient(const std::string& demos, double w_dyn, bool move_encoder) {
+  DiffTopConfig c = SmallConfig();
+  c.solver.max_iterations = 6;
+  c.solver.adaptive_damping = false;
+  c.solver.damping = 3.0;
+  c.backward.mode = "unroll";
+  c.w_kl = 0.1;
+  c.w_dyn = w_dyn;
+  const DemoDataset data(demos, DiffTopDatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data), nullptr);
+  policy.set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
+  DemoBatch batch;
+  data.FillBatch(std::span(data.train_samples()).subspan(0, 6), &batch, /*with_next_obs=*/true);
+  auto loss = [&](const nn::Vector<float>& theta, nn::Vector<float>* grad) {
+    policy.SetParameters(theta);
+    Rng rng(4);  // the same CVAE noise in every evaluation
+    return policy.Loss(batch, {true, &rng}, grad);
+  };
+  const nn::Vector<float> theta = policy.GetParameters();
+  nn::Vector<float> grad = nn::Vector<float>::Zero(theta.size());
+  loss(theta, &grad);
+  if (w_dyn > 0) EXPECT_GT(policy.LastLossTerms().at("dyn"), 0.0);
+  EXPECT_GT(policy.LastLossTerms().at("kl"), 0.0);
+  const std::vector<nn::ParameterTensor> tensors = policy.parameter_tensors();
+  nn::Index encoder_size = 0;
+  for (const nn::ParameterTensor& t : tensors) {
+    if (t.name.rfind("encoder.", 0) == 0) encoder_size = std::max(encoder_size, t.offset + t.size());
+  }
+  Rng rng(9);
+  for (int trial = 0; trial < 3; ++trial) {
+    nn::Vector<float> d(theta.size());
+    for (int i = 0; i < d.size(); ++i) d[i] = static_cast<float>(rng.Normal());
+    if (!move_encoder) d.head(encoder_size).setZero();
+    d /= d.norm();
+    const float h = 1e-2f;
+    const double fd = (loss(theta + h * d, nullptr) - loss(theta - h * d, nullptr)) / (2 * h);
+    const double analytic = grad.dot(d);
+    EXPECT_NEAR(analytic, fd, 0.01 * std::max(1e-3, std::abs(fd))) << "direction " << trial;
+  }
+}
+
+TEST_F(DiffTopPolicyTest, LossGradientMatchesFiniteDifferencesEverywhere) {
+  CheckLossGradient(demos_, /*w_dyn=*/0.0, /*move_encoder=*/true);
+}
+
+TEST_F(DiffTopPolicyTest, LossGradientWithLatentConsistencyMatchesFiniteDifferences) {
+  CheckLossGradient(demos_, /*w_dyn=*/1.0, /*move_encoder=*/false);
+}
+
+TEST_F(DiffTopPolicyTest, TrainingLowersTheLossOnToyData) {
+  DiffTopConfig c = SmallConfig();
+  c.model.cvae_dim = 0;
+  c.train.steps = 200;
+  c.train.optimizer.lr = 3e-3;
+  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data), nullptr);
+  TrainOptions run;
+  run.progress = false;
+  const TrainSummary s = policy.Train(data, run);
+  EXPECT_LT(s.final_train_loss, s.first_loss / 10) << s.first_loss << " -> " << s.final_train_loss;
+  EXPECT_LT(policy.LastLossTerms().at("bc"), 0.05);
+  EXPECT_EQ(policy.training_failures(), 0);
+}
+
+TEST_F(DiffTopPolicyTest, SaveLoadWithACopiedBaseActsIdentically) {
+  BcConfig bc_config;
+  bc_config.encoder.latent_dim = 8;
+  bc_config.encoder.state.hidden_dims = {16};
+  bc_config.head.hidden_dims = {16};
+  bc_config.horizon = 4;
+  bc_config.n_action_steps = 2;
+  bc_config.train.steps = 20;
+  bc_config.train.val_fraction = 0.0;
+  const DemoDataset bc_data(demos_, BcDatasetOptions(bc_config, "state"));
+  BcPolicy bc(bc_config, MakeBcMetadata(bc_config, "state", bc_data, "toy_task", "name: toy_task\n"));
+  TrainOptions run;
+  run.progress = false;
+  bc.Train(bc_data, run);
+  bc.Save(Path("bc"));
+
+  DiffTopConfig c = SmallConfig();
+  c.init = "base";
+  c.train.steps = 20;
+  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data), LoadBasePolicy(Path("bc")));
+  policy.Train(data, run);
+  policy.Save(Path("difftop"));
+  ASSERT_TRUE(std::filesystem::exists(Path("difftop/base/checkpoint.h5")));
+  const std::unique_ptr<DiffTopPolicy> loaded = DiffTopPolicy::Load(Path("difftop"));
+  EXPECT_EQ(loaded->GetParameters(), policy.GetParameters());
+  const DemoEpisode ep = ReadDemoEpisode(demos_, 1);
+  for (uint64_t seed : {3, 4}) {
+    policy.Reset(seed);
+    loaded->Reset(seed);
+    for (int64_t t = 0; t < ep.num_samples(); ++t) {
+      Observation o;
+      o.proprio = Eigen::Map<const Eigen::VectorXf>(ep.obs.at("agent_pos").f32.data() + t * 6, 6);
+      o.state = Eigen::Map<const Eigen::VectorXf>(ep.obs.at("object").f32.data() + t * 4, 4);
+      const Eigen::VectorXf a = policy.Act(o), b = loaded->Act(o);
+      EXPECT_EQ(a, b);
+      EXPECT_LE(a.cwiseAbs().maxCoeff(), 1.0f);
+    }
+  }
+  EXPECT_EQ(policy.stats().numerical_failures, 0);
+  EXPECT_GT(policy.stats().predictions, 0);
+}
+
+TEST_F(DiffTopPolicyTest, InitializersGiveTheirChunks) {
+  DiffTopConfig c = SmallConfig();
+  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
+  DemoBatch batch;
+  data.FillBatch(std::span(data.train_samples()).subspan(0, 4), &batch);
+  DiffTopPolicy zero(c, Metadata(data), nullptr);
+  Rng rng(1);
+  EXPECT_EQ(zero.InitialChunks(batch.obs, nullptr, &rng).cwiseAbs().maxCoeff(), 0.0f);
+  c.init = "gaussian";
+  c.init_std = 0.5;
+  DiffTopPolicy gauss(c, Metadata(data), nullptr);
+  Rng a(2), b(2);
+  const Eigen::MatrixXf g1 = gauss.InitialChunks(batch.obs, nullptr, &a), g2 = gauss.InitialChunks(batch.obs, nullptr, &b);
+  EXPECT_EQ(g1, g2);  // a pure function of the Rng
+  EXPECT_GT(g1.cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_LE(g1.cwiseAbs().maxCoeff(), 1.0f);
+  EXPECT_NEAR(std::sqrt(g1.squaredNorm() / g1.size()), 0.5, 0.2);
+}
+
+TEST_F(DiffTopPolicyTest, NumericalFailureFallsBackToTheInitialChunkAndIsCounted) {
+  DiffTopConfig c = SmallConfig();
+  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data), nullptr);
+  nn::Vector<float> theta = policy.GetParameters();
+  theta.setConstant(std::numeric_limits<float>::quiet_NaN());
+  policy.SetParameters(theta);
+  policy.Reset(0);
+  Observation o;
+  o.proprio = Eigen::VectorXf::Zero(6);
+  o.state = Eigen::VectorXf::Zero(4);
+  const Eigen::VectorXf a = policy.Act(o);
+  EXPECT_EQ(a, Eigen::VectorXf::Zero(3));  // the zero initializer's chunk
+  EXPECT_EQ(policy.stats().numerical_failures, 1);
+  EXPECT_THAT(policy.stats().last_failure, HasSubstr("non-finite"));
+}
+
+TEST_F(DiffTopPolicyTest, TrainRequestErrors) {
+  TrainRequest r;
+  r.obs_mode = "state";
+  r.demos_path = demos_;
+  r.config_path = DiffTopConfigPath();
+  EXPECT_THAT(testing::ErrorOf<ConfigError>([&] { TrainDiffTop(r); }), HasSubstr("needs --base"));
+  EXPECT_THAT(testing::ErrorOf<ConfigError>([&] {
+                LoadYamlString<DiffTopConfig>("model: {form: scalar_chunk}\nw_dyn: 1\n", "x.yaml", "difftop");
+              }),
+              HasSubstr("set w_dyn: 0"));
+  EXPECT_THAT(testing::ErrorOf<ConfigError>([&] {
+                LoadYamlString<DiffTopConfig>("init: residual\n", "x.yaml", "difftop");
+              }),
+              HasSubstr("expected init to be one of: base, zero, gaussian"));
+}
+
+TEST(DiffTopConfig, ShippedConfigsLoad) {
+  const DiffTopConfig d = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop"), "difftop");
+  EXPECT_EQ(d.model.form, "vector");
+  EXPECT_EQ(d.backward.mode, "implicit_gn");
+  const DiffTopConfig f = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop_faithful"), "difftop");
+  EXPECT_EQ(f.model.form, "scalar_chunk");
+  EXPECT_EQ(f.solver.max_iterations, 100);
+  EXPECT_DOUBLE_EQ(f.solver.step_size, 3e-5);
+  EXPECT_DOUBLE_EQ(f.solver.damping, 0.01);
+  EXPECT_EQ(f.backward.mode, "truncated");
+  EXPECT_EQ(f.backward.truncated_steps, 5);
+  EXPECT_DOUBLE_EQ(f.w_bc, 3000.0);
+  EXPECT_DOUBLE_EQ(f.w_kl, 10.0);
+  EXPECT_EQ(f.model.cvae_dim, 64);
+}
+
+}  // namespace
+}  // namespace difftop
