@@ -110,7 +110,8 @@ void Robot::BuildGripper() {
   palm_visual.rgba = Rgba(config_.rgba);
   palm_visual.multibody = body_;
   palm_visual.link = -1;
-  world_->AddVisual(palm_visual);
+  // Colliders carry their visual's segmentation id (user index 2), as rigid bodies do.
+  body_->getBaseCollider()->setUserIndex2(world_->AddVisual(palm_visual));
   for (int i = 0; i < 2; ++i) {
     Visual v;
     v.name = i == 0 ? "gripper_finger_left" : "gripper_finger_right";
@@ -118,7 +119,7 @@ void Robot::BuildGripper() {
     v.rgba = Rgba(config_.finger_rgba);
     v.multibody = body_;
     v.link = i;
-    world_->AddVisual(v);
+    body_->getLink(i).m_collider->setUserIndex2(world_->AddVisual(v));
   }
   for (int i = 0; i < 2; ++i) {
     const double dt = world_->dt();
@@ -177,7 +178,7 @@ void Robot::BuildPusher() {
   v.shape = rod;
   v.rgba = Rgba(config_.rgba);
   v.multibody = body_;
-  world_->AddVisual(v);
+  body_->getBaseCollider()->setUserIndex2(world_->AddVisual(v));
   auto weld = std::make_unique<btMultiBodyFixedConstraint>(body_, -1, static_cast<btRigidBody*>(nullptr),
                                                            tcp_in_base_, X_WT.getOrigin(), btMatrix3x3::getIdentity(),
                                                            X_WT.getBasis());
