@@ -149,6 +149,25 @@ Observation GetObsFrame(const ObsBatch& batch, const ObsDims& dims, int sample, 
   return obs;
 }
 
+void SelectWindows(const ObsBatch& in, const ObsDims& dims, const std::vector<int>& windows, ObsBatch* out) {
+  const int B = static_cast<int>(windows.size()), F = in.n_obs;
+  out->Resize(dims, B, F);
+  for (int j = 0; j < B; ++j) {
+    const int w = windows[j];
+    if (w < 0 || w >= in.batch_size) throw std::invalid_argument("SelectWindows: window index out of range");
+    out->proprio.col(j) = in.proprio.col(w);
+    if (dims.state_dim > 0) out->state.col(j) = in.state.col(w);
+    for (std::size_t c = 0; c < dims.cameras.size(); ++c) {
+      const std::size_t bytes = static_cast<std::size_t>(dims.cameras[c].height) * dims.cameras[c].width * 3 * F;
+      std::memcpy(out->rgb[c].data() + j * bytes, in.rgb[c].data() + w * bytes, bytes);
+    }
+    if (dims.point_rows > 0) {
+      const int64_t n = static_cast<int64_t>(dims.num_points) * F;
+      out->points.middleCols(j * n, n) = in.points.middleCols(w * n, n);
+    }
+  }
+}
+
 template void SetObsFrame<float>(const Observation&, const ObsDims&, int, int, ObsBatchT<float>*);
 template void SetObsFrame<double>(const Observation&, const ObsDims&, int, int, ObsBatchT<double>*);
 template void ObsNormalizers::Apply<float>(ObsBatchT<float>*) const;

@@ -97,6 +97,10 @@ void SetObsFrame(const Observation& obs, const ObsDims& dims, int sample, int fr
 /// names; images get their camera name and size, no intrinsics or pose).
 Observation GetObsFrame(const ObsBatch& batch, const ObsDims& dims, int sample, int frame);
 
+/// out = the windows `windows` of `in` (indices into its batch), in that order, with every field of
+/// `dims`. Allocates only when out's shape changes.
+void SelectWindows(const ObsBatch& in, const ObsDims& dims, const std::vector<int>& windows, ObsBatch* out);
+
 /// Normalization of the low-dimensional observations, per frame (the same statistics for every frame of
 /// a window): proprio always, state when the mode has it. Images (scaled by the image encoder) and points
 /// (metres in the task's frame) are not normalized here.

@@ -223,15 +223,25 @@ double DiffTopPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx
   Eigen::MatrixXf Y;
   const bool with_dyn = config_.w_dyn > 0.0 && batch.next_obs.batch_size == B * H;
   const nn::Sequential<float>& dynamics = model_->dynamics();
+  const int K = config_.dyn_steps > 0 ? std::min(config_.dyn_steps, H) : H;
   if (with_dyn) {
-    next_obs_ = batch.next_obs;
+    // Targets h(o_{t+k}), k = 1 .. K: window b * H + k - 1 of next_obs; no augmentation, no gradient.
+    if (K == H) {
+      next_obs_ = batch.next_obs;
+    } else {
+      std::vector<int> windows;
+      for (int b = 0; b < B; ++b) {
+        for (int k = 0; k < K; ++k) windows.push_back(b * H + k);
+      }
+      SelectWindows(batch.next_obs, metadata_.obs_dims, windows, &next_obs_);
+    }
     normalizers_.Apply(&next_obs_);
-    encoder_->Encode(next_obs_, nn::ForwardContext{}, &Y, &target_ws_);  // targets: no augmentation, no grad
-    zhat.assign(H + 1, Eigen::MatrixXf());
-    diff.assign(H, Eigen::MatrixXf());
+    encoder_->Encode(next_obs_, nn::ForwardContext{}, &Y, &target_ws_);
+    zhat.assign(K + 1, Eigen::MatrixXf());
+    diff.assign(K, Eigen::MatrixXf());
     zhat[0] = Z;
     Eigen::MatrixXf x(nz() + na, B);
-    for (int k = 0; k < H; ++k) {
+    for (int k = 0; k < K; ++k) {
       x << zhat[k], Aexp.middleRows(k * na, na);
       zhat[k + 1] = dynamics.Forward(x, &dyn_ws_[k], ctx);
       if (config_.model.residual_dynamics) zhat[k + 1] += zhat[k];
@@ -239,7 +249,7 @@ double DiffTopPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx
       const double w = std::pow(config_.dyn_discount, k);
       for (int b = 0; b < B; ++b) {
         const bool real = k + 1 <= batch.num_valid_next_obs[b];
-        diff[k].col(b) = real ? Eigen::VectorXf(zhat[k + 1].col(b) - Y.col(b * H + k)) : Eigen::VectorXf::Zero(nz());
+        diff[k].col(b) = real ? Eigen::VectorXf(zhat[k + 1].col(b) - Y.col(b * K + k)) : Eigen::VectorXf::Zero(nz());
         dyn += w * static_cast<double>(diff[k].col(b).squaredNorm()) / nz();
       }
     }
@@ -264,7 +274,7 @@ double DiffTopPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx
   if (with_dyn) {
     nn::Vector<float> g_dyn = nn::Vector<float>::Zero(dynamics.num_parameters());
     Eigen::MatrixXf dz = Eigen::MatrixXf::Zero(nz(), B), dx;
-    for (int k = H - 1; k >= 0; --k) {
+    for (int k = K - 1; k >= 0; --k) {
       const float w = static_cast<float>(config_.w_dyn * std::pow(config_.dyn_discount, k) * 2.0 / (nz() * B));
       dz += w * diff[k];
       dynamics.Backward(dz, &dyn_ws_[k], &dx, &g_dyn);

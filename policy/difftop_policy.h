@@ -13,7 +13,7 @@
 ///
 /// Training loss per sample (mean over the batch):
 ///   w_bc  * mean_{k,i} (A*_{k,i} - A^expert_{k,i})^2          gradient through the solver (backward mode)
-/// + w_dyn * sum_k dyn_discount^k ||zhat_{k+1} - stopgrad(h(o_{t+k+1}))||^2 / nz,
+/// + w_dyn * sum_{k < dyn_steps} dyn_discount^k ||zhat_{k+1} - stopgrad(h(o_{t+k+1}))||^2 / nz,
 ///           zhat_0 = z_0, zhat_{k+1} = dynamics(zhat_k, a^expert_k)  (latent consistency, real steps only)
 /// + w_kl  * KL(q(c | .) || N(0, I))
 /// The base policy is frozen; its chunks for the training windows are computed once and cached. The
@@ -68,6 +68,9 @@ struct DiffTopConfig {
   double w_dyn = 1.0;
   double w_kl = 1e-3;
   double dyn_discount = 0.9;
+  /// Latent-consistency steps k = 1 .. dyn_steps (0: all H); fewer steps bound the cost of encoding the
+  /// targets h(o_{t+k}) (image encoders).
+  int dyn_steps = 0;
   int threads = 2;
   std::string obs_normalizer = "mean_std";
   TrainConfig train;
@@ -88,6 +91,7 @@ struct DiffTopConfig {
     a->Visit("w_dyn", &w_dyn, Constraint::NonNegative());
     a->Visit("w_kl", &w_kl, Constraint::NonNegative());
     a->Visit("dyn_discount", &dyn_discount, Constraint::Range(0.0, 1.0));
+    a->Visit("dyn_steps", &dyn_steps, Constraint::NonNegative());
     a->Visit("threads", &threads, Constraint::Range(1, 64));
     a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
     a->Visit("train", &train);

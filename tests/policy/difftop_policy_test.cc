@@ -87,7 +87,9 @@ void CheckLossGradient(const std::string& demos, double w_dyn, bool move_encoder
   const nn::Vector<float> theta = policy.GetParameters();
   nn::Vector<float> grad = nn::Vector<float>::Zero(theta.size());
   loss(theta, &grad);
-  if (w_dyn > 0) EXPECT_GT(policy.LastLossTerms().at("dyn"), 0.0);
+  if (w_dyn > 0) {
+    EXPECT_GT(policy.LastLossTerms().at("dyn"), 0.0);
+  }
   EXPECT_GT(policy.LastLossTerms().at("kl"), 0.0);
   const std::vector<nn::ParameterTensor> tensors = policy.parameter_tensors();
   nn::Index encoder_size = 0;
@@ -223,6 +225,30 @@ TEST_F(DiffTopPolicyTest, TrainRequestErrors) {
                 LoadYamlString<DiffTopConfig>("init: residual\n", "x.yaml", "difftop");
               }),
               HasSubstr("expected init to be one of: base, zero, gaussian"));
+}
+
+// dyn_steps = 1 keeps only the first consistency term: the same value as all H terms with a discount of
+// 0 (0^0 = 1 weights the first, every later one gets 0), so the selected targets are the first windows.
+TEST_F(DiffTopPolicyTest, FewerConsistencyStepsUseTheFirstTargets) {
+  auto dyn_term = [&](int dyn_steps, double discount) {
+    DiffTopConfig c = SmallConfig();
+    c.model.cvae_dim = 0;
+    c.w_dyn = 1.0;
+    c.dyn_steps = dyn_steps;
+    c.dyn_discount = discount;
+    const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
+    DiffTopPolicy policy(c, Metadata(data), nullptr);
+    DemoBatch batch;
+    data.FillBatch(std::span(data.train_samples()).subspan(0, 6), &batch, /*with_next_obs=*/true);
+    Rng rng(4);
+    policy.Loss(batch, {false, &rng}, nullptr);
+    return policy.LastLossTerms().at("dyn");
+  };
+  const double first_only = dyn_term(1, 0.9);
+  EXPECT_GT(first_only, 0.0);
+  EXPECT_DOUBLE_EQ(first_only, dyn_term(0, 0.0));
+  EXPECT_GT(dyn_term(2, 0.9), first_only);
+  EXPECT_DOUBLE_EQ(dyn_term(3, 0.9), dyn_term(0, 0.9));  // horizon 3: all steps
 }
 
 TEST(DiffTopConfig, ShippedConfigsLoad) {
