@@ -1,6 +1,8 @@
 #include "apps/policy_registry.h"
 
 #include "baselines/bc.h"
+#include "baselines/bc_rnn.h"
+#include "baselines/residual.h"
 #include "core/errors.h"
 #include "core/yaml_io.h"
 
@@ -30,11 +32,56 @@ PolicyEntry BcEntry() {
   return e;
 }
 
+PolicyEntry BcRnnEntry() {
+  PolicyEntry e;
+  e.name = "bc_rnn";
+  e.summary =
+      "BC-RNN (robomimic): per-frame encoder + GRU over seq_len steps -> action, MSE or GMM "
+      "(baselines/bc_rnn.h)";
+  e.make = [](const std::string& config_path, const PolicyMetadata& metadata) -> std::unique_ptr<Policy> {
+    const std::string path = config_path.empty() ? DefaultPolicyConfigPath("bc_rnn") : config_path;
+    return std::make_unique<BcRnnPolicy>(LoadYamlFile<BcRnnConfig>(path, "bc_rnn"), metadata);
+  };
+  e.train = [](const TrainRequest& request) {
+    TrainedPolicy t;
+    t.policy = TrainBcRnn(request, &t.summary);
+    return t;
+  };
+  e.load = [](const std::string& dir) -> std::unique_ptr<Policy> { return BcRnnPolicy::Load(dir); };
+  return e;
+}
+
+PolicyEntry ResidualEntry() {
+  PolicyEntry e;
+  e.name = "residual";
+  e.summary =
+      "residual: frozen base (--base: bc, bc_rnn) + zero-initialized MLP delta, clip(base + scale "
+      "delta) (baselines/residual.h)";
+  // Untrained, the residual needs some base: an untrained bc from its default config (training takes the
+  // base from --base).
+  e.make = [](const std::string& config_path, const PolicyMetadata& metadata) -> std::unique_ptr<Policy> {
+    const std::string path = config_path.empty() ? DefaultPolicyConfigPath("residual") : config_path;
+    auto base =
+        std::make_unique<BcPolicy>(LoadYamlFile<BcConfig>(DefaultPolicyConfigPath("bc"), "bc"), metadata);
+    return std::make_unique<ResidualPolicy>(LoadYamlFile<ResidualConfig>(path, "residual"), metadata,
+                                            std::move(base));
+  };
+  e.train = [](const TrainRequest& request) {
+    TrainedPolicy t;
+    t.policy = TrainResidual(request, &t.summary);
+    return t;
+  };
+  e.load = [](const std::string& dir) -> std::unique_ptr<Policy> { return ResidualPolicy::Load(dir); };
+  return e;
+}
+
 }  // namespace
 
 const std::vector<PolicyEntry>& PolicyRegistry() {
   static const std::vector<PolicyEntry> registry = {
       BcEntry(),
+      BcRnnEntry(),
+      ResidualEntry(),
   };
   return registry;
 }

@@ -4,6 +4,10 @@
 /// ChunkedPolicy::PredictChunkFrom. Training a dependent policy copies the base's checkpoint directory
 /// into <dir>/base/, so the dependent checkpoint is self-contained (eval needs only its directory).
 ///
+/// Recurrent bases (bc_rnn, baselines/bc_rnn.h) keep state across predictions: every PredictChunkFrom
+/// is their next step since Reset, so a dependent resets the base with its own Reset and queries it
+/// exactly once per prediction, in order (with the base's horizon 1, once per environment step).
+///
 /// Adding a base-capable policy: one line in LoadBasePolicy (baselines/base_policy.cc).
 
 #include <memory>

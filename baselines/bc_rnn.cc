@@ -1,0 +1,329 @@
+#include "baselines/bc_rnn.h"
+
+#include <cstring>
+#include <stdexcept>
+
+#include "core/errors.h"
+#include "core/nn/gru.h"
+#include "core/paths.h"
+#include "core/yaml_io.h"
+
+namespace difftop {
+namespace {
+
+std::vector<nn::ParameterTensor> Prefixed(const std::string& prefix, std::vector<nn::ParameterTensor> tensors,
+                                          nn::Index offset) {
+  for (nn::ParameterTensor& t : tensors) {
+    t.name = prefix + "." + t.name;
+    t.offset += offset;
+  }
+  return tensors;
+}
+
+// Copies the single frame of window `from` of `src` into window `to` of *dst (both with n_obs = 1).
+void CopyFrame(const ObsBatch& src, int from, const ObsDims& dims, int to, ObsBatch* dst) {
+  dst->proprio.col(to) = src.proprio.col(from);
+  if (dims.state_dim > 0) dst->state.col(to) = src.state.col(from);
+  for (std::size_t c = 0; c < dims.cameras.size(); ++c) {
+    const std::size_t bytes = static_cast<std::size_t>(dims.cameras[c].height) * dims.cameras[c].width * 3;
+    std::memcpy(dst->rgb[c].data() + to * bytes, src.rgb[c].data() + from * bytes, bytes);
+  }
+  if (dims.point_rows > 0) {
+    dst->points.middleCols(static_cast<Eigen::Index>(to) * dims.num_points, dims.num_points) =
+        src.points.middleCols(static_cast<Eigen::Index>(from) * dims.num_points, dims.num_points);
+  }
+}
+
+// One step of nn::Gru's equations (core/nn/gru.h) with the layer's parameter slice `theta`:
+// *h <- GRU(x, *h). gi, gh: 3H scratch.
+void GruStep(const float* theta, const nn::GruShape& s, const Eigen::VectorXf& x, Eigen::VectorXf* h,
+             Eigen::VectorXf* gi, Eigen::VectorXf* gh) {
+  const Eigen::Index H = s.hidden_dim, in = s.input_dim;
+  const Eigen::Map<const Eigen::MatrixXf> W_ih(theta, 3 * H, in), W_hh(theta + 3 * H * in, 3 * H, H);
+  const Eigen::Map<const Eigen::VectorXf> b_ih(theta + 3 * H * (in + H), 3 * H),
+      b_hh(theta + 3 * H * (in + H + 1), 3 * H);
+  gi->noalias() = W_ih * x;
+  *gi += b_ih;
+  gh->noalias() = W_hh * *h;
+  *gh += b_hh;
+  const Eigen::ArrayXf r = (1.0f + (-(gi->head(H) + gh->head(H))).array().exp()).inverse();
+  const Eigen::ArrayXf z = (1.0f + (-(gi->segment(H, H) + gh->segment(H, H))).array().exp()).inverse();
+  const Eigen::ArrayXf n = (gi->tail(H).array() + r * gh->tail(H).array()).tanh();
+  h->array() = (1.0f - z) * n + z * h->array();
+}
+
+}  // namespace
+
+DemoDatasetOptions BcRnnDatasetOptions(const BcRnnConfig& config, const std::string& obs_mode) {
+  DemoDatasetOptions o;
+  o.obs_mode = obs_mode;
+  o.cameras = config.encoder.cameras;
+  o.n_obs = 1;
+  o.horizon = config.seq_len;
+  o.val_fraction = config.train.val_fraction;
+  o.split_seed = config.train.seed;
+  return o;
+}
+
+void FillSequenceFrames(const DemoBatch& batch, const ObsDims& dims, int seq_len, ObsBatch* frames) {
+  const int B = batch.size(), L = seq_len;
+  if (batch.obs.n_obs != 1 || batch.obs.batch_size != B || batch.next_obs.batch_size != B * L ||
+      batch.next_obs.n_obs != 1) {
+    throw std::invalid_argument("FillSequenceFrames: expected a batch of " + std::to_string(B) +
+                                " one-frame windows with " + std::to_string(B * L) +
+                                " next-observation windows (a dataset with n_obs 1 and horizon seq_len " +
+                                std::to_string(L) + ", filled with next observations); got windows of " +
+                                std::to_string(batch.obs.n_obs) + " frames and " +
+                                std::to_string(batch.next_obs.batch_size) + " next-observation windows");
+  }
+  frames->Resize(dims, B * L, 1);
+  for (int b = 0; b < B; ++b) {
+    CopyFrame(batch.obs, b, dims, b * L, frames);
+    for (int i = 1; i < L; ++i) CopyFrame(batch.next_obs, b * L + i - 1, dims, b * L + i, frames);
+  }
+}
+
+PolicyMetadata MakeBcRnnMetadata(const BcRnnConfig& config, const std::string& obs_mode,
+                                 const DemoDataset& data, const std::string& task_name,
+                                 const std::string& task_config_yaml) {
+  PolicyMetadata m;
+  m.policy_kind = "bc_rnn";
+  m.observation_mode = obs_mode;
+  m.policy_config_yaml = ToYaml(config);
+  m.task_name = task_name;
+  m.task_config_yaml = task_config_yaml;
+  m.obs_dims = data.dims();
+  m.action_dim = data.action_dim();
+  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
+  m.demos_path = data.path();
+  return m;
+}
+
+BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata)
+    : ChunkedPolicy(1, 1, 1), config_(config), metadata_(std::move(metadata)) {
+  metadata_.policy_kind = "bc_rnn";
+  metadata_.policy_config_yaml = ToYaml(config_);
+  if (metadata_.action_dim < 1)
+    throw std::invalid_argument("BcRnnPolicy: metadata.action_dim must be positive");
+  Rng rng(config_.train.seed);
+  encoder_ = MakeEncoder<float>(config_.encoder, metadata_.observation_mode, metadata_.obs_dims, 1, &rng);
+  nn::Index in = encoder_->latent_dim();
+  for (int i = 0; i < config_.rnn.num_layers; ++i) {
+    nn::GruShape s;
+    s.input_dim = in;
+    s.hidden_dim = config_.rnn.hidden_dim;
+    s.seq_len = config_.seq_len;
+    s.return_sequence = true;
+    rnn_.Add(std::make_unique<nn::Gru<float>>(s), &rng);
+    in = s.hidden_dim;
+  }
+  const int out =
+      config_.gmm.enabled ? GmmParamRows(config_.gmm.modes, metadata_.action_dim) : metadata_.action_dim;
+  head_ = nn::MakeMlp<float>(static_cast<int>(in), out, config_.head, &rng);
+  const ObsDims& d = metadata_.obs_dims;
+  normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
+  if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
+  hidden_.resize(config_.rnn.num_layers);
+}
+
+void BcRnnPolicy::set_normalizers(ObsNormalizers normalizers) {
+  const ObsDims& d = metadata_.obs_dims;
+  if (normalizers.proprio.dim() != d.proprio_dim || normalizers.state.dim() != d.state_dim) {
+    throw std::invalid_argument("BcRnnPolicy::set_normalizers: dims " +
+                                std::to_string(normalizers.proprio.dim()) + ", " +
+                                std::to_string(normalizers.state.dim()) + " do not fit proprio " +
+                                std::to_string(d.proprio_dim) + ", state " + std::to_string(d.state_dim));
+  }
+  normalizers_ = std::move(normalizers);
+}
+
+std::vector<nn::ParameterTensor> BcRnnPolicy::parameter_tensors() const {
+  const nn::Index ne = encoder_->num_parameters(), nr = rnn_.num_parameters();
+  std::vector<nn::ParameterTensor> out = Prefixed("encoder", encoder_->parameter_tensors(), 0);
+  for (nn::ParameterTensor& t : Prefixed("rnn", rnn_.parameter_tensors(), ne)) out.push_back(std::move(t));
+  for (nn::ParameterTensor& t : Prefixed("head", head_.parameter_tensors(), ne + nr))
+    out.push_back(std::move(t));
+  return out;
+}
+
+nn::Vector<float> BcRnnPolicy::GetParameters() const {
+  nn::Vector<float> theta(encoder_->num_parameters() + rnn_.num_parameters() + head_.num_parameters());
+  theta << encoder_->parameters(), rnn_.parameters(), head_.parameters();
+  return theta;
+}
+
+void BcRnnPolicy::SetParameters(const nn::Vector<float>& theta) {
+  const nn::Index ne = encoder_->num_parameters(), nr = rnn_.num_parameters(), nh = head_.num_parameters();
+  if (theta.size() != ne + nr + nh) {
+    throw std::invalid_argument("BcRnnPolicy::SetParameters: expected " + std::to_string(ne + nr + nh) +
+                                " values, got " + std::to_string(theta.size()));
+  }
+  encoder_->mutable_parameters()->noalias() = theta.head(ne);
+  rnn_.mutable_parameters()->noalias() = theta.segment(ne, nr);
+  head_.mutable_parameters()->noalias() = theta.tail(nh);
+}
+
+const Eigen::MatrixXf& BcRnnPolicy::Forward(const ObsBatch& frames, const nn::ForwardContext& ctx) {
+  if (frames.n_obs != 1 || frames.batch_size % config_.seq_len != 0 || frames.batch_size == 0) {
+    throw std::invalid_argument("BcRnnPolicy: expected a positive multiple of seq_len (" +
+                                std::to_string(config_.seq_len) + ") one-frame windows, got " +
+                                std::to_string(frames.batch_size) + " windows of " +
+                                std::to_string(frames.n_obs) + " frames");
+  }
+  frames_ = frames;
+  normalizers_.Apply(&frames_);
+  encoder_->Encode(frames_, ctx, &z_, &enc_ws_);
+  const Eigen::MatrixXf& h = rnn_.Forward(z_, &rnn_ws_, ctx);
+  return head_.Forward(h, &head_ws_, ctx);
+}
+
+const Eigen::MatrixXf& BcRnnPolicy::PredictSequences(const ObsBatch& frames) { return Forward(frames, {}); }
+
+double BcRnnPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) {
+  const int L = config_.seq_len, na = action_dim(), B = batch.size();
+  if (batch.actions.rows() != static_cast<Eigen::Index>(L) * na || batch.actions.cols() != B) {
+    throw std::invalid_argument("BcRnnPolicy::Loss: the batch's action chunks are " +
+                                std::to_string(batch.actions.rows()) + " x " +
+                                std::to_string(batch.actions.cols()) +
+                                ", expected seq_len * action_dim = " + std::to_string(L * na) + " rows");
+  }
+  FillSequenceFrames(batch, metadata_.obs_dims, L, &seq_frames_);
+  const Eigen::MatrixXf& y = Forward(seq_frames_, ctx);
+  // Column b L + i of the targets is a_{t+i} of sample b: the chunk's rows i na .. i na + na - 1.
+  const Eigen::Map<const Eigen::MatrixXf> targets(batch.actions.data(), na, static_cast<Eigen::Index>(B) * L);
+  double loss = 0.0;
+  if (config_.gmm.enabled) {
+    const double n = static_cast<double>(targets.cols());
+    targets_ = targets;
+    loss = GmmNegLogLikelihood<float>(y, targets_, config_.gmm.modes, config_.gmm.min_std,
+                                      grad != nullptr ? &dy_ : nullptr) /
+           n;
+    if (grad != nullptr) dy_ *= static_cast<float>(1.0 / n);
+  } else {
+    dy_ = y - targets;
+    const double n = static_cast<double>(dy_.size());
+    loss = static_cast<double>(dy_.squaredNorm()) / n;
+    dy_ *= static_cast<float>(2.0 / n);
+  }
+  if (grad == nullptr) return loss;
+  const nn::Index ne = encoder_->num_parameters(), nr = rnn_.num_parameters(), nh = head_.num_parameters();
+  if (grad->size() != ne + nr + nh) throw std::invalid_argument("BcRnnPolicy::Loss: grad has the wrong size");
+  grad_head_.setZero(nh);
+  grad_rnn_.setZero(nr);
+  grad_encoder_.setZero(ne);
+  head_.Backward(dy_, &head_ws_, &dh_, &grad_head_);
+  rnn_.Backward(dh_, &rnn_ws_, &dz_, &grad_rnn_);
+  encoder_->Backward(dz_, &enc_ws_, &grad_encoder_);
+  grad->head(ne) += grad_encoder_;
+  grad->segment(ne, nr) += grad_rnn_;
+  grad->tail(nh) += grad_head_;
+  return loss;
+}
+
+void BcRnnPolicy::OnReset(uint64_t seed) {
+  step_ = 0;
+  rng_ = Rng(seed);
+}
+
+Eigen::MatrixXf BcRnnPolicy::PredictChunk(const std::deque<Observation>& history) {
+  if (step_ % config_.seq_len == 0) {
+    for (Eigen::VectorXf& h : hidden_) h.setZero(config_.rnn.hidden_dim);
+  }
+  ++step_;
+  step_frame_.Resize(metadata_.obs_dims, 1, 1);
+  SetObsFrame(history.back(), metadata_.obs_dims, 0, 0, &step_frame_);
+  normalizers_.Apply(&step_frame_);
+  encoder_->Encode(step_frame_, {}, &z_, &enc_ws_);
+  x_ = z_.col(0);
+  for (int i = 0; i < config_.rnn.num_layers; ++i) {
+    const auto& gru = static_cast<const nn::Gru<float>&>(rnn_.layer(i));
+    GruStep(rnn_.parameters().data() + rnn_.parameter_offset(i), gru.shape(), x_, &hidden_[i], &gi_, &gh_);
+    x_ = hidden_[i];
+  }
+  const Eigen::MatrixXf& y = head_.Forward(x_, &head_ws_);
+  if (!config_.gmm.enabled) return y;
+  return GmmAct<float>(y.col(0), action_dim(), config_.gmm, &rng_);
+}
+
+TrainSummary BcRnnPolicy::Train(const DemoDataset& data, const TrainOptions& options) {
+  if (data.options().obs_mode != observation_mode() || !(data.dims() == metadata_.obs_dims) ||
+      data.action_dim() != action_dim() || data.n_obs() != 1 || data.horizon() != config_.seq_len) {
+    throw std::invalid_argument("BcRnnPolicy::Train: the dataset (mode " + data.options().obs_mode +
+                                ", n_obs " + std::to_string(data.n_obs()) + ", horizon " +
+                                std::to_string(data.horizon()) + ") does not fit the policy (mode " +
+                                observation_mode() + ", n_obs 1, horizon = seq_len " +
+                                std::to_string(config_.seq_len) + "): use BcRnnDatasetOptions");
+  }
+  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  return RunTraining(config_.train, data, this, options);
+}
+
+void BcRnnPolicy::WriteCheckpoint(CheckpointWriter* w) const {
+  WritePolicyMetadata(metadata_, w);
+  w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
+  w->WriteNetwork("rnn", rnn_);
+  w->WriteNetwork("head", head_);
+  w->WriteNormalizer("proprio", normalizers_.proprio);
+  if (normalizers_.state.dim() > 0) w->WriteNormalizer("state", normalizers_.state);
+  w->WriteNormalizer("action", nn::Normalizer::Identity(action_dim()));
+}
+
+void BcRnnPolicy::Save(const std::string& dir) const {
+  MakeDirs(dir);
+  CheckpointWriter w(CheckpointPath(dir));
+  WriteCheckpoint(&w);
+  w.Commit();
+}
+
+std::unique_ptr<BcRnnPolicy> BcRnnPolicy::Load(const std::string& dir) {
+  const CheckpointReader r(CheckpointPath(dir));
+  const PolicyMetadata m = ReadPolicyMetadata(r);
+  if (m.policy_kind != "bc_rnn") {
+    throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
+                                          "' policy, not 'bc_rnn' (load it with LoadPolicy)");
+  }
+  const BcRnnConfig config =
+      LoadYamlString<BcRnnConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "bc_rnn");
+  auto policy = std::make_unique<BcRnnPolicy>(config, m);
+  nn::Vector<float> flat;
+  r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
+  policy->encoder_->set_parameters(flat);
+  r.ReadNetwork("rnn", &policy->rnn_);
+  r.ReadNetwork("head", &policy->head_);
+  ObsNormalizers n;
+  n.proprio = r.ReadNormalizer("proprio");
+  if (m.obs_dims.state_dim > 0) n.state = r.ReadNormalizer("state");
+  policy->set_normalizers(std::move(n));
+  return policy;
+}
+
+std::unique_ptr<BcRnnPolicy> TrainBcRnn(const TrainRequest& request, TrainSummary* summary) {
+  if (!request.base_dir.empty()) {
+    throw ConfigError({"--base", 0, 0}, "bc_rnn trains from demonstrations alone and takes no base policy");
+  }
+  const std::string path =
+      request.config_path.empty() ? DefaultPolicyConfigPath("bc_rnn") : request.config_path;
+  BcRnnConfig config = LoadYamlFile<BcRnnConfig>(path, "bc_rnn");
+  ApplyTrainOverrides(request, &config.train);
+  const DemoDataset data(request.demos_path, BcRnnDatasetOptions(config, request.obs_mode));
+  if (!request.task_name.empty() && data.task() != request.task_name) {
+    throw ConfigError({"--demos", 0, 0}, request.demos_path + " holds demonstrations of task '" +
+                                             data.task() + "', not '" + request.task_name + "'");
+  }
+  auto policy = std::make_unique<BcRnnPolicy>(
+      config, MakeBcRnnMetadata(config, request.obs_mode, data, request.task_name, request.task_config_yaml));
+  TrainOptions options;
+  options.label = "train bc_rnn";
+  options.out_dir = request.out_dir;
+  options.progress = request.progress;
+  options.resolved_config_yaml = RunConfigYaml("bc_rnn", request, ToYaml(config));
+  if (!request.out_dir.empty()) {
+    MakeDirs(request.out_dir);
+    WriteFileAtomic(request.out_dir + "/task.yaml", request.task_config_yaml);
+  }
+  const TrainSummary s = policy->Train(data, options);
+  if (summary != nullptr) *summary = s;
+  return policy;
+}
+
+}  // namespace difftop
