@@ -31,8 +31,7 @@ void CopyCheckpointDir(const std::string& from, const std::string& to) {
   if (ec) throw ConfigError({to, 0, 0}, "cannot create directory: " + ec.message());
   for (const auto& entry : fs::directory_iterator(from, ec)) {
     if (!entry.is_regular_file()) continue;
-    fs::copy_file(entry.path(), fs::path(to) / entry.path().filename(), fs::copy_options::overwrite_existing,
-                  ec);
+    fs::copy_file(entry.path(), fs::path(to) / entry.path().filename(), fs::copy_options::overwrite_existing, ec);
     if (ec) throw ConfigError({to, 0, 0}, "cannot copy " + entry.path().string() + ": " + ec.message());
   }
   if (ec) throw DataError({from, 0, 0}, "cannot read the checkpoint directory: " + ec.message());
