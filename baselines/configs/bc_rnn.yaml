@@ -5,7 +5,8 @@
 # is optional (the typed struct's defaults apply); `difftop train --policy bc_rnn` writes the resolved
 # config beside the checkpoint. Encoder keys: perception/encoders.h; optimizer keys: core/nn/optim.h.
 # robomimic's defaults, for reference: LSTM 2 x 400, seq 10, no hidden head layer, lr 1e-4, batch 100,
-# GMM off (5 modes, min_std 1e-4 when on). Sized here to train on 100 lift_cube demos in minutes.
+# GMM off (5 modes, min_std 1e-4 when on). Here a GRU, and lr / batch / steps sized to train on 100 lift_cube
+# demos in about two minutes on one core.
 encoder:
   kind: auto            # state -> MLP, rgb -> DrQ / TD-MPC CNN, pointcloud -> PointNet (one frame each)
   latent_dim: 64        # features; the frame's proprioception is appended
@@ -13,7 +14,7 @@ encoder:
   image: {image_size: 84, channels: 32, kernels: [3, 3, 3, 3], strides: [2, 1, 1, 1], layer_norm: true,
           tanh: true, random_shift_pad: 4}
   pointnet: {point_dims: [64, 128, 256], color: false}
-rnn: {hidden_dim: 256, num_layers: 2}
+rnn: {hidden_dim: 400, num_layers: 2}  # robomimic: 2 x 400 (an LSTM there)
 head: {hidden_dims: [], activation: relu}
 gmm:
   enabled: false
