@@ -1,12 +1,16 @@
 #include "baselines/base_policy.h"
 
+#include <deque>
 #include <filesystem>
+#include <span>
+#include <stdexcept>
 
 #include "baselines/bc.h"
 #include "baselines/bc_rnn.h"
 #include "baselines/policy_checkpoint.h"
 #include "core/checkpoint.h"
 #include "core/errors.h"
+#include "core/obs_batch.h"
 
 namespace difftop {
 
@@ -21,6 +25,41 @@ std::unique_ptr<ChunkedPolicy> LoadBasePolicy(const std::string& dir) {
   for (const std::string& k : BasePolicyKinds()) kinds += (kinds.empty() ? "" : ", ") + k;
   throw DataError({path, 0, 0}, "/metadata/policy_kind: a '" + meta.policy_kind +
                                     "' policy cannot serve as a base policy (base policies: " + kinds + ")");
+}
+
+void BaseChunkCache::Fill(ChunkedPolicy* base, const DemoDataset& data) {
+  const int rows = base->horizon() * base->action_dim();
+  episode_offset_.assign(data.num_episodes(), 0);
+  episode_length_.assign(data.num_episodes(), 0);
+  int total = 0;
+  for (int e = 0; e < data.num_episodes(); ++e) {
+    episode_offset_[e] = total;
+    episode_length_[e] = data.episode_length(e);
+    total += data.episode_length(e);
+  }
+  chunks_.resize(rows, total);
+  DemoBatch one;
+  std::deque<Observation> history;
+  for (int e = 0; e < data.num_episodes(); ++e) {
+    base->Reset(data.episode_seed(e));
+    for (int t = 0; t < data.episode_length(e); ++t) {
+      const SampleIndex s{e, t};
+      data.FillBatch(std::span(&s, 1), &one);
+      history.clear();
+      for (int f = 0; f < one.obs.n_obs; ++f) history.push_back(GetObsFrame(one.obs, data.dims(), 0, f));
+      const Eigen::MatrixXf chunk = base->PredictChunkFrom(history).cwiseMax(-1.0f).cwiseMin(1.0f);
+      chunks_.col(episode_offset_[e] + t) = Eigen::Map<const Eigen::VectorXf>(chunk.data(), rows);
+    }
+  }
+}
+
+Eigen::Map<const Eigen::VectorXf> BaseChunkCache::chunk(const SampleIndex& s) const {
+  if (s.episode < 0 || s.episode >= static_cast<int>(episode_offset_.size()) || s.t < 0 ||
+      s.t >= episode_length_[s.episode]) {
+    throw std::out_of_range("BaseChunkCache: no cached base chunk for episode " + std::to_string(s.episode) +
+                            ", step " + std::to_string(s.t) + " (Fill it with the training data first)");
+  }
+  return Eigen::Map<const Eigen::VectorXf>(chunks_.col(episode_offset_[s.episode] + s.t).data(), chunks_.rows());
 }
 
 void CopyCheckpointDir(const std::string& from, const std::string& to) {

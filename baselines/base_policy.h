@@ -14,6 +14,9 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
+#include "core/dataset.h"
 #include "core/policy.h"
 
 namespace difftop {
@@ -23,6 +26,25 @@ namespace difftop {
 std::unique_ptr<ChunkedPolicy> LoadBasePolicy(const std::string& dir);
 /// Kinds LoadBasePolicy accepts.
 std::vector<std::string> BasePolicyKinds();
+/// The frozen base's chunk for every (episode, t) of a training set, computed exactly as at test time:
+/// the base is Reset with the episode's seed and queried once per step, in order, on the window of the
+/// dataset that ends at o_t (what recurrent bases need; stateless ones give the same as querying each
+/// window alone). Chunks are clipped to the action box [-1, 1] and stored as (base horizon * na) values
+/// in DemoBatch::actions' layout (step-major), so a dependent with a shorter horizon H takes the first
+/// H * na values.
+class BaseChunkCache {
+ public:
+  /// Queries `base` over every step of every episode of `data` (the base must observe data's mode).
+  void Fill(ChunkedPolicy* base, const DemoDataset& data);
+  /// The cached chunk of `sample`; std::out_of_range if it is not in the filled dataset.
+  Eigen::Map<const Eigen::VectorXf> chunk(const SampleIndex& sample) const;
+  bool empty() const { return chunks_.cols() == 0; }
+
+ private:
+  Eigen::MatrixXf chunks_;  // column episode_offset_[e] + t
+  std::vector<int> episode_offset_, episode_length_;
+};
+
 /// Copies every file of checkpoint directory `from` into `to` (created; replaced if it exists).
 void CopyCheckpointDir(const std::string& from, const std::string& to);
 

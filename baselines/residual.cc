@@ -21,26 +21,6 @@ std::vector<nn::ParameterTensor> Prefixed(const std::string& prefix, std::vector
   return tensors;
 }
 
-// The inverse of SetObsFrame: frame `frame` of window `sample` of a batch as an Observation.
-Observation ObservationOfFrame(const ObsBatch& batch, const ObsDims& dims, int sample, int frame) {
-  Observation o;
-  const int P = dims.proprio_dim, S = dims.state_dim;
-  o.proprio = batch.proprio.block(frame * P, sample, P, 1);
-  if (S > 0) o.state = batch.state.block(frame * S, sample, S, 1);
-  const int64_t index = static_cast<int64_t>(sample) * batch.n_obs + frame;
-  for (std::size_t c = 0; c < dims.cameras.size(); ++c) {
-    const CameraDims& cam = dims.cameras[c];
-    const std::size_t bytes = static_cast<std::size_t>(cam.height) * cam.width * 3;
-    CameraImage img;
-    img.name = cam.name;
-    img.intrinsics.height = cam.height;
-    img.intrinsics.width = cam.width;
-    img.rgb.assign(batch.rgb[c].begin() + index * bytes, batch.rgb[c].begin() + (index + 1) * bytes);
-    o.images.push_back(std::move(img));
-  }
-  if (dims.point_rows > 0) o.points = batch.points.middleCols(index * dims.num_points, dims.num_points);
-  return o;
-}
 
 int LastLinearLayer(const nn::Sequential<float>& net) {
   for (nn::Index i = net.num_layers(); i-- > 0;) {
@@ -156,41 +136,11 @@ void ResidualPolicy::CacheBaseChunks(const DemoDataset& data) {
                                 ") does not fit the base (n_obs " + std::to_string(n_obs()) + ", horizon " +
                                 std::to_string(horizon()) + "): use ResidualDatasetOptions");
   }
-  const int rows = horizon() * action_dim();
-  episode_offset_.assign(data.num_episodes(), 0);
-  episode_length_.assign(data.num_episodes(), 0);
-  int total = 0;
-  for (int e = 0; e < data.num_episodes(); ++e) {
-    episode_offset_[e] = total;
-    episode_length_[e] = data.episode_length(e);
-    total += data.episode_length(e);
-  }
-  base_cache_.resize(rows, total);
-  DemoBatch one;
-  std::deque<Observation> history;
-  for (int e = 0; e < data.num_episodes(); ++e) {
-    base_->Reset(data.episode_seed(e));
-    for (int t = 0; t < data.episode_length(e); ++t) {
-      const SampleIndex s{e, t};
-      data.FillBatch(std::span(&s, 1), &one);
-      history.clear();
-      for (int f = 0; f < n_obs(); ++f)
-        history.push_back(ObservationOfFrame(one.obs, metadata_.obs_dims, 0, f));
-      const Eigen::MatrixXf chunk = base_->PredictChunkFrom(history).cwiseMax(-1.0f).cwiseMin(1.0f);
-      base_cache_.col(episode_offset_[e] + t) = Eigen::Map<const Eigen::VectorXf>(chunk.data(), rows);
-    }
-  }
+  base_cache_.Fill(base_.get(), data);
 }
 
 Eigen::Map<const Eigen::VectorXf> ResidualPolicy::cached_base_chunk(const SampleIndex& s) const {
-  if (s.episode < 0 || s.episode >= static_cast<int>(episode_offset_.size()) || s.t < 0 ||
-      s.t >= episode_length_[s.episode]) {
-    throw std::out_of_range("ResidualPolicy: no cached base chunk for episode " + std::to_string(s.episode) +
-                            ", step " + std::to_string(s.t) +
-                            " (CacheBaseChunks on the training data first)");
-  }
-  return Eigen::Map<const Eigen::VectorXf>(base_cache_.col(episode_offset_[s.episode] + s.t).data(),
-                                           base_cache_.rows());
+  return base_cache_.chunk(s);
 }
 
 const Eigen::MatrixXf& ResidualPolicy::Forward(const ObsBatch& obs, const Eigen::MatrixXf& base_chunks,

@@ -41,6 +41,7 @@
 #include <string>
 #include <vector>
 
+#include "baselines/base_policy.h"
 #include "baselines/policy_checkpoint.h"
 #include "baselines/trainer.h"
 #include "core/dataset.h"
@@ -133,9 +134,7 @@ class ResidualPolicy final : public ChunkedPolicy, public TrainableModel {
   std::unique_ptr<Encoder<float>> encoder_;
   nn::Sequential<float> head_;
   ObsNormalizers normalizers_;
-  // Cache of the base's chunks: column episode_offset_[e] + t; its episodes' lengths (to check batches).
-  Eigen::MatrixXf base_cache_;
-  std::vector<int> episode_offset_, episode_length_;
+  BaseChunkCache base_cache_;  // the base's chunks of the training samples
   // Workspaces (per call; reused).
   Encoder<float>::Workspace enc_ws_;
   nn::Sequential<float>::Workspace head_ws_;

@@ -121,7 +121,10 @@ void DiffTopPolicy::SetParameters(const nn::Vector<float>& theta) {
   if (np > 0) posterior_.mutable_parameters()->noalias() = theta.tail(np);
 }
 
-void DiffTopPolicy::OnReset(uint64_t seed) { rng_ = Rng(EpisodeSeed("difftop", "act", seed)); }
+void DiffTopPolicy::OnReset(uint64_t seed) {
+  rng_ = Rng(EpisodeSeed("difftop", "act", seed));
+  if (base_) base_->Reset(seed);  // recurrent bases start their episode too
+}
 
 Eigen::MatrixXf DiffTopPolicy::InitialChunks(const ObsBatch& raw, const std::vector<SampleIndex>* samples, Rng* rng) {
   const int n = chunk_size(), B = raw.batch_size;
@@ -135,21 +138,16 @@ Eigen::MatrixXf DiffTopPolicy::InitialChunks(const ObsBatch& raw, const std::vec
     }
     return A0;
   }
+  if (samples != nullptr && !base_cache_.empty()) {
+    for (int b = 0; b < B; ++b) A0.col(b) = base_cache_.chunk((*samples)[b]).head(n);
+    return A0;
+  }
   std::deque<Observation> history;
   for (int b = 0; b < B; ++b) {
-    if (samples != nullptr) {
-      const auto key = std::make_pair((*samples)[b].episode, (*samples)[b].t);
-      auto it = base_cache_.find(key);
-      if (it != base_cache_.end()) {
-        A0.col(b) = it->second;
-        continue;
-      }
-    }
     history.clear();
     for (int f = 0; f < raw.n_obs; ++f) history.push_back(GetObsFrame(raw, metadata_.obs_dims, b, f));
     const Eigen::MatrixXf chunk = base_->PredictChunkFrom(history);
     A0.col(b) = Eigen::Map<const Eigen::VectorXf>(chunk.data(), n).cwiseMax(-1.0f).cwiseMin(1.0f);
-    if (samples != nullptr) base_cache_[std::make_pair((*samples)[b].episode, (*samples)[b].t)] = A0.col(b);
   }
   return A0;
 }
@@ -346,6 +344,7 @@ TrainSummary DiffTopPolicy::Train(const DemoDataset& data, const TrainOptions& o
                                 std::to_string(n_obs()) + ", horizon " + std::to_string(horizon()) + ")");
   }
   set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  if (config_.init == "base") base_cache_.Fill(base_.get(), data);
   return RunTraining(config_.train, data, this, options);
 }
 

@@ -40,6 +40,7 @@
 #include <memory>
 #include <string>
 
+#include "baselines/base_policy.h"
 #include "baselines/policy_checkpoint.h"
 #include "baselines/trainer.h"
 #include "core/dataset.h"
@@ -161,7 +162,7 @@ class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
   ObsNormalizers normalizers_;
   std::unique_ptr<TrajectoryOptimizer<float>> optimizer_;        // Act
   std::unique_ptr<BatchTrajectoryOptimizer<float>> batch_opt_;  // Loss
-  std::map<std::pair<int, int>, Eigen::VectorXf> base_cache_;  // (episode, t) -> base chunk
+  BaseChunkCache base_cache_;  // the base's chunks of the training samples (Train fills it)
   Rng rng_{0};
   PolicyStats stats_;
   int64_t training_failures_ = 0;

@@ -354,6 +354,26 @@ TEST_F(BcRnnTest, TrainsFromARequestAndServesAsABasePolicy) {
   }
 }
 
+// A dependent's cache of base chunks (Residual, DiffTOP) walks each episode from Reset(seed) in order, so a
+// recurrent base gives exactly the actions it would take in that episode at test time.
+TEST_F(BcRnnTest, BaseChunkCacheRollsTheRecurrentBaseAlongEachEpisode) {
+  const std::string path = Path("toy.h5");
+  WriteToyDemos(path, ToyDemoOptions{.episodes = 3, .steps = 9, .rgb = false, .points = false});
+  const BcRnnConfig c = SmallConfig();  // seq_len 4: hidden state resets at steps 0, 4, 8
+  const DemoDataset data(path, BcRnnDatasetOptions(c, "state"));
+  std::unique_ptr<BcRnnPolicy> policy = MakePolicy(c, "state", data);
+  BaseChunkCache cache;
+  cache.Fill(policy.get(), data);
+  for (int e = 0; e < data.num_episodes(); ++e) {
+    const std::vector<Observation> obs = EpisodeObservations(path, e);
+    policy->Reset(data.episode_seed(e));
+    for (int t = 0; t < data.episode_length(e); ++t) {
+      EXPECT_EQ(Eigen::VectorXf(cache.chunk({e, t})), policy->Act(obs[t])) << "episode " << e << ", step " << t;
+    }
+  }
+  EXPECT_THROW(cache.chunk({0, data.episode_length(0)}), std::out_of_range);
+}
+
 TEST_F(BcRnnTest, ErrorsNameTheProblem) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.rgb = false});

@@ -9,6 +9,7 @@
 
 #include "baselines/base_policy.h"
 #include "baselines/bc.h"
+#include "baselines/bc_rnn.h"
 #include "core/errors.h"
 #include "tests/baselines/baselines_testing.h"
 
@@ -173,6 +174,56 @@ TEST_F(DiffTopPolicyTest, SaveLoadWithACopiedBaseActsIdentically) {
   }
   EXPECT_EQ(policy.stats().numerical_failures, 0);
   EXPECT_GT(policy.stats().predictions, 0);
+}
+
+// DiffTOP+BC-RNN: a recurrent base with one action per step; DiffTOP (horizon 1) re-plans every step and
+// resets the base with each episode, so a reloaded copy acts identically episode after episode.
+TEST_F(DiffTopPolicyTest, RecurrentBaseIsResetAndQueriedOncePerStep) {
+  BcRnnConfig rnn_config;
+  rnn_config.encoder.latent_dim = 8;
+  rnn_config.encoder.state.hidden_dims = {16};
+  rnn_config.rnn.hidden_dim = 8;
+  rnn_config.rnn.num_layers = 1;
+  rnn_config.seq_len = 4;  // episodes of 6 steps: without a reset, the next one would start mid-window
+  rnn_config.train.steps = 5;
+  rnn_config.train.val_fraction = 0.0;
+  rnn_config.train.val_every = 0;
+  const DemoDataset rnn_data(demos_, BcRnnDatasetOptions(rnn_config, "state"));
+  BcRnnPolicy rnn(rnn_config, MakeBcRnnMetadata(rnn_config, "state", rnn_data, "toy_task", "name: toy_task\n"));
+  TrainOptions run;
+  run.progress = false;
+  rnn.Train(rnn_data, run);
+  rnn.Save(Path("bc_rnn"));
+
+  DiffTopConfig c = SmallConfig();
+  const DiffTopConfig shipped = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop_bc_rnn"), "difftop");
+  c.model.horizon = shipped.model.horizon;
+  c.n_action_steps = shipped.n_action_steps;
+  c.init = "base";
+  c.train.steps = 10;
+  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data), LoadBasePolicy(Path("bc_rnn")));
+  policy.Train(data, run);
+  policy.Save(Path("difftop"));
+  const std::unique_ptr<DiffTopPolicy> loaded = DiffTopPolicy::Load(Path("difftop"));
+  const DemoEpisode ep = ReadDemoEpisode(demos_, 0);
+  std::vector<Eigen::VectorXf> first;
+  for (int round = 0; round < 2; ++round) {
+    policy.Reset(7);
+    loaded->Reset(7);
+    for (int64_t t = 0; t < ep.num_samples(); ++t) {
+      Observation o;
+      o.proprio = Eigen::Map<const Eigen::VectorXf>(ep.obs.at("agent_pos").f32.data() + t * 6, 6);
+      o.state = Eigen::Map<const Eigen::VectorXf>(ep.obs.at("object").f32.data() + t * 4, 4);
+      const Eigen::VectorXf a = policy.Act(o);
+      EXPECT_EQ(a, loaded->Act(o));
+      if (round == 0) first.push_back(a);
+      if (round == 1) {
+        EXPECT_EQ(a, first[t]) << "step " << t << ": the base was not reset";
+      }
+    }
+  }
+  EXPECT_EQ(policy.stats().predictions, 2 * ep.num_samples());
 }
 
 TEST_F(DiffTopPolicyTest, InitializersGiveTheirChunks) {
