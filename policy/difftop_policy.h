@@ -52,16 +52,27 @@
 
 namespace difftop {
 
+/// Defaults: those of policy/configs/difftop.yaml (a test checks that they agree), so a config file may
+/// hold only the keys it changes (e.g. policy/configs/difftop_zero_init.yaml).
 struct DiffTopConfig {
   EncoderConfig encoder;
   /// latent_dim and action_dim are set from the encoder and the task; `horizon` is the chunk length H.
-  LatentModelConfig model;
+  LatentModelConfig model = [] {
+    LatentModelConfig m;
+    m.horizon = 8;
+    m.cost.hidden_dims = {128};
+    return m;
+  }();
   int n_obs = 2;
   int n_action_steps = 4;
   std::string init = "base";  // base | zero | gaussian
   double init_std = 1.0;
   SolverConfig solver;
-  BackwardConfig backward;
+  BackwardConfig backward = [] {
+    BackwardConfig b;
+    b.implicit_damping = 1e-3;
+    return b;
+  }();
   /// q(c | features, A_expert) -> [mu; log var] (used when model.cvae_dim > 0).
   nn::MlpConfig posterior{{256, 256}, "relu", false, "identity", 0.0};
   std::string test_latent = "sample";  // sample (from the prior) | zero (the prior's mean)
@@ -71,10 +82,22 @@ struct DiffTopConfig {
   double dyn_discount = 0.9;
   /// Latent-consistency steps k = 1 .. dyn_steps (0: all H); fewer steps bound the cost of encoding the
   /// targets h(o_{t+k}) (image encoders).
-  int dyn_steps = 0;
+  int dyn_steps = 3;
   int threads = 2;
   std::string obs_normalizer = "mean_std";
-  TrainConfig train;
+  TrainConfig train = [] {
+    TrainConfig t;
+    t.steps = 1000;
+    t.optimizer.kind = "adamw";
+    t.optimizer.weight_decay = 1e-6;
+    t.optimizer.grad_clip_norm = 10.0;
+    t.optimizer.schedule.kind = "cosine";
+    t.optimizer.schedule.warmup_steps = 50;
+    t.optimizer.schedule.total_steps = 1000;
+    t.log_every = 25;
+    t.val_every = 250;
+    return t;
+  }();
 
   template <class A>
   void Serialize(A* a) {

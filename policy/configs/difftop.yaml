@@ -38,6 +38,7 @@ w_bc: 1.0
 w_dyn: 1.0
 w_kl: 1.0e-3
 dyn_discount: 0.9
+dyn_steps: 3             # latent consistency over the first 3 steps (bounds the cost of encoding future images)
 threads: 2                # problems of a batch solved in parallel (identical to serial)
 obs_normalizer: mean_std
 train:

@@ -302,6 +302,18 @@ TEST_F(DiffTopPolicyTest, FewerConsistencyStepsUseTheFirstTargets) {
   EXPECT_DOUBLE_EQ(dyn_term(3, 0.9), dyn_term(0, 0.9));  // horizon 3: all steps
 }
 
+// The ablation configs hold only `init`; they rely on the struct's defaults being the shipped default's.
+TEST(DiffTopConfig, StructDefaultsAreTheShippedDefaults) {
+  const DiffTopConfig shipped = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop"), "difftop");
+  EXPECT_EQ(ToYaml(DiffTopConfig{}), ToYaml(shipped));
+  for (const std::string init : {"zero", "gaussian"}) {
+    DiffTopConfig expected = shipped;
+    expected.init = init;
+    EXPECT_EQ(ToYaml(LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop_" + init + "_init"), "difftop")),
+              ToYaml(expected));
+  }
+}
+
 TEST(DiffTopConfig, ShippedConfigsLoad) {
   const DiffTopConfig d = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop"), "difftop");
   EXPECT_EQ(d.model.form, "vector");
