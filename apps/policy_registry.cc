@@ -1,6 +1,7 @@
 #include "apps/policy_registry.h"
 
 #include "baselines/bc.h"
+#include "baselines/diffusion.h"
 #include "core/errors.h"
 #include "core/yaml_io.h"
 
@@ -30,11 +31,30 @@ PolicyEntry BcEntry() {
   return e;
 }
 
+PolicyEntry DiffusionEntry() {
+  PolicyEntry e;
+  e.name = "diffusion";
+  e.summary =
+      "Diffusion Policy: DDPM over an action chunk, DDIM sampling, EMA weights (baselines/diffusion.h)";
+  e.make = [](const std::string& config_path, const PolicyMetadata& metadata) -> std::unique_ptr<Policy> {
+    const std::string path = config_path.empty() ? DefaultPolicyConfigPath("diffusion") : config_path;
+    return std::make_unique<DiffusionPolicy>(LoadYamlFile<DiffusionConfig>(path, "diffusion"), metadata);
+  };
+  e.train = [](const TrainRequest& request) {
+    TrainedPolicy t;
+    t.policy = TrainDiffusion(request, &t.summary);
+    return t;
+  };
+  e.load = [](const std::string& dir) -> std::unique_ptr<Policy> { return DiffusionPolicy::Load(dir); };
+  return e;
+}
+
 }  // namespace
 
 const std::vector<PolicyEntry>& PolicyRegistry() {
   static const std::vector<PolicyEntry> registry = {
       BcEntry(),
+      DiffusionEntry(),
   };
   return registry;
 }

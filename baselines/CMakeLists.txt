@@ -1,6 +1,7 @@
 add_library(difftop_baselines
   base_policy.cc
   denoisers.cc
+  diffusion.cc
   diffusion_schedule.cc
   bc.cc
   policy_checkpoint.cc
