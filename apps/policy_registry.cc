@@ -2,6 +2,7 @@
 
 #include "baselines/bc.h"
 #include "baselines/diffusion.h"
+#include "baselines/ibc.h"
 #include "core/errors.h"
 #include "core/yaml_io.h"
 
@@ -49,12 +50,32 @@ PolicyEntry DiffusionEntry() {
   return e;
 }
 
+PolicyEntry IbcEntry() {
+  PolicyEntry e;
+  e.name = "ibc";
+  e.summary =
+      "Implicit BC: energy network, InfoNCE, DFO or Langevin inference, optional base seeding "
+      "(baselines/ibc.h)";
+  e.make = [](const std::string& config_path, const PolicyMetadata& metadata) -> std::unique_ptr<Policy> {
+    const std::string path = config_path.empty() ? DefaultPolicyConfigPath("ibc") : config_path;
+    return std::make_unique<IbcPolicy>(LoadYamlFile<IbcConfig>(path, "ibc"), metadata);
+  };
+  e.train = [](const TrainRequest& request) {
+    TrainedPolicy t;
+    t.policy = TrainIbc(request, &t.summary);
+    return t;
+  };
+  e.load = [](const std::string& dir) -> std::unique_ptr<Policy> { return IbcPolicy::Load(dir); };
+  return e;
+}
+
 }  // namespace
 
 const std::vector<PolicyEntry>& PolicyRegistry() {
   static const std::vector<PolicyEntry> registry = {
       BcEntry(),
       DiffusionEntry(),
+      IbcEntry(),
   };
   return registry;
 }

@@ -3,6 +3,7 @@ add_library(difftop_baselines
   denoisers.cc
   diffusion.cc
   diffusion_schedule.cc
+  ibc.cc
   bc.cc
   policy_checkpoint.cc
   trainer.cc
