@@ -3,12 +3,12 @@
 /// conditioned on the encoded window of n_obs observations, trained end to end (encoder and denoiser)
 /// with DDPM's noise-prediction loss and sampled at test time with DDIM.
 ///
-///   DiffusionConfig config = LoadYamlFile<DiffusionConfig>(DefaultPolicyConfigPath("diffusion"),
-///   "diffusion"); DemoDataset data("demos.h5", DiffusionDatasetOptions(config, "state")); DiffusionPolicy
-///   policy(config, MakeDiffusionMetadata(config, "state", data, task_name, task_yaml)); policy.Train(data,
-///   run_options);               // RunTraining (EMA weights) + checkpoint std::unique_ptr<DiffusionPolicy>
-///   same = DiffusionPolicy::Load(run_options.out_dir); same->Reset(seed);  Eigen::VectorXf a =
-///   same->Act(obs);    // samples a chunk every n_action_steps
+///   auto config = LoadYamlFile<DiffusionConfig>(DefaultPolicyConfigPath("diffusion"), "diffusion");
+///   DemoDataset data("demos.h5", DiffusionDatasetOptions(config, "state"));
+///   DiffusionPolicy policy(config, MakeDiffusionMetadata(config, "state", data, task_name, task_yaml));
+///   policy.Train(data, run_options);           // RunTraining (EMA weights) + checkpoint
+///   std::unique_ptr<DiffusionPolicy> same = DiffusionPolicy::Load(run_options.out_dir);
+///   same->Reset(seed);  Eigen::VectorXf a = same->Act(obs);   // samples a chunk every n_action_steps
 ///
 /// Model. cond = z = encoder(normalize(window)) (perception/encoders.h; latent_dim rows), the denoiser
 /// eps_hat = f(x_t, t, z) (baselines/denoisers.h: FiLM MLP or temporal U-Net), and the DDPM schedule of
