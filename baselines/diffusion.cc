@@ -28,10 +28,10 @@ Rng ValidationRng(const SampleIndex& s) {
 
 TrainConfig DiffusionTrainDefaults() {
   TrainConfig t;
-  t.steps = 6000;
+  t.steps = 20000;
   t.batch_size = 64;
   t.optimizer.kind = "adamw";
-  t.optimizer.lr = 1e-4;
+  t.optimizer.lr = 1e-3;
   t.optimizer.beta1 = 0.95;
   t.optimizer.beta2 = 0.999;
   t.optimizer.weight_decay = 1e-6;
@@ -39,7 +39,7 @@ TrainConfig DiffusionTrainDefaults() {
   t.optimizer.schedule.warmup_steps = 500;
   t.optimizer.schedule.total_steps = t.steps;
   t.use_ema = true;
-  t.val_every = 1000;
+  t.val_every = 2000;
   return t;
 }
 

@@ -29,20 +29,20 @@ obs_normalizer: mean_std
 num_inference_steps: 10              # DDIM steps at test time (100 = every training step)
 eta: 0.0                             # DDIM eta (0: deterministic given the initial noise)
 train:
-  steps: 6000
+  steps: 20000                       # about 2.5 min on one core for lift_cube state
   batch_size: 64
   optimizer:
     kind: adamw
-    lr: 1.0e-4
+    lr: 1.0e-3                       # the reference's 1e-4 is far undertrained in a CPU budget (diffusion.h)
     beta1: 0.95
     beta2: 0.999
     weight_decay: 1.0e-6
     grad_clip_norm: 0.0
-    schedule: {kind: cosine, warmup_steps: 500, total_steps: 6000}
+    schedule: {kind: cosine, warmup_steps: 500, total_steps: 20000}
   use_ema: true
   ema: {warmup: true, max_decay: 0.9999, min_decay: 0.0, inv_gamma: 1.0, power: 0.75, update_after_step: 0}
   log_every: 50
-  val_every: 1000
+  val_every: 2000
   checkpoint_every: 0
   seed: 0
   val_fraction: 0.1
