@@ -2,6 +2,8 @@
 
 #include "baselines/bc.h"
 #include "baselines/bc_rnn.h"
+#include "baselines/diffusion.h"
+#include "baselines/ibc.h"
 #include "baselines/residual.h"
 #include "core/errors.h"
 #include "core/yaml_io.h"
@@ -101,6 +103,43 @@ PolicyEntry ResidualEntry() {
   return e;
 }
 
+PolicyEntry DiffusionEntry() {
+  PolicyEntry e;
+  e.name = "diffusion";
+  e.summary =
+      "Diffusion Policy: DDPM over an action chunk, DDIM sampling, EMA weights (baselines/diffusion.h)";
+  e.make = [](const std::string& config_path, const PolicyMetadata& metadata) -> std::unique_ptr<Policy> {
+    const std::string path = config_path.empty() ? DefaultPolicyConfigPath("diffusion") : config_path;
+    return std::make_unique<DiffusionPolicy>(LoadYamlFile<DiffusionConfig>(path, "diffusion"), metadata);
+  };
+  e.train = [](const TrainRequest& request) {
+    TrainedPolicy t;
+    t.policy = TrainDiffusion(request, &t.summary);
+    return t;
+  };
+  e.load = [](const std::string& dir) -> std::unique_ptr<Policy> { return DiffusionPolicy::Load(dir); };
+  return e;
+}
+
+PolicyEntry IbcEntry() {
+  PolicyEntry e;
+  e.name = "ibc";
+  e.summary =
+      "Implicit BC: energy network, InfoNCE, DFO or Langevin inference, optional base seeding "
+      "(baselines/ibc.h)";
+  e.make = [](const std::string& config_path, const PolicyMetadata& metadata) -> std::unique_ptr<Policy> {
+    const std::string path = config_path.empty() ? DefaultPolicyConfigPath("ibc") : config_path;
+    return std::make_unique<IbcPolicy>(LoadYamlFile<IbcConfig>(path, "ibc"), metadata);
+  };
+  e.train = [](const TrainRequest& request) {
+    TrainedPolicy t;
+    t.policy = TrainIbc(request, &t.summary);
+    return t;
+  };
+  e.load = [](const std::string& dir) -> std::unique_ptr<Policy> { return IbcPolicy::Load(dir); };
+  return e;
+}
+
 }  // namespace
 
 const std::vector<PolicyEntry>& PolicyRegistry() {
@@ -108,6 +147,8 @@ const std::vector<PolicyEntry>& PolicyRegistry() {
       BcEntry(),
       BcRnnEntry(),
       ResidualEntry(),
+      DiffusionEntry(),
+      IbcEntry(),
       DiffTopEntry(),
   };
   return registry;

@@ -1,5 +1,9 @@
 add_library(difftop_baselines
   base_policy.cc
+  denoisers.cc
+  diffusion.cc
+  diffusion_schedule.cc
+  ibc.cc
   bc.cc
   bc_rnn.cc
   gmm.cc

@@ -275,7 +275,7 @@ TEST_F(ResidualTest, ErrorsNameTheProblem) {
   std::ofstream(r.config_path) << ToYaml(SmallConfig());
   TrainResidual(r);
   EXPECT_THAT(ErrorOf<DataError>([&] { LoadBasePolicy(Path("out")); }),
-              HasSubstr("a 'residual' policy cannot serve as a base policy (base policies: bc, bc_rnn)"));
+              HasSubstr("a 'residual' policy cannot serve as a base policy (base policies: bc, bc_rnn, diffusion)"));
   EXPECT_THAT(ErrorOf<DataError>([&] { ResidualPolicy::Load(base_dir); }),
               HasSubstr("holds a 'bc' policy, not 'residual'"));
 }
