@@ -61,6 +61,9 @@ struct DiffTopConfig {
     LatentModelConfig m;
     m.horizon = 8;
     m.cost.hidden_dims = {128};
+    m.magnitude_weight = 1.0;
+    m.magnitude_reference = "init";
+    m.cost_init_scale = 0.01;
     return m;
   }();
   int n_obs = 2;

@@ -198,6 +198,7 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
                                 " initial actions, got " + std::to_string(A_init.size()));
   }
   residual_.SetContext(z0, c);
+  residual_.SetAnchor(A_init);
   cost_->Invalidate();
   steps_.clear();
   cost_->jacobian_points().clear();

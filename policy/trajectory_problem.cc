@@ -56,6 +56,13 @@ LatentModel<T>::LatentModel(const LatentModelConfig& config, Rng* rng) : config_
   } else {
     cost_ = nn::MakeMlp<T>(nz + config.num_actions() + nc, 1, config.cost, rng);
   }
+  if (config.cost_init_scale != 1.0) {
+    // The last Linear layer: the last two tensors (weight, bias); the output activation has none.
+    const std::vector<nn::ParameterTensor> tensors = cost_.parameter_tensors();
+    for (std::size_t i = tensors.size() - 2; i < tensors.size(); ++i) {
+      cost_.mutable_parameters()->segment(tensors[i].offset, tensors[i].size()) *= static_cast<T>(config.cost_init_scale);
+    }
+  }
   Check();
 }
 
@@ -159,6 +166,17 @@ int TrajectoryResidual<T>::linear_offset() const {
 }
 
 template <class T>
+void TrajectoryResidual<T>::SetAnchor(const Vector<T>& a_ref) {
+  if (a_ref.size() != num_actions()) {
+    throw std::invalid_argument("TrajectoryResidual::SetAnchor: expected " + std::to_string(num_actions()) +
+                                " actions, got " + std::to_string(a_ref.size()));
+  }
+  anchor_ = a_ref;
+  forward_valid_ = false;
+  ++generation_;
+}
+
+template <class T>
 void TrajectoryResidual<T>::LinearResiduals(const Vector<T>& A, Vector<T>* R, Matrix<T>* J) const {
   const LatentModelConfig& c = model_->config();
   const int na = c.action_dim, H = c.horizon;
@@ -178,7 +196,14 @@ void TrajectoryResidual<T>::LinearResiduals(const Vector<T>& A, Vector<T>* R, Ma
   }
   if (c.magnitude_weight > 0.0) {
     const T w = static_cast<T>(c.magnitude_weight);
-    R->segment(row, H * na) = w * A;
+    if (c.magnitude_reference == "init") {
+      if (anchor_.size() != A.size()) {
+        throw std::logic_error("TrajectoryResidual: magnitude_reference 'init' needs SetAnchor first");
+      }
+      R->segment(row, H * na) = w * (A - anchor_);
+    } else {
+      R->segment(row, H * na) = w * A;
+    }
     if (J != nullptr) {
       for (int i = 0; i < H * na; ++i) (*J)(row + i, i) = w;
     }

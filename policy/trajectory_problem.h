@@ -8,7 +8,10 @@
 ///   R[k*nr : (k+1)*nr]       = gamma^(k/2) f([z_k; a_k; c]),           k = 0 .. H-1
 ///   R[H*nr : (H+1)*nr]       = gamma^(H/2) f([z_H; 0; c])               if terminal_cost
 ///   then smoothness_weight * (a_k - a_{k-1}), k = 1 .. H-1               if smoothness_weight > 0
-///   then magnitude_weight * a_k, k = 0 .. H-1                            if magnitude_weight > 0
+///   then magnitude_weight * (a_k - a_ref_k), k = 0 .. H-1                if magnitude_weight > 0
+///   where a_ref = 0 (magnitude_reference: zero) or the solve's initial chunk (magnitude_reference:
+///   init: a proximal term that anchors the optimum to the initializer, e.g. the base policy's chunk;
+///   a_ref is a constant of every gradient)
 /// so the objective 1/2 ||R||^2 = sum_k gamma^k 1/2 ||f(z_k, a_k, c)||^2 + ... Units: normalized actions
 /// in [-1, 1]; latents and residuals are unitless.
 ///
@@ -48,10 +51,15 @@ struct LatentModelConfig {
   nn::MlpConfig dynamics{{256, 256}, "elu", false, "identity", 0.0};
   bool residual_dynamics = true;
   nn::MlpConfig cost{{256, 256}, "elu", false, "identity", 0.0};
+  /// Multiplies the initial weights and bias of the cost network's last layer: a small scale starts the
+  /// learned cost nearly flat, so that (with the anchor, magnitude_reference: init) the first solves
+  /// stay at the initializer's chunk and training refines it, as Residual's zero-initialized last layer.
+  double cost_init_scale = 1.0;
   double gamma = 1.0;
   bool terminal_cost = true;
   double smoothness_weight = 0.0;
   double magnitude_weight = 0.0;
+  std::string magnitude_reference = "zero";  // zero | init (see the residual layout)
   double scalar_offset = 1000.0;  // scalar_chunk form: R = offset - G
 
   template <class A>
@@ -65,10 +73,12 @@ struct LatentModelConfig {
     a->Visit("dynamics", &dynamics);
     a->Visit("residual_dynamics", &residual_dynamics);
     a->Visit("cost", &cost);
+    a->Visit("cost_init_scale", &cost_init_scale, Constraint::Positive());
     a->Visit("gamma", &gamma, Constraint::Range(0.0, 1.0));
     a->Visit("terminal_cost", &terminal_cost);
     a->Visit("smoothness_weight", &smoothness_weight, Constraint::NonNegative());
     a->Visit("magnitude_weight", &magnitude_weight, Constraint::NonNegative());
+    a->Visit("magnitude_reference", &magnitude_reference, Constraint::OneOf({"zero", "init"}));
     a->Visit("scalar_offset", &scalar_offset);
   }
   int num_actions() const { return horizon * action_dim; }
@@ -126,6 +136,9 @@ class TrajectoryResidual {
   void SetContext(const nn::Vector<T>& z0, const nn::Vector<T>& c);
   const nn::Vector<T>& z0() const { return z0_; }
   const nn::Vector<T>& c() const { return c_; }
+  /// The reference chunk a_ref of the magnitude residuals when magnitude_reference is "init"
+  /// (num_actions values; TrajectoryOptimizer::Solve sets it to its initial actions).
+  void SetAnchor(const nn::Vector<T>& a_ref);
 
   /// R (num_residuals) and, if J is not null, J = dR/dA (num_residuals x num_actions, column-major).
   /// A has num_actions values, a_k = A[k * na : (k + 1) * na]. Returns false (and leaves R, J
@@ -162,6 +175,7 @@ class TrajectoryResidual {
 
   const LatentModel<T>* model_;
   nn::Vector<T> z0_, c_;
+  nn::Vector<T> anchor_;  // a_ref for magnitude_reference "init"
   // Forward-mode workspaces: one per step (the tangent width differs per step).
   std::vector<Ws> dyn_ws_, cost_ws_;
   std::vector<nn::Matrix<T>> z_;       // z_k, nz x 1

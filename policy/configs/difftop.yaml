@@ -23,7 +23,13 @@ model:
   gamma: 1.0
   terminal_cost: true
   smoothness_weight: 0.0
-  magnitude_weight: 0.0
+  # Anchor: the residual magnitude_weight * (a_k - a_init_k) keeps the optimum near the initializer's
+  # chunk, and cost_init_scale starts the learned cost nearly flat, so DiffTOP starts at its base policy
+  # and training refines it (without them the first solves move far from a good base: measured on
+  # lift_cube, the BC term of the loss started at 1.15 instead of the base's 0.02; README).
+  magnitude_weight: 1.0
+  magnitude_reference: init   # zero | init
+  cost_init_scale: 0.01
 n_obs: 2
 n_action_steps: 4         # receding horizon: execute 4 of the 8 optimized actions, then re-plan
 init: base                # base | zero | gaussian (the paper's initialization ablation)

@@ -18,6 +18,8 @@ model:
   cvae_dim: 64
   cost: {hidden_dims: [256, 256], activation: relu}
   scalar_offset: 1000.0
+  magnitude_weight: 0.0     # the released code has no anchor and no magnitude term
+  cost_init_scale: 1.0
 n_obs: 2
 n_action_steps: 4
 init: base

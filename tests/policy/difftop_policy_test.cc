@@ -309,6 +309,7 @@ TEST(DiffTopConfig, StructDefaultsAreTheShippedDefaults) {
   for (const std::string init : {"zero", "gaussian"}) {
     DiffTopConfig expected = shipped;
     expected.init = init;
+    expected.model.magnitude_reference = "zero";
     EXPECT_EQ(ToYaml(LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop_" + init + "_init"), "difftop")),
               ToYaml(expected));
   }

@@ -88,6 +88,7 @@ Grads Analytic(Instance& inst, const SolverConfig& solver, const BackwardConfig&
 void Polish(const Instance& inst, Vec* a) {
   TrajectoryResidual<double> r(&inst.model);
   r.SetContext(inst.z0, inst.c);
+  r.SetAnchor(inst.a_init);  // the solve's anchor (used with magnitude_reference: init)
   const int n = static_cast<int>(a->size());
   for (int it = 0; it < 4; ++it) {
     Vec R;
@@ -267,6 +268,34 @@ SolverConfig FixedDamping(int iterations) {
   s.adaptive_damping = false;
   s.damping = 1.0;
   return s;
+}
+
+// The proximal residual magnitude_weight (a_k - a_init_k) anchors the optimum to the initial chunk; the
+// anchor is a constant of the gradient (it moves with neither theta, z0 nor c), which the finite
+// differences (re-solving from the same a_init) check in the implicit and the unrolled modes.
+TEST(TrajectoryOptimizer, AnchorToTheInitialChunkKeepsGradientsExact) {
+  LatentModelConfig cfg = SmallConfig();
+  cfg.magnitude_weight = 0.5;
+  cfg.magnitude_reference = "init";
+  Instance inst = MakeInstance(cfg, 4);
+  Vec a;
+  SolveSummary s;
+  const Grads got = Analytic(inst, Converging(), Mode("implicit_exact"), &a, &s);
+  EXPECT_EQ(s.active_bounds, 0);
+  ExpectGradsClose(got, Numeric(inst, Converging(), 1e-5, true), 1e-5);
+  const SolverConfig fixed = FixedDamping(6);
+  ExpectGradsClose(Analytic(inst, fixed, Mode("unroll")), Numeric(inst, fixed, 1e-6), 1e-5);
+  // A heavier anchor keeps the optimum closer to the initial chunk than the zero-referenced residual.
+  LatentModelConfig heavy = cfg;
+  heavy.magnitude_weight = 5.0;
+  Instance anchored = MakeInstance(heavy, 4);
+  heavy.magnitude_reference = "zero";
+  Instance to_zero = MakeInstance(heavy, 4);
+  Vec a_anchored, a_zero;
+  Analytic(anchored, Converging(), Mode("implicit_gn"), &a_anchored);
+  Analytic(to_zero, Converging(), Mode("implicit_gn"), &a_zero);
+  EXPECT_LT((a_anchored - anchored.a_init).norm(), 0.5 * (a_zero - to_zero.a_init).norm());
+  EXPECT_LT((a_anchored - anchored.a_init).norm(), (a - inst.a_init).norm());
 }
 
 TEST(TrajectoryOptimizer, UnrollMatchesTheFixedIterationSolve) {

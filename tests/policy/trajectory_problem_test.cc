@@ -180,6 +180,25 @@ TEST(TrajectoryProblem, ExactHessianColumnsFromTangentBackward) {
   ExpectClose(H, H.transpose(), 1e-10, "symmetry");
 }
 
+TEST(TrajectoryProblem, CostInitScaleScalesOnlyTheCostsLastLayer) {
+  LatentModelConfig c;
+  c.latent_dim = 3;
+  c.action_dim = 2;
+  c.residual_dim = 4;
+  c.dynamics.hidden_dims = {5};
+  c.cost.hidden_dims = {6};
+  Rng rng_a(3), rng_b(3);
+  const LatentModel<double> plain(c, &rng_a);
+  c.cost_init_scale = 0.1;
+  const LatentModel<double> scaled(c, &rng_b);
+  EXPECT_EQ(scaled.dynamics().parameters(), plain.dynamics().parameters());
+  const nn::Vector<double>& p = plain.cost().parameters();
+  const nn::Vector<double>& q = scaled.cost().parameters();
+  const nn::Index last = 4 * 6 + 4;  // the last Linear layer: weight (4 x 6) and bias (4)
+  EXPECT_EQ(q.head(p.size() - last), p.head(p.size() - last));
+  EXPECT_TRUE(q.tail(last).isApprox(0.1 * p.tail(last)));
+}
+
 TEST(TrajectoryProblem, NonFiniteInputsAreReported) {
   LatentModelConfig cfg = Cases()[0].config;
   Rng rng(1);
