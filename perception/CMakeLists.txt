@@ -4,6 +4,7 @@ add_library(difftop_perception
   farthest_point_sampling.cc
   image_io.cc
   pcl_bridge.cc
+  plot.cc
   point_cloud.cc
   video.cc
 )
