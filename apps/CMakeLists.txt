@@ -1,4 +1,5 @@
 add_library(difftop_apps
+  bench_command.cc
   cli.cc
   commands.cc
   config_command.cc
@@ -7,6 +8,9 @@ add_library(difftop_apps
   evaluate.cc
   policy_registry.cc
   render_command.cc
+  report.cc
+  runner.cc
+  suite.cc
   train_command.cc
 )
 add_library(difftop::apps ALIAS difftop_apps)

@@ -16,6 +16,9 @@ const std::vector<Command>& Commands() {
       ReplayCommand(),
       TrainCommand(),
       EvalCommand(),
+      BenchCommand(),
+      ReportCommand(),
+      BenchCellCommand(),
   };
   return commands;
 }
@@ -28,6 +31,7 @@ std::string TopHelp() {
       "difftop: a benchmark suite and policy library for learning robot manipulation from images and point\n"
       "clouds, centred on DiffTOP (differentiable trajectory optimization as a policy class).\n\ncommands:\n";
   for (const Command& c : Commands()) {
+    if (c.hidden) continue;
     std::string name = "  " + c.spec.name;
     if (name.size() < 12) name += std::string(12 - name.size(), ' ');
     s += name + " " + c.spec.summary + "\n";

@@ -12,6 +12,8 @@ namespace difftop {
 struct Command {
   CommandSpec spec;
   std::function<int(const ParsedArgs&)> run;
+  /// Internal commands (e.g. the benchmark's worker) are not listed by `difftop --help`.
+  bool hidden = false;
 };
 
 /// Every command, in the order `difftop --help` lists them.
@@ -29,5 +31,8 @@ Command InspectCommand();
 Command ReplayCommand();
 Command TrainCommand();
 Command EvalCommand();
+Command BenchCommand();
+Command BenchCellCommand();
+Command ReportCommand();
 
 }  // namespace difftop

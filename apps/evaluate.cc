@@ -12,6 +12,7 @@
 #include "core/paths.h"
 #include "core/progress.h"
 #include "envs/env.h"
+#include "perception/video.h"
 #include "tasks/registry.h"
 
 namespace difftop {
@@ -33,6 +34,19 @@ std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
   env_options.observations = {policy->observation_mode()};
   env_options.stop_after_success_steps = options.stop_after_success_steps;
   Env env(MakeTask(task), env_options);
+  const CameraConfig* video_camera = nullptr;
+  if (options.video_episodes > 0) {
+    for (const CameraConfig& c : task.cameras) {
+      if (options.video_camera.empty() || c.name == options.video_camera) {
+        video_camera = &c;
+        break;
+      }
+    }
+    if (video_camera == nullptr) {
+      throw ConfigError({task.source_file, 0, 0}, "video camera '" + options.video_camera + "' is not a camera of task '" + task.name + "'");
+    }
+    MakeDirs(options.video_dir);
+  }
   const bool needs_points = policy->observation_mode() == "pointcloud";
   std::vector<EpisodeRecord> records;
   ProgressBar bar(options.label, static_cast<int64_t>(seeds.size()));
@@ -46,6 +60,18 @@ std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
     for (const std::string& m : task.metrics) r.metrics[m] = r.max_metrics[m] = kNaN;
     Observation obs = env.Reset(seeds[i]);
     policy->Reset(seeds[i]);
+    std::unique_ptr<VideoWriter> video;
+    if (static_cast<int>(i) < options.video_episodes) {
+      video = std::make_unique<VideoWriter>(options.video_dir + "/seed_" + std::to_string(seeds[i]) + ".mp4",
+                                            video_camera->width, video_camera->height, task.control_hz);
+    }
+    auto frame = [&] {
+      if (!video) return;
+      for (const CameraImage& v : env.RenderAll()) {
+        if (v.name == video_camera->name) video->Write(v);
+      }
+    };
+    frame();
     const int64_t failures_before = policy->stats().numerical_failures;
     double act_seconds = 0.0;
     if (needs_points && obs.points.cols() == 0) r.failure = "empty point cloud at reset";
@@ -59,6 +85,7 @@ std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
       }
       StepResult step = env.Step(action);
       ++r.steps;
+      frame();
       r.success_once = step.info.success_once;
       r.success_at_end = step.info.success;
       for (const auto& [name, value] : step.info.metrics) {

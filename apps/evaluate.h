@@ -46,6 +46,14 @@ struct EvalOptions {
   bool progress = true;
   /// Progress-bar label.
   std::string label = "eval";
+  /// Rollout videos: the first `video_episodes` episodes are also written to
+  /// <video_dir>/seed_<seed>.mp4 (created), one frame after the reset and one after every step, from
+  /// camera `video_camera` (empty: the task's first camera) at the task's control_hz. The frames are
+  /// rendered separately (Env::RenderAll), so what the policy observes, and every record, is the same
+  /// with or without videos.
+  int video_episodes = 0;
+  std::string video_dir;
+  std::string video_camera;
 };
 
 struct EpisodeRecord {

@@ -335,6 +335,12 @@ RgbImage RenderLinePlot(const LinePlot& plot, int width, int height) {
     for (int k = static_cast<int>(y_lo); k <= static_cast<int>(y_hi); k += every) {
       y_ticks.push_back(k);
       y_tick_labels.push_back(FormatPowerOfTen(k));
+      if (decades > 2 || k == static_cast<int>(y_hi)) continue;
+      for (double m : {2.0, 5.0}) {  // few decades: also 2 and 5 x 10^k
+        const double v = m * std::pow(10.0, k);
+        y_ticks.push_back(std::log10(v));
+        y_tick_labels.push_back(FormatTick(v, std::pow(10.0, k)));
+      }
     }
   } else {
     if (y_lo == y_hi) y_lo -= 0.5, y_hi += 0.5;

@@ -35,3 +35,10 @@ foreach(i RANGE 0 ${last} 2)
     gtest_discover_tests(difftop_${module}_learning_tests PROPERTIES LABELS learning DISCOVERY_TIMEOUT 60)
   endif()
 endforeach()
+
+# The benchmark runner's tests (tests/apps/runner_test.cc) run suites end to end, which starts
+# `difftop bench-cell` worker processes: they need the difftop executable and its path.
+if(TARGET difftop_apps_tests)
+  add_dependencies(difftop_apps_tests difftop)
+  target_compile_definitions(difftop_apps_tests PRIVATE DIFFTOP_EXECUTABLE="$<TARGET_FILE:difftop>")
+endif()

@@ -1,0 +1,125 @@
+#include <iostream>
+#include <thread>
+
+#include "apps/commands.h"
+#include "apps/report.h"
+#include "apps/runner.h"
+#include "apps/suite.h"
+#include "core/errors.h"
+#include "core/paths.h"
+#include "core/progress.h"
+
+namespace difftop {
+namespace {
+
+std::string ShippedSuites() {
+  std::string s;
+  for (const std::string& n : ShippedSuiteNames()) s += (s.empty() ? "" : ", ") + n;
+  return s;
+}
+
+int DefaultWorkers() { return std::max(1u, std::thread::hardware_concurrency()); }
+
+}  // namespace
+
+Command BenchCommand() {
+  Command c;
+  c.spec.name = "bench";
+  c.spec.summary = "run a benchmark suite (tasks x policies x observation modes x seeds) and write its tables";
+  c.spec.description =
+      "Runs every cell of a suite (tasks/suites/*.yaml; schema in apps/suite.h and tasks/suites/README.md):\n"
+      "records the demonstrations of each task and observation mode (or reuses them), trains every policy\n"
+      "entry on them for every training seed, evaluates the last checkpoint on held-out seeds and writes\n"
+      "--out: episodes.jsonl (every episode), table.md and table.csv (success with 95% Wilson intervals,\n"
+      "the task metrics), timing.md, success.png, loss_<task>_<obs>.png, rollout videos, and the resolved\n"
+      "config of the suite and of every cell. The suite file is checked completely before any work starts.\n"
+      "Cells run in --workers child processes; the results do not depend on their number. Every finished\n"
+      "cell is written atomically, so an interrupted run continues with --resume; a failed cell is recorded\n"
+      "with its error and the suite goes on. Shipped suites: " +
+      ShippedSuites() + ".";
+  c.spec.options = {
+      {"suite", "<name|file.yaml>", "shipped suite name or path of a suite YAML", "quick"},
+      {"out", "<dir>", "output directory", "results/<suite name>"},
+      {"workers", "<n>", "worker processes running cells in parallel",
+       std::to_string(DefaultWorkers()) + " (the CPU cores)"},
+      {"resume", "", "keep the finished cells of an earlier run in --out and run the rest", ""},
+      {"quiet", "", "no progress lines", ""},
+  };
+  c.run = [](const ParsedArgs& args) {
+    const SuitePlan plan = PlanSuite(LoadSuiteConfig(args.has("suite") ? args.get("suite") : "quick"));
+    RunnerOptions options;
+    options.out_dir = args.has("out") ? args.get("out") : "results/" + plan.suite.name;
+    options.workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
+    if (options.workers < 1) throw ConfigError({"--workers", 0, 0}, "--workers must be >= 1");
+    options.resume = args.flag("resume");
+    options.progress = !args.flag("quiet");
+    const BenchSummary s = RunBench(plan, options);
+    std::cout << ReadFile(options.out_dir + "/table.md") << "\n"
+              << "bench " << plan.suite.name << ": " << s.cells << " cells, " << s.ok << " ok, " << s.failed
+              << " failed";
+    if (s.reused > 0) std::cout << " (" << s.reused << " kept from an earlier run)";
+    std::cout << ", in " << ProgressBar::FormatDuration(s.wall_s) << "\nwrote " << options.out_dir
+              << "/{table.md, table.csv, timing.md, episodes.jsonl, success.png, loss_*.png, cells/}\n";
+    return 0;
+  };
+  return c;
+}
+
+Command BenchCellCommand() {
+  Command c;
+  c.hidden = true;
+  c.spec.name = "bench-cell";
+  c.spec.summary = "internal: one job of `difftop bench` (a cell or a demonstration set)";
+  c.spec.description =
+      "Runs one job of a benchmark run from the spec the runner wrote into --out: --cell <id> reads\n"
+      "<out>/cells/<id>/cell.yaml, trains and evaluates the cell and writes its result.json (a failure of the\n"
+      "cell is recorded there, exit status 0); --demos <file> reads the demonstration spec beside <out>/<file>\n"
+      "and records the file. `difftop bench` starts it; it is not meant to be run by hand.";
+  c.spec.options = {
+      {"out", "<dir>", "output directory of the benchmark run", "", true},
+      {"cell", "<id>", "cell to run, e.g. lift_cube/state/bc/seed0", ""},
+      {"demos", "<file>", "demonstration file to record, relative to --out", ""},
+      {"quiet", "", "no progress bars", ""},
+  };
+  c.run = [](const ParsedArgs& args) {
+    const std::string out = args.get("out");
+    const bool progress = !args.flag("quiet");
+    if (args.has("cell") == args.has("demos")) {
+      throw ConfigError({"command line", 1, 1}, "bench-cell needs exactly one of --cell and --demos");
+    }
+    if (args.has("cell")) {
+      const CellSpec spec = LoadYamlFile<CellSpec>(CellDir(out, args.get("cell")) + "/cell.yaml", "cell");
+      const CellResult r = RunCell(out, spec, progress);
+      std::cout << spec.id << ": " << r.status << (r.error.empty() ? "" : ": " + r.error) << "\n";
+      return 0;
+    }
+    DemosSpec probe;
+    probe.file = args.get("demos");
+    if (!probe.file.ends_with(".h5")) throw ConfigError({"--demos", 0, 0}, "--demos must name an .h5 file");
+    const DemosSpec spec = LoadYamlFile<DemosSpec>(DemosSpecPath(out, probe), "demos");
+    RunDemosJob(out, spec, progress);
+    return 0;
+  };
+  return c;
+}
+
+Command ReportCommand() {
+  Command c;
+  c.spec.name = "report";
+  c.spec.summary = "rebuild the tables and plots of a benchmark results directory";
+  c.spec.description =
+      "Rebuilds table.md, table.csv, timing.md (from timing.json), success.png and the loss plots of a\n"
+      "`difftop bench` output directory from its episodes.jsonl alone (plus, when present, cells.jsonl for\n"
+      "failed cells, suite.yaml for the success definition and the checkpoint rule, and the cells' training\n"
+      "logs). Nothing is re-run.";
+  c.spec.positionals = {"dir"};
+  c.run = [](const ParsedArgs& args) {
+    const std::string dir = args.positionals()[0];
+    WriteReport(dir);
+    std::cout << ReadFile(dir + "/table.md") << "\nwrote " << dir << "/table.md, " << dir << "/table.csv and the plots\n";
+    return 0;
+  };
+  return c;
+}
+
+}  // namespace difftop

@@ -1,0 +1,118 @@
+#pragma once
+/// Benchmark reports: the tables and plots of a suite's results directory (apps/runner.h), rebuilt from
+/// its files alone by `difftop report <dir>`.
+///
+///   WriteReport("results/quick");   // table.md, table.csv, timing.md, success.png, loss_*.png
+///
+/// Inputs in <dir>: episodes.jsonl (required), and when present: cells.jsonl (failed and unfinished
+/// cells), suite.yaml (name, description, success definition, checkpoint rule), timing.json (timing.md),
+/// cells/<task>/<obs>/<policy>/seed<k>/checkpoint/train_log.jsonl (loss curves).
+///
+/// The table. Rows are tasks, columns "<policy> (<obs>)", both in order of first appearance in
+/// episodes.jsonl / cells.jsonl (suite order), columns grouped by observation mode. An entry pools
+/// every episode of every training seed of its cell: "0.92 [0.85, 0.96]" is the success rate under the
+/// suite's success definition (success_once: the success condition held at some step; or
+/// success_at_end) with the 95% Wilson interval over the pooled episodes (core/stats.h). A second table
+/// gives the mean over training seeds of the per-seed success rates +- their sample standard deviation
+/// (n - 1; omitted for one seed), a third the task metrics (mean over episodes of each metric at the end
+/// of the episode, and of its maximum over the episode, e.g. push_t coverage). Cells that failed
+/// contribute no episodes; the entry says how many seeds failed ("2/3 seeds failed") or "failed", and a
+/// list under the tables gives each error. The checkpoint rule (default: last) and the success
+/// definition are stated above the tables.
+///
+/// table.csv: one row per task; per column the fields "<col> success", "<col> ci_lo", "<col> ci_hi",
+/// "<col> episodes", "<col> failed_seeds", then "<col> <metric>" (mean at the end) for every metric of
+/// the row's task; numbers in shortest round-trip form, empty where there is no data.
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "apps/evaluate.h"
+#include "core/json.h"
+#include "core/stats.h"
+
+namespace difftop {
+
+/// One line of a suite's episodes.jsonl: an evaluation episode with the suite's labels.
+struct BenchEpisode {
+  std::string policy;       // the suite's policy entry (column label)
+  std::string policy_kind;  // its registry kind (record.policy holds the same)
+  uint64_t train_seed = 0;
+  EpisodeRecord record;     // record.ms_per_action is not stored (wall-clock): 0 when read back
+};
+
+/// {"task", "obs", "policy" (the entry), "policy_kind", "train_seed", "seed", "success_once",
+///  "success_at_end", <metric>, "max_<metric>", "steps", "numerical_failures", "failure"}: EpisodeToJson's
+/// fields without "ms_per_action", in that order.
+Json BenchEpisodeToJson(const BenchEpisode& episode);
+/// std::invalid_argument naming a missing key or a wrong type.
+BenchEpisode BenchEpisodeFromJson(const Json& json);
+/// DataError located at the line for a malformed file.
+std::vector<BenchEpisode> ReadBenchEpisodes(const std::string& path);
+
+/// One line of cells.jsonl.
+struct CellStatus {
+  std::string cell, task, obs, policy, policy_kind;
+  uint64_t train_seed = 0;
+  std::string status;  // "ok" | "failed" | "pending" (not finished yet)
+  std::string error;
+};
+Json CellStatusToJson(const CellStatus& status);
+CellStatus CellStatusFromJson(const Json& json);
+std::vector<CellStatus> ReadCellStatuses(const std::string& path);
+
+/// One (task, column) entry of the table.
+struct TableEntry {
+  int episodes = 0;
+  int successes = 0;
+  Interval ci;                     // 95% Wilson over the pooled episodes
+  std::vector<double> seed_rates;  // success rate of each training seed with episodes, in seed order
+  double seed_mean = 0.0;          // mean of seed_rates (NaN without any)
+  double seed_std = 0.0;           // sample standard deviation of seed_rates (NaN with fewer than 2)
+  std::map<std::string, double> mean_metrics, mean_max_metrics;
+  int cells = 0;                   // cells known for the entry (from cells.jsonl, else from the episodes)
+  int failed_cells = 0;
+  int pending_cells = 0;
+  double rate() const { return episodes ? static_cast<double>(successes) / episodes : 0.0; }
+};
+
+struct ResultsTable {
+  std::string success = "success_once";  // the definition used
+  std::vector<std::string> tasks;        // rows
+  std::vector<std::pair<std::string, std::string>> columns;  // (policy entry, obs)
+  std::map<std::pair<std::string, std::string>, std::string> column_kinds;  // column -> policy kind
+  /// entries[{task, column index}]; absent where the task has no such column.
+  std::map<std::pair<std::string, int>, TableEntry> entries;
+  std::map<std::string, std::vector<std::string>> task_metrics;  // metric names per task, sorted
+  std::vector<CellStatus> failures;  // failed cells, in order
+  int planned_cells = 0;             // from cells.jsonl (0 when absent)
+  int pending_cells = 0;
+};
+
+/// Aggregates episodes (and cell statuses, possibly empty) as described in the file comment.
+/// `success` is "success_once" or "success_at_end" (std::invalid_argument otherwise).
+ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes, const std::vector<CellStatus>& cells,
+                               const std::string& success);
+
+/// What the table's header states.
+struct ReportHeader {
+  std::string suite;  // name
+  std::string description;
+  std::string checkpoint = "last";
+};
+
+/// "<col> (<obs>)"
+std::string ColumnLabel(const std::pair<std::string, std::string>& column);
+/// "0.92 [0.85, 0.96]" (two decimals).
+std::string FormatRate(const TableEntry& entry);
+std::string FormatTableMarkdown(const ResultsTable& table, const ReportHeader& header);
+std::string FormatTableCsv(const ResultsTable& table);
+
+/// Rebuilds every report file of `dir` from its inputs (see the file comment). DataError when
+/// episodes.jsonl is missing or malformed.
+void WriteReport(const std::string& dir);
+
+}  // namespace difftop

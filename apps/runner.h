@@ -1,0 +1,143 @@
+#pragma once
+/// The benchmark runner: `difftop bench` runs every cell of a suite (apps/suite.h) and writes the
+/// results directory; `difftop report <dir>` rebuilds its tables and plots (apps/report.h).
+///
+///   SuitePlan plan = PlanSuite(LoadSuiteConfig("quick"));     // validated before any work
+///   RunnerOptions options;
+///   options.out_dir = "results/quick";
+///   options.workers = 2;
+///   BenchSummary s = RunBench(plan, options);
+///
+/// Cells. A cell is (task, observation mode, policy entry, training seed). Its work: the demonstrations
+/// of its (task, mode) (recorded once per suite output, reused by every cell and by later runs), training
+/// through the policy registry into <out>/cells/<id>/checkpoint (with the base cell's checkpoint as
+/// TrainRequest::base_dir when the entry names a base), evaluation of the LAST checkpoint (reloaded from
+/// disk, as `difftop eval` would) on the cell's evaluation seeds, rollout videos of the first `videos`
+/// evaluation episodes, and <out>/cells/<id>/result.json, written atomically: status "ok" or "failed"
+/// with the error, the episode records, the training summary and the timings. A cell whose training or
+/// evaluation throws (a config error in the policy YAML, a diverged loss, a missing file) is recorded as
+/// failed with the message; a worker that crashes (a signal, an abort) is recorded as failed with the
+/// signal and the end of its log; a cell whose base cell failed is recorded as failed ("base <name>
+/// failed: ...") without running; a cell whose demonstrations could not be recorded likewise. The suite
+/// always goes on. Videos are best effort: they are rendered by evaluating the first episodes again
+/// (which must reproduce the same records; a mismatch or a video error is a warning in result.json,
+/// never a failure).
+///
+/// Workers. Every job (a demonstration set or a cell) runs in a child process: fork + exec of the
+/// difftop executable with the hidden `bench-cell` command, which reads the job's spec from the output
+/// directory (<out>/cells/<id>/cell.yaml, <out>/demos/<name>.yaml) and writes the job's files; its stdout
+/// and stderr go to <out>/cells/<id>/log.txt (or <out>/demos/<name>.log). At most `workers` jobs run at
+/// once. Scheduling takes the first runnable job in suite order: demonstration sets first, then cells
+/// whose demonstrations exist and whose base cell has finished. Workers die with the runner
+/// (PR_SET_PDEATHSIG), so an interrupted run leaves no process behind.
+///
+/// Determinism. A cell is a pure function of its CellSpec (seeds come from the suite and the task
+/// configs, never from scheduling; training and evaluation are single-threaded and seeded), so the
+/// results do not depend on `workers` or on the order cells finish. The assembled files are written in
+/// suite order (task, mode, policy entry, seed) from the per-cell results, and episodes.jsonl and
+/// cells.jsonl hold no wall-clock field: 1 and N workers give byte-identical files. Timings go to
+/// timing.json and timing.md only.
+///
+/// Interruption and --resume. Results are per cell and atomic, so killing the runner loses only the
+/// cells in flight. Without `resume`, an output directory that already holds cell results is refused
+/// (ConfigError) rather than overwritten. With `resume`, a cell whose result.json exists and carries the
+/// cell's current fingerprint (apps/suite.h: every input that determines its results) is kept, failed
+/// ones included; every other cell is redone from scratch (its directory is cleared first). Cached
+/// demonstration files are reused whenever their name (which hashes the task config) matches. Workers
+/// killed by SIGINT, SIGTERM or SIGHUP count as an interruption: the runner stops the others and throws,
+/// recording nothing for them.
+///
+/// Output directory:
+///   suite.yaml              the resolved suite
+///   episodes.jsonl          every evaluation episode, suite order (apps/report.h: BenchEpisodeToJson)
+///   cells.jsonl             one line per planned cell: id, task, obs, policy, kind, seed, status, error
+///   timing.json, timing.md  training and evaluation time per cell, ms per action, demos time, wall time
+///   table.md, table.csv     the results table (apps/report.h), stating the success definition and the
+///                           checkpoint rule; refreshed after every finished cell (marked partial)
+///   success.png             success per task and column with 95% Wilson intervals
+///   loss_<task>_<obs>.png   training loss curves (mean over seeds) of every policy entry
+///   demos/                  demonstration files (<task>-<obs>-n<count>-<hash>.h5), their specs and logs
+///   cells/<task>/<obs>/<policy>/seed<k>/
+///       cell.yaml           the resolved cell spec
+///       checkpoint/         checkpoint.h5, config.yaml (resolved run and policy config), task.yaml
+///                           (resolved task config), train_log.jsonl
+///       result.json, log.txt, videos/seed_<seed>.mp4
+///
+/// Progress (stderr): a line per finished cell, "[3/12] lift_cube/state/bc/seed0: success 0.92 [0.81,
+/// 0.97] in 41s (elapsed 2m03s, ETA 6m10s)", and one per demonstration set. The ETA assumes the
+/// remaining cells take as long as the finished ones (per worker).
+///
+/// Thread-safety: RunBench forks; call it from a single-threaded process.
+
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "apps/evaluate.h"
+#include "apps/suite.h"
+#include "baselines/trainer.h"
+#include "core/json.h"
+
+namespace difftop {
+
+struct RunnerOptions {
+  std::string out_dir;
+  /// Worker processes (>= 1).
+  int workers = 1;
+  bool resume = false;
+  /// The difftop executable that runs `bench-cell`; empty: this process's own (/proc/self/exe).
+  std::string executable;
+  /// Per-cell lines and the ETA on stderr.
+  bool progress = true;
+  /// Test hook: once this many cells have been recorded in this run, the runner kills itself with
+  /// SIGKILL (its workers die with it), simulating an interruption. 0: never.
+  int kill_after_cells = 0;
+};
+
+struct BenchSummary {
+  int cells = 0;
+  int ok = 0;
+  int failed = 0;
+  int reused = 0;  // finished cells kept from an earlier run (--resume)
+  double wall_s = 0.0;
+};
+
+/// Runs the plan (see the file comment). Throws ConfigError for an unusable output directory or
+/// executable, and std::runtime_error when interrupted; cell failures are results, not exceptions.
+BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options);
+
+/// What a cell produced (result.json).
+struct CellResult {
+  std::string id;
+  std::string fingerprint;
+  std::string task, obs, policy, policy_kind;
+  uint64_t train_seed = 0;
+  std::string base;
+  std::string status = "failed";  // "ok" | "failed"
+  std::string error;              // why it failed (empty when ok)
+  std::vector<std::string> warnings;
+  std::vector<EpisodeRecord> episodes;
+  TrainSummary train;  // NaN / 0 when training did not finish
+  double train_s = 0.0, eval_s = 0.0, video_s = 0.0, total_s = 0.0;
+  bool ok() const { return status == "ok"; }
+};
+
+Json CellResultToJson(const CellResult& result);
+/// std::invalid_argument naming a missing key or wrong type.
+CellResult CellResultFromJson(const Json& json);
+
+/// <out>/cells/<id>
+std::string CellDir(const std::string& out_dir, const std::string& cell_id);
+
+/// Worker entry points (`difftop bench-cell`). RunCell trains and evaluates the cell and writes its
+/// result.json; failures of the cell are recorded there and returned, not thrown. RunDemosJob records
+/// the demonstrations into <out>/<spec.file> (through a temporary file and a rename); it throws on
+/// failure.
+CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progress = true);
+void RunDemosJob(const std::string& out_dir, const DemosSpec& spec, bool progress = true);
+
+/// <out>/<spec.file> with ".h5" replaced by ".yaml": where the runner writes a demos job's spec.
+std::string DemosSpecPath(const std::string& out_dir, const DemosSpec& spec);
+
+}  // namespace difftop

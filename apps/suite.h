@@ -1,0 +1,250 @@
+#pragma once
+/// Benchmark suites: the typed YAML schema of tasks/suites/*.yaml, its validation, and the plan of work
+/// it expands into (demonstration sets and cells). apps/runner.h runs a plan; the schema and the cell
+/// rules are documented there and in tasks/suites/README.md.
+///
+///   SuitePlan plan = PlanSuite(LoadSuiteConfig("quick"));   // every error is a located ConfigError
+///   for (const CellSpec& c : plan.cells) std::cout << c.id << "\n";   // lift_cube/state/bc/seed0 ...
+///
+/// A suite file (every key but name, tasks and policies is optional; defaults are the struct's):
+///
+///   name: quick
+///   description: A few tasks and policies in about 20 minutes on 2 cores.
+///   tasks:                               # registered names or task YAML paths, in row order
+///     - {task: lift_cube}
+///     - {task: push_t, demos: 50, eval_episodes: 20, observations: [state], steps: {bc: 2000}}
+///   observations: [state]                # default observation modes of a task
+///   seeds: [0]                           # training seeds (train.seed of every policy)
+///   demos: 30                            # demonstrations per task (default: the task's demos.episodes)
+///   eval_episodes: 20                    # default: the task's eval.episodes
+///   policies:                            # columns, in order
+///     - {name: bc, steps: 1000}
+///     - {name: residual+bc, policy: residual, base: bc}
+///
+/// Paths (task YAMLs, policy configs) are absolute, or relative to the suite file's directory, or
+/// relative to the repository root, tried in that order.
+///
+/// Validation happens entirely at load time, before any work: unknown keys (the typed schema), unknown
+/// tasks (each task config is fully loaded), unknown policy kinds (the policy registry), observation
+/// modes a task does not offer, missing policy configs, bases that name no entry, dependency cycles,
+/// bases that do not run where their dependents do, duplicate names, and demonstration seeds that
+/// overlap the evaluation seeds. Messages start with "<suite file>:<line>:<col>: ".
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/errors.h"
+#include "core/yaml_io.h"
+#include "envs/task_config.h"
+
+namespace difftop {
+
+/// One row of the suite.
+struct SuiteTaskConfig {
+  /// A registered task name (tasks/configs/<name>.yaml) or the path of a task YAML.
+  std::string task;
+  /// Observation modes (columns) of this task; empty: the suite's `observations`.
+  std::vector<std::string> observations;
+  /// Overrides of the suite-wide defaults for this task.
+  std::optional<int> demos;
+  std::optional<int> eval_episodes;
+  std::optional<int64_t> eval_seed_start;
+  /// Per policy entry (by name): train.steps on this task, overriding the entry's `steps` (e.g. fewer
+  /// steps where an image or point-cloud encoder makes each step costly).
+  std::map<std::string, int64_t> steps;
+  SourceLocation where;  // where the entry was written (not serialized)
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Location(&where);
+    a->Visit("task", &task, Constraint::NonEmpty());
+    a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
+    a->Visit("demos", &demos, Constraint::Positive());
+    a->Visit("eval_episodes", &eval_episodes, Constraint::Positive());
+    a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
+    a->Visit("steps", &steps, Constraint::Positive());
+    a->Require(!task.empty(), "missing key 'task' (a registered task name or the path of a task YAML)");
+  }
+};
+
+/// One policy entry (a column label; the same kind may appear under several names).
+struct SuitePolicyConfig {
+  /// Column label, unique in the suite: letters, digits and _ . + - (e.g. "difftop+bc").
+  std::string name;
+  /// Registry kind (apps/policy_registry.h); empty: `name`.
+  std::string policy;
+  /// Policy YAML; empty: the policy's default config (baselines/configs/<kind>.yaml).
+  std::string config;
+  /// Name of another entry whose trained checkpoint (same task, observation mode and seed) is this
+  /// policy's frozen base (TrainRequest::base_dir); empty: none. Dependencies run first.
+  std::string base;
+  /// Override of train.steps (a cosine schedule follows); empty: the config's.
+  std::optional<int64_t> steps;
+  /// Observation modes this policy runs on (a filter on each task's modes); empty: all of them.
+  std::vector<std::string> observations;
+  SourceLocation where;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Location(&where);
+    a->Visit("name", &name, Constraint::NonEmpty());
+    a->Visit("policy", &policy);
+    a->Visit("config", &config);
+    a->Visit("base", &base);
+    a->Visit("steps", &steps, Constraint::Positive());
+    a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
+    a->Require(!name.empty(), "missing key 'name' (the column label of the policy, e.g. name: bc)");
+  }
+};
+
+struct SuiteConfig {
+  std::string name;
+  std::string description;
+  std::vector<SuiteTaskConfig> tasks;
+  /// Default observation modes of every task.
+  std::vector<std::string> observations = {"state"};
+  std::vector<SuitePolicyConfig> policies;
+  /// Training seeds: every (task, mode, policy) cell is trained once per seed.
+  std::vector<uint64_t> seeds = {0};
+  /// Demonstrations per task (seeds demos.seed_start + 0..n-1 of the task); empty: demos.episodes.
+  std::optional<int> demos;
+  /// Evaluation episodes per cell and their first seed; empty: the task's eval split.
+  std::optional<int> eval_episodes;
+  std::optional<int64_t> eval_seed_start;
+  /// End an evaluation episode once success held this many steps (0: run the whole horizon).
+  int stop_after_success_steps = 0;
+  /// Rollout videos per cell (the first k evaluation episodes, MP4 from the task's first camera).
+  int videos = 2;
+  /// The checkpoint that is evaluated: "last" (the weights at the end of training; no selection).
+  std::string checkpoint = "last";
+  /// The success definition of the tables: success_once (held at some step) or success_at_end.
+  std::string success = "success_once";
+  std::string source_file;  // the file it came from (not serialized)
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("name", &name, Constraint::NonEmpty());
+    a->Visit("description", &description);
+    a->Visit("tasks", &tasks, Constraint::NonEmpty());
+    a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
+    a->Visit("policies", &policies, Constraint::NonEmpty());
+    a->Visit("seeds", &seeds, Constraint::NonEmpty());
+    a->Visit("demos", &demos, Constraint::Positive());
+    a->Visit("eval_episodes", &eval_episodes, Constraint::Positive());
+    a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
+    a->Visit("stop_after_success_steps", &stop_after_success_steps, Constraint::NonNegative());
+    a->Visit("videos", &videos, Constraint::NonNegative());
+    a->Visit("checkpoint", &checkpoint, Constraint::OneOf({"last"}));
+    a->Visit("success", &success, Constraint::OneOf({"success_once", "success_at_end"}));
+    a->Require(!name.empty(), "missing key 'name' (every suite names itself: name: <suite>)");
+    a->Require(!tasks.empty(), "missing key 'tasks' (e.g. tasks: [{task: lift_cube}])");
+    a->Require(!policies.empty(), "missing key 'policies' (e.g. policies: [{name: bc}])");
+  }
+};
+
+/// A shipped suite name ("quick" -> <root>/tasks/suites/quick.yaml) or the path of a suite YAML.
+/// ConfigError (at "--suite") for an unknown name, listing the shipped ones.
+std::string ResolveSuitePath(const std::string& name_or_path);
+/// Names of the shipped suites (tasks/suites/*.yaml), sorted.
+std::vector<std::string> ShippedSuiteNames();
+
+/// Parses a suite file into the typed struct (unknown keys and bad values are located ConfigErrors).
+/// Names (tasks, policies, bases) are checked by PlanSuite.
+SuiteConfig LoadSuiteConfig(const std::string& name_or_path);
+SuiteConfig LoadSuiteConfigFromString(const std::string& yaml, const std::string& file);
+
+/// A set of demonstrations shared by every cell of a (task, observation mode).
+struct DemosSpec {
+  std::string id;        // "<task>/<obs>"
+  std::string task_path;  // resolved path of the task YAML
+  std::string task;      // the task's name
+  std::string obs;
+  int episodes = 0;
+  /// Relative to the output directory: demos/<task>-<obs>-n<episodes>-<16 hex digits>.h5, the digits
+  /// hashing the resolved task config, the mode and the count (a changed task never reuses a file).
+  std::string file;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("id", &id);
+    a->Visit("task_path", &task_path);
+    a->Visit("task", &task);
+    a->Visit("obs", &obs);
+    a->Visit("episodes", &episodes);
+    a->Visit("file", &file);
+  }
+};
+
+/// One cell: (task, observation mode, policy entry, training seed). Everything a worker needs; written
+/// to <out>/cells/<id>/cell.yaml, and a pure function of the suite and the task / policy configs.
+struct CellSpec {
+  std::string id;  // "<task>/<obs>/<policy>/seed<seed>"; also its directory under <out>/cells/
+  std::string task_path;
+  std::string task;
+  std::string obs;
+  std::string policy;       // entry name (the column label)
+  std::string policy_kind;  // registry kind
+  std::string policy_config;  // resolved path; empty: the kind's default config
+  std::optional<int64_t> steps;
+  uint64_t train_seed = 0;
+  std::string base;       // base entry name; empty: none
+  std::string base_cell;  // id of the base cell
+  std::string demos;      // id of the DemosSpec
+  std::string demos_file;  // relative to the output directory
+  int demos_episodes = 0;
+  int64_t eval_seed_start = 0;
+  int eval_episodes = 0;
+  int stop_after_success_steps = 0;
+  int videos = 0;
+  /// 16 hex digits hashing every input that determines the cell's results: the resolved task config,
+  /// the mode, the policy kind and its config file's text, steps, seed, the demonstrations, the
+  /// evaluation seeds and rule, and the base cell's fingerprint. --resume reuses a finished cell only
+  /// when its stored fingerprint is this one.
+  std::string fingerprint;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("id", &id);
+    a->Visit("task_path", &task_path);
+    a->Visit("task", &task);
+    a->Visit("obs", &obs);
+    a->Visit("policy", &policy);
+    a->Visit("policy_kind", &policy_kind);
+    a->Visit("policy_config", &policy_config);
+    a->Visit("steps", &steps);
+    a->Visit("train_seed", &train_seed);
+    a->Visit("base", &base);
+    a->Visit("base_cell", &base_cell);
+    a->Visit("demos", &demos);
+    a->Visit("demos_file", &demos_file);
+    a->Visit("demos_episodes", &demos_episodes);
+    a->Visit("eval_seed_start", &eval_seed_start);
+    a->Visit("eval_episodes", &eval_episodes);
+    a->Visit("stop_after_success_steps", &stop_after_success_steps);
+    a->Visit("videos", &videos);
+    a->Visit("fingerprint", &fingerprint);
+  }
+};
+
+struct SuitePlan {
+  /// The resolved suite: task paths and policy configs resolved, every task's modes, demos and eval
+  /// settings filled in, policy kinds set (written to <out>/suite.yaml).
+  SuiteConfig suite;
+  std::vector<TaskConfig> tasks;  // resolved task configs, in suite order
+  std::vector<DemosSpec> demos;   // in suite order (task, then mode)
+  /// Cells in suite order: task, observation mode (the task's order), policy entry (the suite's
+  /// order, whatever the dependencies), training seed. The order of episodes.jsonl and of the tables.
+  std::vector<CellSpec> cells;
+};
+
+/// Validates `suite` completely (see the file comment) and expands it. Every error is a ConfigError
+/// located in the suite file.
+SuitePlan PlanSuite(const SuiteConfig& suite);
+
+/// 64-bit FNV-1a of `text` as 16 lowercase hex digits (stable across platforms and runs).
+std::string Fingerprint(const std::string& text);
+
+}  // namespace difftop

@@ -1,0 +1,28 @@
+# The paper-scale table: every task x every policy x state, rgb and point-cloud observations, 3
+# training seeds, 100 evaluation episodes per cell, each policy's own training length (its config in
+# baselines/configs/). Meant for bigger machines: run it with as many workers as cores
+# (`difftop bench --suite full --workers 64`); the estimated cost is in tasks/suites/README.md.
+name: full
+description: >-
+  Every task x every policy x {state, rgb, pointcloud}, 3 training seeds, 100 evaluation episodes per
+  cell, default training lengths.
+tasks:
+  - {task: lift_cube}
+  - {task: stack_cube}
+  - {task: peg_insertion}
+  - {task: open_drawer}
+  - {task: push_t}
+observations: [state, rgb, pointcloud]
+seeds: [0, 1, 2]
+demos: 100
+eval_episodes: 100
+videos: 3
+policies:
+  - {name: bc}
+  - {name: bc_rnn}
+  - {name: diffusion}
+  - {name: ibc}
+  - {name: ibc+diffusion, policy: ibc, config: baselines/configs/ibc_diffusion.yaml, base: diffusion}
+  - {name: residual+bc, policy: residual, base: bc}
+  - {name: residual+bc_rnn, policy: residual, base: bc_rnn}
+  - {name: difftop+bc, policy: difftop, base: bc}

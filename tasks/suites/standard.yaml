@@ -1,0 +1,31 @@
+# The standard table: every task, the main policies, the observation mode that suits each task on a
+# 2-core machine, 3 training seeds, 50 evaluation episodes per cell. Sized for about 3 hours on 2 cores
+# (`difftop bench --suite standard --workers 2`); see tasks/suites/README.md for how the sizes follow
+# from measured per-step costs.
+#
+# Modes: the grasping, stacking and drawer tasks and Push-T use state observations (Diffusion Policy's
+# low-dimensional Push-T setting); peg insertion uses point clouds, where the clearance of the hole is a
+# geometric property the policy must see. A point-cloud training step costs far more than a state one,
+# so its cells train for fewer steps (the per-task `steps`).
+name: standard
+description: >-
+  Every task, the main policies (BC, Diffusion Policy, Residual-on-BC, DiffTOP-on-BC), 3 training seeds,
+  50 evaluation episodes per cell; state observations except peg insertion (point clouds).
+tasks:
+  - {task: lift_cube}
+  - {task: stack_cube}
+  - {task: open_drawer}
+  - task: peg_insertion
+    observations: [pointcloud]
+    steps: {bc: 600, diffusion: 600, residual+bc: 300, difftop+bc: 200}
+  - {task: push_t}
+observations: [state]
+seeds: [0, 1, 2]
+demos: 100
+eval_episodes: 50
+videos: 2
+policies:
+  - {name: bc, steps: 3000}
+  - {name: diffusion, steps: 3000}
+  - {name: residual+bc, policy: residual, base: bc, steps: 1000}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 1000}

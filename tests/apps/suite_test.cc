@@ -1,0 +1,301 @@
+// Suites: the typed schema, every load-time check with its located message, the expansion into cells
+// (order, ids, bases, fingerprints, demonstration files), and the shipped suites (validated against the
+// policies registered today; entries of policies still being written are set aside by name).
+#include "apps/suite.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+
+#include "apps/policy_registry.h"
+#include "core/errors.h"
+#include "core/paths.h"
+#include "tasks/registry.h"
+
+namespace difftop {
+namespace {
+
+using ::testing::HasSubstr;
+using ::testing::StartsWith;
+
+// A suite file "in" tests/data/suites/, so relative paths resolve there (bc_tiny.yaml).
+std::string SuiteFile() { return RepoRoot() + "/tests/data/suites/inline.yaml"; }
+
+SuitePlan Plan(const std::string& yaml) { return PlanSuite(LoadSuiteConfigFromString(yaml, SuiteFile())); }
+
+std::string PlanError(const std::string& yaml) {
+  try {
+    Plan(yaml);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+const char kTwoEntries[] = R"(name: t
+tasks:
+  - {task: lift_cube}
+seeds: [0, 1]
+demos: 4
+eval_episodes: 3
+policies:
+  - {name: bc, config: bc_tiny.yaml}
+  - {name: bc_short, policy: bc, config: bc_tiny.yaml, steps: 20}
+)";
+
+TEST(SuiteTest, ExpandsIntoCellsInSuiteOrder) {
+  const SuitePlan plan = Plan(kTwoEntries);
+  ASSERT_EQ(plan.tasks.size(), 1u);
+  EXPECT_EQ(plan.tasks[0].name, "lift_cube");
+  ASSERT_EQ(plan.demos.size(), 1u);
+  EXPECT_EQ(plan.demos[0].id, "lift_cube/state");
+  EXPECT_EQ(plan.demos[0].episodes, 4);
+  EXPECT_THAT(plan.demos[0].file, StartsWith("demos/lift_cube-state-n4-"));
+  ASSERT_EQ(plan.cells.size(), 4u);
+  const std::vector<std::string> ids = {"lift_cube/state/bc/seed0", "lift_cube/state/bc/seed1",
+                                        "lift_cube/state/bc_short/seed0", "lift_cube/state/bc_short/seed1"};
+  for (std::size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(plan.cells[i].id, ids[i]);
+  const CellSpec& c = plan.cells[3];
+  EXPECT_EQ(c.policy, "bc_short");
+  EXPECT_EQ(c.policy_kind, "bc");
+  EXPECT_EQ(c.train_seed, 1u);
+  ASSERT_TRUE(c.steps.has_value());
+  EXPECT_EQ(*c.steps, 20);
+  EXPECT_EQ(c.policy_config, RepoRoot() + "/tests/data/suites/bc_tiny.yaml");
+  EXPECT_EQ(c.demos_file, plan.demos[0].file);
+  EXPECT_EQ(c.eval_seed_start, plan.tasks[0].eval.seed_start);  // the task's eval split by default
+  EXPECT_EQ(c.eval_episodes, 3);
+  EXPECT_EQ(c.videos, 2);
+  // The resolved suite fills the defaults in.
+  EXPECT_EQ(plan.suite.tasks[0].observations, std::vector<std::string>{"state"});
+  EXPECT_EQ(*plan.suite.tasks[0].demos, 4);
+  EXPECT_EQ(plan.suite.policies[0].policy, "bc");
+}
+
+TEST(SuiteTest, FingerprintsFollowTheInputsAndNothingElse) {
+  const SuitePlan a = Plan(kTwoEntries);
+  const SuitePlan b = Plan(kTwoEntries);
+  std::set<std::string> distinct;
+  for (std::size_t i = 0; i < a.cells.size(); ++i) {
+    EXPECT_EQ(a.cells[i].fingerprint, b.cells[i].fingerprint);  // stable
+    EXPECT_EQ(a.cells[i].fingerprint.size(), 16u);
+    distinct.insert(a.cells[i].fingerprint);
+  }
+  EXPECT_EQ(distinct.size(), 4u);  // seeds and steps differ
+  // More evaluation episodes change every cell; more demonstrations change the demos file too.
+  std::string yaml = kTwoEntries;
+  const SuitePlan more_eval = Plan(yaml.replace(yaml.find("eval_episodes: 3"), 16, "eval_episodes: 5"));
+  EXPECT_NE(more_eval.cells[0].fingerprint, a.cells[0].fingerprint);
+  EXPECT_EQ(more_eval.demos[0].file, a.demos[0].file);
+  yaml = kTwoEntries;
+  const SuitePlan more_demos = Plan(yaml.replace(yaml.find("demos: 4"), 8, "demos: 6"));
+  EXPECT_NE(more_demos.demos[0].file, a.demos[0].file);
+  EXPECT_NE(more_demos.cells[0].fingerprint, a.cells[0].fingerprint);
+  // Videos do not change results, so they do not change fingerprints.
+  const SuitePlan videos = Plan(std::string(kTwoEntries) + "videos: 0\n");
+  EXPECT_EQ(videos.cells[0].fingerprint, a.cells[0].fingerprint);
+  EXPECT_EQ(Fingerprint(""), "cbf29ce484222325");  // FNV-1a 64 offset basis
+  EXPECT_EQ(Fingerprint("a"), "af63dc4c8601ec8c");
+}
+
+TEST(SuiteTest, BasesLinkCellsOfTheSameTaskModeAndSeed) {
+  const SuitePlan plan = Plan(R"(name: t
+tasks: [{task: lift_cube, observations: [state, pointcloud]}]
+seeds: [3]
+demos: 4
+policies:
+  - {name: on_bc, policy: bc, base: bc, config: bc_tiny.yaml}
+  - {name: bc, config: bc_tiny.yaml}
+)");
+  ASSERT_EQ(plan.cells.size(), 4u);
+  EXPECT_EQ(plan.cells[0].id, "lift_cube/state/on_bc/seed3");  // suite order, whatever the dependencies
+  EXPECT_EQ(plan.cells[0].base, "bc");
+  EXPECT_EQ(plan.cells[0].base_cell, "lift_cube/state/bc/seed3");
+  EXPECT_EQ(plan.cells[2].id, "lift_cube/pointcloud/on_bc/seed3");
+  EXPECT_EQ(plan.cells[2].base_cell, "lift_cube/pointcloud/bc/seed3");
+  EXPECT_TRUE(plan.cells[1].base_cell.empty());
+  EXPECT_EQ(plan.demos.size(), 2u);
+  EXPECT_EQ(plan.cells[2].demos, "lift_cube/pointcloud");
+}
+
+TEST(SuiteTest, PolicyObservationFiltersSelectModes) {
+  const SuitePlan plan = Plan(R"(name: t
+tasks: [{task: lift_cube}]
+observations: [state, rgb]
+demos: 4
+policies:
+  - {name: bc, config: bc_tiny.yaml}
+  - {name: bc_state_only, policy: bc, config: bc_tiny.yaml, observations: [state]}
+)");
+  std::vector<std::string> ids;
+  for (const CellSpec& c : plan.cells) ids.push_back(c.id);
+  EXPECT_EQ(ids, (std::vector<std::string>{"lift_cube/state/bc/seed0", "lift_cube/state/bc_state_only/seed0",
+                                           "lift_cube/rgb/bc/seed0"}));
+}
+
+TEST(SuiteTest, PerTaskStepsOverrideTheEntrysSteps) {
+  const SuitePlan plan = Plan(R"(name: t
+tasks:
+  - {task: lift_cube, steps: {bc: 7}}
+  - {task: push_t}
+demos: 4
+policies:
+  - {name: bc, config: bc_tiny.yaml, steps: 30}
+  - {name: other, policy: bc, config: bc_tiny.yaml}
+)");
+  ASSERT_EQ(plan.cells.size(), 4u);
+  EXPECT_EQ(plan.cells[0].steps, std::optional<int64_t>(7));   // lift_cube/state/bc
+  EXPECT_EQ(plan.cells[1].steps, std::nullopt);                // lift_cube/state/other: the config's
+  EXPECT_EQ(plan.cells[2].steps, std::optional<int64_t>(30));  // push_t/state/bc
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube, steps: {bcc: 7}}]\npolicies: [{name: bc}]\n"),
+              HasSubstr("tasks[0].steps: 'bcc' names no policy entry of the suite (entries: bc)"));
+}
+
+// Each bad suite fails at load time, located in the suite file, naming what is wrong.
+TEST(SuiteTest, UnknownKeysAreLocated) {
+  const std::string e = PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\nseed: [0]\n");
+  EXPECT_THAT(e, StartsWith(SuiteFile() + ":4:1: "));
+  EXPECT_THAT(e, HasSubstr("unknown key 'seed'"));
+  EXPECT_THAT(e, HasSubstr("seeds"));  // the valid keys are listed
+  const std::string nested =
+      PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies:\n  - name: bc\n    step: 10\n");
+  EXPECT_THAT(nested, StartsWith(SuiteFile() + ":5:5: "));
+  EXPECT_THAT(nested, HasSubstr("unknown key 'step'"));
+}
+
+TEST(SuiteTest, UnknownTasksAndPoliciesAreLocated) {
+  const std::string task = PlanError("name: t\ntasks:\n  - {task: lift_cub}\npolicies: [{name: bc}]\n");
+  EXPECT_THAT(task, StartsWith(SuiteFile() + ":3:5: "));
+  EXPECT_THAT(task, HasSubstr("tasks[0].task: unknown task 'lift_cub'"));
+  EXPECT_THAT(task, HasSubstr("push_t"));  // lists the registered ones
+  const std::string path = PlanError("name: t\ntasks: [{task: no/such.yaml}]\npolicies: [{name: bc}]\n");
+  EXPECT_THAT(path, HasSubstr("tasks[0].task: file 'no/such.yaml' not found"));
+  const std::string policy =
+      PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies:\n  - {name: bc}\n  - {name: difusion}\n");
+  EXPECT_THAT(policy, StartsWith(SuiteFile() + ":5:5: "));
+  EXPECT_THAT(policy, HasSubstr("policies[1] (difusion): unknown policy 'difusion' (registered: bc"));
+  const std::string kind = PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: x, policy: nope}]\n");
+  EXPECT_THAT(kind, HasSubstr("unknown policy 'nope'"));
+}
+
+TEST(SuiteTest, BadBasesAndCyclesAreLocated) {
+  const std::string missing = PlanError(
+      "name: t\ntasks: [{task: lift_cube}]\npolicies:\n  - {name: bc}\n  - {name: r, policy: bc, base: bcc}\n");
+  EXPECT_THAT(missing, StartsWith(SuiteFile() + ":5:5: "));
+  EXPECT_THAT(missing, HasSubstr("base 'bcc' names no policy entry of the suite (entries: bc, r)"));
+  const std::string cycle = PlanError(
+      "name: t\ntasks: [{task: lift_cube}]\npolicies:\n  - {name: a, policy: bc, base: b}\n"
+      "  - {name: b, policy: bc, base: a}\n");
+  EXPECT_THAT(cycle, StartsWith(SuiteFile() + ":4:5: "));
+  EXPECT_THAT(cycle, HasSubstr("the bases form a cycle: a -> b -> a"));
+  const std::string self =
+      PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: a, policy: bc, base: a}]\n");
+  EXPECT_THAT(self, HasSubstr("cycle: a -> a"));
+  const std::string modes = PlanError(
+      "name: t\ntasks: [{task: lift_cube}]\nobservations: [state, rgb]\npolicies:\n"
+      "  - {name: bc, observations: [state]}\n  - {name: r, policy: bc, base: bc}\n");
+  EXPECT_THAT(modes, HasSubstr("(r) runs on lift_cube with observation mode rgb but its base 'bc' does not"));
+}
+
+TEST(SuiteTest, OtherMistakesAreLocated) {
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}, {name: bc}]\n"),
+              HasSubstr("policies[1].name: policy entry 'bc' is listed twice"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}, {task: lift_cube}]\npolicies: [{name: bc}]\n"),
+              HasSubstr("tasks[1]: task 'lift_cube' is listed twice"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: 'b c', policy: bc}]\n"),
+              HasSubstr("policies[0].name 'b c' must use only"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\nseeds: [1, 1]\n"),
+              HasSubstr("seeds lists training seed 1 twice"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc, config: missing.yaml}]\n"),
+              HasSubstr("policies[0].config: file 'missing.yaml' not found"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\nobservations: [depth]\npolicies: [{name: bc}]\n"),
+              HasSubstr("expected observations to be one of: state, rgb, pointcloud"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube, demos: 10, eval_seed_start: 5}]\n"
+                        "policies: [{name: bc}]\n"),
+              HasSubstr("demonstration seeds [0, 10) overlap the evaluation seeds [5, 55)"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\ncheckpoint: best\n"),
+              HasSubstr("expected checkpoint to be one of: last"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\n"), HasSubstr("missing key 'policies'"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\ndemos: 0\n"),
+              HasSubstr("demos"));
+}
+
+TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
+  EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
+  const std::vector<std::string> names = ShippedSuiteNames();
+  EXPECT_EQ(names, (std::vector<std::string>{"full", "quick", "standard"}));
+  try {
+    ResolveSuitePath("quik");
+    ADD_FAILURE() << "expected a ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: full, quick, standard"));
+  }
+}
+
+// The shipped suites name policies that are still being written (diffusion, residual, difftop, ...).
+// Until they are registered, this validates everything else: the schema, every task and mode, configs,
+// bases and cycles, with the entries of unregistered kinds (and the entries built on them) set aside.
+// Set-aside kinds must be among the expected ones, so that a typo in a shipped suite still fails.
+SuitePlan PlanWithRegisteredPolicies(const std::string& name, std::set<std::string>* set_aside) {
+  const std::set<std::string> expected_soon = {"bc_rnn", "residual", "diffusion", "ibc", "difftop"};
+  SuiteConfig suite = LoadSuiteConfig(name);
+  std::set<std::string> dropped;
+  bool changed = true;
+  while (changed) {
+    changed = false;
+    std::vector<SuitePolicyConfig> kept;
+    for (const SuitePolicyConfig& p : suite.policies) {
+      const std::string kind = p.policy.empty() ? p.name : p.policy;
+      if (FindPolicy(kind) == nullptr || (!p.base.empty() && dropped.count(p.base))) {
+        if (FindPolicy(kind) == nullptr) {
+          EXPECT_TRUE(expected_soon.count(kind)) << name << ": policy kind '" << kind << "' is not expected";
+          set_aside->insert(kind);
+        }
+        dropped.insert(p.name);
+        changed = true;
+      } else {
+        kept.push_back(p);
+      }
+    }
+    suite.policies = kept;
+  }
+  EXPECT_FALSE(suite.policies.empty()) << name;
+  return PlanSuite(suite);
+}
+
+TEST(ShippedSuitesTest, QuickStandardAndFullValidateWithTheRegisteredPolicies) {
+  std::set<std::string> set_aside;
+  const SuitePlan quick = PlanWithRegisteredPolicies("quick", &set_aside);
+  std::vector<std::string> quick_tasks;
+  for (const TaskConfig& t : quick.tasks) quick_tasks.push_back(t.name);
+  EXPECT_EQ(quick_tasks, (std::vector<std::string>{"lift_cube", "push_t"}));
+  for (const SuiteTaskConfig& t : quick.suite.tasks) EXPECT_EQ(t.observations, std::vector<std::string>{"state"});
+  EXPECT_EQ(quick.suite.seeds.size(), 1u);
+
+  const SuitePlan standard = PlanWithRegisteredPolicies("standard", &set_aside);
+  std::set<std::string> standard_tasks;
+  for (const TaskConfig& t : standard.tasks) standard_tasks.insert(t.name);
+  for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(standard_tasks.count(t)) << t;
+  EXPECT_EQ(standard.suite.seeds.size(), 3u);
+  for (const SuiteTaskConfig& t : standard.suite.tasks) {
+    EXPECT_EQ(t.observations.size(), 1u);
+    EXPECT_EQ(*t.eval_episodes, 50);
+  }
+
+  const SuitePlan full = PlanWithRegisteredPolicies("full", &set_aside);
+  std::set<std::string> full_tasks;
+  for (const SuiteTaskConfig& t : full.suite.tasks) {
+    EXPECT_EQ(t.observations, (std::vector<std::string>{"state", "rgb", "pointcloud"}));
+    EXPECT_EQ(*t.eval_episodes, 100);
+  }
+  for (const TaskConfig& t : full.tasks) full_tasks.insert(t.name);
+  for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(full_tasks.count(t)) << t;
+  EXPECT_EQ(full.suite.seeds.size(), 3u);
+  // Today only bc is registered; the rest must be exactly the policies under way.
+  for (const std::string& k : set_aside) EXPECT_EQ(FindPolicy(k), nullptr) << k;
+}
+
+}  // namespace
+}  // namespace difftop
