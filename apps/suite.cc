@@ -149,10 +149,17 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
                                      "; set `policy:` to one of them when `name` is a column label)");
     }
     if (p.config.empty()) {
-      p.config = DefaultPolicyConfigPath(p.policy);
-      if (!FileExists(p.config)) {
-        throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy +
-                                       "' has no default config at " + p.config + "; set `config:`");
+      // The kind's default config: the baselines ship theirs in baselines/configs/, the DiffTOP family in
+      // policy/configs/. Resolved here so that its text enters the fingerprints and suite.yaml names it.
+      const std::string baselines = DefaultPolicyConfigPath(p.policy);
+      const std::string policy_dir = RepoRoot() + "/policy/configs/" + p.policy + ".yaml";
+      if (FileExists(baselines)) {
+        p.config = baselines;
+      } else if (FileExists(policy_dir)) {
+        p.config = policy_dir;
+      } else {
+        throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy + "' has no default config at " +
+                                       baselines + " or " + policy_dir + "; set `config:`");
       }
     } else {
       p.config = ResolveSuiteRelative(p.config, suite_dir, p.where, what + ".config");

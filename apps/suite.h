@@ -76,7 +76,8 @@ struct SuitePolicyConfig {
   std::string name;
   /// Registry kind (apps/policy_registry.h); empty: `name`.
   std::string policy;
-  /// Policy YAML; empty: the policy's default config (baselines/configs/<kind>.yaml).
+  /// Policy YAML; empty: the policy's default config (baselines/configs/<kind>.yaml, else
+  /// policy/configs/<kind>.yaml).
   std::string config;
   /// Name of another entry whose trained checkpoint (same task, observation mode and seed) is this
   /// policy's frozen base (TrainRequest::base_dir); empty: none. Dependencies run first.
