@@ -1,20 +1,18 @@
-# The default suite of `difftop bench`: two tasks with state observations, BC, Diffusion Policy,
-# Residual-on-BC and DiffTOP-on-BC, one training seed, short training. Meant to finish in about 20
-# minutes on 2 cores (`difftop bench --workers 2`); see tasks/suites/README.md for the measured costs.
-# A smoke test of the whole pipeline and a first look at the policies, not a result to quote.
+# The default suite of `difftop bench`: two tasks with state observations, BC and DiffTOP-on-BC, one
+# training seed, short training. Meant to finish in about 20 minutes on 2 cores (`difftop bench
+# --workers 2`); see tasks/suites/README.md for the measured costs. A smoke test of the whole pipeline
+# and a first look at the policies, not a result to quote.
 name: quick
 description: >-
   Smoke-scale comparison on lift_cube and push_t with state observations (1 training seed, short
   training, 20 evaluation episodes per cell).
 tasks:
   - {task: lift_cube, demos: 50}
-  - {task: push_t, demos: 50, steps: {bc: 2000, diffusion: 2000}}
+  - {task: push_t, demos: 50, steps: {bc: 2000}}
 observations: [state]
 seeds: [0]
 eval_episodes: 20
 videos: 2
 policies:
   - {name: bc, steps: 1000}
-  - {name: diffusion, steps: 1000}
-  - {name: residual+bc, policy: residual, base: bc, steps: 500}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 300}

@@ -234,12 +234,12 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   }
 }
 
-// The shipped suites name policies that are still being written (diffusion, residual, difftop, ...).
+// The shipped suites name policies that are still being written (diffusion, residual, ibc, bc_rnn).
 // Until they are registered, this validates everything else: the schema, every task and mode, configs,
 // bases and cycles, with the entries of unregistered kinds (and the entries built on them) set aside.
 // Set-aside kinds must be among the expected ones, so that a typo in a shipped suite still fails.
 SuitePlan PlanWithRegisteredPolicies(const std::string& name, std::set<std::string>* set_aside) {
-  const std::set<std::string> expected_soon = {"bc_rnn", "residual", "diffusion", "ibc", "difftop"};
+  const std::set<std::string> expected_soon = {"bc_rnn", "residual", "diffusion", "ibc"};
   SuiteConfig suite = LoadSuiteConfig(name);
   std::set<std::string> dropped;
   bool changed = true;
@@ -260,6 +260,9 @@ SuitePlan PlanWithRegisteredPolicies(const std::string& name, std::set<std::stri
       }
     }
     suite.policies = kept;
+  }
+  for (SuiteTaskConfig& t : suite.tasks) {
+    for (const std::string& d : dropped) t.steps.erase(d);
   }
   EXPECT_FALSE(suite.policies.empty()) << name;
   return PlanSuite(suite);
@@ -293,7 +296,7 @@ TEST(ShippedSuitesTest, QuickStandardAndFullValidateWithTheRegisteredPolicies) {
   for (const TaskConfig& t : full.tasks) full_tasks.insert(t.name);
   for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(full_tasks.count(t)) << t;
   EXPECT_EQ(full.suite.seeds.size(), 3u);
-  // Today only bc is registered; the rest must be exactly the policies under way.
+  // Every set-aside kind must be one still under way (not registered).
   for (const std::string& k : set_aside) EXPECT_EQ(FindPolicy(k), nullptr) << k;
 }
 
