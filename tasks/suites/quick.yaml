@@ -1,5 +1,5 @@
-# The default suite of `difftop bench`: two tasks with state observations, BC and DiffTOP-on-BC, one
-# training seed, short training. Meant to finish in about 20 minutes on 2 cores (`difftop bench
+# The default suite of `difftop bench`: two tasks with state observations, BC, BC-RNN, Residual-on-BC
+# and DiffTOP-on-BC, one training seed, short training. Meant to finish in about 20 minutes on 2 cores (`difftop bench
 # --workers 2`); see tasks/suites/README.md for the measured costs. A smoke test of the whole pipeline
 # and a first look at the policies, not a result to quote.
 name: quick
@@ -15,4 +15,6 @@ eval_episodes: 20
 videos: 2
 policies:
   - {name: bc, steps: 1000}
+  - {name: bc_rnn, steps: 1000}
+  - {name: residual+bc, policy: residual, base: bc, steps: 500}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
