@@ -25,7 +25,8 @@ int DefaultWorkers() { return std::max(1u, std::thread::hardware_concurrency());
 Command BenchCommand() {
   Command c;
   c.spec.name = "bench";
-  c.spec.summary = "run a benchmark suite (tasks x policies x observation modes x seeds) and write its tables";
+  c.spec.summary =
+      "run a benchmark suite (tasks x policies x observation modes x seeds) and write its tables";
   c.spec.description =
       "Runs every cell of a suite (tasks/suites/*.yaml; schema in apps/suite.h and tasks/suites/README.md):\n"
       "records the demonstrations of each task and observation mode (or reuses them), trains every policy\n"
@@ -72,8 +73,10 @@ Command BenchCellCommand() {
   c.spec.summary = "internal: one job of `difftop bench` (a cell or a demonstration set)";
   c.spec.description =
       "Runs one job of a benchmark run from the spec the runner wrote into --out: --cell <id> reads\n"
-      "<out>/cells/<id>/cell.yaml, trains and evaluates the cell and writes its result.json (a failure of the\n"
-      "cell is recorded there, exit status 0); --demos <file> reads the demonstration spec beside <out>/<file>\n"
+      "<out>/cells/<id>/cell.yaml, trains and evaluates the cell and writes its result.json (a failure of "
+      "the\n"
+      "cell is recorded there, exit status 0); --demos <file> reads the demonstration spec beside "
+      "<out>/<file>\n"
       "and records the file. `difftop bench` starts it; it is not meant to be run by hand.";
   c.spec.options = {
       {"out", "<dir>", "output directory of the benchmark run", "", true},
@@ -116,7 +119,8 @@ Command ReportCommand() {
   c.run = [](const ParsedArgs& args) {
     const std::string dir = args.positionals()[0];
     WriteReport(dir);
-    std::cout << ReadFile(dir + "/table.md") << "\nwrote " << dir << "/table.md, " << dir << "/table.csv and the plots\n";
+    std::cout << ReadFile(dir + "/table.md") << "\nwrote " << dir << "/table.md, " << dir
+              << "/table.csv and the plots\n";
     return 0;
   };
   return c;

@@ -43,7 +43,8 @@ std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
       }
     }
     if (video_camera == nullptr) {
-      throw ConfigError({task.source_file, 0, 0}, "video camera '" + options.video_camera + "' is not a camera of task '" + task.name + "'");
+      throw ConfigError({task.source_file, 0, 0}, "video camera '" + options.video_camera +
+                                                      "' is not a camera of task '" + task.name + "'");
     }
     MakeDirs(options.video_dir);
   }

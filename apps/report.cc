@@ -61,7 +61,8 @@ std::string CsvField(const std::string& s) {
 
 std::string CsvNumber(double x) { return std::isfinite(x) ? FormatShortestDouble(x) : ""; }
 
-std::string CellIdOf(const std::string& task, const std::string& obs, const std::string& policy, uint64_t seed) {
+std::string CellIdOf(const std::string& task, const std::string& obs, const std::string& policy,
+                     uint64_t seed) {
   return task + "/" + obs + "/" + policy + "/seed" + std::to_string(seed);
 }
 
@@ -80,9 +81,10 @@ Json BenchEpisodeToJson(const BenchEpisode& e) {
 }
 
 BenchEpisode BenchEpisodeFromJson(const Json& j) {
-  static const std::set<std::string> fixed = {"task",  "obs",          "policy",         "policy_kind",
-                                              "train_seed", "seed",    "success_once",   "success_at_end",
-                                              "steps", "numerical_failures", "failure"};
+  static const std::set<std::string> fixed = {
+      "task",   "obs",          "policy",         "policy_kind", "train_seed",
+      "seed",   "success_once", "success_at_end", "steps",       "numerical_failures",
+      "failure"};
   BenchEpisode e;
   EpisodeRecord& r = e.record;
   r.task = j.at("task").as_string();
@@ -116,7 +118,8 @@ std::vector<BenchEpisode> ReadBenchEpisodes(const std::string& path) {
     try {
       out.push_back(BenchEpisodeFromJson(lines[i]));
     } catch (const std::invalid_argument& e) {
-      throw DataError({path, static_cast<int>(i + 1), 1}, std::string("not a benchmark episode: ") + e.what());
+      throw DataError({path, static_cast<int>(i + 1), 1},
+                      std::string("not a benchmark episode: ") + e.what());
     }
   }
   return out;
@@ -156,8 +159,8 @@ std::vector<CellStatus> ReadCellStatuses(const std::string& path) {
   return out;
 }
 
-ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes, const std::vector<CellStatus>& cells,
-                               const std::string& success) {
+ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
+                               const std::vector<CellStatus>& cells, const std::string& success) {
   if (success != "success_once" && success != "success_at_end") {
     throw std::invalid_argument("BuildResultsTable: success must be success_once or success_at_end, not '" +
                                 success + "'");
@@ -280,8 +283,8 @@ std::string SeedText(const TableEntry* e) {
   if (e == nullptr) return "";
   if (e->seed_rates.empty()) return EntryText(e);
   const int per_seed = static_cast<int>(std::lround(static_cast<double>(e->episodes) / e->seed_rates.size()));
-  const std::string n = std::to_string(e->seed_rates.size()) + (e->seed_rates.size() == 1 ? " seed" : " seeds") +
-                        " x " + std::to_string(per_seed);
+  const std::string n = std::to_string(e->seed_rates.size()) +
+                        (e->seed_rates.size() == 1 ? " seed" : " seeds") + " x " + std::to_string(per_seed);
   if (e->seed_rates.size() < 2) return Fixed(e->seed_mean, 2) + " (" + n + ")";
   return Fixed(e->seed_mean, 2) + " ± " + Fixed(e->seed_std, 2) + " (" + n + ")";
 }
@@ -317,9 +320,10 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
   md += "- Success: " + definition + ".\n";
   md += "- Checkpoint: `" + h.checkpoint +
         "` (the weights at the end of training; no checkpoint selection on evaluation episodes).\n";
-  md += "- Each entry pools every evaluation episode of every training seed: success rate "
-        "[95% Wilson interval over the pooled episodes]. Evaluation seeds are held out from the "
-        "demonstration seeds.\n";
+  md +=
+      "- Each entry pools every evaluation episode of every training seed: success rate "
+      "[95% Wilson interval over the pooled episodes]. Evaluation seeds are held out from the "
+      "demonstration seeds.\n";
   if (t.pending_cells > 0) {
     md += "- **Partial**: " + std::to_string(t.planned_cells - t.pending_cells) + " of " +
           std::to_string(t.planned_cells) + " cells finished.\n";
@@ -330,9 +334,10 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
     for (std::size_t c = 0; c < t.columns.size(); ++c) md += " " + EntryText(Find(t, task, c)) + " |";
     md += "\n";
   }
-  md += "\n## Mean over training seeds\n\nMean of the per-seed success rates ± their standard deviation "
-        "(sample, over seeds; seeds x evaluation episodes each).\n\n" +
-        HeaderRow(t, {"task"});
+  md +=
+      "\n## Mean over training seeds\n\nMean of the per-seed success rates ± their standard deviation "
+      "(sample, over seeds; seeds x evaluation episodes each).\n\n" +
+      HeaderRow(t, {"task"});
   for (const std::string& task : t.tasks) {
     md += "| " + task + " |";
     for (std::size_t c = 0; c < t.columns.size(); ++c) md += " " + SeedText(Find(t, task, c)) + " |";
@@ -341,9 +346,11 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
   bool any_metric = false;
   for (const auto& [task, names] : t.task_metrics) any_metric = any_metric || !names.empty();
   if (any_metric) {
-    md += "\n## Task metrics\n\nMean over episodes of each metric at the end of the episode (and of its maximum "
-          "over the episode).\n\n" +
-          HeaderRow(t, {"task", "metric"});
+    md +=
+        "\n## Task metrics\n\nMean over episodes of each metric at the end of the episode (and of its "
+        "maximum "
+        "over the episode).\n\n" +
+        HeaderRow(t, {"task", "metric"});
     for (const std::string& task : t.tasks) {
       const auto it = t.task_metrics.find(task);
       if (it == t.task_metrics.end()) continue;
@@ -382,7 +389,8 @@ std::string FormatTableCsv(const ResultsTable& t) {
   std::vector<std::string> header = {"task"};
   for (const auto& c : t.columns) {
     const std::string l = ColumnLabel(c);
-    for (const char* f : {" success", " ci_lo", " ci_hi", " episodes", " failed_seeds"}) header.push_back(l + f);
+    for (const char* f : {" success", " ci_lo", " ci_hi", " episodes", " failed_seeds"})
+      header.push_back(l + f);
     for (const std::string& m : all_metrics) header.push_back(l + " " + m);
   }
   rows.push_back(std::move(header));
@@ -472,11 +480,13 @@ void WriteLossPlots(const std::string& dir, const ResultsTable& t, const std::ve
   };
   for (const CellStatus& c : cells) seeds[key(c.task, c.obs, c.policy)].insert(c.train_seed);
   if (cells.empty()) {
-    for (const BenchEpisode& e : episodes) seeds[key(e.record.task, e.record.obs, e.policy)].insert(e.train_seed);
+    for (const BenchEpisode& e : episodes)
+      seeds[key(e.record.task, e.record.obs, e.policy)].insert(e.train_seed);
   }
   std::vector<std::string> obs_modes;
   for (const auto& c : t.columns) {
-    if (std::find(obs_modes.begin(), obs_modes.end(), c.second) == obs_modes.end()) obs_modes.push_back(c.second);
+    if (std::find(obs_modes.begin(), obs_modes.end(), c.second) == obs_modes.end())
+      obs_modes.push_back(c.second);
   }
   for (const std::string& task : t.tasks) {
     for (const std::string& obs : obs_modes) {
@@ -522,11 +532,12 @@ struct TimingRow {
 
 std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
   std::string md = "# Timing of suite `" + h.suite + "`\n\n";
-  md += "Wall-clock times measured on the machine that ran the cells (reported only; no result depends on "
-        "them). Workers: " +
-        std::to_string(timing.at("workers").as_int64()) + "; wall time of the last run: " +
-        Duration(timing.at("wall_s").as_double()) +
-        ". Cells kept from an earlier run (--resume) keep the times measured when they ran.\n\n";
+  md +=
+      "Wall-clock times measured on the machine that ran the cells (reported only; no result depends on "
+      "them). Workers: " +
+      std::to_string(timing.at("workers").as_int64()) +
+      "; wall time of the last run: " + Duration(timing.at("wall_s").as_double()) +
+      ". Cells kept from an earlier run (--resume) keep the times measured when they ran.\n\n";
   std::vector<std::pair<std::string, std::string>> order;
   std::map<std::pair<std::string, std::string>, TimingRow> rows;
   std::vector<std::string> tasks;
@@ -557,15 +568,16 @@ std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
     total_eval += c.at("eval_s").as_double();
     total_video += c.at("video_s").as_double();
   }
-  md += "## Per policy\n\nMeans over the policy's finished cells. ms per action: the policy's Act() time, mean "
-        "over evaluation episodes.\n\n"
-        "| policy (obs) | cells | train steps | train time per cell | ms per train step | eval time per cell "
-        "| ms per action |\n|---|---|---|---|---|---|---|\n";
+  md +=
+      "## Per policy\n\nMeans over the policy's finished cells. ms per action: the policy's Act() time, mean "
+      "over evaluation episodes.\n\n"
+      "| policy (obs) | cells | train steps | train time per cell | ms per train step | eval time per cell "
+      "| ms per action |\n|---|---|---|---|---|---|---|\n";
   for (const auto& col : order) {
     const TimingRow& r = rows.at(col);
     const double n = r.cells;
-    md += "| " + ColumnLabel(col) + " | " + std::to_string(r.cells) + " | " + Fixed(r.train_steps / n, 0) + " | " +
-          Duration(r.train_s / n) + " | " +
+    md += "| " + ColumnLabel(col) + " | " + std::to_string(r.cells) + " | " + Fixed(r.train_steps / n, 0) +
+          " | " + Duration(r.train_s / n) + " | " +
           (r.train_steps > 0 ? Fixed(1e3 * r.train_s / r.train_steps, 2) : std::string("-")) + " | " +
           Duration(r.eval_s / n) + " | " +
           (r.ms_cells > 0 ? Fixed(r.ms_per_action_sum / r.ms_cells, 3) : std::string("-")) + " |\n";
@@ -598,9 +610,8 @@ std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
             (std::isfinite(s) ? Duration(s) : std::string("-")) + " |\n";
     }
   }
-  md += "\nTotal worker time: cells " + Duration(total_train + total_eval + total_video) +
-        " (training " + Duration(total_train) + ", evaluation " +
-        Duration(total_eval) + ", videos " + Duration(total_video) +
+  md += "\nTotal worker time: cells " + Duration(total_train + total_eval + total_video) + " (training " +
+        Duration(total_train) + ", evaluation " + Duration(total_eval) + ", videos " + Duration(total_video) +
         "), demonstrations " + Duration(demos_total) + ".\n";
   return md;
 }
@@ -610,11 +621,13 @@ std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
 void WriteReport(const std::string& dir) {
   const std::string episodes_path = dir + "/episodes.jsonl";
   if (!FileExists(episodes_path)) {
-    throw DataError({episodes_path, 0, 0}, "no episodes.jsonl: is this the output directory of `difftop bench`?");
+    throw DataError({episodes_path, 0, 0},
+                    "no episodes.jsonl: is this the output directory of `difftop bench`?");
   }
   const std::vector<BenchEpisode> episodes = ReadBenchEpisodes(episodes_path);
   const std::string cells_path = dir + "/cells.jsonl";
-  const std::vector<CellStatus> cells = FileExists(cells_path) ? ReadCellStatuses(cells_path) : std::vector<CellStatus>{};
+  const std::vector<CellStatus> cells =
+      FileExists(cells_path) ? ReadCellStatuses(cells_path) : std::vector<CellStatus>{};
   ReportHeader header;
   header.suite = std::filesystem::path(dir).lexically_normal().filename().string();
   std::string success = "success_once";

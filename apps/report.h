@@ -41,7 +41,7 @@ struct BenchEpisode {
   std::string policy;       // the suite's policy entry (column label)
   std::string policy_kind;  // its registry kind (record.policy holds the same)
   uint64_t train_seed = 0;
-  EpisodeRecord record;     // record.ms_per_action is not stored (wall-clock): 0 when read back
+  EpisodeRecord record;  // record.ms_per_action is not stored (wall-clock): 0 when read back
 };
 
 /// {"task", "obs", "policy" (the entry), "policy_kind", "train_seed", "seed", "success_once",
@@ -73,29 +73,29 @@ struct TableEntry {
   double seed_mean = 0.0;          // mean of seed_rates (NaN without any)
   double seed_std = 0.0;           // sample standard deviation of seed_rates (NaN with fewer than 2)
   std::map<std::string, double> mean_metrics, mean_max_metrics;
-  int cells = 0;                   // cells known for the entry (from cells.jsonl, else from the episodes)
+  int cells = 0;  // cells known for the entry (from cells.jsonl, else from the episodes)
   int failed_cells = 0;
   int pending_cells = 0;
   double rate() const { return episodes ? static_cast<double>(successes) / episodes : 0.0; }
 };
 
 struct ResultsTable {
-  std::string success = "success_once";  // the definition used
-  std::vector<std::string> tasks;        // rows
-  std::vector<std::pair<std::string, std::string>> columns;  // (policy entry, obs)
+  std::string success = "success_once";                                     // the definition used
+  std::vector<std::string> tasks;                                           // rows
+  std::vector<std::pair<std::string, std::string>> columns;                 // (policy entry, obs)
   std::map<std::pair<std::string, std::string>, std::string> column_kinds;  // column -> policy kind
   /// entries[{task, column index}]; absent where the task has no such column.
   std::map<std::pair<std::string, int>, TableEntry> entries;
   std::map<std::string, std::vector<std::string>> task_metrics;  // metric names per task, sorted
-  std::vector<CellStatus> failures;  // failed cells, in order
-  int planned_cells = 0;             // from cells.jsonl (0 when absent)
+  std::vector<CellStatus> failures;                              // failed cells, in order
+  int planned_cells = 0;                                         // from cells.jsonl (0 when absent)
   int pending_cells = 0;
 };
 
 /// Aggregates episodes (and cell statuses, possibly empty) as described in the file comment.
 /// `success` is "success_once" or "success_at_end" (std::invalid_argument otherwise).
-ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes, const std::vector<CellStatus>& cells,
-                               const std::string& success);
+ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
+                               const std::vector<CellStatus>& cells, const std::string& success);
 
 /// What the table's header states.
 struct ReportHeader {

@@ -81,7 +81,8 @@ std::string LogTail(const std::string& path, int lines) {
 std::string SelfExecutable() {
   std::error_code ec;
   const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  if (ec) throw ConfigError({"/proc/self/exe", 0, 0}, "cannot find this program's executable: " + ec.message());
+  if (ec)
+    throw ConfigError({"/proc/self/exe", 0, 0}, "cannot find this program's executable: " + ec.message());
   return p.string();
 }
 
@@ -135,7 +136,8 @@ bool IsInterruption(int status) {
 std::string CellLine(const CellResult& r, const std::string& success) {
   if (!r.ok()) return "FAILED: " + FirstLine(r.error);
   int k = 0;
-  for (const EpisodeRecord& e : r.episodes) k += (success == "success_once" ? e.success_once : e.success_at_end) ? 1 : 0;
+  for (const EpisodeRecord& e : r.episodes)
+    k += (success == "success_once" ? e.success_once : e.success_at_end) ? 1 : 0;
   const int n = static_cast<int>(r.episodes.size());
   const Interval ci = WilsonInterval(k, n);
   return "success " + Fixed(n ? static_cast<double>(k) / n : 0.0, 2) + " [" + Fixed(ci.lo, 2) + ", " +
@@ -167,7 +169,8 @@ std::string DemosTimingPath(const std::string& out_dir, const DemosSpec& d) {
 }
 
 // The assembled files: episodes.jsonl, cells.jsonl, timing.json, then the report.
-void WriteOutputs(const SuitePlan& plan, const std::string& out, const std::vector<std::optional<CellResult>>& results,
+void WriteOutputs(const SuitePlan& plan, const std::string& out,
+                  const std::vector<std::optional<CellResult>>& results,
                   const std::vector<double>& demos_seconds, int workers, double wall_s) {
   std::string episodes, cells;
   Json timing = Json::Object();
@@ -200,7 +203,9 @@ void WriteOutputs(const SuitePlan& plan, const std::string& out, const std::vect
   Json demos = Json::Array();
   for (std::size_t i = 0; i < plan.demos.size(); ++i) {
     Json d = Json::Object();
-    d.Set("id", plan.demos[i].id).Set("episodes", plan.demos[i].episodes).Set("seconds", NumberOrNull(demos_seconds[i]));
+    d.Set("id", plan.demos[i].id)
+        .Set("episodes", plan.demos[i].episodes)
+        .Set("seconds", NumberOrNull(demos_seconds[i]));
     demos.push_back(std::move(d));
   }
   timing.Set("demos", std::move(demos));
@@ -212,7 +217,9 @@ void WriteOutputs(const SuitePlan& plan, const std::string& out, const std::vect
 
 }  // namespace
 
-std::string CellDir(const std::string& out_dir, const std::string& cell_id) { return out_dir + "/cells/" + cell_id; }
+std::string CellDir(const std::string& out_dir, const std::string& cell_id) {
+  return out_dir + "/cells/" + cell_id;
+}
 
 std::string DemosSpecPath(const std::string& out_dir, const DemosSpec& spec) {
   const std::string p = out_dir + "/" + spec.file;
@@ -234,7 +241,10 @@ Json CellResultToJson(const CellResult& r) {
   train.Set("final_val_loss", NumberOrNull(r.train.final_val_loss));
   j.Set("train", std::move(train));
   Json timing = Json::Object();
-  timing.Set("train_s", r.train_s).Set("eval_s", r.eval_s).Set("video_s", r.video_s).Set("total_s", r.total_s);
+  timing.Set("train_s", r.train_s)
+      .Set("eval_s", r.eval_s)
+      .Set("video_s", r.video_s)
+      .Set("total_s", r.total_s);
   j.Set("timing", std::move(timing));
   Json episodes = Json::Array();
   for (const EpisodeRecord& e : r.episodes) episodes.push_back(EpisodeToJson(e));
@@ -355,12 +365,14 @@ CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progre
         video.label = "videos " + spec.id;
         video.video_episodes = spec.videos;
         video.video_dir = dir + "/videos";
-        const std::vector<uint64_t> video_seeds(seeds.begin(), seeds.begin() + std::min<std::size_t>(spec.videos, seeds.size()));
+        const std::vector<uint64_t> video_seeds(
+            seeds.begin(), seeds.begin() + std::min<std::size_t>(spec.videos, seeds.size()));
         const std::vector<EpisodeRecord> again = Evaluate(policy.get(), task, video_seeds, video);
         for (std::size_t i = 0; i < again.size(); ++i) {
           if (DeterministicText(again[i]) != DeterministicText(r.episodes[i])) {
-            r.warnings.push_back("the video rollout of seed " + std::to_string(video_seeds[i]) +
-                                 " differs from its evaluation episode (the policy or env is not deterministic)");
+            r.warnings.push_back(
+                "the video rollout of seed " + std::to_string(video_seeds[i]) +
+                " differs from its evaluation episode (the policy or env is not deterministic)");
           }
         }
       } catch (const std::exception& e) {
@@ -384,7 +396,8 @@ BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {
   if (options.out_dir.empty()) throw ConfigError({"--out", 0, 0}, "the output directory is empty");
   const std::string exe = options.executable.empty() ? SelfExecutable() : options.executable;
   if (::access(exe.c_str(), X_OK) != 0) {
-    throw ConfigError({exe, 0, 0}, "the worker executable is missing or not executable (it runs `bench-cell`)");
+    throw ConfigError({exe, 0, 0},
+                      "the worker executable is missing or not executable (it runs `bench-cell`)");
   }
   const std::string out = options.out_dir;
   const std::string& success = plan.suite.success;
@@ -414,7 +427,8 @@ BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {
     }
   }
   if (!options.resume && existing > 0) {
-    throw ConfigError({out, 0, 0}, "the output directory already holds the results of " + std::to_string(existing) +
+    throw ConfigError({out, 0, 0}, "the output directory already holds the results of " +
+                                       std::to_string(existing) +
                                        " cells: pass --resume to keep the finished ones (cells whose inputs "
                                        "changed are redone), or choose another --out");
   }
@@ -448,9 +462,11 @@ BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {
       return std::to_string(n) + " " + what + (n == 1 ? "" : "s");
     };
     std::cerr << "bench " << plan.suite.name << ": " << count(n_cells, "cell") << " ("
-              << count(plan.tasks.size(), "task") << ", " << (plan.suite.policies.size() == 1 ? std::string("1 policy entry") : std::to_string(plan.suite.policies.size()) + " policy entries")
-              << ", " << count(plan.suite.seeds.size(), "seed") << "), "
-              << to_run << " to run";
+              << count(plan.tasks.size(), "task") << ", "
+              << (plan.suite.policies.size() == 1
+                      ? std::string("1 policy entry")
+                      : std::to_string(plan.suite.policies.size()) + " policy entries")
+              << ", " << count(plan.suite.seeds.size(), "seed") << "), " << to_run << " to run";
     if (reused > 0) std::cerr << " (" << reused << " kept from an earlier run)";
     std::cerr << ", " << options.workers << (options.workers == 1 ? " worker" : " workers") << " -> " << out
               << "\n";
@@ -483,7 +499,8 @@ BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {
       const int remaining = static_cast<int>(n_cells) - finished;
       if (remaining > 0 && ran > 0) {
         const double per_cell = ran_seconds / ran;
-        line += ", ETA " + ProgressBar::FormatDuration(per_cell * remaining / std::min(options.workers, remaining));
+        line += ", ETA " +
+                ProgressBar::FormatDuration(per_cell * remaining / std::min(options.workers, remaining));
       }
       std::cerr << line << ")\n";
       for (const std::string& w : r.warnings) std::cerr << "  warning: " << w << "\n";

@@ -43,8 +43,8 @@ bool IsSafeName(const std::string& s) {
 }
 
 // Absolute; else relative to the suite's directory; else relative to the repository root.
-std::string ResolveSuiteRelative(const std::string& ref, const std::string& suite_dir, const SourceLocation& where,
-                                 const std::string& what) {
+std::string ResolveSuiteRelative(const std::string& ref, const std::string& suite_dir,
+                                 const SourceLocation& where, const std::string& what) {
   std::vector<std::string> tried;
   if (fs::path(ref).is_absolute()) {
     tried.push_back(ref);
@@ -55,8 +55,9 @@ std::string ResolveSuiteRelative(const std::string& ref, const std::string& suit
   for (const std::string& t : tried) {
     if (FileExists(t)) return fs::absolute(t).lexically_normal().string();
   }
-  throw ConfigError(where, what + ": file '" + ref + "' not found (looked in: " + Join(tried) +
-                               "; paths are relative to the suite file's directory or to the repository root)");
+  throw ConfigError(where,
+                    what + ": file '" + ref + "' not found (looked in: " + Join(tried) +
+                        "; paths are relative to the suite file's directory or to the repository root)");
 }
 
 std::string Hex64(uint64_t h) {
@@ -90,8 +91,9 @@ std::string ResolveSuitePath(const std::string& name_or_path) {
   if (LooksLikePath(name_or_path)) return name_or_path;
   const std::string path = RepoRoot() + "/tasks/suites/" + name_or_path + ".yaml";
   if (!FileExists(path)) {
-    throw ConfigError({"--suite", 0, 0}, "unknown suite '" + name_or_path + "' (shipped: " +
-                                             Join(ShippedSuiteNames()) + "; or give the path of a suite YAML file)");
+    throw ConfigError({"--suite", 0, 0}, "unknown suite '" + name_or_path +
+                                             "' (shipped: " + Join(ShippedSuiteNames()) +
+                                             "; or give the path of a suite YAML file)");
   }
   return path;
 }
@@ -135,11 +137,13 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
     SuitePolicyConfig& p = suite.policies[i];
     const std::string what = "policies[" + std::to_string(i) + "]";
     if (!IsSafeName(p.name)) {
-      throw ConfigError(p.where, what + ".name '" + p.name +
-                                     "' must use only letters, digits and _ . + - (it names columns and directories)");
+      throw ConfigError(p.where,
+                        what + ".name '" + p.name +
+                            "' must use only letters, digits and _ . + - (it names columns and directories)");
     }
     if (!policy_index.emplace(p.name, i).second) {
-      throw ConfigError(p.where, what + ".name: policy entry '" + p.name + "' is listed twice (also policies[" +
+      throw ConfigError(p.where, what + ".name: policy entry '" + p.name +
+                                     "' is listed twice (also policies[" +
                                      std::to_string(policy_index[p.name]) + "])");
     }
     if (p.policy.empty()) p.policy = p.name;
@@ -158,8 +162,9 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
       } else if (FileExists(policy_dir)) {
         p.config = policy_dir;
       } else {
-        throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy + "' has no default config at " +
-                                       baselines + " or " + policy_dir + "; set `config:`");
+        throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy +
+                                       "' has no default config at " + baselines + " or " + policy_dir +
+                                       "; set `config:`");
       }
     } else {
       p.config = ResolveSuiteRelative(p.config, suite_dir, p.where, what + ".config");
@@ -176,8 +181,8 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
     if (!policy_index.count(p.base)) {
       std::vector<std::string> names;
       for (const SuitePolicyConfig& q : suite.policies) names.push_back(q.name);
-      throw ConfigError(p.where, what + ": base '" + p.base + "' names no policy entry of the suite (entries: " +
-                                     Join(names) + ")");
+      throw ConfigError(p.where, what + ": base '" + p.base +
+                                     "' names no policy entry of the suite (entries: " + Join(names) + ")");
     }
     // Follow the chain of bases; coming back to an entry on the chain is a cycle.
     std::vector<std::string> chain = {p.name};
@@ -239,8 +244,8 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
       if (!policy_index.count(entry)) {
         std::vector<std::string> names;
         for (const SuitePolicyConfig& q : suite.policies) names.push_back(q.name);
-        throw ConfigError(t.where, what + ".steps: '" + entry + "' names no policy entry of the suite (entries: " +
-                                       Join(names) + ")");
+        throw ConfigError(t.where, what + ".steps: '" + entry +
+                                       "' names no policy entry of the suite (entries: " + Join(names) + ")");
       }
     }
     auto steps_of = [&](std::size_t k) -> std::optional<int64_t> {
@@ -254,9 +259,10 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
     const int64_t e0 = *t.eval_seed_start, e1 = e0 + *t.eval_episodes;
     const int64_t s0 = task.eval.seed_start, s1 = s0 + task.eval.episodes;
     if (d0 < e1 && e0 < d1) {
-      throw ConfigError(t.where, what + " (" + task.name + "): demonstration seeds [" + std::to_string(d0) + ", " +
-                                     std::to_string(d1) + ") overlap the evaluation seeds [" + std::to_string(e0) +
-                                     ", " + std::to_string(e1) + "): use fewer demos or another eval_seed_start");
+      throw ConfigError(t.where, what + " (" + task.name + "): demonstration seeds [" + std::to_string(d0) +
+                                     ", " + std::to_string(d1) + ") overlap the evaluation seeds [" +
+                                     std::to_string(e0) + ", " + std::to_string(e1) +
+                                     "): use fewer demos or another eval_seed_start");
     }
     if (d0 < s1 && s0 < d1) {
       throw ConfigError(t.where, what + " (" + task.name + "): " + std::to_string(*t.demos) +
@@ -269,9 +275,10 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
       const SuitePolicyConfig& b = suite.policies[policy_index.at(p.base)];
       for (const std::string& m : t.observations) {
         if (runs_on(p, m) && !runs_on(b, m)) {
-          throw ConfigError(p.where, "policies[" + std::to_string(k) + "] (" + p.name + ") runs on " + task.name +
-                                         " with observation mode " + m + " but its base '" + b.name +
-                                         "' does not (its observations: " + Join(b.observations) + ")");
+          throw ConfigError(p.where, "policies[" + std::to_string(k) + "] (" + p.name + ") runs on " +
+                                         task.name + " with observation mode " + m + " but its base '" +
+                                         b.name + "' does not (its observations: " + Join(b.observations) +
+                                         ")");
         }
       }
     }
@@ -285,7 +292,8 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
       d.task = task.name;
       d.obs = m;
       d.episodes = *t.demos;
-      const std::string demos_key = Fingerprint(task_yaml + "\nobs: " + m + "\nepisodes: " + std::to_string(d.episodes));
+      const std::string demos_key =
+          Fingerprint(task_yaml + "\nobs: " + m + "\nepisodes: " + std::to_string(d.episodes));
       d.file = "demos/" + task.name + "-" + m + "-n" + std::to_string(d.episodes) + "-" + demos_key + ".h5";
       plan.demos.push_back(d);
 
@@ -295,11 +303,12 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
         const SuitePolicyConfig& p = suite.policies[k];
         const std::string key = p.name + "/" + std::to_string(seed);
         if (const auto it = fingerprints.find(key); it != fingerprints.end()) return it->second;
-        std::string text = "task:\n" + task_yaml + "\nobs: " + m + "\nkind: " + p.policy + "\nconfig:\n" +
-                           config_texts[k] + "\nsteps: " + (steps_of(k) ? std::to_string(*steps_of(k)) : "default") +
-                           "\nseed: " + std::to_string(seed) + "\ndemos: " + d.file + "\neval: " +
-                           std::to_string(*t.eval_seed_start) + " " + std::to_string(*t.eval_episodes) + " " +
-                           std::to_string(suite.stop_after_success_steps) + "\ncheckpoint: " + suite.checkpoint;
+        std::string text =
+            "task:\n" + task_yaml + "\nobs: " + m + "\nkind: " + p.policy + "\nconfig:\n" + config_texts[k] +
+            "\nsteps: " + (steps_of(k) ? std::to_string(*steps_of(k)) : "default") +
+            "\nseed: " + std::to_string(seed) + "\ndemos: " + d.file +
+            "\neval: " + std::to_string(*t.eval_seed_start) + " " + std::to_string(*t.eval_episodes) + " " +
+            std::to_string(suite.stop_after_success_steps) + "\ncheckpoint: " + suite.checkpoint;
         if (!p.base.empty()) text += "\nbase: " + fingerprint(policy_index.at(p.base), seed);
         return fingerprints[key] = Fingerprint(text);
       };
@@ -318,7 +327,8 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
           c.steps = steps_of(k);
           c.train_seed = seed;
           c.base = p.base;
-          if (!p.base.empty()) c.base_cell = task.name + "/" + m + "/" + p.base + "/seed" + std::to_string(seed);
+          if (!p.base.empty())
+            c.base_cell = task.name + "/" + m + "/" + p.base + "/seed" + std::to_string(seed);
           c.demos = d.id;
           c.demos_file = d.file;
           c.demos_episodes = d.episodes;

@@ -159,9 +159,9 @@ SuiteConfig LoadSuiteConfigFromString(const std::string& yaml, const std::string
 
 /// A set of demonstrations shared by every cell of a (task, observation mode).
 struct DemosSpec {
-  std::string id;        // "<task>/<obs>"
+  std::string id;         // "<task>/<obs>"
   std::string task_path;  // resolved path of the task YAML
-  std::string task;      // the task's name
+  std::string task;       // the task's name
   std::string obs;
   int episodes = 0;
   /// Relative to the output directory: demos/<task>-<obs>-n<episodes>-<16 hex digits>.h5, the digits
@@ -186,14 +186,14 @@ struct CellSpec {
   std::string task_path;
   std::string task;
   std::string obs;
-  std::string policy;       // entry name (the column label)
-  std::string policy_kind;  // registry kind
+  std::string policy;         // entry name (the column label)
+  std::string policy_kind;    // registry kind
   std::string policy_config;  // resolved path; empty: the kind's default config
   std::optional<int64_t> steps;
   uint64_t train_seed = 0;
-  std::string base;       // base entry name; empty: none
-  std::string base_cell;  // id of the base cell
-  std::string demos;      // id of the DemosSpec
+  std::string base;        // base entry name; empty: none
+  std::string base_cell;   // id of the base cell
+  std::string demos;       // id of the DemosSpec
   std::string demos_file;  // relative to the output directory
   int demos_episodes = 0;
   int64_t eval_seed_start = 0;

@@ -55,7 +55,8 @@ std::vector<std::string> Lines(const std::string& path) {
 
 int CountResults(const std::string& out) {
   int n = 0;
-  for (const auto& e : fs::recursive_directory_iterator(out + "/cells")) n += e.path().filename() == "result.json";
+  for (const auto& e : fs::recursive_directory_iterator(out + "/cells"))
+    n += e.path().filename() == "result.json";
   return n;
 }
 
@@ -111,7 +112,8 @@ TEST_F(RunnerTest, RunsEveryCellAndWritesEveryOutput) {
   // with no wall-clock field.
   const std::vector<BenchEpisode> episodes = ReadBenchEpisodes(out + "/episodes.jsonl");
   ASSERT_EQ(episodes.size(), 12u);
-  const std::vector<std::pair<std::string, uint64_t>> cells = {{"bc", 0}, {"bc", 1}, {"bc_short", 0}, {"bc_short", 1}};
+  const std::vector<std::pair<std::string, uint64_t>> cells = {
+      {"bc", 0}, {"bc", 1}, {"bc_short", 0}, {"bc_short", 1}};
   for (std::size_t i = 0; i < episodes.size(); ++i) {
     EXPECT_EQ(episodes[i].policy, cells[i / 3].first);
     EXPECT_EQ(episodes[i].train_seed, cells[i / 3].second);
@@ -123,8 +125,8 @@ TEST_F(RunnerTest, RunsEveryCellAndWritesEveryOutput) {
   const SuitePlan plan = TinyPlan();
   for (const CellSpec& c : plan.cells) {
     const std::string dir = CellDir(out, c.id);
-    for (const char* f : {"cell.yaml", "log.txt", "result.json", "checkpoint/checkpoint.h5", "checkpoint/config.yaml",
-                          "checkpoint/task.yaml", "checkpoint/train_log.jsonl"}) {
+    for (const char* f : {"cell.yaml", "log.txt", "result.json", "checkpoint/checkpoint.h5",
+                          "checkpoint/config.yaml", "checkpoint/task.yaml", "checkpoint/train_log.jsonl"}) {
       EXPECT_TRUE(FileExists(dir + "/" + f)) << c.id << " " << f;
     }
     EXPECT_GT(fs::file_size(dir + "/videos/seed_100000.mp4"), 1000u) << c.id;
@@ -230,7 +232,8 @@ TEST_F(RunnerTest, ResumeKeepsFinishedCellsAndRefusesToOverwriteWithout) {
   const BenchSummary changed = RunBench(PlanOf("tiny_changed", yaml), o);
   EXPECT_EQ(changed.reused, 2);
   EXPECT_EQ(changed.ok, 4);
-  const CellResult r = CellResultFromJson(ParseJson(ReadFile(CellDir(copy, "lift_cube/state/bc_short/seed1") + "/result.json")));
+  const CellResult r = CellResultFromJson(
+      ParseJson(ReadFile(CellDir(copy, "lift_cube/state/bc_short/seed1") + "/result.json")));
   EXPECT_EQ(r.train.steps, 25);
 }
 
@@ -274,10 +277,13 @@ demos: 4
 eval_episodes: 2
 videos: 0
 policies:
-  - {name: broken, policy: bc, config: )" + bad_config + R"(}
-  - {name: on_broken, policy: bc, base: broken, config: )" + TinyBcConfig() + R"(}
+  - {name: broken, policy: bc, config: )" + bad_config +
+                                               R"(}
+  - {name: on_broken, policy: bc, base: broken, config: )" +
+                                               TinyBcConfig() + R"(}
   - {name: bc, config: )" + TinyBcConfig() + R"(}
-  - {name: bc_on_bc, policy: bc, base: bc, config: )" + TinyBcConfig() + R"(}
+  - {name: bc_on_bc, policy: bc, base: bc, config: )" +
+                                               TinyBcConfig() + R"(}
 )");
   const std::string out = Root("failing");
   const BenchSummary s = RunBench(plan, Options(out, 2));
@@ -316,7 +322,8 @@ seeds: [0, 1]
 demos: 4
 eval_episodes: 2
 videos: 0
-policies: [{name: bc, config: )" + TinyBcConfig() + "}]\n";
+policies: [{name: bc, config: )" +
+                           TinyBcConfig() + "}]\n";
   const SuitePlan plan = PlanOf("crash", yaml);
   RunnerOptions o = Options(Root("crash"), 1);
   o.executable = WrapperScript(Root("segv.sh"), "SEGV");
@@ -345,8 +352,9 @@ policies: [{name: bc, config: )" + TinyBcConfig() + "}]\n";
 }
 
 TEST_F(RunnerTest, ABadSuiteFailsBeforeAnyWorkWithALocatedMessage) {
-  const std::string suite = WriteFile(Root("bad.yaml"), "name: bad\ntasks: [{task: lift_cube}]\npolicies:\n"
-                                                        "  - {name: bc}\n  - {name: nope}\n");
+  const std::string suite = WriteFile(Root("bad.yaml"),
+                                      "name: bad\ntasks: [{task: lift_cube}]\npolicies:\n"
+                                      "  - {name: bc}\n  - {name: nope}\n");
   const std::string out = Root("bad_out");
   std::vector<std::string> args = {"difftop", "bench", "--suite", suite, "--out", out, "--quiet"};
   std::vector<char*> argv;

@@ -176,13 +176,15 @@ TEST(SuiteTest, UnknownTasksAndPoliciesAreLocated) {
       PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies:\n  - {name: bc}\n  - {name: difusion}\n");
   EXPECT_THAT(policy, StartsWith(SuiteFile() + ":5:5: "));
   EXPECT_THAT(policy, HasSubstr("policies[1] (difusion): unknown policy 'difusion' (registered: bc"));
-  const std::string kind = PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: x, policy: nope}]\n");
+  const std::string kind =
+      PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: x, policy: nope}]\n");
   EXPECT_THAT(kind, HasSubstr("unknown policy 'nope'"));
 }
 
 TEST(SuiteTest, BadBasesAndCyclesAreLocated) {
   const std::string missing = PlanError(
-      "name: t\ntasks: [{task: lift_cube}]\npolicies:\n  - {name: bc}\n  - {name: r, policy: bc, base: bcc}\n");
+      "name: t\ntasks: [{task: lift_cube}]\npolicies:\n  - {name: bc}\n  - {name: r, policy: bc, base: "
+      "bcc}\n");
   EXPECT_THAT(missing, StartsWith(SuiteFile() + ":5:5: "));
   EXPECT_THAT(missing, HasSubstr("base 'bcc' names no policy entry of the suite (entries: bc, r)"));
   const std::string cycle = PlanError(
@@ -208,10 +210,12 @@ TEST(SuiteTest, OtherMistakesAreLocated) {
               HasSubstr("policies[0].name 'b c' must use only"));
   EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\nseeds: [1, 1]\n"),
               HasSubstr("seeds lists training seed 1 twice"));
-  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc, config: missing.yaml}]\n"),
-              HasSubstr("policies[0].config: file 'missing.yaml' not found"));
-  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\nobservations: [depth]\npolicies: [{name: bc}]\n"),
-              HasSubstr("expected observations to be one of: state, rgb, pointcloud"));
+  EXPECT_THAT(
+      PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc, config: missing.yaml}]\n"),
+      HasSubstr("policies[0].config: file 'missing.yaml' not found"));
+  EXPECT_THAT(
+      PlanError("name: t\ntasks: [{task: lift_cube}]\nobservations: [depth]\npolicies: [{name: bc}]\n"),
+      HasSubstr("expected observations to be one of: state, rgb, pointcloud"));
   EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube, demos: 10, eval_seed_start: 5}]\n"
                         "policies: [{name: bc}]\n"),
               HasSubstr("demonstration seeds [0, 10) overlap the evaluation seeds [5, 55)"));
@@ -274,7 +278,8 @@ TEST(ShippedSuitesTest, QuickStandardAndFullValidateWithTheRegisteredPolicies) {
   std::vector<std::string> quick_tasks;
   for (const TaskConfig& t : quick.tasks) quick_tasks.push_back(t.name);
   EXPECT_EQ(quick_tasks, (std::vector<std::string>{"lift_cube", "push_t"}));
-  for (const SuiteTaskConfig& t : quick.suite.tasks) EXPECT_EQ(t.observations, std::vector<std::string>{"state"});
+  for (const SuiteTaskConfig& t : quick.suite.tasks)
+    EXPECT_EQ(t.observations, std::vector<std::string>{"state"});
   EXPECT_EQ(quick.suite.seeds.size(), 1u);
 
   const SuitePlan standard = PlanWithRegisteredPolicies("standard", &set_aside);
