@@ -542,7 +542,22 @@ BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {
     running.clear();
   };
 
-  // Starts the first runnable job in suite order; returns false when none can start now.
+  // Launch order: base cells first (others wait for them), then the cells built on a base (in this
+  // project the costlier ones, e.g. DiffTOP), then the rest, each group in suite order. Only the
+  // order in which cells start depends on it, never a result.
+  std::vector<bool> is_base(n_cells, false);
+  for (const CellSpec& c : plan.cells) {
+    if (!c.base_cell.empty()) is_base[cell_index.at(c.base_cell)] = true;
+  }
+  std::vector<std::size_t> launch_order;
+  for (int group = 0; group < 3; ++group) {
+    for (std::size_t i = 0; i < n_cells; ++i) {
+      const int g = is_base[i] ? 0 : !plan.cells[i].base_cell.empty() ? 1 : 2;
+      if (g == group) launch_order.push_back(i);
+    }
+  }
+
+  // Starts the first runnable job in launch order; returns false when none can start now.
   auto start_one = [&]() -> bool {
     for (std::size_t d = 0; d < plan.demos.size(); ++d) {
       if (demos_state[d] != DemosState::kNeeded) continue;
@@ -556,7 +571,7 @@ BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {
       demos_state[d] = DemosState::kRunning;
       return true;
     }
-    for (std::size_t i = 0; i < n_cells; ++i) {
+    for (const std::size_t i : launch_order) {
       if (started[i] || results[i]) continue;
       const CellSpec& c = plan.cells[i];
       const std::size_t d = demos_index.at(c.demos);

@@ -27,8 +27,9 @@
 /// difftop executable with the hidden `bench-cell` command, which reads the job's spec from the output
 /// directory (<out>/cells/<id>/cell.yaml, <out>/demos/<name>.yaml) and writes the job's files; its stdout
 /// and stderr go to <out>/cells/<id>/log.txt (or <out>/demos/<name>.log). At most `workers` jobs run at
-/// once. Scheduling takes the first runnable job in suite order: demonstration sets first, then cells
-/// whose demonstrations exist and whose base cell has finished. Workers die with the runner
+/// once. Scheduling takes the first runnable job: demonstration sets first (suite order), then cells
+/// whose demonstrations exist and whose base cell has finished, base cells first, then cells built on
+/// a base, then the rest (each group in suite order). Workers die with the runner
 /// (PR_SET_PDEATHSIG), so an interrupted run leaves no process behind.
 ///
 /// Determinism. A cell is a pure function of its CellSpec (seeds come from the suite and the task
