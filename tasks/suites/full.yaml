@@ -22,7 +22,7 @@ policies:
   - {name: bc_rnn}
   - {name: diffusion}
   - {name: ibc}
-  - {name: ibc+diffusion, policy: ibc, base: diffusion}
+  - {name: ibc+diffusion, policy: ibc, config: baselines/configs/ibc_diffusion.yaml, base: diffusion}
   - {name: residual+bc, policy: residual, base: bc}
   - {name: residual+bc_rnn, policy: residual, base: bc_rnn}
   - {name: difftop+bc, policy: difftop, base: bc}

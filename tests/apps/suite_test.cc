@@ -229,52 +229,22 @@ TEST(SuiteTest, OtherMistakesAreLocated) {
 TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
-  EXPECT_EQ(names, (std::vector<std::string>{"full", "quick", "standard"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"baselines", "full", "observations", "quick", "standard"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: full, quick, standard"));
+    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, full, observations, quick, standard"));
   }
 }
 
-// The shipped suites name policies that are still being written (diffusion, residual, ibc, bc_rnn).
-// Until they are registered, this validates everything else: the schema, every task and mode, configs,
-// bases and cycles, with the entries of unregistered kinds (and the entries built on them) set aside.
-// Set-aside kinds must be among the expected ones, so that a typo in a shipped suite still fails.
-SuitePlan PlanWithRegisteredPolicies(const std::string& name, std::set<std::string>* set_aside) {
-  const std::set<std::string> expected_soon = {"bc_rnn", "residual", "diffusion", "ibc"};
-  SuiteConfig suite = LoadSuiteConfig(name);
-  std::set<std::string> dropped;
-  bool changed = true;
-  while (changed) {
-    changed = false;
-    std::vector<SuitePolicyConfig> kept;
-    for (const SuitePolicyConfig& p : suite.policies) {
-      const std::string kind = p.policy.empty() ? p.name : p.policy;
-      if (FindPolicy(kind) == nullptr || (!p.base.empty() && dropped.count(p.base))) {
-        if (FindPolicy(kind) == nullptr) {
-          EXPECT_TRUE(expected_soon.count(kind)) << name << ": policy kind '" << kind << "' is not expected";
-          set_aside->insert(kind);
-        }
-        dropped.insert(p.name);
-        changed = true;
-      } else {
-        kept.push_back(p);
-      }
-    }
-    suite.policies = kept;
+// Every shipped suite plans completely (schema, tasks and modes, registered policies, configs, bases,
+// cycles) and the three of the issue have their stated shape.
+TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape) {
+  for (const std::string& name : ShippedSuiteNames()) {
+    EXPECT_NO_THROW(PlanSuite(LoadSuiteConfig(name))) << name;
   }
-  for (SuiteTaskConfig& t : suite.tasks) {
-    for (const std::string& d : dropped) t.steps.erase(d);
-  }
-  EXPECT_FALSE(suite.policies.empty()) << name;
-  return PlanSuite(suite);
-}
-
-TEST(ShippedSuitesTest, QuickStandardAndFullValidateWithTheRegisteredPolicies) {
-  std::set<std::string> set_aside;
-  const SuitePlan quick = PlanWithRegisteredPolicies("quick", &set_aside);
+  const SuitePlan quick = PlanSuite(LoadSuiteConfig("quick"));
   std::vector<std::string> quick_tasks;
   for (const TaskConfig& t : quick.tasks) quick_tasks.push_back(t.name);
   EXPECT_EQ(quick_tasks, (std::vector<std::string>{"lift_cube", "push_t"}));
@@ -282,7 +252,7 @@ TEST(ShippedSuitesTest, QuickStandardAndFullValidateWithTheRegisteredPolicies) {
     EXPECT_EQ(t.observations, std::vector<std::string>{"state"});
   EXPECT_EQ(quick.suite.seeds.size(), 1u);
 
-  const SuitePlan standard = PlanWithRegisteredPolicies("standard", &set_aside);
+  const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
   std::set<std::string> standard_tasks;
   for (const TaskConfig& t : standard.tasks) standard_tasks.insert(t.name);
   for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(standard_tasks.count(t)) << t;
@@ -292,7 +262,7 @@ TEST(ShippedSuitesTest, QuickStandardAndFullValidateWithTheRegisteredPolicies) {
     EXPECT_EQ(*t.eval_episodes, 50);
   }
 
-  const SuitePlan full = PlanWithRegisteredPolicies("full", &set_aside);
+  const SuitePlan full = PlanSuite(LoadSuiteConfig("full"));
   std::set<std::string> full_tasks;
   for (const SuiteTaskConfig& t : full.suite.tasks) {
     EXPECT_EQ(t.observations, (std::vector<std::string>{"state", "rgb", "pointcloud"}));
@@ -301,8 +271,6 @@ TEST(ShippedSuitesTest, QuickStandardAndFullValidateWithTheRegisteredPolicies) {
   for (const TaskConfig& t : full.tasks) full_tasks.insert(t.name);
   for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(full_tasks.count(t)) << t;
   EXPECT_EQ(full.suite.seeds.size(), 3u);
-  // Every set-aside kind must be one still under way (not registered).
-  for (const std::string& k : set_aside) EXPECT_EQ(FindPolicy(k), nullptr) << k;
 }
 
 }  // namespace

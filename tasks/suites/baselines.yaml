@@ -1,0 +1,30 @@
+# Every policy of the paper's Table 1 on lift_cube and push_t with state observations (README): the
+# baselines, the combinations on a frozen base (residual+X, difftop+X, ibc+diffusion), and DiffTOP.
+# Sized for about 40 minutes on 2 cores (`difftop bench --suite baselines --workers 2`): one training
+# seed, short training, 20 evaluation episodes per cell; IBC acts with 2048 DFO samples (its default
+# 16384 cost 178 ms per action).
+name: baselines
+description: >-
+  Every policy and combination of the paper's Table 1 on lift_cube and push_t, state observations
+  (1 training seed, short training, 20 evaluation episodes; IBC with 2048 DFO samples).
+tasks:
+  - {task: lift_cube}
+  - {task: push_t}
+observations: [state]
+seeds: [0]
+demos: 100
+eval_episodes: 20
+videos: 1
+policies:
+  - {name: bc, steps: 2000}
+  - {name: bc_rnn, steps: 1000}
+  - {name: diffusion, steps: 8000}
+  - {name: ibc, config: tasks/suites/configs/ibc_dfo2048.yaml, steps: 1000}
+  - {name: residual+bc, policy: residual, base: bc, steps: 500}
+  - {name: residual+bc_rnn, policy: residual, base: bc_rnn, steps: 500}
+  - {name: residual+diffusion, policy: residual, base: diffusion, steps: 500}
+  - {name: ibc+diffusion, policy: ibc, config: tasks/suites/configs/ibc_diffusion_dfo2048.yaml, base: diffusion,
+     steps: 500}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
+  - {name: difftop+bc_rnn, policy: difftop, config: policy/configs/difftop_bc_rnn.yaml, base: bc_rnn, steps: 300}
+  - {name: difftop+diffusion, policy: difftop, base: diffusion, steps: 300}

@@ -1,0 +1,24 @@
+# The observation-mode table (README): BC under state, rgb and pointcloud observations on lift_cube and
+# push_t, and under rgb and pointcloud DiffTOP on the BC base against DiffTOP from the zero and the
+# Gaussian initial chunk (the paper's initialization ablation). Sized for about an hour on 2 cores
+# (`difftop bench --suite observations --workers 2`): one training seed, short training (image and
+# point-cloud encoders cost 0.3 - 0.5 s per batch-64 step here), 20 evaluation episodes per cell.
+name: observations
+description: >-
+  BC per observation mode, and DiffTOP+BC against DiffTOP from the zero / Gaussian chunk under rgb and
+  point clouds, on lift_cube and push_t (1 training seed, short training, 20 evaluation episodes).
+tasks:
+  - {task: lift_cube}
+  - {task: push_t}
+observations: [state, rgb, pointcloud]
+seeds: [0]
+demos: 100
+eval_episodes: 20
+videos: 1
+policies:
+  - {name: bc, steps: 600}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 200, observations: [rgb, pointcloud]}
+  - {name: difftop_zero_init, policy: difftop, config: policy/configs/difftop_zero_init.yaml, steps: 200,
+     observations: [rgb, pointcloud]}
+  - {name: difftop_gaussian_init, policy: difftop, config: policy/configs/difftop_gaussian_init.yaml,
+     steps: 200, observations: [rgb, pointcloud]}
