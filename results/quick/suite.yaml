@@ -1,0 +1,50 @@
+# The resolved suite (difftop bench)
+name: quick
+description: Smoke-scale comparison on lift_cube and push_t with state observations (1 training seed, short training, 20 evaluation episodes per cell).
+tasks:
+  - task: lift_cube
+    observations: [state]
+    demos: 50
+    eval_episodes: 20
+    eval_seed_start: 100000
+    steps:
+      {}
+  - task: push_t
+    observations: [state]
+    demos: 50
+    eval_episodes: 20
+    eval_seed_start: 100000
+    steps:
+      bc: 2000
+observations: [state]
+policies:
+  - name: bc
+    policy: bc
+    config: /work/main/baselines/configs/bc.yaml
+    base: ""
+    steps: 1000
+    observations: []
+  - name: bc_rnn
+    policy: bc_rnn
+    config: /work/main/baselines/configs/bc_rnn.yaml
+    base: ""
+    steps: 1000
+    observations: []
+  - name: residual+bc
+    policy: residual
+    config: /work/main/baselines/configs/residual.yaml
+    base: bc
+    steps: 500
+    observations: []
+  - name: difftop+bc
+    policy: difftop
+    config: /work/main/policy/configs/difftop.yaml
+    base: bc
+    steps: 300
+    observations: []
+seeds: [0]
+eval_episodes: 20
+stop_after_success_steps: 0
+videos: 2
+checkpoint: last
+success: success_once
