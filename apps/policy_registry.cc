@@ -83,7 +83,7 @@ PolicyEntry ResidualEntry() {
   PolicyEntry e;
   e.name = "residual";
   e.summary =
-      "residual: frozen base (--base: bc, bc_rnn) + zero-initialized MLP delta, clip(base + scale "
+      "residual: frozen base (--base: bc, bc_rnn, diffusion) + zero-initialized MLP delta, clip(base + scale "
       "delta) (baselines/residual.h)";
   // Untrained, the residual needs some base: an untrained bc from its default config (training takes the
   // base from --base).

@@ -11,15 +11,6 @@
 namespace difftop {
 namespace {
 
-std::vector<nn::ParameterTensor> Prefixed(const std::string& prefix, std::vector<nn::ParameterTensor> tensors,
-                                          nn::Index offset) {
-  for (nn::ParameterTensor& t : tensors) {
-    t.name = prefix + "." + t.name;
-    t.offset += offset;
-  }
-  return tensors;
-}
-
 // Copies the single frame of window `from` of `src` into window `to` of *dst (both with n_obs = 1).
 void CopyFrame(const ObsBatch& src, int from, const ObsDims& dims, int to, ObsBatch* dst) {
   dst->proprio.col(to) = src.proprio.col(from);
@@ -127,21 +118,15 @@ BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata)
 }
 
 void BcRnnPolicy::set_normalizers(ObsNormalizers normalizers) {
-  const ObsDims& d = metadata_.obs_dims;
-  if (normalizers.proprio.dim() != d.proprio_dim || normalizers.state.dim() != d.state_dim) {
-    throw std::invalid_argument("BcRnnPolicy::set_normalizers: dims " +
-                                std::to_string(normalizers.proprio.dim()) + ", " +
-                                std::to_string(normalizers.state.dim()) + " do not fit proprio " +
-                                std::to_string(d.proprio_dim) + ", state " + std::to_string(d.state_dim));
-  }
+  normalizers.CheckFits(metadata_.obs_dims, "BcRnnPolicy::set_normalizers");
   normalizers_ = std::move(normalizers);
 }
 
 std::vector<nn::ParameterTensor> BcRnnPolicy::parameter_tensors() const {
   const nn::Index ne = encoder_->num_parameters(), nr = rnn_.num_parameters();
-  std::vector<nn::ParameterTensor> out = Prefixed("encoder", encoder_->parameter_tensors(), 0);
-  for (nn::ParameterTensor& t : Prefixed("rnn", rnn_.parameter_tensors(), ne)) out.push_back(std::move(t));
-  for (nn::ParameterTensor& t : Prefixed("head", head_.parameter_tensors(), ne + nr))
+  std::vector<nn::ParameterTensor> out = nn::PrefixedTensors("encoder", encoder_->parameter_tensors(), 0);
+  for (nn::ParameterTensor& t : nn::PrefixedTensors("rnn", rnn_.parameter_tensors(), ne)) out.push_back(std::move(t));
+  for (nn::ParameterTensor& t : nn::PrefixedTensors("head", head_.parameter_tensors(), ne + nr))
     out.push_back(std::move(t));
   return out;
 }

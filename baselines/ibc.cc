@@ -13,15 +13,6 @@
 namespace difftop {
 namespace {
 
-std::vector<nn::ParameterTensor> Prefixed(const std::string& prefix, std::vector<nn::ParameterTensor> tensors,
-                                          nn::Index offset) {
-  for (nn::ParameterTensor& t : tensors) {
-    t.name = prefix + "." + t.name;
-    t.offset += offset;
-  }
-  return tensors;
-}
-
 // The counter-examples of a validation sample: a fixed function of (episode, step).
 Rng ValidationRng(const SampleIndex& s) {
   return Rng(Mix64(HashString("ibc.validation") ^
@@ -114,19 +105,13 @@ IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::uniq
 }
 
 void IbcPolicy::set_normalizers(ObsNormalizers normalizers) {
-  const ObsDims& d = metadata_.obs_dims;
-  if (normalizers.proprio.dim() != d.proprio_dim || normalizers.state.dim() != d.state_dim) {
-    throw std::invalid_argument("IbcPolicy::set_normalizers: dims " +
-                                std::to_string(normalizers.proprio.dim()) + ", " +
-                                std::to_string(normalizers.state.dim()) + " do not fit proprio " +
-                                std::to_string(d.proprio_dim) + ", state " + std::to_string(d.state_dim));
-  }
+  normalizers.CheckFits(metadata_.obs_dims, "IbcPolicy::set_normalizers");
   normalizers_ = std::move(normalizers);
 }
 
 std::vector<nn::ParameterTensor> IbcPolicy::parameter_tensors() const {
-  std::vector<nn::ParameterTensor> out = Prefixed("encoder", encoder_->parameter_tensors(), 0);
-  for (nn::ParameterTensor& t : Prefixed("energy", energy_.parameter_tensors(), encoder_->num_parameters())) {
+  std::vector<nn::ParameterTensor> out = nn::PrefixedTensors("encoder", encoder_->parameter_tensors(), 0);
+  for (nn::ParameterTensor& t : nn::PrefixedTensors("energy", energy_.parameter_tensors(), encoder_->num_parameters())) {
     out.push_back(std::move(t));
   }
   return out;

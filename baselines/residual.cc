@@ -12,15 +12,6 @@
 namespace difftop {
 namespace {
 
-std::vector<nn::ParameterTensor> Prefixed(const std::string& prefix, std::vector<nn::ParameterTensor> tensors,
-                                          nn::Index offset) {
-  for (nn::ParameterTensor& t : tensors) {
-    t.name = prefix + "." + t.name;
-    t.offset += offset;
-  }
-  return tensors;
-}
-
 
 int LastLinearLayer(const nn::Sequential<float>& net) {
   for (nn::Index i = net.num_layers(); i-- > 0;) {
@@ -95,19 +86,13 @@ ResidualPolicy::ResidualPolicy(const ResidualConfig& config, PolicyMetadata meta
 }
 
 void ResidualPolicy::set_normalizers(ObsNormalizers normalizers) {
-  const ObsDims& d = metadata_.obs_dims;
-  if (normalizers.proprio.dim() != d.proprio_dim || normalizers.state.dim() != d.state_dim) {
-    throw std::invalid_argument("ResidualPolicy::set_normalizers: dims " +
-                                std::to_string(normalizers.proprio.dim()) + ", " +
-                                std::to_string(normalizers.state.dim()) + " do not fit proprio " +
-                                std::to_string(d.proprio_dim) + ", state " + std::to_string(d.state_dim));
-  }
+  normalizers.CheckFits(metadata_.obs_dims, "ResidualPolicy::set_normalizers");
   normalizers_ = std::move(normalizers);
 }
 
 std::vector<nn::ParameterTensor> ResidualPolicy::parameter_tensors() const {
-  std::vector<nn::ParameterTensor> out = Prefixed("encoder", encoder_->parameter_tensors(), 0);
-  for (nn::ParameterTensor& t : Prefixed("head", head_.parameter_tensors(), encoder_->num_parameters())) {
+  std::vector<nn::ParameterTensor> out = nn::PrefixedTensors("encoder", encoder_->parameter_tensors(), 0);
+  for (nn::ParameterTensor& t : nn::PrefixedTensors("head", head_.parameter_tensors(), encoder_->num_parameters())) {
     out.push_back(std::move(t));
   }
   return out;

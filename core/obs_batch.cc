@@ -168,6 +168,14 @@ void SelectWindows(const ObsBatch& in, const ObsDims& dims, const std::vector<in
   }
 }
 
+void ObsNormalizers::CheckFits(const ObsDims& dims, const std::string& who) const {
+  if (proprio.dim() != dims.proprio_dim || state.dim() != dims.state_dim) {
+    throw std::invalid_argument(who + ": normalizer dims " + std::to_string(proprio.dim()) + ", " +
+                                std::to_string(state.dim()) + " do not fit proprio " +
+                                std::to_string(dims.proprio_dim) + ", state " + std::to_string(dims.state_dim));
+  }
+}
+
 template void SetObsFrame<float>(const Observation&, const ObsDims&, int, int, ObsBatchT<float>*);
 template void SetObsFrame<double>(const Observation&, const ObsDims&, int, int, ObsBatchT<double>*);
 template void ObsNormalizers::Apply<float>(ObsBatchT<float>*) const;

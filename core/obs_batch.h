@@ -110,6 +110,8 @@ struct ObsNormalizers {
   /// Applies both in place; throws std::invalid_argument if the batch's rows do not match.
   template <class T>
   void Apply(ObsBatchT<T>* batch) const;
+  /// Throws std::invalid_argument, starting with `who`, unless the dims are those of `dims`.
+  void CheckFits(const ObsDims& dims, const std::string& who) const;
 };
 
 extern template struct ObsBatchT<float>;

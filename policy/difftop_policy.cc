@@ -12,15 +12,6 @@
 namespace difftop {
 namespace {
 
-std::vector<nn::ParameterTensor> Prefixed(const std::string& prefix, std::vector<nn::ParameterTensor> tensors,
-                                          nn::Index offset) {
-  for (nn::ParameterTensor& t : tensors) {
-    t.name = prefix + "." + t.name;
-    t.offset += offset;
-  }
-  return tensors;
-}
-
 // The latent model's config completed with the sizes that come from the encoder and the task.
 LatentModelConfig ModelConfig(const DiffTopConfig& c, int latent_dim, int action_dim) {
   LatentModelConfig m = c.model;
@@ -84,18 +75,15 @@ DiffTopPolicy::DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadat
 }
 
 void DiffTopPolicy::set_normalizers(ObsNormalizers normalizers) {
-  const ObsDims& d = metadata_.obs_dims;
-  if (normalizers.proprio.dim() != d.proprio_dim || normalizers.state.dim() != d.state_dim) {
-    throw std::invalid_argument("DiffTopPolicy::set_normalizers: dims do not fit the observation dims");
-  }
+  normalizers.CheckFits(metadata_.obs_dims, "DiffTopPolicy::set_normalizers");
   normalizers_ = std::move(normalizers);
 }
 
 std::vector<nn::ParameterTensor> DiffTopPolicy::parameter_tensors() const {
-  std::vector<nn::ParameterTensor> out = Prefixed("encoder", encoder_->parameter_tensors(), 0);
+  std::vector<nn::ParameterTensor> out = nn::PrefixedTensors("encoder", encoder_->parameter_tensors(), 0);
   nn::Index off = encoder_->num_parameters();
   auto append = [&](const std::string& prefix, const nn::Sequential<float>& net) {
-    for (nn::ParameterTensor& t : Prefixed(prefix, net.parameter_tensors(), off)) out.push_back(std::move(t));
+    for (nn::ParameterTensor& t : nn::PrefixedTensors(prefix, net.parameter_tensors(), off)) out.push_back(std::move(t));
     off += net.num_parameters();
   };
   append("dynamics", model_->dynamics());

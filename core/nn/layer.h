@@ -60,6 +60,11 @@ struct ParameterTensor {
   Index size() const;
 };
 
+/// `tensors` renamed "<prefix>.<name>" and shifted by `offset`: the tensors of one network inside the
+/// flat parameter vector of a model made of several ("encoder.0.weight", "head.2.bias", ...).
+std::vector<ParameterTensor> PrefixedTensors(const std::string& prefix, std::vector<ParameterTensor> tensors,
+                                             Index offset);
+
 /// "(256, 36)"
 std::string ShapeString(const std::vector<int64_t>& shape);
 

@@ -11,6 +11,15 @@ namespace difftop::nn {
 // ---------------------------------------------------------------------------------------------------
 // Layer
 
+std::vector<ParameterTensor> PrefixedTensors(const std::string& prefix, std::vector<ParameterTensor> tensors,
+                                             Index offset) {
+  for (ParameterTensor& t : tensors) {
+    t.name = prefix + "." + t.name;
+    t.offset += offset;
+  }
+  return tensors;
+}
+
 Index ParameterTensor::size() const {
   Index n = 1;
   for (int64_t d : shape) n *= static_cast<Index>(d);
