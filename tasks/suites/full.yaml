@@ -26,3 +26,6 @@ policies:
   - {name: residual+bc, policy: residual, base: bc}
   - {name: residual+bc_rnn, policy: residual, base: bc_rnn}
   - {name: difftop+bc, policy: difftop, base: bc}
+  - {name: residual+diffusion, policy: residual, base: diffusion}
+  - {name: difftop+bc_rnn, policy: difftop, config: policy/configs/difftop_bc_rnn.yaml, base: bc_rnn}
+  - {name: difftop+diffusion, policy: difftop, base: diffusion}
