@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""Estimates the worker time of tasks/suites/full.yaml from measured cells (README: "cost of the full
+suite"). Inputs: the timing.json of finished suite runs (default: results/baselines and
+results/observations). Per (policy kind or entry name, observation mode) it takes the measured seconds
+per training step and per evaluation episode-step, scales them to full's training lengths (each
+policy's config) and 100 evaluation episodes, and sums over full's cells (5 tasks x 3 modes x 11
+policies x 3 seeds). A policy measured only under state gets, under rgb / pointcloud, its state step
+time plus k times what the encoder adds to a BC step in that mode (BC's measured difference), with k the
+number of observation frames the policy encodes per sample relative to BC's 2 (bc_rnn: 10 frames, k 5;
+DiffTOP also encodes its 3 latent-consistency targets, forward only: k 2; the others 1). Prints the
+inputs and the result.
+  scripts/estimate_full_cost.py [results/<suite> ...]"""
+import json, sys, os, statistics, yaml
+
+root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+dirs = sys.argv[1:] or [os.path.join(root, 'results', d) for d in ('baselines', 'observations')]
+steps_full = {'bc': 3000, 'bc_rnn': 3000, 'diffusion': 20000, 'ibc': 2000, 'ibc+diffusion': 2000,
+              'residual+bc': 3000, 'residual+bc_rnn': 3000, 'residual+diffusion': 3000,
+              'difftop+bc': 1000, 'difftop+bc_rnn': 1000, 'difftop+diffusion': 1000}
+# Check the training lengths against the shipped configs.
+for name, cfg in (('bc', 'baselines/configs/bc.yaml'), ('bc_rnn', 'baselines/configs/bc_rnn.yaml'),
+                  ('diffusion', 'baselines/configs/diffusion.yaml'), ('ibc', 'baselines/configs/ibc.yaml'),
+                  ('residual+bc', 'baselines/configs/residual.yaml'), ('difftop+bc', 'policy/configs/difftop.yaml')):
+    got = yaml.safe_load(open(os.path.join(root, cfg)))['train']['steps']
+    assert got == steps_full[name], (name, got)
+train, evals = {}, {}
+episode_steps = {}
+for d in dirs:
+    t = json.load(open(os.path.join(d, 'timing.json')))
+    for c in t['cells']:
+        if c['status'] != 'ok':
+            continue
+        key = (c['policy'], c['obs'])
+        train.setdefault(key, []).append(c['train_s'] / c['train_steps'])
+        evals.setdefault((c['policy'], c['obs'], c['task']), []).append(c['eval_s'] / c['eval_episodes'])
+med = {k: statistics.median(v) for k, v in train.items()}
+ev = {k: statistics.median(v) for k, v in evals.items()}
+extra = {m: med[('bc', m)] - med[('bc', 'state')] for m in ('rgb', 'pointcloud') if ('bc', m) in med}
+frames = {'bc_rnn': 5, 'residual+bc_rnn': 5, 'difftop+bc_rnn': 2, 'difftop+bc': 2, 'difftop+diffusion': 2}
+print('measured seconds per training step (median over cells):')
+for k in sorted(med):
+    print(f'  {k[0]:>20s} {k[1]:>10s} {med[k]:.4f}')
+print('encoder time a BC step adds over state (s):', {m: round(r, 3) for m, r in extra.items()})
+tasks = ['lift_cube', 'stack_cube', 'peg_insertion', 'open_drawer', 'push_t']
+total_train = total_eval = 0.0
+missing = set()
+for p, n in steps_full.items():
+    for m in ('state', 'rgb', 'pointcloud'):
+        s = med.get((p, m))
+        if s is None:
+            s = med[(p, 'state')] + frames.get(p, 1) * extra[m]
+            missing.add((p, m))
+        total_train += 3 * len(tasks) * n * s
+        # Evaluation: measured seconds per episode on lift_cube / push_t (state), the mean of the two for
+        # the other tasks, x 100 episodes (image and point-cloud rendering add ~1 ms per step: ignored).
+        e = [ev[(p, 'state', t)] for t in ('lift_cube', 'push_t') if (p, 'state', t) in ev]
+        total_eval += 3 * len(tasks) * 100 * statistics.mean(e)
+print(f'extrapolated from state: {len(missing)} of 33 (policy, mode) pairs')
+print(f'training: {total_train / 3600:.0f} h, evaluation: {total_eval / 3600:.1f} h of worker time '
+      f'(measured on 2 shared cores with 2 workers) for {3 * len(tasks) * 3 * len(steps_full)} cells')
