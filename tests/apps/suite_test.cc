@@ -229,12 +229,12 @@ TEST(SuiteTest, OtherMistakesAreLocated) {
 TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
-  EXPECT_EQ(names, (std::vector<std::string>{"baselines", "full", "observations", "quick", "standard"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"baselines", "faithful", "full", "observations", "quick", "standard"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, full, observations, quick, standard"));
+    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, faithful, full, observations, quick, standard"));
   }
 }
 

@@ -1,0 +1,21 @@
+# DiffTOP's two forms side by side (README): the default vector-residual form (policy/configs/difftop.yaml)
+# and the released code's form (policy/configs/difftop_faithful.yaml: one scalar residual 1000 - G over
+# the chunk, 100 LM steps of 3e-5, truncated backward), both on the same BC base, on lift_cube and push_t
+# with state observations. Sized for about 15 minutes on 2 cores (`difftop bench --suite faithful
+# --workers 2`): 1 training seed, 300 DiffTOP steps, 20 evaluation episodes.
+name: faithful
+description: >-
+  DiffTOP's default (vector residuals) and released-code (scalar chunk) forms on the same BC base,
+  lift_cube and push_t, state observations (1 seed, 300 DiffTOP steps, 20 evaluation episodes).
+tasks:
+  - {task: lift_cube}
+  - {task: push_t}
+observations: [state]
+seeds: [0]
+demos: 100
+eval_episodes: 20
+videos: 1
+policies:
+  - {name: bc, steps: 2000}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
+  - {name: difftop_faithful+bc, policy: difftop, config: policy/configs/difftop_faithful.yaml, base: bc, steps: 300}
