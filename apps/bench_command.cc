@@ -40,7 +40,8 @@ Command BenchCommand() {
       ShippedSuites() + ".";
   c.spec.options = {
       {"suite", "<name|file.yaml>", "shipped suite name or path of a suite YAML", "quick"},
-      {"out", "<dir>", "output directory", "results/<suite name>"},
+      {"out", "<dir>", "output directory (the committed reference runs live in results/<suite name>)",
+       "out/<suite name>"},
       {"workers", "<n>", "worker processes running cells in parallel",
        std::to_string(DefaultWorkers()) + " (the CPU cores)"},
       {"resume", "", "keep the finished cells of an earlier run in --out and run the rest", ""},
@@ -49,7 +50,7 @@ Command BenchCommand() {
   c.run = [](const ParsedArgs& args) {
     const SuitePlan plan = PlanSuite(LoadSuiteConfig(args.has("suite") ? args.get("suite") : "quick"));
     RunnerOptions options;
-    options.out_dir = args.has("out") ? args.get("out") : "results/" + plan.suite.name;
+    options.out_dir = args.has("out") ? args.get("out") : "out/" + plan.suite.name;
     options.workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
     if (options.workers < 1) throw ConfigError({"--workers", 0, 0}, "--workers must be >= 1");
     options.resume = args.flag("resume");
