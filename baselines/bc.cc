@@ -143,10 +143,7 @@ void BcPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void BcPolicy::Save(const std::string& dir) const {
-  MakeDirs(dir);
-  CheckpointWriter w(CheckpointPath(dir));
-  WriteCheckpoint(&w);
-  w.Commit();
+  SaveModelCheckpoint(*this, dir);
 }
 
 std::unique_ptr<BcPolicy> BcPolicy::Load(const std::string& dir) {

@@ -254,10 +254,7 @@ void BcRnnPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void BcRnnPolicy::Save(const std::string& dir) const {
-  MakeDirs(dir);
-  CheckpointWriter w(CheckpointPath(dir));
-  WriteCheckpoint(&w);
-  w.Commit();
+  SaveModelCheckpoint(*this, dir);
 }
 
 std::unique_ptr<BcRnnPolicy> BcRnnPolicy::Load(const std::string& dir) {

@@ -203,10 +203,7 @@ void DiffusionPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void DiffusionPolicy::Save(const std::string& dir) const {
-  MakeDirs(dir);
-  CheckpointWriter w(CheckpointPath(dir));
-  WriteCheckpoint(&w);
-  w.Commit();
+  SaveModelCheckpoint(*this, dir);
 }
 
 std::unique_ptr<DiffusionPolicy> DiffusionPolicy::Load(const std::string& dir) {

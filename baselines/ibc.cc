@@ -346,10 +346,7 @@ void IbcPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void IbcPolicy::Save(const std::string& dir) const {
-  MakeDirs(dir);
-  CheckpointWriter w(CheckpointPath(dir));
-  WriteCheckpoint(&w);
-  w.Commit();
+  SaveModelCheckpoint(*this, dir);
   if (base_ != nullptr) base_->Save(dir + "/base");
 }
 

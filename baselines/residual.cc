@@ -214,9 +214,7 @@ void ResidualPolicy::Save(const std::string& dir) const {
     std::error_code ec;
     if (!std::filesystem::equivalent(base_dir_, base_out, ec)) CopyCheckpointDir(base_dir_, base_out);
   }
-  CheckpointWriter w(CheckpointPath(dir));
-  WriteCheckpoint(&w);
-  w.Commit();
+  SaveModelCheckpoint(*this, dir);
 }
 
 std::unique_ptr<ResidualPolicy> ResidualPolicy::Load(const std::string& dir) {

@@ -202,4 +202,11 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
   return summary;
 }
 
+void SaveModelCheckpoint(const TrainableModel& model, const std::string& dir) {
+  MakeDirs(dir);
+  CheckpointWriter w(CheckpointPath(dir));
+  model.WriteCheckpoint(&w);
+  w.Commit();
+}
+
 }  // namespace difftop

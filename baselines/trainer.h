@@ -114,6 +114,10 @@ class TrainableModel {
   virtual void WriteCheckpoint(CheckpointWriter* writer) const = 0;
 };
 
+/// Writes <dir>/checkpoint.h5 (dir created) with what model.WriteCheckpoint writes: the body of every
+/// trainable policy's Save (a base policy, if any, is the policy's own business).
+void SaveModelCheckpoint(const TrainableModel& model, const std::string& dir);
+
 struct TrainOptions {
   /// Progress-bar label, e.g. "train bc".
   std::string label = "train";

@@ -348,10 +348,7 @@ void DiffTopPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void DiffTopPolicy::Save(const std::string& dir) const {
-  MakeDirs(dir);
-  CheckpointWriter w(CheckpointPath(dir));
-  WriteCheckpoint(&w);
-  w.Commit();
+  SaveModelCheckpoint(*this, dir);
   if (base_ && !FileExists(CheckpointPath(dir + "/base"))) base_->Save(dir + "/base");
 }
 
