@@ -302,6 +302,16 @@ TEST_F(DiffTopPolicyTest, FewerConsistencyStepsUseTheFirstTargets) {
   EXPECT_DOUBLE_EQ(dyn_term(3, 0.9), dyn_term(0, 0.9));  // horizon 3: all steps
 }
 
+// magnitude_reference, cost_init_scale and dyn_steps are validated by the typed schema, naming the key.
+TEST(DiffTopConfig, NewKeysRejectBadValues) {
+  auto error = [](const std::string& yaml) {
+    return testing::ErrorOf<ConfigError>([&] { LoadYamlString<DiffTopConfig>(yaml, "x.yaml", "difftop"); });
+  };
+  EXPECT_THAT(error("model: {magnitude_reference: base}\n"), HasSubstr("magnitude_reference"));
+  EXPECT_THAT(error("model: {cost_init_scale: 0}\n"), HasSubstr("cost_init_scale"));
+  EXPECT_THAT(error("dyn_steps: -1\n"), HasSubstr("dyn_steps"));
+}
+
 // The ablation configs hold only `init`; they rely on the struct's defaults being the shipped default's.
 TEST(DiffTopConfig, StructDefaultsAreTheShippedDefaults) {
   const DiffTopConfig shipped = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop"), "difftop");
