@@ -150,7 +150,7 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
     grad.setZero();
     const double lr = adam.current_lr();
     const double loss = model->Loss(batch, {true, &aug}, &grad);
-    if (!std::isfinite(loss) || !grad.allFinite()) {
+    if (!std::isfinite(loss) || !nn::AllFinite(grad)) {
       throw std::runtime_error(options.label + ": the loss or its gradient is not finite at step " +
                                std::to_string(step) + " (loss " + Fmt(loss) + ", lr " + Fmt(lr) +
                                "); lower optimizer.lr or set optimizer.grad_clip_norm");

@@ -3,6 +3,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "core/nn/packed_matrix.h"
 #include "core/nn/sequential.h"
 
 namespace difftop::nn {
@@ -97,3 +98,36 @@ BENCHMARK(BM_TangentBackward)->Name("mlp/tangent_backward_batch1/elu_36-256-256-
 
 }  // namespace
 }  // namespace difftop::nn
+
+namespace difftop {
+namespace {
+// W (256 x 256) times X (256 x K): Eigen's GEMM (packs W on every product) against PackedMatrix (W
+// packed once), for the solver's per-step tangent widths K = na * (k + 1) and the primal column K = 1.
+void BM_GemmEigen(benchmark::State& state) {
+  const Eigen::Index k = state.range(0);
+  const Eigen::MatrixXf W = Eigen::MatrixXf::Random(256, 256), X = Eigen::MatrixXf::Random(256, k);
+  Eigen::MatrixXf Y(256, k);
+  for (auto _ : state) {
+    Y.noalias() = W * X;
+    benchmark::DoNotOptimize(Y.data());
+  }
+  state.counters["GFLOPs"] = benchmark::Counter(2.0 * 256 * 256 * k * state.iterations() / 1e9,
+                                                benchmark::Counter::kIsRate);
+}
+void BM_GemmPacked(benchmark::State& state) {
+  const Eigen::Index k = state.range(0);
+  const Eigen::MatrixXf W = Eigen::MatrixXf::Random(256, 256), X = Eigen::MatrixXf::Random(256, k);
+  Eigen::MatrixXf Y(256, k);
+  nn::PackedMatrix<float> packed;
+  packed.Pack(W.data(), 256, 256);
+  for (auto _ : state) {
+    packed.Multiply(X, &Y);
+    benchmark::DoNotOptimize(Y.data());
+  }
+  state.counters["GFLOPs"] = benchmark::Counter(2.0 * 256 * 256 * k * state.iterations() / 1e9,
+                                                benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_GemmEigen)->Name("mlp/gemm_256x256/eigen")->Arg(1)->Arg(4)->Arg(12)->Arg(20)->ArgName("K");
+BENCHMARK(BM_GemmPacked)->Name("mlp/gemm_256x256/packed")->Arg(1)->Arg(4)->Arg(12)->Arg(20)->ArgName("K");
+}  // namespace
+}  // namespace difftop

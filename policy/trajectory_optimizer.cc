@@ -289,7 +289,7 @@ BackwardSummary TrajectoryOptimizer<T>::Backward(const Vec& dL_dA, Vec* grad, Ve
       const int max_steps = mode == "truncated" ? backward_.truncated_steps : static_cast<int>(steps_.size());
       b = BackwardUnrolled(dL_dA, max_steps, &g_theta, &g_z0, &g_c, &g_init);
     }
-    if (b.ok && !(g_theta.allFinite() && g_z0.allFinite() && g_c.allFinite() && g_init.allFinite())) {
+    if (b.ok && !(nn::AllFinite(g_theta) && g_z0.allFinite() && g_c.allFinite() && g_init.allFinite())) {
       b.ok = false;
       b.failure = "non-finite gradient";
     }

@@ -240,6 +240,10 @@ void TrajectoryResidual<T>::ForwardVector(const Vector<T>& A, Vector<T>* R) {
   const nn::Sequential<T>& dyn = model_->dynamics();
   const nn::Sequential<T>& cost = model_->cost();
   flops_ = 0.0;
+  // The weights are packed once per parameter version and shared by every product of this evaluation
+  // and of the Jacobian pass that follows (TangentVector).
+  dyn.EnsurePacked(&dyn_packed_);
+  cost.EnsurePacked(&cost_packed_);
   z_[0] = z0_;
   const int steps = H + (c.terminal_cost ? 1 : 0);
   for (int k = 0; k < steps; ++k) {
@@ -253,13 +257,13 @@ void TrajectoryResidual<T>::ForwardVector(const Vector<T>& A, Vector<T>* R) {
       cost_in_.middleRows(nz, na) = A.segment(k * na, na);
     }
     cost_in_.bottomRows(nc) = c_;
-    R->segment(k * nr, nr) = scale * cost.Forward(cost_in_, &cost_ws_[k]).col(0);
+    R->segment(k * nr, nr) = scale * cost.Forward(cost_in_, &cost_ws_[k], cost_packed_).col(0);
     flops_ += 2.0 * model_->cost_macs();
     if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
     // Dynamics: z_{k+1} = [z_k +] d([z_k; a_k]).
     dyn_in_.topRows(nz) = z_[k];
     dyn_in_.bottomRows(na) = A.segment(k * na, na);
-    z_[k + 1] = dyn.Forward(dyn_in_, &dyn_ws_[k]);
+    z_[k + 1] = dyn.Forward(dyn_in_, &dyn_ws_[k], dyn_packed_);
     if (c.residual_dynamics) z_[k + 1] += z_[k];
     flops_ += 2.0 * model_->dynamics_macs();
   }
@@ -283,14 +287,14 @@ void TrajectoryResidual<T>::TangentVector(Matrix<T>* J) {
     xc.setZero(nz + na + nc, K);
     xc.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
     if (!terminal) xc.block(nz, na * k, na, na).setIdentity();
-    J->block(k * nr, 0, nr, K).noalias() = scale * cost.Tangent(xc, &cost_ws_[k]);
+    J->block(k * nr, 0, nr, K).noalias() = scale * cost.Tangent(xc, &cost_ws_[k], cost_packed_);
     flops_ += 2.0 * model_->cost_macs() * K;
     if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
     Matrix<T>& xd = dyn_xd_[k];
     xd.setZero(nz + na, K);
     xd.topLeftCorner(nz, zdot_[k].cols()) = zdot_[k];
     xd.block(nz, na * k, na, na).setIdentity();
-    zdot_[k + 1] = dyn.Tangent(xd, &dyn_ws_[k]);
+    zdot_[k + 1] = dyn.Tangent(xd, &dyn_ws_[k], dyn_packed_);
     if (c.residual_dynamics) zdot_[k + 1].leftCols(zdot_[k].cols()) += zdot_[k];
     flops_ += 2.0 * model_->dynamics_macs() * K;
   }

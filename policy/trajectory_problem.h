@@ -178,6 +178,7 @@ class TrajectoryResidual {
   nn::Vector<T> anchor_;  // a_ref for magnitude_reference "init"
   // Forward-mode workspaces: one per step (the tangent width differs per step).
   std::vector<Ws> dyn_ws_, cost_ws_;
+  nn::PackedWeights<T> dyn_packed_, cost_packed_;  // the Linear weights, packed per parameter version
   std::vector<nn::Matrix<T>> z_;       // z_k, nz x 1
   std::vector<nn::Matrix<T>> zdot_;    // dz_k/dA[0 : na*k], nz x (na*k)
   nn::Matrix<T> cost_in_, dyn_in_;                // primal inputs (one column)

@@ -8,5 +8,6 @@ target_sources(difftop_core PRIVATE
   max_pool_groups.cc
   normalizer.cc
   optim.cc
+  packed_matrix.cc
   sequential.cc
 )

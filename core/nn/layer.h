@@ -25,6 +25,7 @@
 /// same ordering. Tangent k of all columns together is one direction in input space.
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -39,6 +40,15 @@ template <class T>
 using Matrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
 template <class T>
 using Vector = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+
+/// Whether every entry is finite, vectorized (Eigen's allFinite() is a scalar loop; on a gradient of
+/// 85k parameters it was 15% of the solver's implicit backward). x * 0 is 0 for finite x and NaN for
+/// an infinity or NaN, so the sum is NaN exactly when some entry is not finite.
+template <class Derived>
+bool AllFinite(const Eigen::DenseBase<Derived>& m) {
+  using Scalar = typename Derived::Scalar;
+  return !std::isnan((m.derived().array() * Scalar(0)).sum());
+}
 
 /// Per-call settings of a forward pass.
 struct ForwardContext {

@@ -141,6 +141,21 @@ void Linear<T>::TangentBackward(const T* theta, const Matrix<T>& X, const Matrix
                                 const Matrix<T>&, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
                                 LayerCache*, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const {
   // Y = W X + b, Ydot = W Xdot: dS/dW = Ybar X^T + Ydotbar Xdot^T, dS/db = Ybar 1.
+  const ConstMap<T> W(theta, out_, in_);
+  if (X.cols() == 1 && grad != nullptr && Xbar != nullptr && Xdotbar != nullptr) {
+    // One column (the implicit backward's case): one pass over W and dW instead of four (two rank-1
+    // updates and two GEMVs); each column of W is read once for both dot products.
+    MatMap<T> dW(grad, out_, in_);
+    VecMap<T>(grad + out_ * in_, out_) += Ybar.col(0);
+    Xbar->resize(in_, 1);
+    Xdotbar->resize(in_, 1);
+    for (Index j = 0; j < in_; ++j) {
+      dW.col(j) += X(j, 0) * Ybar.col(0) + Xdot(j, 0) * Ydotbar.col(0);
+      (*Xbar)(j, 0) = W.col(j).dot(Ybar.col(0));
+      (*Xdotbar)(j, 0) = W.col(j).dot(Ydotbar.col(0));
+    }
+    return;
+  }
   if (grad != nullptr) {
     MatMap<T> dW(grad, out_, in_);
     VecMap<T> db(grad + out_ * in_, out_);
@@ -154,7 +169,6 @@ void Linear<T>::TangentBackward(const T* theta, const Matrix<T>& X, const Matrix
       db += Ybar.rowwise().sum();
     }
   }
-  const ConstMap<T> W(theta, out_, in_);
   if (Xbar != nullptr) {
     Xbar->resize(in_, Ybar.cols());
     Xbar->noalias() = W.transpose() * Ybar;

@@ -47,7 +47,8 @@ Sequential<T>::Sequential(Sequential&& other) noexcept
       offsets_(std::move(other.offsets_)),
       params_(std::move(other.params_)),
       num_parameters_(other.num_parameters_),
-      id_(other.id_) {
+      id_(other.id_),
+      parameter_version_(other.parameter_version_) {
   other.layers_.clear();
   other.offsets_.clear();
   other.params_.resize(0);
@@ -63,6 +64,7 @@ Sequential<T>& Sequential<T>::operator=(Sequential&& other) noexcept {
     params_ = std::move(other.params_);
     num_parameters_ = other.num_parameters_;
     id_ = other.id_;
+    parameter_version_ = other.parameter_version_;
     other.layers_.clear();
     other.offsets_.clear();
     other.params_.resize(0);
@@ -95,6 +97,7 @@ Sequential<T>& Sequential<T>::Add(std::unique_ptr<Layer<T>> layer, Rng* rng) {
   offsets_.push_back(offset);
   layers_.push_back(std::move(layer));
   NewId();
+  ++parameter_version_;
   return *this;
 }
 
@@ -121,6 +124,7 @@ void Sequential<T>::set_parameters(const Vector<T>& theta) {
                                 " values, got " + std::to_string(theta.size()));
   }
   params_ = theta;
+  ++parameter_version_;
 }
 
 template <class T>
@@ -138,6 +142,7 @@ std::vector<ParameterTensor> Sequential<T>::parameter_tensors() const {
 
 template <class T>
 void Sequential<T>::Initialize(Rng* rng) {
+  ++parameter_version_;
   for (std::size_t i = 0; i < layers_.size(); ++i) {
     if (layers_[i]->num_parameters() > 0) layers_[i]->InitializeParameters(rng, params_.data() + offsets_[i]);
   }
@@ -149,6 +154,7 @@ void Sequential<T>::InitializeLayer(Index i, const InitSpec& spec, Rng* rng) {
     throw std::invalid_argument("Sequential::InitializeLayer: no layer " + std::to_string(i) +
                                 " (the network has " + std::to_string(num_layers()) + ")");
   }
+  ++parameter_version_;
   T* theta = params_.data() + offsets_[i];
   const Layer<T>& l = *layers_[i];
   if (spec.scheme == InitScheme::kZero) {
@@ -224,8 +230,45 @@ void Sequential<T>::CheckGradient(const Vector<T>* grad, const char* method) con
 }
 
 template <class T>
+void Sequential<T>::Pack(PackedWeights<T>* packed) const {
+  packed->layers.resize(layers_.size());
+  for (std::size_t i = 0; i < layers_.size(); ++i) {
+    const Layer<T>& l = *layers_[i];
+    if (dynamic_cast<const Linear<T>*>(&l) != nullptr) {
+      packed->layers[i].Pack(params_.data() + offsets_[i], l.out_rows(), l.in_rows());  // weight first
+    } else {
+      packed->layers[i] = PackedMatrix<T>();
+    }
+  }
+  packed->network_id = id_;
+  packed->parameter_version = parameter_version_;
+}
+
+template <class T>
+void Sequential<T>::RequireCurrent(const PackedWeights<T>& packed, const char* method) const {
+  if (!PackedCurrent(packed)) {
+    throw std::logic_error(std::string("Sequential::") + method +
+                           ": the packed weights are not this network's current parameters (they changed, or "
+                           "were packed from another network); call Pack or EnsurePacked first");
+  }
+}
+
+template <class T>
 const Matrix<T>& Sequential<T>::Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws,
                                         const ForwardContext& ctx) const {
+  return ForwardImpl(X, ws, ctx, nullptr);
+}
+
+template <class T>
+const Matrix<T>& Sequential<T>::Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws,
+                                        const PackedWeights<T>& packed, const ForwardContext& ctx) const {
+  RequireCurrent(packed, "Forward");
+  return ForwardImpl(X, ws, ctx, &packed);
+}
+
+template <class T>
+const Matrix<T>& Sequential<T>::ForwardImpl(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws,
+                                            const ForwardContext& ctx, const PackedWeights<T>* packed) const {
   if (layers_.empty()) throw std::invalid_argument("Sequential::Forward: the network has no layers");
   if (X.rows() != in_rows()) {
     throw std::invalid_argument("Sequential::Forward: expected " + std::to_string(in_rows()) +
@@ -238,7 +281,15 @@ const Matrix<T>& Sequential<T>::Forward(const Eigen::Ref<const Matrix<T>>& X, Wo
   ws->y_[0] = X;
   const T* theta = params_.data();
   for (std::size_t i = 0; i < layers_.size(); ++i) {
-    layers_[i]->Forward(theta + offsets_[i], ws->y_[i], &ws->y_[i + 1], ws->caches_[i].get(), ctx);
+    if (packed != nullptr && !packed->layers[i].empty()) {
+      // Linear: Y = W X + b, W from the panels, b after the weight in the layer's slice.
+      const Layer<T>& l = *layers_[i];
+      packed->layers[i].Multiply(ws->y_[i], &ws->y_[i + 1]);
+      ws->y_[i + 1].colwise() += Eigen::Map<const Vector<T>>(theta + offsets_[i] + l.out_rows() * l.in_rows(),
+                                                             l.out_rows());
+    } else {
+      layers_[i]->Forward(theta + offsets_[i], ws->y_[i], &ws->y_[i + 1], ws->caches_[i].get(), ctx);
+    }
   }
   ws->forward_cols_ = X.cols();
   ws->tangent_k_ = 0;
@@ -267,6 +318,19 @@ void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* w
 
 template <class T>
 const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws) const {
+  return TangentImpl(Xdot, ws, nullptr);
+}
+
+template <class T>
+const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws,
+                                        const PackedWeights<T>& packed) const {
+  RequireCurrent(packed, "Tangent");
+  return TangentImpl(Xdot, ws, &packed);
+}
+
+template <class T>
+const Matrix<T>& Sequential<T>::TangentImpl(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws,
+                                            const PackedWeights<T>* packed) const {
   RequireForward(*ws, "Tangent");
   const Index cols = ws->forward_cols_;
   if (Xdot.rows() != in_rows() || cols == 0 || Xdot.cols() % cols != 0 || Xdot.cols() == 0) {
@@ -277,8 +341,12 @@ const Matrix<T>& Sequential<T>::Tangent(const Eigen::Ref<const Matrix<T>>& Xdot,
   ws->ydot_[0] = Xdot;
   const T* theta = params_.data();
   for (std::size_t i = 0; i < layers_.size(); ++i) {
-    layers_[i]->Tangent(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->ydot_[i], ws->caches_[i].get(),
-                        &ws->ydot_[i + 1]);
+    if (packed != nullptr && !packed->layers[i].empty()) {
+      packed->layers[i].Multiply(ws->ydot_[i], &ws->ydot_[i + 1]);  // Linear: Ydot = W Xdot
+    } else {
+      layers_[i]->Tangent(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->ydot_[i], ws->caches_[i].get(),
+                          &ws->ydot_[i + 1]);
+    }
   }
   ws->tangent_k_ = Xdot.cols() / cols;
   return ws->ydot_.back();

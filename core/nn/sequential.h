@@ -32,6 +32,7 @@
 
 #include "core/nn/layer.h"
 #include "core/nn/layers.h"
+#include "core/nn/packed_matrix.h"
 #include "core/yaml_io.h"
 
 namespace difftop::nn {
@@ -90,8 +91,16 @@ class Sequential {
 
   Index num_parameters() const { return params_.size(); }
   const Vector<T>& parameters() const { return params_; }
-  /// For optimizers and tests; the vector must keep its size (checked in Forward).
-  Vector<T>* mutable_parameters() { return &params_; }
+  /// For optimizers and tests; the vector must keep its size (checked in Forward). Each call counts as a
+  /// parameter change (parameter_version() advances, so packed weights go stale): write through the
+  /// pointer right away, do not keep it across evaluations.
+  Vector<T>* mutable_parameters() {
+    ++parameter_version_;
+    return &params_;
+  }
+  /// Advances on every parameter change (set_parameters, mutable_parameters, Initialize, InitializeLayer,
+  /// Add); with the network's identity it tells whether a PackedWeights is current.
+  uint64_t parameter_version() const { return parameter_version_; }
   /// Replaces all parameters; throws std::invalid_argument on a size mismatch.
   void set_parameters(const Vector<T>& theta);
   /// Offset of layer i's slice in the flat vector.
@@ -118,6 +127,24 @@ class Sequential {
   /// and workspace state as the two calls. Returns Y; Ydot is output_tangent(ws).
   const Matrix<T>& ForwardTangent(const Eigen::Ref<const Matrix<T>>& X, const Eigen::Ref<const Matrix<T>>& Xdot,
                                   Workspace* ws, const ForwardContext& ctx = {}) const;
+  /// Packs the weight matrix of every Linear layer (PackedMatrix) at the current parameters, for the
+  /// Forward and Tangent overloads below. Worth it when many products share one parameter version, as
+  /// the solver's Jacobian passes do (16% of a forward solve went to Eigen repacking the weights).
+  void Pack(PackedWeights<T>* packed) const;
+  /// Whether `packed` holds this network's weights at its current parameter version.
+  bool PackedCurrent(const PackedWeights<T>& packed) const {
+    return packed.network_id == id_ && packed.parameter_version == parameter_version_;
+  }
+  /// Packs only if `packed` is not current.
+  void EnsurePacked(PackedWeights<T>* packed) const {
+    if (!PackedCurrent(*packed)) Pack(packed);
+  }
+  /// Forward and Tangent with the Linear products taken from `packed` (same results up to float
+  /// rounding, same workspace state). Throw std::logic_error if `packed` is not current.
+  const Matrix<T>& Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws, const PackedWeights<T>& packed,
+                           const ForwardContext& ctx = {}) const;
+  const Matrix<T>& Tangent(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws,
+                           const PackedWeights<T>& packed) const;
   /// The output tangent of the last Tangent / ForwardTangent.
   static const Matrix<T>& output_tangent(const Workspace& ws) { return ws.ydot_.back(); }
   /// Reverse pass of (Forward, Tangent) after Tangent with K = 1: for S = <Ybar, Y> + <Ydotbar, Ydot>,
@@ -141,6 +168,11 @@ class Sequential {
 
  private:
   void Prepare(Workspace* ws) const;
+  const Matrix<T>& ForwardImpl(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws, const ForwardContext& ctx,
+                               const PackedWeights<T>* packed) const;
+  const Matrix<T>& TangentImpl(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws,
+                               const PackedWeights<T>* packed) const;
+  void RequireCurrent(const PackedWeights<T>& packed, const char* method) const;
   // Throw std::logic_error / std::invalid_argument naming `method`.
   void RequireForward(const Workspace& ws, const char* method) const;
   void CheckGradient(const Vector<T>* grad, const char* method) const;
@@ -151,6 +183,7 @@ class Sequential {
   Vector<T> params_;
   Index num_parameters_ = 0;  // params_.size() as built by Add
   uint64_t id_ = 0;
+  uint64_t parameter_version_ = 0;
 };
 
 /// A multilayer perceptron: for each hidden width, Linear -> [LayerNorm] -> activation; then a Linear to
