@@ -426,6 +426,25 @@ BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {
       // Unreadable (e.g. written by another version): redo the cell.
     }
   }
+  // A kept base cell whose checkpoint is gone (demonstrations and checkpoints are not committed, so a
+  // fresh clone of a results directory has none) is redone when an unfinished cell needs it: training
+  // is deterministic, so it gives the same result and the dependent finds its base.
+  int rebuilt_bases = 0;
+  for (std::size_t i = 0; i < n_cells; ++i) {
+    const CellSpec& c = plan.cells[i];
+    if (results[i] || c.base_cell.empty()) continue;
+    const auto b = cell_index.find(c.base_cell);
+    if (b == cell_index.end() || !results[b->second]) continue;
+    if (FileExists(CheckpointPath(CellDir(out, c.base_cell) + "/checkpoint"))) continue;
+    results[b->second].reset();
+    --reused;
+    ++rebuilt_bases;
+  }
+  if (options.progress && rebuilt_bases > 0) {
+    std::cerr << "bench: " << rebuilt_bases << " finished base cell" << (rebuilt_bases == 1 ? "" : "s")
+              << " will run again: " << (rebuilt_bases == 1 ? "its checkpoint is" : "their checkpoints are")
+              << " missing and unfinished cells build on " << (rebuilt_bases == 1 ? "it" : "them") << "\n";
+  }
   if (!options.resume && existing > 0) {
     throw ConfigError({out, 0, 0}, "the output directory already holds the results of " +
                                        std::to_string(existing) +

@@ -43,7 +43,10 @@
 /// cells in flight. Without `resume`, an output directory that already holds cell results is refused
 /// (ConfigError) rather than overwritten. With `resume`, a cell whose result.json exists and carries the
 /// cell's current fingerprint (apps/suite.h: every input that determines its results) is kept, failed
-/// ones included; every other cell is redone from scratch (its directory is cleared first). Cached
+/// ones included; every other cell is redone from scratch (its directory is cleared first). A kept base
+/// cell whose checkpoint is missing (a fresh clone of a committed results directory has no checkpoints
+/// or demonstrations) is redone too when a cell to be run builds on it; training is deterministic, so
+/// it gives the same result. Cached
 /// demonstration files are reused whenever their name (which hashes the task config) matches. Workers
 /// killed by SIGINT, SIGTERM or SIGHUP count as an interruption: the runner stops the others and throws,
 /// recording nothing for them.

@@ -79,4 +79,31 @@ void CopyCheckpointDir(const std::string& from, const std::string& to) {
   if (ec) throw DataError({from, 0, 0}, "cannot read the checkpoint directory: " + ec.message());
 }
 
+namespace {
+
+// Whether a and b name the same directory (false if either does not exist yet).
+bool SameDirectory(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return std::filesystem::equivalent(a, b, ec) && !ec;
+}
+
+}  // namespace
+
+std::string StageBaseDir(const std::string& base_dir, const std::string& out_dir) {
+  if (out_dir.empty()) return base_dir;
+  const std::string staged = out_dir + "/base";
+  if (!SameDirectory(base_dir, staged)) CopyCheckpointDir(base_dir, staged);
+  return staged;
+}
+
+void SaveBaseBeside(const ChunkedPolicy& base, const std::string& source_dir, const std::string& dir) {
+  const std::string target = dir + "/base";
+  if (!source_dir.empty() && SameDirectory(source_dir, target)) return;
+  if (!source_dir.empty()) {
+    CopyCheckpointDir(source_dir, target);
+  } else {
+    base.Save(target);
+  }
+}
+
 }  // namespace difftop

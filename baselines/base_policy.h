@@ -48,4 +48,16 @@ class BaseChunkCache {
 /// Copies every file of checkpoint directory `from` into `to` (created; replaced if it exists).
 void CopyCheckpointDir(const std::string& from, const std::string& to);
 
+/// The one way a dependent keeps its base beside its own checkpoint (Residual, IBC+X and DiffTOP all
+/// use these two):
+///  - StageBaseDir, in TrainX(request): copies the base's checkpoint directory `base_dir` into
+///    <out_dir>/base/ (unless it is that directory already) and returns the directory to load the base
+///    from (`base_dir` itself when out_dir is empty).
+///  - SaveBaseBeside, in Save(dir) and at the start of Train (so that the checkpoints training writes
+///    into its out_dir load on their own): makes <dir>/base/ hold the base. Nothing if <dir>/base/ is
+///    `source_dir` (the directory the base was loaded from), a copy of `source_dir` if it is set (the
+///    base's files as trained, byte for byte), else base.Save(<dir>/base).
+std::string StageBaseDir(const std::string& base_dir, const std::string& out_dir);
+void SaveBaseBeside(const ChunkedPolicy& base, const std::string& source_dir, const std::string& dir);
+
 }  // namespace difftop

@@ -71,11 +71,13 @@ PolicyMetadata MakeIbcMetadata(const IbcConfig& config, const std::string& obs_m
   return m;
 }
 
-IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base)
+IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base,
+                     std::string base_dir)
     : ChunkedPolicy(config.n_obs, config.horizon, config.n_action_steps),
       config_(config),
       metadata_(std::move(metadata)),
-      base_(std::move(base)) {
+      base_(std::move(base)),
+      base_dir_(std::move(base_dir)) {
   metadata_.policy_kind = "ibc";
   metadata_.policy_config_yaml = ToYaml(config_);
   if (metadata_.action_dim < 1)
@@ -328,12 +330,8 @@ TrainSummary IbcPolicy::Train(const DemoDataset& data, const TrainOptions& optio
                                 std::to_string(horizon()) + ")");
   }
   set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
-  const TrainSummary s = RunTraining(config_.train, data, this, options);
-  if (base_ != nullptr && !options.out_dir.empty()) {
-    const std::string base_dir = options.out_dir + "/base";
-    if (!std::filesystem::exists(CheckpointPath(base_dir))) base_->Save(base_dir);
-  }
-  return s;
+  if (base_ != nullptr && !options.out_dir.empty()) SaveBaseBeside(*base_, base_dir_, options.out_dir);
+  return RunTraining(config_.train, data, this, options);
 }
 
 void IbcPolicy::WriteCheckpoint(CheckpointWriter* w) const {
@@ -346,8 +344,8 @@ void IbcPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void IbcPolicy::Save(const std::string& dir) const {
+  if (base_ != nullptr) SaveBaseBeside(*base_, base_dir_, dir);
   SaveModelCheckpoint(*this, dir);
-  if (base_ != nullptr) base_->Save(dir + "/base");
 }
 
 std::unique_ptr<IbcPolicy> IbcPolicy::Load(const std::string& dir) {
@@ -361,7 +359,7 @@ std::unique_ptr<IbcPolicy> IbcPolicy::Load(const std::string& dir) {
       LoadYamlString<IbcConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "ibc");
   std::unique_ptr<ChunkedPolicy> base;
   if (config.seed_from_base) base = LoadBasePolicy(dir + "/base");
-  auto policy = std::make_unique<IbcPolicy>(config, m, std::move(base));
+  auto policy = std::make_unique<IbcPolicy>(config, m, std::move(base), config.seed_from_base ? dir + "/base" : "");
   nn::Vector<float> flat;
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
   policy->encoder_->set_parameters(flat);
@@ -393,9 +391,10 @@ std::unique_ptr<IbcPolicy> TrainIbc(const TrainRequest& request, TrainSummary* s
                                              data.task() + "', not '" + request.task_name + "'");
   }
   std::unique_ptr<ChunkedPolicy> base;
+  std::string base_dir;
   if (config.seed_from_base) {
-    CopyCheckpointDir(request.base_dir, request.out_dir + "/base");
-    base = LoadBasePolicy(request.out_dir + "/base");
+    base_dir = StageBaseDir(request.base_dir, request.out_dir);
+    base = LoadBasePolicy(base_dir);
     if (base->observation_mode() != request.obs_mode || base->horizon() < config.horizon) {
       throw ConfigError({"--base", 0, 0}, request.base_dir + " holds a '" + base->kind() +
                                               "' policy of mode '" + base->observation_mode() +
@@ -406,7 +405,7 @@ std::unique_ptr<IbcPolicy> TrainIbc(const TrainRequest& request, TrainSummary* s
   }
   auto policy = std::make_unique<IbcPolicy>(
       config, MakeIbcMetadata(config, request.obs_mode, data, request.task_name, request.task_config_yaml),
-      std::move(base));
+      std::move(base), base_dir);
   TrainOptions options;
   options.label = "train ibc";
   options.out_dir = request.out_dir;

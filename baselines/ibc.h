@@ -143,8 +143,11 @@ class IbcPolicy final : public ChunkedPolicy, public TrainableModel {
  public:
   /// Networks initialized from Rng(config.train.seed); metadata gives the observation mode, dims and
   /// action_dim. `base` is required iff config.seed_from_base, and must have this policy's observation
-  /// mode, action_dim and at least its horizon (std::invalid_argument otherwise).
-  IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base = nullptr);
+  /// mode, action_dim and at least its horizon (std::invalid_argument otherwise). base_dir: the
+  /// checkpoint directory the base was loaded from, or empty for one that exists only in memory (Save and
+  /// Train store it with SaveBaseBeside, baselines/base_policy.h).
+  IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base = nullptr,
+            std::string base_dir = "");
   /// Reads <dir>/checkpoint.h5 (and <dir>/base/ with seed_from_base); DataError if missing or foreign.
   static std::unique_ptr<IbcPolicy> Load(const std::string& dir);
 
@@ -202,6 +205,7 @@ class IbcPolicy final : public ChunkedPolicy, public TrainableModel {
   std::unique_ptr<Encoder<float>> encoder_;
   nn::Sequential<float> energy_;
   std::unique_ptr<ChunkedPolicy> base_;
+  std::string base_dir_;  // where base_ was loaded from ("" if only in memory)
   ObsNormalizers normalizers_;
   Rng rng_;
   // Workspaces (per call; reused).

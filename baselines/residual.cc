@@ -192,6 +192,7 @@ TrainSummary ResidualPolicy::Train(const DemoDataset& data, const TrainOptions& 
   }
   CacheBaseChunks(data);
   set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  if (!options.out_dir.empty()) SaveBaseBeside(*base_, base_dir_, options.out_dir);
   return RunTraining(config_.train, data, this, options);
 }
 
@@ -206,14 +207,7 @@ void ResidualPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void ResidualPolicy::Save(const std::string& dir) const {
-  MakeDirs(dir);
-  const std::string base_out = dir + "/base";
-  if (base_dir_.empty()) {
-    base_->Save(base_out);
-  } else {
-    std::error_code ec;
-    if (!std::filesystem::equivalent(base_dir_, base_out, ec)) CopyCheckpointDir(base_dir_, base_out);
-  }
+  SaveBaseBeside(*base_, base_dir_, dir);
   SaveModelCheckpoint(*this, dir);
 }
 
@@ -259,12 +253,7 @@ std::unique_ptr<ResidualPolicy> TrainResidual(const TrainRequest& request, Train
     throw ConfigError({"--base", 0, 0}, request.base_dir + " holds a policy for task '" +
                                             base_meta.task_name + "', not '" + request.task_name + "'");
   }
-  std::string base_dir = request.base_dir;
-  if (!request.out_dir.empty()) {
-    MakeDirs(request.out_dir);
-    base_dir = request.out_dir + "/base";
-    CopyCheckpointDir(request.base_dir, base_dir);
-  }
+  const std::string base_dir = StageBaseDir(request.base_dir, request.out_dir);
   std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(base_dir);
   const DemoDataset data(request.demos_path, ResidualDatasetOptions(config, request.obs_mode, *base));
   if (!request.task_name.empty() && data.task() != request.task_name) {

@@ -78,8 +78,9 @@ DemoDatasetOptions ResidualDatasetOptions(const ResidualConfig& config, const st
 class ResidualPolicy final : public ChunkedPolicy, public TrainableModel {
  public:
   /// Takes ownership of the frozen `base`, whose observation mode and action_dim must equal metadata's
-  /// (std::invalid_argument otherwise). base_dir: the checkpoint directory the base was loaded from, copied
-  /// by Save; empty for a base that exists only in memory (Save then writes it with base.Save).
+  /// (std::invalid_argument otherwise). base_dir: the checkpoint directory the base was loaded from, or
+  /// empty for one that exists only in memory (Save and Train store it with SaveBaseBeside,
+  /// baselines/base_policy.h).
   /// Networks initialized from Rng(config.train.seed), the head's last Linear layer zero.
   ResidualPolicy(const ResidualConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base,
                  std::string base_dir = "");

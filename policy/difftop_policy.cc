@@ -35,11 +35,13 @@ DemoDatasetOptions DiffTopDatasetOptions(const DiffTopConfig& config, const std:
   return o;
 }
 
-DiffTopPolicy::DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base)
+DiffTopPolicy::DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base,
+                             std::string base_dir)
     : ChunkedPolicy(config.n_obs, config.model.horizon, config.n_action_steps),
       config_(config),
       metadata_(std::move(metadata)),
-      base_(std::move(base)) {
+      base_(std::move(base)),
+      base_dir_(std::move(base_dir)) {
   metadata_.policy_kind = "difftop";
   metadata_.policy_config_yaml = ToYaml(config_);
   const int na = metadata_.action_dim;
@@ -333,6 +335,7 @@ TrainSummary DiffTopPolicy::Train(const DemoDataset& data, const TrainOptions& o
   }
   set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
   if (config_.init == "base") base_cache_.Fill(base_.get(), data);
+  if (base_ && !options.out_dir.empty()) SaveBaseBeside(*base_, base_dir_, options.out_dir);
   return RunTraining(config_.train, data, this, options);
 }
 
@@ -348,8 +351,8 @@ void DiffTopPolicy::WriteCheckpoint(CheckpointWriter* w) const {
 }
 
 void DiffTopPolicy::Save(const std::string& dir) const {
+  if (base_) SaveBaseBeside(*base_, base_dir_, dir);
   SaveModelCheckpoint(*this, dir);
-  if (base_ && !FileExists(CheckpointPath(dir + "/base"))) base_->Save(dir + "/base");
 }
 
 std::unique_ptr<DiffTopPolicy> DiffTopPolicy::Load(const std::string& dir) {
@@ -363,7 +366,7 @@ std::unique_ptr<DiffTopPolicy> DiffTopPolicy::Load(const std::string& dir) {
       LoadYamlString<DiffTopConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "difftop");
   std::unique_ptr<ChunkedPolicy> base;
   if (config.init == "base") base = LoadBasePolicy(dir + "/base");
-  auto policy = std::make_unique<DiffTopPolicy>(config, m, std::move(base));
+  auto policy = std::make_unique<DiffTopPolicy>(config, m, std::move(base), config.init == "base" ? dir + "/base" : "");
   nn::Vector<float> flat;
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
   policy->encoder_->set_parameters(flat);
@@ -395,15 +398,9 @@ std::unique_ptr<DiffTopPolicy> TrainDiffTop(const TrainRequest& request, TrainSu
                                              "', not '" + request.task_name + "'");
   }
   std::unique_ptr<ChunkedPolicy> base;
+  std::string base_dir;
   if (config.init == "base") {
-    std::string base_dir = request.base_dir;
-    if (!request.out_dir.empty()) {
-      const std::string copy = request.out_dir + "/base";
-      if (std::filesystem::weakly_canonical(copy) != std::filesystem::weakly_canonical(base_dir)) {
-        CopyCheckpointDir(base_dir, copy);
-      }
-      base_dir = copy;
-    }
+    base_dir = StageBaseDir(request.base_dir, request.out_dir);
     base = LoadBasePolicy(base_dir);
   }
   PolicyMetadata m;
@@ -415,7 +412,7 @@ std::unique_ptr<DiffTopPolicy> TrainDiffTop(const TrainRequest& request, TrainSu
   m.action_dim = data.action_dim();
   for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
   m.demos_path = data.path();
-  auto policy = std::make_unique<DiffTopPolicy>(config, m, std::move(base));
+  auto policy = std::make_unique<DiffTopPolicy>(config, m, std::move(base), base_dir);
   TrainOptions options;
   options.label = "train difftop";
   options.out_dir = request.out_dir;

@@ -136,8 +136,11 @@ DemoDatasetOptions DiffTopDatasetOptions(const DiffTopConfig& config, const std:
 class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
  public:
   /// Networks initialized from Rng(config.train.seed). `base` is required when config.init is "base"
-  /// (its horizon must be at least config.model.horizon and its action_dim the task's).
-  DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base);
+  /// (its horizon must be at least config.model.horizon and its action_dim the task's). base_dir: the
+  /// checkpoint directory the base was loaded from, or empty for one that exists only in memory (Save and
+  /// Train store it with SaveBaseBeside, baselines/base_policy.h).
+  DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base,
+                std::string base_dir = "");
   /// Reads <dir>/checkpoint.h5 and, for init: base, <dir>/base/.
   static std::unique_ptr<DiffTopPolicy> Load(const std::string& dir);
 
@@ -182,6 +185,7 @@ class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
   DiffTopConfig config_;
   PolicyMetadata metadata_;
   std::unique_ptr<ChunkedPolicy> base_;
+  std::string base_dir_;  // where base_ was loaded from ("" if only in memory)
   std::unique_ptr<Encoder<float>> encoder_;
   std::unique_ptr<LatentModel<float>> model_;
   nn::Sequential<float> posterior_;  // empty when cvae_dim = 0

@@ -18,6 +18,7 @@
 #include "apps/commands.h"
 #include "apps/policy_registry.h"
 #include "apps/report.h"
+#include "baselines/policy_checkpoint.h"
 #include "core/errors.h"
 #include "core/json.h"
 #include "core/paths.h"
@@ -267,6 +268,49 @@ TEST_F(RunnerTest, AKilledRunResumesToTheSameResultsAsAnUninterruptedOne) {
   for (const char* f : {"episodes.jsonl", "cells.jsonl", "table.md", "table.csv"}) {
     EXPECT_EQ(ReadFile(out + "/" + f), ReadFile(Root("w2") + "/" + f)) << f;
   }
+}
+
+TEST_F(RunnerTest, ResumeFromAFreshCloneRedoesTheBaseCellsThatUnfinishedDependentsNeed) {
+  // A committed results directory holds no demonstrations or checkpoints (git-ignored). Resuming it with
+  // an unfinished dependent must retrain its base (deterministically: the same result) and finish.
+  const SuitePlan plan = PlanOf("dependent", R"(name: dependent
+tasks: [{task: lift_cube}]
+demos: 4
+eval_episodes: 2
+videos: 0
+policies:
+  - {name: bc, config: )" + TinyBcConfig() + R"(}
+  - {name: residual+bc, policy: residual, base: bc, config: )" +
+                                                 RepoRoot() + R"(/tests/data/suites/residual_tiny.yaml}
+)");
+  const std::string out = Root("dependent");
+  ASSERT_EQ(RunBench(plan, Options(out, 2)).ok, 2);
+  const std::string bc_result = ReadFile(CellDir(out, "lift_cube/state/bc/seed0") + "/result.json");
+  const std::string episodes = ReadFile(out + "/episodes.jsonl");
+  // The "fresh clone": no demos, no checkpoints, and the dependent's result gone.
+  const std::string clone = Root("dependent_clone");
+  fs::copy(out, clone, fs::copy_options::recursive);
+  fs::remove_all(clone + "/demos");
+  for (const char* cell : {"lift_cube/state/bc/seed0", "lift_cube/state/residual+bc/seed0"}) {
+    fs::remove_all(CellDir(clone, cell) + "/checkpoint");
+  }
+  fs::remove(CellDir(clone, "lift_cube/state/residual+bc/seed0") + "/result.json");
+  RunnerOptions o = Options(clone, 2);
+  o.resume = true;
+  const BenchSummary s = RunBench(plan, o);
+  EXPECT_EQ(s.reused, 0);  // the bc cell ran again for its checkpoint
+  EXPECT_EQ(s.ok, 2);
+  EXPECT_EQ(s.failed, 0);
+  EXPECT_TRUE(FileExists(CheckpointPath(CellDir(clone, "lift_cube/state/residual+bc/seed0") + "/checkpoint")));
+  // Same results as the original run, apart from the measured times.
+  EXPECT_EQ(ReadFile(clone + "/episodes.jsonl"), episodes);
+  const CellResult before = CellResultFromJson(ParseJson(bc_result));
+  const CellResult after =
+      CellResultFromJson(ParseJson(ReadFile(CellDir(clone, "lift_cube/state/bc/seed0") + "/result.json")));
+  EXPECT_EQ(after.train.final_train_loss, before.train.final_train_loss);
+  EXPECT_EQ(after.fingerprint, before.fingerprint);
+  // Resuming the finished clone keeps both cells (the checkpoints exist now).
+  EXPECT_EQ(RunBench(plan, o).reused, 2);
 }
 
 TEST_F(RunnerTest, FailedCellsAreRecordedWithTheirErrorAndTheSuiteGoesOn) {

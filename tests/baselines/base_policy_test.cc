@@ -6,8 +6,12 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <iterator>
+
 #include "baselines/bc.h"
 #include "core/checkpoint.h"
+#include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
 
 namespace difftop {
@@ -25,20 +29,8 @@ Observation Obs(float x) {
 TEST_F(BasePolicyTest, LoadsACopiedBcCheckpointAndPredictsItsChunks) {
   const std::string demos = Path("toy.h5");
   testing::WriteToyDemos(demos);
-  BcConfig c;
-  c.encoder.latent_dim = 8;
-  c.encoder.state.hidden_dims = {16};
-  c.head.hidden_dims = {16};
-  c.horizon = 4;
-  c.n_action_steps = 2;
-  c.train.steps = 5;
-  c.train.val_fraction = 0.0;
-  const DemoDataset data(demos, BcDatasetOptions(c, "state"));
-  BcPolicy bc(c, MakeBcMetadata(c, "state", data, "toy_task", "name: toy_task\n"));
-  TrainOptions run;
-  run.progress = false;
-  bc.Train(data, run);
-  bc.Save(Path("bc"));
+  const std::unique_ptr<BcPolicy> trained = testing::TrainToyBc(demos, Path("bc"), 5);
+  BcPolicy& bc = *trained;
   CopyCheckpointDir(Path("bc"), Path("dependent/base"));
   std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(Path("dependent/base"));
   ASSERT_EQ(base->kind(), "bc");
@@ -56,6 +48,44 @@ TEST_F(BasePolicyTest, LoadsACopiedBcCheckpointAndPredictsItsChunks) {
   const Eigen::VectorXf second = bc.Act(Obs(0.3f));  // still the first chunk (n_action_steps = 2)
   EXPECT_EQ(second, base->PredictChunkFrom({Obs(0.2f), Obs(0.2f)}).col(1).cwiseMax(-1.0f).cwiseMin(1.0f));
   EXPECT_NE(chunk, base->PredictChunkFrom({Obs(0.2f), Obs(0.2f)}));
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+TEST_F(BasePolicyTest, StageAndSaveBesideKeepOneCopyOfTheBase) {
+  const std::string demos = Path("toy.h5");
+  testing::WriteToyDemos(demos);
+  const std::unique_ptr<BcPolicy> bc = testing::TrainToyBc(demos, Path("bc"), 3);
+  WriteFileAtomic(Path("bc/notes.txt"), "trained by hand\n");  // any file of the base's directory travels
+  const std::string original = ReadAll(CheckpointPath(Path("bc")));
+
+  // Without an output directory the base stays where it is.
+  EXPECT_EQ(StageBaseDir(Path("bc"), ""), Path("bc"));
+  // With one, it is copied into <out>/base/, byte for byte.
+  const std::string staged = StageBaseDir(Path("bc"), Path("run"));
+  EXPECT_EQ(staged, Path("run") + "/base");
+  EXPECT_EQ(ReadAll(CheckpointPath(staged)), original);
+  EXPECT_EQ(ReadAll(staged + "/notes.txt"), "trained by hand\n");
+  // Staging the staged directory into its own output is a no-op (CopyCheckpointDir would first delete it).
+  EXPECT_EQ(StageBaseDir(staged, Path("run")), staged);
+  EXPECT_EQ(ReadAll(CheckpointPath(staged)), original);
+
+  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(staged);
+  // Saving beside the directory the base came from changes nothing ...
+  SaveBaseBeside(*base, staged, Path("run"));
+  EXPECT_EQ(ReadAll(CheckpointPath(staged)), original);
+  // ... into another directory copies the source's files ...
+  SaveBaseBeside(*base, staged, Path("elsewhere"));
+  EXPECT_EQ(ReadAll(CheckpointPath(Path("elsewhere/base"))), original);
+  EXPECT_EQ(ReadAll(Path("elsewhere/base/notes.txt")), "trained by hand\n");
+  // ... and a base that exists only in memory is saved with its own Save, loadable as a base.
+  SaveBaseBeside(*bc, "", Path("memory"));
+  std::unique_ptr<ChunkedPolicy> reloaded = LoadBasePolicy(Path("memory/base"));
+  const std::deque<Observation> history = {Obs(0.1f), Obs(0.2f)};
+  EXPECT_EQ(reloaded->PredictChunkFrom(history), base->PredictChunkFrom(history));
 }
 
 TEST_F(BasePolicyTest, MissingOrForeignCheckpointsAreDataErrors) {

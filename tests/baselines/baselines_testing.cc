@@ -77,4 +77,23 @@ void WriteToyDemos(const std::string& path, const ToyDemoOptions& o) {
   writer.Finish(o.episodes, 0);
 }
 
+std::unique_ptr<BcPolicy> TrainToyBc(const std::string& demos, const std::string& dir, int steps, int horizon,
+                                     int n_action_steps) {
+  BcConfig c;
+  c.encoder.latent_dim = 8;
+  c.encoder.state.hidden_dims = {16};
+  c.head.hidden_dims = {16};
+  c.horizon = horizon;
+  c.n_action_steps = n_action_steps;
+  c.train.steps = steps;
+  c.train.val_fraction = 0.0;
+  const DemoDataset data(demos, BcDatasetOptions(c, "state"));
+  auto bc = std::make_unique<BcPolicy>(c, MakeBcMetadata(c, "state", data, "toy_task", "name: toy_task\n"));
+  TrainOptions run;
+  run.progress = false;
+  bc->Train(data, run);
+  if (!dir.empty()) bc->Save(dir);
+  return bc;
+}
+
 }  // namespace difftop::testing

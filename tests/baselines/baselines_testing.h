@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <string>
 
+#include "baselines/bc.h"
 #include "core/demo_file.h"
 
 namespace difftop::testing {
@@ -38,6 +39,12 @@ struct ToyDemoOptions {
 /// per-episode constant, images and points are functions of both, and a_t = tanh(W [p_t; s]) in [-1, 1].
 /// Seeds are 500 + episode.
 void WriteToyDemos(const std::string& path, const ToyDemoOptions& options = {});
+
+/// A small state BC (latent 8, one hidden layer of 16 in the encoder and the head, the given horizon
+/// and n_action_steps) trained for `steps` steps on the toy demonstrations at `demos` (WriteToyDemos),
+/// without progress output; saved into `dir` unless it is empty. The base of the dependents' tests.
+std::unique_ptr<BcPolicy> TrainToyBc(const std::string& demos, const std::string& dir, int steps,
+                                     int horizon = 4, int n_action_steps = 2);
 
 /// what() of the E that f() throws, or "" if it throws none.
 template <class E, class F>

@@ -134,20 +134,9 @@ TEST_F(DiffTopPolicyTest, TrainingLowersTheLossOnToyData) {
 }
 
 TEST_F(DiffTopPolicyTest, SaveLoadWithACopiedBaseActsIdentically) {
-  BcConfig bc_config;
-  bc_config.encoder.latent_dim = 8;
-  bc_config.encoder.state.hidden_dims = {16};
-  bc_config.head.hidden_dims = {16};
-  bc_config.horizon = 4;
-  bc_config.n_action_steps = 2;
-  bc_config.train.steps = 20;
-  bc_config.train.val_fraction = 0.0;
-  const DemoDataset bc_data(demos_, BcDatasetOptions(bc_config, "state"));
-  BcPolicy bc(bc_config, MakeBcMetadata(bc_config, "state", bc_data, "toy_task", "name: toy_task\n"));
+  testing::TrainToyBc(demos_, Path("bc"), 20);
   TrainOptions run;
   run.progress = false;
-  bc.Train(bc_data, run);
-  bc.Save(Path("bc"));
 
   DiffTopConfig c = SmallConfig();
   c.init = "base";
