@@ -20,25 +20,25 @@ observations: [state]
 policies:
   - name: bc
     policy: bc
-    config: /work/main/baselines/configs/bc.yaml
+    config: /tmp/ci_clone/baselines/configs/bc.yaml
     base: ""
     steps: 1000
     observations: []
   - name: bc_rnn
     policy: bc_rnn
-    config: /work/main/baselines/configs/bc_rnn.yaml
+    config: /tmp/ci_clone/baselines/configs/bc_rnn.yaml
     base: ""
     steps: 1000
     observations: []
   - name: residual+bc
     policy: residual
-    config: /work/main/baselines/configs/residual.yaml
+    config: /tmp/ci_clone/baselines/configs/residual.yaml
     base: bc
     steps: 500
     observations: []
   - name: difftop+bc
     policy: difftop
-    config: /work/main/policy/configs/difftop.yaml
+    config: /tmp/ci_clone/policy/configs/difftop.yaml
     base: bc
     steps: 300
     observations: []

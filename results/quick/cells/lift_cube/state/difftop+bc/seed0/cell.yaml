@@ -1,10 +1,10 @@
 id: lift_cube/state/difftop+bc/seed0
-task_path: /work/main/tasks/configs/lift_cube.yaml
+task_path: /tmp/ci_clone/tasks/configs/lift_cube.yaml
 task: lift_cube
 obs: state
 policy: difftop+bc
 policy_kind: difftop
-policy_config: /work/main/policy/configs/difftop.yaml
+policy_config: /tmp/ci_clone/policy/configs/difftop.yaml
 steps: 300
 train_seed: 0
 base: bc

@@ -1,10 +1,10 @@
 id: push_t/state/difftop+bc/seed0
-task_path: /work/main/tasks/configs/push_t.yaml
+task_path: /tmp/ci_clone/tasks/configs/push_t.yaml
 task: push_t
 obs: state
 policy: difftop+bc
 policy_kind: difftop
-policy_config: /work/main/policy/configs/difftop.yaml
+policy_config: /tmp/ci_clone/policy/configs/difftop.yaml
 steps: 300
 train_seed: 0
 base: bc
