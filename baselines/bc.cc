@@ -21,17 +21,7 @@ DemoDatasetOptions BcDatasetOptions(const BcConfig& config, const std::string& o
 
 PolicyMetadata MakeBcMetadata(const BcConfig& config, const std::string& obs_mode, const DemoDataset& data,
                               const std::string& task_name, const std::string& task_config_yaml) {
-  PolicyMetadata m;
-  m.policy_kind = "bc";
-  m.observation_mode = obs_mode;
-  m.policy_config_yaml = ToYaml(config);
-  m.task_name = task_name;
-  m.task_config_yaml = task_config_yaml;
-  m.obs_dims = data.dims();
-  m.action_dim = data.action_dim();
-  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
-  m.demos_path = data.path();
-  return m;
+  return MakePolicyMetadata("bc", ToYaml(config), obs_mode, data, task_name, task_config_yaml);
 }
 
 BcPolicy::BcPolicy(const BcConfig& config, PolicyMetadata metadata)
@@ -46,9 +36,7 @@ BcPolicy::BcPolicy(const BcConfig& config, PolicyMetadata metadata)
                                 config_.n_obs, &rng);
   head_ =
       nn::MakeMlp<float>(encoder_->latent_dim(), config_.horizon * metadata_.action_dim, config_.head, &rng);
-  const ObsDims& d = metadata_.obs_dims;
-  normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
-  if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
+  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
 }
 
 void BcPolicy::set_normalizers(ObsNormalizers normalizers) {
@@ -65,19 +53,13 @@ std::vector<nn::ParameterTensor> BcPolicy::parameter_tensors() const {
 }
 
 nn::Vector<float> BcPolicy::GetParameters() const {
-  nn::Vector<float> theta(encoder_->num_parameters() + head_.num_parameters());
-  theta << encoder_->parameters(), head_.parameters();
-  return theta;
+  return ConcatParameters({encoder_->parameters(), head_.parameters()});
 }
 
 void BcPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const nn::Index ne = encoder_->num_parameters(), nh = head_.num_parameters();
-  if (theta.size() != ne + nh) {
-    throw std::invalid_argument("BcPolicy::SetParameters: expected " + std::to_string(ne + nh) +
-                                " values, got " + std::to_string(theta.size()));
-  }
-  encoder_->mutable_parameters()->noalias() = theta.head(ne);
-  head_.mutable_parameters()->noalias() = theta.tail(nh);
+  const ParameterSlices parts(theta, {encoder_->num_parameters(), head_.num_parameters()}, "BcPolicy::SetParameters");
+  encoder_->mutable_parameters()->noalias() = parts[0];
+  head_.mutable_parameters()->noalias() = parts[1];
 }
 
 const Eigen::MatrixXf& BcPolicy::Forward(const ObsBatch& obs, const nn::ForwardContext& ctx) {
@@ -137,9 +119,7 @@ void BcPolicy::WriteCheckpoint(CheckpointWriter* w) const {
   WritePolicyMetadata(metadata_, w);
   w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
   w->WriteNetwork("head", head_);
-  w->WriteNormalizer("proprio", normalizers_.proprio);
-  if (normalizers_.state.dim() > 0) w->WriteNormalizer("state", normalizers_.state);
-  w->WriteNormalizer("action", nn::Normalizer::Identity(action_dim()));
+  WriteObsNormalizers(normalizers_, action_dim(), w);
 }
 
 void BcPolicy::Save(const std::string& dir) const {
@@ -148,22 +128,14 @@ void BcPolicy::Save(const std::string& dir) const {
 
 std::unique_ptr<BcPolicy> BcPolicy::Load(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadata(r);
-  if (m.policy_kind != "bc") {
-    throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
-                                          "' policy, not 'bc' (load it with LoadPolicy)");
-  }
-  const BcConfig config =
-      LoadYamlString<BcConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "bc");
+  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "bc");
+  const BcConfig config = ReadPolicyConfig<BcConfig>(r, m);
   auto policy = std::make_unique<BcPolicy>(config, m);
   nn::Vector<float> flat;
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
   policy->encoder_->set_parameters(flat);
   r.ReadNetwork("head", &policy->head_);
-  ObsNormalizers n;
-  n.proprio = r.ReadNormalizer("proprio");
-  if (m.obs_dims.state_dim > 0) n.state = r.ReadNormalizer("state");
-  policy->set_normalizers(std::move(n));
+  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
   return policy;
 }
 

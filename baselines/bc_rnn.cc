@@ -77,17 +77,7 @@ void FillSequenceFrames(const DemoBatch& batch, const ObsDims& dims, int seq_len
 PolicyMetadata MakeBcRnnMetadata(const BcRnnConfig& config, const std::string& obs_mode,
                                  const DemoDataset& data, const std::string& task_name,
                                  const std::string& task_config_yaml) {
-  PolicyMetadata m;
-  m.policy_kind = "bc_rnn";
-  m.observation_mode = obs_mode;
-  m.policy_config_yaml = ToYaml(config);
-  m.task_name = task_name;
-  m.task_config_yaml = task_config_yaml;
-  m.obs_dims = data.dims();
-  m.action_dim = data.action_dim();
-  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
-  m.demos_path = data.path();
-  return m;
+  return MakePolicyMetadata("bc_rnn", ToYaml(config), obs_mode, data, task_name, task_config_yaml);
 }
 
 BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata)
@@ -111,9 +101,7 @@ BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata)
   const int out =
       config_.gmm.enabled ? GmmParamRows(config_.gmm.modes, metadata_.action_dim) : metadata_.action_dim;
   head_ = nn::MakeMlp<float>(static_cast<int>(in), out, config_.head, &rng);
-  const ObsDims& d = metadata_.obs_dims;
-  normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
-  if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
+  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
   hidden_.resize(config_.rnn.num_layers);
 }
 
@@ -132,20 +120,15 @@ std::vector<nn::ParameterTensor> BcRnnPolicy::parameter_tensors() const {
 }
 
 nn::Vector<float> BcRnnPolicy::GetParameters() const {
-  nn::Vector<float> theta(encoder_->num_parameters() + rnn_.num_parameters() + head_.num_parameters());
-  theta << encoder_->parameters(), rnn_.parameters(), head_.parameters();
-  return theta;
+  return ConcatParameters({encoder_->parameters(), rnn_.parameters(), head_.parameters()});
 }
 
 void BcRnnPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const nn::Index ne = encoder_->num_parameters(), nr = rnn_.num_parameters(), nh = head_.num_parameters();
-  if (theta.size() != ne + nr + nh) {
-    throw std::invalid_argument("BcRnnPolicy::SetParameters: expected " + std::to_string(ne + nr + nh) +
-                                " values, got " + std::to_string(theta.size()));
-  }
-  encoder_->mutable_parameters()->noalias() = theta.head(ne);
-  rnn_.mutable_parameters()->noalias() = theta.segment(ne, nr);
-  head_.mutable_parameters()->noalias() = theta.tail(nh);
+  const ParameterSlices parts(
+      theta, {encoder_->num_parameters(), rnn_.num_parameters(), head_.num_parameters()}, "BcRnnPolicy::SetParameters");
+  encoder_->mutable_parameters()->noalias() = parts[0];
+  rnn_.mutable_parameters()->noalias() = parts[1];
+  head_.mutable_parameters()->noalias() = parts[2];
 }
 
 const Eigen::MatrixXf& BcRnnPolicy::Forward(const ObsBatch& frames, const nn::ForwardContext& ctx) {
@@ -248,9 +231,7 @@ void BcRnnPolicy::WriteCheckpoint(CheckpointWriter* w) const {
   w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
   w->WriteNetwork("rnn", rnn_);
   w->WriteNetwork("head", head_);
-  w->WriteNormalizer("proprio", normalizers_.proprio);
-  if (normalizers_.state.dim() > 0) w->WriteNormalizer("state", normalizers_.state);
-  w->WriteNormalizer("action", nn::Normalizer::Identity(action_dim()));
+  WriteObsNormalizers(normalizers_, action_dim(), w);
 }
 
 void BcRnnPolicy::Save(const std::string& dir) const {
@@ -259,23 +240,15 @@ void BcRnnPolicy::Save(const std::string& dir) const {
 
 std::unique_ptr<BcRnnPolicy> BcRnnPolicy::Load(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadata(r);
-  if (m.policy_kind != "bc_rnn") {
-    throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
-                                          "' policy, not 'bc_rnn' (load it with LoadPolicy)");
-  }
-  const BcRnnConfig config =
-      LoadYamlString<BcRnnConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "bc_rnn");
+  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "bc_rnn");
+  const BcRnnConfig config = ReadPolicyConfig<BcRnnConfig>(r, m);
   auto policy = std::make_unique<BcRnnPolicy>(config, m);
   nn::Vector<float> flat;
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
   policy->encoder_->set_parameters(flat);
   r.ReadNetwork("rnn", &policy->rnn_);
   r.ReadNetwork("head", &policy->head_);
-  ObsNormalizers n;
-  n.proprio = r.ReadNormalizer("proprio");
-  if (m.obs_dims.state_dim > 0) n.state = r.ReadNormalizer("state");
-  policy->set_normalizers(std::move(n));
+  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
   return policy;
 }
 

@@ -48,17 +48,7 @@ DemoDatasetOptions DiffusionDatasetOptions(const DiffusionConfig& config, const 
 PolicyMetadata MakeDiffusionMetadata(const DiffusionConfig& config, const std::string& obs_mode,
                                      const DemoDataset& data, const std::string& task_name,
                                      const std::string& task_config_yaml) {
-  PolicyMetadata m;
-  m.policy_kind = "diffusion";
-  m.observation_mode = obs_mode;
-  m.policy_config_yaml = ToYaml(config);
-  m.task_name = task_name;
-  m.task_config_yaml = task_config_yaml;
-  m.obs_dims = data.dims();
-  m.action_dim = data.action_dim();
-  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
-  m.demos_path = data.path();
-  return m;
+  return MakePolicyMetadata("diffusion", ToYaml(config), obs_mode, data, task_name, task_config_yaml);
 }
 
 DiffusionPolicy::DiffusionPolicy(const DiffusionConfig& config, PolicyMetadata metadata)
@@ -79,9 +69,7 @@ DiffusionPolicy::DiffusionPolicy(const DiffusionConfig& config, PolicyMetadata m
                                 config_.n_obs, &rng);
   denoiser_ = MakeDenoiser<float>(config_.denoiser, config_.horizon, metadata_.action_dim,
                                   encoder_->latent_dim(), &rng);
-  const ObsDims& d = metadata_.obs_dims;
-  normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
-  if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
+  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
 }
 
 void DiffusionPolicy::set_normalizers(ObsNormalizers normalizers) {
@@ -99,19 +87,14 @@ std::vector<nn::ParameterTensor> DiffusionPolicy::parameter_tensors() const {
 }
 
 nn::Vector<float> DiffusionPolicy::GetParameters() const {
-  nn::Vector<float> theta(encoder_->num_parameters() + denoiser_->num_parameters());
-  theta << encoder_->parameters(), denoiser_->parameters();
-  return theta;
+  return ConcatParameters({encoder_->parameters(), denoiser_->parameters()});
 }
 
 void DiffusionPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const nn::Index ne = encoder_->num_parameters(), nd = denoiser_->num_parameters();
-  if (theta.size() != ne + nd) {
-    throw std::invalid_argument("DiffusionPolicy::SetParameters: expected " + std::to_string(ne + nd) +
-                                " values, got " + std::to_string(theta.size()));
-  }
-  encoder_->mutable_parameters()->noalias() = theta.head(ne);
-  denoiser_->set_parameters(theta.tail(nd));
+  const ParameterSlices parts(theta, {encoder_->num_parameters(), denoiser_->num_parameters()},
+                              "DiffusionPolicy::SetParameters");
+  encoder_->mutable_parameters()->noalias() = parts[0];
+  denoiser_->set_parameters(parts[1]);
 }
 
 void DiffusionPolicy::Encode(const ObsBatch& obs, const nn::ForwardContext& ctx) {
@@ -197,9 +180,7 @@ void DiffusionPolicy::WriteCheckpoint(CheckpointWriter* w) const {
   WritePolicyMetadata(metadata_, w);
   w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
   w->WriteParameters("denoiser", denoiser_->parameter_tensors(), denoiser_->parameters());
-  w->WriteNormalizer("proprio", normalizers_.proprio);
-  if (normalizers_.state.dim() > 0) w->WriteNormalizer("state", normalizers_.state);
-  w->WriteNormalizer("action", nn::Normalizer::Identity(action_dim()));
+  WriteObsNormalizers(normalizers_, action_dim(), w);
 }
 
 void DiffusionPolicy::Save(const std::string& dir) const {
@@ -208,23 +189,15 @@ void DiffusionPolicy::Save(const std::string& dir) const {
 
 std::unique_ptr<DiffusionPolicy> DiffusionPolicy::Load(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadata(r);
-  if (m.policy_kind != "diffusion") {
-    throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
-                                          "' policy, not 'diffusion' (load it with LoadPolicy)");
-  }
-  const DiffusionConfig config =
-      LoadYamlString<DiffusionConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "diffusion");
+  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "diffusion");
+  const DiffusionConfig config = ReadPolicyConfig<DiffusionConfig>(r, m);
   auto policy = std::make_unique<DiffusionPolicy>(config, m);
   nn::Vector<float> flat;
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
   policy->encoder_->set_parameters(flat);
   r.ReadParameters("denoiser", policy->denoiser_->parameter_tensors(), &flat);
   policy->denoiser_->set_parameters(flat);
-  ObsNormalizers n;
-  n.proprio = r.ReadNormalizer("proprio");
-  if (m.obs_dims.state_dim > 0) n.state = r.ReadNormalizer("state");
-  policy->set_normalizers(std::move(n));
+  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
   return policy;
 }
 

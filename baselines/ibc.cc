@@ -58,17 +58,7 @@ DemoDatasetOptions IbcDatasetOptions(const IbcConfig& config, const std::string&
 
 PolicyMetadata MakeIbcMetadata(const IbcConfig& config, const std::string& obs_mode, const DemoDataset& data,
                                const std::string& task_name, const std::string& task_config_yaml) {
-  PolicyMetadata m;
-  m.policy_kind = "ibc";
-  m.observation_mode = obs_mode;
-  m.policy_config_yaml = ToYaml(config);
-  m.task_name = task_name;
-  m.task_config_yaml = task_config_yaml;
-  m.obs_dims = data.dims();
-  m.action_dim = data.action_dim();
-  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
-  m.demos_path = data.path();
-  return m;
+  return MakePolicyMetadata("ibc", ToYaml(config), obs_mode, data, task_name, task_config_yaml);
 }
 
 IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base,
@@ -101,9 +91,7 @@ IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::uniq
                                 config_.n_obs, &rng);
   energy_ = nn::MakeMlp<float>(encoder_->latent_dim() + config_.horizon * metadata_.action_dim, 1,
                                config_.energy, &rng);
-  const ObsDims& d = metadata_.obs_dims;
-  normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
-  if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
+  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
 }
 
 void IbcPolicy::set_normalizers(ObsNormalizers normalizers) {
@@ -120,19 +108,13 @@ std::vector<nn::ParameterTensor> IbcPolicy::parameter_tensors() const {
 }
 
 nn::Vector<float> IbcPolicy::GetParameters() const {
-  nn::Vector<float> theta(encoder_->num_parameters() + energy_.num_parameters());
-  theta << encoder_->parameters(), energy_.parameters();
-  return theta;
+  return ConcatParameters({encoder_->parameters(), energy_.parameters()});
 }
 
 void IbcPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const nn::Index ne = encoder_->num_parameters(), nh = energy_.num_parameters();
-  if (theta.size() != ne + nh) {
-    throw std::invalid_argument("IbcPolicy::SetParameters: expected " + std::to_string(ne + nh) +
-                                " values, got " + std::to_string(theta.size()));
-  }
-  encoder_->mutable_parameters()->noalias() = theta.head(ne);
-  energy_.mutable_parameters()->noalias() = theta.tail(nh);
+  const ParameterSlices parts(theta, {encoder_->num_parameters(), energy_.num_parameters()}, "IbcPolicy::SetParameters");
+  encoder_->mutable_parameters()->noalias() = parts[0];
+  energy_.mutable_parameters()->noalias() = parts[1];
 }
 
 void IbcPolicy::Encode(const ObsBatch& obs, const nn::ForwardContext& ctx) {
@@ -338,9 +320,7 @@ void IbcPolicy::WriteCheckpoint(CheckpointWriter* w) const {
   WritePolicyMetadata(metadata_, w);
   w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
   w->WriteNetwork("energy", energy_);
-  w->WriteNormalizer("proprio", normalizers_.proprio);
-  if (normalizers_.state.dim() > 0) w->WriteNormalizer("state", normalizers_.state);
-  w->WriteNormalizer("action", nn::Normalizer::Identity(action_dim()));
+  WriteObsNormalizers(normalizers_, action_dim(), w);
 }
 
 void IbcPolicy::Save(const std::string& dir) const {
@@ -350,13 +330,8 @@ void IbcPolicy::Save(const std::string& dir) const {
 
 std::unique_ptr<IbcPolicy> IbcPolicy::Load(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadata(r);
-  if (m.policy_kind != "ibc") {
-    throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
-                                          "' policy, not 'ibc' (load it with LoadPolicy)");
-  }
-  const IbcConfig config =
-      LoadYamlString<IbcConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "ibc");
+  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "ibc");
+  const IbcConfig config = ReadPolicyConfig<IbcConfig>(r, m);
   std::unique_ptr<ChunkedPolicy> base;
   if (config.seed_from_base) base = LoadBasePolicy(dir + "/base");
   auto policy = std::make_unique<IbcPolicy>(config, m, std::move(base), config.seed_from_base ? dir + "/base" : "");
@@ -364,10 +339,7 @@ std::unique_ptr<IbcPolicy> IbcPolicy::Load(const std::string& dir) {
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
   policy->encoder_->set_parameters(flat);
   r.ReadNetwork("energy", &policy->energy_);
-  ObsNormalizers n;
-  n.proprio = r.ReadNormalizer("proprio");
-  if (m.obs_dims.state_dim > 0) n.state = r.ReadNormalizer("state");
-  policy->set_normalizers(std::move(n));
+  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
   return policy;
 }
 

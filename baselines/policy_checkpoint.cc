@@ -58,4 +58,42 @@ PolicyMetadata ReadPolicyMetadata(const CheckpointReader& r) {
   return m;
 }
 
+PolicyMetadata MakePolicyMetadata(const std::string& kind, const std::string& config_yaml,
+                                  const std::string& obs_mode, const DemoDataset& data,
+                                  const std::string& task_name, const std::string& task_config_yaml) {
+  PolicyMetadata m;
+  m.policy_kind = kind;
+  m.observation_mode = obs_mode;
+  m.policy_config_yaml = config_yaml;
+  m.task_name = task_name;
+  m.task_config_yaml = task_config_yaml;
+  m.obs_dims = data.dims();
+  m.action_dim = data.action_dim();
+  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
+  m.demos_path = data.path();
+  return m;
+}
+
+PolicyMetadata ReadPolicyMetadataOfKind(const CheckpointReader& reader, const std::string& kind) {
+  PolicyMetadata m = ReadPolicyMetadata(reader);
+  if (m.policy_kind != kind) {
+    throw DataError({reader.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
+                                               "' policy, not '" + kind + "' (load it with LoadPolicy)");
+  }
+  return m;
+}
+
+void WriteObsNormalizers(const ObsNormalizers& normalizers, int action_dim, CheckpointWriter* writer) {
+  writer->WriteNormalizer("proprio", normalizers.proprio);
+  if (normalizers.state.dim() > 0) writer->WriteNormalizer("state", normalizers.state);
+  writer->WriteNormalizer("action", nn::Normalizer::Identity(action_dim));
+}
+
+ObsNormalizers ReadObsNormalizers(const CheckpointReader& reader, const ObsDims& dims) {
+  ObsNormalizers n;
+  n.proprio = reader.ReadNormalizer("proprio");
+  if (dims.state_dim > 0) n.state = reader.ReadNormalizer("state");
+  return n;
+}
+
 }  // namespace difftop

@@ -19,7 +19,9 @@
 #include <vector>
 
 #include "core/checkpoint.h"
+#include "core/dataset.h"
 #include "core/obs_batch.h"
+#include "core/yaml_io.h"
 
 namespace difftop {
 
@@ -38,8 +40,29 @@ struct PolicyMetadata {
 /// <dir>/checkpoint.h5
 std::string CheckpointPath(const std::string& dir);
 
+/// The metadata of a policy of `kind` with resolved config `config_yaml`, trained on `data` under
+/// `obs_mode`: its observation sizes, action_dim, the demonstrations' path and episode seeds.
+PolicyMetadata MakePolicyMetadata(const std::string& kind, const std::string& config_yaml,
+                                  const std::string& obs_mode, const DemoDataset& data,
+                                  const std::string& task_name, const std::string& task_config_yaml);
+
 void WritePolicyMetadata(const PolicyMetadata& metadata, CheckpointWriter* writer);
 /// DataError (naming the checkpoint and key) when a key is missing or malformed.
 PolicyMetadata ReadPolicyMetadata(const CheckpointReader& reader);
+/// ReadPolicyMetadata, and a DataError naming the checkpoint unless it holds a policy of `kind` (the first
+/// step of every policy's Load).
+PolicyMetadata ReadPolicyMetadataOfKind(const CheckpointReader& reader, const std::string& kind);
+/// The resolved policy config stored in the metadata (ConfigError located in the checkpoint's
+/// /metadata/config_yaml if it does not parse as a Config).
+template <class Config>
+Config ReadPolicyConfig(const CheckpointReader& reader, const PolicyMetadata& metadata) {
+  return LoadYamlString<Config>(metadata.policy_config_yaml, reader.path() + ":/metadata/config_yaml",
+                                metadata.policy_kind);
+}
+
+/// /normalizers of a policy checkpoint: "proprio", "state" (when the mode has state) and an identity
+/// "action" normalizer of action_dim values.
+void WriteObsNormalizers(const ObsNormalizers& normalizers, int action_dim, CheckpointWriter* writer);
+ObsNormalizers ReadObsNormalizers(const CheckpointReader& reader, const ObsDims& dims);
 
 }  // namespace difftop

@@ -37,20 +37,12 @@ DemoDatasetOptions ResidualDatasetOptions(const ResidualConfig& config, const st
 PolicyMetadata MakeResidualMetadata(const ResidualConfig& config, const std::string& obs_mode,
                                     const DemoDataset& data, const std::vector<uint64_t>& base_train_seeds,
                                     const std::string& task_name, const std::string& task_config_yaml) {
-  PolicyMetadata m;
-  m.policy_kind = "residual";
-  m.observation_mode = obs_mode;
-  m.policy_config_yaml = ToYaml(config);
-  m.task_name = task_name;
-  m.task_config_yaml = task_config_yaml;
-  m.obs_dims = data.dims();
-  m.action_dim = data.action_dim();
-  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
+  PolicyMetadata m = MakePolicyMetadata("residual", ToYaml(config), obs_mode, data, task_name, task_config_yaml);
+  // The base's demonstration seeds too: evaluation must avoid both.
   const std::vector<uint64_t> own = m.train_seeds;
   for (uint64_t s : base_train_seeds) {
     if (std::find(own.begin(), own.end(), s) == own.end()) m.train_seeds.push_back(s);
   }
-  m.demos_path = data.path();
   return m;
 }
 
@@ -80,9 +72,7 @@ ResidualPolicy::ResidualPolicy(const ResidualConfig& config, PolicyMetadata meta
   const int chunk_rows = horizon() * metadata_.action_dim;
   head_ = nn::MakeMlp<float>(encoder_->latent_dim() + chunk_rows, chunk_rows, config_.head, &rng);
   head_.InitializeLayer(LastLinearLayer(head_), {nn::InitScheme::kZero, 0.0}, &rng);
-  const ObsDims& d = metadata_.obs_dims;
-  normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
-  if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
+  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
 }
 
 void ResidualPolicy::set_normalizers(ObsNormalizers normalizers) {
@@ -99,19 +89,13 @@ std::vector<nn::ParameterTensor> ResidualPolicy::parameter_tensors() const {
 }
 
 nn::Vector<float> ResidualPolicy::GetParameters() const {
-  nn::Vector<float> theta(encoder_->num_parameters() + head_.num_parameters());
-  theta << encoder_->parameters(), head_.parameters();
-  return theta;
+  return ConcatParameters({encoder_->parameters(), head_.parameters()});
 }
 
 void ResidualPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const nn::Index ne = encoder_->num_parameters(), nh = head_.num_parameters();
-  if (theta.size() != ne + nh) {
-    throw std::invalid_argument("ResidualPolicy::SetParameters: expected " + std::to_string(ne + nh) +
-                                " values, got " + std::to_string(theta.size()));
-  }
-  encoder_->mutable_parameters()->noalias() = theta.head(ne);
-  head_.mutable_parameters()->noalias() = theta.tail(nh);
+  const ParameterSlices parts(theta, {encoder_->num_parameters(), head_.num_parameters()}, "ResidualPolicy::SetParameters");
+  encoder_->mutable_parameters()->noalias() = parts[0];
+  head_.mutable_parameters()->noalias() = parts[1];
 }
 
 void ResidualPolicy::CacheBaseChunks(const DemoDataset& data) {
@@ -201,9 +185,7 @@ void ResidualPolicy::WriteCheckpoint(CheckpointWriter* w) const {
   w->SetMetadata("base_kind", base_->kind());
   w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
   w->WriteNetwork("head", head_);
-  w->WriteNormalizer("proprio", normalizers_.proprio);
-  if (normalizers_.state.dim() > 0) w->WriteNormalizer("state", normalizers_.state);
-  w->WriteNormalizer("action", nn::Normalizer::Identity(action_dim()));
+  WriteObsNormalizers(normalizers_, action_dim(), w);
 }
 
 void ResidualPolicy::Save(const std::string& dir) const {
@@ -213,23 +195,15 @@ void ResidualPolicy::Save(const std::string& dir) const {
 
 std::unique_ptr<ResidualPolicy> ResidualPolicy::Load(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadata(r);
-  if (m.policy_kind != "residual") {
-    throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
-                                          "' policy, not 'residual' (load it with LoadPolicy)");
-  }
-  const ResidualConfig config =
-      LoadYamlString<ResidualConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "residual");
+  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "residual");
+  const ResidualConfig config = ReadPolicyConfig<ResidualConfig>(r, m);
   const std::string base_dir = dir + "/base";
   auto policy = std::make_unique<ResidualPolicy>(config, m, LoadBasePolicy(base_dir), base_dir);
   nn::Vector<float> flat;
   r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
   policy->encoder_->set_parameters(flat);
   r.ReadNetwork("head", &policy->head_);
-  ObsNormalizers n;
-  n.proprio = r.ReadNormalizer("proprio");
-  if (m.obs_dims.state_dim > 0) n.state = r.ReadNormalizer("state");
-  policy->set_normalizers(std::move(n));
+  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
   return policy;
 }
 

@@ -202,6 +202,32 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
   return summary;
 }
 
+nn::Vector<float> ConcatParameters(std::initializer_list<Eigen::Ref<const nn::Vector<float>>> parts) {
+  nn::Index n = 0;
+  for (const auto& p : parts) n += p.size();
+  nn::Vector<float> theta(n);
+  nn::Index offset = 0;
+  for (const auto& p : parts) {
+    theta.segment(offset, p.size()) = p;
+    offset += p.size();
+  }
+  return theta;
+}
+
+ParameterSlices::ParameterSlices(const nn::Vector<float>& theta, std::initializer_list<nn::Index> sizes,
+                                 const std::string& who)
+    : theta_(theta), sizes_(sizes) {
+  nn::Index n = 0;
+  for (nn::Index size : sizes_) {
+    offsets_.push_back(n);
+    n += size;
+  }
+  if (theta.size() != n) {
+    throw std::invalid_argument(who + ": expected " + std::to_string(n) + " values, got " +
+                                std::to_string(theta.size()));
+  }
+}
+
 void SaveModelCheckpoint(const TrainableModel& model, const std::string& dir) {
   MakeDirs(dir);
   CheckpointWriter w(CheckpointPath(dir));

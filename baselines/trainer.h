@@ -41,6 +41,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <initializer_list>
 #include <limits>
 #include <map>
 #include <optional>
@@ -112,6 +113,24 @@ class TrainableModel {
   virtual std::map<std::string, double> LastLossTerms() const { return {}; }
   /// Writes what the policy needs to act (networks with the current parameters, normalizers, metadata).
   virtual void WriteCheckpoint(CheckpointWriter* writer) const = 0;
+};
+
+/// The flat parameter vector of a model made of parts (encoder, networks), for Get / SetParameters:
+/// ConcatParameters({encoder.parameters(), head.parameters()}) builds it; ParameterSlices checks a
+/// vector's size against the parts' sizes (std::invalid_argument starting with `who` otherwise) and
+/// hands out the consecutive segments.
+nn::Vector<float> ConcatParameters(std::initializer_list<Eigen::Ref<const nn::Vector<float>>> parts);
+class ParameterSlices {
+ public:
+  ParameterSlices(const nn::Vector<float>& theta, std::initializer_list<nn::Index> sizes, const std::string& who);
+  /// Segment i (in the order of `sizes`).
+  Eigen::VectorBlock<const nn::Vector<float>> operator[](std::size_t i) const {
+    return theta_.segment(offsets_.at(i), sizes_.at(i));
+  }
+
+ private:
+  const nn::Vector<float>& theta_;
+  std::vector<nn::Index> offsets_, sizes_;
 };
 
 /// Writes <dir>/checkpoint.h5 (dir created) with what model.WriteCheckpoint writes: the body of every

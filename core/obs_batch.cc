@@ -176,6 +176,13 @@ void ObsNormalizers::CheckFits(const ObsDims& dims, const std::string& who) cons
   }
 }
 
+ObsNormalizers ObsNormalizers::Identity(const ObsDims& dims) {
+  ObsNormalizers n;
+  n.proprio = nn::Normalizer::Identity(dims.proprio_dim);
+  if (dims.state_dim > 0) n.state = nn::Normalizer::Identity(dims.state_dim);
+  return n;
+}
+
 template void SetObsFrame<float>(const Observation&, const ObsDims&, int, int, ObsBatchT<float>*);
 template void SetObsFrame<double>(const Observation&, const ObsDims&, int, int, ObsBatchT<double>*);
 template void ObsNormalizers::Apply<float>(ObsBatchT<float>*) const;

@@ -112,6 +112,8 @@ struct ObsNormalizers {
   void Apply(ObsBatchT<T>* batch) const;
   /// Throws std::invalid_argument, starting with `who`, unless the dims are those of `dims`.
   void CheckFits(const ObsDims& dims, const std::string& who) const;
+  /// Identity normalizers of `dims`' sizes (what a policy holds until training fits its own).
+  static ObsNormalizers Identity(const ObsDims& dims);
 };
 
 extern template struct ObsBatchT<float>;

@@ -67,9 +67,7 @@ DiffTopPolicy::DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadat
   model_ = std::make_unique<LatentModel<float>>(config_.model, &rng);
   if (nc() > 0) posterior_ = nn::MakeMlp<float>(nz() + chunk_size(), 2 * nc(), config_.posterior, &rng);
   metadata_.policy_config_yaml = ToYaml(config_);
-  const ObsDims& d = metadata_.obs_dims;
-  normalizers_.proprio = nn::Normalizer::Identity(d.proprio_dim);
-  if (d.state_dim > 0) normalizers_.state = nn::Normalizer::Identity(d.state_dim);
+  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
   optimizer_ = std::make_unique<TrajectoryOptimizer<float>>(model_.get(), config_.solver, config_.backward);
   batch_opt_ = std::make_unique<BatchTrajectoryOptimizer<float>>(model_.get(), config_.solver, config_.backward,
                                                                  config_.threads);
@@ -95,20 +93,16 @@ std::vector<nn::ParameterTensor> DiffTopPolicy::parameter_tensors() const {
 }
 
 nn::Vector<float> DiffTopPolicy::GetParameters() const {
-  nn::Vector<float> theta(encoder_->num_parameters() + model_->num_parameters() + posterior_.num_parameters());
-  theta << encoder_->parameters(), model_->parameters(), posterior_.parameters();
-  return theta;
+  return ConcatParameters({encoder_->parameters(), model_->parameters(), posterior_.parameters()});
 }
 
 void DiffTopPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const nn::Index ne = encoder_->num_parameters(), nm = model_->num_parameters(), np = posterior_.num_parameters();
-  if (theta.size() != ne + nm + np) {
-    throw std::invalid_argument("DiffTopPolicy::SetParameters: expected " + std::to_string(ne + nm + np) +
-                                " values, got " + std::to_string(theta.size()));
-  }
-  encoder_->mutable_parameters()->noalias() = theta.head(ne);
-  model_->set_parameters(theta.segment(ne, nm));
-  if (np > 0) posterior_.mutable_parameters()->noalias() = theta.tail(np);
+  const ParameterSlices parts(
+      theta, {encoder_->num_parameters(), model_->num_parameters(), posterior_.num_parameters()},
+      "DiffTopPolicy::SetParameters");
+  encoder_->mutable_parameters()->noalias() = parts[0];
+  model_->set_parameters(parts[1]);
+  if (posterior_.num_parameters() > 0) posterior_.mutable_parameters()->noalias() = parts[2];
 }
 
 void DiffTopPolicy::OnReset(uint64_t seed) {
@@ -345,9 +339,7 @@ void DiffTopPolicy::WriteCheckpoint(CheckpointWriter* w) const {
   if (model_->vector_form()) w->WriteNetwork("dynamics", model_->dynamics());
   w->WriteNetwork("cost", model_->cost());
   if (nc() > 0) w->WriteNetwork("posterior", posterior_);
-  w->WriteNormalizer("proprio", normalizers_.proprio);
-  if (normalizers_.state.dim() > 0) w->WriteNormalizer("state", normalizers_.state);
-  w->WriteNormalizer("action", nn::Normalizer::Identity(action_dim()));
+  WriteObsNormalizers(normalizers_, action_dim(), w);
 }
 
 void DiffTopPolicy::Save(const std::string& dir) const {
@@ -357,13 +349,8 @@ void DiffTopPolicy::Save(const std::string& dir) const {
 
 std::unique_ptr<DiffTopPolicy> DiffTopPolicy::Load(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadata(r);
-  if (m.policy_kind != "difftop") {
-    throw DataError({r.path(), 0, 0}, "/metadata/policy_kind: the checkpoint holds a '" + m.policy_kind +
-                                          "' policy, not 'difftop' (load it with LoadPolicy)");
-  }
-  const DiffTopConfig config =
-      LoadYamlString<DiffTopConfig>(m.policy_config_yaml, r.path() + ":/metadata/config_yaml", "difftop");
+  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "difftop");
+  const DiffTopConfig config = ReadPolicyConfig<DiffTopConfig>(r, m);
   std::unique_ptr<ChunkedPolicy> base;
   if (config.init == "base") base = LoadBasePolicy(dir + "/base");
   auto policy = std::make_unique<DiffTopPolicy>(config, m, std::move(base), config.init == "base" ? dir + "/base" : "");
@@ -373,10 +360,7 @@ std::unique_ptr<DiffTopPolicy> DiffTopPolicy::Load(const std::string& dir) {
   if (policy->model_->vector_form()) r.ReadNetwork("dynamics", &policy->model_->mutable_dynamics());
   r.ReadNetwork("cost", &policy->model_->mutable_cost());
   if (policy->nc() > 0) r.ReadNetwork("posterior", &policy->posterior_);
-  ObsNormalizers n;
-  n.proprio = r.ReadNormalizer("proprio");
-  if (m.obs_dims.state_dim > 0) n.state = r.ReadNormalizer("state");
-  policy->set_normalizers(std::move(n));
+  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
   return policy;
 }
 
@@ -403,15 +387,9 @@ std::unique_ptr<DiffTopPolicy> TrainDiffTop(const TrainRequest& request, TrainSu
     base_dir = StageBaseDir(request.base_dir, request.out_dir);
     base = LoadBasePolicy(base_dir);
   }
-  PolicyMetadata m;
-  m.policy_kind = "difftop";
-  m.observation_mode = request.obs_mode;
-  m.task_name = request.task_name;
-  m.task_config_yaml = request.task_config_yaml;
-  m.obs_dims = data.dims();
-  m.action_dim = data.action_dim();
-  for (int e = 0; e < data.num_episodes(); ++e) m.train_seeds.push_back(data.episode_seed(e));
-  m.demos_path = data.path();
+  // The config YAML is set by the constructor (from the config it resolves).
+  const PolicyMetadata m =
+      MakePolicyMetadata("difftop", "", request.obs_mode, data, request.task_name, request.task_config_yaml);
   auto policy = std::make_unique<DiffTopPolicy>(config, m, std::move(base), base_dir);
   TrainOptions options;
   options.label = "train difftop";

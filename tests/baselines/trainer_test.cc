@@ -170,3 +170,26 @@ TEST_F(TrainerTest, LogsTheScheduledLearningRateAndValidation) {
 
 }  // namespace
 }  // namespace difftop
+
+namespace difftop {
+namespace {
+
+TEST(ParameterSlices, ConcatenatesAndSplitsThePartsAndRejectsAWrongSize) {
+  const Eigen::VectorXf a = Eigen::VectorXf::LinSpaced(3, 1.0f, 3.0f), b = Eigen::VectorXf::Constant(2, 9.0f);
+  const Eigen::VectorXf empty(0);
+  const Eigen::VectorXf theta = ConcatParameters({a, empty, b});
+  ASSERT_EQ(theta.size(), 5);
+  EXPECT_EQ(theta.head(3), a);
+  EXPECT_EQ(theta.tail(2), b);
+  const ParameterSlices parts(theta, {3, 0, 2}, "Toy::SetParameters");
+  EXPECT_EQ(Eigen::VectorXf(parts[0]), a);
+  EXPECT_EQ(parts[1].size(), 0);
+  EXPECT_EQ(Eigen::VectorXf(parts[2]), b);
+  EXPECT_THROW(parts[3], std::out_of_range);
+  EXPECT_THAT([&] { ParameterSlices(theta, {3, 3}, "Toy::SetParameters"); },
+              ::testing::ThrowsMessage<std::invalid_argument>(
+                  ::testing::StrEq("Toy::SetParameters: expected 6 values, got 5")));
+}
+
+}  // namespace
+}  // namespace difftop
