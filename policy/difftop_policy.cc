@@ -43,7 +43,6 @@ DiffTopPolicy::DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadat
       base_(std::move(base)),
       base_dir_(std::move(base_dir)) {
   metadata_.policy_kind = "difftop";
-  metadata_.policy_config_yaml = ToYaml(config_);
   const int na = metadata_.action_dim;
   if (na < 1) throw std::invalid_argument("DiffTopPolicy: metadata.action_dim must be positive");
   if (config_.init == "base") {

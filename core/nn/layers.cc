@@ -108,6 +108,19 @@ void Linear<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerC
 }
 
 template <class T>
+void Linear<T>::PackWeight(const T* theta, PackedMatrix<T>* packed) const {
+  packed->Pack(theta, out_, in_);
+}
+
+template <class T>
+void Linear<T>::ForwardPacked(const T* theta, const PackedMatrix<T>& packed, const Matrix<T>& X,
+                              Matrix<T>* Y) const {
+  Y->resize(out_, X.cols());
+  Y->colwise() = ConstVecMap<T>(theta + out_ * in_, out_);
+  packed.MultiplyAdd(X, Y);
+}
+
+template <class T>
 void Linear<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, const Matrix<T>& dY,
                          LayerCache*, Matrix<T>* dX, T* grad) const {
   if (grad != nullptr) {

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/nn/layer.h"
+#include "core/nn/packed_matrix.h"
 
 namespace difftop::nn {
 
@@ -33,6 +34,10 @@ class Linear final : public Layer<T> {
   void TangentBackward(const T* theta, const Matrix<T>& X, const Matrix<T>& Y, const Matrix<T>& Xdot,
                        const Matrix<T>& Ydot, const Matrix<T>& Ybar, const Matrix<T>& Ydotbar,
                        LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
+  /// The weight of slice `theta` packed for repeated products (Sequential::Pack), and Forward with its
+  /// product taken from those panels (Tangent is then packed.Multiply(Xdot)).
+  void PackWeight(const T* theta, PackedMatrix<T>* packed) const;
+  void ForwardPacked(const T* theta, const PackedMatrix<T>& packed, const Matrix<T>& X, Matrix<T>* Y) const;
 
  private:
   Index in_, out_;

@@ -40,16 +40,26 @@ void PackedMatrix<T>::Pack(const T* data, Index rows, Index cols) {
 
 template <class T>
 void PackedMatrix<T>::Multiply(const Eigen::Ref<const Matrix<T>>& X, Matrix<T>* Y) const {
+  Y->setZero(rows_, X.cols());
+  MultiplyAdd(X, Y);
+}
+
+template <class T>
+void PackedMatrix<T>::MultiplyAdd(const Eigen::Ref<const Matrix<T>>& X, Matrix<T>* Y) const {
   if (empty() || X.rows() != depth_ || X.cols() < 1) {
     throw std::invalid_argument("PackedMatrix::Multiply: expected X with " + std::to_string(depth_) +
                                 " rows and at least one column, got " + std::to_string(X.rows()) + " x " +
                                 std::to_string(X.cols()) + (empty() ? " (nothing packed)" : ""));
   }
   const Index n = X.cols();
+  if (Y->rows() != rows_ || Y->cols() != n) {
+    throw std::invalid_argument("PackedMatrix::MultiplyAdd: Y must be " + std::to_string(rows_) + " x " +
+                                std::to_string(n) + ", got " + std::to_string(Y->rows()) + " x " +
+                                std::to_string(Y->cols()));
+  }
   if (rhs_.size() < depth_ * n) rhs_.resize(depth_ * n);
   typename Kernels<T>::PackRhs pack;
   pack(rhs_.data(), typename Kernels<T>::RhsMapper(X.data(), X.outerStride()), depth_, n);
-  Y->setZero(rows_, n);  // the kernel accumulates: Y += W X
   typename Kernels<T>::Gebp gebp;
   gebp(typename Kernels<T>::ResMapper(Y->data(), rows_), lhs_.data(), rhs_.data(), rows_, depth_, n, T(1));
 }

@@ -37,6 +37,8 @@ class PackedMatrix {
   Index cols() const { return depth_; }
   /// Y = W X; X: cols() x n (any n >= 1). Throws std::invalid_argument on a shape mismatch or if empty.
   void Multiply(const Eigen::Ref<const Matrix<T>>& X, Matrix<T>* Y) const;
+  /// Y += W X (the kernel's own form); Y must already be rows() x n.
+  void MultiplyAdd(const Eigen::Ref<const Matrix<T>>& X, Matrix<T>* Y) const;
 
  private:
   Index rows_ = 0, depth_ = 0;

@@ -233,9 +233,8 @@ template <class T>
 void Sequential<T>::Pack(PackedWeights<T>* packed) const {
   packed->layers.resize(layers_.size());
   for (std::size_t i = 0; i < layers_.size(); ++i) {
-    const Layer<T>& l = *layers_[i];
-    if (dynamic_cast<const Linear<T>*>(&l) != nullptr) {
-      packed->layers[i].Pack(params_.data() + offsets_[i], l.out_rows(), l.in_rows());  // weight first
+    if (const auto* linear = dynamic_cast<const Linear<T>*>(layers_[i].get())) {
+      linear->PackWeight(params_.data() + offsets_[i], &packed->layers[i]);
     } else {
       packed->layers[i] = PackedMatrix<T>();
     }
@@ -282,11 +281,9 @@ const Matrix<T>& Sequential<T>::ForwardImpl(const Eigen::Ref<const Matrix<T>>& X
   const T* theta = params_.data();
   for (std::size_t i = 0; i < layers_.size(); ++i) {
     if (packed != nullptr && !packed->layers[i].empty()) {
-      // Linear: Y = W X + b, W from the panels, b after the weight in the layer's slice.
-      const Layer<T>& l = *layers_[i];
-      packed->layers[i].Multiply(ws->y_[i], &ws->y_[i + 1]);
-      ws->y_[i + 1].colwise() += Eigen::Map<const Vector<T>>(theta + offsets_[i] + l.out_rows() * l.in_rows(),
-                                                             l.out_rows());
+      // Only Linear layers have panels (Pack).
+      static_cast<const Linear<T>&>(*layers_[i])
+          .ForwardPacked(theta + offsets_[i], packed->layers[i], ws->y_[i], &ws->y_[i + 1]);
     } else {
       layers_[i]->Forward(theta + offsets_[i], ws->y_[i], &ws->y_[i + 1], ws->caches_[i].get(), ctx);
     }

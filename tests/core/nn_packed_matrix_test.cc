@@ -63,6 +63,13 @@ TEST(PackedMatrix, PackCopiesAndBadShapesAreErrors) {
   EXPECT_THAT([&] { packed.Multiply(Matrix<float>::Random(5, 2), &Y); },
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("expected X with 6 rows")));
   EXPECT_THROW(packed.Pack(W.data(), 0, 6), std::invalid_argument);
+  // MultiplyAdd accumulates onto Y (what Linear's packed forward does with the bias) and needs its shape.
+  Matrix<float> acc = Matrix<float>::Constant(8, 2, 0.25f);
+  packed.MultiplyAdd(X, &acc);
+  EXPECT_LE(MaxAbs<float>(acc - (expected.array() + 0.25f).matrix()), 1e-5f);
+  Matrix<float> wrong(8, 3);
+  EXPECT_THAT([&] { packed.MultiplyAdd(X, &wrong); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("Y must be 8 x 2, got 8 x 3")));
 }
 
 TEST(SequentialPacked, ForwardAndTangentEqualTheUnpackedPasses) {
