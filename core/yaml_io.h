@@ -24,10 +24,26 @@
 ///   cam.yaml:2:8: 'width' in camera = -3 is out of range: expected width > 0
 /// Code receives the typed struct, never a YAML::Node.
 ///
-/// Supported field types: bool, integers, float, double, std::string, std::vector<T>,
-/// std::array<T, N>, std::optional<T>, std::map<std::string, T>, and structs with Serialize().
-/// Serialize() may also call a->Location(&loc) to remember where the struct was written (for checks made
-/// after loading) and a->Require(ok, message) for checks that involve several fields.
+/// Supported field types: bool, integers, float, double, std::string, named enums (below),
+/// std::vector<T>, std::array<T, N>, std::optional<T>, std::map<std::string, T>, and structs with
+/// Serialize(). Serialize() may also call a->Location(&loc) to remember where the struct was written
+/// (for checks made after loading) and a->Require(ok, message) for checks that involve several fields.
+///
+/// Enums: past the YAML boundary a choice is a scoped enum, never a string. An enum becomes a field type
+/// by declaring its names with DIFFTOP_ENUM_NAMES beside it (found by argument-dependent lookup):
+///
+///   enum class BackwardMode { kImplicitGn, kUnroll };
+///   DIFFTOP_ENUM_NAMES(BackwardMode, {BackwardMode::kImplicitGn, "implicit_gn"},
+///                      {BackwardMode::kUnroll, "unroll"})
+///
+/// YAML holds the name ("mode: unroll"); an unknown name is a ConfigError listing the valid ones.
+/// EnumName(e) and ParseEnum<E>(text) convert in code.
+///
+/// Validation of structs built in code (Ceres' Options::IsValid): IsValid(config, &error) checks every
+/// constraint and Require() that the struct's Serialize() states, exactly as loading does, so a config
+/// made in code is held to the same rules as one read from a file. CheckValid(config, who) throws
+/// std::invalid_argument naming the field and the constraint; the objects that take a config (policies,
+/// the trajectory optimizer, encoders, environments) call it in their constructors.
 
 #include <yaml-cpp/yaml.h>
 
@@ -35,8 +51,12 @@
 #include <cstdint>
 #include <map>
 #include <optional>
+#include <span>
+#include <stdexcept>
 #include <string>
+#include <string_view>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "core/errors.h"
@@ -71,6 +91,50 @@ class Constraint {
   double lo_ = 0.0, hi_ = 0.0;
   std::vector<std::string> options_;
 };
+
+/// One value of a named enum and its YAML name (see the file comment).
+template <class E>
+struct EnumEntry {
+  E value;
+  const char* name;
+};
+
+/// Declares the YAML names of enum `E` (in E's namespace, after its definition).
+#define DIFFTOP_ENUM_NAMES(E, ...)                                              \
+  inline std::span<const ::difftop::EnumEntry<E>> EnumEntries(E) {              \
+    static constexpr ::difftop::EnumEntry<E> kEntries[] = {__VA_ARGS__};        \
+    return kEntries;                                                            \
+  }
+
+/// An enum with DIFFTOP_ENUM_NAMES.
+template <class E>
+concept NamedEnum = std::is_enum_v<E> && requires(E e) {
+  { EnumEntries(e) } -> std::convertible_to<std::span<const EnumEntry<E>>>;
+};
+
+/// The YAML name of `value` ("?" for a value outside the table, e.g. a cast integer).
+template <NamedEnum E>
+const char* EnumName(E value) {
+  for (const EnumEntry<E>& e : EnumEntries(E{})) {
+    if (e.value == value) return e.name;
+  }
+  return "?";
+}
+/// Every name of E, in declaration order.
+template <NamedEnum E>
+std::vector<std::string> EnumNames() {
+  std::vector<std::string> names;
+  for (const EnumEntry<E>& e : EnumEntries(E{})) names.emplace_back(e.name);
+  return names;
+}
+/// The value named `text`, or nullopt.
+template <NamedEnum E>
+std::optional<E> ParseEnum(std::string_view text) {
+  for (const EnumEntry<E>& e : EnumEntries(E{})) {
+    if (text == e.name) return e.value;
+  }
+  return std::nullopt;
+}
 
 namespace yaml_internal {
 
@@ -172,6 +236,13 @@ class YamlReadArchive {
         Fail(where, what + ": expected a number, found " + Describe(node));
       CheckNumber(v, where, what, key, c);
       *value = static_cast<T>(v);
+    } else if constexpr (NamedEnum<T>) {
+      const std::optional<T> parsed = node.IsScalar() ? ParseEnum<T>(node.Scalar()) : std::nullopt;
+      if (!parsed) {
+        Fail(where, what + " = " + Describe(node) + ": expected " + key +
+                        " to be one of: " + yaml_internal::JoinKeys(EnumNames<T>()));
+      }
+      *value = *parsed;
     } else if constexpr (std::is_same_v<T, std::string>) {
       if (!node.IsScalar()) Fail(where, what + ": expected a string, found " + Describe(node));
       *value = node.Scalar();
@@ -277,6 +348,8 @@ class YamlWriteArchive {
       return YAML::Node(std::to_string(value));
     } else if constexpr (std::is_floating_point_v<T>) {
       return YAML::Node(yaml_internal::FormatDouble(static_cast<double>(value)));
+    } else if constexpr (NamedEnum<T>) {
+      return YAML::Node(std::string(EnumName(value)));
     } else if constexpr (std::is_same_v<T, std::string>) {
       return YAML::Node(value);
     } else if constexpr (yaml_internal::IsOptional<T>::value) {
@@ -304,6 +377,75 @@ class YamlWriteArchive {
  private:
   YAML::Node node_;
 };
+
+/// Checks a struct's constraints without YAML (see IsValid). Keeps the first violation.
+class ValidateArchive {
+ public:
+  explicit ValidateArchive(std::string context) : context_(std::move(context)) {}
+  template <class T>
+  void Visit(const char* key, const T* value, const Constraint& constraint = {}) {
+    if (!error_.empty()) return;
+    Check(context_.empty() ? std::string(key) : context_ + "." + key, key, *value, constraint);
+  }
+  void Location(SourceLocation*) const {}
+  void Require(bool ok, const std::string& message) {
+    if (!ok && error_.empty()) error_ = (context_.empty() ? "" : "in " + context_ + ": ") + message;
+  }
+  /// Empty when every constraint held.
+  const std::string& error() const { return error_; }
+
+  template <class T>
+  void Check(const std::string& path, const std::string& key, const T& value, const Constraint& c) {
+    if (!error_.empty()) return;
+    if constexpr (std::is_same_v<T, bool>) {
+    } else if constexpr (std::is_arithmetic_v<T>) {
+      if (const std::string e = c.CheckNumber(static_cast<double>(value), key); !e.empty()) {
+        error_ = path + " = " + yaml_internal::FormatDouble(static_cast<double>(value)) + " is out of range: " + e;
+      }
+    } else if constexpr (NamedEnum<T>) {
+      if (std::string_view(EnumName(value)) == "?") {
+        error_ = path + " = " + std::to_string(static_cast<long long>(value)) + ": not a valid value (valid: " +
+                 yaml_internal::JoinKeys(EnumNames<T>()) + ")";
+      }
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      if (const std::string e = c.CheckString(value, key); !e.empty()) error_ = path + " = '" + value + "': " + e;
+    } else if constexpr (yaml_internal::IsOptional<T>::value) {
+      if (value.has_value()) Check(path, key, *value, c);
+    } else if constexpr (yaml_internal::IsVector<T>::value || yaml_internal::IsArray<T>::value) {
+      if (c.non_empty() && value.empty()) error_ = path + ": expected a non-empty sequence";
+      for (std::size_t i = 0; i < value.size(); ++i) Check(path + "[" + std::to_string(i) + "]", key, value[i], c);
+    } else if constexpr (yaml_internal::IsStringMap<T>::value) {
+      for (const auto& [k, v] : value) Check(path + "." + k, k, v, c);
+    } else if constexpr (yaml_internal::HasSerialize<T>::value) {
+      ValidateArchive sub(path);
+      const_cast<T&>(value).Serialize(&sub);
+      if (!sub.error().empty()) error_ = sub.error();
+    } else {
+      static_assert(sizeof(T) == 0, "ValidateArchive: unsupported field type");
+    }
+  }
+
+ private:
+  std::string context_;
+  std::string error_;
+};
+
+/// Whether `config` satisfies every constraint and Require() of its Serialize() (Ceres' IsValid). On
+/// false, *error (if given) says which field broke which constraint, e.g.
+/// "backward.truncate_steps = 0 is out of range: expected truncate_steps > 0".
+template <class T>
+bool IsValid(const T& config, std::string* error = nullptr) {
+  ValidateArchive archive("");
+  const_cast<T&>(config).Serialize(&archive);
+  if (error != nullptr) *error = archive.error();
+  return archive.error().empty();
+}
+/// IsValid, else std::invalid_argument("<who>: invalid config: <error>").
+template <class T>
+void CheckValid(const T& config, const std::string& who) {
+  std::string error;
+  if (!IsValid(config, &error)) throw std::invalid_argument(who + ": invalid config: " + error);
+}
 
 /// Parses YAML text; throws ConfigError "<file>:<line>:<col>: YAML syntax error: ...".
 YAML::Node ParseYamlString(const std::string& text, const std::string& file);

@@ -147,3 +147,106 @@ TEST(YamlIo, RoundTripsThroughToYaml) {
 
 }  // namespace
 }  // namespace difftop
+
+namespace difftop {
+namespace {
+
+enum class Shade { kLight, kDark };
+DIFFTOP_ENUM_NAMES(Shade, {Shade::kLight, "light"}, {Shade::kDark, "dark"})
+
+struct Painted {
+  Shade shade = Shade::kLight;
+  std::vector<Shade> layers;
+  double alpha = 0.5;
+  Inner inner;
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("shade", &shade);
+    a->Visit("layers", &layers);
+    a->Visit("alpha", &alpha, Constraint::Range(0.0, 1.0));
+    a->Visit("inner", &inner);
+    a->Require(shade != Shade::kDark || alpha > 0.1, "a dark shade needs alpha > 0.1");
+  }
+};
+
+TEST(YamlIoEnum, ReadsAndWritesNames) {
+  const Painted p = LoadYamlString<Painted>("shade: dark\nlayers: [light, dark]\n", "p.yaml", "painted");
+  EXPECT_EQ(p.shade, Shade::kDark);
+  ASSERT_EQ(p.layers.size(), 2u);
+  EXPECT_EQ(p.layers[1], Shade::kDark);
+  EXPECT_THAT(ToYaml(p), HasSubstr("shade: dark"));
+  EXPECT_THAT(ToYaml(p), HasSubstr("layers: [light, dark]"));
+  EXPECT_STREQ(EnumName(Shade::kLight), "light");
+  EXPECT_EQ(ParseEnum<Shade>("dark"), Shade::kDark);
+  EXPECT_FALSE(ParseEnum<Shade>("grey").has_value());
+  EXPECT_THAT(EnumNames<Shade>(), ::testing::ElementsAre("light", "dark"));
+}
+
+TEST(YamlIoEnum, UnknownNameListsTheValidOnes) {
+  try {
+    LoadYamlString<Painted>("alpha: 0.3\nshade: grey\n", "p.yaml", "painted");
+    FAIL() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), StartsWith("p.yaml:2:1: "));
+    EXPECT_THAT(e.what(), HasSubstr("'grey'"));
+    EXPECT_THAT(e.what(), HasSubstr("expected shade to be one of: light, dark"));
+  }
+}
+
+TEST(YamlIoValidate, AStructBuiltInCodeIsHeldToItsSerializeConstraints) {
+  Painted p;
+  std::string error;
+  EXPECT_TRUE(IsValid(p, &error)) << error;
+  EXPECT_TRUE(error.empty());
+
+  p.alpha = 1.5;
+  EXPECT_FALSE(IsValid(p, &error));
+  EXPECT_THAT(error, HasSubstr("alpha = 1.5 is out of range: expected 0.0 <= alpha <= 1.0"));
+
+  p = Painted{};
+  p.inner.x = -1.0;  // nested struct
+  EXPECT_FALSE(IsValid(p, &error));
+  EXPECT_THAT(error, HasSubstr("inner.x = -1.0 is out of range"));
+
+  p = Painted{};
+  p.shade = Shade::kDark;
+  p.alpha = 0.0;  // cross-field Require
+  EXPECT_FALSE(IsValid(p, &error));
+  EXPECT_THAT(error, HasSubstr("a dark shade needs alpha > 0.1"));
+
+  p = Painted{};
+  p.shade = static_cast<Shade>(7);  // a cast integer is not a value of the enum
+  EXPECT_FALSE(IsValid(p, &error));
+  EXPECT_THAT(error, HasSubstr("shade = 7: not a valid value (valid: light, dark)"));
+
+  p = Painted{};
+  p.layers = {Shade::kLight, static_cast<Shade>(9)};
+  EXPECT_FALSE(IsValid(p, &error));
+  EXPECT_THAT(error, HasSubstr("layers[1] = 9"));
+}
+
+TEST(YamlIoValidate, CheckValidThrowsNamingTheOwnerAndField) {
+  Outer o;
+  o.mode = "sideways";
+  try {
+    CheckValid(o, "Widget");
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), StartsWith("Widget: invalid config: mode = 'sideways': expected mode to be one of: world, gripper"));
+  }
+  o = Outer{};
+  o.items.resize(2);
+  o.items[1].x = 11.0;
+  EXPECT_THAT([&] {
+    try { CheckValid(o, "Widget"); } catch (const std::invalid_argument& e) { return std::string(e.what()); }
+    return std::string();
+  }(), HasSubstr("items[1].x = 11.0 is out of range"));
+  o = Outer{};
+  o.count = 200;  // Require: count >= 100 needs flag
+  EXPECT_THROW(CheckValid(o, "Widget"), std::invalid_argument);
+  o.flag = true;
+  EXPECT_NO_THROW(CheckValid(o, "Widget"));
+}
+
+}  // namespace
+}  // namespace difftop
