@@ -6,7 +6,7 @@ add_library(difftop_apps
   demos_command.cc
   eval_command.cc
   evaluate.cc
-  policy_registry.cc
+  policies.cc
   render_command.cc
   report.cc
   runner.cc
@@ -14,7 +14,7 @@ add_library(difftop_apps
   train_command.cc
 )
 add_library(difftop::apps ALIAS difftop_apps)
-target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines)
+target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines difftop::learning)
 
 add_executable(difftop main.cc)
 target_link_libraries(difftop PRIVATE difftop::apps)

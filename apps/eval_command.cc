@@ -3,8 +3,8 @@
 
 #include "apps/commands.h"
 #include "apps/evaluate.h"
-#include "apps/policy_registry.h"
-#include "baselines/policy_checkpoint.h"
+#include "apps/policies.h"
+#include "learning/policy_checkpoint.h"
 
 namespace difftop {
 
@@ -33,7 +33,7 @@ Command EvalCommand() {
   };
   c.run = [](const ParsedArgs& args) {
     const std::string dir = args.get("checkpoint");
-    std::unique_ptr<Policy> policy = LoadPolicy(dir);
+    std::unique_ptr<Policy> policy = Policies().Load(dir);
     const TaskConfig task = TaskConfigOfCheckpoint(dir);
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
     const std::vector<uint64_t> seeds = EvalSeeds(

@@ -7,7 +7,7 @@
 #include <limits>
 #include <set>
 
-#include "baselines/policy_checkpoint.h"
+#include "learning/policy_checkpoint.h"
 #include "core/errors.h"
 #include "core/paths.h"
 #include "core/progress.h"

@@ -2,7 +2,7 @@
 /// Evaluation of any Policy on held-out seeds of a task: one record per episode, JSON Lines output and a
 /// summary with a 95% Wilson interval. `difftop eval` and the benchmark runner both use it.
 ///
-///   std::unique_ptr<Policy> policy = LoadPolicy(dir);
+///   std::unique_ptr<Policy> policy = Policies().Load(dir);   // apps/policies.h
 ///   const TaskConfig task = TaskConfigOfCheckpoint(dir);
 ///   const std::vector<uint64_t> seeds = EvalSeeds(task, std::nullopt, std::nullopt);   // the eval split
 ///   CheckSeedsDisjoint(seeds, task, ReadPolicyMetadata(...).train_seeds);
@@ -33,7 +33,7 @@
 #include <vector>
 
 #include "core/json.h"
-#include "core/policy.h"
+#include "learning/policy.h"
 #include "core/stats.h"
 #include "envs/task_config.h"
 

@@ -19,9 +19,9 @@
 #include <stdexcept>
 #include <thread>
 
-#include "apps/policy_registry.h"
+#include "apps/policies.h"
 #include "apps/report.h"
-#include "baselines/policy_checkpoint.h"
+#include "learning/policy_checkpoint.h"
 #include "core/errors.h"
 #include "core/paths.h"
 #include "core/progress.h"
@@ -340,14 +340,14 @@ CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progre
     stage = "training";
     Clock::time_point t0 = Clock::now();
     {
-      const TrainedPolicy trained = TrainPolicy(spec.policy_kind, request);
+      const TrainedPolicy trained = Policies().Train(spec.policy_kind, request);
       r.train = trained.summary;
     }
     r.train_s = SecondsSince(t0);
 
     stage = "evaluation";
     t0 = Clock::now();
-    std::unique_ptr<Policy> policy = LoadPolicy(request.out_dir);  // the checkpoint rule: last
+    std::unique_ptr<Policy> policy = Policies().Load(request.out_dir);  // the checkpoint rule: last
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(request.out_dir)));
     const std::vector<uint64_t> seeds = EvalSeeds(task, spec.eval_seed_start, spec.eval_episodes);
     CheckSeedsDisjoint(seeds, task, meta.train_seeds);

@@ -80,7 +80,7 @@
 
 #include "apps/evaluate.h"
 #include "apps/suite.h"
-#include "baselines/trainer.h"
+#include "learning/trainer.h"
 #include "core/json.h"
 
 namespace difftop {

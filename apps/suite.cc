@@ -7,8 +7,8 @@
 #include <map>
 #include <set>
 
-#include "apps/policy_registry.h"
-#include "baselines/trainer.h"
+#include "apps/policies.h"
+#include "learning/trainer.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
 
@@ -147,24 +147,18 @@ SuitePlan PlanSuite(const SuiteConfig& input) {
                                      std::to_string(policy_index[p.name]) + "])");
     }
     if (p.policy.empty()) p.policy = p.name;
-    if (FindPolicy(p.policy) == nullptr) {
+    if (Policies().Find(p.policy) == nullptr) {
       throw ConfigError(p.where, what + " (" + p.name + "): unknown policy '" + p.policy +
-                                     "' (registered: " + Join(RegisteredPolicyNames()) +
+                                     "' (registered: " + Join(Policies().names()) +
                                      "; set `policy:` to one of them when `name` is a column label)");
     }
     if (p.config.empty()) {
-      // The kind's default config: the baselines ship theirs in baselines/configs/, the DiffTOP family in
-      // policy/configs/. Resolved here so that its text enters the fingerprints and suite.yaml names it.
-      const std::string baselines = DefaultPolicyConfigPath(p.policy);
-      const std::string policy_dir = RepoRoot() + "/policy/configs/" + p.policy + ".yaml";
-      if (FileExists(baselines)) {
-        p.config = baselines;
-      } else if (FileExists(policy_dir)) {
-        p.config = policy_dir;
-      } else {
-        throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy +
-                                       "' has no default config at " + baselines + " or " + policy_dir +
-                                       "; set `config:`");
+      // The kind's default config (its registry entry's). Resolved here so that its text enters the
+      // fingerprints and suite.yaml names it.
+      p.config = Policies().DefaultConfigPath(p.policy);
+      if (!FileExists(p.config)) {
+        throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy + "' has no default config at " +
+                                       p.config + "; set `config:`");
       }
     } else {
       p.config = ResolveSuiteRelative(p.config, suite_dir, p.where, what + ".config");

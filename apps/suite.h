@@ -74,7 +74,7 @@ struct SuiteTaskConfig {
 struct SuitePolicyConfig {
   /// Column label, unique in the suite: letters, digits and _ . + - (e.g. "difftop+bc").
   std::string name;
-  /// Registry kind (apps/policy_registry.h); empty: `name`.
+  /// Registry kind (apps/policies.h); empty: `name`.
   std::string policy;
   /// Policy YAML; empty: the policy's default config (baselines/configs/<kind>.yaml, else
   /// policy/configs/<kind>.yaml).

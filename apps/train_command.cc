@@ -4,7 +4,7 @@
 #include <iostream>
 
 #include "apps/commands.h"
-#include "apps/policy_registry.h"
+#include "apps/policies.h"
 #include "core/errors.h"
 #include "core/paths.h"
 #include "core/progress.h"
@@ -16,7 +16,7 @@ namespace {
 
 std::string RegisteredPolicies() {
   std::string s;
-  for (const std::string& n : RegisteredPolicyNames()) s += (s.empty() ? "" : ", ") + n;
+  for (const std::string& n : Policies().names()) s += (s.empty() ? "" : ", ") + n;
   return s;
 }
 
@@ -77,7 +77,7 @@ Command TrainCommand() {
     }
     request.progress = !args.flag("quiet");
     request.base_dir = args.get("base");
-    const TrainedPolicy t = TrainPolicy(args.get("policy"), request);
+    const TrainedPolicy t = Policies().Train(args.get("policy"), request);
     std::cout << "trained " << t.policy->kind() << " on " << task.name << " (" << obs << ") for "
               << t.summary.steps << " steps in " << ProgressBar::FormatDuration(t.summary.seconds)
               << ": train loss " << Num(t.summary.first_loss) << " -> " << Num(t.summary.final_train_loss);

@@ -1,5 +1,4 @@
 add_library(difftop_baselines
-  base_policy.cc
   denoisers.cc
   diffusion.cc
   diffusion_schedule.cc
@@ -7,9 +6,7 @@ add_library(difftop_baselines
   bc.cc
   bc_rnn.cc
   gmm.cc
-  policy_checkpoint.cc
   residual.cc
-  trainer.cc
 )
 add_library(difftop::baselines ALIAS difftop_baselines)
-target_link_libraries(difftop_baselines PUBLIC difftop::core difftop::perception)
+target_link_libraries(difftop_baselines PUBLIC difftop::learning)

@@ -3,11 +3,11 @@
 /// predicting a chunk of H actions from a window of n_obs observations, trained with the mean squared
 /// error to the demonstrated chunk.
 ///
-///   BcConfig config = LoadYamlFile<BcConfig>(DefaultPolicyConfigPath("bc"), "bc");
-///   DemoDataset data("demos.h5", BcDatasetOptions(config, "state"));
-///   BcPolicy policy(config, MakeBcMetadata(config, "state", data, task_name, task_yaml));
+///   BcConfig config = LoadYamlFile<BcConfig>("baselines/configs/bc.yaml", "bc");
+///   DemoDataset data("demos.h5", BcPolicy::DatasetOptions(config, "state"));
+///   BcPolicy policy(config, MakePolicyMetadata("bc", "", "state", data, task_name, task_yaml));
 ///   policy.Train(data, run_options);                 // RunTraining + checkpoint in run_options.out_dir
-///   std::unique_ptr<BcPolicy> same = BcPolicy::Load(run_options.out_dir);
+///   std::unique_ptr<LearnedPolicy> same = Policies().Load(run_options.out_dir);   // apps/policies.h
 ///   same->Reset(seed);  Eigen::VectorXf a = same->Act(obs);   // receding horizon (ChunkedPolicy)
 ///
 /// Model: z = encoder(normalize(window)) ([features; proprio], latent_dim rows); y = head(z), H na rows,
@@ -20,8 +20,8 @@
 /// Normalizers: proprio (and state) per config.obs_normalizer, fitted on the train split by Train (or set
 /// with set_normalizers); identity until then.
 ///
-/// Checkpoint (baselines/policy_checkpoint.h): metadata, /networks/encoder, /networks/head,
-/// /normalizers/{proprio, state, action}. Load rebuilds the policy from the directory alone and acts
+/// Checkpoint (learning/learned_policy.h): metadata, /networks/encoder, /networks/head,
+/// /normalizers/{proprio, state, action}. Loading rebuilds the policy from the directory alone and acts
 /// bit-identically to the saved one.
 ///
 /// Determinism: PredictChunk is a pure function of the weights and the window (no sampling), so
@@ -31,11 +31,9 @@
 #include <memory>
 #include <string>
 
-#include "baselines/policy_checkpoint.h"
-#include "baselines/trainer.h"
 #include "core/dataset.h"
 #include "core/nn/sequential.h"
-#include "core/policy.h"
+#include "learning/learned_policy.h"
 #include "perception/encoders.h"
 
 namespace difftop {
@@ -64,44 +62,28 @@ struct BcConfig {
   }
 };
 
-/// The dataset options BC trains with: the mode, config's cameras, n_obs, horizon, and the split of
-/// config.train (val_fraction, seed).
-DemoDatasetOptions BcDatasetOptions(const BcConfig& config, const std::string& obs_mode);
-
-class BcPolicy final : public ChunkedPolicy, public TrainableModel {
+class BcPolicy final : public LearnedPolicy {
  public:
+  using Config = BcConfig;
+  static constexpr char kKind[] = "bc";
+  /// The dataset BC trains with: the mode, config's cameras, n_obs, horizon, and the split of
+  /// config.train (val_fraction, seed).
+  static DemoDatasetOptions DatasetOptions(const BcConfig& config, const std::string& obs_mode,
+                                           const ChunkedPolicy* base = nullptr);
+
   /// Networks initialized from Rng(config.train.seed); metadata gives the observation mode, dims and
-  /// action_dim (its policy_kind and policy_config_yaml are set here).
-  BcPolicy(const BcConfig& config, PolicyMetadata metadata);
-  /// Reads <dir>/checkpoint.h5 (DataError if it is missing, of another kind, or does not fit its config).
-  static std::unique_ptr<BcPolicy> Load(const std::string& dir);
-
-  /// Fits the normalizers on data's train split, then RunTraining (baselines/trainer.h). The data must
-  /// have this policy's observation mode and dims (std::invalid_argument otherwise).
-  TrainSummary Train(const DemoDataset& data, const TrainOptions& options);
-
-  // Policy
-  std::string kind() const override { return "bc"; }
-  std::string observation_mode() const override { return metadata_.observation_mode; }
-  int action_dim() const override { return metadata_.action_dim; }
-  void Save(const std::string& dir) const override;
+  /// action_dim (its policy_kind and policy_config_yaml are set here). BC takes no base.
+  BcPolicy(const BcConfig& config, PolicyMetadata metadata, BasePolicy base = {});
 
   // TrainableModel
-  std::vector<nn::ParameterTensor> parameter_tensors() const override;
-  nn::Vector<float> GetParameters() const override;
-  void SetParameters(const nn::Vector<float>& theta) override;
   double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) override;
-  void WriteCheckpoint(CheckpointWriter* writer) const override;
 
   /// Predicted chunks (H na) x B for a batch of raw (unnormalized) windows, evaluation mode.
   const Eigen::MatrixXf& Predict(const ObsBatch& obs);
 
   const BcConfig& config() const { return config_; }
-  const PolicyMetadata& metadata() const { return metadata_; }
   const Encoder<float>& encoder() const { return *encoder_; }
   const nn::Sequential<float>& head() const { return head_; }
-  const ObsNormalizers& normalizers() const { return normalizers_; }
-  void set_normalizers(ObsNormalizers normalizers);
 
  protected:
   Eigen::MatrixXf PredictChunk(const std::deque<Observation>& history) override;
@@ -111,10 +93,8 @@ class BcPolicy final : public ChunkedPolicy, public TrainableModel {
   const Eigen::MatrixXf& Forward(const ObsBatch& obs, const nn::ForwardContext& ctx);
 
   BcConfig config_;
-  PolicyMetadata metadata_;
   std::unique_ptr<Encoder<float>> encoder_;
   nn::Sequential<float> head_;
-  ObsNormalizers normalizers_;
   // Workspaces (per call; reused).
   Encoder<float>::Workspace enc_ws_;
   nn::Sequential<float>::Workspace head_ws_;
@@ -122,14 +102,5 @@ class BcPolicy final : public ChunkedPolicy, public TrainableModel {
   Eigen::MatrixXf z_, dy_, dz_;
   nn::Vector<float> grad_encoder_, grad_head_;
 };
-
-/// Metadata of a BC policy trained on `data` (kind "bc", mode, dims, action_dim, the episodes' seeds).
-PolicyMetadata MakeBcMetadata(const BcConfig& config, const std::string& obs_mode, const DemoDataset& data,
-                              const std::string& task_name, const std::string& task_config_yaml);
-
-/// `difftop train --policy bc`: loads the config (request.config_path or the default), applies the
-/// overrides, reads the demonstrations (ConfigError if they were recorded for another task), trains
-/// into request.out_dir (config.yaml, task.yaml, train_log.jsonl, checkpoint.h5) and returns the policy.
-std::unique_ptr<BcPolicy> TrainBc(const TrainRequest& request, TrainSummary* summary = nullptr);
 
 }  // namespace difftop

@@ -5,7 +5,6 @@
 
 #include "core/errors.h"
 #include "core/nn/gru.h"
-#include "core/paths.h"
 #include "core/yaml_io.h"
 
 namespace difftop {
@@ -45,7 +44,8 @@ void GruStep(const float* theta, const nn::GruShape& s, const Eigen::VectorXf& x
 
 }  // namespace
 
-DemoDatasetOptions BcRnnDatasetOptions(const BcRnnConfig& config, const std::string& obs_mode) {
+DemoDatasetOptions BcRnnPolicy::DatasetOptions(const BcRnnConfig& config, const std::string& obs_mode,
+                                               const ChunkedPolicy* /*base*/) {
   DemoDatasetOptions o;
   o.obs_mode = obs_mode;
   o.cameras = config.encoder.cameras;
@@ -74,20 +74,16 @@ void FillSequenceFrames(const DemoBatch& batch, const ObsDims& dims, int seq_len
   }
 }
 
-PolicyMetadata MakeBcRnnMetadata(const BcRnnConfig& config, const std::string& obs_mode,
-                                 const DemoDataset& data, const std::string& task_name,
-                                 const std::string& task_config_yaml) {
-  return MakePolicyMetadata("bc_rnn", ToYaml(config), obs_mode, data, task_name, task_config_yaml);
-}
-
-BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata)
-    : ChunkedPolicy(1, 1, 1), config_(config), metadata_(std::move(metadata)) {
-  metadata_.policy_kind = "bc_rnn";
-  metadata_.policy_config_yaml = ToYaml(config_);
-  if (metadata_.action_dim < 1)
-    throw std::invalid_argument("BcRnnPolicy: metadata.action_dim must be positive");
+// One action per step: the recurrent state carries the history (n_obs 1, horizon 1).
+BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata, BasePolicy base)
+    : LearnedPolicy({kKind, ToYaml(config), DatasetOptions(config, metadata.observation_mode), 1, 1, 1, config.train,
+                     nn::ParseNormalizerKind(config.obs_normalizer)},
+                    std::move(metadata), std::move(base)),
+      config_(config) {
+  CheckValid(config_, "BcRnnPolicy");
+  const int na = action_dim();
   Rng rng(config_.train.seed);
-  encoder_ = MakeEncoder<float>(config_.encoder, metadata_.observation_mode, metadata_.obs_dims, 1, &rng);
+  encoder_ = MakeEncoder<float>(config_.encoder, observation_mode(), this->metadata().obs_dims, 1, &rng);
   nn::Index in = encoder_->latent_dim();
   for (int i = 0; i < config_.rnn.num_layers; ++i) {
     nn::GruShape s;
@@ -98,37 +94,12 @@ BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata)
     rnn_.Add(std::make_unique<nn::Gru<float>>(s), &rng);
     in = s.hidden_dim;
   }
-  const int out =
-      config_.gmm.enabled ? GmmParamRows(config_.gmm.modes, metadata_.action_dim) : metadata_.action_dim;
+  const int out = config_.gmm.enabled ? GmmParamRows(config_.gmm.modes, na) : na;
   head_ = nn::MakeMlp<float>(static_cast<int>(in), out, config_.head, &rng);
-  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
   hidden_.resize(config_.rnn.num_layers);
-}
-
-void BcRnnPolicy::set_normalizers(ObsNormalizers normalizers) {
-  normalizers.CheckFits(metadata_.obs_dims, "BcRnnPolicy::set_normalizers");
-  normalizers_ = std::move(normalizers);
-}
-
-std::vector<nn::ParameterTensor> BcRnnPolicy::parameter_tensors() const {
-  const nn::Index ne = encoder_->num_parameters(), nr = rnn_.num_parameters();
-  std::vector<nn::ParameterTensor> out = nn::PrefixedTensors("encoder", encoder_->parameter_tensors(), 0);
-  for (nn::ParameterTensor& t : nn::PrefixedTensors("rnn", rnn_.parameter_tensors(), ne)) out.push_back(std::move(t));
-  for (nn::ParameterTensor& t : nn::PrefixedTensors("head", head_.parameter_tensors(), ne + nr))
-    out.push_back(std::move(t));
-  return out;
-}
-
-nn::Vector<float> BcRnnPolicy::GetParameters() const {
-  return ConcatParameters({encoder_->parameters(), rnn_.parameters(), head_.parameters()});
-}
-
-void BcRnnPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const ParameterSlices parts(
-      theta, {encoder_->num_parameters(), rnn_.num_parameters(), head_.num_parameters()}, "BcRnnPolicy::SetParameters");
-  encoder_->mutable_parameters()->noalias() = parts[0];
-  rnn_.mutable_parameters()->noalias() = parts[1];
-  head_.mutable_parameters()->noalias() = parts[2];
+  AddParameterGroup("encoder", encoder_.get());
+  AddParameterGroup("rnn", &rnn_);
+  AddParameterGroup("head", &head_);
 }
 
 const Eigen::MatrixXf& BcRnnPolicy::Forward(const ObsBatch& frames, const nn::ForwardContext& ctx) {
@@ -139,7 +110,7 @@ const Eigen::MatrixXf& BcRnnPolicy::Forward(const ObsBatch& frames, const nn::Fo
                                 std::to_string(frames.n_obs) + " frames");
   }
   frames_ = frames;
-  normalizers_.Apply(&frames_);
+  normalizers().Apply(&frames_);
   encoder_->Encode(frames_, ctx, &z_, &enc_ws_);
   const Eigen::MatrixXf& h = rnn_.Forward(z_, &rnn_ws_, ctx);
   return head_.Forward(h, &head_ws_, ctx);
@@ -155,7 +126,7 @@ double BcRnnPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, 
                                 std::to_string(batch.actions.cols()) +
                                 ", expected seq_len * action_dim = " + std::to_string(L * na) + " rows");
   }
-  FillSequenceFrames(batch, metadata_.obs_dims, L, &seq_frames_);
+  FillSequenceFrames(batch, metadata().obs_dims, L, &seq_frames_);
   const Eigen::MatrixXf& y = Forward(seq_frames_, ctx);
   // Column b L + i of the targets is a_{t+i} of sample b: the chunk's rows i na .. i na + na - 1.
   const Eigen::Map<const Eigen::MatrixXf> targets(batch.actions.data(), na, static_cast<Eigen::Index>(B) * L);
@@ -188,7 +159,7 @@ double BcRnnPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, 
   return loss;
 }
 
-void BcRnnPolicy::OnReset(uint64_t seed) {
+void BcRnnPolicy::OnEpisodeStart(uint64_t seed) {
   step_ = 0;
   rng_ = Rng(seed);
 }
@@ -198,9 +169,9 @@ Eigen::MatrixXf BcRnnPolicy::PredictChunk(const std::deque<Observation>& history
     for (Eigen::VectorXf& h : hidden_) h.setZero(config_.rnn.hidden_dim);
   }
   ++step_;
-  step_frame_.Resize(metadata_.obs_dims, 1, 1);
-  SetObsFrame(history.back(), metadata_.obs_dims, 0, 0, &step_frame_);
-  normalizers_.Apply(&step_frame_);
+  step_frame_.Resize(metadata().obs_dims, 1, 1);
+  SetObsFrame(history.back(), metadata().obs_dims, 0, 0, &step_frame_);
+  normalizers().Apply(&step_frame_);
   encoder_->Encode(step_frame_, {}, &z_, &enc_ws_);
   x_ = z_.col(0);
   for (int i = 0; i < config_.rnn.num_layers; ++i) {
@@ -211,74 +182,6 @@ Eigen::MatrixXf BcRnnPolicy::PredictChunk(const std::deque<Observation>& history
   const Eigen::MatrixXf& y = head_.Forward(x_, &head_ws_);
   if (!config_.gmm.enabled) return y;
   return GmmAct<float>(y.col(0), action_dim(), config_.gmm, &rng_);
-}
-
-TrainSummary BcRnnPolicy::Train(const DemoDataset& data, const TrainOptions& options) {
-  if (data.options().obs_mode != observation_mode() || !(data.dims() == metadata_.obs_dims) ||
-      data.action_dim() != action_dim() || data.n_obs() != 1 || data.horizon() != config_.seq_len) {
-    throw std::invalid_argument("BcRnnPolicy::Train: the dataset (mode " + data.options().obs_mode +
-                                ", n_obs " + std::to_string(data.n_obs()) + ", horizon " +
-                                std::to_string(data.horizon()) + ") does not fit the policy (mode " +
-                                observation_mode() + ", n_obs 1, horizon = seq_len " +
-                                std::to_string(config_.seq_len) + "): use BcRnnDatasetOptions");
-  }
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
-  return RunTraining(config_.train, data, this, options);
-}
-
-void BcRnnPolicy::WriteCheckpoint(CheckpointWriter* w) const {
-  WritePolicyMetadata(metadata_, w);
-  w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
-  w->WriteNetwork("rnn", rnn_);
-  w->WriteNetwork("head", head_);
-  WriteObsNormalizers(normalizers_, action_dim(), w);
-}
-
-void BcRnnPolicy::Save(const std::string& dir) const {
-  SaveModelCheckpoint(*this, dir);
-}
-
-std::unique_ptr<BcRnnPolicy> BcRnnPolicy::Load(const std::string& dir) {
-  const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "bc_rnn");
-  const BcRnnConfig config = ReadPolicyConfig<BcRnnConfig>(r, m);
-  auto policy = std::make_unique<BcRnnPolicy>(config, m);
-  nn::Vector<float> flat;
-  r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
-  policy->encoder_->set_parameters(flat);
-  r.ReadNetwork("rnn", &policy->rnn_);
-  r.ReadNetwork("head", &policy->head_);
-  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
-  return policy;
-}
-
-std::unique_ptr<BcRnnPolicy> TrainBcRnn(const TrainRequest& request, TrainSummary* summary) {
-  if (!request.base_dir.empty()) {
-    throw ConfigError({"--base", 0, 0}, "bc_rnn trains from demonstrations alone and takes no base policy");
-  }
-  const std::string path =
-      request.config_path.empty() ? DefaultPolicyConfigPath("bc_rnn") : request.config_path;
-  BcRnnConfig config = LoadYamlFile<BcRnnConfig>(path, "bc_rnn");
-  ApplyTrainOverrides(request, &config.train);
-  const DemoDataset data(request.demos_path, BcRnnDatasetOptions(config, request.obs_mode));
-  if (!request.task_name.empty() && data.task() != request.task_name) {
-    throw ConfigError({"--demos", 0, 0}, request.demos_path + " holds demonstrations of task '" +
-                                             data.task() + "', not '" + request.task_name + "'");
-  }
-  auto policy = std::make_unique<BcRnnPolicy>(
-      config, MakeBcRnnMetadata(config, request.obs_mode, data, request.task_name, request.task_config_yaml));
-  TrainOptions options;
-  options.label = "train bc_rnn";
-  options.out_dir = request.out_dir;
-  options.progress = request.progress;
-  options.resolved_config_yaml = RunConfigYaml("bc_rnn", request, ToYaml(config));
-  if (!request.out_dir.empty()) {
-    MakeDirs(request.out_dir);
-    WriteFileAtomic(request.out_dir + "/task.yaml", request.task_config_yaml);
-  }
-  const TrainSummary s = policy->Train(data, options);
-  if (summary != nullptr) *summary = s;
-  return policy;
 }
 
 }  // namespace difftop

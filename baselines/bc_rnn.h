@@ -4,9 +4,9 @@
 /// GRU output of every step, the action of that step (directly, MSE, or as a Gaussian mixture,
 /// baselines/gmm.h). Trained with truncated backpropagation through time over windows of seq_len steps.
 ///
-///   BcRnnConfig config = LoadYamlFile<BcRnnConfig>(DefaultPolicyConfigPath("bc_rnn"), "bc_rnn");
-///   DemoDataset data("demos.h5", BcRnnDatasetOptions(config, "state"));
-///   BcRnnPolicy policy(config, MakeBcRnnMetadata(config, "state", data, task_name, task_yaml));
+///   BcRnnConfig config = LoadYamlFile<BcRnnConfig>("baselines/configs/bc_rnn.yaml", "bc_rnn");
+///   DemoDataset data("demos.h5", BcRnnPolicy::DatasetOptions(config, "state"));
+///   BcRnnPolicy policy(config, MakePolicyMetadata("bc_rnn", "", "state", data, task_name, task_yaml));
 ///   policy.Train(data, run_options);
 ///   policy.Reset(seed);  Eigen::VectorXf a = policy.Act(obs);   // one GRU step per call
 ///
@@ -25,7 +25,7 @@
 /// resets them to zero every seq_len steps (at steps 0, L, 2L, ... after Reset), so step j of an episode
 /// sees observations L floor(j / L) .. j, exactly a training window's prefix. It is a ChunkedPolicy with
 /// n_obs = 1, horizon = 1 and n_action_steps = 1: each PredictChunk is one GRU step on the newest
-/// observation, and advances the recurrent state. Hence, as a frozen base (baselines/base_policy.h),
+/// observation, and advances the recurrent state. Hence, as a frozen base (learning/base_policy.h),
 /// PredictChunkFrom must be called once per environment step, in order, after Reset (a dependent
 /// with the base's horizon 1 predicts at every step and does exactly that).
 /// GMM head: the action is per gmm.test_action (the most likely component's mean by default; sampling
@@ -33,8 +33,8 @@
 ///
 /// Networks and flat parameters (TrainableModel): [encoder; rnn; head], tensors "encoder.<i>.<name>",
 /// "rnn.<i>.<name>" (torch's GRU names: "rnn.0.weight_ih", ...), "head.<i>.<name>".
-/// Checkpoint: metadata, /networks/{encoder, rnn, head}, /normalizers/{proprio, state, action}; Load
-/// acts bit-identically to the saved policy.
+/// Checkpoint (learning/learned_policy.h): metadata, /networks/{encoder, rnn, head},
+/// /normalizers/{proprio, state, action}; the loaded policy acts bit-identically to the saved one.
 ///
 /// Not thread-safe (one policy per thread: it keeps workspaces and the recurrent state).
 
@@ -44,11 +44,9 @@
 #include <vector>
 
 #include "baselines/gmm.h"
-#include "baselines/policy_checkpoint.h"
-#include "baselines/trainer.h"
 #include "core/dataset.h"
 #include "core/nn/sequential.h"
-#include "core/policy.h"
+#include "learning/learned_policy.h"
 #include "perception/encoders.h"
 
 namespace difftop {
@@ -88,41 +86,28 @@ struct BcRnnConfig {
   }
 };
 
-/// The dataset options BC-RNN trains with: the mode, config's cameras, n_obs = 1, horizon = seq_len, and
-/// the split of config.train.
-DemoDatasetOptions BcRnnDatasetOptions(const BcRnnConfig& config, const std::string& obs_mode);
-
 /// The training windows of a batch filled with next observations from a dataset with n_obs = 1 and
 /// horizon = seq_len (see the file comment): *frames gets B seq_len windows of one frame, window
 /// b seq_len + i = step i of sample b (nn::Gru's column order). Throws std::invalid_argument when the
 /// batch does not have that shape.
 void FillSequenceFrames(const DemoBatch& batch, const ObsDims& dims, int seq_len, ObsBatch* frames);
 
-class BcRnnPolicy final : public ChunkedPolicy, public TrainableModel {
+class BcRnnPolicy final : public LearnedPolicy {
  public:
+  using Config = BcRnnConfig;
+  static constexpr char kKind[] = "bc_rnn";
+  /// The dataset BC-RNN trains with: the mode, config's cameras, n_obs = 1, horizon = seq_len, and the
+  /// split of config.train.
+  static DemoDatasetOptions DatasetOptions(const BcRnnConfig& config, const std::string& obs_mode,
+                                           const ChunkedPolicy* base = nullptr);
+
   /// Networks initialized from Rng(config.train.seed); metadata gives the observation mode, dims and
-  /// action_dim (its policy_kind and policy_config_yaml are set here).
-  BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata);
-  /// Reads <dir>/checkpoint.h5 (DataError if it is missing, of another kind, or does not fit its config).
-  static std::unique_ptr<BcRnnPolicy> Load(const std::string& dir);
-
-  /// Fits the normalizers on data's train split, then RunTraining. The data must have this policy's
-  /// mode and dims, n_obs 1 and horizon seq_len (std::invalid_argument otherwise).
-  TrainSummary Train(const DemoDataset& data, const TrainOptions& options);
-
-  // Policy
-  std::string kind() const override { return "bc_rnn"; }
-  std::string observation_mode() const override { return metadata_.observation_mode; }
-  int action_dim() const override { return metadata_.action_dim; }
-  void Save(const std::string& dir) const override;
+  /// action_dim (its policy_kind and policy_config_yaml are set here). BC-RNN takes no base.
+  BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata, BasePolicy base = {});
 
   // TrainableModel
-  std::vector<nn::ParameterTensor> parameter_tensors() const override;
-  nn::Vector<float> GetParameters() const override;
-  void SetParameters(const nn::Vector<float>& theta) override;
   bool needs_next_obs() const override { return true; }
   double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) override;
-  void WriteCheckpoint(CheckpointWriter* writer) const override;
 
   /// The head's output for B sequences of seq_len raw frames (frame b seq_len + i = step i of sequence
   /// b, as FillSequenceFrames writes them), evaluation mode, each sequence from a zero hidden state:
@@ -132,26 +117,21 @@ class BcRnnPolicy final : public ChunkedPolicy, public TrainableModel {
   int steps_since_reset() const { return step_; }
 
   const BcRnnConfig& config() const { return config_; }
-  const PolicyMetadata& metadata() const { return metadata_; }
   const Encoder<float>& encoder() const { return *encoder_; }
   const nn::Sequential<float>& rnn() const { return rnn_; }
   const nn::Sequential<float>& head() const { return head_; }
-  const ObsNormalizers& normalizers() const { return normalizers_; }
-  void set_normalizers(ObsNormalizers normalizers);
 
  protected:
   /// One GRU step on history.back() (see the file comment).
   Eigen::MatrixXf PredictChunk(const std::deque<Observation>& history) override;
-  void OnReset(uint64_t seed) override;
+  void OnEpisodeStart(uint64_t seed) override;
 
  private:
   const Eigen::MatrixXf& Forward(const ObsBatch& frames, const nn::ForwardContext& ctx);
 
   BcRnnConfig config_;
-  PolicyMetadata metadata_;
   std::unique_ptr<Encoder<float>> encoder_;
   nn::Sequential<float> rnn_, head_;
-  ObsNormalizers normalizers_;
   // Acting: steps since Reset, the hidden state of every GRU, the sampling Rng.
   int step_ = 0;
   std::vector<Eigen::VectorXf> hidden_;
@@ -164,13 +144,5 @@ class BcRnnPolicy final : public ChunkedPolicy, public TrainableModel {
   Eigen::VectorXf gi_, gh_, x_;
   nn::Vector<float> grad_encoder_, grad_rnn_, grad_head_;
 };
-
-/// Metadata of a BC-RNN policy trained on `data` (kind "bc_rnn", mode, dims, action_dim, the seeds).
-PolicyMetadata MakeBcRnnMetadata(const BcRnnConfig& config, const std::string& obs_mode,
-                                 const DemoDataset& data, const std::string& task_name,
-                                 const std::string& task_config_yaml);
-
-/// `difftop train --policy bc_rnn` (as TrainBc, baselines/bc.h).
-std::unique_ptr<BcRnnPolicy> TrainBcRnn(const TrainRequest& request, TrainSummary* summary = nullptr);
 
 }  // namespace difftop

@@ -538,11 +538,14 @@ void UnetDenoiser<T>::BackwardTrunk(const Matrix& dy, Workspace* ws, Matrix* dx,
 template <class T>
 std::unique_ptr<Denoiser<T>> MakeDenoiser(const DenoiserConfig& config, int horizon, int action_dim,
                                           int cond_dim, Rng* rng) {
-  if (config.kind == "mlp")
-    return std::make_unique<MlpDenoiser<T>>(config, horizon, action_dim, cond_dim, rng);
-  if (config.kind == "unet")
-    return std::make_unique<UnetDenoiser<T>>(config, horizon, action_dim, cond_dim, rng);
-  throw std::invalid_argument("MakeDenoiser: unknown kind '" + config.kind + "' (valid: mlp, unet)");
+  CheckValid(config, "MakeDenoiser");
+  switch (config.kind) {
+    case DenoiserKind::kMlp:
+      return std::make_unique<MlpDenoiser<T>>(config, horizon, action_dim, cond_dim, rng);
+    case DenoiserKind::kUnet:
+      return std::make_unique<UnetDenoiser<T>>(config, horizon, action_dim, cond_dim, rng);
+  }
+  throw std::invalid_argument("MakeDenoiser: unknown kind");
 }
 
 template void SinusoidalEmbedding<float>(const std::vector<int>&, int, nn::Matrix<float>*);

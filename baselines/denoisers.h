@@ -90,16 +90,19 @@ struct UnetDenoiserConfig {
   }
 };
 
+/// The denoiser network: a FiLM-conditioned MLP, or a 1-D temporal-conv U-Net with FiLM.
+enum class DenoiserKind { kMlp, kUnet };
+DIFFTOP_ENUM_NAMES(DenoiserKind, {DenoiserKind::kMlp, "mlp"}, {DenoiserKind::kUnet, "unet"})
+
 struct DenoiserConfig {
-  /// "mlp" (FiLM-conditioned MLP) or "unet" (1-D temporal-conv U-Net with FiLM).
-  std::string kind = "mlp";
+  DenoiserKind kind = DenoiserKind::kMlp;
   /// Rows of the sinusoidal timestep embedding and of the "time" module's output (even, >= 4).
   int timestep_embed_dim = 128;
   MlpDenoiserConfig mlp;
   UnetDenoiserConfig unet;
   template <class A>
   void Serialize(A* a) {
-    a->Visit("kind", &kind, Constraint::OneOf({"mlp", "unet"}));
+    a->Visit("kind", &kind);
     a->Visit("timestep_embed_dim", &timestep_embed_dim, Constraint::Range(4, 4096));
     a->Visit("mlp", &mlp);
     a->Visit("unet", &unet);

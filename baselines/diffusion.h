@@ -3,11 +3,11 @@
 /// conditioned on the encoded window of n_obs observations, trained end to end (encoder and denoiser)
 /// with DDPM's noise-prediction loss and sampled at test time with DDIM.
 ///
-///   auto config = LoadYamlFile<DiffusionConfig>(DefaultPolicyConfigPath("diffusion"), "diffusion");
-///   DemoDataset data("demos.h5", DiffusionDatasetOptions(config, "state"));
-///   DiffusionPolicy policy(config, MakeDiffusionMetadata(config, "state", data, task_name, task_yaml));
+///   auto config = LoadYamlFile<DiffusionConfig>("baselines/configs/diffusion.yaml", "diffusion");
+///   DemoDataset data("demos.h5", DiffusionPolicy::DatasetOptions(config, "state"));
+///   DiffusionPolicy policy(config, MakePolicyMetadata("diffusion", "", "state", data, task_name, task_yaml));
 ///   policy.Train(data, run_options);           // RunTraining (EMA weights) + checkpoint
-///   std::unique_ptr<DiffusionPolicy> same = DiffusionPolicy::Load(run_options.out_dir);
+///   std::unique_ptr<LearnedPolicy> same = Policies().Load(run_options.out_dir);   // apps/policies.h
 ///   same->Reset(seed);  Eigen::VectorXf a = same->Act(obs);   // samples a chunk every n_action_steps
 ///
 /// Model. cond = z = encoder(normalize(window)) (perception/encoders.h; latent_dim rows), the denoiser
@@ -34,11 +34,11 @@
 ///
 /// Flat parameters (TrainableModel): [encoder; denoiser], tensors "encoder.<i>.<name>" and
 /// "denoiser.<module>.<i>.<name>".
-/// Checkpoint (baselines/policy_checkpoint.h): metadata, /networks/encoder, /networks/denoiser,
-/// /normalizers/{proprio, state, action}. Load rebuilds the policy from the directory alone; for the same
-/// Reset seed it acts bit-identically to the saved one.
+/// Checkpoint (learning/learned_policy.h): metadata, /networks/encoder, /networks/denoiser,
+/// /normalizers/{proprio, state, action}. Loading rebuilds the policy from the directory alone; for the
+/// same Reset seed it acts bit-identically to the saved one.
 ///
-/// Serves as a base policy (baselines/base_policy.h: Residual+Diffusion, DiffTOP+Diffusion,
+/// Serves as a base policy (learning/base_policy.h: Residual+Diffusion, DiffTOP+Diffusion,
 /// IBC+Diffusion) through ChunkedPolicy::PredictChunkFrom, which draws from the same Rng.
 /// Not thread-safe (one policy per thread: it keeps workspaces and its Rng).
 
@@ -48,11 +48,9 @@
 
 #include "baselines/denoisers.h"
 #include "baselines/diffusion_schedule.h"
-#include "baselines/policy_checkpoint.h"
-#include "baselines/trainer.h"
 #include "core/dataset.h"
-#include "core/policy.h"
 #include "core/rng.h"
+#include "learning/learned_policy.h"
 #include "perception/encoders.h"
 
 namespace difftop {
@@ -97,35 +95,23 @@ struct DiffusionConfig {
   }
 };
 
-/// The dataset options Diffusion Policy trains with: the mode, config's cameras, n_obs, horizon, and the
-/// split of config.train (val_fraction, seed).
-DemoDatasetOptions DiffusionDatasetOptions(const DiffusionConfig& config, const std::string& obs_mode);
-
-class DiffusionPolicy final : public ChunkedPolicy, public TrainableModel {
+class DiffusionPolicy final : public LearnedPolicy {
  public:
+  using Config = DiffusionConfig;
+  static constexpr char kKind[] = "diffusion";
+  /// The dataset Diffusion Policy trains with: the mode, config's cameras, n_obs, horizon, and the split
+  /// of config.train (val_fraction, seed).
+  static DemoDatasetOptions DatasetOptions(const DiffusionConfig& config, const std::string& obs_mode,
+                                           const ChunkedPolicy* base = nullptr);
+
   /// Networks initialized from Rng(config.train.seed); metadata gives the observation mode, dims and
   /// action_dim (its policy_kind and policy_config_yaml are set here). Throws ConfigError when the
-  /// denoiser does not fit the horizon (unet), std::invalid_argument for a non-positive action_dim.
-  DiffusionPolicy(const DiffusionConfig& config, PolicyMetadata metadata);
-  /// Reads <dir>/checkpoint.h5 (DataError if it is missing, of another kind, or does not fit its config).
-  static std::unique_ptr<DiffusionPolicy> Load(const std::string& dir);
-
-  /// Fits the normalizers on data's train split, then RunTraining (baselines/trainer.h). The data must
-  /// have this policy's observation mode, dims, n_obs and horizon (std::invalid_argument otherwise).
-  TrainSummary Train(const DemoDataset& data, const TrainOptions& options);
-
-  // Policy
-  std::string kind() const override { return "diffusion"; }
-  std::string observation_mode() const override { return metadata_.observation_mode; }
-  int action_dim() const override { return metadata_.action_dim; }
-  void Save(const std::string& dir) const override;
+  /// denoiser does not fit the horizon (unet), std::invalid_argument for an invalid config or a
+  /// non-positive action_dim. Diffusion takes no base.
+  DiffusionPolicy(const DiffusionConfig& config, PolicyMetadata metadata, BasePolicy base = {});
 
   // TrainableModel
-  std::vector<nn::ParameterTensor> parameter_tensors() const override;
-  nn::Vector<float> GetParameters() const override;
-  void SetParameters(const nn::Vector<float>& theta) override;
   double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) override;
-  void WriteCheckpoint(CheckpointWriter* writer) const override;
 
   /// DDIM samples for a batch of raw (unnormalized) windows: (H na) x B chunks (in [-1, 1] when
   /// noise.clip_sample: the last step returns the clipped x0_hat), drawing the initial noise (and eta's) from
@@ -133,27 +119,22 @@ class DiffusionPolicy final : public ChunkedPolicy, public TrainableModel {
   Eigen::MatrixXf Sample(const ObsBatch& obs, Rng* rng, int num_inference_steps = 0);
 
   const DiffusionConfig& config() const { return config_; }
-  const PolicyMetadata& metadata() const { return metadata_; }
   const Encoder<float>& encoder() const { return *encoder_; }
   const Denoiser<float>& denoiser() const { return *denoiser_; }
   const NoiseSchedule& schedule() const { return schedule_; }
-  const ObsNormalizers& normalizers() const { return normalizers_; }
-  void set_normalizers(ObsNormalizers normalizers);
 
  protected:
   Eigen::MatrixXf PredictChunk(const std::deque<Observation>& history) override;
-  void OnReset(uint64_t seed) override { rng_ = Rng(seed); }
+  void OnEpisodeStart(uint64_t seed) override { rng_ = Rng(seed); }
 
  private:
   // z_ = encoder(normalize(obs)).
   void Encode(const ObsBatch& obs, const nn::ForwardContext& ctx);
 
   DiffusionConfig config_;
-  PolicyMetadata metadata_;
   NoiseSchedule schedule_;
   std::unique_ptr<Encoder<float>> encoder_;
   std::unique_ptr<Denoiser<float>> denoiser_;
-  ObsNormalizers normalizers_;
   Rng rng_;
   // Workspaces (per call; reused).
   Encoder<float>::Workspace enc_ws_;
@@ -163,17 +144,5 @@ class DiffusionPolicy final : public ChunkedPolicy, public TrainableModel {
   std::vector<int> timesteps_;
   nn::Vector<float> grad_encoder_, grad_denoiser_;
 };
-
-/// Metadata of a diffusion policy trained on `data` (kind "diffusion", mode, dims, action_dim, the
-/// episodes' seeds, the demonstrations' path).
-PolicyMetadata MakeDiffusionMetadata(const DiffusionConfig& config, const std::string& obs_mode,
-                                     const DemoDataset& data, const std::string& task_name,
-                                     const std::string& task_config_yaml);
-
-/// `difftop train --policy diffusion`: loads the config (request.config_path or the default), applies the
-/// overrides, reads the demonstrations (ConfigError if they were recorded for another task, or if a base
-/// policy is given), trains into request.out_dir (config.yaml, task.yaml, train_log.jsonl, checkpoint.h5)
-/// and returns the policy.
-std::unique_ptr<DiffusionPolicy> TrainDiffusion(const TrainRequest& request, TrainSummary* summary = nullptr);
 
 }  // namespace difftop

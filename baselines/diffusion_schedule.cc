@@ -9,22 +9,19 @@ namespace difftop {
 
 NoiseSchedule::NoiseSchedule(const NoiseScheduleConfig& config) : config_(config) {
   const int n = config_.num_train_timesteps;
-  if (n < 1) throw std::invalid_argument("NoiseSchedule: num_train_timesteps must be positive");
+  CheckValid(config_, "NoiseSchedule");
   betas_.resize(n);
-  if (config_.beta_schedule == "squaredcos_cap_v2") {
+  if (config_.beta_schedule == BetaSchedule::kSquaredCosCapV2) {
     auto f = [](double u) {
       const double c = std::cos((u + 0.008) / 1.008 * std::numbers::pi / 2.0);
       return c * c;
     };
     for (int t = 0; t < n; ++t) betas_[t] = std::min(1.0 - f((t + 1.0) / n) / f(double(t) / n), 0.999);
-  } else if (config_.beta_schedule == "linear") {
+  } else {
     for (int t = 0; t < n; ++t) {
       betas_[t] = n == 1 ? config_.beta_start
                          : config_.beta_start + (config_.beta_end - config_.beta_start) * t / (n - 1.0);
     }
-  } else {
-    throw std::invalid_argument("NoiseSchedule: unknown beta_schedule '" + config_.beta_schedule +
-                                "' (valid: squaredcos_cap_v2, linear)");
   }
   alphas_cumprod_.resize(n);
   double prod = 1.0;
@@ -77,7 +74,7 @@ void NoiseSchedule::DdimStep(int t, int num_inference_steps, double eta, const E
               sqrt_1mab = static_cast<float>(std::sqrt(1.0 - ab));
   const float c_x0 = static_cast<float>(std::sqrt(ab_prev));
   const float c_eps = static_cast<float>(std::sqrt(std::max(0.0, 1.0 - ab_prev - sigma * sigma)));
-  const bool epsilon = config_.prediction_type == "epsilon";
+  const bool epsilon = config_.prediction_type == PredictionType::kEpsilon;
   for (Eigen::Index i = 0; i < x->size(); ++i) {
     const float xi = x->data()[i], out = model_output.data()[i];
     float x0 = epsilon ? (xi - sqrt_1mab * out) / sqrt_ab : out;

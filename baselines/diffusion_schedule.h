@@ -36,28 +36,35 @@
 
 namespace difftop {
 
+/// DDPM's beta schedule: squared cosine with a cap (Nichol & Dhariwal's, diffusers' squaredcos_cap_v2) or
+/// linear from beta_start to beta_end.
+enum class BetaSchedule { kSquaredCosCapV2, kLinear };
+DIFFTOP_ENUM_NAMES(BetaSchedule, {BetaSchedule::kSquaredCosCapV2, "squaredcos_cap_v2"}, {BetaSchedule::kLinear, "linear"})
+
+/// What the denoiser predicts: the noise (Diffusion Policy's default) or the clean sample x0.
+enum class PredictionType { kEpsilon, kSample };
+DIFFTOP_ENUM_NAMES(PredictionType, {PredictionType::kEpsilon, "epsilon"}, {PredictionType::kSample, "sample"})
+
 struct NoiseScheduleConfig {
   /// Diffusion steps T of training.
   int num_train_timesteps = 100;
-  /// "squaredcos_cap_v2" or "linear".
-  std::string beta_schedule = "squaredcos_cap_v2";
-  /// "linear" only.
+  BetaSchedule beta_schedule = BetaSchedule::kSquaredCosCapV2;
+  /// linear only.
   double beta_start = 1e-4;
   double beta_end = 0.02;
   /// Clip the predicted clean sample to the action box [-1, 1] at every sampling step.
   bool clip_sample = true;
-  /// What the denoiser predicts: "epsilon" (the noise, Diffusion Policy's default) or "sample" (x0).
-  std::string prediction_type = "epsilon";
+  PredictionType prediction_type = PredictionType::kEpsilon;
 
   template <class A>
   void Serialize(A* a) {
     a->Visit("num_train_timesteps", &num_train_timesteps, Constraint::Range(1, 10000));
-    a->Visit("beta_schedule", &beta_schedule, Constraint::OneOf({"squaredcos_cap_v2", "linear"}));
+    a->Visit("beta_schedule", &beta_schedule);
     a->Visit("beta_start", &beta_start, Constraint::Range(0.0, 1.0));
     a->Visit("beta_end", &beta_end, Constraint::Range(0.0, 1.0));
     a->Visit("clip_sample", &clip_sample);
-    a->Visit("prediction_type", &prediction_type, Constraint::OneOf({"epsilon", "sample"}));
-    a->Require(beta_schedule != "linear" || (beta_start > 0.0 && beta_start <= beta_end && beta_end < 1.0),
+    a->Visit("prediction_type", &prediction_type);
+    a->Require(beta_schedule != BetaSchedule::kLinear || (beta_start > 0.0 && beta_start <= beta_end && beta_end < 1.0),
                "a linear beta schedule needs 0 < beta_start <= beta_end < 1");
   }
 };
@@ -79,7 +86,7 @@ class NoiseSchedule {
                 Eigen::MatrixXf* xt) const;
   /// The training target for the denoiser's output: eps ("epsilon") or x0 ("sample").
   const Eigen::MatrixXf& Target(const Eigen::MatrixXf& x0, const Eigen::MatrixXf& eps) const {
-    return config_.prediction_type == "epsilon" ? eps : x0;
+    return config_.prediction_type == PredictionType::kEpsilon ? eps : x0;
   }
 
   /// The n DDIM timesteps, descending (see the file comment). std::invalid_argument unless 1 <= n <= T.

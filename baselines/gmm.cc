@@ -101,11 +101,12 @@ nn::Vector<T> GmmAct(const Eigen::Ref<const nn::Vector<T>>& params, int action_d
   const int K = config.modes, na = action_dim;
   CheckColumn(params.size(), na, K, "GmmAct");
   int k = 0;
-  if (config.test_action == "mode") {
+  if (config.test_action == GmmTestAction::kMode) {
     k = GmmMostLikelyComponent<T>(params, na, K);
   } else {
     if (rng == nullptr)
-      throw std::invalid_argument("GmmAct: test_action '" + config.test_action + "' needs an Rng");
+      throw std::invalid_argument(std::string("GmmAct: test_action '") + EnumName(config.test_action) +
+                                  "' needs an Rng");
     std::vector<double> logits(K);
     for (int j = 0; j < K; ++j) logits[j] = static_cast<double>(params[2 * K * na + j]);
     const double log_norm = LogSumExp(logits);
@@ -123,7 +124,7 @@ nn::Vector<T> GmmAct(const Eigen::Ref<const nn::Vector<T>>& params, int action_d
   nn::Vector<T> a(na);
   for (int d = 0; d < na; ++d) {
     double v = std::tanh(static_cast<double>(params[k * na + d]));
-    if (config.test_action == "sample") {
+    if (config.test_action == GmmTestAction::kSample) {
       v += (Softplus(static_cast<double>(params[K * na + k * na + d])) + config.min_std) * rng->Normal();
     }
     a[d] = static_cast<T>(v);

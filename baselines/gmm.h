@@ -34,6 +34,11 @@
 
 namespace difftop {
 
+/// How a GMM head acts (GmmConfig::test_action).
+enum class GmmTestAction { kMode, kSampleMean, kSample };
+DIFFTOP_ENUM_NAMES(GmmTestAction, {GmmTestAction::kMode, "mode"}, {GmmTestAction::kSampleMean, "sample_mean"},
+                   {GmmTestAction::kSample, "sample"})
+
 struct GmmConfig {
   /// Off: the head predicts the action directly (MSE).
   bool enabled = false;
@@ -41,17 +46,17 @@ struct GmmConfig {
   int modes = 5;
   /// Added to every softplus standard deviation (robomimic: 1e-4).
   double min_std = 1e-4;
-  /// Acting: "mode" = the mean of the component with the largest weight (deterministic); "sample_mean" =
-  /// a component drawn by weight, its mean (robomimic's low_noise_eval); "sample" = a draw from the
+  /// Acting: mode = the mean of the component with the largest weight (deterministic); sample_mean =
+  /// a component drawn by weight, its mean (robomimic's low_noise_eval); sample = a draw from the
   /// whole mixture. Draws use the policy's Rng, seeded by Reset.
-  std::string test_action = "mode";
+  GmmTestAction test_action = GmmTestAction::kMode;
 
   template <class A>
   void Serialize(A* a) {
     a->Visit("enabled", &enabled);
     a->Visit("modes", &modes, Constraint::Range(1, 64));
     a->Visit("min_std", &min_std, Constraint::Range(1e-8, 1.0));
-    a->Visit("test_action", &test_action, Constraint::OneOf({"mode", "sample_mean", "sample"}));
+    a->Visit("test_action", &test_action);
   }
 };
 

@@ -5,9 +5,8 @@
 #include <filesystem>
 #include <stdexcept>
 
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 #include "core/errors.h"
-#include "core/paths.h"
 #include "core/yaml_io.h"
 
 namespace difftop {
@@ -45,7 +44,8 @@ TrainConfig IbcTrainDefaults() {
   return t;
 }
 
-DemoDatasetOptions IbcDatasetOptions(const IbcConfig& config, const std::string& obs_mode) {
+DemoDatasetOptions IbcPolicy::DatasetOptions(const IbcConfig& config, const std::string& obs_mode,
+                                             const ChunkedPolicy* /*base*/) {
   DemoDatasetOptions o;
   o.obs_mode = obs_mode;
   o.cameras = config.encoder.cameras;
@@ -56,70 +56,41 @@ DemoDatasetOptions IbcDatasetOptions(const IbcConfig& config, const std::string&
   return o;
 }
 
-PolicyMetadata MakeIbcMetadata(const IbcConfig& config, const std::string& obs_mode, const DemoDataset& data,
-                               const std::string& task_name, const std::string& task_config_yaml) {
-  return MakePolicyMetadata("ibc", ToYaml(config), obs_mode, data, task_name, task_config_yaml);
+std::string IbcPolicy::AdoptBase(IbcConfig* config) {
+  config->seed_from_base = true;  // `train --base D`: IBC+X, the population centred on D's chunk
+  return "";
 }
 
-IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base,
-                     std::string base_dir)
-    : ChunkedPolicy(config.n_obs, config.horizon, config.n_action_steps),
-      config_(config),
-      metadata_(std::move(metadata)),
-      base_(std::move(base)),
-      base_dir_(std::move(base_dir)) {
-  metadata_.policy_kind = "ibc";
-  metadata_.policy_config_yaml = ToYaml(config_);
-  if (metadata_.action_dim < 1)
-    throw std::invalid_argument("IbcPolicy: metadata.action_dim must be positive");
-  if (config_.seed_from_base != (base_ != nullptr)) {
+std::string IbcPolicy::BaseMismatch(const IbcConfig& config, const ChunkedPolicy& base) {
+  if (base.horizon() >= config.horizon) return "";
+  return "holds a '" + base.kind() + "' policy of horizon " + std::to_string(base.horizon()) +
+         "; ibc needs a base of horizon at least " + std::to_string(config.horizon);
+}
+
+IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, BasePolicy base)
+    : LearnedPolicy({kKind, ToYaml(config), DatasetOptions(config, metadata.observation_mode), config.n_obs,
+                     config.horizon, config.n_action_steps, config.train,
+                     nn::ParseNormalizerKind(config.obs_normalizer)},
+                    std::move(metadata), std::move(base)),
+      config_(config) {
+  CheckValid(config_, "IbcPolicy");
+  if (config_.seed_from_base != (this->base() != nullptr)) {
     throw std::invalid_argument(config_.seed_from_base ? "IbcPolicy: seed_from_base needs a base policy"
                                                        : "IbcPolicy: a base policy needs seed_from_base");
   }
-  if (base_ != nullptr &&
-      (base_->observation_mode() != metadata_.observation_mode ||
-       base_->action_dim() != metadata_.action_dim || base_->horizon() < config_.horizon)) {
-    throw std::invalid_argument(
-        "IbcPolicy: the base policy (" + base_->kind() + ", mode " + base_->observation_mode() +
-        ", action_dim " + std::to_string(base_->action_dim()) + ", horizon " +
-        std::to_string(base_->horizon()) + ") does not fit (mode " + metadata_.observation_mode +
-        ", action_dim " + std::to_string(metadata_.action_dim) + ", horizon at least " +
-        std::to_string(config_.horizon) + ")");
+  if (this->base() != nullptr && !BaseMismatch(config_, *this->base()).empty()) {
+    throw std::invalid_argument("IbcPolicy: the base policy " + BaseMismatch(config_, *this->base()));
   }
   Rng rng(config_.train.seed);
-  encoder_ = MakeEncoder<float>(config_.encoder, metadata_.observation_mode, metadata_.obs_dims,
-                                config_.n_obs, &rng);
-  energy_ = nn::MakeMlp<float>(encoder_->latent_dim() + config_.horizon * metadata_.action_dim, 1,
-                               config_.energy, &rng);
-  normalizers_ = ObsNormalizers::Identity(metadata_.obs_dims);
-}
-
-void IbcPolicy::set_normalizers(ObsNormalizers normalizers) {
-  normalizers.CheckFits(metadata_.obs_dims, "IbcPolicy::set_normalizers");
-  normalizers_ = std::move(normalizers);
-}
-
-std::vector<nn::ParameterTensor> IbcPolicy::parameter_tensors() const {
-  std::vector<nn::ParameterTensor> out = nn::PrefixedTensors("encoder", encoder_->parameter_tensors(), 0);
-  for (nn::ParameterTensor& t : nn::PrefixedTensors("energy", energy_.parameter_tensors(), encoder_->num_parameters())) {
-    out.push_back(std::move(t));
-  }
-  return out;
-}
-
-nn::Vector<float> IbcPolicy::GetParameters() const {
-  return ConcatParameters({encoder_->parameters(), energy_.parameters()});
-}
-
-void IbcPolicy::SetParameters(const nn::Vector<float>& theta) {
-  const ParameterSlices parts(theta, {encoder_->num_parameters(), energy_.num_parameters()}, "IbcPolicy::SetParameters");
-  encoder_->mutable_parameters()->noalias() = parts[0];
-  energy_.mutable_parameters()->noalias() = parts[1];
+  encoder_ = MakeEncoder<float>(config_.encoder, observation_mode(), this->metadata().obs_dims, config_.n_obs, &rng);
+  energy_ = nn::MakeMlp<float>(encoder_->latent_dim() + config_.horizon * action_dim(), 1, config_.energy, &rng);
+  AddParameterGroup("encoder", encoder_.get());
+  AddParameterGroup("energy", &energy_);
 }
 
 void IbcPolicy::Encode(const ObsBatch& obs, const nn::ForwardContext& ctx) {
   obs_ = obs;
-  normalizers_.Apply(&obs_);
+  normalizers().Apply(&obs_);
   encoder_->Encode(obs_, ctx, &z_, &enc_ws_);
 }
 
@@ -281,115 +252,20 @@ Eigen::VectorXf IbcPolicy::Optimize(const ObsBatch& obs, Rng* rng, const Eigen::
     throw std::invalid_argument("IbcPolicy::Optimize: the centre has the wrong size");
   }
   Encode(obs, {});
-  return config_.inference == "langevin" ? Langevin(rng, center) : Dfo(rng, center);
+  return config_.inference == IbcInference::kLangevin ? Langevin(rng, center) : Dfo(rng, center);
 }
 
 Eigen::MatrixXf IbcPolicy::PredictChunk(const std::deque<Observation>& history) {
   ObsBatch& window = chunk_obs_;
-  window.Resize(metadata_.obs_dims, 1, n_obs());
-  for (int f = 0; f < n_obs(); ++f) SetObsFrame(history[f], metadata_.obs_dims, 0, f, &window);
+  window.Resize(metadata().obs_dims, 1, n_obs());
+  for (int f = 0; f < n_obs(); ++f) SetObsFrame(history[f], metadata().obs_dims, 0, f, &window);
   Eigen::VectorXf center;
-  if (base_ != nullptr) {
-    const Eigen::MatrixXf base_chunk = base_->PredictChunkFrom(history);
+  if (base() != nullptr) {
+    const Eigen::MatrixXf base_chunk = mutable_base()->PredictChunkFrom(history);
     center = Eigen::Map<const Eigen::VectorXf>(base_chunk.data(), config_.horizon * action_dim());
   }
-  const Eigen::VectorXf chunk = Optimize(window, &rng_, base_ != nullptr ? &center : nullptr);
+  const Eigen::VectorXf chunk = Optimize(window, &rng_, base() != nullptr ? &center : nullptr);
   return Eigen::Map<const Eigen::MatrixXf>(chunk.data(), action_dim(), horizon());
-}
-
-void IbcPolicy::OnReset(uint64_t seed) {
-  rng_ = Rng(seed);
-  if (base_ != nullptr) base_->Reset(seed);
-}
-
-TrainSummary IbcPolicy::Train(const DemoDataset& data, const TrainOptions& options) {
-  if (data.options().obs_mode != observation_mode() || !(data.dims() == metadata_.obs_dims) ||
-      data.action_dim() != action_dim() || data.n_obs() != n_obs() || data.horizon() != horizon()) {
-    throw std::invalid_argument("IbcPolicy::Train: the dataset (mode " + data.options().obs_mode +
-                                ", n_obs " + std::to_string(data.n_obs()) + ", horizon " +
-                                std::to_string(data.horizon()) + ") does not fit the policy (mode " +
-                                observation_mode() + ", n_obs " + std::to_string(n_obs()) + ", horizon " +
-                                std::to_string(horizon()) + ")");
-  }
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
-  if (base_ != nullptr && !options.out_dir.empty()) SaveBaseBeside(*base_, base_dir_, options.out_dir);
-  return RunTraining(config_.train, data, this, options);
-}
-
-void IbcPolicy::WriteCheckpoint(CheckpointWriter* w) const {
-  WritePolicyMetadata(metadata_, w);
-  w->WriteParameters("encoder", encoder_->parameter_tensors(), encoder_->parameters());
-  w->WriteNetwork("energy", energy_);
-  WriteObsNormalizers(normalizers_, action_dim(), w);
-}
-
-void IbcPolicy::Save(const std::string& dir) const {
-  if (base_ != nullptr) SaveBaseBeside(*base_, base_dir_, dir);
-  SaveModelCheckpoint(*this, dir);
-}
-
-std::unique_ptr<IbcPolicy> IbcPolicy::Load(const std::string& dir) {
-  const CheckpointReader r(CheckpointPath(dir));
-  const PolicyMetadata m = ReadPolicyMetadataOfKind(r, "ibc");
-  const IbcConfig config = ReadPolicyConfig<IbcConfig>(r, m);
-  std::unique_ptr<ChunkedPolicy> base;
-  if (config.seed_from_base) base = LoadBasePolicy(dir + "/base");
-  auto policy = std::make_unique<IbcPolicy>(config, m, std::move(base), config.seed_from_base ? dir + "/base" : "");
-  nn::Vector<float> flat;
-  r.ReadParameters("encoder", policy->encoder_->parameter_tensors(), &flat);
-  policy->encoder_->set_parameters(flat);
-  r.ReadNetwork("energy", &policy->energy_);
-  policy->set_normalizers(ReadObsNormalizers(r, m.obs_dims));
-  return policy;
-}
-
-std::unique_ptr<IbcPolicy> TrainIbc(const TrainRequest& request, TrainSummary* summary) {
-  const std::string path = request.config_path.empty() ? DefaultPolicyConfigPath("ibc") : request.config_path;
-  IbcConfig config = LoadYamlFile<IbcConfig>(path, "ibc");
-  if (!config.seed_from_base && !request.base_dir.empty()) {
-    throw ConfigError({"--base", 0, 0},
-                      "ibc takes a base policy only with seed_from_base: true (e.g. --config "
-                      "baselines/configs/ibc_diffusion.yaml)");
-  }
-  if (config.seed_from_base && (request.base_dir.empty() || request.out_dir.empty())) {
-    throw ConfigError({path, 0, 0},
-                      "seed_from_base: true needs a base policy (--base <checkpoint dir>) and an "
-                      "output directory");
-  }
-  ApplyTrainOverrides(request, &config.train);
-  const DemoDataset data(request.demos_path, IbcDatasetOptions(config, request.obs_mode));
-  if (!request.task_name.empty() && data.task() != request.task_name) {
-    throw ConfigError({"--demos", 0, 0}, request.demos_path + " holds demonstrations of task '" +
-                                             data.task() + "', not '" + request.task_name + "'");
-  }
-  std::unique_ptr<ChunkedPolicy> base;
-  std::string base_dir;
-  if (config.seed_from_base) {
-    base_dir = StageBaseDir(request.base_dir, request.out_dir);
-    base = LoadBasePolicy(base_dir);
-    if (base->observation_mode() != request.obs_mode || base->horizon() < config.horizon) {
-      throw ConfigError({"--base", 0, 0}, request.base_dir + " holds a '" + base->kind() +
-                                              "' policy of mode '" + base->observation_mode() +
-                                              "' and horizon " + std::to_string(base->horizon()) +
-                                              "; ibc needs mode '" + request.obs_mode +
-                                              "' and horizon at least " + std::to_string(config.horizon));
-    }
-  }
-  auto policy = std::make_unique<IbcPolicy>(
-      config, MakeIbcMetadata(config, request.obs_mode, data, request.task_name, request.task_config_yaml),
-      std::move(base), base_dir);
-  TrainOptions options;
-  options.label = "train ibc";
-  options.out_dir = request.out_dir;
-  options.progress = request.progress;
-  options.resolved_config_yaml = RunConfigYaml("ibc", request, ToYaml(config));
-  if (!request.out_dir.empty()) {
-    MakeDirs(request.out_dir);
-    WriteFileAtomic(request.out_dir + "/task.yaml", request.task_config_yaml);
-  }
-  const TrainSummary s = policy->Train(data, options);
-  if (summary != nullptr) *summary = s;
-  return policy;
 }
 
 }  // namespace difftop

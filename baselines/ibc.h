@@ -3,11 +3,11 @@
 /// actions, trained with InfoNCE against counter-examples drawn uniformly in the action box, acting by
 /// minimizing the energy with derivative-free optimization (DFO) or Langevin MCMC.
 ///
-///   IbcConfig config = LoadYamlFile<IbcConfig>(DefaultPolicyConfigPath("ibc"), "ibc");
-///   DemoDataset data("demos.h5", IbcDatasetOptions(config, "state"));
-///   IbcPolicy policy(config, MakeIbcMetadata(config, "state", data, task_name, task_yaml));
+///   IbcConfig config = LoadYamlFile<IbcConfig>("baselines/configs/ibc.yaml", "ibc");
+///   DemoDataset data("demos.h5", IbcPolicy::DatasetOptions(config, "state"));
+///   IbcPolicy policy(config, MakePolicyMetadata("ibc", "", "state", data, task_name, task_yaml));
 ///   policy.Train(data, run_options);                 // RunTraining + checkpoint in run_options.out_dir
-///   std::unique_ptr<IbcPolicy> same = IbcPolicy::Load(run_options.out_dir);
+///   std::unique_ptr<LearnedPolicy> same = Policies().Load(run_options.out_dir);   // apps/policies.h
 ///   same->Reset(seed);  Eigen::VectorXf a = same->Act(obs);   // receding horizon (ChunkedPolicy)
 ///
 /// Model: z = encoder(normalize(window)) (perception/encoders.h; latent_dim rows), a = the flattened
@@ -34,22 +34,20 @@
 /// noise, clipped; the base is reset with the episode seed too.
 ///
 /// Flat parameters (TrainableModel): [encoder; energy], tensors "encoder.<i>.<name>", "energy.<i>.<name>".
-/// Checkpoint (baselines/policy_checkpoint.h): metadata, /networks/encoder, /networks/energy,
+/// Checkpoint (learning/learned_policy.h): metadata, /networks/encoder, /networks/energy,
 /// /normalizers/{proprio, state, action}; with seed_from_base the base's checkpoint lives in <dir>/base/
-/// (baselines/base_policy.h). Load rebuilds the policy from the directory alone; for the same Reset seed
-/// it acts bit-identically to the saved one.
+/// (learning/base_policy.h; `train --policy ibc --base D` turns seed_from_base on). Loading rebuilds the
+/// policy from the directory alone; for the same Reset seed it acts bit-identically to the saved one.
 /// Not thread-safe (one policy per thread: it keeps workspaces and its Rng).
 
 #include <deque>
 #include <memory>
 #include <string>
 
-#include "baselines/policy_checkpoint.h"
-#include "baselines/trainer.h"
 #include "core/dataset.h"
 #include "core/nn/sequential.h"
-#include "core/policy.h"
 #include "core/rng.h"
+#include "learning/learned_policy.h"
 #include "perception/encoders.h"
 
 namespace difftop {
@@ -95,6 +93,10 @@ struct IbcLangevinConfig {
 /// IBC's optimizer: AdamW (lr 1e-3), cosine schedule; steps and batch sized for minutes on one core.
 TrainConfig IbcTrainDefaults();
 
+/// IBC's test-time optimizer (see the file comment).
+enum class IbcInference { kDfo, kLangevin };
+DIFFTOP_ENUM_NAMES(IbcInference, {IbcInference::kDfo, "dfo"}, {IbcInference::kLangevin, "langevin"})
+
 struct IbcConfig {
   EncoderConfig encoder;
   nn::MlpConfig energy;
@@ -105,8 +107,7 @@ struct IbcConfig {
   std::string obs_normalizer = "mean_std";
   int num_counter_examples = 256;
   double temperature = 1.0;
-  /// "dfo" or "langevin".
-  std::string inference = "dfo";
+  IbcInference inference = IbcInference::kDfo;
   IbcDfoConfig dfo;
   IbcLangevinConfig langevin;
   /// IBC+X: centre the initial population on a frozen base policy's chunk (TrainRequest::base_dir).
@@ -124,7 +125,7 @@ struct IbcConfig {
     a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
     a->Visit("num_counter_examples", &num_counter_examples, Constraint::Positive());
     a->Visit("temperature", &temperature, Constraint::Range(1e-6, 1e6));
-    a->Visit("inference", &inference, Constraint::OneOf({"dfo", "langevin"}));
+    a->Visit("inference", &inference);
     a->Visit("dfo", &dfo);
     a->Visit("langevin", &langevin);
     a->Visit("seed_from_base", &seed_from_base);
@@ -139,35 +140,28 @@ struct IbcConfig {
 /// config.train (val_fraction, seed).
 DemoDatasetOptions IbcDatasetOptions(const IbcConfig& config, const std::string& obs_mode);
 
-class IbcPolicy final : public ChunkedPolicy, public TrainableModel {
+class IbcPolicy final : public LearnedPolicy {
  public:
+  using Config = IbcConfig;
+  static constexpr char kKind[] = "ibc";
+  /// The dataset IBC trains with: the mode, config's cameras, n_obs, horizon, and the split of
+  /// config.train (val_fraction, seed).
+  static DemoDatasetOptions DatasetOptions(const IbcConfig& config, const std::string& obs_mode,
+                                           const ChunkedPolicy* base = nullptr);
+  /// IBC+X: trained on a frozen base (seed_from_base), whose chunk centres the population.
+  static bool UsesBase(const IbcConfig& config) { return config.seed_from_base; }
+  /// `train --policy ibc --base D` turns seed_from_base on.
+  static std::string AdoptBase(IbcConfig* config);
+  /// "" when `base` predicts at least config.horizon actions.
+  static std::string BaseMismatch(const IbcConfig& config, const ChunkedPolicy& base);
+
   /// Networks initialized from Rng(config.train.seed); metadata gives the observation mode, dims and
   /// action_dim. `base` is required iff config.seed_from_base, and must have this policy's observation
-  /// mode, action_dim and at least its horizon (std::invalid_argument otherwise). base_dir: the
-  /// checkpoint directory the base was loaded from, or empty for one that exists only in memory (Save and
-  /// Train store it with SaveBaseBeside, baselines/base_policy.h).
-  IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base = nullptr,
-            std::string base_dir = "");
-  /// Reads <dir>/checkpoint.h5 (and <dir>/base/ with seed_from_base); DataError if missing or foreign.
-  static std::unique_ptr<IbcPolicy> Load(const std::string& dir);
-
-  /// Fits the normalizers on data's train split, then RunTraining. The data must fit the policy's
-  /// observation mode, dims, n_obs and horizon (std::invalid_argument otherwise).
-  TrainSummary Train(const DemoDataset& data, const TrainOptions& options);
-
-  // Policy
-  std::string kind() const override { return "ibc"; }
-  std::string observation_mode() const override { return metadata_.observation_mode; }
-  int action_dim() const override { return metadata_.action_dim; }
-  /// Writes <dir>/checkpoint.h5, and the base into <dir>/base/ when there is one.
-  void Save(const std::string& dir) const override;
+  /// mode, action_dim and at least its horizon (std::invalid_argument otherwise).
+  IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, BasePolicy base = {});
 
   // TrainableModel
-  std::vector<nn::ParameterTensor> parameter_tensors() const override;
-  nn::Vector<float> GetParameters() const override;
-  void SetParameters(const nn::Vector<float>& theta) override;
   double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) override;
-  void WriteCheckpoint(CheckpointWriter* writer) const override;
 
   /// Energies (N values) of the candidate chunks `actions` ((H na) x N, normalized) for one raw window
   /// (obs.batch_size == 1).
@@ -179,17 +173,12 @@ class IbcPolicy final : public ChunkedPolicy, public TrainableModel {
   Eigen::VectorXf Optimize(const ObsBatch& obs, Rng* rng, const Eigen::VectorXf* center = nullptr);
 
   const IbcConfig& config() const { return config_; }
-  const PolicyMetadata& metadata() const { return metadata_; }
   const Encoder<float>& encoder() const { return *encoder_; }
   const nn::Sequential<float>& energy() const { return energy_; }
-  /// The frozen base (null without seed_from_base).
-  const ChunkedPolicy* base() const { return base_.get(); }
-  const ObsNormalizers& normalizers() const { return normalizers_; }
-  void set_normalizers(ObsNormalizers normalizers);
 
  protected:
   Eigen::MatrixXf PredictChunk(const std::deque<Observation>& history) override;
-  void OnReset(uint64_t seed) override;
+  void OnEpisodeStart(uint64_t seed) override { rng_ = Rng(seed); }
 
  private:
   // z_ = encoder(normalize(obs)) for a window batch.
@@ -201,12 +190,8 @@ class IbcPolicy final : public ChunkedPolicy, public TrainableModel {
   Eigen::VectorXf Langevin(Rng* rng, const Eigen::VectorXf* center);
 
   IbcConfig config_;
-  PolicyMetadata metadata_;
   std::unique_ptr<Encoder<float>> encoder_;
   nn::Sequential<float> energy_;
-  std::unique_ptr<ChunkedPolicy> base_;
-  std::string base_dir_;  // where base_ was loaded from ("" if only in memory)
-  ObsNormalizers normalizers_;
   Rng rng_;
   // Workspaces (per call; reused).
   Encoder<float>::Workspace enc_ws_;
@@ -215,16 +200,5 @@ class IbcPolicy final : public ChunkedPolicy, public TrainableModel {
   Eigen::MatrixXf z_, dz_, input_, dinput_, dy_;
   nn::Vector<float> grad_encoder_, grad_energy_;
 };
-
-/// Metadata of an IBC policy trained on `data` (kind "ibc", mode, dims, action_dim, the episodes' seeds).
-PolicyMetadata MakeIbcMetadata(const IbcConfig& config, const std::string& obs_mode, const DemoDataset& data,
-                               const std::string& task_name, const std::string& task_config_yaml);
-
-/// `difftop train --policy ibc`: loads the config (request.config_path or the default), applies the
-/// overrides, reads the demonstrations (ConfigError if they were recorded for another task). With
-/// seed_from_base it requires request.base_dir and request.out_dir (ConfigError otherwise), copies the
-/// base into <out_dir>/base/ and loads it from there; without, a base_dir is a ConfigError. Trains into
-/// request.out_dir (config.yaml, task.yaml, train_log.jsonl, checkpoint.h5) and returns the policy.
-std::unique_ptr<IbcPolicy> TrainIbc(const TrainRequest& request, TrainSummary* summary = nullptr);
 
 }  // namespace difftop

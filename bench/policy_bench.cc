@@ -8,6 +8,7 @@
 
 #include <memory>
 
+#include "apps/policies.h"
 #include "baselines/bc.h"
 #include "baselines/diffusion.h"
 #include "baselines/ibc.h"
@@ -51,14 +52,14 @@ const LiftCubeState& StateData() {
 std::unique_ptr<ChunkedPolicy> MakeBench(const std::string& name, int option) {
   const PolicyMetadata& m = StateData().metadata;
   if (name == "bc")
-    return std::make_unique<BcPolicy>(LoadYamlFile<BcConfig>(DefaultPolicyConfigPath("bc"), "bc"), m);
+    return std::make_unique<BcPolicy>(LoadYamlFile<BcConfig>(Policies().DefaultConfigPath("bc"), "bc"), m);
   if (name == "diffusion") {
-    DiffusionConfig c = LoadYamlFile<DiffusionConfig>(DefaultPolicyConfigPath("diffusion"), "diffusion");
+    DiffusionConfig c = LoadYamlFile<DiffusionConfig>(Policies().DefaultConfigPath("diffusion"), "diffusion");
     c.num_inference_steps = option;
     return std::make_unique<DiffusionPolicy>(c, m);
   }
-  IbcConfig c = LoadYamlFile<IbcConfig>(DefaultPolicyConfigPath("ibc"), "ibc");
-  c.inference = option == 0 ? "dfo" : "langevin";
+  IbcConfig c = LoadYamlFile<IbcConfig>(Policies().DefaultConfigPath("ibc"), "ibc");
+  c.inference = option == 0 ? IbcInference::kDfo : IbcInference::kLangevin;
   return std::make_unique<IbcPolicy>(c, m);
 }
 

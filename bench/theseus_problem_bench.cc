@@ -7,6 +7,7 @@
 //   ./build/difftop_bench --benchmark_filter=difftop_solver
 #include <benchmark/benchmark.h>
 
+#include <optional>
 #include <thread>
 
 #include "policy/trajectory_optimizer.h"
@@ -61,10 +62,11 @@ SolverConfig TenIterations() {
   return s;
 }
 
-void Run(benchmark::State& state, int nz, int hidden, int na, const std::string& mode) {
+// mode: the backward measured with the solve (none: the forward solve alone).
+void Run(benchmark::State& state, int nz, int hidden, int na, std::optional<BackwardMode> mode) {
   BenchProblem p = MakeProblem(nz, hidden, na);
   BackwardConfig b;
-  b.mode = mode.empty() ? "implicit_gn" : mode;
+  b.mode = mode.value_or(BackwardMode::kImplicitGn);
   TrajectoryOptimizer<float> opt(p.model.get(), TenIterations(), b);
   Eigen::VectorXf a, grad = Eigen::VectorXf::Zero(p.model->num_parameters()), dz0, dc;
   const Eigen::VectorXf dL_da = Eigen::VectorXf::Ones(p.config.num_actions());
@@ -75,7 +77,7 @@ void Run(benchmark::State& state, int nz, int hidden, int na, const std::string&
     iterations = s.iterations;
     accepted = s.successful_steps;
     flops += opt.last_solve_flops();
-    if (!mode.empty()) opt.Backward(dL_da, &grad, &dz0, &dc);
+    if (mode) opt.Backward(dL_da, &grad, &dz0, &dc);
     benchmark::DoNotOptimize(a.data());
   }
   state.counters["lm_iterations"] = iterations;
@@ -85,12 +87,12 @@ void Run(benchmark::State& state, int nz, int hidden, int na, const std::string&
   state.counters["solve_GFLOPs"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsRate);
 }
 
-void BM_TheseusForward(benchmark::State& s) { Run(s, 32, 256, 4, ""); }
-void BM_TheseusImplicit(benchmark::State& s) { Run(s, 32, 256, 4, "implicit_gn"); }
-void BM_TheseusImplicitExact(benchmark::State& s) { Run(s, 32, 256, 4, "implicit_exact"); }
-void BM_TheseusUnroll(benchmark::State& s) { Run(s, 32, 256, 4, "unroll"); }
-void BM_TheseusTruncated(benchmark::State& s) { Run(s, 32, 256, 4, "truncated"); }
-void BM_PaperScaleImplicit(benchmark::State& s) { Run(s, 50, 512, 7, "implicit_gn"); }
+void BM_TheseusForward(benchmark::State& s) { Run(s, 32, 256, 4, std::nullopt); }
+void BM_TheseusImplicit(benchmark::State& s) { Run(s, 32, 256, 4, BackwardMode::kImplicitGn); }
+void BM_TheseusImplicitExact(benchmark::State& s) { Run(s, 32, 256, 4, BackwardMode::kImplicitExact); }
+void BM_TheseusUnroll(benchmark::State& s) { Run(s, 32, 256, 4, BackwardMode::kUnroll); }
+void BM_TheseusTruncated(benchmark::State& s) { Run(s, 32, 256, 4, BackwardMode::kTruncated); }
+void BM_PaperScaleImplicit(benchmark::State& s) { Run(s, 50, 512, 7, BackwardMode::kImplicitGn); }
 BENCHMARK(BM_TheseusImplicit)->Name("theseus_problem/solve_implicit_backward")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TheseusForward)->Name("theseus_problem/solve_forward_only")->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TheseusUnroll)->Name("theseus_problem/solve_unroll_backward")->Unit(benchmark::kMillisecond);
@@ -133,7 +135,7 @@ BENCHMARK(BM_Batch64)
 namespace difftop {
 namespace {
 // The backward pass alone (after one solve), per mode.
-void BackwardOnly(benchmark::State& state, const std::string& mode) {
+void BackwardOnly(benchmark::State& state, BackwardMode mode) {
   BenchProblem p = MakeProblem(32, 256, 4);
   BackwardConfig b;
   b.mode = mode;
@@ -146,7 +148,7 @@ void BackwardOnly(benchmark::State& state, const std::string& mode) {
     benchmark::DoNotOptimize(grad.data());
   }
 }
-BENCHMARK_CAPTURE(BackwardOnly, implicit_gn, std::string("implicit_gn"))
+BENCHMARK_CAPTURE(BackwardOnly, implicit_gn, BackwardMode::kImplicitGn)
     ->Name("theseus_problem/backward_only_implicit")->Unit(benchmark::kMicrosecond);
 }  // namespace
 }  // namespace difftop

@@ -8,7 +8,6 @@ add_library(difftop_core
   obs_batch.cc
   observation.cc
   paths.cc
-  policy.cc
   progress.cc
   rng.cc
   stats.cc

@@ -4,4 +4,4 @@ add_library(difftop_policy
   trajectory_problem.cc
 )
 add_library(difftop::policy ALIAS difftop_policy)
-target_link_libraries(difftop_policy PUBLIC difftop::core difftop::perception difftop::baselines PRIVATE Ceres::ceres)
+target_link_libraries(difftop_policy PUBLIC difftop::learning PRIVATE Ceres::ceres)

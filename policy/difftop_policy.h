@@ -1,6 +1,6 @@
 #pragma once
 /// DiffTOP: a policy whose action chunk is the solution of a trajectory optimization over a learned
-/// latent model, trained end to end through the solver (../shared/method.md, section 1).
+/// latent model, trained end to end through the solver (docs/method.md).
 ///
 ///   z_0 = h(o)                     the shared encoders (perception/encoders.h): [features; proprio]
 ///   A*  = argmin_{A in [-1,1]^(H na)}  1/2 ||R(A; theta, z_0, c)||^2     (policy/trajectory_problem.h)
@@ -40,12 +40,9 @@
 #include <memory>
 #include <string>
 
-#include "baselines/base_policy.h"
-#include "baselines/policy_checkpoint.h"
-#include "baselines/trainer.h"
 #include "core/dataset.h"
 #include "core/nn/sequential.h"
-#include "core/policy.h"
+#include "learning/learned_policy.h"
 #include "perception/encoders.h"
 #include "policy/trajectory_optimizer.h"
 #include "policy/trajectory_problem.h"
@@ -54,6 +51,16 @@ namespace difftop {
 
 /// Defaults: those of policy/configs/difftop.yaml (a test checks that they agree), so a config file may
 /// hold only the keys it changes (e.g. policy/configs/difftop_zero_init.yaml).
+/// Where the solver starts: a frozen base policy's chunk ("DiffTOP+X"), or the paper's initialization
+/// ablation (zero, or N(0, init_std^2) clipped to the box).
+enum class DiffTopInit { kBase, kZero, kGaussian };
+DIFFTOP_ENUM_NAMES(DiffTopInit, {DiffTopInit::kBase, "base"}, {DiffTopInit::kZero, "zero"},
+                   {DiffTopInit::kGaussian, "gaussian"})
+
+/// The CVAE latent at test time: a sample of the prior N(0, I), or its mean.
+enum class TestLatent { kSample, kZero };
+DIFFTOP_ENUM_NAMES(TestLatent, {TestLatent::kSample, "sample"}, {TestLatent::kZero, "zero"})
+
 struct DiffTopConfig {
   EncoderConfig encoder;
   /// latent_dim and action_dim are set from the encoder and the task; `horizon` is the chunk length H.
@@ -62,13 +69,13 @@ struct DiffTopConfig {
     m.horizon = 8;
     m.cost.hidden_dims = {128};
     m.magnitude_weight = 1.0;
-    m.magnitude_reference = "init";
+    m.magnitude_reference = MagnitudeReference::kInit;
     m.cost_init_scale = 0.01;
     return m;
   }();
   int n_obs = 2;
   int n_action_steps = 4;
-  std::string init = "base";  // base | zero | gaussian
+  DiffTopInit init = DiffTopInit::kBase;
   double init_std = 1.0;
   SolverConfig solver;
   BackwardConfig backward = [] {
@@ -78,7 +85,7 @@ struct DiffTopConfig {
   }();
   /// q(c | features, A_expert) -> [mu; log var] (used when model.cvae_dim > 0).
   nn::MlpConfig posterior{{256, 256}, "relu", false, "identity", 0.0};
-  std::string test_latent = "sample";  // sample (from the prior) | zero (the prior's mean)
+  TestLatent test_latent = TestLatent::kSample;
   double w_bc = 1.0;
   double w_dyn = 1.0;
   double w_kl = 1e-3;
@@ -108,12 +115,12 @@ struct DiffTopConfig {
     a->Visit("model", &model);
     a->Visit("n_obs", &n_obs, Constraint::Range(1, 64));
     a->Visit("n_action_steps", &n_action_steps, Constraint::Range(1, 256));
-    a->Visit("init", &init, Constraint::OneOf({"base", "zero", "gaussian"}));
+    a->Visit("init", &init);
     a->Visit("init_std", &init_std, Constraint::Positive());
     a->Visit("solver", &solver);
     a->Visit("backward", &backward);
     a->Visit("posterior", &posterior);
-    a->Visit("test_latent", &test_latent, Constraint::OneOf({"sample", "zero"}));
+    a->Visit("test_latent", &test_latent);
     a->Visit("w_bc", &w_bc, Constraint::NonNegative());
     a->Visit("w_dyn", &w_dyn, Constraint::NonNegative());
     a->Visit("w_kl", &w_kl, Constraint::NonNegative());
@@ -125,48 +132,44 @@ struct DiffTopConfig {
     a->Require(n_action_steps <= model.horizon, "n_action_steps (" + std::to_string(n_action_steps) +
                                                     ") must not exceed model.horizon (" +
                                                     std::to_string(model.horizon) + ")");
-    a->Require(model.form == "vector" || w_dyn == 0.0,
+    a->Require(model.form == CostForm::kVector || w_dyn == 0.0,
                "the scalar_chunk form has no dynamics model: set w_dyn: 0");
   }
 };
 
-/// The dataset options DiffTOP trains with (next observations are filled when w_dyn > 0).
-DemoDatasetOptions DiffTopDatasetOptions(const DiffTopConfig& config, const std::string& obs_mode);
-
-class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
+class DiffTopPolicy final : public LearnedPolicy {
  public:
-  /// Networks initialized from Rng(config.train.seed). `base` is required when config.init is "base"
-  /// (its horizon must be at least config.model.horizon and its action_dim the task's). base_dir: the
-  /// checkpoint directory the base was loaded from, or empty for one that exists only in memory (Save and
-  /// Train store it with SaveBaseBeside, baselines/base_policy.h).
-  DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, std::unique_ptr<ChunkedPolicy> base,
-                std::string base_dir = "");
-  /// Reads <dir>/checkpoint.h5 and, for init: base, <dir>/base/.
-  static std::unique_ptr<DiffTopPolicy> Load(const std::string& dir);
+  using Config = DiffTopConfig;
+  static constexpr char kKind[] = "difftop";
+  /// The dataset DiffTOP trains with: the mode, config's cameras, n_obs, horizon model.horizon, the split
+  /// of config.train (next observations are filled when w_dyn > 0).
+  static DemoDatasetOptions DatasetOptions(const DiffTopConfig& config, const std::string& obs_mode,
+                                           const ChunkedPolicy* base = nullptr);
+  /// init: base ("DiffTOP+X") trains on a frozen base policy X.
+  static bool UsesBase(const DiffTopConfig& config) { return config.init == DiffTopInit::kBase; }
+  /// --base with init: zero or gaussian is an error (the config chose to start without a base).
+  static std::string AdoptBase(DiffTopConfig* config);
+  /// "" when `base` predicts at least model.horizon actions.
+  static std::string BaseMismatch(const DiffTopConfig& config, const ChunkedPolicy& base);
 
-  TrainSummary Train(const DemoDataset& data, const TrainOptions& options);
+  /// Networks initialized from Rng(config.train.seed). `base` is required when config.init is base (its
+  /// horizon must be at least config.model.horizon, its mode and action_dim the policy's), and dropped
+  /// otherwise.
+  DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, BasePolicy base = {});
+  ~DiffTopPolicy() override;
 
   // Policy
-  std::string kind() const override { return "difftop"; }
-  std::string observation_mode() const override { return metadata_.observation_mode; }
-  int action_dim() const override { return metadata_.action_dim; }
   PolicyStats stats() const override { return stats_; }
-  void Save(const std::string& dir) const override;
 
   // TrainableModel
-  std::vector<nn::ParameterTensor> parameter_tensors() const override;
-  nn::Vector<float> GetParameters() const override;
-  void SetParameters(const nn::Vector<float>& theta) override;
   bool needs_next_obs() const override { return config_.w_dyn > 0.0; }
   double Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) override;
-  void WriteCheckpoint(CheckpointWriter* writer) const override;
   /// bc, dyn, kl (unweighted) and failures (fraction of the batch whose solve fell back to A_init).
   std::map<std::string, double> LastLossTerms() const override { return last_terms_; }
 
+  /// The resolved config (model.latent_dim and model.action_dim set from the encoder and the task).
   const DiffTopConfig& config() const { return config_; }
-  const PolicyMetadata& metadata() const { return metadata_; }
   const LatentModel<float>& model() const { return *model_; }
-  void set_normalizers(ObsNormalizers normalizers);
   /// Solver failures over all training losses so far (samples that fell back to A_init).
   int64_t training_failures() const { return training_failures_; }
   /// The initial chunks for a batch ((H na) x B): base chunks (cached by sample when `samples` is given),
@@ -175,21 +178,28 @@ class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
 
  protected:
   Eigen::MatrixXf PredictChunk(const std::deque<Observation>& history) override;
-  void OnReset(uint64_t seed) override;
+  void OnEpisodeStart(uint64_t seed) override;
+  /// Caches the base's chunks of the training samples (init: base).
+  void PrepareTraining(const DemoDataset& data) override;
 
  private:
   int nz() const { return encoder_->latent_dim(); }
   int nc() const { return config_.model.cvae_dim; }
-  int chunk_size() const { return config_.model.horizon * metadata_.action_dim; }
+  int chunk_size() const { return config_.model.horizon * action_dim(); }
+
+  // The steps of Loss (see the file comment); they share the scratch `work_`.
+  struct LossWork;
+  void EncodeBatch(const DemoBatch& batch, const nn::ForwardContext& ctx);
+  double SamplePosterior(const Eigen::MatrixXf& A_expert, const nn::ForwardContext& ctx, Rng* rng);
+  double SolveBatch(const Eigen::MatrixXf& A0, const Eigen::MatrixXf& A_expert, bool want_grad);
+  double LatentConsistency(const DemoBatch& batch, const nn::ForwardContext& ctx);
+  void BackwardLatentConsistency(nn::Vector<float>* g_model);
+  void BackwardPosterior(const Eigen::MatrixXf& dC, nn::Vector<float>* g_post);
 
   DiffTopConfig config_;
-  PolicyMetadata metadata_;
-  std::unique_ptr<ChunkedPolicy> base_;
-  std::string base_dir_;  // where base_ was loaded from ("" if only in memory)
   std::unique_ptr<Encoder<float>> encoder_;
   std::unique_ptr<LatentModel<float>> model_;
   nn::Sequential<float> posterior_;  // empty when cvae_dim = 0
-  ObsNormalizers normalizers_;
   std::unique_ptr<TrajectoryOptimizer<float>> optimizer_;        // Act
   std::unique_ptr<BatchTrajectoryOptimizer<float>> batch_opt_;  // Loss
   BaseChunkCache base_cache_;  // the base's chunks of the training samples (Train fills it)
@@ -197,19 +207,12 @@ class DiffTopPolicy final : public ChunkedPolicy, public TrainableModel {
   PolicyStats stats_;
   int64_t training_failures_ = 0;
   std::map<std::string, double> last_terms_;
+  std::unique_ptr<LossWork> work_;
   // Workspaces.
   Encoder<float>::Workspace enc_ws_, target_ws_;
   nn::Sequential<float>::Workspace post_ws_;
   std::vector<nn::Sequential<float>::Workspace> dyn_ws_;
   ObsBatch obs_, next_obs_, window_;
 };
-
-/// `difftop train --policy difftop`: loads the config (request.config_path or
-/// policy/configs/difftop.yaml), the base from request.base_dir (copied into <out>/base/; required for
-/// init: base, rejected otherwise), reads the demonstrations, trains into request.out_dir.
-std::unique_ptr<DiffTopPolicy> TrainDiffTop(const TrainRequest& request, TrainSummary* summary = nullptr);
-
-/// <root>/policy/configs/<name>.yaml
-std::string DiffTopConfigPath(const std::string& name = "difftop");
 
 }  // namespace difftop

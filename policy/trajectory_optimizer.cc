@@ -11,6 +11,19 @@
 #include <thread>
 
 namespace difftop {
+namespace {
+
+ceres::LinearSolverType CeresLinearSolver(LinearSolver solver) {
+  switch (solver) {
+    case LinearSolver::kDenseNormalCholesky:
+      return ceres::DENSE_NORMAL_CHOLESKY;
+    case LinearSolver::kDenseQr:
+      return ceres::DENSE_QR;
+  }
+  throw std::invalid_argument("TrajectoryOptimizer: unknown linear solver");
+}
+
+}  // namespace
 
 // The stacked residual as a Ceres cost function: one parameter block (A), analytic Jacobian from the
 // networks' forward-mode pass. It records the points where Ceres asks for a Jacobian: Ceres does so at
@@ -110,6 +123,8 @@ template <class T>
 TrajectoryOptimizer<T>::TrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver,
                                             const BackwardConfig& backward)
     : model_(model), solver_(solver), backward_(backward), residual_(model) {
+  CheckValid(solver_, "TrajectoryOptimizer (solver)");
+  CheckValid(backward_, "TrajectoryOptimizer (backward)");
   cost_ = std::make_unique<CeresCost>(&residual_, solver.action_lower, solver.action_upper);
 }
 
@@ -137,8 +152,7 @@ bool TrajectoryOptimizer<T>::RunCeres(Eigen::VectorXd* x, double radius, int ite
   ceres::Solver::Options options;
   options.minimizer_type = ceres::TRUST_REGION;
   options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  options.linear_solver_type =
-      solver_.linear_solver == "dense_normal_cholesky" ? ceres::DENSE_NORMAL_CHOLESKY : ceres::DENSE_QR;
+  options.linear_solver_type = CeresLinearSolver(solver_.linear_solver);
   options.max_num_iterations = iterations;
   options.initial_trust_region_radius = radius;
   options.max_trust_region_radius = solver_.adaptive_damping ? 1e16 : 1.0 / solver_.damping;
@@ -282,12 +296,17 @@ BackwardSummary TrajectoryOptimizer<T>::Backward(const Vec& dL_dA, Vec* grad, Ve
     b.ok = false;
     b.failure = "the solve fell back to the initial actions: no gradient";
   } else {
-    const std::string& mode = backward_.mode;
-    if (mode == "implicit_gn" || mode == "implicit_exact") {
-      b = BackwardImplicit(dL_dA, &g_theta, &g_z0, &g_c);
-    } else {
-      const int max_steps = mode == "truncated" ? backward_.truncated_steps : static_cast<int>(steps_.size());
-      b = BackwardUnrolled(dL_dA, max_steps, &g_theta, &g_z0, &g_c, &g_init);
+    switch (backward_.mode) {
+      case BackwardMode::kImplicitGn:
+      case BackwardMode::kImplicitExact:
+        b = BackwardImplicit(dL_dA, &g_theta, &g_z0, &g_c);
+        break;
+      case BackwardMode::kUnroll:
+        b = BackwardUnrolled(dL_dA, static_cast<int>(steps_.size()), &g_theta, &g_z0, &g_c, &g_init);
+        break;
+      case BackwardMode::kTruncated:
+        b = BackwardUnrolled(dL_dA, backward_.truncated_steps, &g_theta, &g_z0, &g_c, &g_init);
+        break;
     }
     if (b.ok && !(nn::AllFinite(g_theta) && g_z0.allFinite() && g_c.allFinite() && g_init.allFinite())) {
       b.ok = false;
@@ -315,7 +334,7 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardImplicit(const Vec& dL_dA, Vec* 
   Mat J;
   if (!cost_->LastJacobianAt(x_star_, &R, &J)) residual_.Evaluate(a_star_, &R, &J);
   Mat H;
-  if (backward_.mode == "implicit_exact") {
+  if (backward_.mode == BackwardMode::kImplicitExact) {
     // Column j: grad_A [R^T (J e_j)] = (J^T J + sum_i R_i d2R_i/dA2) e_j.
     const Mat E = Mat::Identity(nA, nA);
     residual_.TangentBackward(a_star_, E, J, R.replicate(1, nA), &H, nullptr, nullptr, nullptr);

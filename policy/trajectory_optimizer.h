@@ -52,6 +52,17 @@
 
 namespace difftop {
 
+/// Ceres' dense linear solver for the LM steps.
+enum class LinearSolver { kDenseNormalCholesky, kDenseQr };
+DIFFTOP_ENUM_NAMES(LinearSolver, {LinearSolver::kDenseNormalCholesky, "dense_normal_cholesky"},
+                   {LinearSolver::kDenseQr, "dense_qr"})
+
+/// How the gradient goes through the solver (see the file comment).
+enum class BackwardMode { kImplicitGn, kImplicitExact, kUnroll, kTruncated };
+DIFFTOP_ENUM_NAMES(BackwardMode, {BackwardMode::kImplicitGn, "implicit_gn"},
+                   {BackwardMode::kImplicitExact, "implicit_exact"}, {BackwardMode::kUnroll, "unroll"},
+                   {BackwardMode::kTruncated, "truncated"})
+
 struct SolverConfig {
   int max_iterations = 10;
   double damping = 0.01;         // initial LM damping mu (1 / Ceres' initial trust-region radius)
@@ -61,7 +72,7 @@ struct SolverConfig {
   double function_tolerance = 0.0;
   double gradient_tolerance = 0.0;
   double parameter_tolerance = 0.0;
-  std::string linear_solver = "dense_normal_cholesky";  // dense_normal_cholesky | dense_qr
+  LinearSolver linear_solver = LinearSolver::kDenseNormalCholesky;
   double action_lower = -1.0;
   double action_upper = 1.0;
 
@@ -74,7 +85,7 @@ struct SolverConfig {
     a->Visit("function_tolerance", &function_tolerance, Constraint::NonNegative());
     a->Visit("gradient_tolerance", &gradient_tolerance, Constraint::NonNegative());
     a->Visit("parameter_tolerance", &parameter_tolerance, Constraint::NonNegative());
-    a->Visit("linear_solver", &linear_solver, Constraint::OneOf({"dense_qr", "dense_normal_cholesky"}));
+    a->Visit("linear_solver", &linear_solver);
     a->Visit("action_lower", &action_lower);
     a->Visit("action_upper", &action_upper);
     a->Require(action_lower < action_upper, "need action_lower < action_upper");
@@ -82,12 +93,12 @@ struct SolverConfig {
 };
 
 struct BackwardConfig {
-  std::string mode = "implicit_gn";  // implicit_gn | implicit_exact | unroll | truncated
+  BackwardMode mode = BackwardMode::kImplicitGn;
   int truncated_steps = 5;
   double implicit_damping = 0.0;     // added to the implicit modes' Hessian
   template <class A>
   void Serialize(A* a) {
-    a->Visit("mode", &mode, Constraint::OneOf({"implicit_gn", "implicit_exact", "unroll", "truncated"}));
+    a->Visit("mode", &mode);
     a->Visit("truncated_steps", &truncated_steps, Constraint::Positive());
     a->Visit("implicit_damping", &implicit_damping, Constraint::NonNegative());
   }

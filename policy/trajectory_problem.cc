@@ -10,7 +10,7 @@ using nn::Matrix;
 using nn::Vector;
 
 int LatentModelConfig::num_residuals() const {
-  if (form == "scalar_chunk") return 1;
+  if (form == CostForm::kScalarChunk) return 1;
   int n = (horizon + (terminal_cost ? 1 : 0)) * residual_dim;
   if (smoothness_weight > 0.0) n += (horizon - 1) * action_dim;
   if (magnitude_weight > 0.0) n += horizon * action_dim;
@@ -196,7 +196,7 @@ void TrajectoryResidual<T>::LinearResiduals(const Vector<T>& A, Vector<T>* R, Ma
   }
   if (c.magnitude_weight > 0.0) {
     const T w = static_cast<T>(c.magnitude_weight);
-    if (c.magnitude_reference == "init") {
+    if (c.magnitude_reference == MagnitudeReference::kInit) {
       if (anchor_.size() != A.size()) {
         throw std::logic_error("TrajectoryResidual: magnitude_reference 'init' needs SetAnchor first");
       }

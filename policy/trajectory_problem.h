@@ -41,8 +41,16 @@
 
 namespace difftop {
 
+/// The trajectory problem's residual form (the layouts above).
+enum class CostForm { kVector, kScalarChunk };
+DIFFTOP_ENUM_NAMES(CostForm, {CostForm::kVector, "vector"}, {CostForm::kScalarChunk, "scalar_chunk"})
+
+/// What the magnitude residuals measure the actions against: zero, or the initial chunk A_init.
+enum class MagnitudeReference { kZero, kInit };
+DIFFTOP_ENUM_NAMES(MagnitudeReference, {MagnitudeReference::kZero, "zero"}, {MagnitudeReference::kInit, "init"})
+
 struct LatentModelConfig {
-  std::string form = "vector";  // vector | scalar_chunk
+  CostForm form = CostForm::kVector;
   int latent_dim = 32;          // nz (set from the encoder by the policy)
   int action_dim = 4;           // na (set from the task by the policy)
   int horizon = 5;              // H
@@ -59,12 +67,12 @@ struct LatentModelConfig {
   bool terminal_cost = true;
   double smoothness_weight = 0.0;
   double magnitude_weight = 0.0;
-  std::string magnitude_reference = "zero";  // zero | init (see the residual layout)
+  MagnitudeReference magnitude_reference = MagnitudeReference::kZero;  // see the residual layout
   double scalar_offset = 1000.0;  // scalar_chunk form: R = offset - G
 
   template <class A>
   void Serialize(A* a) {
-    a->Visit("form", &form, Constraint::OneOf({"vector", "scalar_chunk"}));
+    a->Visit("form", &form);
     a->Visit("latent_dim", &latent_dim, Constraint::Positive());
     a->Visit("action_dim", &action_dim, Constraint::Positive());
     a->Visit("horizon", &horizon, Constraint::Range(1, 256));
@@ -78,7 +86,7 @@ struct LatentModelConfig {
     a->Visit("terminal_cost", &terminal_cost);
     a->Visit("smoothness_weight", &smoothness_weight, Constraint::NonNegative());
     a->Visit("magnitude_weight", &magnitude_weight, Constraint::NonNegative());
-    a->Visit("magnitude_reference", &magnitude_reference, Constraint::OneOf({"zero", "init"}));
+    a->Visit("magnitude_reference", &magnitude_reference);
     a->Visit("scalar_offset", &scalar_offset);
   }
   int num_actions() const { return horizon * action_dim; }
@@ -97,7 +105,7 @@ class LatentModel {
   LatentModel(const LatentModelConfig& config, nn::Sequential<T> dynamics, nn::Sequential<T> cost);
 
   const LatentModelConfig& config() const { return config_; }
-  bool vector_form() const { return config_.form == "vector"; }
+  bool vector_form() const { return config_.form == CostForm::kVector; }
   const nn::Sequential<T>& dynamics() const { return dynamics_; }
   const nn::Sequential<T>& cost() const { return cost_; }
   nn::Sequential<T>& mutable_dynamics() { return dynamics_; }

@@ -7,6 +7,7 @@ set(DIFFTOP_TEST_LIBS
   perception difftop::perception
   envs difftop::envs
   tasks difftop::tasks
+  learning difftop::learning
   baselines difftop::baselines
   policy difftop::policy
   apps difftop::apps
@@ -24,14 +25,19 @@ foreach(i RANGE 0 ${last} 2)
     list(REMOVE_ITEM unit_tests ${learning_tests})
   endif()
   file(GLOB helpers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_testing.cc)
-  # The learned policies' test helpers (toy demonstration files) serve every module above baselines.
-  if(module STREQUAL "policy" OR module STREQUAL "apps")
+  # The learned policies' test helpers (toy demonstration files, loading through the project's policy
+  # registry) serve the policy framework, the policies and the apps.
+  if(module STREQUAL "learning" OR module STREQUAL "policy" OR module STREQUAL "apps")
     file(GLOB policy_helpers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/baselines/*_testing.cc)
     list(APPEND helpers ${policy_helpers})
   endif()
   if(unit_tests)
     add_executable(difftop_${module}_tests ${unit_tests} ${helpers})
     target_link_libraries(difftop_${module}_tests PRIVATE ${lib} GTest::gmock GTest::gtest_main)
+    # Policy tests load and train through the registry of every policy (apps/policies.h).
+    if(module STREQUAL "learning" OR module STREQUAL "baselines" OR module STREQUAL "policy")
+      target_link_libraries(difftop_${module}_tests PRIVATE difftop::apps)
+    endif()
     gtest_discover_tests(difftop_${module}_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
   endif()
   if(learning_tests)

@@ -12,7 +12,7 @@
 #include <fstream>
 
 #include "apps/commands.h"
-#include "apps/policy_registry.h"
+#include "apps/policies.h"
 #include "baselines/bc.h"
 #include "core/errors.h"
 #include "core/paths.h"
@@ -76,7 +76,7 @@ class EvaluateTest : public ::testing::Test {
     request.task_name = task.name;
     request.task_config_yaml = ToYaml(task);
     request.progress = false;
-    TrainPolicy("bc", request);
+    Policies().Train("bc", request);
     return request.out_dir;
   }
 
@@ -102,7 +102,7 @@ TEST_F(EvaluateTest, AFixedCheckpointGivesIdenticalJsonlTwice) {
     const std::vector<uint64_t> seeds = {100000, 100001};
     EvalOptions options;
     options.progress = false;
-    std::unique_ptr<Policy> a = LoadPolicy(dir), b = LoadPolicy(dir);
+    std::unique_ptr<Policy> a = Policies().Load(dir), b = Policies().Load(dir);
     const std::vector<EpisodeRecord> ra = Evaluate(a.get(), task, seeds, options);
     const std::vector<EpisodeRecord> rb = Evaluate(b.get(), task, seeds, options);
     // The same policy object evaluated again (Reset clears its history) gives the same too.

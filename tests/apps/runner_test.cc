@@ -16,9 +16,9 @@
 #include <fstream>
 
 #include "apps/commands.h"
-#include "apps/policy_registry.h"
+#include "apps/policies.h"
 #include "apps/report.h"
-#include "baselines/policy_checkpoint.h"
+#include "learning/policy_checkpoint.h"
 #include "core/errors.h"
 #include "core/json.h"
 #include "core/paths.h"
@@ -157,7 +157,7 @@ TEST_F(RunnerTest, EvaluatesTheLastCheckpointAsDifftopEvalWould) {
   const SuitePlan plan = TinyPlan();
   const CellSpec& c = plan.cells[1];
   const std::string dir = CellDir(Root("w2"), c.id) + "/checkpoint";
-  std::unique_ptr<Policy> policy = LoadPolicy(dir);
+  std::unique_ptr<Policy> policy = Policies().Load(dir);
   EvalOptions options;
   options.progress = false;
   const std::vector<EpisodeRecord> again =

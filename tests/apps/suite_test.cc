@@ -9,7 +9,7 @@
 #include <filesystem>
 #include <set>
 
-#include "apps/policy_registry.h"
+#include "apps/policies.h"
 #include "core/errors.h"
 #include "core/paths.h"
 #include "tasks/registry.h"

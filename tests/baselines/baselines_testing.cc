@@ -1,5 +1,7 @@
 #include "tests/baselines/baselines_testing.h"
 
+#include "core/paths.h"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -87,13 +89,15 @@ std::unique_ptr<BcPolicy> TrainToyBc(const std::string& demos, const std::string
   c.n_action_steps = n_action_steps;
   c.train.steps = steps;
   c.train.val_fraction = 0.0;
-  const DemoDataset data(demos, BcDatasetOptions(c, "state"));
-  auto bc = std::make_unique<BcPolicy>(c, MakeBcMetadata(c, "state", data, "toy_task", "name: toy_task\n"));
+  const DemoDataset data(demos, BcPolicy::DatasetOptions(c, "state"));
+  auto bc = std::make_unique<BcPolicy>(c, MakePolicyMetadata("bc", "", "state", data, "toy_task", "name: toy_task\n"));
   TrainOptions run;
   run.progress = false;
   bc->Train(data, run);
   if (!dir.empty()) bc->Save(dir);
   return bc;
 }
+
+std::string DiffTopConfigPath(const std::string& name) { return RepoRoot() + "/policy/configs/" + name + ".yaml"; }
 
 }  // namespace difftop::testing

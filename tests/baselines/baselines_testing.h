@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <string>
 
+#include "apps/policies.h"
 #include "baselines/bc.h"
 #include "core/demo_file.h"
 
@@ -45,6 +46,23 @@ void WriteToyDemos(const std::string& path, const ToyDemoOptions& options = {});
 /// without progress output; saved into `dir` unless it is empty. The base of the dependents' tests.
 std::unique_ptr<BcPolicy> TrainToyBc(const std::string& demos, const std::string& dir, int steps,
                                      int horizon = 4, int n_action_steps = 2);
+
+/// The policy of class P in checkpoint directory `dir`, loaded through the project's registry.
+template <class P>
+std::unique_ptr<P> LoadAs(const std::string& dir) {
+  return LoadLearnedPolicy<P>(Policies(), dir);
+}
+/// `difftop train` for the policy class P (the registry's generic train); *summary gets the summary.
+template <class P>
+std::unique_ptr<P> TrainAs(const TrainRequest& request, TrainSummary* summary = nullptr) {
+  TrainedPolicy trained = TrainLearnedPolicy<P>(Policies(), request);
+  if (summary != nullptr) *summary = trained.summary;
+  return std::unique_ptr<P>(static_cast<P*>(trained.policy.release()));
+}
+/// The frozen base in checkpoint directory `dir` (the registry's LoadBase).
+inline BasePolicy LoadBase(const std::string& dir) { return Policies().LoadBase(dir); }
+/// <root>/policy/configs/<name>.yaml
+std::string DiffTopConfigPath(const std::string& name = "difftop");
 
 /// what() of the E that f() throws, or "" if it throws none.
 template <class E, class F>

@@ -15,7 +15,7 @@
 #include <filesystem>
 
 #include "apps/evaluate.h"
-#include "apps/policy_registry.h"
+#include "apps/policies.h"
 #include "tasks/demos.h"
 #include "tasks/registry.h"
 
@@ -43,10 +43,10 @@ TEST(BcLearning, StateBcLiftsTheCubeOnHeldOutSeeds) {
   request.task_name = task.name;
   request.task_config_yaml = ToYaml(task);
   request.progress = false;
-  const TrainedPolicy trained = TrainPolicy("bc", request);
+  const TrainedPolicy trained = Policies().Train("bc", request);
   EXPECT_LT(trained.summary.final_train_loss, trained.summary.first_loss / 20);
 
-  const std::unique_ptr<Policy> policy = LoadPolicy(request.out_dir);
+  const std::unique_ptr<Policy> policy = Policies().Load(request.out_dir);
   const std::vector<uint64_t> seeds = EvalSeeds(task, std::nullopt, std::nullopt);
   ASSERT_EQ(seeds.size(), 50u);
   CheckSeedsDisjoint(seeds, task,

@@ -10,7 +10,7 @@
 
 #include <fstream>
 
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 #include "core/errors.h"
 #include "core/json.h"
 #include "core/paths.h"
@@ -21,6 +21,9 @@ namespace difftop {
 namespace {
 
 using testing::ErrorOf;
+using testing::LoadAs;
+using testing::LoadBase;
+using testing::TrainAs;
 using ::testing::HasSubstr;
 using testing::ToyDemoOptions;
 using testing::WriteToyDemos;
@@ -50,7 +53,7 @@ BcRnnConfig SmallConfig() {
 
 std::unique_ptr<BcRnnPolicy> MakePolicy(const BcRnnConfig& c, const std::string& mode,
                                         const DemoDataset& data) {
-  return std::make_unique<BcRnnPolicy>(c, MakeBcRnnMetadata(c, mode, data, "toy_task", "name: toy_task\n"));
+  return std::make_unique<BcRnnPolicy>(c, MakePolicyMetadata("bc_rnn", "", mode, data, "toy_task", "name: toy_task\n"));
 }
 
 // The observation sequence of demo episode e, as the environment would give it.
@@ -86,7 +89,7 @@ TEST_F(BcRnnTest, TrainingWindowsAlignObservationAndActionOfEachStep) {
   WriteToyDemos(path, ToyDemoOptions{.steps = 6, .rgb = true, .points = true});
   const BcRnnConfig c = SmallConfig();  // seq_len 4
   for (const std::string mode : {"state", "rgb", "pointcloud"}) {
-    const DemoDataset data(path, BcRnnDatasetOptions(c, mode));
+    const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, mode));
     const std::vector<SampleIndex> samples = {{0, 0}, {1, 2}, {2, 5}};
     DemoBatch batch;
     data.FillBatch(samples, &batch, /*with_next_obs=*/true);
@@ -121,7 +124,7 @@ TEST_F(BcRnnTest, TrainingWindowsAlignObservationAndActionOfEachStep) {
     }
   }
   DemoBatch plain;
-  const DemoDataset data(path, BcRnnDatasetOptions(c, "state"));
+  const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, "state"));
   data.FillBatch(data.train_samples(), &plain);
   ObsBatch frames;
   EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { FillSequenceFrames(plain, data.dims(), 4, &frames); }),
@@ -137,7 +140,7 @@ TEST_F(BcRnnTest, LossGradientMatchesFiniteDifferences) {
       c.gmm.enabled = gmm;
       c.gmm.modes = 3;
       c.gmm.min_std = 0.05;
-      const DemoDataset data(path, BcRnnDatasetOptions(c, mode));
+      const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, mode));
       auto policy = MakePolicy(c, mode, data);
       policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
       DemoBatch batch;
@@ -157,7 +160,7 @@ TEST_F(BcRnnTest, OverfitsATinyDataset) {
     c.train.steps = 300;
     c.train.optimizer.schedule.kind = "cosine";
     c.train.optimizer.schedule.total_steps = c.train.steps;
-    const DemoDataset data(path, BcRnnDatasetOptions(c, "state"));
+    const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, "state"));
     auto policy = MakePolicy(c, "state", data);
     policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
     const double before = EvaluateLoss(data, data.train_samples(), 64, policy.get());
@@ -191,7 +194,7 @@ TEST_F(BcRnnTest, ActStepsTheGruAndResetsItEverySeqLenSteps) {
   WriteToyDemos(path, ToyDemoOptions{.steps = 10, .rgb = false, .points = false});
   BcRnnConfig c = SmallConfig();  // seq_len 4: resets at steps 0, 4, 8
   c.train.steps = 30;
-  const DemoDataset data(path, BcRnnDatasetOptions(c, "state"));
+  const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   TrainOptions run;
   run.progress = false;
@@ -231,14 +234,14 @@ TEST_F(BcRnnTest, SaveLoadGivesIdenticalActionsInEveryMode) {
   for (const std::string mode : {"state", "rgb", "pointcloud"}) {
     BcRnnConfig c = SmallConfig();
     c.train.steps = 10;
-    const DemoDataset data(path, BcRnnDatasetOptions(c, mode));
+    const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, mode));
     auto policy = MakePolicy(c, mode, data);
     TrainOptions run;
     run.progress = false;
     policy->Train(data, run);
     const std::string dir = Path("ckpt_" + mode);
     policy->Save(dir);
-    const std::unique_ptr<BcRnnPolicy> loaded = BcRnnPolicy::Load(dir);
+    const std::unique_ptr<BcRnnPolicy> loaded = LoadAs<BcRnnPolicy>(dir);
     EXPECT_EQ(loaded->kind(), "bc_rnn");
     EXPECT_EQ(loaded->observation_mode(), mode);
     EXPECT_EQ(loaded->GetParameters(), policy->GetParameters());
@@ -259,16 +262,16 @@ TEST_F(BcRnnTest, GmmSamplingIsAPureFunctionOfTheResetSeed) {
   WriteToyDemos(path, ToyDemoOptions{.steps = 8, .rgb = false, .points = false});
   BcRnnConfig c = SmallConfig();
   c.gmm.enabled = true;
-  c.gmm.test_action = "sample";
+  c.gmm.test_action = GmmTestAction::kSample;
   c.gmm.min_std = 0.05;
   c.train.steps = 5;
-  const DemoDataset data(path, BcRnnDatasetOptions(c, "state"));
+  const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   TrainOptions run;
   run.progress = false;
   policy->Train(data, run);
   policy->Save(Path("gmm"));
-  const std::unique_ptr<BcRnnPolicy> loaded = BcRnnPolicy::Load(Path("gmm"));
+  const std::unique_ptr<BcRnnPolicy> loaded = LoadAs<BcRnnPolicy>(Path("gmm"));
   const std::vector<Observation> obs = EpisodeObservations(path, 0);
   auto episode = [&](BcRnnPolicy* p, uint64_t seed) {
     p->Reset(seed);
@@ -280,7 +283,7 @@ TEST_F(BcRnnTest, GmmSamplingIsAPureFunctionOfTheResetSeed) {
   EXPECT_EQ(episode(policy.get(), 11), episode(loaded.get(), 11));
   EXPECT_NE(episode(policy.get(), 11), episode(policy.get(), 12));
   // The default test action is deterministic: the most likely component's mean.
-  c.gmm.test_action = "mode";
+  c.gmm.test_action = GmmTestAction::kMode;
   BcRnnPolicy modal(c, policy->metadata());
   modal.SetParameters(policy->GetParameters());
   EXPECT_EQ(episode(&modal, 11), episode(&modal, 12));
@@ -296,7 +299,7 @@ TEST_F(BcRnnTest, TrainingIsDeterministicForASeed) {
     c.train.val_fraction = 0.25;
     c.train.val_every = 10;
     c.train.log_every = 10;
-    const DemoDataset data(path, BcRnnDatasetOptions(c, "rgb"));
+    const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, "rgb"));
     auto policy = MakePolicy(c, "rgb", data);
     TrainOptions run;
     run.progress = false;
@@ -330,7 +333,7 @@ TEST_F(BcRnnTest, TrainsFromARequestAndServesAsABasePolicy) {
     std::ofstream(request.config_path) << ToYaml(c);
   }
   TrainSummary summary;
-  const std::unique_ptr<BcRnnPolicy> policy = TrainBcRnn(request, &summary);
+  const std::unique_ptr<BcRnnPolicy> policy = TrainAs<BcRnnPolicy>(request, &summary);
   EXPECT_EQ(summary.steps, 20);
   EXPECT_TRUE(std::isfinite(summary.final_val_loss));
   const YAML::Node run = YAML::LoadFile(request.out_dir + "/config.yaml");
@@ -340,7 +343,7 @@ TEST_F(BcRnnTest, TrainsFromARequestAndServesAsABasePolicy) {
   EXPECT_THAT(r.ListNetworks(), ::testing::UnorderedElementsAre("encoder", "rnn", "head"));
   EXPECT_EQ(ReadPolicyMetadata(r).policy_kind, "bc_rnn");
   // As a frozen base: each PredictChunkFrom is the next step, a 1-action chunk equal to Act's.
-  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(request.out_dir);
+  std::unique_ptr<ChunkedPolicy> base = LoadBase(request.out_dir).policy;
   ASSERT_EQ(base->kind(), "bc_rnn");
   EXPECT_EQ(base->horizon(), 1);
   EXPECT_EQ(base->n_obs(), 1);
@@ -360,7 +363,7 @@ TEST_F(BcRnnTest, BaseChunkCacheRollsTheRecurrentBaseAlongEachEpisode) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.episodes = 3, .steps = 9, .rgb = false, .points = false});
   const BcRnnConfig c = SmallConfig();  // seq_len 4: hidden state resets at steps 0, 4, 8
-  const DemoDataset data(path, BcRnnDatasetOptions(c, "state"));
+  const DemoDataset data(path, BcRnnPolicy::DatasetOptions(c, "state"));
   std::unique_ptr<BcRnnPolicy> policy = MakePolicy(c, "state", data);
   BaseChunkCache cache;
   cache.Fill(policy.get(), data);
@@ -386,31 +389,31 @@ TEST_F(BcRnnTest, ErrorsNameTheProblem) {
   request.config_path = Path("bc_rnn.yaml");
   std::ofstream(request.config_path) << ToYaml(SmallConfig());
   request.base_dir = Path("somewhere");
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBcRnn(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<BcRnnPolicy>(request); }),
               HasSubstr("--base:0:0: bc_rnn trains from demonstrations alone"));
   request.base_dir.clear();
   std::ofstream(request.config_path) << "rnn: {hidden: 3}\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBcRnn(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<BcRnnPolicy>(request); }),
               HasSubstr("unknown key 'hidden' in bc_rnn.rnn"));
   std::ofstream(request.config_path) << "gmm: {enabled: true, test_action: median}\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBcRnn(request); }), HasSubstr("test_action"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<BcRnnPolicy>(request); }), HasSubstr("test_action"));
   std::ofstream(request.config_path) << "seq_len: 0\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBcRnn(request); }), HasSubstr("seq_len"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<BcRnnPolicy>(request); }), HasSubstr("seq_len"));
   // A dataset windowed for BC does not fit.
   const BcRnnConfig c = SmallConfig();
-  DemoDatasetOptions o = BcRnnDatasetOptions(c, "state");
+  DemoDatasetOptions o = BcRnnPolicy::DatasetOptions(c, "state");
   o.n_obs = 4;
   const DemoDataset misaligned(path, o);
   auto policy = MakePolicy(c, "state", misaligned);
   TrainOptions run;
   run.progress = false;
   EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { policy->Train(misaligned, run); }),
-              HasSubstr("use BcRnnDatasetOptions"));
-  EXPECT_THAT(ErrorOf<DataError>([&] { BcRnnPolicy::Load(Path("nowhere")); }), HasSubstr("checkpoint.h5"));
+              HasSubstr("build it with the policy's DatasetOptions"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { LoadAs<BcRnnPolicy>(Path("nowhere")); }), HasSubstr("checkpoint.h5"));
 }
 
 TEST(BcRnnConfig, ShippedDefaultLoads) {
-  const BcRnnConfig c = LoadYamlFile<BcRnnConfig>(DefaultPolicyConfigPath("bc_rnn"), "bc_rnn");
+  const BcRnnConfig c = LoadYamlFile<BcRnnConfig>(Policies().DefaultConfigPath("bc_rnn"), "bc_rnn");
   EXPECT_EQ(c.seq_len, 10);
   EXPECT_FALSE(c.gmm.enabled);
   EXPECT_EQ(c.gmm.modes, 5);

@@ -17,6 +17,9 @@ namespace difftop {
 namespace {
 
 using testing::ErrorOf;
+using testing::LoadAs;
+using testing::LoadBase;
+using testing::TrainAs;
 using ::testing::HasSubstr;
 using testing::ToyDemoOptions;
 using testing::WriteToyDemos;
@@ -46,7 +49,7 @@ BcConfig SmallConfig() {
 }
 
 std::unique_ptr<BcPolicy> MakePolicy(const BcConfig& c, const std::string& mode, const DemoDataset& data) {
-  return std::make_unique<BcPolicy>(c, MakeBcMetadata(c, mode, data, "toy_task", "name: toy_task\n"));
+  return std::make_unique<BcPolicy>(c, MakePolicyMetadata("bc", "", mode, data, "toy_task", "name: toy_task\n"));
 }
 
 // The observation sequence of demo episode e, as the environment would give it.
@@ -86,7 +89,7 @@ TEST_F(BcTest, OverfitsATinyDatasetInEveryMode) {
     c.train.optimizer.schedule.kind = "cosine";
     c.train.optimizer.schedule.total_steps = c.train.steps;
     c.encoder.image.random_shift_pad = 0;  // memorizing exact images
-    const DemoDataset data(path, BcDatasetOptions(c, mode));
+    const DemoDataset data(path, BcPolicy::DatasetOptions(c, mode));
     auto policy = MakePolicy(c, mode, data);
     policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
     const double before = EvaluateLoss(data, data.train_samples(), 64, policy.get());
@@ -105,14 +108,14 @@ TEST_F(BcTest, SaveLoadGivesIdenticalActionsInEveryMode) {
   for (const std::string mode : {"state", "rgb", "pointcloud"}) {
     BcConfig c = SmallConfig();
     c.train.steps = 20;
-    const DemoDataset data(path, BcDatasetOptions(c, mode));
+    const DemoDataset data(path, BcPolicy::DatasetOptions(c, mode));
     auto policy = MakePolicy(c, mode, data);
     TrainOptions run;
     run.progress = false;
     policy->Train(data, run);
     const std::string dir = Path("ckpt_" + mode);
     policy->Save(dir);
-    const std::unique_ptr<BcPolicy> loaded = BcPolicy::Load(dir);
+    const std::unique_ptr<BcPolicy> loaded = LoadAs<BcPolicy>(dir);
     EXPECT_EQ(loaded->observation_mode(), mode);
     EXPECT_EQ(loaded->action_dim(), 3);
     EXPECT_EQ(loaded->GetParameters(), policy->GetParameters());
@@ -132,7 +135,7 @@ TEST_F(BcTest, ActExecutesTheChunkRecedingHorizon) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path);
   const BcConfig c = SmallConfig();  // horizon 4, n_action_steps 2
-  const DemoDataset data(path, BcDatasetOptions(c, "state"));
+  const DemoDataset data(path, BcPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   const std::vector<Observation> obs = EpisodeObservations(path, 0);
   // The first prediction's window repeats o_0; its chunk's first two actions are executed.
@@ -162,7 +165,7 @@ TEST_F(BcTest, TrainingIsDeterministicForASeed) {
     c.train.val_every = 10;
     c.train.log_every = 10;
     c.train.use_ema = true;
-    const DemoDataset data(path, BcDatasetOptions(c, "rgb"));
+    const DemoDataset data(path, BcPolicy::DatasetOptions(c, "rgb"));
     auto policy = MakePolicy(c, "rgb", data);
     TrainOptions run;
     run.progress = false;
@@ -199,7 +202,7 @@ TEST_F(BcTest, TrainerWritesConfigLogAndCheckpointWithTrainingState) {
     std::ofstream(request.config_path) << ToYaml(c);
   }
   TrainSummary summary;
-  const std::unique_ptr<BcPolicy> policy = TrainBc(request, &summary);
+  const std::unique_ptr<BcPolicy> policy = TrainAs<BcPolicy>(request, &summary);
   EXPECT_EQ(summary.steps, 40);
   EXPECT_TRUE(std::isfinite(summary.final_val_loss));
   // The --steps override rescales the cosine schedule.
@@ -233,7 +236,7 @@ TEST_F(BcTest, TrainerWritesConfigLogAndCheckpointWithTrainingState) {
   nn::Adam<float> adam(policy->GetParameters().size(), policy->config().train.optimizer);
   r.ReadAdam("train", policy->parameter_tensors(), &adam);
   EXPECT_EQ(adam.step(), 40);
-  EXPECT_EQ(BcPolicy::Load(out)->GetParameters(), policy->GetParameters());
+  EXPECT_EQ(LoadAs<BcPolicy>(out)->GetParameters(), policy->GetParameters());
 }
 
 TEST_F(BcTest, ErrorsNameTheProblem) {
@@ -247,26 +250,26 @@ TEST_F(BcTest, ErrorsNameTheProblem) {
   request.progress = false;
   request.config_path = Path("bc.yaml");
   std::ofstream(request.config_path) << ToYaml(SmallConfig());
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBc(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<BcPolicy>(request); }),
               HasSubstr("holds demonstrations of task 'toy_task', not 'lift_cube'"));
   request.task_name = "toy_task";
   request.obs_mode = "rgb";
-  EXPECT_THAT(ErrorOf<DataError>([&] { TrainBc(request); }), HasSubstr("needs an rgb_<camera> key"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { TrainAs<BcPolicy>(request); }), HasSubstr("needs an rgb_<camera> key"));
   std::ofstream(request.config_path) << "n_obs: 2\nhorizon: 4\nn_action_steps: 8\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBc(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<BcPolicy>(request); }),
               HasSubstr("n_action_steps (8) must not exceed horizon (4)"));
   std::ofstream(request.config_path)
       << "train: {steps: 5000, optimizer: {schedule: {kind: cosine, total_steps: 3000}}}\n";
   EXPECT_THAT(
-      ErrorOf<ConfigError>([&] { TrainBc(request); }),
+      ErrorOf<ConfigError>([&] { TrainAs<BcPolicy>(request); }),
       HasSubstr("optimizer.schedule.total_steps (3000) < steps (5000): the cosine schedule would reach"));
   std::ofstream(request.config_path) << "head: {widths: [3]}\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBc(request); }), HasSubstr("unknown key 'widths' in bc.head"));
-  EXPECT_THAT(ErrorOf<DataError>([&] { BcPolicy::Load(Path("nowhere")); }), HasSubstr("checkpoint.h5"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<BcPolicy>(request); }), HasSubstr("unknown key 'widths' in bc.head"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { LoadAs<BcPolicy>(Path("nowhere")); }), HasSubstr("checkpoint.h5"));
 }
 
 TEST(BcConfig, ShippedDefaultLoads) {
-  const BcConfig c = LoadYamlFile<BcConfig>(DefaultPolicyConfigPath("bc"), "bc");
+  const BcConfig c = LoadYamlFile<BcConfig>(Policies().DefaultConfigPath("bc"), "bc");
   EXPECT_EQ(c.encoder.kind, "auto");
   EXPECT_EQ(c.horizon, 16);
   EXPECT_EQ(c.train.optimizer.schedule.total_steps, c.train.steps);

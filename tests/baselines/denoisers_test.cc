@@ -83,7 +83,7 @@ void ExpectDenoiserGradientsMatch(Denoiser<double>* net, uint64_t seed) {
   EXPECT_LT((twice - 2 * grad).cwiseAbs().maxCoeff(), 1e-12 * std::max(1.0, grad.cwiseAbs().maxCoeff()));
 }
 
-DenoiserConfig SmallConfig(const std::string& kind) {
+DenoiserConfig SmallConfig(DenoiserKind kind) {
   DenoiserConfig c;
   c.kind = kind;
   c.timestep_embed_dim = 4;
@@ -135,7 +135,7 @@ TEST(Denoisers, FilmScalesAndShiftsEveryStepOfAChannel) {
 TEST(Denoisers, MlpMatchesFiniteDifferences) {
   for (uint64_t seed : {1, 2}) {
     Rng rng(seed);
-    auto net = MakeDenoiser<double>(SmallConfig("mlp"), 3, 2, 3, &rng);
+    auto net = MakeDenoiser<double>(SmallConfig(DenoiserKind::kMlp), 3, 2, 3, &rng);
     EXPECT_EQ(net->kind(), "mlp");
     ExpectDenoiserGradientsMatch(net.get(), seed);
   }
@@ -144,7 +144,7 @@ TEST(Denoisers, MlpMatchesFiniteDifferences) {
 TEST(Denoisers, UnetMatchesFiniteDifferences) {
   for (const auto& [dims, horizon] :
        {std::pair<std::vector<int>, int>{{4, 6}, 4}, {{4}, 3}, {{2, 4, 6}, 8}}) {
-    DenoiserConfig c = SmallConfig("unet");
+    DenoiserConfig c = SmallConfig(DenoiserKind::kUnet);
     c.unet.down_dims = dims;
     Rng rng(dims.size());
     auto net = MakeDenoiser<double>(c, horizon, 2, 3, &rng);
@@ -156,7 +156,7 @@ TEST(Denoisers, UnetMatchesFiniteDifferences) {
 
 TEST(Denoisers, ParametersAreNamedByModule) {
   Rng rng(4);
-  auto mlp = MakeDenoiser<float>(SmallConfig("mlp"), 3, 2, 3, &rng);
+  auto mlp = MakeDenoiser<float>(SmallConfig(DenoiserKind::kMlp), 3, 2, 3, &rng);
   const std::vector<nn::ParameterTensor> t = mlp->parameter_tensors();
   ASSERT_FALSE(t.empty());
   EXPECT_EQ(t.front().name, "time.0.weight");
@@ -166,7 +166,7 @@ TEST(Denoisers, ParametersAreNamedByModule) {
   bool has_film = false;
   for (const nn::ParameterTensor& p : t) has_film = has_film || p.name == "layers.1.film.1.weight";
   EXPECT_TRUE(has_film);
-  auto unet = MakeDenoiser<float>(SmallConfig("unet"), 4, 2, 3, &rng);
+  auto unet = MakeDenoiser<float>(SmallConfig(DenoiserKind::kUnet), 4, 2, 3, &rng);
   std::vector<std::string> names;
   for (const nn::ParameterTensor& p : unet->parameter_tensors()) names.push_back(p.name);
   EXPECT_THAT(names, ::testing::Contains("down.0.0.res.0.weight"));

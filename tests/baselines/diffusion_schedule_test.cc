@@ -36,7 +36,7 @@ TEST(NoiseSchedule, SquaredCosineMatchesDiffusers) {
 
 TEST(NoiseSchedule, LinearSchedule) {
   NoiseScheduleConfig c;
-  c.beta_schedule = "linear";
+  c.beta_schedule = BetaSchedule::kLinear;
   c.num_train_timesteps = 5;
   c.beta_start = 0.1;
   c.beta_end = 0.5;
@@ -80,7 +80,7 @@ Eigen::MatrixXf OracleChain(const NoiseSchedule& s, const Eigen::MatrixXf& x0, i
   for (int t : s.DdimTimesteps(n)) {
     const double ab = s.alphas_cumprod()[t];
     Eigen::MatrixXf out;
-    if (s.config().prediction_type == "epsilon") {
+    if (s.config().prediction_type == PredictionType::kEpsilon) {
       out = (x - static_cast<float>(std::sqrt(ab)) * x0) / static_cast<float>(std::sqrt(1.0 - ab));
     } else {
       out = x0;
@@ -93,14 +93,14 @@ Eigen::MatrixXf OracleChain(const NoiseSchedule& s, const Eigen::MatrixXf& x0, i
 TEST(NoiseSchedule, DdimWithAnOracleDenoiserRecoversTheCleanSample) {
   Rng rng(2);
   const Eigen::MatrixXf x0 = RandomMatrix(8, 4, &rng, -0.9, 0.9);
-  for (const std::string prediction : {"epsilon", "sample"}) {
+  for (const PredictionType prediction : {PredictionType::kEpsilon, PredictionType::kSample}) {
     NoiseScheduleConfig c;
     c.prediction_type = prediction;
     const NoiseSchedule s(c);
     for (int n : {1, 10, 100}) {
       for (double eta : {0.0, 1.0}) {
         const Eigen::MatrixXf x = OracleChain(s, x0, n, eta, &rng);
-        EXPECT_LT((x - x0).cwiseAbs().maxCoeff(), 2e-4) << prediction << " n " << n << " eta " << eta;
+        EXPECT_LT((x - x0).cwiseAbs().maxCoeff(), 2e-4) << EnumName(prediction) << " n " << n << " eta " << eta;
       }
     }
   }

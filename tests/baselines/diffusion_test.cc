@@ -9,7 +9,7 @@
 
 #include <fstream>
 
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 #include "core/errors.h"
 #include "core/json.h"
 #include "core/paths.h"
@@ -21,6 +21,9 @@ namespace {
 
 using testing::EpisodeObservations;
 using testing::ErrorOf;
+using testing::LoadAs;
+using testing::LoadBase;
+using testing::TrainAs;
 using ::testing::HasSubstr;
 using testing::ToyDemoOptions;
 using testing::WriteToyDemos;
@@ -58,7 +61,7 @@ DiffusionConfig SmallConfig() {
 std::unique_ptr<DiffusionPolicy> MakePolicy(const DiffusionConfig& c, const std::string& mode,
                                             const DemoDataset& data) {
   return std::make_unique<DiffusionPolicy>(
-      c, MakeDiffusionMetadata(c, mode, data, "toy_task", "name: toy_task\n"));
+      c, MakePolicyMetadata("diffusion", "", mode, data, "toy_task", "name: toy_task\n"));
 }
 
 // Mean squared error between DDIM samples and the demonstrated chunks over every train sample.
@@ -75,13 +78,13 @@ class DiffusionTest : public testing::ScratchDirTest {};
 TEST_F(DiffusionTest, OverfitsATinyDatasetWithEitherDenoiser) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
-  for (const std::string kind : {"mlp", "unet"}) {
+  for (const DenoiserKind kind : {DenoiserKind::kMlp, DenoiserKind::kUnet}) {
     DiffusionConfig c = SmallConfig();
     c.denoiser.kind = kind;
     c.train.steps = 2000;
     c.train.optimizer.lr = 3e-3;
     c.train.optimizer.schedule = {"cosine", 50, c.train.steps, 0.0};
-    const DemoDataset data(path, DiffusionDatasetOptions(c, "state"));
+    const DemoDataset data(path, DiffusionPolicy::DatasetOptions(c, "state"));
     auto policy = MakePolicy(c, "state", data);
     policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
     const double loss_before = EvaluateLoss(data, data.train_samples(), 64, policy.get());
@@ -92,10 +95,10 @@ TEST_F(DiffusionTest, OverfitsATinyDatasetWithEitherDenoiser) {
     const double loss_after = EvaluateLoss(data, data.train_samples(), 64, policy.get());
     const double error_after = SampleError(policy.get(), data, 1);
     // Measured: loss 1.56 -> 0.011 (mlp), 1.34 -> 0.0075 (unet); sample MSE 0.68 -> 0.0011, 0.61 -> 0.0012.
-    EXPECT_LT(loss_after, loss_before / 20) << kind << ": loss " << loss_before << " -> " << loss_after;
+    EXPECT_LT(loss_after, loss_before / 20) << EnumName(kind) << ": loss " << loss_before << " -> " << loss_after;
     EXPECT_LT(error_after, error_before / 50)
-        << kind << ": sample MSE " << error_before << " -> " << error_after;
-    EXPECT_LT(error_after, 1e-2) << kind;
+        << EnumName(kind) << ": sample MSE " << error_before << " -> " << error_after;
+    EXPECT_LT(error_after, 1e-2) << EnumName(kind);
   }
 }
 
@@ -105,7 +108,7 @@ TEST_F(DiffusionTest, SamplingIsAPureFunctionOfTheResetSeed) {
   DiffusionConfig c = SmallConfig();
   c.train.steps = 30;
   c.eta = 0.5;  // noise at every step too
-  const DemoDataset data(path, DiffusionDatasetOptions(c, "state"));
+  const DemoDataset data(path, DiffusionPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   TrainOptions run;
   run.progress = false;
@@ -138,18 +141,18 @@ TEST_F(DiffusionTest, SaveLoadGivesIdenticalActionsInEveryMode) {
     DiffusionConfig c = SmallConfig();
     c.train.steps = 20;
     c.train.use_ema = true;
-    if (mode == "state") c.denoiser.kind = "unet";
-    const DemoDataset data(path, DiffusionDatasetOptions(c, mode));
+    if (mode == "state") c.denoiser.kind = DenoiserKind::kUnet;
+    const DemoDataset data(path, DiffusionPolicy::DatasetOptions(c, mode));
     auto policy = MakePolicy(c, mode, data);
     TrainOptions run;
     run.progress = false;
     policy->Train(data, run);
     const std::string dir = Path("ckpt_" + mode);
     policy->Save(dir);
-    const std::unique_ptr<DiffusionPolicy> loaded = DiffusionPolicy::Load(dir);
+    const std::unique_ptr<DiffusionPolicy> loaded = LoadAs<DiffusionPolicy>(dir);
     EXPECT_EQ(loaded->observation_mode(), mode);
     EXPECT_EQ(loaded->action_dim(), 3);
-    EXPECT_EQ(loaded->denoiser().kind(), c.denoiser.kind);
+    EXPECT_EQ(loaded->denoiser().kind(), EnumName(c.denoiser.kind));
     EXPECT_EQ(loaded->GetParameters(), policy->GetParameters());
     const std::vector<Observation> obs = EpisodeObservations(path, 1);
     policy->Reset(7);
@@ -174,7 +177,7 @@ TEST_F(DiffusionTest, TrainingIsDeterministicForASeed) {
     c.train.val_every = 10;
     c.train.log_every = 10;
     c.train.use_ema = true;
-    const DemoDataset data(path, DiffusionDatasetOptions(c, "rgb"));
+    const DemoDataset data(path, DiffusionPolicy::DatasetOptions(c, "rgb"));
     auto policy = MakePolicy(c, "rgb", data);
     TrainOptions run;
     run.progress = false;
@@ -192,7 +195,7 @@ TEST_F(DiffusionTest, ValidationLossIsAFixedFunctionOfTheWeights) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
   const DiffusionConfig c = SmallConfig();
-  const DemoDataset data(path, DiffusionDatasetOptions(c, "state"));
+  const DemoDataset data(path, DiffusionPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   // The same per-sample noise whatever the batching.
   const double whole = EvaluateLoss(data, data.train_samples(), 64, policy.get());
@@ -228,7 +231,7 @@ TEST_F(DiffusionTest, TrainerWritesConfigLogAndCheckpointWithEmaState) {
     std::ofstream(request.config_path) << ToYaml(c);
   }
   TrainSummary summary;
-  const std::unique_ptr<DiffusionPolicy> policy = TrainDiffusion(request, &summary);
+  const std::unique_ptr<DiffusionPolicy> policy = TrainAs<DiffusionPolicy>(request, &summary);
   EXPECT_EQ(summary.steps, 40);
   EXPECT_TRUE(std::isfinite(summary.final_val_loss));
   EXPECT_EQ(policy->config().train.optimizer.schedule.total_steps, 40);
@@ -253,7 +256,7 @@ TEST_F(DiffusionTest, TrainerWritesConfigLogAndCheckpointWithEmaState) {
   nn::Vector<float> train_weights;
   r.ReadParameters("train_weights", policy->parameter_tensors(), &train_weights);
   EXPECT_NE(train_weights, policy->GetParameters());
-  EXPECT_EQ(DiffusionPolicy::Load(out)->GetParameters(), policy->GetParameters());
+  EXPECT_EQ(LoadAs<DiffusionPolicy>(out)->GetParameters(), policy->GetParameters());
 }
 
 TEST_F(DiffusionTest, ServesAsABasePolicy) {
@@ -261,16 +264,16 @@ TEST_F(DiffusionTest, ServesAsABasePolicy) {
   WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
   DiffusionConfig c = SmallConfig();
   c.train.steps = 10;
-  const DemoDataset data(path, DiffusionDatasetOptions(c, "state"));
+  const DemoDataset data(path, DiffusionPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   TrainOptions run;
   run.progress = false;
   policy->Train(data, run);
   policy->Save(Path("diffusion"));
   CopyCheckpointDir(Path("diffusion"), Path("dependent/base"));
-  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(Path("dependent/base"));
+  std::unique_ptr<ChunkedPolicy> base = LoadBase(Path("dependent/base")).policy;
   ASSERT_EQ(base->kind(), "diffusion");
-  EXPECT_THAT(BasePolicyKinds(), ::testing::Contains("diffusion"));
+  EXPECT_THAT(Policies().base_names(), ::testing::Contains("diffusion"));
   const std::vector<Observation> obs = EpisodeObservations(path, 0);
   const std::deque<Observation> history(obs.begin(), obs.begin() + 3);
   base->Reset(4);
@@ -294,35 +297,35 @@ TEST_F(DiffusionTest, ErrorsNameTheProblem) {
   request.progress = false;
   request.config_path = Path("diffusion.yaml");
   std::ofstream(request.config_path) << ToYaml(SmallConfig());
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainDiffusion(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<DiffusionPolicy>(request); }),
               HasSubstr("holds demonstrations of task 'toy_task', not 'lift_cube'"));
   request.task_name = "toy_task";
   request.base_dir = Path("somewhere");
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainDiffusion(request); }), HasSubstr("takes no base policy"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<DiffusionPolicy>(request); }), HasSubstr("takes no base policy"));
   request.base_dir.clear();
   std::ofstream(request.config_path) << "num_inference_steps: 200\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainDiffusion(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<DiffusionPolicy>(request); }),
               HasSubstr("num_inference_steps (200) must not exceed noise.num_train_timesteps (100)"));
   std::ofstream(request.config_path)
       << "horizon: 6\nn_action_steps: 2\ndenoiser:\n  kind: unet\n  unet: {down_dims: [8, 16, 32]}\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainDiffusion(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<DiffusionPolicy>(request); }),
               HasSubstr("diffusion.yaml:5:9: the unet's 3 levels halve the horizon 2 times"));
   std::ofstream(request.config_path) << "denoiser: {mlp: {widths: [3]}}\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainDiffusion(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<DiffusionPolicy>(request); }),
               HasSubstr("unknown key 'widths' in diffusion.denoiser.mlp"));
   std::ofstream(request.config_path) << "noise: {prediction_type: v_prediction}\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainDiffusion(request); }), HasSubstr("epsilon, sample"));
-  EXPECT_THAT(ErrorOf<DataError>([&] { DiffusionPolicy::Load(Path("nowhere")); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<DiffusionPolicy>(request); }), HasSubstr("epsilon, sample"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { LoadAs<DiffusionPolicy>(Path("nowhere")); }),
               HasSubstr("checkpoint.h5"));
 }
 
 TEST(DiffusionConfig, ShippedDefaultLoads) {
-  const DiffusionConfig c = LoadYamlFile<DiffusionConfig>(DefaultPolicyConfigPath("diffusion"), "diffusion");
+  const DiffusionConfig c = LoadYamlFile<DiffusionConfig>(Policies().DefaultConfigPath("diffusion"), "diffusion");
   EXPECT_EQ(c.horizon, 16);
   EXPECT_EQ(c.n_obs, 2);
   EXPECT_EQ(c.n_action_steps, 8);
   EXPECT_EQ(c.noise.num_train_timesteps, 100);
-  EXPECT_EQ(c.noise.beta_schedule, "squaredcos_cap_v2");
+  EXPECT_EQ(c.noise.beta_schedule, BetaSchedule::kSquaredCosCapV2);
   EXPECT_EQ(c.num_inference_steps, 10);
   EXPECT_EQ(c.eta, 0.0);
   EXPECT_TRUE(c.train.use_ema);

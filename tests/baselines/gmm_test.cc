@@ -135,7 +135,7 @@ TEST(Gmm, ActsWithTheMostLikelyMeanOrSeededDraws) {
   const Eigen::VectorXd mode = GmmAct<double>(p, na, c, nullptr);
   EXPECT_EQ(mode, Eigen::Vector2d(std::tanh(-0.5), std::tanh(0.6)));
   // sample_mean: a component by weight, its mean.
-  c.test_action = "sample_mean";
+  c.test_action = GmmTestAction::kSampleMean;
   Rng rng(5);
   int counts[3] = {0, 0, 0};
   for (int i = 0; i < 4000; ++i) {
@@ -149,7 +149,7 @@ TEST(Gmm, ActsWithTheMostLikelyMeanOrSeededDraws) {
   EXPECT_NEAR(counts[1] / 4000.0, 0.7, 0.02);
   EXPECT_NEAR(counts[2] / 4000.0, 0.1, 0.02);
   // sample: a pure function of the Rng's seed, with noise of the component's std.
-  c.test_action = "sample";
+  c.test_action = GmmTestAction::kSample;
   Rng r1(8), r2(8), r3(9);
   const Eigen::VectorXd s1 = GmmAct<double>(p, na, c, &r1), s2 = GmmAct<double>(p, na, c, &r2);
   EXPECT_EQ(s1, s2);

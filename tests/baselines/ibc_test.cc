@@ -11,7 +11,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 #include "baselines/diffusion.h"
 #include "core/errors.h"
 #include "core/paths.h"
@@ -23,6 +23,9 @@ namespace {
 
 using testing::EpisodeObservations;
 using testing::ErrorOf;
+using testing::LoadAs;
+using testing::LoadBase;
+using testing::TrainAs;
 using ::testing::HasSubstr;
 using testing::ToyDemoOptions;
 using testing::WriteToyDemos;
@@ -52,7 +55,7 @@ IbcConfig SmallConfig() {
 }
 
 std::unique_ptr<IbcPolicy> MakePolicy(const IbcConfig& c, const std::string& mode, const DemoDataset& data) {
-  return std::make_unique<IbcPolicy>(c, MakeIbcMetadata(c, mode, data, "toy_task", "name: toy_task\n"));
+  return std::make_unique<IbcPolicy>(c, MakePolicyMetadata("ibc", "", mode, data, "toy_task", "name: toy_task\n"));
 }
 
 ObsBatch FirstWindow(const DemoDataset& data) {
@@ -79,7 +82,7 @@ TEST_F(IbcTest, ActionGradientsMatchFiniteDifferences) {
   IbcConfig c = SmallConfig();
   c.horizon = 2;
   c.energy.activation = "mish";
-  const DemoDataset data(path, IbcDatasetOptions(c, "state"));
+  const DemoDataset data(path, IbcPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   const ObsBatch window = FirstWindow(data);
   const Eigen::MatrixXf a = 0.8f * UniformActions(6, 5, 1);
@@ -109,7 +112,7 @@ TEST_F(IbcTest, InfoNceGradientMatchesFiniteDifferences) {
   c.energy.activation = "mish";
   c.num_counter_examples = 8;
   c.temperature = 0.5;
-  const DemoDataset data(path, IbcDatasetOptions(c, "state"));
+  const DemoDataset data(path, IbcPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
   DemoBatch batch;
@@ -142,23 +145,23 @@ TEST_F(IbcTest, InfoNceGradientMatchesFiniteDifferences) {
 TEST_F(IbcTest, InferenceWithoutIterationsIsTheArgminOfTheInitialPopulation) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
-  for (const std::string inference : {"dfo", "langevin"}) {
+  for (const IbcInference inference : {IbcInference::kDfo, IbcInference::kLangevin}) {
     IbcConfig c = SmallConfig();
     c.inference = inference;
     c.dfo.iterations = 0;
     c.langevin.iterations = 0;
-    const DemoDataset data(path, IbcDatasetOptions(c, "state"));
+    const DemoDataset data(path, IbcPolicy::DatasetOptions(c, "state"));
     auto policy = MakePolicy(c, "state", data);
     const ObsBatch window = FirstWindow(data);
     Rng rng(9);
     const Eigen::VectorXf best = policy->Optimize(window, &rng);
     // The population: columns of Uniform(-1, 1) draws from Rng(9), in order.
-    const int n = inference == "dfo" ? c.dfo.samples : c.langevin.samples;
+    const int n = inference == IbcInference::kDfo ? c.dfo.samples : c.langevin.samples;
     const Eigen::MatrixXf pop = UniformActions(3, n, 9);
     const Eigen::VectorXf e = policy->Energies(window, pop);
     Eigen::Index argmin = 0;
     e.minCoeff(&argmin);
-    EXPECT_EQ(best, pop.col(argmin)) << inference;
+    EXPECT_EQ(best, pop.col(argmin)) << EnumName(inference);
   }
 }
 
@@ -168,7 +171,7 @@ TEST_F(IbcTest, DfoAndNoiselessLangevinLowerTheEnergy) {
   IbcConfig c = SmallConfig();
   c.energy.activation = "mish";
   c.train.steps = 100;
-  const DemoDataset data(path, IbcDatasetOptions(c, "state"));
+  const DemoDataset data(path, IbcPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   TrainOptions run;
   run.progress = false;
@@ -179,7 +182,7 @@ TEST_F(IbcTest, DfoAndNoiselessLangevinLowerTheEnergy) {
   const Eigen::VectorXf dfo = policy->Optimize(window, &rng);
   EXPECT_LT(policy->Energies(window, dfo)(0), uniform_min);
   IbcConfig lc = c;
-  lc.inference = "langevin";
+  lc.inference = IbcInference::kLangevin;
   lc.langevin.noise_scale = 0.0;
   lc.langevin.iterations = 0;
   IbcPolicy start(lc, policy->metadata());
@@ -203,7 +206,7 @@ TEST_F(IbcTest, OverfitsATinyDataset) {
   c.train.optimizer.schedule = {"cosine", 20, c.train.steps, 0.0};
   c.num_counter_examples = 64;
   c.dfo.samples = 2048;
-  const DemoDataset data(path, IbcDatasetOptions(c, "state"));
+  const DemoDataset data(path, IbcPolicy::DatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
   auto action_error = [&] {
@@ -236,19 +239,19 @@ TEST_F(IbcTest, ActingIsAPureFunctionOfTheResetSeedAndSurvivesSaveLoad) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.points = false});
   for (const std::string mode : {"state", "rgb"}) {
-    for (const std::string inference : {"dfo", "langevin"}) {
+    for (const IbcInference inference : {IbcInference::kDfo, IbcInference::kLangevin}) {
       IbcConfig c = SmallConfig();
       c.inference = inference;
       c.horizon = 2;
       c.n_action_steps = 1;
-      const DemoDataset data(path, IbcDatasetOptions(c, mode));
+      const DemoDataset data(path, IbcPolicy::DatasetOptions(c, mode));
       auto policy = MakePolicy(c, mode, data);
       TrainOptions run;
       run.progress = false;
       policy->Train(data, run);
-      const std::string dir = Path("ckpt_" + mode + inference);
+      const std::string dir = Path("ckpt_" + mode + EnumName(inference));
       policy->Save(dir);
-      const std::unique_ptr<IbcPolicy> loaded = IbcPolicy::Load(dir);
+      const std::unique_ptr<IbcPolicy> loaded = LoadAs<IbcPolicy>(dir);
       EXPECT_EQ(loaded->GetParameters(), policy->GetParameters());
       const std::vector<Observation> obs = EpisodeObservations(path, 1);
       auto episode = [&](Policy* p, uint64_t seed) {
@@ -258,9 +261,9 @@ TEST_F(IbcTest, ActingIsAPureFunctionOfTheResetSeedAndSurvivesSaveLoad) {
         return actions;
       };
       const auto a = episode(policy.get(), 5);
-      EXPECT_EQ(episode(policy.get(), 5), a) << mode << " " << inference;
-      EXPECT_EQ(episode(loaded.get(), 5), a) << mode << " " << inference;
-      EXPECT_NE(episode(policy.get(), 6), a) << mode << " " << inference;
+      EXPECT_EQ(episode(policy.get(), 5), a) << mode << " " << EnumName(inference);
+      EXPECT_EQ(episode(loaded.get(), 5), a) << mode << " " << EnumName(inference);
+      EXPECT_NE(episode(policy.get(), 6), a) << mode << " " << EnumName(inference);
       for (const Eigen::VectorXf& x : a) EXPECT_LE(x.cwiseAbs().maxCoeff(), 1.0f);
       // The first action is the head of Optimize() on the first window (o_0 repeated) with Rng(seed).
       ObsBatch window;
@@ -268,7 +271,7 @@ TEST_F(IbcTest, ActingIsAPureFunctionOfTheResetSeedAndSurvivesSaveLoad) {
       SetObsFrame(obs[0], data.dims(), 0, 0, &window);
       SetObsFrame(obs[0], data.dims(), 0, 1, &window);
       Rng rng(5);
-      EXPECT_EQ(a[0], policy->Optimize(window, &rng).head(3)) << mode << " " << inference;
+      EXPECT_EQ(a[0], policy->Optimize(window, &rng).head(3)) << mode << " " << EnumName(inference);
     }
   }
 }
@@ -287,8 +290,8 @@ TEST_F(IbcTest, IbcDiffusionStartsAtTheBaseChunkAndCarriesItsBase) {
   dc.train.val_fraction = 0.0;
   dc.train.val_every = 0;
   {
-    const DemoDataset data(path, DiffusionDatasetOptions(dc, "state"));
-    DiffusionPolicy diffusion(dc, MakeDiffusionMetadata(dc, "state", data, "toy_task", "name: toy_task\n"));
+    const DemoDataset data(path, DiffusionPolicy::DatasetOptions(dc, "state"));
+    DiffusionPolicy diffusion(dc, MakePolicyMetadata("diffusion", "", "state", data, "toy_task", "name: toy_task\n"));
     TrainOptions run;
     run.progress = false;
     diffusion.Train(data, run);
@@ -310,25 +313,38 @@ TEST_F(IbcTest, IbcDiffusionStartsAtTheBaseChunkAndCarriesItsBase) {
   request.config_path = Path("ibc.yaml");
   std::ofstream(request.config_path) << ToYaml(c);
   request.base_dir = Path("diffusion");
-  const std::unique_ptr<IbcPolicy> policy = TrainIbc(request);
+  const std::unique_ptr<IbcPolicy> policy = TrainAs<IbcPolicy>(request);
   ASSERT_NE(policy->base(), nullptr);
   EXPECT_EQ(policy->base()->kind(), "diffusion");
   EXPECT_TRUE(std::filesystem::exists(Path("ibc/base/checkpoint.h5")));
   // Without noise or iterations every member of the population is the base chunk's first 3 steps.
   const std::vector<Observation> obs = EpisodeObservations(path, 0);
   const std::deque<Observation> history(obs.begin(), obs.begin() + 2);
-  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(Path("diffusion"));
+  std::unique_ptr<ChunkedPolicy> base = LoadBase(Path("diffusion")).policy;
   base->Reset(8);
   const Eigen::MatrixXf base_chunk = base->PredictChunkFrom(history);
   policy->Reset(8);
   EXPECT_EQ(policy->PredictChunkFrom(history), base_chunk.leftCols(3).cwiseMax(-1.0f).cwiseMin(1.0f));
   // The checkpoint is self-contained and acts identically.
   std::filesystem::remove_all(Path("diffusion"));
-  const std::unique_ptr<IbcPolicy> loaded = IbcPolicy::Load(Path("ibc"));
+  const std::unique_ptr<IbcPolicy> loaded = LoadAs<IbcPolicy>(Path("ibc"));
   ASSERT_NE(loaded->base(), nullptr);
   policy->Reset(3);
   loaded->Reset(3);
   for (const Observation& o : obs) EXPECT_EQ(policy->Act(o), loaded->Act(o));
+  // `train --policy ibc --base D` with a config that does not say seed_from_base: the flag implies it.
+  c.seed_from_base = false;
+  std::ofstream(request.config_path) << ToYaml(c);
+  request.base_dir = Path("ibc/base");
+  request.out_dir = Path("ibc_implied");
+  const std::unique_ptr<IbcPolicy> implied = TrainAs<IbcPolicy>(request);
+  EXPECT_TRUE(implied->config().seed_from_base);
+  ASSERT_NE(implied->base(), nullptr);
+  EXPECT_EQ(implied->base()->kind(), "diffusion");
+  implied->Reset(8);
+  EXPECT_EQ(implied->PredictChunkFrom(history), base_chunk.leftCols(3).cwiseMax(-1.0f).cwiseMin(1.0f));
+  EXPECT_THAT(ReadPolicyMetadata(CheckpointReader(CheckpointPath(Path("ibc_implied")))).policy_config_yaml,
+              ::testing::HasSubstr("seed_from_base: true"));
 }
 
 TEST_F(IbcTest, ErrorsNameTheProblem) {
@@ -343,26 +359,25 @@ TEST_F(IbcTest, ErrorsNameTheProblem) {
   request.progress = false;
   request.config_path = Path("ibc.yaml");
   std::ofstream(request.config_path) << ToYaml(SmallConfig());
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainIbc(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<IbcPolicy>(request); }),
               HasSubstr("holds demonstrations of task 'toy_task', not 'lift_cube'"));
   request.task_name = "toy_task";
-  request.base_dir = Path("somewhere");
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainIbc(request); }),
-              HasSubstr("ibc takes a base policy only with seed_from_base: true"));
+  request.base_dir = Path("somewhere");  // implies seed_from_base; the base must exist
+  EXPECT_THAT(ErrorOf<DataError>([&] { TrainAs<IbcPolicy>(request); }), HasSubstr("somewhere/checkpoint.h5"));
   request.base_dir.clear();
   std::ofstream(request.config_path) << "seed_from_base: true\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainIbc(request); }),
-              HasSubstr("seed_from_base: true needs a base policy (--base <checkpoint dir>)"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<IbcPolicy>(request); }),
+              HasSubstr("ibc needs --base <checkpoint dir> of a trained base policy (bc, bc_rnn, diffusion)"));
   std::ofstream(request.config_path) << "dfo: {sample: 3}\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainIbc(request); }), HasSubstr("unknown key 'sample' in ibc.dfo"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<IbcPolicy>(request); }), HasSubstr("unknown key 'sample' in ibc.dfo"));
   std::ofstream(request.config_path) << "horizon: 2\ninference: mppi\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainIbc(request); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<IbcPolicy>(request); }),
               HasSubstr("ibc.yaml:2:1: 'inference' in ibc = 'mppi'"));
-  EXPECT_THAT(ErrorOf<DataError>([&] { IbcPolicy::Load(Path("nowhere")); }), HasSubstr("checkpoint.h5"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { LoadAs<IbcPolicy>(Path("nowhere")); }), HasSubstr("checkpoint.h5"));
 }
 
 TEST(IbcConfig, ShippedConfigsLoad) {
-  const IbcConfig c = LoadYamlFile<IbcConfig>(DefaultPolicyConfigPath("ibc"), "ibc");
+  const IbcConfig c = LoadYamlFile<IbcConfig>(Policies().DefaultConfigPath("ibc"), "ibc");
   EXPECT_EQ(c.num_counter_examples, 256);
   EXPECT_EQ(c.dfo.samples, 16384);
   EXPECT_EQ(c.dfo.iterations, 3);

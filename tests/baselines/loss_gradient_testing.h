@@ -4,7 +4,7 @@
 
 #include <cstdint>
 
-#include "baselines/trainer.h"
+#include "learning/trainer.h"
 
 namespace difftop::testing {
 

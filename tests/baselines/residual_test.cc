@@ -10,7 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 #include "baselines/bc.h"
 #include "baselines/bc_rnn.h"
 #include "core/errors.h"
@@ -22,6 +22,9 @@ namespace difftop {
 namespace {
 
 using testing::ErrorOf;
+using testing::LoadAs;
+using testing::LoadBase;
+using testing::TrainAs;
 using ::testing::HasSubstr;
 using testing::ToyDemoOptions;
 using testing::WriteToyDemos;
@@ -97,9 +100,9 @@ class ResidualTest : public testing::ScratchDirTest {
     r.config_path = Path(name + ".yaml");
     std::ofstream(r.config_path) << (kind == "bc" ? ToYaml(SmallBc(steps)) : ToYaml(SmallBcRnn(steps)));
     if (kind == "bc") {
-      TrainBc(r);
+      TrainAs<BcPolicy>(r);
     } else {
-      TrainBcRnn(r);
+      TrainAs<BcRnnPolicy>(r);
     }
     return r.out_dir;
   }
@@ -123,10 +126,10 @@ TEST_F(ResidualTest, UntrainedActsBitIdenticallyToItsBase) {
   WriteToyDemos(Path("toy.h5"), ToyDemoOptions{.steps = 9, .rgb = false, .points = false});
   for (const std::string kind : {"bc", "bc_rnn"}) {
     const std::string base_dir = TrainBase(kind, 30, "base_" + kind);
-    const DemoDataset data(Path("toy.h5"), BcDatasetOptions(SmallBc(1), "state"));
-    PolicyMetadata m = MakeResidualMetadata(SmallConfig(), "state", data, {}, "toy_task", "name: toy_task\n");
-    ResidualPolicy residual(SmallConfig(), m, LoadBasePolicy(base_dir), base_dir);
-    const std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(base_dir);
+    const DemoDataset data(Path("toy.h5"), BcPolicy::DatasetOptions(SmallBc(1), "state"));
+    PolicyMetadata m = MakePolicyMetadata("residual", "", "state", data, "toy_task", "name: toy_task\n");
+    ResidualPolicy residual(SmallConfig(), m, LoadBase(base_dir));
+    const std::unique_ptr<ChunkedPolicy> base = LoadBase(base_dir).policy;
     EXPECT_EQ(residual.horizon(), kind == "bc" ? 4 : 1);
     EXPECT_EQ(residual.n_action_steps(), kind == "bc" ? 2 : 1);
     for (int e : {0, 3}) {
@@ -145,11 +148,11 @@ TEST_F(ResidualTest, CachesWhatTheBaseDoesAlongEachDemonstration) {
   WriteToyDemos(Path("toy.h5"), ToyDemoOptions{.steps = 7, .rgb = false, .points = false});
   for (const std::string kind : {"bc", "bc_rnn"}) {
     const std::string base_dir = TrainBase(kind, 20, "base_" + kind);
-    std::unique_ptr<ChunkedPolicy> probe = LoadBasePolicy(base_dir);
-    const DemoDataset data(Path("toy.h5"), ResidualDatasetOptions(SmallConfig(), "state", *probe));
+    std::unique_ptr<ChunkedPolicy> probe = LoadBase(base_dir).policy;
+    const DemoDataset data(Path("toy.h5"), ResidualPolicy::DatasetOptions(SmallConfig(), "state", probe.get()));
     ResidualPolicy residual(
-        SmallConfig(), MakeResidualMetadata(SmallConfig(), "state", data, {}, "toy_task", "name: toy_task\n"),
-        LoadBasePolicy(base_dir), base_dir);
+        SmallConfig(), MakePolicyMetadata("residual", "", "state", data, "toy_task", "name: toy_task\n"),
+        LoadBase(base_dir));
     residual.CacheBaseChunks(data);
     for (int e = 0; e < data.num_episodes(); ++e) {
       const std::vector<Observation> obs = EpisodeObservations(Path("toy.h5"), e);
@@ -165,17 +168,17 @@ TEST_F(ResidualTest, CachesWhatTheBaseDoesAlongEachDemonstration) {
       }
     }
   }
-  EXPECT_THROW(ResidualPolicy(SmallConfig(), PolicyMetadata{}, nullptr), std::invalid_argument);
+  EXPECT_THROW(ResidualPolicy(SmallConfig(), PolicyMetadata{}, BasePolicy{}), std::invalid_argument);
 }
 
 TEST_F(ResidualTest, LossGradientMatchesFiniteDifferences) {
   WriteToyDemos(Path("toy.h5"), ToyDemoOptions{.rgb = false, .points = false});
   const std::string base_dir = TrainBase("bc", 10, "base");
-  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(base_dir);
-  const DemoDataset data(Path("toy.h5"), ResidualDatasetOptions(SmallConfig(), "state", *base));
+  std::unique_ptr<ChunkedPolicy> base = LoadBase(base_dir).policy;
+  const DemoDataset data(Path("toy.h5"), ResidualPolicy::DatasetOptions(SmallConfig(), "state", base.get()));
   ResidualPolicy residual(
-      SmallConfig(), MakeResidualMetadata(SmallConfig(), "state", data, {}, "toy_task", "name: toy_task\n"),
-      std::move(base), base_dir);
+      SmallConfig(), MakePolicyMetadata("residual", "", "state", data, "toy_task", "name: toy_task\n"),
+      BasePolicy{std::move(base), base_dir});
   residual.CacheBaseChunks(data);
   residual.set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
   // Move the zero last layer off zero so that every layer has a gradient.
@@ -196,10 +199,10 @@ TEST_F(ResidualTest, CorrectsAWeakBaseOnATinyDataset) {
     ResidualConfig c = SmallConfig();
     c.scale = 1.0;
     c.train.optimizer.schedule = {"cosine", 0, c.train.steps, 0.0};
-    std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(base_dir);
-    const DemoDataset data(Path("toy.h5"), ResidualDatasetOptions(c, "state", *base));
-    ResidualPolicy residual(c, MakeResidualMetadata(c, "state", data, {}, "toy_task", "name: toy_task\n"),
-                            std::move(base), base_dir);
+    std::unique_ptr<ChunkedPolicy> base = LoadBase(base_dir).policy;
+    const DemoDataset data(Path("toy.h5"), ResidualPolicy::DatasetOptions(c, "state", base.get()));
+    ResidualPolicy residual(c, MakePolicyMetadata("residual", "", "state", data, "toy_task", "name: toy_task\n"),
+                            BasePolicy{std::move(base), base_dir});
     residual.CacheBaseChunks(data);
     const double before = EvaluateLoss(data, data.train_samples(), 64, &residual);  // the base's own error
     TrainOptions run;
@@ -218,7 +221,7 @@ TEST_F(ResidualTest, TrainingCopiesTheBaseAndTheCheckpointStandsAlone) {
     const std::string out = Path("residual_" + kind);
     TrainSummary summary;
     const std::unique_ptr<ResidualPolicy> trained =
-        TrainResidual(ResidualRequest(base_dir, out, 20), &summary);
+        TrainAs<ResidualPolicy>(ResidualRequest(base_dir, out, 20), &summary);
     EXPECT_EQ(summary.steps, 20);
     EXPECT_TRUE(FileExists(out + "/base/checkpoint.h5"));
     EXPECT_TRUE(FileExists(out + "/base/train_log.jsonl"));  // the whole directory
@@ -226,7 +229,7 @@ TEST_F(ResidualTest, TrainingCopiesTheBaseAndTheCheckpointStandsAlone) {
     EXPECT_EQ(r.GetMetadata("base_kind"), kind);
     EXPECT_THAT(r.ListNetworks(), ::testing::UnorderedElementsAre("encoder", "head"));
     std::filesystem::remove_all(base_dir);
-    const std::unique_ptr<ResidualPolicy> loaded = ResidualPolicy::Load(out);
+    const std::unique_ptr<ResidualPolicy> loaded = LoadAs<ResidualPolicy>(out);
     ASSERT_EQ(loaded->kind(), "residual");
     const std::vector<Observation> obs = EpisodeObservations(Path("toy.h5"), 2);
     trained->Reset(9);
@@ -234,7 +237,7 @@ TEST_F(ResidualTest, TrainingCopiesTheBaseAndTheCheckpointStandsAlone) {
     for (const Observation& o : obs) EXPECT_EQ(trained->Act(o), loaded->Act(o)) << kind;
     // Saving elsewhere copies the base along.
     trained->Save(Path("copy_" + kind));
-    const std::unique_ptr<ResidualPolicy> copy = ResidualPolicy::Load(Path("copy_" + kind));
+    const std::unique_ptr<ResidualPolicy> copy = LoadAs<ResidualPolicy>(Path("copy_" + kind));
     trained->Reset(2);
     copy->Reset(2);
     for (const Observation& o : obs) EXPECT_EQ(trained->Act(o), copy->Act(o)) << kind;
@@ -243,8 +246,14 @@ TEST_F(ResidualTest, TrainingCopiesTheBaseAndTheCheckpointStandsAlone) {
 
 TEST_F(ResidualTest, TrainSeedsIncludeTheBasesSeeds) {
   WriteToyDemos(Path("toy.h5"), ToyDemoOptions{.episodes = 3, .rgb = false, .points = false});
-  const DemoDataset data(Path("toy.h5"), BcDatasetOptions(SmallBc(1), "state"));
-  const PolicyMetadata m = MakeResidualMetadata(SmallConfig(), "state", data, {501, 900, 7}, "t", "");
+  const DemoDataset data(Path("toy.h5"), BcPolicy::DatasetOptions(SmallBc(1), "state"));
+  PolicyMetadata base_meta = MakePolicyMetadata("bc", "", "state", data, "t", "");
+  base_meta.train_seeds = {501, 900, 7};
+  const BasePolicy base{std::make_unique<BcPolicy>(SmallBc(1), base_meta), ""};
+  TrainRequest request;
+  request.obs_mode = "state";
+  request.task_name = "t";
+  const PolicyMetadata m = registry_internal::TrainingMetadata("residual", request, data, base);
   EXPECT_EQ(m.train_seeds, (std::vector<uint64_t>{500, 501, 502, 900, 7}));
 }
 
@@ -253,35 +262,35 @@ TEST_F(ResidualTest, ErrorsNameTheProblem) {
   const std::string base_dir = TrainBase("bc", 2, "base");
   TrainRequest r = ResidualRequest("", Path("out"), 1);
   EXPECT_THAT(
-      ErrorOf<ConfigError>([&] { TrainResidual(r); }),
+      ErrorOf<ConfigError>([&] { TrainAs<ResidualPolicy>(r); }),
       HasSubstr("--base:0:0: residual needs --base <checkpoint dir> of a trained base policy (bc, bc_rnn"));
   r.base_dir = Path("nowhere");
-  EXPECT_THAT(ErrorOf<DataError>([&] { TrainResidual(r); }), HasSubstr("checkpoint.h5"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { TrainAs<ResidualPolicy>(r); }), HasSubstr("checkpoint.h5"));
   r.base_dir = base_dir;
   r.task_name = "lift_cube";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainResidual(r); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<ResidualPolicy>(r); }),
               HasSubstr("holds a policy for task 'toy_task', not 'lift_cube'"));
   r.task_name = "toy_task";
   r.obs_mode = "pointcloud";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainResidual(r); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<ResidualPolicy>(r); }),
               HasSubstr("holds a policy for observation mode 'state', not 'pointcloud'"));
   r.obs_mode = "state";
   std::ofstream(r.config_path) << "scale: 0\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainResidual(r); }), HasSubstr("scale"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<ResidualPolicy>(r); }), HasSubstr("scale"));
   std::ofstream(r.config_path) << "horizon: 4\n";
-  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainResidual(r); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainAs<ResidualPolicy>(r); }),
               HasSubstr("unknown key 'horizon' in residual"));
   // A residual checkpoint cannot serve as a base itself.
   std::ofstream(r.config_path) << ToYaml(SmallConfig());
-  TrainResidual(r);
-  EXPECT_THAT(ErrorOf<DataError>([&] { LoadBasePolicy(Path("out")); }),
+  TrainAs<ResidualPolicy>(r);
+  EXPECT_THAT(ErrorOf<DataError>([&] { LoadBase(Path("out")); }),
               HasSubstr("a 'residual' policy cannot serve as a base policy (base policies: bc, bc_rnn, diffusion)"));
-  EXPECT_THAT(ErrorOf<DataError>([&] { ResidualPolicy::Load(base_dir); }),
+  EXPECT_THAT(ErrorOf<DataError>([&] { LoadAs<ResidualPolicy>(base_dir); }),
               HasSubstr("holds a 'bc' policy, not 'residual'"));
 }
 
 TEST(ResidualConfig, ShippedDefaultLoads) {
-  const ResidualConfig c = LoadYamlFile<ResidualConfig>(DefaultPolicyConfigPath("residual"), "residual");
+  const ResidualConfig c = LoadYamlFile<ResidualConfig>(Policies().DefaultConfigPath("residual"), "residual");
   EXPECT_EQ(c.head.output_activation, "tanh");
   EXPECT_EQ(c.scale, 0.5);
   EXPECT_EQ(c.train.optimizer.schedule.total_steps, c.train.steps);

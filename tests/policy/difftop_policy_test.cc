@@ -7,7 +7,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 #include "baselines/bc.h"
 #include "baselines/bc_rnn.h"
 #include "core/errors.h"
@@ -17,6 +17,10 @@ namespace difftop {
 namespace {
 
 using ::testing::HasSubstr;
+using testing::DiffTopConfigPath;
+using testing::LoadAs;
+using testing::LoadBase;
+using testing::TrainAs;
 
 DiffTopConfig SmallConfig() {
   DiffTopConfig c;
@@ -32,7 +36,7 @@ DiffTopConfig SmallConfig() {
   c.posterior.hidden_dims = {16};
   c.n_obs = 2;
   c.n_action_steps = 2;
-  c.init = "zero";
+  c.init = DiffTopInit::kZero;
   c.threads = 2;
   c.train.steps = 150;
   c.train.batch_size = 8;
@@ -72,11 +76,11 @@ void CheckLossGradient(const std::string& demos, double w_dyn, bool move_encoder
   c.solver.max_iterations = 6;
   c.solver.adaptive_damping = false;
   c.solver.damping = 3.0;
-  c.backward.mode = "unroll";
+  c.backward.mode = BackwardMode::kUnroll;
   c.w_kl = 0.1;
   c.w_dyn = w_dyn;
-  const DemoDataset data(demos, DiffTopDatasetOptions(c, "state"));
-  DiffTopPolicy policy(c, Metadata(data), nullptr);
+  const DemoDataset data(demos, DiffTopPolicy::DatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data));
   policy.set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
   DemoBatch batch;
   data.FillBatch(std::span(data.train_samples()).subspan(0, 6), &batch, /*with_next_obs=*/true);
@@ -123,8 +127,8 @@ TEST_F(DiffTopPolicyTest, TrainingLowersTheLossOnToyData) {
   c.model.cvae_dim = 0;
   c.train.steps = 200;
   c.train.optimizer.lr = 3e-3;
-  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
-  DiffTopPolicy policy(c, Metadata(data), nullptr);
+  const DemoDataset data(demos_, DiffTopPolicy::DatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data));
   TrainOptions run;
   run.progress = false;
   const TrainSummary s = policy.Train(data, run);
@@ -139,14 +143,14 @@ TEST_F(DiffTopPolicyTest, SaveLoadWithACopiedBaseActsIdentically) {
   run.progress = false;
 
   DiffTopConfig c = SmallConfig();
-  c.init = "base";
+  c.init = DiffTopInit::kBase;
   c.train.steps = 20;
-  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
-  DiffTopPolicy policy(c, Metadata(data), LoadBasePolicy(Path("bc")));
+  const DemoDataset data(demos_, DiffTopPolicy::DatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data), LoadBase(Path("bc")));
   policy.Train(data, run);
   policy.Save(Path("difftop"));
   ASSERT_TRUE(std::filesystem::exists(Path("difftop/base/checkpoint.h5")));
-  const std::unique_ptr<DiffTopPolicy> loaded = DiffTopPolicy::Load(Path("difftop"));
+  const std::unique_ptr<DiffTopPolicy> loaded = LoadAs<DiffTopPolicy>(Path("difftop"));
   EXPECT_EQ(loaded->GetParameters(), policy.GetParameters());
   const DemoEpisode ep = ReadDemoEpisode(demos_, 1);
   for (uint64_t seed : {3, 4}) {
@@ -177,8 +181,8 @@ TEST_F(DiffTopPolicyTest, RecurrentBaseIsResetAndQueriedOncePerStep) {
   rnn_config.train.steps = 5;
   rnn_config.train.val_fraction = 0.0;
   rnn_config.train.val_every = 0;
-  const DemoDataset rnn_data(demos_, BcRnnDatasetOptions(rnn_config, "state"));
-  BcRnnPolicy rnn(rnn_config, MakeBcRnnMetadata(rnn_config, "state", rnn_data, "toy_task", "name: toy_task\n"));
+  const DemoDataset rnn_data(demos_, BcRnnPolicy::DatasetOptions(rnn_config, "state"));
+  BcRnnPolicy rnn(rnn_config, MakePolicyMetadata("bc_rnn", "", "state", rnn_data, "toy_task", "name: toy_task\n"));
   TrainOptions run;
   run.progress = false;
   rnn.Train(rnn_data, run);
@@ -188,13 +192,13 @@ TEST_F(DiffTopPolicyTest, RecurrentBaseIsResetAndQueriedOncePerStep) {
   const DiffTopConfig shipped = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop_bc_rnn"), "difftop");
   c.model.horizon = shipped.model.horizon;
   c.n_action_steps = shipped.n_action_steps;
-  c.init = "base";
+  c.init = DiffTopInit::kBase;
   c.train.steps = 10;
-  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
-  DiffTopPolicy policy(c, Metadata(data), LoadBasePolicy(Path("bc_rnn")));
+  const DemoDataset data(demos_, DiffTopPolicy::DatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data), LoadBase(Path("bc_rnn")));
   policy.Train(data, run);
   policy.Save(Path("difftop"));
-  const std::unique_ptr<DiffTopPolicy> loaded = DiffTopPolicy::Load(Path("difftop"));
+  const std::unique_ptr<DiffTopPolicy> loaded = LoadAs<DiffTopPolicy>(Path("difftop"));
   const DemoEpisode ep = ReadDemoEpisode(demos_, 0);
   std::vector<Eigen::VectorXf> first;
   for (int round = 0; round < 2; ++round) {
@@ -217,15 +221,15 @@ TEST_F(DiffTopPolicyTest, RecurrentBaseIsResetAndQueriedOncePerStep) {
 
 TEST_F(DiffTopPolicyTest, InitializersGiveTheirChunks) {
   DiffTopConfig c = SmallConfig();
-  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
+  const DemoDataset data(demos_, DiffTopPolicy::DatasetOptions(c, "state"));
   DemoBatch batch;
   data.FillBatch(std::span(data.train_samples()).subspan(0, 4), &batch);
-  DiffTopPolicy zero(c, Metadata(data), nullptr);
+  DiffTopPolicy zero(c, Metadata(data));
   Rng rng(1);
   EXPECT_EQ(zero.InitialChunks(batch.obs, nullptr, &rng).cwiseAbs().maxCoeff(), 0.0f);
-  c.init = "gaussian";
+  c.init = DiffTopInit::kGaussian;
   c.init_std = 0.5;
-  DiffTopPolicy gauss(c, Metadata(data), nullptr);
+  DiffTopPolicy gauss(c, Metadata(data));
   Rng a(2), b(2);
   const Eigen::MatrixXf g1 = gauss.InitialChunks(batch.obs, nullptr, &a), g2 = gauss.InitialChunks(batch.obs, nullptr, &b);
   EXPECT_EQ(g1, g2);  // a pure function of the Rng
@@ -236,8 +240,8 @@ TEST_F(DiffTopPolicyTest, InitializersGiveTheirChunks) {
 
 TEST_F(DiffTopPolicyTest, NumericalFailureFallsBackToTheInitialChunkAndIsCounted) {
   DiffTopConfig c = SmallConfig();
-  const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
-  DiffTopPolicy policy(c, Metadata(data), nullptr);
+  const DemoDataset data(demos_, DiffTopPolicy::DatasetOptions(c, "state"));
+  DiffTopPolicy policy(c, Metadata(data));
   nn::Vector<float> theta = policy.GetParameters();
   theta.setConstant(std::numeric_limits<float>::quiet_NaN());
   policy.SetParameters(theta);
@@ -256,7 +260,12 @@ TEST_F(DiffTopPolicyTest, TrainRequestErrors) {
   r.obs_mode = "state";
   r.demos_path = demos_;
   r.config_path = DiffTopConfigPath();
-  EXPECT_THAT(testing::ErrorOf<ConfigError>([&] { TrainDiffTop(r); }), HasSubstr("needs --base"));
+  EXPECT_THAT(testing::ErrorOf<ConfigError>([&] { TrainAs<DiffTopPolicy>(r); }), HasSubstr("needs --base"));
+  r.config_path = DiffTopConfigPath("difftop_zero_init");
+  r.base_dir = "runs/bc";
+  EXPECT_THAT(testing::ErrorOf<ConfigError>([&] { TrainAs<DiffTopPolicy>(r); }),
+              HasSubstr("--base:0:0: difftop with init: zero takes no base policy"));
+  r.base_dir.clear();
   EXPECT_THAT(testing::ErrorOf<ConfigError>([&] {
                 LoadYamlString<DiffTopConfig>("model: {form: scalar_chunk}\nw_dyn: 1\n", "x.yaml", "difftop");
               }),
@@ -276,8 +285,8 @@ TEST_F(DiffTopPolicyTest, FewerConsistencyStepsUseTheFirstTargets) {
     c.w_dyn = 1.0;
     c.dyn_steps = dyn_steps;
     c.dyn_discount = discount;
-    const DemoDataset data(demos_, DiffTopDatasetOptions(c, "state"));
-    DiffTopPolicy policy(c, Metadata(data), nullptr);
+    const DemoDataset data(demos_, DiffTopPolicy::DatasetOptions(c, "state"));
+    DiffTopPolicy policy(c, Metadata(data));
     DemoBatch batch;
     data.FillBatch(std::span(data.train_samples()).subspan(0, 6), &batch, /*with_next_obs=*/true);
     Rng rng(4);
@@ -305,25 +314,25 @@ TEST(DiffTopConfig, NewKeysRejectBadValues) {
 TEST(DiffTopConfig, StructDefaultsAreTheShippedDefaults) {
   const DiffTopConfig shipped = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop"), "difftop");
   EXPECT_EQ(ToYaml(DiffTopConfig{}), ToYaml(shipped));
-  for (const std::string init : {"zero", "gaussian"}) {
+  for (const DiffTopInit init : {DiffTopInit::kZero, DiffTopInit::kGaussian}) {
     DiffTopConfig expected = shipped;
     expected.init = init;
-    expected.model.magnitude_reference = "zero";
-    EXPECT_EQ(ToYaml(LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop_" + init + "_init"), "difftop")),
+    expected.model.magnitude_reference = MagnitudeReference::kZero;
+    EXPECT_EQ(ToYaml(LoadYamlFile<DiffTopConfig>(DiffTopConfigPath(std::string("difftop_") + EnumName(init) + "_init"), "difftop")),
               ToYaml(expected));
   }
 }
 
 TEST(DiffTopConfig, ShippedConfigsLoad) {
   const DiffTopConfig d = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop"), "difftop");
-  EXPECT_EQ(d.model.form, "vector");
-  EXPECT_EQ(d.backward.mode, "implicit_gn");
+  EXPECT_EQ(d.model.form, CostForm::kVector);
+  EXPECT_EQ(d.backward.mode, BackwardMode::kImplicitGn);
   const DiffTopConfig f = LoadYamlFile<DiffTopConfig>(DiffTopConfigPath("difftop_faithful"), "difftop");
-  EXPECT_EQ(f.model.form, "scalar_chunk");
+  EXPECT_EQ(f.model.form, CostForm::kScalarChunk);
   EXPECT_EQ(f.solver.max_iterations, 100);
   EXPECT_DOUBLE_EQ(f.solver.step_size, 3e-5);
   EXPECT_DOUBLE_EQ(f.solver.damping, 0.01);
-  EXPECT_EQ(f.backward.mode, "truncated");
+  EXPECT_EQ(f.backward.mode, BackwardMode::kTruncated);
   EXPECT_EQ(f.backward.truncated_steps, 5);
   EXPECT_DOUBLE_EQ(f.w_bc, 3000.0);
   EXPECT_DOUBLE_EQ(f.w_kl, 10.0);

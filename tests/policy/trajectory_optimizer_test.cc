@@ -156,7 +156,7 @@ void ExpectGradsClose(const Grads& got, const Grads& want, double rel) {
   EXPECT_LE(RelError(got.c, want.c), rel) << "dL/dc";
 }
 
-BackwardConfig Mode(const std::string& mode, int truncated = 5) {
+BackwardConfig Mode(BackwardMode mode, int truncated = 5) {
   BackwardConfig b;
   b.mode = mode;
   b.truncated_steps = truncated;
@@ -167,7 +167,7 @@ TEST(TrajectoryOptimizer, RecordedStepsAreProjectedLevenbergSteps) {
   Instance inst = MakeInstance(SmallConfig(), 1);
   SolverConfig s;
   s.max_iterations = 10;
-  TrajectoryOptimizer<double> opt(&inst.model, s, Mode("unroll"));
+  TrajectoryOptimizer<double> opt(&inst.model, s, Mode(BackwardMode::kUnroll));
   Vec a;
   const SolveSummary summary = opt.Solve(inst.z0, inst.c, inst.a_init, &a);
   ASSERT_FALSE(summary.numerical_failure);
@@ -197,7 +197,7 @@ TEST(TrajectoryOptimizer, ImplicitExactMatchesConvergedSolveWithLargeResiduals) 
   Instance inst = MakeInstance(SmallConfig(), 4);
   Vec a;
   SolveSummary s;
-  const Grads got = Analytic(inst, Converging(), Mode("implicit_exact"), &a, &s);
+  const Grads got = Analytic(inst, Converging(), Mode(BackwardMode::kImplicitExact), &a, &s);
   // The optimum is interior and the residuals stay large (a learned cost is not zeroed).
   EXPECT_EQ(s.active_bounds, 0);
   EXPECT_GT(s.final_cost, 0.05);
@@ -207,8 +207,8 @@ TEST(TrajectoryOptimizer, ImplicitExactMatchesConvergedSolveWithLargeResiduals) 
 TEST(TrajectoryOptimizer, ImplicitGaussNewtonIsExactOnlyAtZeroResidual) {
   // Large residuals: implicit_gn is the Gauss-Newton approximation; state how far it is.
   Instance inst = MakeInstance(SmallConfig(), 2);
-  const Grads gn = Analytic(inst, Converging(), Mode("implicit_gn"));
-  const Grads exact = Analytic(inst, Converging(), Mode("implicit_exact"));
+  const Grads gn = Analytic(inst, Converging(), Mode(BackwardMode::kImplicitGn));
+  const Grads exact = Analytic(inst, Converging(), Mode(BackwardMode::kImplicitExact));
   const double cosine = Cosine(gn.theta, exact.theta);
   EXPECT_GT(cosine, 0.5);
   EXPECT_GT(RelError(gn.theta, exact.theta), 1e-3) << "the second-order term should matter here";
@@ -231,7 +231,7 @@ TEST(TrajectoryOptimizer, ImplicitGaussNewtonIsExactOnlyAtZeroResidual) {
   zero.model.set_parameters(theta);
   Vec a;
   SolveSummary s;
-  const Grads got = Analytic(zero, Converging(), Mode("implicit_gn"), &a, &s);
+  const Grads got = Analytic(zero, Converging(), Mode(BackwardMode::kImplicitGn), &a, &s);
   ASSERT_LT(s.final_cost, 1e-20);
   ASSERT_EQ(s.active_bounds, 0);
   ExpectGradsClose(got, Numeric(zero, Converging(), 1e-5, true), 1e-5);
@@ -247,7 +247,7 @@ TEST(TrajectoryOptimizer, ImplicitModesZeroTheGradientOfActionsAtABound) {
   inst.model.set_parameters(theta);
   Vec a;
   SolveSummary s;
-  const Grads got = Analytic(inst, Converging(), Mode("implicit_exact"), &a, &s);
+  const Grads got = Analytic(inst, Converging(), Mode(BackwardMode::kImplicitExact), &a, &s);
   ASSERT_GT(s.active_bounds, 0) << a.transpose();
   ASSERT_LT(s.active_bounds, cfg.num_actions());
   ExpectGradsClose(got, Numeric(inst, Converging(), 1e-5, true), 1e-5);
@@ -255,7 +255,7 @@ TEST(TrajectoryOptimizer, ImplicitModesZeroTheGradientOfActionsAtABound) {
   for (int i = 0; i < cfg.num_actions(); ++i) {
     if (std::abs(a[i]) < 1.0) continue;
     inst.w = Vec::Unit(cfg.num_actions(), i);
-    const Grads gi = Analytic(inst, Converging(), Mode("implicit_exact"));
+    const Grads gi = Analytic(inst, Converging(), Mode(BackwardMode::kImplicitExact));
     EXPECT_EQ(gi.theta.cwiseAbs().maxCoeff(), 0.0);
     EXPECT_EQ(gi.z0.cwiseAbs().maxCoeff(), 0.0);
   }
@@ -276,24 +276,24 @@ SolverConfig FixedDamping(int iterations) {
 TEST(TrajectoryOptimizer, AnchorToTheInitialChunkKeepsGradientsExact) {
   LatentModelConfig cfg = SmallConfig();
   cfg.magnitude_weight = 0.5;
-  cfg.magnitude_reference = "init";
+  cfg.magnitude_reference = MagnitudeReference::kInit;
   Instance inst = MakeInstance(cfg, 4);
   Vec a;
   SolveSummary s;
-  const Grads got = Analytic(inst, Converging(), Mode("implicit_exact"), &a, &s);
+  const Grads got = Analytic(inst, Converging(), Mode(BackwardMode::kImplicitExact), &a, &s);
   EXPECT_EQ(s.active_bounds, 0);
   ExpectGradsClose(got, Numeric(inst, Converging(), 1e-5, true), 1e-5);
   const SolverConfig fixed = FixedDamping(6);
-  ExpectGradsClose(Analytic(inst, fixed, Mode("unroll")), Numeric(inst, fixed, 1e-6), 1e-5);
+  ExpectGradsClose(Analytic(inst, fixed, Mode(BackwardMode::kUnroll)), Numeric(inst, fixed, 1e-6), 1e-5);
   // A heavier anchor keeps the optimum closer to the initial chunk than the zero-referenced residual.
   LatentModelConfig heavy = cfg;
   heavy.magnitude_weight = 5.0;
   Instance anchored = MakeInstance(heavy, 4);
-  heavy.magnitude_reference = "zero";
+  heavy.magnitude_reference = MagnitudeReference::kZero;
   Instance to_zero = MakeInstance(heavy, 4);
   Vec a_anchored, a_zero;
-  Analytic(anchored, Converging(), Mode("implicit_gn"), &a_anchored);
-  Analytic(to_zero, Converging(), Mode("implicit_gn"), &a_zero);
+  Analytic(anchored, Converging(), Mode(BackwardMode::kImplicitGn), &a_anchored);
+  Analytic(to_zero, Converging(), Mode(BackwardMode::kImplicitGn), &a_zero);
   EXPECT_LT((a_anchored - anchored.a_init).norm(), 0.5 * (a_zero - to_zero.a_init).norm());
   EXPECT_LT((a_anchored - anchored.a_init).norm(), (a - inst.a_init).norm());
 }
@@ -304,7 +304,7 @@ TEST(TrajectoryOptimizer, UnrollMatchesTheFixedIterationSolve) {
     const SolverConfig s = FixedDamping(10);
     SolveSummary summary;
     Vec a;
-    const Grads got = Analytic(inst, s, Mode("unroll"), &a, &summary);
+    const Grads got = Analytic(inst, s, Mode(BackwardMode::kUnroll), &a, &summary);
     ASSERT_GE(summary.successful_steps, 5);
     ExpectGradsClose(got, Numeric(inst, s, 1e-6), 1e-5);
   }
@@ -320,7 +320,7 @@ TEST(TrajectoryOptimizer, UnrollHandlesActionsClampedAtTheBound) {
   const SolverConfig s = FixedDamping(8);
   SolveSummary summary;
   Vec a;
-  const Grads got = Analytic(inst, s, Mode("unroll"), &a, &summary);
+  const Grads got = Analytic(inst, s, Mode(BackwardMode::kUnroll), &a, &summary);
   ASSERT_GT(summary.active_bounds, 0);
   ASSERT_EQ(summary.successful_steps, summary.iterations);
   ExpectGradsClose(got, Numeric(inst, s, 1e-6), 1e-5);
@@ -330,7 +330,7 @@ TEST(TrajectoryOptimizer, UnrollWithDampedStepsMatchesTheSolve) {
   Instance inst = MakeInstance(SmallConfig(), 7);
   SolverConfig s = FixedDamping(6);
   s.step_size = 0.3;
-  const Grads got = Analytic(inst, s, Mode("unroll"));
+  const Grads got = Analytic(inst, s, Mode(BackwardMode::kUnroll));
   ExpectGradsClose(got, Numeric(inst, s, 1e-6), 1e-5);
 }
 
@@ -342,27 +342,27 @@ TEST(TrajectoryOptimizer, TruncatedEqualsTheUnrollOfTheTrajectoryTail) {
   const int k = 3;
   Vec a;
   SolveSummary full;
-  const Grads truncated = Analytic(inst, s, Mode("truncated", k), &a, &full);
+  const Grads truncated = Analytic(inst, s, Mode(BackwardMode::kTruncated, k), &a, &full);
   ASSERT_EQ(full.successful_steps, full.iterations) << "needs every step accepted";
   SolverConfig head = s;
   head.max_iterations = s.max_iterations - k;
-  TrajectoryOptimizer<double> opt(&inst.model, head, Mode("unroll"));
+  TrajectoryOptimizer<double> opt(&inst.model, head, Mode(BackwardMode::kUnroll));
   Vec a_head;
   opt.Solve(inst.z0, inst.c, inst.a_init, &a_head);
   Instance tail = inst;
   tail.a_init = a_head;
   SolverConfig tail_solver = s;
   tail_solver.max_iterations = k;
-  const Grads want = Analytic(tail, tail_solver, Mode("unroll"));
+  const Grads want = Analytic(tail, tail_solver, Mode(BackwardMode::kUnroll));
   ExpectGradsClose(truncated, want, 1e-10);
   ExpectGradsClose(want, Numeric(tail, tail_solver, 1e-6), 1e-5);
   // Truncating at least as many steps as were taken is the full unroll.
-  ExpectGradsClose(Analytic(inst, s, Mode("truncated", 100)), Analytic(inst, s, Mode("unroll")), 1e-12);
+  ExpectGradsClose(Analytic(inst, s, Mode(BackwardMode::kTruncated, 100)), Analytic(inst, s, Mode(BackwardMode::kUnroll)), 1e-12);
 }
 
 TEST(TrajectoryOptimizer, ScalarChunkFormWithTheReleasedCodesSettings) {
   LatentModelConfig cfg = SmallConfig();
-  cfg.form = "scalar_chunk";
+  cfg.form = CostForm::kScalarChunk;
   cfg.cost.hidden_dims = {8, 8};
   cfg.cost.activation = "elu";
   Instance inst = MakeInstance(cfg, 9);
@@ -372,13 +372,13 @@ TEST(TrajectoryOptimizer, ScalarChunkFormWithTheReleasedCodesSettings) {
   s.damping = 0.01;
   SolveSummary summary;
   Vec a;
-  const Grads got = Analytic(inst, s, Mode("truncated", 5), &a, &summary);
+  const Grads got = Analytic(inst, s, Mode(BackwardMode::kTruncated, 5), &a, &summary);
   EXPECT_EQ(summary.successful_steps, 12);
   // With tiny steps the trajectory barely moves: the truncated gradient is 5/12 of the unrolled one
   // to first order; check it against the finite difference of the last 5 steps' solve.
   SolverConfig head = s;
   head.max_iterations = 7;
-  TrajectoryOptimizer<double> opt(&inst.model, head, Mode("unroll"));
+  TrajectoryOptimizer<double> opt(&inst.model, head, Mode(BackwardMode::kUnroll));
   Vec a_head;
   opt.Solve(inst.z0, inst.c, inst.a_init, &a_head);
   Instance tail = inst;
@@ -391,7 +391,7 @@ TEST(TrajectoryOptimizer, ScalarChunkFormWithTheReleasedCodesSettings) {
 TEST(TrajectoryOptimizer, NumericalFailureFallsBackToTheInitialActions) {
   Instance inst = MakeInstance(SmallConfig(), 10);
   inst.z0[0] = std::numeric_limits<double>::quiet_NaN();
-  TrajectoryOptimizer<double> opt(&inst.model, SolverConfig{}, Mode("implicit_gn"));
+  TrajectoryOptimizer<double> opt(&inst.model, SolverConfig{}, Mode(BackwardMode::kImplicitGn));
   Vec a;
   const Vec init = 2.0 * inst.a_init.array().sign().matrix();  // outside the box: projected
   const SolveSummary s = opt.Solve(inst.z0, inst.c, init, &a);
@@ -417,7 +417,7 @@ TEST(TrajectoryOptimizer, BatchOnTwoThreadsEqualsSerial) {
   auto loss_grad = [](int b, const Vec& a) { return Vec(a * (b + 1.0)); };
   std::vector<std::vector<Vec>> a(2), grads(2), dz0(2);
   for (int threads : {1, 2}) {
-    BatchTrajectoryOptimizer<double> batch(&model, SolverConfig{}, Mode("implicit_gn"), threads);
+    BatchTrajectoryOptimizer<double> batch(&model, SolverConfig{}, Mode(BackwardMode::kImplicitGn), threads);
     std::vector<SolveSummary> summaries;
     batch.SolveAndBackward(z0, c, init, &a[threads - 1], &summaries, loss_grad, &grads[threads - 1],
                            &dz0[threads - 1]);
@@ -437,8 +437,8 @@ TEST(TrajectoryOptimizer, FloatNetworksAgreeWithDouble) {
   LatentModel<float> mf(cfg, &rng2);
   mf.set_parameters(md.parameters().cast<float>());
   const Vec z0 = Vec::Random(cfg.latent_dim), c = Vec::Random(cfg.cvae_dim), init = Vec::Zero(cfg.num_actions());
-  TrajectoryOptimizer<double> od(&md, SolverConfig{}, Mode("implicit_gn"));
-  TrajectoryOptimizer<float> of(&mf, SolverConfig{}, Mode("implicit_gn"));
+  TrajectoryOptimizer<double> od(&md, SolverConfig{}, Mode(BackwardMode::kImplicitGn));
+  TrajectoryOptimizer<float> of(&mf, SolverConfig{}, Mode(BackwardMode::kImplicitGn));
   Vec ad;
   Eigen::VectorXf af;
   od.Solve(z0, c, init, &ad);

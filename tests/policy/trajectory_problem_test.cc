@@ -45,7 +45,7 @@ std::vector<Case> Cases() {
   c.cvae_dim = 0;
   cases.push_back({"vector_plain_dynamics_no_terminal_no_cvae", c});
   c = base;
-  c.form = "scalar_chunk";
+  c.form = CostForm::kScalarChunk;
   c.cost.hidden_dims = {16, 16};
   c.cost.activation = "elu";
   cases.push_back({"scalar_chunk", c});
@@ -102,7 +102,7 @@ TEST_P(TrajectoryProblem, JacobianMatchesFiniteDifferences) {
   }
   ExpectClose(J, fd, 1e-6, "dR/dA");
   // Causality: with dynamics, residual k does not depend on actions after k.
-  if (cfg.form == "vector") {
+  if (cfg.form == CostForm::kVector) {
     const int nr = cfg.residual_dim, na = cfg.action_dim;
     for (int k = 0; k + 1 < cfg.horizon; ++k) {
       EXPECT_EQ(J.block(k * nr, (k + 1) * na, nr, cfg.num_actions() - (k + 1) * na).cwiseAbs().maxCoeff(), 0.0);

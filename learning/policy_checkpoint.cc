@@ -1,4 +1,4 @@
-#include "baselines/policy_checkpoint.h"
+#include "learning/policy_checkpoint.h"
 
 #include <charconv>
 

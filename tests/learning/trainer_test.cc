@@ -1,7 +1,7 @@
-// The generic training loop (baselines/trainer.h) with a fake one-parameter model: batches come from
+// The generic training loop (learning/trainer.h) with a fake one-parameter model: batches come from
 // shuffled epochs of the train split only, the model ends with the inference (EMA) weights, periodic
 // checkpoints carry the training state, and a non-finite loss stops with the step named.
-#include "baselines/trainer.h"
+#include "learning/trainer.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -9,8 +9,9 @@
 #include <map>
 #include <set>
 
-#include "baselines/policy_checkpoint.h"
 #include "core/json.h"
+#include "learning/parameter_groups.h"
+#include "learning/policy_checkpoint.h"
 #include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
 
@@ -174,21 +175,48 @@ TEST_F(TrainerTest, LogsTheScheduledLearningRateAndValidation) {
 namespace difftop {
 namespace {
 
-TEST(ParameterSlices, ConcatenatesAndSplitsThePartsAndRejectsAWrongSize) {
-  const Eigen::VectorXf a = Eigen::VectorXf::LinSpaced(3, 1.0f, 3.0f), b = Eigen::VectorXf::Constant(2, 9.0f);
-  const Eigen::VectorXf empty(0);
-  const Eigen::VectorXf theta = ConcatParameters({a, empty, b});
+// A part with a flat parameter vector, as an encoder or a network has.
+struct ToyPart {
+  Eigen::VectorXf theta;
+  std::string name;
+  nn::Index num_parameters() const { return theta.size(); }
+  const Eigen::VectorXf& parameters() const { return theta; }
+  void set_parameters(const Eigen::VectorXf& t) { theta = t; }
+  std::vector<nn::ParameterTensor> parameter_tensors() const {
+    if (theta.size() == 0) return {};
+    nn::ParameterTensor t;
+    t.name = name;
+    t.offset = 0;
+    t.shape = {theta.size()};
+    return {t};
+  }
+};
+
+TEST(ParameterGroups, ConcatenateAndSplitThePartsAndRejectAWrongSize) {
+  ToyPart a{Eigen::VectorXf::LinSpaced(3, 1.0f, 3.0f), "w"}, empty{Eigen::VectorXf(0), "x"},
+      b{Eigen::VectorXf::Constant(2, 9.0f), "b"};
+  ParameterGroups groups;
+  groups.Add("encoder", &a);
+  groups.Add("posterior", &empty);
+  groups.Add("head", &b);
+  EXPECT_THROW(groups.Add("head", &b), std::invalid_argument);
+  const Eigen::VectorXf theta = groups.Get();
   ASSERT_EQ(theta.size(), 5);
-  EXPECT_EQ(theta.head(3), a);
-  EXPECT_EQ(theta.tail(2), b);
-  const ParameterSlices parts(theta, {3, 0, 2}, "Toy::SetParameters");
-  EXPECT_EQ(Eigen::VectorXf(parts[0]), a);
-  EXPECT_EQ(parts[1].size(), 0);
-  EXPECT_EQ(Eigen::VectorXf(parts[2]), b);
-  EXPECT_THROW(parts[3], std::out_of_range);
-  EXPECT_THAT([&] { ParameterSlices(theta, {3, 3}, "Toy::SetParameters"); },
+  EXPECT_EQ(theta.head(3), a.theta);
+  EXPECT_EQ(theta.tail(2), b.theta);
+  EXPECT_EQ(groups.offset("head"), 3);
+  EXPECT_EQ(groups.size("posterior"), 0);
+  EXPECT_THROW(groups.offset("decoder"), std::out_of_range);
+  const std::vector<nn::ParameterTensor> tensors = groups.tensors();
+  ASSERT_EQ(tensors.size(), 2u);
+  EXPECT_EQ(tensors[1].name, "head.b");
+  EXPECT_EQ(tensors[1].offset, 3);
+  groups.Set(Eigen::VectorXf::LinSpaced(5, 10.0f, 14.0f), "Toy::SetParameters");
+  EXPECT_EQ(a.theta, Eigen::VectorXf::LinSpaced(3, 10.0f, 12.0f));
+  EXPECT_EQ(b.theta, Eigen::VectorXf::LinSpaced(2, 13.0f, 14.0f));
+  EXPECT_THAT([&] { groups.Set(Eigen::VectorXf(6), "Toy::SetParameters"); },
               ::testing::ThrowsMessage<std::invalid_argument>(
-                  ::testing::StrEq("Toy::SetParameters: expected 6 values, got 5")));
+                  ::testing::StrEq("Toy::SetParameters: expected 5 values, got 6")));
 }
 
 }  // namespace

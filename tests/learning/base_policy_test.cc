@@ -1,7 +1,7 @@
-// Frozen base policies: LoadBasePolicy rebuilds a BC policy from its (copied) directory, and
+// Frozen base policies: the registry's LoadBase rebuilds a BC policy from its (copied) directory, and
 // PredictChunkFrom gives the chunk the policy itself would predict, without touching its own receding-
 // horizon state; a non-base kind is a located DataError.
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -16,6 +16,8 @@
 
 namespace difftop {
 namespace {
+
+using testing::LoadBase;
 
 class BasePolicyTest : public testing::ScratchDirTest {};
 
@@ -32,7 +34,7 @@ TEST_F(BasePolicyTest, LoadsACopiedBcCheckpointAndPredictsItsChunks) {
   const std::unique_ptr<BcPolicy> trained = testing::TrainToyBc(demos, Path("bc"), 5);
   BcPolicy& bc = *trained;
   CopyCheckpointDir(Path("bc"), Path("dependent/base"));
-  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(Path("dependent/base"));
+  std::unique_ptr<ChunkedPolicy> base = LoadBase(Path("dependent/base")).policy;
   ASSERT_EQ(base->kind(), "bc");
   // PredictChunkFrom uses the last n_obs observations (repeating the oldest when there are fewer), and
   // equals the chunk Act would execute.
@@ -73,7 +75,7 @@ TEST_F(BasePolicyTest, StageAndSaveBesideKeepOneCopyOfTheBase) {
   EXPECT_EQ(StageBaseDir(staged, Path("run")), staged);
   EXPECT_EQ(ReadAll(CheckpointPath(staged)), original);
 
-  std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(staged);
+  std::unique_ptr<ChunkedPolicy> base = LoadBase(staged).policy;
   // Saving beside the directory the base came from changes nothing ...
   SaveBaseBeside(*base, staged, Path("run"));
   EXPECT_EQ(ReadAll(CheckpointPath(staged)), original);
@@ -83,15 +85,15 @@ TEST_F(BasePolicyTest, StageAndSaveBesideKeepOneCopyOfTheBase) {
   EXPECT_EQ(ReadAll(Path("elsewhere/base/notes.txt")), "trained by hand\n");
   // ... and a base that exists only in memory is saved with its own Save, loadable as a base.
   SaveBaseBeside(*bc, "", Path("memory"));
-  std::unique_ptr<ChunkedPolicy> reloaded = LoadBasePolicy(Path("memory/base"));
+  std::unique_ptr<ChunkedPolicy> reloaded = LoadBase(Path("memory/base")).policy;
   const std::deque<Observation> history = {Obs(0.1f), Obs(0.2f)};
   EXPECT_EQ(reloaded->PredictChunkFrom(history), base->PredictChunkFrom(history));
 }
 
 TEST_F(BasePolicyTest, MissingOrForeignCheckpointsAreDataErrors) {
-  EXPECT_THAT(testing::ErrorOf<DataError>([&] { LoadBasePolicy(Path("nothing")); }),
+  EXPECT_THAT(testing::ErrorOf<DataError>([&] { LoadBase(Path("nothing")); }),
               ::testing::HasSubstr("checkpoint.h5"));
-  EXPECT_THROW(LoadBasePolicy(Path("nothing")), DataError);
+  EXPECT_THROW(LoadBase(Path("nothing")), DataError);
 }
 
 }  // namespace

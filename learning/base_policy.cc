@@ -1,33 +1,16 @@
-#include "baselines/base_policy.h"
+#include "learning/base_policy.h"
 
 #include <deque>
 #include <filesystem>
 #include <span>
 #include <stdexcept>
 
-#include "baselines/bc.h"
-#include "baselines/bc_rnn.h"
-#include "baselines/diffusion.h"
-#include "baselines/policy_checkpoint.h"
+#include "learning/policy_checkpoint.h"
 #include "core/checkpoint.h"
 #include "core/errors.h"
 #include "core/obs_batch.h"
 
 namespace difftop {
-
-std::vector<std::string> BasePolicyKinds() { return {"bc", "bc_rnn", "diffusion"}; }
-
-std::unique_ptr<ChunkedPolicy> LoadBasePolicy(const std::string& dir) {
-  const std::string path = CheckpointPath(dir);
-  const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(path));
-  if (meta.policy_kind == "bc") return BcPolicy::Load(dir);
-  if (meta.policy_kind == "bc_rnn") return BcRnnPolicy::Load(dir);
-  if (meta.policy_kind == "diffusion") return DiffusionPolicy::Load(dir);
-  std::string kinds;
-  for (const std::string& k : BasePolicyKinds()) kinds += (kinds.empty() ? "" : ", ") + k;
-  throw DataError({path, 0, 0}, "/metadata/policy_kind: a '" + meta.policy_kind +
-                                    "' policy cannot serve as a base policy (base policies: " + kinds + ")");
-}
 
 void BaseChunkCache::Fill(ChunkedPolicy* base, const DemoDataset& data) {
   const int rows = base->horizon() * base->action_dim();

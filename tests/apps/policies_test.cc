@@ -1,7 +1,9 @@
-// The contract every registered policy meets (style.md: contract tests over registries): built untrained
-// from its default config, it acts in [-1, 1], saves, and loads through LoadPolicy as the same kind that
-// acts bit-identically. Unknown kinds are errors that list the registered ones.
-#include "apps/policy_registry.h"
+// The contract every registered policy meets (a contract test over the registry): built untrained from
+// its default config, it acts in [-1, 1], its named parameter groups cover the flat parameter vector,
+// it saves and loads through the registry as the same kind that acts bit-identically, and it loads as a
+// frozen base exactly when its entry says it can serve as one. Unknown kinds are errors that list the
+// registered ones.
+#include "apps/policies.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -59,14 +61,30 @@ std::vector<Observation> RandomObservations(int n, uint64_t seed) {
 class PolicyContract : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(PolicyContract, SavesLoadsAndActsIdentically) {
-  const std::unique_ptr<Policy> policy = MakePolicy(GetParam(), "", StateMetadata());
+  const PolicyEntry& entry = Policies().Get(GetParam());
+  const std::unique_ptr<LearnedPolicy> policy = Policies().Make(GetParam(), "", StateMetadata());
   EXPECT_EQ(policy->kind(), GetParam());
   EXPECT_EQ(policy->observation_mode(), "state");
   EXPECT_EQ(policy->action_dim(), 5);
+  // The parameter groups tile the flat vector, and Set / Get round-trip it.
+  const nn::Vector<float> theta = policy->GetParameters();
+  nn::Index covered = 0;
+  for (const nn::ParameterTensor& t : policy->parameter_tensors()) covered += t.size();
+  EXPECT_EQ(covered, theta.size());
+  EXPECT_EQ(policy->parameter_groups().num_parameters(), theta.size());
+  policy->SetParameters(theta);
+  EXPECT_EQ(policy->GetParameters(), theta);
+  EXPECT_THROW(policy->SetParameters(nn::Vector<float>::Zero(theta.size() + 1)), std::invalid_argument);
   const std::string dir = ScratchDir(GetParam());
   policy->Save(dir);
-  const std::unique_ptr<Policy> loaded = LoadPolicy(dir);
+  const std::unique_ptr<Policy> loaded = Policies().Load(dir);
   EXPECT_EQ(loaded->kind(), GetParam());
+  if (entry.can_be_base) {
+    EXPECT_EQ(Policies().LoadBase(dir).policy->kind(), GetParam());
+  } else {
+    EXPECT_THAT(ErrorOf<DataError>([&] { Policies().LoadBase(dir); }),
+                HasSubstr("cannot serve as a base policy (base policies: bc, bc_rnn, diffusion)"));
+  }
   const std::vector<Observation> obs = RandomObservations(20, 3);
   for (uint64_t seed : {11, 12}) {
     policy->Reset(seed);
@@ -82,11 +100,11 @@ TEST_P(PolicyContract, SavesLoadsAndActsIdentically) {
   std::filesystem::remove_all(dir);
 }
 
-INSTANTIATE_TEST_SUITE_P(Registry, PolicyContract, ::testing::ValuesIn(RegisteredPolicyNames()),
+INSTANTIATE_TEST_SUITE_P(Registry, PolicyContract, ::testing::ValuesIn(Policies().names()),
                          [](const auto& info) { return info.param; });
 
 TEST(PolicyRegistry, UnknownKindsListTheRegisteredOnes) {
-  EXPECT_THAT(ErrorOf<ConfigError>([] { TrainPolicy("bc_transformer", TrainRequest{}); }),
+  EXPECT_THAT(ErrorOf<ConfigError>([] { Policies().Train("bc_transformer", TrainRequest{}); }),
               HasSubstr("--policy:0:0: unknown policy 'bc_transformer' (registered: bc"));
   const std::string dir = ScratchDir("foreign");
   std::filesystem::create_directories(dir);
@@ -95,9 +113,12 @@ TEST(PolicyRegistry, UnknownKindsListTheRegisteredOnes) {
     w.SetMetadata("policy_kind", "alien");
     w.Commit();
   }
-  EXPECT_THAT(ErrorOf<DataError>([&] { LoadPolicy(dir); }),
+  EXPECT_THAT(ErrorOf<DataError>([&] { Policies().Load(dir); }),
               HasSubstr("/metadata/policy_kind: 'alien' is not a registered policy"));
-  EXPECT_THAT(ErrorOf<DataError>([&] { LoadPolicy(dir + "/missing"); }), HasSubstr("checkpoint.h5"));
+  EXPECT_THAT(ErrorOf<DataError>([&] { Policies().Load(dir + "/missing"); }), HasSubstr("checkpoint.h5"));
+  PolicyRegistry twice;
+  twice.Add(Policies().entries()[0]);
+  EXPECT_THROW(twice.Add(Policies().entries()[0]), std::invalid_argument);
   std::filesystem::remove_all(dir);
 }
 

@@ -1,14 +1,14 @@
 #pragma once
 /// Frozen base policies: policies that build on another one (Residual, DiffTOP's initializer,
-/// IBC+Diffusion) load it from its checkpoint directory with LoadBasePolicy and query it with
-/// ChunkedPolicy::PredictChunkFrom. Training a dependent policy copies the base's checkpoint directory
-/// into <dir>/base/, so the dependent checkpoint is self-contained (eval needs only its directory).
+/// IBC+Diffusion) load it from its checkpoint directory through the policy registry
+/// (PolicyRegistry::LoadBase, learning/registry.h: any policy whose entry says it can serve as a base)
+/// and query it with ChunkedPolicy::PredictChunkFrom. Training a dependent policy copies the base's
+/// checkpoint directory into <dir>/base/, so the dependent checkpoint is self-contained (eval needs only
+/// its directory).
 ///
 /// Recurrent bases (bc_rnn, baselines/bc_rnn.h) keep state across predictions: every PredictChunkFrom
 /// is their next step since Reset, so a dependent resets the base with its own Reset and queries it
 /// exactly once per prediction, in order (with the base's horizon 1, once per environment step).
-///
-/// Adding a base-capable policy: one line in LoadBasePolicy (baselines/base_policy.cc).
 
 #include <memory>
 #include <string>
@@ -17,15 +17,17 @@
 #include <Eigen/Core>
 
 #include "core/dataset.h"
-#include "core/policy.h"
+#include "learning/policy.h"
 
 namespace difftop {
 
-/// The chunked policy in checkpoint directory `dir` (its kind from the checkpoint's metadata).
-/// DataError if it is missing, or if its kind cannot serve as a base (listing those that can).
-std::unique_ptr<ChunkedPolicy> LoadBasePolicy(const std::string& dir);
-/// Kinds LoadBasePolicy accepts.
-std::vector<std::string> BasePolicyKinds();
+/// A frozen base policy and the checkpoint directory it was loaded from ("" for one that exists only in
+/// memory; SaveBaseBeside then saves it).
+struct BasePolicy {
+  std::unique_ptr<ChunkedPolicy> policy;
+  std::string dir;
+  explicit operator bool() const { return policy != nullptr; }
+};
 /// The frozen base's chunk for every (episode, t) of a training set, computed exactly as at test time:
 /// the base is Reset with the episode's seed and queried once per step, in order, on the window of the
 /// dataset that ends at o_t (what recurrent bases need; stateless ones give the same as querying each

@@ -1,11 +1,11 @@
-#include "baselines/trainer.h"
+#include "learning/trainer.h"
 
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <stdexcept>
 
-#include "baselines/policy_checkpoint.h"
+#include "learning/policy_checkpoint.h"
 #include "core/errors.h"
 #include "core/json.h"
 #include "core/paths.h"
@@ -46,34 +46,6 @@ std::string Fmt(double x) {
 }
 
 }  // namespace
-
-std::string DefaultPolicyConfigPath(const std::string& kind) {
-  return RepoRoot() + "/baselines/configs/" + kind + ".yaml";
-}
-
-void ApplyTrainOverrides(const TrainRequest& request, TrainConfig* train) {
-  if (request.seed) train->seed = *request.seed;
-  if (request.steps) {
-    if (*request.steps < 1) throw ConfigError({"--steps", 0, 0}, "--steps must be positive");
-    train->steps = *request.steps;
-    nn::LrScheduleConfig& s = train->optimizer.schedule;
-    if (s.kind == "cosine") {
-      s.total_steps = train->steps;
-      s.warmup_steps = std::min(s.warmup_steps, train->steps - 1);
-    }
-  }
-}
-
-std::string RunConfigYaml(const std::string& policy_kind, const TrainRequest& request,
-                          const std::string& policy_config_yaml) {
-  YAML::Node node(YAML::NodeType::Map);
-  node["policy"] = policy_kind;
-  node["obs"] = request.obs_mode;
-  node["task"] = request.task_name;
-  node["demos"] = request.demos_path;
-  node["config"] = YAML::Load(policy_config_yaml);
-  return "# difftop train: the resolved run config (the task's is in task.yaml)\n" + EmitYaml(node) + "\n";
-}
 
 double EvaluateLoss(const DemoDataset& data, const std::vector<SampleIndex>& samples, int batch_size,
                     TrainableModel* model) {
@@ -200,32 +172,6 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
     bar.Finish(status);
   }
   return summary;
-}
-
-nn::Vector<float> ConcatParameters(std::initializer_list<Eigen::Ref<const nn::Vector<float>>> parts) {
-  nn::Index n = 0;
-  for (const auto& p : parts) n += p.size();
-  nn::Vector<float> theta(n);
-  nn::Index offset = 0;
-  for (const auto& p : parts) {
-    theta.segment(offset, p.size()) = p;
-    offset += p.size();
-  }
-  return theta;
-}
-
-ParameterSlices::ParameterSlices(const nn::Vector<float>& theta, std::initializer_list<nn::Index> sizes,
-                                 const std::string& who)
-    : theta_(theta), sizes_(sizes) {
-  nn::Index n = 0;
-  for (nn::Index size : sizes_) {
-    offsets_.push_back(n);
-    n += size;
-  }
-  if (theta.size() != n) {
-    throw std::invalid_argument(who + ": expected " + std::to_string(n) + " values, got " +
-                                std::to_string(theta.size()));
-  }
 }
 
 void SaveModelCheckpoint(const TrainableModel& model, const std::string& dir) {

@@ -1,4 +1,4 @@
-#include "core/policy.h"
+#include "learning/policy.h"
 
 #include <algorithm>
 #include <stdexcept>

@@ -3,7 +3,7 @@
 /// the loop does batch sampling, the optimizer, its schedule and clipping, the EMA of the weights,
 /// validation, checkpoints, the log and the progress bar.
 ///
-///   class MyPolicy : public ChunkedPolicy, public TrainableModel { ... };
+///   class MyPolicy : public LearnedPolicy { ... };   // learning/learned_policy.h: a TrainableModel
 ///   TrainOptions run;
 ///   run.label = "train my";  run.out_dir = "runs/my_lift";  run.resolved_config_yaml = ...;
 ///   TrainSummary s = RunTraining(config.train, dataset, &policy, run);
@@ -27,7 +27,7 @@
 /// false), every val_every steps and at the end; skipped when the split is empty.
 ///
 /// Files in options.out_dir (created; nothing is written when it is empty), see
-/// baselines/policy_checkpoint.h: config.yaml (options.resolved_config_yaml), train_log.jsonl (one line
+/// learning/policy_checkpoint.h: config.yaml (options.resolved_config_yaml), train_log.jsonl (one line
 /// per logged step: {"step", "train_loss" (mean since the previous line), "val_loss" (when computed),
 /// "lr", "grad_norm" (mean before clipping)}, flushed line by line), checkpoint.h5 every
 /// checkpoint_every steps and at the end (one file, replaced atomically: the checkpoint rule is "last").
@@ -41,7 +41,6 @@
 
 #include <cmath>
 #include <cstdint>
-#include <initializer_list>
 #include <limits>
 #include <map>
 #include <optional>
@@ -115,24 +114,6 @@ class TrainableModel {
   virtual void WriteCheckpoint(CheckpointWriter* writer) const = 0;
 };
 
-/// The flat parameter vector of a model made of parts (encoder, networks), for Get / SetParameters:
-/// ConcatParameters({encoder.parameters(), head.parameters()}) builds it; ParameterSlices checks a
-/// vector's size against the parts' sizes (std::invalid_argument starting with `who` otherwise) and
-/// hands out the consecutive segments.
-nn::Vector<float> ConcatParameters(std::initializer_list<Eigen::Ref<const nn::Vector<float>>> parts);
-class ParameterSlices {
- public:
-  ParameterSlices(const nn::Vector<float>& theta, std::initializer_list<nn::Index> sizes, const std::string& who);
-  /// Segment i (in the order of `sizes`).
-  Eigen::VectorBlock<const nn::Vector<float>> operator[](std::size_t i) const {
-    return theta_.segment(offsets_.at(i), sizes_.at(i));
-  }
-
- private:
-  const nn::Vector<float>& theta_;
-  std::vector<nn::Index> offsets_, sizes_;
-};
-
 /// Writes <dir>/checkpoint.h5 (dir created) with what model.WriteCheckpoint writes: the body of every
 /// trainable policy's Save (a base policy, if any, is the policy's own business).
 void SaveModelCheckpoint(const TrainableModel& model, const std::string& dir);
@@ -163,37 +144,5 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
 /// Mean per-sample loss of `model` over `samples` (batches of batch_size, evaluation mode).
 double EvaluateLoss(const DemoDataset& data, const std::vector<SampleIndex>& samples, int batch_size,
                     TrainableModel* model);
-
-/// Everything `difftop train` passes a policy's train function (apps/policy_registry.h).
-struct TrainRequest {
-  /// The policy's YAML; empty: <root>/baselines/configs/<kind>.yaml.
-  std::string config_path;
-  std::string obs_mode;
-  std::string demos_path;
-  std::string out_dir;
-  /// The resolved task config, stored with the checkpoint (evaluation rebuilds the env from it).
-  std::string task_name;
-  std::string task_config_yaml;
-  /// Command-line overrides of train.steps and train.seed. Overriding steps also rescales a cosine
-  /// schedule's total_steps to the new count.
-  std::optional<int64_t> steps;
-  std::optional<uint64_t> seed;
-  /// Checkpoint directory of a trained base policy (Residual, DiffTOP, IBC seeded by another policy;
-  /// baselines/base_policy.h); empty: none. Policies that need one reject an empty base_dir, and
-  /// policies that take none reject a non-empty one.
-  std::string base_dir;
-  bool progress = true;
-};
-
-/// <root>/baselines/configs/<kind>.yaml
-std::string DefaultPolicyConfigPath(const std::string& kind);
-
-/// Applies the request's steps / seed overrides to a TrainConfig (see TrainRequest).
-void ApplyTrainOverrides(const TrainRequest& request, TrainConfig* train);
-
-/// The resolved run config for <dir>/config.yaml: policy, obs, task, demos, and the policy's resolved
-/// config (YAML text) under `config`.
-std::string RunConfigYaml(const std::string& policy_kind, const TrainRequest& request,
-                          const std::string& policy_config_yaml);
 
 }  // namespace difftop
