@@ -1,7 +1,7 @@
 #pragma once
 /// The DiffTOP optimization layer: Ceres Levenberg-Marquardt over the action chunk A in the box
 /// [action_lower, action_upper]^(H*na), and the gradient of the solution A*(theta, z0, c) for a
-/// downstream loss, by one of the backward modes of ../shared/method.md:
+/// downstream loss, by one of the backward modes of docs/method.md:
 ///
 ///   implicit_gn     implicit function theorem with H = J^T J (+ implicit_damping I) and the FULL mixed
 ///                   term: dL/dtheta = -d/dtheta [R(A*, theta)^T (J(A*, theta) v)], H v = dL/dA*

@@ -338,8 +338,34 @@ template <class T>
 void TrajectoryResidual<T>::TangentBackward(const Vector<T>& A, const Matrix<T>& V, const Matrix<T>& Rbar,
                                             const Matrix<T>& Rdotbar, Matrix<T>* Abar, Matrix<T>* z0bar,
                                             Matrix<T>* cbar, Vector<T>* grad) {
-  const LatentModelConfig& c = model_->config();
-  const int H = c.horizon, na = c.action_dim, nz = c.latent_dim, nc = c.cvae_dim, nr = c.residual_dim;
+  CheckTangentBackwardArgs(A, V, Rbar, Rdotbar, grad);
+  const nn::Sequential<T>& dyn = model_->dynamics();
+  const nn::Sequential<T>& cost = model_->cost();
+  // Per-network gradient buffers (members: no allocation per call).
+  const bool with_grad = grad != nullptr;
+  if (with_grad) {
+    grad_dyn_.setZero(dyn.num_parameters());
+    grad_cost_.setZero(cost.num_parameters());
+  }
+  Abar->setZero(num_actions(), V.cols());
+  Matrix<T> cb = Matrix<T>::Zero(model_->config().cvae_dim, V.cols());
+  if (!model_->vector_form()) {
+    ScalarTangentBackward(A, V, Rbar, Rdotbar, with_grad, Abar, z0bar, &cb);
+  } else {
+    VectorForwardTangent(A, V);
+    VectorReverse(Rbar, Rdotbar, with_grad, Abar, z0bar, &cb);
+    if (Rbar.size() > 0) LinearResidualsBackward(A, Rbar, Abar);
+  }
+  if (cbar != nullptr) *cbar = cb;
+  if (with_grad) {
+    grad->head(dyn.num_parameters()) += grad_dyn_;
+    grad->tail(cost.num_parameters()) += grad_cost_;
+  }
+}
+
+template <class T>
+void TrajectoryResidual<T>::CheckTangentBackwardArgs(const Vector<T>& A, const Matrix<T>& V, const Matrix<T>& Rbar,
+                                                     const Matrix<T>& Rdotbar, const Vector<T>* grad) const {
   const int nA = num_actions(), nR = num_residuals();
   const Index B = V.cols();
   const bool has_rbar = Rbar.size() > 0;
@@ -353,114 +379,127 @@ void TrajectoryResidual<T>::TangentBackward(const Vector<T>& A, const Matrix<T>&
     throw std::invalid_argument("TrajectoryResidual::TangentBackward: grad must have " +
                                 std::to_string(model_->num_parameters()) + " entries");
   }
+}
+
+// R = offset - G([z0; A; c]); J V = -dG/dA V.
+template <class T>
+void TrajectoryResidual<T>::ScalarTangentBackward(const Vector<T>& A, const Matrix<T>& V, const Matrix<T>& Rbar,
+                                                  const Matrix<T>& Rdotbar, bool with_grad, Matrix<T>* Abar,
+                                                  Matrix<T>* z0bar, Matrix<T>* cb) {
+  const LatentModelConfig& c = model_->config();
+  const int nz = c.latent_dim, nc = c.cvae_dim, nA = num_actions();
+  const Index B = V.cols();
+  const nn::Sequential<T>& cost = model_->cost();
+  Matrix<T> x(nz + nA + nc, B), xd = Matrix<T>::Zero(nz + nA + nc, B), xbar, xdbar;
+  for (Index b = 0; b < B; ++b) x.col(b) << z0_, A, c_;
+  xd.middleRows(nz, nA) = V;
+  cost.Forward(x, &cost_dual_ws_[0]);
+  cost.Tangent(xd, &cost_dual_ws_[0]);
+  const Matrix<T> ybar = Rbar.size() > 0 ? Matrix<T>(-Rbar) : Matrix<T>();
+  cost.TangentBackward(ybar, -Rdotbar, &cost_dual_ws_[0], &xbar, &xdbar, with_grad ? &grad_cost_ : nullptr);
+  *Abar = xbar.middleRows(nz, nA);
+  if (z0bar != nullptr) *z0bar = xbar.topRows(nz);
+  *cb = xbar.bottomRows(nc);
+}
+
+template <class T>
+void TrajectoryResidual<T>::VectorForwardTangent(const Vector<T>& A, const Matrix<T>& V) {
+  const LatentModelConfig& c = model_->config();
+  const int H = c.horizon, na = c.action_dim, nz = c.latent_dim, nc = c.cvae_dim;
+  const Index B = V.cols();
   const nn::Sequential<T>& dyn = model_->dynamics();
   const nn::Sequential<T>& cost = model_->cost();
-  // Per-network gradient buffers (members: no allocation per call).
-  Vector<T>& grad_dyn = grad_dyn_;
-  Vector<T>& grad_cost = grad_cost_;
-  if (grad != nullptr) {
-    grad_dyn.setZero(dyn.num_parameters());
-    grad_cost.setZero(cost.num_parameters());
+  const int steps = H + (c.terminal_cost ? 1 : 0);
+  zb_[0] = z0_.replicate(1, B);
+  zd_[0].setZero(nz, B);
+  Matrix<T> x, xd;
+  for (int k = 0; k < steps; ++k) {
+    const bool terminal = k == H;
+    x.resize(nz + na + nc, B);
+    xd.resize(nz + na + nc, B);
+    x.topRows(nz) = zb_[k];
+    xd.topRows(nz) = zd_[k];
+    if (terminal) {
+      x.middleRows(nz, na).setZero();
+      xd.middleRows(nz, na).setZero();
+    } else {
+      x.middleRows(nz, na) = A.segment(k * na, na).replicate(1, B);
+      xd.middleRows(nz, na) = V.middleRows(k * na, na);
+    }
+    x.bottomRows(nc) = c_.replicate(1, B);
+    xd.bottomRows(nc).setZero();
+    cost.ForwardTangent(x, xd, &cost_dual_ws_[k]);
+    if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
+    x.resize(nz + na, B);
+    xd.resize(nz + na, B);
+    x.topRows(nz) = zb_[k];
+    x.bottomRows(na) = A.segment(k * na, na).replicate(1, B);
+    xd.topRows(nz) = zd_[k];
+    xd.bottomRows(na) = V.middleRows(k * na, na);
+    const Matrix<T>& y = dyn.ForwardTangent(x, xd, &dyn_dual_ws_[k]);
+    zb_[k + 1] = c.residual_dynamics ? Matrix<T>(zb_[k] + y) : y;
+    const Matrix<T>& yd = nn::Sequential<T>::output_tangent(dyn_dual_ws_[k]);
+    zd_[k + 1] = c.residual_dynamics ? Matrix<T>(zd_[k] + yd) : yd;
   }
-  Abar->setZero(nA, B);
-  Matrix<T> cb = Matrix<T>::Zero(nc, B);
-  Matrix<T> xbar, xdbar;
+}
 
-  if (!model_->vector_form()) {
-    // R = offset - G([z0; A; c]); J V = -dG/dA V.
-    Matrix<T> x(nz + nA + nc, B), xd = Matrix<T>::Zero(nz + nA + nc, B);
-    for (Index b = 0; b < B; ++b) x.col(b) << z0_, A, c_;
-    xd.middleRows(nz, nA) = V;
-    cost.Forward(x, &cost_dual_ws_[0]);
-    cost.Tangent(xd, &cost_dual_ws_[0]);
-    const Matrix<T> ybar = has_rbar ? Matrix<T>(-Rbar) : Matrix<T>();
-    cost.TangentBackward(ybar, -Rdotbar, &cost_dual_ws_[0], &xbar, &xdbar, grad ? &grad_cost : nullptr);
-    *Abar = xbar.middleRows(nz, nA);
-    if (z0bar != nullptr) *z0bar = xbar.topRows(nz);
-    cb = xbar.bottomRows(nc);
-  } else {
-    // Forward with one tangent column per direction (primal replicated across the B columns).
-    const int steps = H + (c.terminal_cost ? 1 : 0);
-    zb_[0] = z0_.replicate(1, B);
-    zd_[0].setZero(nz, B);
-    Matrix<T> x, xd;
-    for (int k = 0; k < steps; ++k) {
-      const bool terminal = k == H;
-      x.resize(nz + na + nc, B);
-      xd.resize(nz + na + nc, B);
-      x.topRows(nz) = zb_[k];
-      xd.topRows(nz) = zd_[k];
-      if (terminal) {
-        x.middleRows(nz, na).setZero();
-        xd.middleRows(nz, na).setZero();
+// zbar / zdbar: the adjoints of z_k and zdot_k, from the last step back to z_0.
+template <class T>
+void TrajectoryResidual<T>::VectorReverse(const Matrix<T>& Rbar, const Matrix<T>& Rdotbar, bool with_grad,
+                                          Matrix<T>* Abar, Matrix<T>* z0bar, Matrix<T>* cb) {
+  const LatentModelConfig& c = model_->config();
+  const int H = c.horizon, na = c.action_dim, nz = c.latent_dim, nc = c.cvae_dim, nr = c.residual_dim;
+  const Index B = Rdotbar.cols();
+  const bool has_rbar = Rbar.size() > 0;
+  const nn::Sequential<T>& dyn = model_->dynamics();
+  const nn::Sequential<T>& cost = model_->cost();
+  const int steps = H + (c.terminal_cost ? 1 : 0);
+  Matrix<T> zbar = Matrix<T>::Zero(nz, B), zdbar = Matrix<T>::Zero(nz, B);
+  Matrix<T> rb, rdb, xbar, xdbar;
+  for (int k = steps - 1; k >= 0; --k) {
+    const bool terminal = k == H;
+    const bool has_dynamics = !terminal && !(k == H - 1 && !c.terminal_cost);
+    if (has_dynamics) {
+      // z_{k+1} = [z_k +] d([z_k; a_k]): zbar, zdbar currently hold the adjoints of z_{k+1}.
+      dyn.TangentBackward(zbar, zdbar, &dyn_dual_ws_[k], &xbar, &xdbar, with_grad ? &grad_dyn_ : nullptr);
+      if (c.residual_dynamics) {
+        zbar += xbar.topRows(nz);
+        zdbar += xdbar.topRows(nz);
       } else {
-        x.middleRows(nz, na) = A.segment(k * na, na).replicate(1, B);
-        xd.middleRows(nz, na) = V.middleRows(k * na, na);
+        zbar = xbar.topRows(nz);
+        zdbar = xdbar.topRows(nz);
       }
-      x.bottomRows(nc) = c_.replicate(1, B);
-      xd.bottomRows(nc).setZero();
-      cost.ForwardTangent(x, xd, &cost_dual_ws_[k]);
-      if (terminal || (k == H - 1 && !c.terminal_cost)) continue;
-      x.resize(nz + na, B);
-      xd.resize(nz + na, B);
-      x.topRows(nz) = zb_[k];
-      x.bottomRows(na) = A.segment(k * na, na).replicate(1, B);
-      xd.topRows(nz) = zd_[k];
-      xd.bottomRows(na) = V.middleRows(k * na, na);
-      const Matrix<T>& y = dyn.ForwardTangent(x, xd, &dyn_dual_ws_[k]);
-      zb_[k + 1] = c.residual_dynamics ? Matrix<T>(zb_[k] + y) : y;
-      const Matrix<T>& yd = nn::Sequential<T>::output_tangent(dyn_dual_ws_[k]);
-      zd_[k + 1] = c.residual_dynamics ? Matrix<T>(zd_[k] + yd) : yd;
+      Abar->middleRows(k * na, na) += xbar.bottomRows(na);
+    } else {
+      zbar.setZero();
+      zdbar.setZero();
     }
-    // Reverse pass. zbar / zdbar: adjoints of z_k and zdot_k.
-    Matrix<T> zbar = Matrix<T>::Zero(nz, B), zdbar = Matrix<T>::Zero(nz, B);
-    Matrix<T> rb, rdb;
-    for (int k = steps - 1; k >= 0; --k) {
-      const bool terminal = k == H;
-      const bool has_dynamics = !terminal && !(k == H - 1 && !c.terminal_cost);
-      if (has_dynamics) {
-        // z_{k+1} = [z_k +] d([z_k; a_k]): zbar, zdbar currently hold the adjoints of z_{k+1}.
-        dyn.TangentBackward(zbar, zdbar, &dyn_dual_ws_[k], &xbar, &xdbar, grad ? &grad_dyn : nullptr);
-        if (c.residual_dynamics) {
-          zbar += xbar.topRows(nz);
-          zdbar += xdbar.topRows(nz);
-        } else {
-          zbar = xbar.topRows(nz);
-          zdbar = xdbar.topRows(nz);
-        }
-        Abar->middleRows(k * na, na) += xbar.bottomRows(na);
-      } else {
-        zbar.setZero();
-        zdbar.setZero();
-      }
-      const T scale = static_cast<T>(std::pow(c.gamma, 0.5 * k));
-      rdb = scale * Rdotbar.middleRows(k * nr, nr);
-      if (has_rbar) {
-        rb = scale * Rbar.middleRows(k * nr, nr);
-      } else {
-        rb.resize(0, 0);
-      }
-      cost.TangentBackward(rb, rdb, &cost_dual_ws_[k], &xbar, &xdbar, grad ? &grad_cost : nullptr);
-      zbar += xbar.topRows(nz);
-      zdbar += xdbar.topRows(nz);
-      if (!terminal) Abar->middleRows(k * na, na) += xbar.middleRows(nz, na);
-      cb += xbar.bottomRows(nc);
+    const T scale = static_cast<T>(std::pow(c.gamma, 0.5 * k));
+    rdb = scale * Rdotbar.middleRows(k * nr, nr);
+    if (has_rbar) {
+      rb = scale * Rbar.middleRows(k * nr, nr);
+    } else {
+      rb.resize(0, 0);
     }
-    if (z0bar != nullptr) *z0bar = zbar;
-    // Linear residuals (smoothness, magnitude): R_lin = W A, so <Rbar_lin, W A> adds W^T Rbar_lin.
-    if (has_rbar && (c.smoothness_weight > 0.0 || c.magnitude_weight > 0.0)) {
-      Matrix<T> W = Matrix<T>::Zero(nR, nA);
-      Vector<T> scratch(nR);
-      LinearResiduals(A, &scratch, &W);
-      const int off = linear_offset();
-      *Abar += W.bottomRows(nR - off).transpose() * Rbar.bottomRows(nR - off);
-    }
+    cost.TangentBackward(rb, rdb, &cost_dual_ws_[k], &xbar, &xdbar, with_grad ? &grad_cost_ : nullptr);
+    zbar += xbar.topRows(nz);
+    zdbar += xdbar.topRows(nz);
+    if (!terminal) Abar->middleRows(k * na, na) += xbar.middleRows(nz, na);
+    *cb += xbar.bottomRows(nc);
   }
-  if (cbar != nullptr) *cbar = cb;
-  if (grad != nullptr) {
-    grad->head(dyn.num_parameters()) += grad_dyn;
-    grad->tail(cost.num_parameters()) += grad_cost;
-  }
+  if (z0bar != nullptr) *z0bar = zbar;
+}
+
+template <class T>
+void TrajectoryResidual<T>::LinearResidualsBackward(const Vector<T>& A, const Matrix<T>& Rbar, Matrix<T>* Abar) const {
+  const LatentModelConfig& c = model_->config();
+  if (c.smoothness_weight <= 0.0 && c.magnitude_weight <= 0.0) return;
+  const int nA = num_actions(), nR = num_residuals();
+  Matrix<T> W = Matrix<T>::Zero(nR, nA);
+  Vector<T> scratch(nR);
+  LinearResiduals(A, &scratch, &W);
+  const int off = linear_offset();
+  *Abar += W.bottomRows(nR - off).transpose() * Rbar.bottomRows(nR - off);
 }
 
 template class LatentModel<float>;

@@ -1,5 +1,5 @@
 #pragma once
-/// The trajectory-optimization problem inside DiffTOP (../shared/method.md, section 1): the learned
+/// The trajectory-optimization problem inside DiffTOP (docs/method.md): the learned
 /// latent model (dynamics d and cost f, or the released code's scalar chunk scorer G) and the stacked
 /// residual vector R(A; theta, z0, c) over an action chunk A = (a_0 .. a_{H-1}).
 ///
@@ -180,6 +180,20 @@ class TrajectoryResidual {
   bool EvaluateScalar(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J);
   void LinearResiduals(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J) const;
   int linear_offset() const;
+  // The steps of TangentBackward (its contract above). *cb accumulates dS/dc; grad_dyn_ / grad_cost_
+  // the networks' parameter gradients when `with_grad`.
+  void CheckTangentBackwardArgs(const nn::Vector<T>& A, const nn::Matrix<T>& V, const nn::Matrix<T>& Rbar,
+                                const nn::Matrix<T>& Rdotbar, const nn::Vector<T>* grad) const;
+  void ScalarTangentBackward(const nn::Vector<T>& A, const nn::Matrix<T>& V, const nn::Matrix<T>& Rbar,
+                             const nn::Matrix<T>& Rdotbar, bool with_grad, nn::Matrix<T>* Abar,
+                             nn::Matrix<T>* z0bar, nn::Matrix<T>* cb);
+  // Vector form: the forward pass with one tangent column per direction (primal replicated across the
+  // B columns) into the dual workspaces, then its reverse pass.
+  void VectorForwardTangent(const nn::Vector<T>& A, const nn::Matrix<T>& V);
+  void VectorReverse(const nn::Matrix<T>& Rbar, const nn::Matrix<T>& Rdotbar, bool with_grad, nn::Matrix<T>* Abar,
+                     nn::Matrix<T>* z0bar, nn::Matrix<T>* cb);
+  // The linear residuals (smoothness, magnitude): R_lin = W A, so <Rbar_lin, W A> adds W^T Rbar_lin.
+  void LinearResidualsBackward(const nn::Vector<T>& A, const nn::Matrix<T>& Rbar, nn::Matrix<T>* Abar) const;
 
   const LatentModel<T>* model_;
   nn::Vector<T> z0_, c_;

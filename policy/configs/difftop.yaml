@@ -1,7 +1,7 @@
 # DiffTOP (policy/difftop_policy.h): the action chunk is the solution of a trajectory optimization over a
 # learned latent dynamics model and a learned cost, solved with Ceres Levenberg-Marquardt from the chunk
 # of a frozen base policy (init: base; train with --base <checkpoint>), trained end to end through the
-# solver. This is the default, "better-posed" form of ../shared/method.md: vector residuals per step,
+# solver. This is the default, "better-posed" form of docs/method.md: vector residuals per step,
 # per-sample problems, hard box bounds. policy/configs/difftop_faithful.yaml is the released code's form.
 # Every key is optional (the typed struct's defaults apply); the resolved config is stored beside the
 # checkpoint.

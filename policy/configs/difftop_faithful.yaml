@@ -1,4 +1,4 @@
-# DiffTOP in the form of the released DiffTORI code (../shared/method.md): the IL cost is a single scalar
+# DiffTOP in the form of the released DiffTORI code (docs/method.md): the IL cost is a single scalar
 # residual 1000 - G(z_0, A, c) that scores the whole 4-step chunk with no dynamics model (LM on it is
 # normalized gradient ascent on G), a CVAE latent of 64, 100 LM iterations with step 3e-5 and fixed
 # damping 0.01, the backward truncated to the last 5 steps, loss 3000 * MSE + 10 * KL. Differences from
