@@ -32,6 +32,7 @@ add_link_options(-fuse-ld=lld)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS CXX)
 find_package(Threads REQUIRED)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io filters search kdtree)

@@ -7,6 +7,7 @@ add_library(difftop_apps
   eval_command.cc
   evaluate.cc
   policy_registry.cc
+  process_pool.cc
   render_command.cc
   report.cc
   runner.cc

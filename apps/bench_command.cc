@@ -6,17 +6,11 @@
 #include "apps/runner.h"
 #include "apps/suite.h"
 #include "core/errors.h"
+#include "core/format.h"
 #include "core/paths.h"
-#include "core/progress.h"
 
 namespace difftop {
 namespace {
-
-std::string ShippedSuites() {
-  std::string s;
-  for (const std::string& n : ShippedSuiteNames()) s += (s.empty() ? "" : ", ") + n;
-  return s;
-}
 
 int DefaultWorkers() { return std::max(1u, std::thread::hardware_concurrency()); }
 
@@ -37,7 +31,7 @@ Command BenchCommand() {
       "Cells run in --workers child processes; the results do not depend on their number. Every finished\n"
       "cell is written atomically, so an interrupted run continues with --resume; a failed cell is recorded\n"
       "with its error and the suite goes on. Shipped suites: " +
-      ShippedSuites() + ".";
+      Join(ShippedSuiteNames()) + ".";
   c.spec.options = {
       {"suite", "<name|file.yaml>", "shipped suite name or path of a suite YAML", "quick"},
       {"out", "<dir>", "output directory (the committed reference runs live in results/<suite name>)",
@@ -52,7 +46,6 @@ Command BenchCommand() {
     RunnerOptions options;
     options.out_dir = args.has("out") ? args.get("out") : "out/" + plan.suite.name;
     options.workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
-    if (options.workers < 1) throw ConfigError({"--workers", 0, 0}, "--workers must be >= 1");
     options.resume = args.flag("resume");
     options.progress = !args.flag("quiet");
     const BenchSummary s = RunBench(plan, options);
@@ -60,7 +53,7 @@ Command BenchCommand() {
               << "bench " << plan.suite.name << ": " << s.cells << " cells, " << s.ok << " ok, " << s.failed
               << " failed";
     if (s.reused > 0) std::cout << " (" << s.reused << " kept from an earlier run)";
-    std::cout << ", in " << ProgressBar::FormatDuration(s.wall_s) << "\nwrote " << options.out_dir
+    std::cout << ", in " << FormatDuration(s.wall_s) << "\nwrote " << options.out_dir
               << "/{table.md, table.csv, timing.md, episodes.jsonl, success.png, loss_*.png, cells/}\n";
     return 0;
   };
@@ -89,17 +82,17 @@ Command BenchCellCommand() {
     const std::string out = args.get("out");
     const bool progress = !args.flag("quiet");
     if (args.has("cell") == args.has("demos")) {
-      throw ConfigError({"command line", 1, 1}, "bench-cell needs exactly one of --cell and --demos");
+      throw ConfigError({"--cell"}, "give exactly one of --cell <id> and --demos <file>");
     }
     if (args.has("cell")) {
       const CellSpec spec = LoadYamlFile<CellSpec>(CellDir(out, args.get("cell")) + "/cell.yaml", "cell");
       const CellResult r = RunCell(out, spec, progress);
-      std::cout << spec.id << ": " << r.status << (r.error.empty() ? "" : ": " + r.error) << "\n";
+      std::cout << spec.id << ": " << EnumName(r.status) << (r.error.empty() ? "" : ": " + r.error) << "\n";
       return 0;
     }
     DemosSpec probe;
     probe.file = args.get("demos");
-    if (!probe.file.ends_with(".h5")) throw ConfigError({"--demos", 0, 0}, "--demos must name an .h5 file");
+    if (!probe.file.ends_with(".h5")) throw ConfigError({"--demos"}, "must name an .h5 file");
     const DemosSpec spec = LoadYamlFile<DemosSpec>(DemosSpecPath(out, probe), "demos");
     RunDemosJob(out, spec, progress);
     return 0;

@@ -3,11 +3,14 @@
 #include <sstream>
 
 #include "core/errors.h"
+#include "core/format.h"
 
 namespace difftop {
 namespace {
 
-SourceLocation At(int index) { return {"command line", 1, index + 1}; }
+// Errors are located at the flag ("--workers") or the argument they are about. Main() prefixes the
+// command ("difftop bench: --workers: expected an integer, found 'two'").
+SourceLocation Flag(const std::string& name) { return {"--" + name}; }
 
 const OptionSpec* Find(const CommandSpec& spec, const std::string& name) {
   for (const OptionSpec& o : spec.options) {
@@ -42,10 +45,7 @@ int64_t ParsedArgs::GetInt64(const std::string& name) const {
   } catch (const std::exception&) {
     used = 0;
   }
-  if (v.empty() || used != v.size()) {
-    auto it = where_.find(name);
-    throw ConfigError(At(it == where_.end() ? 0 : it->second), "--" + name + ": expected an integer, found '" + v + "'");
-  }
+  if (v.empty() || used != v.size()) throw ConfigError(Flag(name), "expected an integer, found '" + v + "'");
   return x;
 }
 
@@ -60,10 +60,7 @@ double ParsedArgs::GetDouble(const std::string& name) const {
   } catch (const std::exception&) {
     used = 0;
   }
-  if (v.empty() || used != v.size()) {
-    auto it = where_.find(name);
-    throw ConfigError(At(it == where_.end() ? 0 : it->second), "--" + name + ": expected a number, found '" + v + "'");
-  }
+  if (v.empty() || used != v.size()) throw ConfigError(Flag(name), "expected a number, found '" + v + "'");
   return x;
 }
 
@@ -83,34 +80,34 @@ ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& ar
       }
       const OptionSpec* o = Find(spec, name);
       if (o == nullptr) {
-        throw ConfigError(At(i), "unknown option '--" + name + "' for '" + spec.name + "' (valid: " + ValidOptions(spec) +
-                                     "; see difftop " + spec.name + " --help)");
+        throw ConfigError(Flag(name), "unknown option (valid: " + ValidOptions(spec) + "; see difftop " +
+                                          spec.name + " --help)");
       }
       if (!o->value_name.empty() && !inline_value) {
         if (i + 1 >= static_cast<int>(args.size())) {
-          throw ConfigError(At(i), "option '--" + name + "' needs a value " + o->value_name);
+          throw ConfigError(Flag(name), "needs a value " + o->value_name);
         }
         value = args[++i];
       }
       out.values_[name] = value;
-      out.where_[name] = i;
     } else {
       out.positionals_.push_back(a);
     }
   }
   for (const OptionSpec& o : spec.options) {
     if (o.required && !out.has(o.name)) {
-      throw ConfigError(At(static_cast<int>(args.size())), "'" + spec.name + "' needs --" + o.name + " " + o.value_name +
-                                                                 " (" + o.help + ")");
+      throw ConfigError(Flag(o.name), "missing required option " + o.value_name + " (" + o.help + ")");
     }
   }
   if (out.positionals_.size() < spec.positionals.size()) {
-    throw ConfigError(At(static_cast<int>(args.size())),
-                      "'" + spec.name + "' needs <" + spec.positionals[out.positionals_.size()] + ">");
+    throw ConfigError({"<" + spec.positionals[out.positionals_.size()] + ">"}, "missing argument");
   }
   if (out.positionals_.size() > spec.positionals.size()) {
-    throw ConfigError(At(0), "'" + spec.name + "' got an unexpected argument '" +
-                                 out.positionals_[spec.positionals.size()] + "'");
+    std::vector<std::string> expected;
+    for (const std::string& p : spec.positionals) expected.push_back("<" + p + ">");
+    throw ConfigError({out.positionals_[spec.positionals.size()]},
+                      "unexpected argument (difftop " + spec.name + " takes " +
+                          (expected.empty() ? std::string("options only") : Join(expected)) + ")");
   }
   return out;
 }

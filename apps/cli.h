@@ -1,7 +1,10 @@
 #pragma once
 /// A small command-line parser: `difftop <command> [--option value] [--flag] [positional]`.
 /// Every command declares its options with help text, so `difftop <command> --help` documents them all.
-/// Errors are ConfigErrors located at the argument ("command line:1:<arg index>: ...").
+/// Errors are ConfigErrors located at the flag or argument they are about, never at a made-up file
+/// position: "--workers: expected an integer, found 'two'", "--task: missing required option <t> (...)",
+/// "<file.h5>: missing argument", "--seeed: unknown option (valid: ...)". `difftop` prints them after the
+/// command: "difftop bench: --workers: expected an integer, found 'two'".
 
 #include <map>
 #include <optional>
@@ -41,7 +44,6 @@ class ParsedArgs {
   friend ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& args);
   const CommandSpec* spec_ = nullptr;
   std::map<std::string, std::string> values_;
-  std::map<std::string, int> where_;  // argument index of each option
   std::vector<std::string> positionals_;
 };
 

@@ -20,7 +20,8 @@ struct Command {
 const std::vector<Command>& Commands();
 
 /// Entry point of the program: returns the process exit status (0 success, 1 failure while running,
-/// 2 bad input: a usage, configuration or data error, printed as "difftop: <file>:<line>:<col>: ...").
+/// 2 bad input: a usage, configuration or data error, printed as "difftop <command>: <place>: ...", the
+/// place as core/errors.h describes it, e.g. "difftop bench: --workers: must be >= 1 ...").
 int Main(int argc, char** argv);
 
 // One function per command (apps/<command>_command.cc).

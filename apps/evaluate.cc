@@ -3,12 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <limits>
+#include <memory>
 #include <set>
 
 #include "baselines/policy_checkpoint.h"
 #include "core/errors.h"
+#include "core/format.h"
 #include "core/paths.h"
 #include "core/progress.h"
 #include "envs/env.h"
@@ -18,15 +18,76 @@
 namespace difftop {
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// The camera of the rollout videos: options.video_camera, or the task's first camera.
+const CameraConfig& VideoCamera(const TaskConfig& task, const EvalOptions& options) {
+  for (const CameraConfig& c : task.cameras) {
+    if (options.video_camera.empty() || c.name == options.video_camera) return c;
+  }
+  throw ConfigError({task.source_file}, "video camera '" + options.video_camera +
+                                            "' is not a camera of task '" + task.name + "'");
+}
 
-std::string Fixed(double x, int digits) {
-  char buf[48];
-  std::snprintf(buf, sizeof(buf), "%.*f", digits, x);
-  return buf;
+// One episode from `seed` (see the file comment); with `video_camera`, its frames go to
+// <video_dir>/seed_<seed>.mp4.
+EpisodeRecord RunEpisode(Env* env, Policy* policy, const TaskConfig& task, uint64_t seed,
+                         const EvalOptions& options, const CameraConfig* video_camera) {
+  EpisodeRecord r;
+  r.task = task.name;
+  r.policy = policy->kind();
+  r.obs = policy->observation_mode();
+  r.seed = seed;
+  for (const std::string& m : task.metrics) r.metrics[m] = r.max_metrics[m] = kNaN;
+  Observation obs = env->Reset(seed);
+  policy->Reset(seed);
+  std::unique_ptr<VideoWriter> video;
+  if (video_camera != nullptr) {
+    video = std::make_unique<VideoWriter>(options.video_dir + "/seed_" + std::to_string(seed) + ".mp4",
+                                          video_camera->width, video_camera->height, task.control_hz);
+  }
+  auto frame = [&] {
+    if (!video) return;
+    for (const CameraImage& v : env->RenderAll()) {
+      if (v.name == video_camera->name) video->Write(v);
+    }
+  };
+  frame();
+  const int64_t failures_before = policy->stats().numerical_failures;
+  double act_seconds = 0.0;
+  if (policy->observation_mode() == "pointcloud" && obs.points.cols() == 0)
+    r.failure = "empty point cloud at reset";
+  while (r.failure.empty()) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Eigen::VectorXf action = policy->Act(obs);
+    act_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!action.allFinite()) {
+      r.failure = "non-finite action";
+      break;
+    }
+    StepResult step = env->Step(action);
+    ++r.steps;
+    frame();
+    r.success_once = step.info.success_once;
+    r.success_at_end = step.info.success;
+    for (const auto& [name, value] : step.info.metrics) {
+      if (!r.metrics.count(name)) continue;
+      r.metrics[name] = value;
+      double& best = r.max_metrics[name];
+      best = std::isnan(best) ? value : std::max(best, value);
+    }
+    if (!step.info.failure.empty()) r.failure = step.info.failure;
+    if (step.done) break;
+    obs = std::move(step.observation);
+  }
+  r.ms_per_action = r.steps > 0 ? 1e3 * act_seconds / r.steps : 0.0;
+  r.numerical_failures = policy->stats().numerical_failures - failures_before;
+  return r;
 }
 
 }  // namespace
+
+bool IsSuccess(const EpisodeRecord& record, SuccessMetric metric) {
+  return metric == SuccessMetric::kSuccessOnce ? record.success_once : record.success_at_end;
+}
 
 std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
                                     const std::vector<uint64_t>& seeds, const EvalOptions& options) {
@@ -36,73 +97,16 @@ std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
   Env env(MakeTask(task), env_options);
   const CameraConfig* video_camera = nullptr;
   if (options.video_episodes > 0) {
-    for (const CameraConfig& c : task.cameras) {
-      if (options.video_camera.empty() || c.name == options.video_camera) {
-        video_camera = &c;
-        break;
-      }
-    }
-    if (video_camera == nullptr) {
-      throw ConfigError({task.source_file, 0, 0}, "video camera '" + options.video_camera +
-                                                      "' is not a camera of task '" + task.name + "'");
-    }
+    video_camera = &VideoCamera(task, options);
     MakeDirs(options.video_dir);
   }
-  const bool needs_points = policy->observation_mode() == "pointcloud";
   std::vector<EpisodeRecord> records;
   ProgressBar bar(options.label, static_cast<int64_t>(seeds.size()));
   int successes = 0;
   for (std::size_t i = 0; i < seeds.size(); ++i) {
-    EpisodeRecord r;
-    r.task = task.name;
-    r.policy = policy->kind();
-    r.obs = policy->observation_mode();
-    r.seed = seeds[i];
-    for (const std::string& m : task.metrics) r.metrics[m] = r.max_metrics[m] = kNaN;
-    Observation obs = env.Reset(seeds[i]);
-    policy->Reset(seeds[i]);
-    std::unique_ptr<VideoWriter> video;
-    if (static_cast<int>(i) < options.video_episodes) {
-      video = std::make_unique<VideoWriter>(options.video_dir + "/seed_" + std::to_string(seeds[i]) + ".mp4",
-                                            video_camera->width, video_camera->height, task.control_hz);
-    }
-    auto frame = [&] {
-      if (!video) return;
-      for (const CameraImage& v : env.RenderAll()) {
-        if (v.name == video_camera->name) video->Write(v);
-      }
-    };
-    frame();
-    const int64_t failures_before = policy->stats().numerical_failures;
-    double act_seconds = 0.0;
-    if (needs_points && obs.points.cols() == 0) r.failure = "empty point cloud at reset";
-    while (r.failure.empty()) {
-      const auto t0 = std::chrono::steady_clock::now();
-      const Eigen::VectorXf action = policy->Act(obs);
-      act_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (!action.allFinite()) {
-        r.failure = "non-finite action";
-        break;
-      }
-      StepResult step = env.Step(action);
-      ++r.steps;
-      frame();
-      r.success_once = step.info.success_once;
-      r.success_at_end = step.info.success;
-      for (const auto& [name, value] : step.info.metrics) {
-        if (!r.metrics.count(name)) continue;
-        r.metrics[name] = value;
-        double& best = r.max_metrics[name];
-        best = std::isnan(best) ? value : std::max(best, value);
-      }
-      if (!step.info.failure.empty()) r.failure = step.info.failure;
-      if (step.done) break;
-      obs = std::move(step.observation);
-    }
-    r.ms_per_action = r.steps > 0 ? 1e3 * act_seconds / r.steps : 0.0;
-    r.numerical_failures = policy->stats().numerical_failures - failures_before;
-    successes += r.success_once ? 1 : 0;
-    records.push_back(std::move(r));
+    const bool with_video = static_cast<int>(i) < options.video_episodes;
+    records.push_back(RunEpisode(&env, policy, task, seeds[i], options, with_video ? video_camera : nullptr));
+    successes += records.back().success_once ? 1 : 0;
     if (options.progress) {
       bar.Update(static_cast<int64_t>(i + 1),
                  "success " + std::to_string(successes) + "/" + std::to_string(i + 1));
@@ -114,15 +118,19 @@ std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
 }
 
 Json EpisodeToJson(const EpisodeRecord& r) {
-  Json j = Json::Object();
-  j.Set("task", r.task).Set("policy", r.policy).Set("obs", r.obs).Set("seed", r.seed);
-  j.Set("success_once", r.success_once).Set("success_at_end", r.success_at_end);
-  for (const auto& [name, value] : r.metrics) j.Set(name, value);
-  for (const auto& [name, value] : r.max_metrics) j.Set("max_" + name, value);
-  j.Set("steps", r.steps)
-      .Set("ms_per_action", r.ms_per_action)
-      .Set("numerical_failures", r.numerical_failures);
-  j.Set("failure", r.failure.empty() ? Json() : Json(r.failure));
+  Json j;
+  j["task"] = r.task;
+  j["policy"] = r.policy;
+  j["obs"] = r.obs;
+  j["seed"] = r.seed;
+  j["success_once"] = r.success_once;
+  j["success_at_end"] = r.success_at_end;
+  for (const auto& [name, value] : r.metrics) j[name] = value;
+  for (const auto& [name, value] : r.max_metrics) j["max_" + name] = value;
+  j["steps"] = r.steps;
+  j["ms_per_action"] = r.ms_per_action;
+  j["numerical_failures"] = r.numerical_failures;
+  j["failure"] = StringOrNull(r.failure);
   return j;
 }
 
@@ -132,23 +140,23 @@ EpisodeRecord EpisodeFromJson(const Json& j) {
                                               "steps",  "ms_per_action", "numerical_failures",
                                               "failure"};
   EpisodeRecord r;
-  r.task = j.at("task").as_string();
-  r.policy = j.at("policy").as_string();
-  r.obs = j.at("obs").as_string();
-  r.seed = static_cast<uint64_t>(j.at("seed").as_int64());
-  r.success_once = j.at("success_once").as_bool();
-  r.success_at_end = j.at("success_at_end").as_bool();
-  r.steps = static_cast<int>(j.at("steps").as_int64());
-  r.ms_per_action = j.at("ms_per_action").as_double();
-  r.numerical_failures = j.at("numerical_failures").as_int64();
-  r.failure = j.at("failure").is_null() ? "" : j.at("failure").as_string();
-  for (const auto& [key, value] : j.members()) {
-    if (fixed.count(key)) continue;
-    const double v = value.is_null() ? kNaN : value.as_double();
-    if (key.rfind("max_", 0) == 0) {
-      r.max_metrics[key.substr(4)] = v;
+  r.task = j.at("task").get<std::string>();
+  r.policy = j.at("policy").get<std::string>();
+  r.obs = j.at("obs").get<std::string>();
+  r.seed = j.at("seed").get<uint64_t>();
+  r.success_once = j.at("success_once").get<bool>();
+  r.success_at_end = j.at("success_at_end").get<bool>();
+  r.steps = j.at("steps").get<int>();
+  r.ms_per_action = j.at("ms_per_action").get<double>();
+  r.numerical_failures = j.at("numerical_failures").get<int64_t>();
+  r.failure = StringOrEmpty(j.at("failure"));
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (fixed.count(it.key())) continue;
+    const double v = NumberOrNaN(it.value());
+    if (it.key().rfind("max_", 0) == 0) {
+      r.max_metrics[it.key().substr(4)] = v;
     } else {
-      r.metrics[key] = v;
+      r.metrics[it.key()] = v;
     }
   }
   return r;
@@ -156,21 +164,12 @@ EpisodeRecord EpisodeFromJson(const Json& j) {
 
 void WriteEpisodesJsonl(const std::string& path, const std::vector<EpisodeRecord>& records) {
   std::string text;
-  for (const EpisodeRecord& r : records) text += EpisodeToJson(r).Dump() + "\n";
+  for (const EpisodeRecord& r : records) text += DumpJson(EpisodeToJson(r)) + "\n";
   WriteFileAtomic(path, text);
 }
 
 std::vector<EpisodeRecord> ReadEpisodesJsonl(const std::string& path) {
-  std::vector<EpisodeRecord> out;
-  const std::vector<Json> lines = ReadJsonLines(path);
-  for (std::size_t i = 0; i < lines.size(); ++i) {
-    try {
-      out.push_back(EpisodeFromJson(lines[i]));
-    } catch (const std::invalid_argument& e) {
-      throw DataError({path, static_cast<int>(i + 1), 1}, std::string("not an episode record: ") + e.what());
-    }
-  }
-  return out;
+  return ReadJsonLinesAs<EpisodeRecord>(path, "an episode record", EpisodeFromJson);
 }
 
 EvalSummary Summarize(const std::vector<EpisodeRecord>& records) {
@@ -200,20 +199,19 @@ EvalSummary Summarize(const std::vector<EpisodeRecord>& records) {
 }
 
 std::string FormatSummary(const EvalSummary& s) {
-  auto rate = [&](int k, const Interval& ci) {
-    return Fixed(s.episodes ? static_cast<double>(k) / s.episodes : 0.0, 2) + " [" + Fixed(ci.lo, 2) + ", " +
-           Fixed(ci.hi, 2) + "] (" + std::to_string(k) + "/" + std::to_string(s.episodes) +
+  auto rate = [&](int k) {
+    return FormatSuccess(k, s.episodes) + " (" + std::to_string(k) + "/" + std::to_string(s.episodes) +
            " episodes, 95% Wilson)";
   };
-  std::string out = "success        " + rate(s.successes_once, s.success_once_ci) + "\n";
-  out += "success at end " + rate(s.successes_at_end, s.success_at_end_ci) + "\n";
+  std::string out = "success        " + rate(s.successes_once) + "\n";
+  out += "success at end " + rate(s.successes_at_end) + "\n";
   for (const auto& [k, v] : s.mean_metrics) {
-    out += "mean " + k + " " + Fixed(v, 4);
+    out += "mean " + k + " " + FormatFixed(v, 4);
     if (s.mean_max_metrics.count(k))
-      out += " (mean max over the episode " + Fixed(s.mean_max_metrics.at(k), 4) + ")";
+      out += " (mean max over the episode " + FormatFixed(s.mean_max_metrics.at(k), 4) + ")";
     out += "\n";
   }
-  out += "ms per action  " + Fixed(s.mean_ms_per_action, 3) + " (mean over episodes)\n";
+  out += "ms per action  " + FormatFixed(s.mean_ms_per_action, 3) + " (mean over episodes)\n";
   if (s.failed_episodes > 0 || s.numerical_failures > 0) {
     out += "failures       " + std::to_string(s.failed_episodes) + " episodes ended by a failure, " +
            std::to_string(s.numerical_failures) + " numerical failures in the policy\n";
@@ -225,8 +223,8 @@ std::vector<uint64_t> EvalSeeds(const TaskConfig& task, std::optional<int64_t> s
                                 std::optional<int> episodes) {
   const int64_t start = seed_start.value_or(task.eval.seed_start);
   const int n = episodes.value_or(task.eval.episodes);
-  if (start < 0) throw ConfigError({"--seed-start", 0, 0}, "--seed-start must be >= 0");
-  if (n < 1) throw ConfigError({"--episodes", 0, 0}, "--episodes must be >= 1");
+  if (start < 0) throw ConfigError({"--seed-start"}, "must be >= 0");
+  if (n < 1) throw ConfigError({"--episodes"}, "must be >= 1");
   std::vector<uint64_t> seeds(n);
   for (int i = 0; i < n; ++i) seeds[i] = static_cast<uint64_t>(start + i);
   return seeds;
@@ -239,7 +237,7 @@ void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& ta
                  hi = lo + static_cast<uint64_t>(task.demos.episodes);
   for (uint64_t s : seeds) {
     if ((s >= lo && s < hi) || used.count(s)) {
-      throw ConfigError({"--seed-start", 0, 0},
+      throw ConfigError({"--seed-start"},
                         "evaluation seed " + std::to_string(s) +
                             " is a training seed (the task's demonstrations use [" + std::to_string(lo) +
                             ", " + std::to_string(hi) + ")" +

@@ -32,9 +32,10 @@
 #include <string>
 #include <vector>
 
-#include "core/json.h"
+#include "core/json_io.h"
 #include "core/policy.h"
 #include "core/stats.h"
+#include "core/yaml_io.h"
 #include "envs/task_config.h"
 
 namespace difftop {
@@ -69,11 +70,19 @@ struct EpisodeRecord {
   std::string failure;  // empty: none
 };
 
+/// What counts as a successful episode: kSuccessOnce, the task's success condition held at some control
+/// step (EpisodeRecord::success_once); kSuccessAtEnd, it held at the last step (success_at_end).
+enum class SuccessMetric { kSuccessOnce, kSuccessAtEnd };
+DIFFTOP_ENUM_NAMES(SuccessMetric, {SuccessMetric::kSuccessOnce, "success_once"},
+                   {SuccessMetric::kSuccessAtEnd, "success_at_end"})
+bool IsSuccess(const EpisodeRecord& record, SuccessMetric metric);
+
 /// Runs one episode per seed, in order (see the file comment).
 std::vector<EpisodeRecord> Evaluate(Policy* policy, const TaskConfig& task,
                                     const std::vector<uint64_t>& seeds, const EvalOptions& options = {});
 
-/// The JSON line of a record and back (DataError-free: std::invalid_argument naming a missing key).
+/// The JSON line of a record and back (EpisodeFromJson throws nlohmann::json::exception naming a
+/// missing key or a wrong type).
 Json EpisodeToJson(const EpisodeRecord& record);
 EpisodeRecord EpisodeFromJson(const Json& line);
 /// Writes one line per record (atomically: the file appears complete or not at all).

@@ -2,39 +2,17 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
-#include <limits>
 #include <set>
 #include <stdexcept>
 
-#include "apps/suite.h"
 #include "core/errors.h"
+#include "core/format.h"
 #include "core/paths.h"
-#include "core/progress.h"
 #include "perception/plot.h"
 
 namespace difftop {
 namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-std::string Fixed(double x, int digits) {
-  if (!std::isfinite(x)) return "-";
-  char buf[48];
-  std::snprintf(buf, sizeof(buf), "%.*f", digits, x);
-  std::string s = buf;
-  if (s[0] == '-' && s.find_first_not_of("-0.") == std::string::npos) s.erase(0, 1);  // no "-0.000"
-  return s;
-}
-
-// Durations for timing tables: tenths of a second below 10 s, else ProgressBar's "3m07s".
-std::string Duration(double seconds) {
-  if (std::isfinite(seconds) && seconds < 10.0) return Fixed(seconds, 1) + "s";
-  return ProgressBar::FormatDuration(seconds);
-}
-
-double JsonNumberOrNaN(const Json& j) { return j.is_null() ? kNaN : j.as_double(); }
 
 // One line for a Markdown table cell or list item.
 std::string OneLine(const std::string& s, std::size_t max_chars = 400) {
@@ -59,7 +37,7 @@ std::string CsvField(const std::string& s) {
   return out + "\"";
 }
 
-std::string CsvNumber(double x) { return std::isfinite(x) ? FormatShortestDouble(x) : ""; }
+std::string CsvNumber(double x) { return std::isfinite(x) ? FormatShortest(x) : ""; }
 
 std::string CellIdOf(const std::string& task, const std::string& obs, const std::string& policy,
                      uint64_t seed) {
@@ -70,182 +48,191 @@ std::string CellIdOf(const std::string& task, const std::string& obs, const std:
 
 Json BenchEpisodeToJson(const BenchEpisode& e) {
   const Json base = EpisodeToJson(e.record);
-  Json j = Json::Object();
-  j.Set("task", e.record.task).Set("obs", e.record.obs).Set("policy", e.policy);
-  j.Set("policy_kind", e.policy_kind).Set("train_seed", e.train_seed);
-  for (const auto& [key, value] : base.members()) {
+  Json j;
+  j["task"] = e.record.task;
+  j["obs"] = e.record.obs;
+  j["policy"] = e.policy;
+  j["policy_kind"] = e.policy_kind;
+  j["train_seed"] = e.train_seed;
+  for (auto it = base.begin(); it != base.end(); ++it) {
+    const std::string& key = it.key();
     if (key == "task" || key == "obs" || key == "policy" || key == "ms_per_action") continue;
-    j.Set(key, value);
+    j[key] = it.value();
   }
   return j;
 }
 
 BenchEpisode BenchEpisodeFromJson(const Json& j) {
-  static const std::set<std::string> fixed = {
-      "task",   "obs",          "policy",         "policy_kind", "train_seed",
-      "seed",   "success_once", "success_at_end", "steps",       "numerical_failures",
-      "failure"};
   BenchEpisode e;
-  EpisodeRecord& r = e.record;
-  r.task = j.at("task").as_string();
-  r.obs = j.at("obs").as_string();
-  e.policy = j.at("policy").as_string();
-  e.policy_kind = j.at("policy_kind").as_string();
-  r.policy = e.policy_kind;
-  e.train_seed = static_cast<uint64_t>(j.at("train_seed").as_int64());
-  r.seed = static_cast<uint64_t>(j.at("seed").as_int64());
-  r.success_once = j.at("success_once").as_bool();
-  r.success_at_end = j.at("success_at_end").as_bool();
-  r.steps = static_cast<int>(j.at("steps").as_int64());
-  r.numerical_failures = j.at("numerical_failures").as_int64();
-  r.failure = j.at("failure").is_null() ? "" : j.at("failure").as_string();
-  for (const auto& [key, value] : j.members()) {
-    if (fixed.count(key)) continue;
-    const double v = JsonNumberOrNaN(value);
-    if (key.rfind("max_", 0) == 0) {
-      r.max_metrics[key.substr(4)] = v;
-    } else {
-      r.metrics[key] = v;
-    }
-  }
+  e.policy = j.at("policy").get<std::string>();
+  e.policy_kind = j.at("policy_kind").get<std::string>();
+  e.train_seed = j.at("train_seed").get<uint64_t>();
+  // The rest is an evaluation record (EpisodeToJson) whose policy is the kind, without the wall clock.
+  Json record = j;
+  record["policy"] = e.policy_kind;
+  record.erase("policy_kind");
+  record.erase("train_seed");
+  record["ms_per_action"] = 0.0;
+  e.record = EpisodeFromJson(record);
   return e;
 }
 
 std::vector<BenchEpisode> ReadBenchEpisodes(const std::string& path) {
-  std::vector<BenchEpisode> out;
-  const std::vector<Json> lines = ReadJsonLines(path);
-  for (std::size_t i = 0; i < lines.size(); ++i) {
-    try {
-      out.push_back(BenchEpisodeFromJson(lines[i]));
-    } catch (const std::invalid_argument& e) {
-      throw DataError({path, static_cast<int>(i + 1), 1},
-                      std::string("not a benchmark episode: ") + e.what());
-    }
-  }
-  return out;
+  return ReadJsonLinesAs<BenchEpisode>(path, "a benchmark episode", BenchEpisodeFromJson);
 }
 
 Json CellStatusToJson(const CellStatus& s) {
-  Json j = Json::Object();
-  j.Set("cell", s.cell).Set("task", s.task).Set("obs", s.obs).Set("policy", s.policy);
-  j.Set("policy_kind", s.policy_kind).Set("train_seed", s.train_seed).Set("status", s.status);
-  j.Set("error", s.error.empty() ? Json() : Json(s.error));
+  Json j;
+  j["cell"] = s.cell;
+  j["task"] = s.task;
+  j["obs"] = s.obs;
+  j["policy"] = s.policy;
+  j["policy_kind"] = s.policy_kind;
+  j["train_seed"] = s.train_seed;
+  j["status"] = EnumName(s.status);
+  j["error"] = StringOrNull(s.error);
   return j;
 }
 
 CellStatus CellStatusFromJson(const Json& j) {
   CellStatus s;
-  s.cell = j.at("cell").as_string();
-  s.task = j.at("task").as_string();
-  s.obs = j.at("obs").as_string();
-  s.policy = j.at("policy").as_string();
-  s.policy_kind = j.at("policy_kind").as_string();
-  s.train_seed = static_cast<uint64_t>(j.at("train_seed").as_int64());
-  s.status = j.at("status").as_string();
-  s.error = j.at("error").is_null() ? "" : j.at("error").as_string();
+  s.cell = j.at("cell").get<std::string>();
+  s.task = j.at("task").get<std::string>();
+  s.obs = j.at("obs").get<std::string>();
+  s.policy = j.at("policy").get<std::string>();
+  s.policy_kind = j.at("policy_kind").get<std::string>();
+  s.train_seed = j.at("train_seed").get<uint64_t>();
+  const std::string status = j.at("status").get<std::string>();
+  const std::optional<CellState> state = ParseEnum<CellState>(status);
+  if (!state) {
+    throw std::invalid_argument("status must be one of " + Join(EnumNames<CellState>()) + ", not \"" +
+                                status + "\"");
+  }
+  s.status = *state;
+  s.error = StringOrEmpty(j.at("error"));
   return s;
 }
 
 std::vector<CellStatus> ReadCellStatuses(const std::string& path) {
-  std::vector<CellStatus> out;
-  const std::vector<Json> lines = ReadJsonLines(path);
-  for (std::size_t i = 0; i < lines.size(); ++i) {
-    try {
-      out.push_back(CellStatusFromJson(lines[i]));
-    } catch (const std::invalid_argument& e) {
-      throw DataError({path, static_cast<int>(i + 1), 1}, std::string("not a cell status: ") + e.what());
-    }
-  }
-  return out;
+  return ReadJsonLinesAs<CellStatus>(path, "a cell status", CellStatusFromJson);
 }
 
-ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
-                               const std::vector<CellStatus>& cells, const std::string& success) {
-  if (success != "success_once" && success != "success_at_end") {
-    throw std::invalid_argument("BuildResultsTable: success must be success_once or success_at_end, not '" +
-                                success + "'");
-  }
-  ResultsTable t;
-  t.success = success;
-  // Rows and columns in order of first appearance (cells.jsonl is in suite order), columns grouped by
-  // observation mode.
+namespace {
+
+// Rows (tasks) and columns (policy entry, obs) in order of first appearance, cells.jsonl first (it is in
+// suite order), columns grouped by observation mode; and each column's policy kind.
+void AddRowsAndColumns(const std::vector<BenchEpisode>& episodes, const std::vector<CellStatus>& cells,
+                       ResultsTable* t) {
   std::vector<std::string> obs_order;
   std::vector<std::pair<std::string, std::string>> columns;
   auto see = [&](const std::string& task, const std::string& obs, const std::string& policy,
                  const std::string& kind) {
-    if (std::find(t.tasks.begin(), t.tasks.end(), task) == t.tasks.end()) t.tasks.push_back(task);
+    if (std::find(t->tasks.begin(), t->tasks.end(), task) == t->tasks.end()) t->tasks.push_back(task);
     if (std::find(obs_order.begin(), obs_order.end(), obs) == obs_order.end()) obs_order.push_back(obs);
     const std::pair<std::string, std::string> col{policy, obs};
     if (std::find(columns.begin(), columns.end(), col) == columns.end()) columns.push_back(col);
-    t.column_kinds[col] = kind;
+    t->column_kinds[col] = kind;
   };
   for (const CellStatus& c : cells) see(c.task, c.obs, c.policy, c.policy_kind);
   for (const BenchEpisode& e : episodes) see(e.record.task, e.record.obs, e.policy, e.policy_kind);
   for (const std::string& obs : obs_order) {
     for (const auto& col : columns) {
-      if (col.second == obs) t.columns.push_back(col);
+      if (col.second == obs) t->columns.push_back(col);
     }
   }
-  auto column_index = [&](const std::string& policy, const std::string& obs) {
-    const auto it = std::find(t.columns.begin(), t.columns.end(), std::make_pair(policy, obs));
-    return static_cast<int>(it - t.columns.begin());
-  };
+}
 
+int ColumnIndex(const ResultsTable& t, const std::string& policy, const std::string& obs) {
+  const auto it = std::find(t.columns.begin(), t.columns.end(), std::make_pair(policy, obs));
+  return static_cast<int>(it - t.columns.begin());
+}
+
+// What the episodes of each (task, column) entry add up to before the means are taken.
+struct EntryTally {
   struct SeedCount {
     int n = 0, k = 0;
   };
-  std::map<std::pair<std::string, int>, std::map<uint64_t, SeedCount>> per_seed;
-  std::map<std::pair<std::string, int>, std::map<std::string, std::vector<double>>> metrics, max_metrics;
+  std::map<uint64_t, SeedCount> per_seed;
+  std::map<std::string, std::vector<double>> metrics, max_metrics;  // finite values only
+};
+
+// Counts every episode into its entry (successes under `success`, per training seed, metrics).
+std::map<std::pair<std::string, int>, EntryTally> TallyEpisodes(const std::vector<BenchEpisode>& episodes,
+                                                                SuccessMetric success, ResultsTable* t) {
+  std::map<std::pair<std::string, int>, EntryTally> tallies;
   std::map<std::string, std::set<std::string>> task_metrics;
   for (const BenchEpisode& e : episodes) {
-    const std::pair<std::string, int> key{e.record.task, column_index(e.policy, e.record.obs)};
-    TableEntry& entry = t.entries[key];
-    const bool ok = success == "success_once" ? e.record.success_once : e.record.success_at_end;
+    const std::pair<std::string, int> key{e.record.task, ColumnIndex(*t, e.policy, e.record.obs)};
+    TableEntry& entry = t->entries[key];
+    EntryTally& tally = tallies[key];
+    const bool ok = IsSuccess(e.record, success);
     ++entry.episodes;
     entry.successes += ok ? 1 : 0;
-    SeedCount& sc = per_seed[key][e.train_seed];
+    EntryTally::SeedCount& sc = tally.per_seed[e.train_seed];
     ++sc.n;
     sc.k += ok ? 1 : 0;
     for (const auto& [name, v] : e.record.metrics) {
       task_metrics[e.record.task].insert(name);
-      if (std::isfinite(v)) metrics[key][name].push_back(v);
+      if (std::isfinite(v)) tally.metrics[name].push_back(v);
     }
     for (const auto& [name, v] : e.record.max_metrics) {
-      if (std::isfinite(v)) max_metrics[key][name].push_back(v);
+      if (std::isfinite(v)) tally.max_metrics[name].push_back(v);
     }
   }
+  for (const auto& [task, names] : task_metrics) t->task_metrics[task] = {names.begin(), names.end()};
+  return tallies;
+}
+
+// Cells per entry (from cells.jsonl, else the seeds seen in the episodes), failed and pending ones.
+void CountCells(const std::vector<CellStatus>& cells,
+                const std::map<std::pair<std::string, int>, EntryTally>& tallies, ResultsTable* t) {
   if (cells.empty()) {
-    for (const auto& [key, seeds] : per_seed) t.entries[key].cells = static_cast<int>(seeds.size());
+    for (const auto& [key, tally] : tallies) t->entries[key].cells = static_cast<int>(tally.per_seed.size());
   }
   for (const CellStatus& c : cells) {
-    TableEntry& entry = t.entries[{c.task, column_index(c.policy, c.obs)}];
+    TableEntry& entry = t->entries[{c.task, ColumnIndex(*t, c.policy, c.obs)}];
     ++entry.cells;
-    ++t.planned_cells;
-    if (c.status == "failed") {
+    ++t->planned_cells;
+    if (c.status == CellState::kFailed) {
       ++entry.failed_cells;
-      t.failures.push_back(c);
-    } else if (c.status == "pending") {
+      t->failures.push_back(c);
+    } else if (c.status == CellState::kPending) {
       ++entry.pending_cells;
-      ++t.pending_cells;
+      ++t->pending_cells;
     }
   }
+}
+
+// The interval, the per-seed rates with their mean and sample standard deviation, the metric means.
+void FinishEntry(const EntryTally& tally, TableEntry* entry) {
+  entry->ci = WilsonInterval(entry->successes, entry->episodes);
+  for (const auto& [seed, sc] : tally.per_seed) entry->seed_rates.push_back(static_cast<double>(sc.k) / sc.n);
+  entry->seed_mean = Mean(entry->seed_rates);
+  if (entry->seed_rates.size() >= 2) {
+    double ss = 0.0;
+    for (double r : entry->seed_rates) ss += (r - entry->seed_mean) * (r - entry->seed_mean);
+    entry->seed_std = std::sqrt(ss / static_cast<double>(entry->seed_rates.size() - 1));
+  } else {
+    entry->seed_std = kNaN;
+  }
+  for (const auto& [name, v] : tally.metrics) entry->mean_metrics[name] = Mean(v);
+  for (const auto& [name, v] : tally.max_metrics) entry->mean_max_metrics[name] = Mean(v);
+}
+
+}  // namespace
+
+ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
+                               const std::vector<CellStatus>& cells, SuccessMetric success) {
+  ResultsTable t;
+  t.success = success;
+  AddRowsAndColumns(episodes, cells, &t);
+  const std::map<std::pair<std::string, int>, EntryTally> tallies = TallyEpisodes(episodes, success, &t);
+  CountCells(cells, tallies, &t);
+  static const EntryTally kNone;
   for (auto& [key, entry] : t.entries) {
-    entry.ci = WilsonInterval(entry.successes, entry.episodes);
-    for (const auto& [seed, sc] : per_seed[key]) {
-      entry.seed_rates.push_back(static_cast<double>(sc.k) / sc.n);
-    }
-    entry.seed_mean = Mean(entry.seed_rates);
-    if (entry.seed_rates.size() >= 2) {
-      double ss = 0.0;
-      for (double r : entry.seed_rates) ss += (r - entry.seed_mean) * (r - entry.seed_mean);
-      entry.seed_std = std::sqrt(ss / static_cast<double>(entry.seed_rates.size() - 1));
-    } else {
-      entry.seed_std = kNaN;
-    }
-    for (const auto& [name, v] : metrics[key]) entry.mean_metrics[name] = Mean(v);
-    for (const auto& [name, v] : max_metrics[key]) entry.mean_max_metrics[name] = Mean(v);
+    const auto it = tallies.find(key);
+    FinishEntry(it == tallies.end() ? kNone : it->second, &entry);
   }
-  for (const auto& [task, names] : task_metrics) t.task_metrics[task] = {names.begin(), names.end()};
   return t;
 }
 
@@ -254,7 +241,7 @@ std::string ColumnLabel(const std::pair<std::string, std::string>& column) {
 }
 
 std::string FormatRate(const TableEntry& e) {
-  return Fixed(e.rate(), 2) + " [" + Fixed(e.ci.lo, 2) + ", " + Fixed(e.ci.hi, 2) + "]";
+  return FormatFixed(e.rate(), 2) + " [" + FormatFixed(e.ci.lo, 2) + ", " + FormatFixed(e.ci.hi, 2) + "]";
 }
 
 namespace {
@@ -285,8 +272,8 @@ std::string SeedText(const TableEntry* e) {
   const int per_seed = static_cast<int>(std::lround(static_cast<double>(e->episodes) / e->seed_rates.size()));
   const std::string n = std::to_string(e->seed_rates.size()) +
                         (e->seed_rates.size() == 1 ? " seed" : " seeds") + " x " + std::to_string(per_seed);
-  if (e->seed_rates.size() < 2) return Fixed(e->seed_mean, 2) + " (" + n + ")";
-  return Fixed(e->seed_mean, 2) + " ± " + Fixed(e->seed_std, 2) + " (" + n + ")";
+  if (e->seed_rates.size() < 2) return FormatFixed(e->seed_mean, 2) + " (" + n + ")";
+  return FormatFixed(e->seed_mean, 2) + " ± " + FormatFixed(e->seed_std, 2) + " (" + n + ")";
 }
 
 const TableEntry* Find(const ResultsTable& t, const std::string& task, int col) {
@@ -314,11 +301,11 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
   std::string md = "# Results of suite `" + (h.suite.empty() ? std::string("?") : h.suite) + "`\n\n";
   if (!h.description.empty()) md += OneLine(h.description, 2000) + "\n\n";
   const std::string definition =
-      t.success == "success_once"
+      t.success == SuccessMetric::kSuccessOnce
           ? "`success_once`: the task's success condition held at some control step of the episode"
           : "`success_at_end`: the task's success condition held at the last control step of the episode";
   md += "- Success: " + definition + ".\n";
-  md += "- Checkpoint: `" + h.checkpoint +
+  md += "- Checkpoint: `" + std::string(EnumName(h.checkpoint)) +
         "` (the weights at the end of training; no checkpoint selection on evaluation episodes).\n";
   md +=
       "- Each entry pools every evaluation episode of every training seed: success rate "
@@ -360,8 +347,9 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
           const TableEntry* e = Find(t, task, c);
           std::string text;
           if (e != nullptr && e->mean_metrics.count(m)) {
-            text = Fixed(e->mean_metrics.at(m), 3);
-            if (e->mean_max_metrics.count(m)) text += " (max " + Fixed(e->mean_max_metrics.at(m), 3) + ")";
+            text = FormatFixed(e->mean_metrics.at(m), 3);
+            if (e->mean_max_metrics.count(m))
+              text += " (max " + FormatFixed(e->mean_max_metrics.at(m), 3) + ")";
           } else if (e != nullptr) {
             text = "-";
           }
@@ -425,7 +413,7 @@ namespace {
 
 void WriteSuccessPlot(const ResultsTable& t, const std::string& path) {
   BarChart chart;
-  chart.title = "success (" + t.success + ") per task, 95% Wilson intervals";
+  chart.title = "success (" + std::string(EnumName(t.success)) + ") per task, 95% Wilson intervals";
   chart.y_label = "success rate";
   chart.groups = t.tasks;
   for (std::size_t c = 0; c < t.columns.size(); ++c) {
@@ -453,11 +441,11 @@ LineSeries MeanLossCurve(const std::string& label, const std::vector<std::string
   std::vector<int64_t> steps;
   for (const std::string& path : logs) {
     for (const Json& line : ReadJsonLines(path)) {
-      if (!line.has("step") || !line.has("train_loss") || line.at("train_loss").is_null()) continue;
-      const int64_t step = line.at("step").as_int64();
+      if (!line.contains("step") || !line.contains("train_loss") || line.at("train_loss").is_null()) continue;
+      const int64_t step = line.at("step").get<int64_t>();
       auto [it, inserted] = by_step.emplace(step, std::make_pair(0.0, 0));
       if (inserted) steps.push_back(step);
-      it->second.first += line.at("train_loss").as_double();
+      it->second.first += line.at("train_loss").get<double>();
       ++it->second.second;
     }
   }
@@ -522,98 +510,123 @@ void WriteLossPlots(const std::string& dir, const ResultsTable& t, const std::ve
   }
 }
 
-struct TimingRow {
-  int cells = 0;
-  double train_s = 0.0, eval_s = 0.0, video_s = 0.0;
-  double train_steps = 0.0;
-  double ms_per_action_sum = 0.0;
-  int ms_cells = 0;
+// The finished cells of timing.json summed per column (policy entry, obs) and per (task, column).
+struct TimingTally {
+  struct Column {
+    int cells = 0;
+    double train_s = 0.0, eval_s = 0.0, video_s = 0.0;
+    double train_steps = 0.0;
+    double ms_per_action_sum = 0.0;
+    int ms_cells = 0;
+  };
+  using Key = std::pair<std::string, std::string>;
+  std::vector<Key> order;  // columns in order of first appearance
+  std::map<Key, Column> columns;
+  std::vector<std::string> tasks;
+  std::map<std::pair<std::string, Key>, std::pair<double, int>> per_task;  // (sum of cell times, cells)
+  double total_train = 0.0, total_eval = 0.0, total_video = 0.0;
 };
 
-std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
-  std::string md = "# Timing of suite `" + h.suite + "`\n\n";
-  md +=
-      "Wall-clock times measured on the machine that ran the cells (reported only; no result depends on "
-      "them). Workers: " +
-      std::to_string(timing.at("workers").as_int64()) +
-      "; wall time of the last run: " + Duration(timing.at("wall_s").as_double()) +
-      ". Cells kept from an earlier run (--resume) keep the times measured when they ran.\n\n";
-  std::vector<std::pair<std::string, std::string>> order;
-  std::map<std::pair<std::string, std::string>, TimingRow> rows;
-  std::vector<std::string> tasks;
-  std::map<std::pair<std::string, std::pair<std::string, std::string>>, std::pair<double, int>> per_task;
-  double total_train = 0.0, total_eval = 0.0, total_video = 0.0;
-  const Json& cells = timing.at("cells");
-  for (std::size_t i = 0; i < cells.size(); ++i) {
-    const Json& c = cells[i];
-    if (c.at("status").as_string() == "pending") continue;
-    const std::pair<std::string, std::string> col{c.at("policy").as_string(), c.at("obs").as_string()};
-    if (!rows.count(col)) order.push_back(col);
-    const std::string task = c.at("task").as_string();
-    if (std::find(tasks.begin(), tasks.end(), task) == tasks.end()) tasks.push_back(task);
-    TimingRow& r = rows[col];
+TimingTally TallyTiming(const Json& timing) {
+  TimingTally tally;
+  for (const Json& c : timing.at("cells")) {
+    if (c.at("status").get<std::string>() == EnumName(CellState::kPending)) continue;
+    const TimingTally::Key col{c.at("policy").get<std::string>(), c.at("obs").get<std::string>()};
+    if (!tally.columns.count(col)) tally.order.push_back(col);
+    const std::string task = c.at("task").get<std::string>();
+    if (std::find(tally.tasks.begin(), tally.tasks.end(), task) == tally.tasks.end())
+      tally.tasks.push_back(task);
+    const double train_s = c.at("train_s").get<double>(), eval_s = c.at("eval_s").get<double>(),
+                 video_s = c.at("video_s").get<double>();
+    TimingTally::Column& r = tally.columns[col];
     ++r.cells;
-    r.train_s += c.at("train_s").as_double();
-    r.eval_s += c.at("eval_s").as_double();
-    r.video_s += c.at("video_s").as_double();
-    r.train_steps += static_cast<double>(c.at("train_steps").as_int64());
+    r.train_s += train_s;
+    r.eval_s += eval_s;
+    r.video_s += video_s;
+    r.train_steps += static_cast<double>(c.at("train_steps").get<int64_t>());
     if (!c.at("ms_per_action").is_null()) {
-      r.ms_per_action_sum += c.at("ms_per_action").as_double();
+      r.ms_per_action_sum += c.at("ms_per_action").get<double>();
       ++r.ms_cells;
     }
-    auto& pt = per_task[{task, col}];
-    pt.first += c.at("train_s").as_double() + c.at("eval_s").as_double() + c.at("video_s").as_double();
+    auto& pt = tally.per_task[{task, col}];
+    pt.first += train_s + eval_s + video_s;
     ++pt.second;
-    total_train += c.at("train_s").as_double();
-    total_eval += c.at("eval_s").as_double();
-    total_video += c.at("video_s").as_double();
+    tally.total_train += train_s;
+    tally.total_eval += eval_s;
+    tally.total_video += video_s;
   }
-  md +=
+  return tally;
+}
+
+std::string PerPolicyTimingTable(const TimingTally& tally) {
+  std::string md =
       "## Per policy\n\nMeans over the policy's finished cells. ms per action: the policy's Act() time, mean "
       "over evaluation episodes.\n\n"
       "| policy (obs) | cells | train steps | train time per cell | ms per train step | eval time per cell "
       "| ms per action |\n|---|---|---|---|---|---|---|\n";
-  for (const auto& col : order) {
-    const TimingRow& r = rows.at(col);
+  for (const auto& col : tally.order) {
+    const TimingTally::Column& r = tally.columns.at(col);
     const double n = r.cells;
-    md += "| " + ColumnLabel(col) + " | " + std::to_string(r.cells) + " | " + Fixed(r.train_steps / n, 0) +
-          " | " + Duration(r.train_s / n) + " | " +
-          (r.train_steps > 0 ? Fixed(1e3 * r.train_s / r.train_steps, 2) : std::string("-")) + " | " +
-          Duration(r.eval_s / n) + " | " +
-          (r.ms_cells > 0 ? Fixed(r.ms_per_action_sum / r.ms_cells, 3) : std::string("-")) + " |\n";
+    md += "| " + ColumnLabel(col) + " | " + std::to_string(r.cells) + " | " +
+          FormatFixed(r.train_steps / n, 0) + " | " + FormatSeconds(r.train_s / n) + " | " +
+          (r.train_steps > 0 ? FormatFixed(1e3 * r.train_s / r.train_steps, 2) : std::string("-")) + " | " +
+          FormatSeconds(r.eval_s / n) + " | " +
+          (r.ms_cells > 0 ? FormatFixed(r.ms_per_action_sum / r.ms_cells, 3) : std::string("-")) + " |\n";
   }
-  md += "\n## Time per cell (training + evaluation + videos, mean over seeds)\n\n| task |";
+  return md;
+}
+
+std::string PerTaskTimingTable(const TimingTally& tally) {
+  std::string md = "## Time per cell (training + evaluation + videos, mean over seeds)\n\n| task |";
   std::string rule = "|---|";
-  for (const auto& col : order) {
+  for (const auto& col : tally.order) {
     md += " " + ColumnLabel(col) + " |";
     rule += "---|";
   }
   md += "\n" + rule + "\n";
-  for (const std::string& task : tasks) {
+  for (const std::string& task : tally.tasks) {
     md += "| " + task + " |";
-    for (const auto& col : order) {
-      const auto it = per_task.find({task, col});
-      md += " " + (it == per_task.end() ? std::string("") : Duration(it->second.first / it->second.second)) +
+    for (const auto& col : tally.order) {
+      const auto it = tally.per_task.find({task, col});
+      md += " " +
+            (it == tally.per_task.end() ? std::string("")
+                                        : FormatSeconds(it->second.first / it->second.second)) +
             " |";
     }
     md += "\n";
   }
-  double demos_total = 0.0;
-  const Json& demos = timing.at("demos");
-  if (demos.size() > 0) {
-    md += "\n## Demonstrations\n\n| set | episodes | time |\n|---|---|---|\n";
-    for (std::size_t i = 0; i < demos.size(); ++i) {
-      const Json& d = demos[i];
-      const double s = JsonNumberOrNaN(d.at("seconds"));
-      if (std::isfinite(s)) demos_total += s;
-      md += "| " + d.at("id").as_string() + " | " + std::to_string(d.at("episodes").as_int64()) + " | " +
-            (std::isfinite(s) ? Duration(s) : std::string("-")) + " |\n";
-    }
-  }
-  md += "\nTotal worker time: cells " + Duration(total_train + total_eval + total_video) + " (training " +
-        Duration(total_train) + ", evaluation " + Duration(total_eval) + ", videos " + Duration(total_video) +
-        "), demonstrations " + Duration(demos_total) + ".\n";
   return md;
+}
+
+// The demonstration sets' table ("" without any) and, in *total, their summed time.
+std::string DemosTimingTable(const Json& demos, double* total) {
+  *total = 0.0;
+  if (demos.empty()) return "";
+  std::string md = "\n## Demonstrations\n\n| set | episodes | time |\n|---|---|---|\n";
+  for (const Json& d : demos) {
+    const double s = NumberOrNaN(d.at("seconds"));
+    if (std::isfinite(s)) *total += s;
+    md += "| " + d.at("id").get<std::string>() + " | " + std::to_string(d.at("episodes").get<int64_t>()) +
+          " | " + (std::isfinite(s) ? FormatSeconds(s) : std::string("-")) + " |\n";
+  }
+  return md;
+}
+
+std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
+  const TimingTally tally = TallyTiming(timing);
+  double demos_total = 0.0;
+  const std::string demos = DemosTimingTable(timing.at("demos"), &demos_total);
+  return "# Timing of suite `" + h.suite + "`\n\n" +
+         "Wall-clock times measured on the machine that ran the cells (reported only; no result depends on "
+         "them). Workers: " +
+         std::to_string(timing.at("workers").get<int64_t>()) +
+         "; wall time of the last run: " + FormatSeconds(timing.at("wall_s").get<double>()) +
+         ". Cells kept from an earlier run (--resume) keep the times measured when they ran.\n\n" +
+         PerPolicyTimingTable(tally) + "\n" + PerTaskTimingTable(tally) + demos +
+         "\nTotal worker time: cells " +
+         FormatSeconds(tally.total_train + tally.total_eval + tally.total_video) + " (training " +
+         FormatSeconds(tally.total_train) + ", evaluation " + FormatSeconds(tally.total_eval) + ", videos " +
+         FormatSeconds(tally.total_video) + "), demonstrations " + FormatSeconds(demos_total) + ".\n";
 }
 
 }  // namespace
@@ -621,8 +634,7 @@ std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
 void WriteReport(const std::string& dir) {
   const std::string episodes_path = dir + "/episodes.jsonl";
   if (!FileExists(episodes_path)) {
-    throw DataError({episodes_path, 0, 0},
-                    "no episodes.jsonl: is this the output directory of `difftop bench`?");
+    throw DataError({episodes_path}, "no episodes.jsonl: is this the output directory of `difftop bench`?");
   }
   const std::vector<BenchEpisode> episodes = ReadBenchEpisodes(episodes_path);
   const std::string cells_path = dir + "/cells.jsonl";
@@ -630,7 +642,7 @@ void WriteReport(const std::string& dir) {
       FileExists(cells_path) ? ReadCellStatuses(cells_path) : std::vector<CellStatus>{};
   ReportHeader header;
   header.suite = std::filesystem::path(dir).lexically_normal().filename().string();
-  std::string success = "success_once";
+  SuccessMetric success = SuccessMetric::kSuccessOnce;
   if (const std::string suite_path = dir + "/suite.yaml"; FileExists(suite_path)) {
     const SuiteConfig suite = LoadSuiteConfig(suite_path);
     header.suite = suite.name;
@@ -642,12 +654,14 @@ void WriteReport(const std::string& dir) {
   WriteFileAtomic(dir + "/table.md", FormatTableMarkdown(table, header));
   WriteFileAtomic(dir + "/table.csv", FormatTableCsv(table));
   if (const std::string timing_path = dir + "/timing.json"; FileExists(timing_path)) {
-    const Json timing = ParseJson(ReadFile(timing_path), timing_path);
+    const Json timing = ReadJsonFile(timing_path);
+    std::string md;
     try {
-      WriteFileAtomic(dir + "/timing.md", FormatTimingMarkdown(timing, header));
-    } catch (const std::invalid_argument& e) {
-      throw DataError({timing_path, 0, 0}, std::string("not a timing file: ") + e.what());
+      md = FormatTimingMarkdown(timing, header);
+    } catch (const nlohmann::json::exception& e) {
+      throw DataError({timing_path}, "not a timing file: " + JsonErrorMessage(e));
     }
+    WriteFileAtomic(dir + "/timing.md", md);
   }
   if (!table.tasks.empty() && !table.columns.empty()) WriteSuccessPlot(table, dir + "/success.png");
   WriteLossPlots(dir, table, episodes, cells);

@@ -31,8 +31,10 @@
 #include <vector>
 
 #include "apps/evaluate.h"
-#include "core/json.h"
+#include "apps/suite.h"
+#include "core/json_io.h"
 #include "core/stats.h"
+#include "core/yaml_io.h"
 
 namespace difftop {
 
@@ -48,20 +50,28 @@ struct BenchEpisode {
 ///  "success_at_end", <metric>, "max_<metric>", "steps", "numerical_failures", "failure"}: EpisodeToJson's
 /// fields without "ms_per_action", in that order.
 Json BenchEpisodeToJson(const BenchEpisode& episode);
-/// std::invalid_argument naming a missing key or a wrong type.
+/// nlohmann::json::exception naming a missing key or a wrong type.
 BenchEpisode BenchEpisodeFromJson(const Json& json);
 /// DataError located at the line for a malformed file.
 std::vector<BenchEpisode> ReadBenchEpisodes(const std::string& path);
+
+/// Where a cell stands: finished ("ok"), failed ("failed") or not finished yet ("pending"), as written in
+/// cells.jsonl, result.json and timing.json.
+enum class CellState { kOk, kFailed, kPending };
+DIFFTOP_ENUM_NAMES(CellState, {CellState::kOk, "ok"}, {CellState::kFailed, "failed"},
+                   {CellState::kPending, "pending"})
 
 /// One line of cells.jsonl.
 struct CellStatus {
   std::string cell, task, obs, policy, policy_kind;
   uint64_t train_seed = 0;
-  std::string status;  // "ok" | "failed" | "pending" (not finished yet)
+  CellState status = CellState::kPending;
   std::string error;
 };
 Json CellStatusToJson(const CellStatus& status);
+/// nlohmann::json::exception or std::invalid_argument (an unknown status) for a malformed line.
 CellStatus CellStatusFromJson(const Json& json);
+/// DataError located at the line for a malformed file.
 std::vector<CellStatus> ReadCellStatuses(const std::string& path);
 
 /// One (task, column) entry of the table.
@@ -80,7 +90,7 @@ struct TableEntry {
 };
 
 struct ResultsTable {
-  std::string success = "success_once";                                     // the definition used
+  SuccessMetric success = SuccessMetric::kSuccessOnce;                      // the definition used
   std::vector<std::string> tasks;                                           // rows
   std::vector<std::pair<std::string, std::string>> columns;                 // (policy entry, obs)
   std::map<std::pair<std::string, std::string>, std::string> column_kinds;  // column -> policy kind
@@ -92,16 +102,16 @@ struct ResultsTable {
   int pending_cells = 0;
 };
 
-/// Aggregates episodes (and cell statuses, possibly empty) as described in the file comment.
-/// `success` is "success_once" or "success_at_end" (std::invalid_argument otherwise).
+/// Aggregates episodes (and cell statuses, possibly empty) as described in the file comment, counting
+/// an episode as a success under `success`.
 ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
-                               const std::vector<CellStatus>& cells, const std::string& success);
+                               const std::vector<CellStatus>& cells, SuccessMetric success);
 
 /// What the table's header states.
 struct ReportHeader {
   std::string suite;  // name
   std::string description;
-  std::string checkpoint = "last";
+  CheckpointRule checkpoint = CheckpointRule::kLast;
 };
 
 /// "<col> (<obs>)"

@@ -30,7 +30,7 @@
 /// once. Scheduling takes the first runnable job: demonstration sets first (suite order), then cells
 /// whose demonstrations exist and whose base cell has finished, base cells first, then cells built on
 /// a base, then the rest (each group in suite order). Workers die with the runner
-/// (PR_SET_PDEATHSIG), so an interrupted run leaves no process behind.
+/// (PR_SET_PDEATHSIG; apps/process_pool.h), so an interrupted run leaves no process behind.
 ///
 /// Determinism. A cell is a pure function of its CellSpec (seeds come from the suite and the task
 /// configs, never from scheduling; training and evaluation are single-threaded and seeded), so the
@@ -74,14 +74,14 @@
 /// Thread-safety: RunBench forks; call it from a single-threaded process.
 
 #include <cstdint>
-#include <limits>
 #include <string>
 #include <vector>
 
 #include "apps/evaluate.h"
+#include "apps/report.h"
 #include "apps/suite.h"
 #include "baselines/trainer.h"
-#include "core/json.h"
+#include "core/json_io.h"
 
 namespace difftop {
 
@@ -118,17 +118,18 @@ struct CellResult {
   std::string task, obs, policy, policy_kind;
   uint64_t train_seed = 0;
   std::string base;
-  std::string status = "failed";  // "ok" | "failed"
-  std::string error;              // why it failed (empty when ok)
+  CellState status = CellState::kFailed;  // kOk or kFailed
+  std::string error;                      // why it failed (empty when ok)
   std::vector<std::string> warnings;
   std::vector<EpisodeRecord> episodes;
   TrainSummary train;  // NaN / 0 when training did not finish
   double train_s = 0.0, eval_s = 0.0, video_s = 0.0, total_s = 0.0;
-  bool ok() const { return status == "ok"; }
+  bool ok() const { return status == CellState::kOk; }
 };
 
 Json CellResultToJson(const CellResult& result);
-/// std::invalid_argument naming a missing key or wrong type.
+/// nlohmann::json::exception naming a missing key or a wrong type; std::invalid_argument for a status
+/// other than "ok" or "failed".
 CellResult CellResultFromJson(const Json& json);
 
 /// <out>/cells/<id>

@@ -3,12 +3,12 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <functional>
 #include <map>
 #include <set>
 
 #include "apps/policy_registry.h"
 #include "baselines/trainer.h"
+#include "core/format.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
 
@@ -16,12 +16,6 @@ namespace difftop {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string Join(const std::vector<std::string>& v, const std::string& sep = ", ") {
-  std::string s;
-  for (const std::string& x : v) s += (s.empty() ? "" : sep) + x;
-  return s;
-}
 
 bool Contains(const std::vector<std::string>& v, const std::string& x) {
   return std::find(v.begin(), v.end(), x) != v.end();
@@ -66,6 +60,322 @@ std::string Hex64(uint64_t h) {
   return buf;
 }
 
+// A set of names given twice: "<what> lists '<name>' twice".
+void CheckNoRepeats(const std::vector<std::string>& names, const SourceLocation& where,
+                    const std::string& what) {
+  std::set<std::string> seen;
+  for (const std::string& m : names) {
+    if (!seen.insert(m).second) throw ConfigError(where, what + " lists '" + m + "' twice");
+  }
+}
+
+// A task of the suite, loaded: its config, the file it came from and its resolved YAML (which enters the
+// demonstration files' names and the fingerprints).
+struct ResolvedTask {
+  TaskConfig config;
+  std::string path;
+  std::string yaml;
+};
+
+// Validates a suite and expands it (PlanSuite). The steps, in order: the suite's name and seeds; every
+// policy entry (name, kind, config), then every entry's base (exists, no cycle); then task by task: the
+// task config, its modes and per-entry steps, its seed splits and bases, and its demonstration sets and
+// cells. Every step throws a ConfigError located in the suite file.
+class SuitePlanner {
+ public:
+  explicit SuitePlanner(const SuiteConfig& suite);
+  SuitePlan Plan();
+
+ private:
+  void CheckNameAndSeeds() const;
+  void ResolvePolicy(std::size_t i);
+  void CheckBase(std::size_t i) const;
+  ResolvedTask ResolveTask(std::size_t i);
+  void CheckTaskModesAndSteps(const SuiteTaskConfig& t, const TaskConfig& task,
+                              const std::string& what) const;
+  void CheckSeedSplits(const SuiteTaskConfig& t, const TaskConfig& task, const std::string& what) const;
+  void CheckBasesRunWhereDependentsDo(const SuiteTaskConfig& t, const TaskConfig& task) const;
+  void ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& task, const std::string& mode);
+  std::string CellFingerprint(const SuiteTaskConfig& t, const ResolvedTask& task, const std::string& mode,
+                              const DemosSpec& demos, std::size_t k, uint64_t seed,
+                              std::map<std::string, std::string>* memo) const;
+  std::optional<int64_t> StepsOf(const SuiteTaskConfig& t, std::size_t k) const;
+  std::string EntryNames() const;
+
+  SuitePlan plan_;
+  SuiteConfig& suite_;  // plan_.suite, resolved in place
+  std::string file_;
+  std::string suite_dir_;
+  std::map<std::string, std::size_t> policy_index_;
+  std::map<std::string, std::size_t> task_index_;
+  std::vector<std::string> config_texts_;  // of every entry's policy config (part of every fingerprint)
+};
+
+// A policy entry runs on `mode`.
+bool RunsOn(const SuitePolicyConfig& p, const std::string& mode) {
+  return p.observations.empty() || Contains(p.observations, mode);
+}
+
+SuitePlanner::SuitePlanner(const SuiteConfig& suite)
+    : plan_{suite, {}, {}, {}},
+      suite_(plan_.suite),
+      file_(suite.source_file.empty() ? "<suite>" : suite.source_file),
+      suite_dir_(suite.source_file.empty() ? "." : DirName(suite.source_file)) {}
+
+SuitePlan SuitePlanner::Plan() {
+  CheckNameAndSeeds();
+  for (std::size_t i = 0; i < suite_.policies.size(); ++i) ResolvePolicy(i);
+  for (std::size_t i = 0; i < suite_.policies.size(); ++i) CheckBase(i);
+  for (const SuitePolicyConfig& p : suite_.policies) config_texts_.push_back(ReadFile(p.config));
+  for (std::size_t i = 0; i < suite_.tasks.size(); ++i) {
+    const ResolvedTask task = ResolveTask(i);
+    for (const std::string& mode : suite_.tasks[i].observations) ExpandTaskMode(suite_.tasks[i], task, mode);
+  }
+  return std::move(plan_);
+}
+
+void SuitePlanner::CheckNameAndSeeds() const {
+  const SourceLocation top{file_, 1, 1};
+  if (!IsSafeName(suite_.name)) {
+    throw ConfigError(top, "suite name '" + suite_.name +
+                               "' must use only letters, digits and _ . + - (it names the output directory)");
+  }
+  std::set<uint64_t> seen;
+  for (uint64_t s : suite_.seeds) {
+    if (!seen.insert(s).second)
+      throw ConfigError(top, "seeds lists training seed " + std::to_string(s) + " twice");
+  }
+}
+
+// Entry i: a safe, unique name; a registered kind (default: the name); its config (default: the kind's
+// shipped config, resolved here so that its text enters the fingerprints and suite.yaml names it).
+void SuitePlanner::ResolvePolicy(std::size_t i) {
+  SuitePolicyConfig& p = suite_.policies[i];
+  const std::string what = "policies[" + std::to_string(i) + "]";
+  if (!IsSafeName(p.name)) {
+    throw ConfigError(p.where,
+                      what + ".name '" + p.name +
+                          "' must use only letters, digits and _ . + - (it names columns and directories)");
+  }
+  if (!policy_index_.emplace(p.name, i).second) {
+    throw ConfigError(p.where, what + ".name: policy entry '" + p.name + "' is listed twice (also policies[" +
+                                   std::to_string(policy_index_[p.name]) + "])");
+  }
+  if (p.policy.empty()) p.policy = p.name;
+  if (FindPolicy(p.policy) == nullptr) {
+    throw ConfigError(p.where, what + " (" + p.name + "): unknown policy '" + p.policy +
+                                   "' (registered: " + Join(RegisteredPolicyNames()) +
+                                   "; set `policy:` to one of them when `name` is a column label)");
+  }
+  if (p.config.empty()) {
+    // The baselines ship their configs in baselines/configs/, the DiffTOP family in policy/configs/.
+    const std::string baselines = DefaultPolicyConfigPath(p.policy);
+    const std::string policy_dir = RepoRoot() + "/policy/configs/" + p.policy + ".yaml";
+    if (FileExists(baselines)) {
+      p.config = baselines;
+    } else if (FileExists(policy_dir)) {
+      p.config = policy_dir;
+    } else {
+      throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy +
+                                     "' has no default config at " + baselines + " or " + policy_dir +
+                                     "; set `config:`");
+    }
+  } else {
+    p.config = ResolveSuiteRelative(p.config, suite_dir_, p.where, what + ".config");
+  }
+  CheckNoRepeats(p.observations, p.where, what + ".observations");
+}
+
+// Entry i's base names an entry, and following the bases never comes back to an entry on the chain.
+void SuitePlanner::CheckBase(std::size_t i) const {
+  const SuitePolicyConfig& p = suite_.policies[i];
+  if (p.base.empty()) return;
+  const std::string what = "policies[" + std::to_string(i) + "] (" + p.name + ")";
+  if (!policy_index_.count(p.base)) {
+    throw ConfigError(p.where, what + ": base '" + p.base +
+                                   "' names no policy entry of the suite (entries: " + EntryNames() + ")");
+  }
+  std::vector<std::string> chain = {p.name};
+  std::string next = p.base;
+  while (!next.empty()) {
+    if (Contains(chain, next)) {
+      chain.push_back(next);
+      throw ConfigError(p.where, what + ": the bases form a cycle: " + Join(chain, " -> "));
+    }
+    chain.push_back(next);
+    const auto it = policy_index_.find(next);
+    next = it == policy_index_.end() ? "" : suite_.policies[it->second].base;
+  }
+}
+
+// Task i: its config file (a registered name or a path), loaded completely; then the suite's defaults
+// filled in (modes, demonstrations, evaluation seeds) and checked against the task.
+ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
+  SuiteTaskConfig& t = suite_.tasks[i];
+  const std::string what = "tasks[" + std::to_string(i) + "]";
+  std::string path;
+  if (LooksLikePath(t.task)) {
+    path = ResolveSuiteRelative(t.task, suite_dir_, t.where, what + ".task");
+  } else {
+    try {
+      path = ResolveTaskPath(t.task);
+    } catch (const InputError& e) {
+      throw ConfigError(t.where, what + ".task: " + e.message());
+    }
+  }
+  TaskConfig task;
+  try {
+    task = LoadTaskConfig(path);
+  } catch (const InputError& e) {
+    throw ConfigError(t.where, what + ".task: task '" + t.task + "' does not load: " + e.what());
+  }
+  if (!task_index_.emplace(task.name, i).second) {
+    throw ConfigError(t.where, what + ": task '" + task.name + "' is listed twice (also tasks[" +
+                                   std::to_string(task_index_[task.name]) + "])");
+  }
+  if (LooksLikePath(t.task)) t.task = path;
+  if (t.observations.empty()) t.observations = suite_.observations;
+  CheckTaskModesAndSteps(t, task, what);
+  if (!t.demos) t.demos = suite_.demos.value_or(task.demos.episodes);
+  if (!t.eval_episodes) t.eval_episodes = suite_.eval_episodes.value_or(task.eval.episodes);
+  if (!t.eval_seed_start) t.eval_seed_start = suite_.eval_seed_start.value_or(task.eval.seed_start);
+  CheckSeedSplits(t, task, what);
+  CheckBasesRunWhereDependentsDo(t, task);
+  plan_.tasks.push_back(task);
+  return {task, path, ToYaml(task)};
+}
+
+void SuitePlanner::CheckTaskModesAndSteps(const SuiteTaskConfig& t, const TaskConfig& task,
+                                          const std::string& what) const {
+  std::set<std::string> modes;
+  for (const std::string& m : t.observations) {
+    if (!modes.insert(m).second) throw ConfigError(t.where, what + ".observations lists '" + m + "' twice");
+    if (!Contains(task.observations, m)) {
+      throw ConfigError(t.where, what + ": task '" + task.name + "' does not offer observation mode '" + m +
+                                     "' (it offers: " + Join(task.observations) + ")");
+    }
+  }
+  for (const auto& [entry, n] : t.steps) {
+    if (!policy_index_.count(entry)) {
+      throw ConfigError(t.where, what + ".steps: '" + entry +
+                                     "' names no policy entry of the suite (entries: " + EntryNames() + ")");
+    }
+  }
+}
+
+// The demonstration seeds must not reach the evaluation seeds of the suite or the task's eval split.
+void SuitePlanner::CheckSeedSplits(const SuiteTaskConfig& t, const TaskConfig& task,
+                                   const std::string& what) const {
+  const int64_t d0 = task.demos.seed_start, d1 = d0 + *t.demos;
+  const int64_t e0 = *t.eval_seed_start, e1 = e0 + *t.eval_episodes;
+  const int64_t s0 = task.eval.seed_start, s1 = s0 + task.eval.episodes;
+  if (d0 < e1 && e0 < d1) {
+    throw ConfigError(t.where, what + " (" + task.name + "): demonstration seeds [" + std::to_string(d0) +
+                                   ", " + std::to_string(d1) + ") overlap the evaluation seeds [" +
+                                   std::to_string(e0) + ", " + std::to_string(e1) +
+                                   "): use fewer demos or another eval_seed_start");
+  }
+  if (d0 < s1 && s0 < d1) {
+    throw ConfigError(t.where, what + " (" + task.name + "): " + std::to_string(*t.demos) +
+                                   " demonstrations (seeds from " + std::to_string(d0) +
+                                   ") would reach the task's evaluation split from " + std::to_string(s0));
+  }
+}
+
+void SuitePlanner::CheckBasesRunWhereDependentsDo(const SuiteTaskConfig& t, const TaskConfig& task) const {
+  for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
+    const SuitePolicyConfig& p = suite_.policies[k];
+    if (p.base.empty()) continue;
+    const SuitePolicyConfig& b = suite_.policies[policy_index_.at(p.base)];
+    for (const std::string& m : t.observations) {
+      if (RunsOn(p, m) && !RunsOn(b, m)) {
+        throw ConfigError(p.where, "policies[" + std::to_string(k) + "] (" + p.name + ") runs on " +
+                                       task.name + " with observation mode " + m + " but its base '" +
+                                       b.name + "' does not (its observations: " + Join(b.observations) +
+                                       ")");
+      }
+    }
+  }
+}
+
+// The demonstration set of (task, mode) and its cells: every entry that runs on the mode, every seed.
+void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& task,
+                                  const std::string& mode) {
+  const std::string& name = task.config.name;
+  DemosSpec d;
+  d.id = name + "/" + mode;
+  d.task_path = task.path;
+  d.task = name;
+  d.obs = mode;
+  d.episodes = *t.demos;
+  const std::string demos_key =
+      Fingerprint(task.yaml + "\nobs: " + mode + "\nepisodes: " + std::to_string(d.episodes));
+  d.file = "demos/" + name + "-" + mode + "-n" + std::to_string(d.episodes) + "-" + demos_key + ".h5";
+  plan_.demos.push_back(d);
+
+  std::map<std::string, std::string> fingerprints;  // "<entry>/<seed>" -> fingerprint, for the bases
+  for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
+    const SuitePolicyConfig& p = suite_.policies[k];
+    if (!RunsOn(p, mode)) continue;
+    for (uint64_t seed : suite_.seeds) {
+      CellSpec c;
+      c.id = name + "/" + mode + "/" + p.name + "/seed" + std::to_string(seed);
+      c.task_path = task.path;
+      c.task = name;
+      c.obs = mode;
+      c.policy = p.name;
+      c.policy_kind = p.policy;
+      c.policy_config = p.config;
+      c.steps = StepsOf(t, k);
+      c.train_seed = seed;
+      c.base = p.base;
+      if (!p.base.empty()) c.base_cell = name + "/" + mode + "/" + p.base + "/seed" + std::to_string(seed);
+      c.demos = d.id;
+      c.demos_file = d.file;
+      c.demos_episodes = d.episodes;
+      c.eval_seed_start = *t.eval_seed_start;
+      c.eval_episodes = *t.eval_episodes;
+      c.stop_after_success_steps = suite_.stop_after_success_steps;
+      c.videos = std::min(suite_.videos, *t.eval_episodes);
+      c.fingerprint = CellFingerprint(t, task, mode, d, k, seed, &fingerprints);
+      plan_.cells.push_back(std::move(c));
+    }
+  }
+}
+
+// Hashes every input that determines the results of entry k's cell (apps/suite.h: CellSpec::fingerprint),
+// its base cell's fingerprint included. `memo` holds those of this (task, mode) computed so far.
+std::string SuitePlanner::CellFingerprint(const SuiteTaskConfig& t, const ResolvedTask& task,
+                                          const std::string& mode, const DemosSpec& demos, std::size_t k,
+                                          uint64_t seed, std::map<std::string, std::string>* memo) const {
+  const SuitePolicyConfig& p = suite_.policies[k];
+  const std::string key = p.name + "/" + std::to_string(seed);
+  if (const auto it = memo->find(key); it != memo->end()) return it->second;
+  const std::optional<int64_t> steps = StepsOf(t, k);
+  std::string text =
+      "task:\n" + task.yaml + "\nobs: " + mode + "\nkind: " + p.policy + "\nconfig:\n" + config_texts_[k] +
+      "\nsteps: " + (steps ? std::to_string(*steps) : "default") + "\nseed: " + std::to_string(seed) +
+      "\ndemos: " + demos.file + "\neval: " + std::to_string(*t.eval_seed_start) + " " +
+      std::to_string(*t.eval_episodes) + " " + std::to_string(suite_.stop_after_success_steps) +
+      "\ncheckpoint: " + EnumName(suite_.checkpoint);
+  if (!p.base.empty()) {
+    text += "\nbase: " + CellFingerprint(t, task, mode, demos, policy_index_.at(p.base), seed, memo);
+  }
+  return (*memo)[key] = Fingerprint(text);
+}
+
+// train.steps of entry k on task t: the task's per-entry override, else the entry's.
+std::optional<int64_t> SuitePlanner::StepsOf(const SuiteTaskConfig& t, std::size_t k) const {
+  const auto it = t.steps.find(suite_.policies[k].name);
+  return it != t.steps.end() ? std::optional<int64_t>(it->second) : suite_.policies[k].steps;
+}
+
+std::string SuitePlanner::EntryNames() const {
+  std::vector<std::string> names;
+  for (const SuitePolicyConfig& q : suite_.policies) names.push_back(q.name);
+  return Join(names);
+}
+
 }  // namespace
 
 std::string Fingerprint(const std::string& text) {
@@ -91,9 +401,9 @@ std::string ResolveSuitePath(const std::string& name_or_path) {
   if (LooksLikePath(name_or_path)) return name_or_path;
   const std::string path = RepoRoot() + "/tasks/suites/" + name_or_path + ".yaml";
   if (!FileExists(path)) {
-    throw ConfigError({"--suite", 0, 0}, "unknown suite '" + name_or_path +
-                                             "' (shipped: " + Join(ShippedSuiteNames()) +
-                                             "; or give the path of a suite YAML file)");
+    throw ConfigError({"--suite"}, "unknown suite '" + name_or_path +
+                                       "' (shipped: " + Join(ShippedSuiteNames()) +
+                                       "; or give the path of a suite YAML file)");
   }
   return path;
 }
@@ -111,238 +421,9 @@ SuiteConfig LoadSuiteConfigFromString(const std::string& yaml, const std::string
   return s;
 }
 
-SuitePlan PlanSuite(const SuiteConfig& input) {
-  SuitePlan plan;
-  plan.suite = input;
-  SuiteConfig& suite = plan.suite;
-  const std::string file = suite.source_file.empty() ? "<suite>" : suite.source_file;
-  const std::string suite_dir = suite.source_file.empty() ? "." : DirName(suite.source_file);
-  const SourceLocation top{file, 1, 1};
-  if (!IsSafeName(suite.name)) {
-    throw ConfigError(top, "suite name '" + suite.name +
-                               "' must use only letters, digits and _ . + - (it names the output directory)");
-  }
-  {
-    std::set<uint64_t> seen;
-    for (uint64_t s : suite.seeds) {
-      if (!seen.insert(s).second) {
-        throw ConfigError(top, "seeds lists training seed " + std::to_string(s) + " twice");
-      }
-    }
-  }
-
-  // Policies: names, kinds, configs, bases, cycles.
-  std::map<std::string, std::size_t> policy_index;
-  for (std::size_t i = 0; i < suite.policies.size(); ++i) {
-    SuitePolicyConfig& p = suite.policies[i];
-    const std::string what = "policies[" + std::to_string(i) + "]";
-    if (!IsSafeName(p.name)) {
-      throw ConfigError(p.where,
-                        what + ".name '" + p.name +
-                            "' must use only letters, digits and _ . + - (it names columns and directories)");
-    }
-    if (!policy_index.emplace(p.name, i).second) {
-      throw ConfigError(p.where, what + ".name: policy entry '" + p.name +
-                                     "' is listed twice (also policies[" +
-                                     std::to_string(policy_index[p.name]) + "])");
-    }
-    if (p.policy.empty()) p.policy = p.name;
-    if (FindPolicy(p.policy) == nullptr) {
-      throw ConfigError(p.where, what + " (" + p.name + "): unknown policy '" + p.policy +
-                                     "' (registered: " + Join(RegisteredPolicyNames()) +
-                                     "; set `policy:` to one of them when `name` is a column label)");
-    }
-    if (p.config.empty()) {
-      // The kind's default config: the baselines ship theirs in baselines/configs/, the DiffTOP family in
-      // policy/configs/. Resolved here so that its text enters the fingerprints and suite.yaml names it.
-      const std::string baselines = DefaultPolicyConfigPath(p.policy);
-      const std::string policy_dir = RepoRoot() + "/policy/configs/" + p.policy + ".yaml";
-      if (FileExists(baselines)) {
-        p.config = baselines;
-      } else if (FileExists(policy_dir)) {
-        p.config = policy_dir;
-      } else {
-        throw ConfigError(p.where, what + " (" + p.name + "): policy '" + p.policy +
-                                       "' has no default config at " + baselines + " or " + policy_dir +
-                                       "; set `config:`");
-      }
-    } else {
-      p.config = ResolveSuiteRelative(p.config, suite_dir, p.where, what + ".config");
-    }
-    std::set<std::string> modes;
-    for (const std::string& m : p.observations) {
-      if (!modes.insert(m).second) throw ConfigError(p.where, what + ".observations lists '" + m + "' twice");
-    }
-  }
-  for (std::size_t i = 0; i < suite.policies.size(); ++i) {
-    const SuitePolicyConfig& p = suite.policies[i];
-    if (p.base.empty()) continue;
-    const std::string what = "policies[" + std::to_string(i) + "] (" + p.name + ")";
-    if (!policy_index.count(p.base)) {
-      std::vector<std::string> names;
-      for (const SuitePolicyConfig& q : suite.policies) names.push_back(q.name);
-      throw ConfigError(p.where, what + ": base '" + p.base +
-                                     "' names no policy entry of the suite (entries: " + Join(names) + ")");
-    }
-    // Follow the chain of bases; coming back to an entry on the chain is a cycle.
-    std::vector<std::string> chain = {p.name};
-    std::string next = p.base;
-    while (!next.empty()) {
-      if (Contains(chain, next)) {
-        chain.push_back(next);
-        throw ConfigError(p.where, what + ": the bases form a cycle: " + Join(chain, " -> "));
-      }
-      chain.push_back(next);
-      const auto it = policy_index.find(next);
-      next = it == policy_index.end() ? "" : suite.policies[it->second].base;
-    }
-  }
-  auto runs_on = [](const SuitePolicyConfig& p, const std::string& mode) {
-    return p.observations.empty() || Contains(p.observations, mode);
-  };
-
-  // Policy config texts (part of every cell's fingerprint).
-  std::vector<std::string> config_texts;
-  for (const SuitePolicyConfig& p : suite.policies) config_texts.push_back(ReadFile(p.config));
-
-  // Tasks: resolve and load every config; modes, demonstrations, evaluation seeds.
-  std::map<std::string, std::size_t> task_index;
-  for (std::size_t i = 0; i < suite.tasks.size(); ++i) {
-    SuiteTaskConfig& t = suite.tasks[i];
-    const std::string what = "tasks[" + std::to_string(i) + "]";
-    std::string path;
-    if (LooksLikePath(t.task)) {
-      path = ResolveSuiteRelative(t.task, suite_dir, t.where, what + ".task");
-    } else {
-      try {
-        path = ResolveTaskPath(t.task);
-      } catch (const InputError& e) {
-        throw ConfigError(t.where, what + ".task: " + e.message());
-      }
-    }
-    TaskConfig task;
-    try {
-      task = LoadTaskConfig(path);
-    } catch (const InputError& e) {
-      throw ConfigError(t.where, what + ".task: task '" + t.task + "' does not load: " + e.what());
-    }
-    if (!task_index.emplace(task.name, i).second) {
-      throw ConfigError(t.where, what + ": task '" + task.name + "' is listed twice (also tasks[" +
-                                     std::to_string(task_index[task.name]) + "])");
-    }
-    if (LooksLikePath(t.task)) t.task = path;
-    if (t.observations.empty()) t.observations = suite.observations;
-    std::set<std::string> modes;
-    for (const std::string& m : t.observations) {
-      if (!modes.insert(m).second) throw ConfigError(t.where, what + ".observations lists '" + m + "' twice");
-      if (!Contains(task.observations, m)) {
-        throw ConfigError(t.where, what + ": task '" + task.name + "' does not offer observation mode '" + m +
-                                       "' (it offers: " + Join(task.observations) + ")");
-      }
-    }
-    for (const auto& [entry, n] : t.steps) {
-      if (!policy_index.count(entry)) {
-        std::vector<std::string> names;
-        for (const SuitePolicyConfig& q : suite.policies) names.push_back(q.name);
-        throw ConfigError(t.where, what + ".steps: '" + entry +
-                                       "' names no policy entry of the suite (entries: " + Join(names) + ")");
-      }
-    }
-    auto steps_of = [&](std::size_t k) -> std::optional<int64_t> {
-      const auto it = t.steps.find(suite.policies[k].name);
-      return it != t.steps.end() ? std::optional<int64_t>(it->second) : suite.policies[k].steps;
-    };
-    if (!t.demos) t.demos = suite.demos.value_or(task.demos.episodes);
-    if (!t.eval_episodes) t.eval_episodes = suite.eval_episodes.value_or(task.eval.episodes);
-    if (!t.eval_seed_start) t.eval_seed_start = suite.eval_seed_start.value_or(task.eval.seed_start);
-    const int64_t d0 = task.demos.seed_start, d1 = d0 + *t.demos;
-    const int64_t e0 = *t.eval_seed_start, e1 = e0 + *t.eval_episodes;
-    const int64_t s0 = task.eval.seed_start, s1 = s0 + task.eval.episodes;
-    if (d0 < e1 && e0 < d1) {
-      throw ConfigError(t.where, what + " (" + task.name + "): demonstration seeds [" + std::to_string(d0) +
-                                     ", " + std::to_string(d1) + ") overlap the evaluation seeds [" +
-                                     std::to_string(e0) + ", " + std::to_string(e1) +
-                                     "): use fewer demos or another eval_seed_start");
-    }
-    if (d0 < s1 && s0 < d1) {
-      throw ConfigError(t.where, what + " (" + task.name + "): " + std::to_string(*t.demos) +
-                                     " demonstrations (seeds from " + std::to_string(d0) +
-                                     ") would reach the task's evaluation split from " + std::to_string(s0));
-    }
-    for (std::size_t k = 0; k < suite.policies.size(); ++k) {
-      const SuitePolicyConfig& p = suite.policies[k];
-      if (p.base.empty()) continue;
-      const SuitePolicyConfig& b = suite.policies[policy_index.at(p.base)];
-      for (const std::string& m : t.observations) {
-        if (runs_on(p, m) && !runs_on(b, m)) {
-          throw ConfigError(p.where, "policies[" + std::to_string(k) + "] (" + p.name + ") runs on " +
-                                         task.name + " with observation mode " + m + " but its base '" +
-                                         b.name + "' does not (its observations: " + Join(b.observations) +
-                                         ")");
-        }
-      }
-    }
-    plan.tasks.push_back(task);
-
-    const std::string task_yaml = ToYaml(task);
-    for (const std::string& m : t.observations) {
-      DemosSpec d;
-      d.id = task.name + "/" + m;
-      d.task_path = path;
-      d.task = task.name;
-      d.obs = m;
-      d.episodes = *t.demos;
-      const std::string demos_key =
-          Fingerprint(task_yaml + "\nobs: " + m + "\nepisodes: " + std::to_string(d.episodes));
-      d.file = "demos/" + task.name + "-" + m + "-n" + std::to_string(d.episodes) + "-" + demos_key + ".h5";
-      plan.demos.push_back(d);
-
-      // Cells of this (task, mode); fingerprints need the base's, so they are computed on demand.
-      std::map<std::string, std::string> fingerprints;  // "<entry>/<seed>" -> fingerprint
-      std::function<std::string(std::size_t, uint64_t)> fingerprint = [&](std::size_t k, uint64_t seed) {
-        const SuitePolicyConfig& p = suite.policies[k];
-        const std::string key = p.name + "/" + std::to_string(seed);
-        if (const auto it = fingerprints.find(key); it != fingerprints.end()) return it->second;
-        std::string text =
-            "task:\n" + task_yaml + "\nobs: " + m + "\nkind: " + p.policy + "\nconfig:\n" + config_texts[k] +
-            "\nsteps: " + (steps_of(k) ? std::to_string(*steps_of(k)) : "default") +
-            "\nseed: " + std::to_string(seed) + "\ndemos: " + d.file +
-            "\neval: " + std::to_string(*t.eval_seed_start) + " " + std::to_string(*t.eval_episodes) + " " +
-            std::to_string(suite.stop_after_success_steps) + "\ncheckpoint: " + suite.checkpoint;
-        if (!p.base.empty()) text += "\nbase: " + fingerprint(policy_index.at(p.base), seed);
-        return fingerprints[key] = Fingerprint(text);
-      };
-      for (std::size_t k = 0; k < suite.policies.size(); ++k) {
-        const SuitePolicyConfig& p = suite.policies[k];
-        if (!runs_on(p, m)) continue;
-        for (uint64_t seed : suite.seeds) {
-          CellSpec c;
-          c.id = task.name + "/" + m + "/" + p.name + "/seed" + std::to_string(seed);
-          c.task_path = path;
-          c.task = task.name;
-          c.obs = m;
-          c.policy = p.name;
-          c.policy_kind = p.policy;
-          c.policy_config = p.config;
-          c.steps = steps_of(k);
-          c.train_seed = seed;
-          c.base = p.base;
-          if (!p.base.empty())
-            c.base_cell = task.name + "/" + m + "/" + p.base + "/seed" + std::to_string(seed);
-          c.demos = d.id;
-          c.demos_file = d.file;
-          c.demos_episodes = d.episodes;
-          c.eval_seed_start = *t.eval_seed_start;
-          c.eval_episodes = *t.eval_episodes;
-          c.stop_after_success_steps = suite.stop_after_success_steps;
-          c.videos = std::min(suite.videos, *t.eval_episodes);
-          c.fingerprint = fingerprint(k, seed);
-          plan.cells.push_back(std::move(c));
-        }
-      }
-    }
-  }
-  return plan;
+SuitePlan PlanSuite(const SuiteConfig& suite) {
+  CheckValid(suite, "PlanSuite");
+  return SuitePlanner(suite).Plan();
 }
 
 }  // namespace difftop

@@ -28,7 +28,8 @@
 /// tasks (each task config is fully loaded), unknown policy kinds (the policy registry), observation
 /// modes a task does not offer, missing policy configs, bases that name no entry, dependency cycles,
 /// bases that do not run where their dependents do, duplicate names, and demonstration seeds that
-/// overlap the evaluation seeds. Messages start with "<suite file>:<line>:<col>: ".
+/// overlap the evaluation seeds. Messages start with "<suite file>:<line>:<col>: ". A suite built in code
+/// is first checked against the schema's constraints (CheckValid: std::invalid_argument naming the field).
 
 #include <cstdint>
 #include <map>
@@ -36,11 +37,17 @@
 #include <string>
 #include <vector>
 
+#include "apps/evaluate.h"
 #include "core/errors.h"
 #include "core/yaml_io.h"
 #include "envs/task_config.h"
 
 namespace difftop {
+
+/// The checkpoint of a training run that is evaluated: kLast, the weights at the end of training (no
+/// selection on evaluation episodes).
+enum class CheckpointRule { kLast };
+DIFFTOP_ENUM_NAMES(CheckpointRule, {CheckpointRule::kLast, "last"})
 
 /// One row of the suite.
 struct SuiteTaskConfig {
@@ -119,10 +126,10 @@ struct SuiteConfig {
   int stop_after_success_steps = 0;
   /// Rollout videos per cell (the first k evaluation episodes, MP4 from the task's first camera).
   int videos = 2;
-  /// The checkpoint that is evaluated: "last" (the weights at the end of training; no selection).
-  std::string checkpoint = "last";
-  /// The success definition of the tables: success_once (held at some step) or success_at_end.
-  std::string success = "success_once";
+  /// The checkpoint that is evaluated.
+  CheckpointRule checkpoint = CheckpointRule::kLast;
+  /// The success definition of the tables.
+  SuccessMetric success = SuccessMetric::kSuccessOnce;
   std::string source_file;  // the file it came from (not serialized)
 
   template <class A>
@@ -138,8 +145,8 @@ struct SuiteConfig {
     a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
     a->Visit("stop_after_success_steps", &stop_after_success_steps, Constraint::NonNegative());
     a->Visit("videos", &videos, Constraint::NonNegative());
-    a->Visit("checkpoint", &checkpoint, Constraint::OneOf({"last"}));
-    a->Visit("success", &success, Constraint::OneOf({"success_once", "success_at_end"}));
+    a->Visit("checkpoint", &checkpoint);
+    a->Visit("success", &success);
     a->Require(!name.empty(), "missing key 'name' (every suite names itself: name: <suite>)");
     a->Require(!tasks.empty(), "missing key 'tasks' (e.g. tasks: [{task: lift_cube}])");
     a->Require(!policies.empty(), "missing key 'policies' (e.g. policies: [{name: bc}])");
@@ -242,7 +249,8 @@ struct SuitePlan {
 };
 
 /// Validates `suite` completely (see the file comment) and expands it. Every error is a ConfigError
-/// located in the suite file.
+/// located in the suite file, except std::invalid_argument from CheckValid for a suite built in code that
+/// breaks the schema's constraints.
 SuitePlan PlanSuite(const SuiteConfig& suite);
 
 /// 64-bit FNV-1a of `text` as 16 lowercase hex digits (stable across platforms and runs).

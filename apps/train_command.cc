@@ -1,32 +1,16 @@
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <iostream>
 
 #include "apps/commands.h"
 #include "apps/policy_registry.h"
 #include "core/errors.h"
+#include "core/format.h"
 #include "core/paths.h"
-#include "core/progress.h"
 #include "core/yaml_io.h"
 #include "tasks/registry.h"
 
 namespace difftop {
-namespace {
-
-std::string RegisteredPolicies() {
-  std::string s;
-  for (const std::string& n : RegisteredPolicyNames()) s += (s.empty() ? "" : ", ") + n;
-  return s;
-}
-
-std::string Num(double x) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.4g", x);
-  return buf;
-}
-
-}  // namespace
 
 Command TrainCommand() {
   Command c;
@@ -39,10 +23,10 @@ Command TrainCommand() {
       "so `difftop eval --checkpoint <dir>` needs nothing else), config.yaml (the resolved run config),\n"
       "task.yaml and train_log.jsonl (one line per logged step: step, train_loss, val_loss, lr, grad_norm).\n"
       "Training is deterministic for a seed. Registered policies: " +
-      RegisteredPolicies() + ".";
+      Join(RegisteredPolicyNames()) + ".";
   c.spec.options = {
       {"task", "<name|file.yaml>", "registered task name or path of a task YAML file", "", true},
-      {"policy", "<kind>", "policy to train (" + RegisteredPolicies() + ")", "", true},
+      {"policy", "<kind>", "policy to train (" + Join(RegisteredPolicyNames()) + ")", "", true},
       {"obs", "<mode>", "observation mode: state, rgb or pointcloud (the demonstrations must hold it)", "",
        true},
       {"demos", "<file.h5>", "demonstration file recorded for the task", "", true},
@@ -50,17 +34,16 @@ Command TrainCommand() {
       {"config", "<file.yaml>", "policy config", "baselines/configs/<policy>.yaml"},
       {"steps", "<n>", "override train.steps (a cosine schedule follows)", "the config's"},
       {"seed", "<n>", "override train.seed (initialization, batches, augmentation, split)", "the config's"},
-      {"base", "<checkpoint dir>", "trained base policy (residual, difftop, ibc seeded by another policy)", ""},
+      {"base", "<checkpoint dir>", "trained base policy (residual, difftop, ibc seeded by another policy)",
+       ""},
       {"quiet", "", "no progress bar", ""},
   };
   c.run = [](const ParsedArgs& args) {
     const TaskConfig task = LoadTaskConfig(args.get("task"));
     const std::string obs = args.get("obs");
     if (std::find(task.observations.begin(), task.observations.end(), obs) == task.observations.end()) {
-      std::string modes;
-      for (const std::string& m : task.observations) modes += (modes.empty() ? "" : ", ") + m;
-      throw ConfigError({"--obs", 0, 0}, "task '" + task.name + "' does not offer observation mode '" + obs +
-                                             "' (it offers: " + modes + ")");
+      throw ConfigError({"--obs"}, "task '" + task.name + "' does not offer observation mode '" + obs +
+                                       "' (it offers: " + Join(task.observations) + ")");
     }
     TrainRequest request;
     request.config_path = args.has("config") ? args.get("config") : "";
@@ -72,16 +55,18 @@ Command TrainCommand() {
     if (args.has("steps")) request.steps = args.GetInt64("steps");
     if (args.has("seed")) {
       const int64_t seed = args.GetInt64("seed");
-      if (seed < 0) throw ConfigError({"--seed", 0, 0}, "--seed must be >= 0");
+      if (seed < 0) throw ConfigError({"--seed"}, "must be >= 0");
       request.seed = static_cast<uint64_t>(seed);
     }
     request.progress = !args.flag("quiet");
     request.base_dir = args.get("base");
     const TrainedPolicy t = TrainPolicy(args.get("policy"), request);
     std::cout << "trained " << t.policy->kind() << " on " << task.name << " (" << obs << ") for "
-              << t.summary.steps << " steps in " << ProgressBar::FormatDuration(t.summary.seconds)
-              << ": train loss " << Num(t.summary.first_loss) << " -> " << Num(t.summary.final_train_loss);
-    if (std::isfinite(t.summary.final_val_loss)) std::cout << ", val loss " << Num(t.summary.final_val_loss);
+              << t.summary.steps << " steps in " << FormatDuration(t.summary.seconds) << ": train loss "
+              << FormatSignificant(t.summary.first_loss, 4) << " -> "
+              << FormatSignificant(t.summary.final_train_loss, 4);
+    if (std::isfinite(t.summary.final_val_loss))
+      std::cout << ", val loss " << FormatSignificant(t.summary.final_val_loss, 4);
     std::cout << "\nwrote " << CheckpointPath(request.out_dir) << "\n";
     return 0;
   };

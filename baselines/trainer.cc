@@ -7,7 +7,7 @@
 
 #include "baselines/policy_checkpoint.h"
 #include "core/errors.h"
-#include "core/json.h"
+#include "core/json_io.h"
 #include "core/paths.h"
 #include "core/progress.h"
 
@@ -170,12 +170,14 @@ TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, Tra
       const double mean_loss = loss_sum / static_cast<double>(interval);
       summary.final_train_loss = mean_loss;
       if (write) {
-        Json line = Json::Object();
-        line.Set("step", step).Set("train_loss", mean_loss);
-        if (do_val) line.Set("val_loss", last_val);
-        line.Set("lr", lr).Set("grad_norm", norm_sum / static_cast<double>(interval));
-        for (const auto& [name, sum] : term_sums) line.Set("loss_" + name, sum / static_cast<double>(interval));
-        log << line.Dump() << "\n";
+        Json line;
+        line["step"] = step;
+        line["train_loss"] = mean_loss;
+        if (do_val) line["val_loss"] = last_val;
+        line["lr"] = lr;
+        line["grad_norm"] = norm_sum / static_cast<double>(interval);
+        for (const auto& [name, sum] : term_sums) line["loss_" + name] = sum / static_cast<double>(interval);
+        log << DumpJson(line) << "\n";
         log.flush();
       }
       loss_sum = norm_sum = 0.0;

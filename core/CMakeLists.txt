@@ -3,8 +3,9 @@ add_library(difftop_core
   dataset.cc
   demo_file.cc
   errors.cc
+  format.cc
   h5.cc
-  json.cc
+  json_io.cc
   obs_batch.cc
   observation.cc
   paths.cc
@@ -15,7 +16,10 @@ add_library(difftop_core
   yaml_io.cc
 )
 add_library(difftop::core ALIAS difftop_core)
-target_link_libraries(difftop_core PUBLIC Eigen3::Eigen yaml-cpp Threads::Threads)
+target_link_libraries(difftop_core PUBLIC Eigen3::Eigen yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+# nlohmann-json's exceptions name the place of a bad value ("(/train/steps) type must be number"). PUBLIC:
+# the setting selects the library's ABI namespace, so every translation unit that uses it must agree.
+target_compile_definitions(difftop_core PUBLIC JSON_DIAGNOSTICS=1)
 set_source_files_properties(paths.cc PROPERTIES COMPILE_DEFINITIONS "DIFFTOP_SOURCE_DIR=\"${CMAKE_SOURCE_DIR}\"")
 # HDF5 stays out of the public headers (core/h5.h is a pimpl), so it links privately.
 target_link_libraries(difftop_core PRIVATE HDF5::HDF5)

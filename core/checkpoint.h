@@ -22,7 +22,7 @@
 ///   r.ReadNetwork("dynamics", &dynamics);        // checks every tensor's name and shape
 ///
 /// Errors: a missing or foreign file, an unknown format or version, a missing network or tensor, a shape
-/// mismatch or an extra tensor throw difftop::DataError "<file>:0:0: <object path>: ..." naming the
+/// mismatch or an extra tensor throw difftop::DataError "<file>: <object path>: ..." naming the
 /// tensor, the expected and found shapes and the likely cause.
 /// Values: tensors are written in the network's scalar type and may be read into float or double networks.
 

@@ -41,7 +41,7 @@
 /// E - 1) are the validation split; both lists are then sorted.
 ///
 /// Errors. A missing file, an empty file (no demonstrations), a missing key for the mode, or a camera
-/// that was not recorded throw DataError "<file>:0:0: <object>: ..." naming the key and saying how to
+/// that was not recorded throw DataError "<file>: <object>: ..." naming the key and saying how to
 /// record it (`difftop demos --task <task> --obs <mode> --out <file>`).
 ///
 /// Thread-safety: const methods may be called from several threads (FillBatch writes only its output).

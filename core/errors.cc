@@ -6,6 +6,8 @@
 namespace difftop {
 
 std::string SourceLocation::ToString() const {
+  if (line <= 0) return file;
+  if (column <= 0) return file + ":" + std::to_string(line);
   return file + ":" + std::to_string(line) + ":" + std::to_string(column);
 }
 

@@ -1,9 +1,12 @@
 #pragma once
 /// Errors, in three channels (style.md):
 ///  1. User input (YAML, command line, assets, dataset files): ConfigError / DataError. Their messages
-///     start with "<file>:<line>:<col>: " so editors and terminals can jump to the place, then name the
-///     key or dataset, say what was expected and what was found, and how to fix it. Binary files (HDF5,
-///     checkpoints) have no lines: they use "<file>:0:0: <object path>: ...".
+///     start with the place, and only a real one: "<file>:<line>:<col>: " in a text file (editors and
+///     terminals jump there), "<file>:<line>: " where only the line is known (a JSON Lines record),
+///     "<file>: " for a file as a whole, and the flag for a command-line value ("--workers: must be >= 1").
+///     Binary files (HDF5, checkpoints) have no lines: "<file>: <object path>: ..." ("run/checkpoint.h5:
+///     /metadata/policy_kind: ..."). Then the message names the key or dataset, says what was expected
+///     and what was found, and how to fix it.
 ///  2. Programmer invariants: DIFFTOP_CHECK aborts with file and line (always on, also in Release).
 ///     Public entry points that take sized arguments throw std::invalid_argument instead.
 ///  3. Numerical failure: a status in the summary struct of the algorithm (never an exception).
@@ -13,16 +16,18 @@
 
 namespace difftop {
 
-/// A place in an input file. line and column are 1-based; 0 means "the whole file".
+/// A place in an input: a file (or a command-line flag, "--workers", or a command, "difftop train") and,
+/// in a text file, the 1-based line and column; 0 means "not known": {"demos.h5"} is the whole file.
 struct SourceLocation {
   std::string file;
   int line = 0;
   int column = 0;
-  /// "<file>:<line>:<col>"
+  /// Only the parts that are known: "<file>:<line>:<col>" (line and column > 0), "<file>:<line>"
+  /// (line > 0, column 0) or "<file>" (line 0).
   std::string ToString() const;
 };
 
-/// An error in user-supplied input that the user can fix. what() is "<file>:<line>:<col>: <message>".
+/// An error in user-supplied input that the user can fix. what() is "<where.ToString()>: <message>".
 class InputError : public std::runtime_error {
  public:
   InputError(const SourceLocation& where, const std::string& message);

@@ -20,7 +20,7 @@
 ///
 /// Errors: every failure (missing file, not an HDF5 file, truncated or corrupt file, missing group or
 /// dataset, wrong element type, wrong rank or shape, an existing name on write) throws difftop::DataError
-/// with the message "<file>:0:0: <absolute object path>: <what is wrong and how to fix it>". HDF5's own
+/// with the message "<file>: <absolute object path>: <what is wrong and how to fix it>". HDF5's own
 /// error printing is turned off: nothing is written to stderr.
 ///
 /// Types: element types are float32, float64, int32, int64 and uint8, stored in little-endian IEEE /

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "core/format.h"
+
 namespace difftop {
 
 ProgressBar::ProgressBar(std::string label, int64_t total)
@@ -18,20 +20,6 @@ ProgressBar::~ProgressBar() {
 
 double ProgressBar::elapsed_s() const {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-}
-
-std::string ProgressBar::FormatDuration(double s) {
-  if (!std::isfinite(s) || s < 0) return "?";
-  char buf[32];
-  const long t = std::lround(s);
-  if (t < 60) {
-    std::snprintf(buf, sizeof(buf), "%lds", t);
-  } else if (t < 3600) {
-    std::snprintf(buf, sizeof(buf), "%ldm%02lds", t / 60, t % 60);
-  } else {
-    std::snprintf(buf, sizeof(buf), "%ldh%02ldm", t / 3600, (t % 3600) / 60);
-  }
-  return buf;
 }
 
 void ProgressBar::Update(int64_t done, const std::string& status) {

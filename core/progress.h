@@ -23,8 +23,6 @@ class ProgressBar {
   /// Prints the final line (always) with the elapsed time.
   void Finish(const std::string& status = "");
   double elapsed_s() const;
-  /// Formats seconds as "42s", "3m07s", "1h02m".
-  static std::string FormatDuration(double seconds);
 
  private:
   void Draw(bool final_line);

@@ -37,7 +37,7 @@ void VoxelGridFilter(const float* points, int n, int stride, float leaf_m, Voxel
                      std::vector<float>* out);
 
 /// pcl::io::savePCDFileBinary of n points of `stride` floats (3: pcl::PointXYZ; 6: pcl::PointXYZRGB, colours
-/// as byte values 0..255). Throws DataError "<path>:0:0: cannot write PCD file ..." on failure.
+/// as byte values 0..255). Throws DataError "<path>: cannot write PCD file ..." on failure.
 void SavePcdBinary(const std::string& path, const std::vector<float>& points, int stride);
 
 /// Reads a PCD file with x, y, z and optionally rgb / rgba fields; returns the stride (3 or 6, colours as

@@ -160,7 +160,7 @@ PointCloudResult ProcessPointCloud(const std::vector<CameraImage>& views, const 
 
 /// Writes `points` (3 x N: x, y, z; or 6 x N: x, y, z, r, g, b in [0, 1]) as a binary PCD file (PCL
 /// pcl::PointXYZ, or pcl::PointXYZRGB with colours rounded to 8 bits). Throws std::invalid_argument for
-/// another row count and DataError ("<path>:0:0: ...") when the file cannot be written.
+/// another row count and DataError ("<path>: ...") when the file cannot be written.
 void SavePcd(const std::string& path, const Eigen::MatrixXf& points);
 
 /// Reads a PCD file written by SavePcd (or any PCD with x, y, z and optionally rgb / rgba fields): 3 x N,

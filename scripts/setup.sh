@@ -10,7 +10,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 packages=(cmake g++ ninja-build lld pkg-config libpcl-dev libopencv-dev libeigen3-dev libbullet-dev
   libbullet-extras-dev libceres-dev libassimp-dev libyaml-cpp-dev libgtest-dev libgmock-dev
   libbenchmark-dev libegl-dev libgl-dev libosmesa6-dev libpng-dev libhdf5-dev libgl1-mesa-dri
-  libegl-mesa0 libboost-dev)
+  libegl-mesa0 libboost-dev nlohmann-json3-dev)
 
 missing=()
 for p in "${packages[@]}"; do

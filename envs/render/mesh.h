@@ -78,7 +78,7 @@ TriangleMesh MakeCapsuleZ(double radius, double half_height, int segments = 32, 
 /// flat face normals (from the winding) for parts whose file normals are zero, UVs kept if every part has
 /// them (else `uvs` is empty), points and lines dropped, positions multiplied by `scale` (> 0). `path` is
 /// used as is (resolve asset references with ResolveAsset first).
-/// Throws DataError "<path>:0:0: ..." with assimp's message if the file is missing or unreadable, or if it
+/// Throws DataError "<path>: ..." with assimp's message if the file is missing or unreadable, or if it
 /// holds no triangles.
 TriangleMesh LoadMesh(const std::string& path, double scale = 1.0);
 

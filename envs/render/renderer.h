@@ -112,7 +112,7 @@ class Renderer {
   /// Uploads the mesh (mesh.IsValid() must hold) to GPU buffers once; returns its id.
   virtual int AddMesh(const TriangleMesh& mesh) = 0;
   /// Loads a PNG (8- or 16-bit, grey, RGB or RGBA; alpha ignored) into a mipmapped, repeating texture;
-  /// returns its id. `path` is used as is. Throws DataError "<path>:0:0: ..." if the file is missing or
+  /// returns its id. `path` is used as is. Throws DataError "<path>: ..." if the file is missing or
   /// not a readable PNG.
   virtual int AddTexture(const std::string& path) = 0;
   /// Adds a visible instance of a mesh at the identity pose; returns its id. segmentation_id is what its

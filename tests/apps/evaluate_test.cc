@@ -84,9 +84,9 @@ class EvaluateTest : public ::testing::Test {
     std::string out;
     for (const EpisodeRecord& r : records) {
       Json j = EpisodeToJson(r);
-      EXPECT_TRUE(j.has("ms_per_action"));
-      j.Erase("ms_per_action");
-      out += j.Dump() + "\n";
+      EXPECT_TRUE(j.contains("ms_per_action"));
+      j.erase("ms_per_action");
+      out += DumpJson(j) + "\n";
     }
     return out;
   }
@@ -138,20 +138,20 @@ TEST(EpisodeRecords, JsonLayoutAndRoundTrip) {
   r.max_metrics["lift_height_m"] = 0.25;
   r.steps = 60;
   r.ms_per_action = 0.5;
-  EXPECT_EQ(EpisodeToJson(r).Dump(),
+  EXPECT_EQ(DumpJson(EpisodeToJson(r)),
             R"({"task":"lift_cube","policy":"bc","obs":"state","seed":100003,"success_once":true,)"
             R"("success_at_end":false,"lift_height_m":0.125,"max_lift_height_m":0.25,"steps":60,)"
             R"("ms_per_action":0.5,"numerical_failures":0,"failure":null})");
   r.failure = "empty point cloud";
   r.metrics["coverage"] = std::numeric_limits<double>::quiet_NaN();
-  const EpisodeRecord back = EpisodeFromJson(ParseJson(EpisodeToJson(r).Dump()));
+  const EpisodeRecord back = EpisodeFromJson(ParseJson(DumpJson(EpisodeToJson(r))));
   EXPECT_EQ(back.seed, r.seed);
   EXPECT_EQ(back.success_once, true);
   EXPECT_EQ(back.failure, "empty point cloud");
   EXPECT_EQ(back.metrics.at("lift_height_m"), 0.125);
   EXPECT_TRUE(std::isnan(back.metrics.at("coverage")));
   EXPECT_EQ(back.max_metrics.at("lift_height_m"), 0.25);
-  EXPECT_EQ(EpisodeToJson(back).Dump(), EpisodeToJson(r).Dump());
+  EXPECT_EQ(DumpJson(EpisodeToJson(back)), DumpJson(EpisodeToJson(r)));
 }
 
 TEST(EpisodeRecords, SummaryHasTheWilsonIntervalAndIgnoresUnmeasuredMetrics) {
@@ -193,7 +193,8 @@ TEST(EvalSeeds, DefaultToTheEvalSplitAndMustNotTouchTrainingSeeds) {
                 CheckSeedsDisjoint({500, 501}, task, {501});
               }),
               HasSubstr("evaluation seed 501 is a training seed"));
-  EXPECT_THROW(EvalSeeds(task, 100000, 0), ConfigError);
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { EvalSeeds(task, 100000, 0); }), HasSubstr("--episodes: must be >= 1"));
+  EXPECT_THAT(ErrorOf<ConfigError>([&] { EvalSeeds(task, -1, 3); }), HasSubstr("--seed-start: must be >= 0"));
 }
 
 // A policy that always outputs the same action (NaN to test the failure path).

@@ -87,7 +87,7 @@ INSTANTIATE_TEST_SUITE_P(Registry, PolicyContract, ::testing::ValuesIn(Registere
 
 TEST(PolicyRegistry, UnknownKindsListTheRegisteredOnes) {
   EXPECT_THAT(ErrorOf<ConfigError>([] { TrainPolicy("bc_transformer", TrainRequest{}); }),
-              HasSubstr("--policy:0:0: unknown policy 'bc_transformer' (registered: bc"));
+              HasSubstr("--policy: unknown policy 'bc_transformer' (registered: bc"));
   const std::string dir = ScratchDir("foreign");
   std::filesystem::create_directories(dir);
   {

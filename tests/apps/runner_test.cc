@@ -20,7 +20,7 @@
 #include "apps/report.h"
 #include "baselines/policy_checkpoint.h"
 #include "core/errors.h"
-#include "core/json.h"
+#include "core/json_io.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
 
@@ -132,8 +132,8 @@ TEST_F(RunnerTest, RunsEveryCellAndWritesEveryOutput) {
     }
     EXPECT_GT(fs::file_size(dir + "/videos/seed_100000.mp4"), 1000u) << c.id;
     EXPECT_FALSE(fs::exists(dir + "/videos/seed_100001.mp4"));
-    const CellResult r = CellResultFromJson(ParseJson(ReadFile(dir + "/result.json")));
-    EXPECT_EQ(r.status, "ok") << r.error;
+    const CellResult r = CellResultFromJson(ReadJsonFile(dir + "/result.json"));
+    EXPECT_EQ(r.status, CellState::kOk) << r.error;
     EXPECT_EQ(r.fingerprint, c.fingerprint);
     EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();  // the video rollout reproduced the episode
     EXPECT_EQ(r.train.steps, c.policy == "bc" ? 40 : 20);
@@ -166,7 +166,7 @@ TEST_F(RunnerTest, EvaluatesTheLastCheckpointAsDifftopEvalWould) {
   ASSERT_EQ(again.size(), 3u);
   for (std::size_t i = 0; i < 3; ++i) {
     BenchEpisode e{c.policy, c.policy_kind, c.train_seed, again[i]};
-    EXPECT_EQ(BenchEpisodeToJson(e).Dump(), BenchEpisodeToJson(episodes[3 + i]).Dump());
+    EXPECT_EQ(DumpJson(BenchEpisodeToJson(e)), DumpJson(BenchEpisodeToJson(episodes[3 + i])));
   }
 }
 
@@ -234,7 +234,7 @@ TEST_F(RunnerTest, ResumeKeepsFinishedCellsAndRefusesToOverwriteWithout) {
   EXPECT_EQ(changed.reused, 2);
   EXPECT_EQ(changed.ok, 4);
   const CellResult r = CellResultFromJson(
-      ParseJson(ReadFile(CellDir(copy, "lift_cube/state/bc_short/seed1") + "/result.json")));
+      ReadJsonFile(CellDir(copy, "lift_cube/state/bc_short/seed1") + "/result.json"));
   EXPECT_EQ(r.train.steps, 25);
 }
 
@@ -306,7 +306,7 @@ policies:
   EXPECT_EQ(ReadFile(clone + "/episodes.jsonl"), episodes);
   const CellResult before = CellResultFromJson(ParseJson(bc_result));
   const CellResult after =
-      CellResultFromJson(ParseJson(ReadFile(CellDir(clone, "lift_cube/state/bc/seed0") + "/result.json")));
+      CellResultFromJson(ReadJsonFile(CellDir(clone, "lift_cube/state/bc/seed0") + "/result.json"));
   EXPECT_EQ(after.train.final_train_loss, before.train.final_train_loss);
   EXPECT_EQ(after.fingerprint, before.fingerprint);
   // Resuming the finished clone keeps both cells (the checkpoints exist now).
@@ -335,14 +335,14 @@ policies:
   EXPECT_EQ(s.failed, 3);
   const std::vector<CellStatus> cells = ReadCellStatuses(out + "/cells.jsonl");
   ASSERT_EQ(cells.size(), 4u);
-  EXPECT_EQ(cells[0].status, "failed");
+  EXPECT_EQ(cells[0].status, CellState::kFailed);
   EXPECT_THAT(cells[0].error, HasSubstr("training: "));
   EXPECT_THAT(cells[0].error, HasSubstr("unknown key 'step_size'"));
-  EXPECT_EQ(cells[1].status, "failed");
+  EXPECT_EQ(cells[1].status, CellState::kFailed);
   EXPECT_THAT(cells[1].error, HasSubstr("base broken failed: training: "));
   EXPECT_FALSE(FileExists(CellDir(out, cells[1].cell) + "/log.txt"));  // never ran
-  EXPECT_EQ(cells[2].status, "ok");
-  EXPECT_EQ(cells[3].status, "failed");
+  EXPECT_EQ(cells[2].status, CellState::kOk);
+  EXPECT_EQ(cells[3].status, CellState::kFailed);
   EXPECT_THAT(cells[3].error, HasSubstr("takes no base policy"));
   EXPECT_EQ(ReadBenchEpisodes(out + "/episodes.jsonl").size(), 2u);  // bc's
   const std::string table = ReadFile(out + "/table.md");
@@ -375,7 +375,7 @@ policies: [{name: bc, config: )" +
   EXPECT_EQ(s.ok, 1);
   EXPECT_EQ(s.failed, 1);
   const std::vector<CellStatus> cells = ReadCellStatuses(Root("crash") + "/cells.jsonl");
-  EXPECT_EQ(cells[1].status, "failed");
+  EXPECT_EQ(cells[1].status, CellState::kFailed);
   EXPECT_THAT(cells[1].error, HasSubstr("worker killed by signal 11"));
 
   o.out_dir = Root("interrupted");

@@ -226,6 +226,28 @@ TEST(SuiteTest, OtherMistakesAreLocated) {
               HasSubstr("demos"));
 }
 
+TEST(SuiteTest, ChoicesAreEnumsAndASuiteBuiltInCodeIsChecked) {
+  EXPECT_EQ(Plan(kTwoEntries).suite.success, SuccessMetric::kSuccessOnce);
+  EXPECT_EQ(Plan(kTwoEntries).suite.checkpoint, CheckpointRule::kLast);
+  const SuitePlan at_end = Plan(std::string(kTwoEntries) + "success: success_at_end\n");
+  EXPECT_EQ(at_end.suite.success, SuccessMetric::kSuccessAtEnd);
+  EXPECT_THAT(ToYaml(at_end.suite), HasSubstr("success: success_at_end"));
+  EXPECT_THAT(PlanError(std::string(kTwoEntries) + "success: success_always\n"),
+              HasSubstr("expected success to be one of: success_once, success_at_end"));
+  // A suite built in code is held to the schema's constraints before anything is planned.
+  SuiteConfig suite = LoadSuiteConfigFromString(kTwoEntries, SuiteFile());
+  suite.videos = -1;
+  try {
+    PlanSuite(suite);
+    ADD_FAILURE() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("PlanSuite: invalid config: videos = -1.0 is out of range"));
+  }
+  suite.videos = 0;
+  suite.tasks.clear();
+  EXPECT_THROW(PlanSuite(suite), std::invalid_argument);
+}
+
 TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();

@@ -12,7 +12,7 @@
 
 #include "baselines/base_policy.h"
 #include "core/errors.h"
-#include "core/json.h"
+#include "core/json_io.h"
 #include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
 #include "tests/baselines/loss_gradient_testing.h"
@@ -387,7 +387,7 @@ TEST_F(BcRnnTest, ErrorsNameTheProblem) {
   std::ofstream(request.config_path) << ToYaml(SmallConfig());
   request.base_dir = Path("somewhere");
   EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBcRnn(request); }),
-              HasSubstr("--base:0:0: bc_rnn trains from demonstrations alone"));
+              HasSubstr("--base: bc_rnn trains from demonstrations alone"));
   request.base_dir.clear();
   std::ofstream(request.config_path) << "rnn: {hidden: 3}\n";
   EXPECT_THAT(ErrorOf<ConfigError>([&] { TrainBcRnn(request); }),

@@ -9,7 +9,7 @@
 #include <fstream>
 
 #include "core/errors.h"
-#include "core/json.h"
+#include "core/json_io.h"
 #include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
 
@@ -215,13 +215,13 @@ TEST_F(BcTest, TrainerWritesConfigLogAndCheckpointWithTrainingState) {
   // train_log.jsonl: steps 10, 20, 30, 40; val_loss at 20 and 40.
   const std::vector<Json> log = ReadJsonLines(out + "/train_log.jsonl");
   ASSERT_EQ(log.size(), 4u);
-  EXPECT_EQ(log[0].at("step").as_int64(), 10);
-  EXPECT_FALSE(log[0].has("val_loss"));
-  EXPECT_TRUE(log[1].has("val_loss"));
-  EXPECT_TRUE(log[3].has("val_loss"));
-  EXPECT_DOUBLE_EQ(log[3].at("val_loss").as_double(), summary.final_val_loss);
-  EXPECT_GT(log[0].at("lr").as_double(), 0.0);
-  EXPECT_GT(log[0].at("grad_norm").as_double(), 0.0);
+  EXPECT_EQ(log[0].at("step").get<int64_t>(), 10);
+  EXPECT_FALSE(log[0].contains("val_loss"));
+  EXPECT_TRUE(log[1].contains("val_loss"));
+  EXPECT_TRUE(log[3].contains("val_loss"));
+  EXPECT_DOUBLE_EQ(log[3].at("val_loss").get<double>(), summary.final_val_loss);
+  EXPECT_GT(log[0].at("lr").get<double>(), 0.0);
+  EXPECT_GT(log[0].at("grad_norm").get<double>(), 0.0);
   // The checkpoint: metadata, networks, training state; the loaded policy equals the trained one (EMA).
   const CheckpointReader r(CheckpointPath(out));
   const PolicyMetadata m = ReadPolicyMetadata(r);

@@ -11,7 +11,7 @@
 
 #include "baselines/base_policy.h"
 #include "core/errors.h"
-#include "core/json.h"
+#include "core/json_io.h"
 #include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
 #include "tests/baselines/episode_testing.h"
@@ -239,7 +239,7 @@ TEST_F(DiffusionTest, TrainerWritesConfigLogAndCheckpointWithEmaState) {
   EXPECT_EQ(back.denoiser.mlp.hidden_dims, (std::vector<int>{128, 128}));
   const std::vector<Json> log = ReadJsonLines(out + "/train_log.jsonl");
   ASSERT_EQ(log.size(), 4u);
-  EXPECT_TRUE(log[3].has("val_loss"));
+  EXPECT_TRUE(log[3].contains("val_loss"));
   const CheckpointReader r(CheckpointPath(out));
   const PolicyMetadata m = ReadPolicyMetadata(r);
   EXPECT_EQ(m.policy_kind, "diffusion");

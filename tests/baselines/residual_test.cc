@@ -254,7 +254,7 @@ TEST_F(ResidualTest, ErrorsNameTheProblem) {
   TrainRequest r = ResidualRequest("", Path("out"), 1);
   EXPECT_THAT(
       ErrorOf<ConfigError>([&] { TrainResidual(r); }),
-      HasSubstr("--base:0:0: residual needs --base <checkpoint dir> of a trained base policy (bc, bc_rnn"));
+      HasSubstr("--base: residual needs --base <checkpoint dir> of a trained base policy (bc, bc_rnn"));
   r.base_dir = Path("nowhere");
   EXPECT_THAT(ErrorOf<DataError>([&] { TrainResidual(r); }), HasSubstr("checkpoint.h5"));
   r.base_dir = base_dir;

@@ -10,7 +10,7 @@
 #include <set>
 
 #include "baselines/policy_checkpoint.h"
-#include "core/json.h"
+#include "core/json_io.h"
 #include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
 
@@ -160,10 +160,10 @@ TEST_F(TrainerTest, LogsTheScheduledLearningRateAndValidation) {
   const TrainSummary s = RunTraining(c, data, &model, run);
   const std::vector<Json> log = ReadJsonLines(run.out_dir + "/train_log.jsonl");
   ASSERT_EQ(log.size(), 2u);
-  EXPECT_NEAR(log[0].at("lr").as_double(), 0.05 * 0.5 * (1 + std::cos(M_PI * 4 / 10)), 1e-9);
-  EXPECT_GT(log[0].at("lr").as_double(), log[1].at("lr").as_double());
-  EXPECT_TRUE(log[0].has("val_loss"));
-  EXPECT_DOUBLE_EQ(log[1].at("val_loss").as_double(), s.final_val_loss);
+  EXPECT_NEAR(log[0].at("lr").get<double>(), 0.05 * 0.5 * (1 + std::cos(M_PI * 4 / 10)), 1e-9);
+  EXPECT_GT(log[0].at("lr").get<double>(), log[1].at("lr").get<double>());
+  EXPECT_TRUE(log[0].contains("val_loss"));
+  EXPECT_DOUBLE_EQ(log[1].at("val_loss").get<double>(), s.final_val_loss);
   EXPECT_DOUBLE_EQ(s.final_val_loss, EvaluateLoss(data, data.val_samples(), 4, &model));
   EXPECT_EQ(ReadFile(run.out_dir + "/config.yaml"), "answer: 42\n");
 }

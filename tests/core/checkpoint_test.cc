@@ -113,7 +113,7 @@ TEST_F(CheckpointTest, ShapeMismatchNamesTensorShapesAndCause) {
   const CheckpointReader r(path);
   nn::Sequential<float> wider = Net(&rng, 32);
   const std::string e = ErrorOf([&] { r.ReadNetwork("actor", &wider); });
-  EXPECT_THAT(e, StartsWith(path + ":0:0: /networks/actor/0.weight: shape (16, 6) in the checkpoint, but the "
+  EXPECT_THAT(e, StartsWith(path + ": /networks/actor/0.weight: shape (16, 6) in the checkpoint, but the "
                                    "network expects (32, 6): written with a different config?"));
   nn::Sequential<float> deeper =
       nn::MakeMlp<float>({6, 16, 16, 16, 3}, nn::Activation::kMish, true, nn::Activation::kIdentity, &rng);
@@ -147,12 +147,12 @@ TEST_F(CheckpointTest, VersionAndFormatAreChecked) {
   }
   EXPECT_THAT(
       ErrorOf([&] { CheckpointReader r(newer); }),
-      HasSubstr(newer + ":0:0: /: checkpoint format version 2, but this build reads version 1: written by a "
+      HasSubstr(newer + ": /: checkpoint format version 2, but this build reads version 1: written by a "
                         "newer difftop"));
   const std::string demos = Path("demos.h5");
   h5::File::Create(demos).CreateGroup("data");
   EXPECT_THAT(ErrorOf([&] { CheckpointReader r(demos); }),
-              HasSubstr(demos + ":0:0: /: not a difftop checkpoint"));
+              HasSubstr(demos + ": /: not a difftop checkpoint"));
   EXPECT_THAT(ErrorOf([&] { CheckpointReader r(Path("missing.h5")); }), HasSubstr("no such file"));
 }
 
@@ -194,7 +194,7 @@ TEST_F(CheckpointTest, TruncatedCheckpointIsADataError) {
     w.Commit();
   }
   std::filesystem::resize_file(path, std::filesystem::file_size(path) * 2 / 3);
-  EXPECT_THAT(ErrorOf([&] { CheckpointReader r(path); }), HasSubstr(path + ":0:0: /: the file is truncated"));
+  EXPECT_THAT(ErrorOf([&] { CheckpointReader r(path); }), HasSubstr(path + ": /: the file is truncated"));
 }
 
 }  // namespace

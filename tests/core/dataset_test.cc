@@ -300,7 +300,7 @@ TEST_F(DemoDatasetTest, MaxEpisodesLoadsTheFirstOnes) {
 TEST_F(DemoDatasetTest, MissingKeysNameTheKeyAndHowToRecordIt) {
   const std::string state_only = Write("state_only.h5", /*images=*/false, /*points=*/false);
   std::string e = ErrorOf<DataError>([&] { DemoDataset(state_only, Options("rgb")); });
-  EXPECT_THAT(e, HasSubstr(state_only + ":0:0: "));
+  EXPECT_THAT(e, HasSubstr(state_only + ": "));
   EXPECT_THAT(e, HasSubstr("needs an rgb_<camera> key"));
   EXPECT_THAT(e, HasSubstr("agent_pos, object"));
   EXPECT_THAT(e, HasSubstr("difftop demos --task toy_task --obs rgb --out " + state_only));
@@ -322,7 +322,7 @@ TEST_F(DemoDatasetTest, EmptyAndMissingFilesAreDataErrors) {
     w.Finish(4, 4);
   }
   const std::string e = ErrorOf<DataError>([&] { DemoDataset(path, Options("state")); });
-  EXPECT_THAT(e, HasSubstr(path + ":0:0: /data: the file holds no demonstrations (attempted 4, dropped 4)"));
+  EXPECT_THAT(e, HasSubstr(path + ": /data: the file holds no demonstrations (attempted 4, dropped 4)"));
   EXPECT_THAT(e, HasSubstr("difftop demos --task toy_task --obs state"));
   EXPECT_THAT(ErrorOf<DataError>([&] { DemoDataset(Path("nope.h5"), Options("state")); }),
               HasSubstr("nope.h5"));

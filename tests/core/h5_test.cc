@@ -122,7 +122,7 @@ TEST_F(H5Test, AttributesAndText) {
   EXPECT_THAT(f.ListAttributes(), ElementsAre("dt", "env", "episodes"));
   EXPECT_EQ(f.ReadString("config"), "a: 1\nb: [2, 3]\n");
   EXPECT_THAT(ErrorOf([&] { f.GetIntAttribute("dt"); }),
-              HasSubstr(path + ":0:0: /@dt: attribute is not an integer"));
+              HasSubstr(path + ": /@dt: attribute is not an integer"));
   EXPECT_THAT(ErrorOf([&] { f.GetDoubleAttribute("env"); }), HasSubstr("/@env: attribute is not a number"));
   EXPECT_THAT(ErrorOf([&] { f.GetStringAttribute("dt"); }),
               HasSubstr("/@dt: attribute is numeric, expected text"));
@@ -134,13 +134,13 @@ TEST_F(H5Test, AttributesAndText) {
 TEST_F(H5Test, MissingFileIsADataError) {
   const std::string path = Path("nope.h5");
   const std::string e = ErrorOf([&] { File::Open(path); });
-  EXPECT_THAT(e, StartsWith(path + ":0:0: /: no such file"));
+  EXPECT_THAT(e, StartsWith(path + ": /: no such file"));
 }
 
 TEST_F(H5Test, ForeignFileIsADataError) {
   const std::string path = Path("notes.txt");
   std::ofstream(path) << "this is a text file, not HDF5\n";
-  EXPECT_THAT(ErrorOf([&] { File::Open(path); }), StartsWith(path + ":0:0: /: not an HDF5 file"));
+  EXPECT_THAT(ErrorOf([&] { File::Open(path); }), StartsWith(path + ": /: not an HDF5 file"));
   const std::string empty = Path("empty.h5");
   std::ofstream(empty).close();
   EXPECT_THAT(ErrorOf([&] { File::Open(empty); }), HasSubstr("the file is empty (0 bytes)"));
@@ -154,7 +154,7 @@ TEST_F(H5Test, TruncatedFileIsADataError) {
   }
   std::filesystem::resize_file(path, std::filesystem::file_size(path) / 2);
   const std::string e = ErrorOf([&] { File::Open(path).Read<float>("x"); });
-  EXPECT_THAT(e, StartsWith(path + ":0:0: /: the file is truncated"));
+  EXPECT_THAT(e, StartsWith(path + ": /: the file is truncated"));
   EXPECT_THAT(e, HasSubstr("write or copy it again"));
 }
 
@@ -167,7 +167,7 @@ TEST_F(H5Test, MissingObjectsNameThePathAndTheSiblings) {
   }
   const File f = File::Open(path);
   EXPECT_THAT(ErrorOf([&] { f.Read<float>("data/demo_0/obs"); }),
-              HasSubstr(path + ":0:0: /data/demo_0/obs: no such dataset; /data/demo_0 it has: actions"));
+              HasSubstr(path + ": /data/demo_0/obs: no such dataset; /data/demo_0 it has: actions"));
   EXPECT_THAT(
       ErrorOf([&] { f.OpenGroup("data/demo_3/obs"); }),
       HasSubstr("/data/demo_3/obs: no such group ('demo_3' is missing in /data); /data it has: demo_0, "
@@ -231,7 +231,7 @@ TEST_F(H5Test, ReadOnlyFileRefusesWrites) {
   {
     const File f = File::Open(path);
     const std::string e = ErrorOf([&] { f.Write<float>("y", std::vector<float>{1}, {1}); });
-    EXPECT_THAT(e, StartsWith(path + ":0:0: /y: cannot write the dataset"));
+    EXPECT_THAT(e, StartsWith(path + ": /y: cannot write the dataset"));
   }
   File rw = File::Open(path, File::Mode::kReadWrite);
   rw.Write<float>("y", std::vector<float>{2}, {1});

@@ -129,7 +129,7 @@ TEST(YamlIo, MissingFileNamesThePath) {
     LoadYamlFile<Outer>("/nonexistent/x.yaml", "outer");
     FAIL();
   } catch (const ConfigError& e) {
-    EXPECT_THAT(e.what(), StartsWith("/nonexistent/x.yaml:0:0: cannot open the file"));
+    EXPECT_THAT(e.what(), StartsWith("/nonexistent/x.yaml: cannot open the file"));
   }
 }
 

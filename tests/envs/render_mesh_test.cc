@@ -252,7 +252,7 @@ TEST(RenderMesh, LoadMeshMissingOrUnreadableFileNamesThePath) {
     LoadMesh("/nonexistent/difftop/no_such_mesh.obj");
     FAIL() << "expected DataError";
   } catch (const DataError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/difftop/no_such_mesh.obj:0:0: cannot load mesh"));
+    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/difftop/no_such_mesh.obj: cannot load mesh"));
     EXPECT_THAT(e.what(), HasSubstr("assimp"));
   }
   const std::string path = (std::filesystem::temp_directory_path() / "difftop_render_garbage.obj").string();
@@ -264,7 +264,7 @@ TEST(RenderMesh, LoadMeshMissingOrUnreadableFileNamesThePath) {
     LoadMesh(path);
     FAIL() << "expected DataError";
   } catch (const DataError& e) {
-    EXPECT_THAT(e.what(), HasSubstr(path + ":0:0: "));
+    EXPECT_THAT(e.what(), HasSubstr(path + ": "));
   }
   std::filesystem::remove(path);
 }

@@ -506,14 +506,14 @@ TEST_F(RenderTest, MissingOrUnreadableTextureNamesThePath) {
     renderer_->AddTexture("/nonexistent/difftop/no_such_texture.png");
     FAIL() << "expected DataError";
   } catch (const DataError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/difftop/no_such_texture.png:0:0: cannot read PNG texture"));
+    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/difftop/no_such_texture.png: cannot read PNG texture"));
   }
   const std::string not_png = ResolveAsset("meshes/t_block.obj");
   try {
     renderer_->AddTexture(not_png);
     FAIL() << "expected DataError";
   } catch (const DataError& e) {
-    EXPECT_THAT(e.what(), HasSubstr(not_png + ":0:0: cannot read PNG texture (libpng: "));
+    EXPECT_THAT(e.what(), HasSubstr(not_png + ": cannot read PNG texture (libpng: "));
   }
 }
 

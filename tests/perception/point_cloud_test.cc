@@ -705,13 +705,13 @@ TEST(Pcd, ErrorsNameTheFile) {
     LoadPcd(missing);
     FAIL() << "expected DataError";
   } catch (const DataError& e) {
-    EXPECT_THAT(e.what(), StartsWith(missing + ":0:0: PCD file not found"));
+    EXPECT_THAT(e.what(), StartsWith(missing + ": PCD file not found"));
   }
   try {
     SavePcd("/nonexistent_dir_difftop/x.pcd", Eigen::MatrixXf::Zero(3, 4));
     FAIL() << "expected DataError";
   } catch (const DataError& e) {
-    EXPECT_THAT(e.what(), StartsWith("/nonexistent_dir_difftop/x.pcd:0:0: cannot write PCD file"));
+    EXPECT_THAT(e.what(), StartsWith("/nonexistent_dir_difftop/x.pcd: cannot write PCD file"));
   }
   EXPECT_THROW(SavePcd(TempPath("bad.pcd"), Eigen::MatrixXf::Zero(4, 4)), std::invalid_argument);
 }
