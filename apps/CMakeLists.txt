@@ -7,6 +7,7 @@ add_library(difftop_apps
   eval_command.cc
   evaluate.cc
   policies.cc
+  process_pool.cc
   render_command.cc
   report.cc
   runner.cc
@@ -14,7 +15,7 @@ add_library(difftop_apps
   train_command.cc
 )
 add_library(difftop::apps ALIAS difftop_apps)
-target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines difftop::learning)
+target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines)
 
 add_executable(difftop main.cc)
 target_link_libraries(difftop PRIVATE difftop::apps)

@@ -264,7 +264,7 @@ TEST_F(DiffTopPolicyTest, TrainRequestErrors) {
   r.config_path = DiffTopConfigPath("difftop_zero_init");
   r.base_dir = "runs/bc";
   EXPECT_THAT(testing::ErrorOf<ConfigError>([&] { TrainAs<DiffTopPolicy>(r); }),
-              HasSubstr("--base:0:0: difftop with init: zero takes no base policy"));
+              HasSubstr("--base: difftop with init: zero takes no base policy"));
   r.base_dir.clear();
   EXPECT_THAT(testing::ErrorOf<ConfigError>([&] {
                 LoadYamlString<DiffTopConfig>("model: {form: scalar_chunk}\nw_dyn: 1\n", "x.yaml", "difftop");
