@@ -5,6 +5,7 @@ add_library(difftop_core
   errors.cc
   h5.cc
   json.cc
+  numdiff.cc
   obs_batch.cc
   observation.cc
   paths.cc

@@ -1,16 +1,15 @@
 // Diffusion Policy's denoisers (baselines/denoisers.h): the sinusoidal embedding's values, FiLM's
-// definition, and finite differences (double) of both networks with respect to the noisy chunk, the
-// observation features and every parameter; the U-Net's shapes and its horizon check.
+// definition, and finite differences (core/numdiff.h, double) of both networks with respect to the noisy
+// chunk, the observation features and every parameter; the U-Net's shapes and its horizon check.
 #include "baselines/denoisers.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <functional>
-#include <limits>
 
 #include "core/errors.h"
+#include "core/numdiff.h"
 #include "tests/baselines/baselines_testing.h"
 
 namespace difftop {
@@ -23,32 +22,6 @@ MatrixXd Random(nn::Index rows, nn::Index cols, Rng* rng) {
   MatrixXd m(rows, cols);
   for (nn::Index i = 0; i < m.size(); ++i) m.data()[i] = rng->Uniform(-1.0, 1.0);
   return m;
-}
-
-// Central differences of f with respect to every entry of *x (restored), step cbrt(eps) max(1, |x|).
-template <class Derived>
-MatrixXd FdGradient(Eigen::MatrixBase<Derived>* x, const std::function<double()>& f) {
-  MatrixXd g(x->rows(), x->cols());
-  for (nn::Index j = 0; j < x->cols(); ++j) {
-    for (nn::Index i = 0; i < x->rows(); ++i) {
-      const double x0 = (*x)(i, j),
-                   h = std::cbrt(std::numeric_limits<double>::epsilon()) * std::max(1.0, std::abs(x0));
-      (*x)(i, j) = x0 + h;
-      const double fp = f();
-      (*x)(i, j) = x0 - h;
-      const double fm = f();
-      (*x)(i, j) = x0;
-      g(i, j) = (fp - fm) / (2 * h);
-    }
-  }
-  return g;
-}
-
-double RelError(const MatrixXd& actual, const MatrixXd& expected) {
-  EXPECT_EQ(actual.rows(), expected.rows());
-  EXPECT_EQ(actual.cols(), expected.cols());
-  if (actual.rows() != expected.rows() || actual.cols() != expected.cols()) return 1.0;
-  return (actual - expected).cwiseAbs().maxCoeff() / std::max(1.0, expected.cwiseAbs().maxCoeff());
 }
 
 // L = <R, f(x, t, cond)>: Backward's dx, dcond and parameter gradient against finite differences.
@@ -67,15 +40,18 @@ void ExpectDenoiserGradientsMatch(Denoiser<double>* net, uint64_t seed) {
   MatrixXd dx, dcond;
   VectorXd grad = VectorXd::Zero(net->num_parameters());
   net->Backward(R, &ws, &dx, &dcond, &grad);
-  EXPECT_LT(RelError(dx, FdGradient(&x, loss)), 1e-6) << net->kind();
-  EXPECT_LT(RelError(dcond, FdGradient(&cond, loss)), 1e-6) << net->kind();
+  const numdiff::Comparison cx = numdiff::Compare(dx, numdiff::Gradient(&x, loss));
+  EXPECT_LT(cx.error, 1e-6) << net->kind() << ": " << cx;
+  const numdiff::Comparison ccond = numdiff::Compare(dcond, numdiff::Gradient(&cond, loss));
+  EXPECT_LT(ccond.error, 1e-6) << net->kind() << ": " << ccond;
   VectorXd p = net->parameters();
-  const MatrixXd fd = FdGradient(&p, [&] {
+  const MatrixXd fd = numdiff::Gradient(&p, [&] {
     net->set_parameters(p);
     return loss();
   });
   net->set_parameters(p);
-  EXPECT_LT(RelError(grad, fd), 1e-6) << net->kind();
+  const numdiff::Comparison cp = numdiff::Compare(grad, fd);
+  EXPECT_LT(cp.error, 1e-6) << net->kind() << ": " << cp;
   // Backward accumulates, and the optional outputs may be skipped.
   loss();
   VectorXd twice = grad;
@@ -128,8 +104,10 @@ TEST(Denoisers, FilmScalesAndShiftsEveryStepOfAChannel) {
   };
   MatrixXd dh, dsb;
   FilmBackward<double>(hr, sbr, R, 4, &dh, &dsb);
-  EXPECT_LT(RelError(dh, FdGradient(&hr, loss)), 1e-9);
-  EXPECT_LT(RelError(dsb, FdGradient(&sbr, loss)), 1e-9);
+  const numdiff::Comparison ch = numdiff::Compare(dh, numdiff::Gradient(&hr, loss));
+  EXPECT_LT(ch.error, 1e-9) << ch;
+  const numdiff::Comparison csb = numdiff::Compare(dsb, numdiff::Gradient(&sbr, loss));
+  EXPECT_LT(csb.error, 1e-9) << csb;
 }
 
 TEST(Denoisers, MlpMatchesFiniteDifferences) {

@@ -1,5 +1,5 @@
-// The Gaussian-mixture head: exact log-likelihoods, the gradient against central finite differences
-// (double) at random and edge points, a finite loss far from every component, and acting (the most
+// The Gaussian-mixture head: exact log-likelihoods, the gradient against finite differences
+// (core/numdiff.h, double) at random and edge points, a finite loss far from every component, and acting (the most
 // likely component's mean, sampling by weight, seeded draws).
 #include "baselines/gmm.h"
 
@@ -8,6 +8,7 @@
 
 #include <cmath>
 
+#include "core/numdiff.h"
 #include "tests/baselines/baselines_testing.h"
 
 namespace difftop {
@@ -24,24 +25,10 @@ MatrixXd Random(Eigen::Index rows, Eigen::Index cols, Rng* rng, double scale = 1
 
 double Softplus(double x) { return std::log1p(std::exp(x)); }
 
-// d(sum NLL)/d(params) by central differences, step cbrt(eps) max(1, |x|).
-MatrixXd FiniteDifferences(const MatrixXd& params, const MatrixXd& actions, int modes, double min_std) {
-  MatrixXd g(params.rows(), params.cols());
+// d(sum NLL)/d(params) by central differences (core/numdiff.h).
+MatrixXd NllGradientFd(const MatrixXd& params, const MatrixXd& actions, int modes, double min_std) {
   MatrixXd p = params;
-  for (Eigen::Index i = 0; i < p.size(); ++i) {
-    const double x = p.data()[i], h = std::cbrt(1e-16) * std::max(1.0, std::abs(x));
-    p.data()[i] = x + h;
-    const double up = GmmNegLogLikelihood<double>(p, actions, modes, min_std, nullptr);
-    p.data()[i] = x - h;
-    const double down = GmmNegLogLikelihood<double>(p, actions, modes, min_std, nullptr);
-    p.data()[i] = x;
-    g.data()[i] = (up - down) / (2 * h);
-  }
-  return g;
-}
-
-double RelativeError(const MatrixXd& a, const MatrixXd& b) {
-  return (a - b).cwiseAbs().maxCoeff() / std::max(1.0, b.cwiseAbs().maxCoeff());
+  return numdiff::Gradient(&p, [&] { return GmmNegLogLikelihood<double>(p, actions, modes, min_std, nullptr); });
 }
 
 TEST(Gmm, OneComponentIsAGaussianAndMixturesSumTheirDensities) {
@@ -79,7 +66,8 @@ TEST(Gmm, GradientMatchesFiniteDifferences) {
     const MatrixXd params = Random(GmmParamRows(modes, na), 5, &rng, 1.5), actions = Random(na, 5, &rng, 0.9);
     MatrixXd grad;
     GmmNegLogLikelihood<double>(params, actions, modes, 1e-2, &grad);
-    EXPECT_LT(RelativeError(grad, FiniteDifferences(params, actions, modes, 1e-2)), 1e-7) << "seed " << seed;
+    const numdiff::Comparison c = numdiff::Compare(grad, NllGradientFd(params, actions, modes, 1e-2));
+    EXPECT_LT(c.error, 1e-7) << "seed " << seed << ": " << c;
   }
 }
 
@@ -96,7 +84,8 @@ TEST(Gmm, GradientMatchesFiniteDifferencesAtEdgePoints) {
   actions.col(2).setZero();
   MatrixXd grad;
   GmmNegLogLikelihood<double>(params, actions, modes, 1e-4, &grad);
-  EXPECT_LT(RelativeError(grad, FiniteDifferences(params, actions, modes, 1e-4)), 1e-7);
+  const numdiff::Comparison c = numdiff::Compare(grad, NllGradientFd(params, actions, modes, 1e-4));
+  EXPECT_LT(c.error, 1e-7) << c;
   // At the mean of a lone component the mean's gradient is zero.
   MatrixXd one(GmmParamRows(1, 1), 1), a(1, 1);
   one << 0.4, 0.1, 0.0;

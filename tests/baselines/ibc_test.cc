@@ -1,8 +1,8 @@
-// Implicit BC: the energy's action gradient (Langevin) and the InfoNCE gradient match finite differences,
-// DFO and Langevin do what their contracts say (argmin of the initial population without iterations,
-// descent without noise, base seeding), it overfits a tiny dataset, acting is a pure function of the
-// Reset seed, save / load gives identical actions, IBC+Diffusion carries its base, and errors name the
-// problem.
+// Implicit BC: the energy's action gradient (Langevin) and the InfoNCE gradient match finite differences
+// (core/numdiff.h), DFO and Langevin do what their contracts say (argmin of the initial population
+// without iterations, descent without noise, base seeding), it overfits a tiny dataset, acting is a pure
+// function of the Reset seed, save / load gives identical actions, IBC+Diffusion carries its base, and
+// errors name the problem.
 #include "baselines/ibc.h"
 
 #include <gmock/gmock.h>
@@ -14,6 +14,7 @@
 #include "baselines/base_policy.h"
 #include "baselines/diffusion.h"
 #include "core/errors.h"
+#include "core/numdiff.h"
 #include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
 #include "tests/baselines/episode_testing.h"
@@ -86,15 +87,16 @@ TEST_F(IbcTest, ActionGradientsMatchFiniteDifferences) {
   const Eigen::MatrixXf g = policy->ActionGradients(window, a);
   ASSERT_EQ(g.rows(), 6);
   ASSERT_EQ(g.cols(), 5);
-  const float eps = 1e-2f;
+  // dE/da for all 5 candidates at once (30 inputs): candidate c0's energy depends on its own column only.
+  const Eigen::MatrixXd J = numdiff::Jacobian(
+      [&](const Eigen::VectorXd& flat) -> Eigen::VectorXd {
+        const Eigen::MatrixXf actions = Eigen::Map<const Eigen::MatrixXd>(flat.data(), 6, 5).cast<float>();
+        return policy->Energies(window, actions).cast<double>();
+      },
+      Eigen::Map<const Eigen::VectorXf>(a.data(), a.size()).cast<double>(), {.step = 1e-2});
   for (int c0 = 0; c0 < 5; ++c0) {
     for (int i = 0; i < 6; ++i) {
-      Eigen::MatrixXf plus = a, minus = a;
-      plus(i, c0) += eps;
-      minus(i, c0) -= eps;
-      const double fd =
-          (static_cast<double>(policy->Energies(window, plus)(c0)) - policy->Energies(window, minus)(c0)) /
-          (2 * eps);
+      const double fd = J(c0, c0 * 6 + i);
       EXPECT_NEAR(g(i, c0), fd, 2e-3 + 1e-2 * std::abs(fd)) << "candidate " << c0 << ", row " << i;
     }
   }
@@ -119,21 +121,18 @@ TEST_F(IbcTest, InfoNceGradientMatchesFiniteDifferences) {
   nn::Vector<float> grad = nn::Vector<float>::Zero(theta.size());
   const double loss = policy->Loss(batch, {}, &grad);
   EXPECT_DOUBLE_EQ(policy->Loss(batch, {}, nullptr), loss);
+  auto loss_at = [&](const Eigen::VectorXd& t) {
+    policy->SetParameters(t.cast<float>());
+    return policy->Loss(batch, {}, nullptr);
+  };
   Rng pick(2);
-  const float eps = 1e-2f;
   const nn::Index ne = policy->encoder().num_parameters();
   for (int k = 0; k < 24; ++k) {
     // Half in the encoder, half in the energy network.
     const nn::Index j = k % 2 == 0 ? static_cast<nn::Index>(pick.UniformInt(ne))
                                    : ne + static_cast<nn::Index>(pick.UniformInt(theta.size() - ne));
-    nn::Vector<float> t = theta;
-    t(j) += eps;
-    policy->SetParameters(t);
-    const double lp = policy->Loss(batch, {}, nullptr);
-    t(j) = theta(j) - eps;
-    policy->SetParameters(t);
-    const double lm = policy->Loss(batch, {}, nullptr);
-    const double fd = (lp - lm) / (2 * eps);
+    const double fd = numdiff::DirectionalDerivative(loss_at, theta.cast<double>(),
+                                                     Eigen::VectorXd::Unit(theta.size(), j), {.step = 1e-2});
     EXPECT_NEAR(grad(j), fd, 2e-3 + 2e-2 * std::abs(fd)) << "parameter " << j;
   }
   policy->SetParameters(theta);

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "core/numdiff.h"
 #include "core/rng.h"
 
 namespace difftop::testing {
@@ -16,6 +17,10 @@ void ExpectLossGradientMatches(TrainableModel* model, const DemoBatch& batch, ui
   const Eigen::VectorXd g = grad.cast<double>();
   ASSERT_GT(g.norm(), 0.0);
   const double typical = g.norm() / std::sqrt(static_cast<double>(g.size()));
+  auto loss = [&](const Eigen::VectorXd& t) {
+    model->SetParameters(t.cast<float>());
+    return model->Loss(batch, {}, nullptr);
+  };
   Rng rng(seed);
   for (int trial = 0; trial <= random_directions; ++trial) {
     Eigen::VectorXd v = g;
@@ -23,13 +28,9 @@ void ExpectLossGradientMatches(TrainableModel* model, const DemoBatch& batch, ui
       for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = rng.Normal();
     }
     v /= v.norm();
-    const double h = 3e-3;
-    model->SetParameters((theta.cast<double>() + h * v).cast<float>());
-    const double up = model->Loss(batch, {}, nullptr);
-    model->SetParameters((theta.cast<double>() - h * v).cast<float>());
-    const double down = model->Loss(batch, {}, nullptr);
+    const double fd = numdiff::DirectionalDerivative(loss, theta.cast<double>(), v, {.step = 3e-3});
     model->SetParameters(theta);
-    const double fd = (up - down) / (2 * h), analytic = g.dot(v);
+    const double analytic = g.dot(v);
     EXPECT_NEAR(analytic, fd, 3e-2 * std::max(std::abs(fd), typical))
         << (trial == 0 ? "along the gradient" : "random direction " + std::to_string(trial));
   }

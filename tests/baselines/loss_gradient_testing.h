@@ -1,6 +1,6 @@
 #pragma once
 // A finite-difference check of a TrainableModel's Loss gradient (float models): directional derivatives
-// by central differences along the normalized gradient and along random unit directions.
+// (core/numdiff.h, a fixed step for float) along the normalized gradient and along random unit directions.
 
 #include <cstdint>
 

@@ -65,22 +65,22 @@ TEST(NnSequential, FloatAndDoubleAgree) {
   Sequential<float>::Workspace wf;
   const Eigen::MatrixXd yd = d.Forward(x, &wd);
   const Eigen::MatrixXf yf = f.Forward(x.cast<float>(), &wf);
-  EXPECT_LT(testing::RelativeError(yf.cast<double>(), yd), 1e-5);
+  EXPECT_LT(numdiff::Compare(yf.cast<double>(), yd).error, 1e-5);
   Eigen::VectorXd gd = Eigen::VectorXd::Zero(d.num_parameters());
   Eigen::VectorXf gf = Eigen::VectorXf::Zero(f.num_parameters());
   Eigen::MatrixXd dxd;
   Eigen::MatrixXf dxf;
   d.Backward(dy, &wd, &dxd, &gd);
   f.Backward(dy.cast<float>(), &wf, &dxf, &gf);
-  EXPECT_LT(testing::RelativeError(dxf.cast<double>(), dxd), 1e-5);
-  EXPECT_LT(testing::RelativeError(gf.cast<double>(), gd), 1e-5);
-  EXPECT_LT(testing::RelativeError(f.Tangent(v.cast<float>(), &wf).cast<double>(), d.Tangent(v, &wd)), 1e-5);
+  EXPECT_LT(numdiff::Compare(dxf.cast<double>(), dxd).error, 1e-5);
+  EXPECT_LT(numdiff::Compare(gf.cast<double>(), gd).error, 1e-5);
+  EXPECT_LT(numdiff::Compare(f.Tangent(v.cast<float>(), &wf).cast<double>(), d.Tangent(v, &wd)).error, 1e-5);
   Eigen::MatrixXd xbd, vbd;
   Eigen::MatrixXf xbf, vbf;
   d.TangentBackward(Eigen::MatrixXd(), dy, &wd, &xbd, &vbd, nullptr);
   f.TangentBackward(Eigen::MatrixXf(), dy.cast<float>(), &wf, &xbf, &vbf, nullptr);
-  EXPECT_LT(testing::RelativeError(xbf.cast<double>(), xbd), 1e-4);
-  EXPECT_LT(testing::RelativeError(vbf.cast<double>(), vbd), 1e-5);
+  EXPECT_LT(numdiff::Compare(xbf.cast<double>(), xbd).error, 1e-4);
+  EXPECT_LT(numdiff::Compare(vbf.cast<double>(), vbd).error, 1e-5);
 }
 
 TEST(NnSequential, OneNetworkManyThreadsOneWorkspaceEach) {

@@ -2,37 +2,20 @@
 
 #include <gtest/gtest.h>
 
-#include <cmath>
-#include <functional>
-#include <limits>
+#include <algorithm>
 #include <sstream>
 
 namespace difftop::nn::testing {
 namespace {
 
-double Step(double x) {
-  return std::cbrt(std::numeric_limits<double>::epsilon()) * std::max(1.0, std::abs(x));
-}
-
-// Central difference of the scalar f(x) with respect to every entry of *x (restored afterwards).
-template <class Derived>
-Eigen::MatrixXd FdGradient(Eigen::MatrixBase<Derived>* x, const std::function<double()>& f) {
-  Eigen::MatrixXd g(x->rows(), x->cols());
-  for (Index j = 0; j < x->cols(); ++j) {
-    for (Index i = 0; i < x->rows(); ++i) {
-      const double x0 = (*x)(i, j), h = Step(x0);
-      (*x)(i, j) = x0 + h;
-      const double fp = f();
-      (*x)(i, j) = x0 - h;
-      const double fm = f();
-      (*x)(i, j) = x0;
-      g(i, j) = (fp - fm) / (2 * h);
-    }
-  }
-  return g;
-}
-
 double Dot(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) { return (a.array() * b.array()).sum(); }
+
+void Print(std::ostream& s, const char* name, const numdiff::Comparison& c) {
+  s << name << ": " << c << "\n";
+}
+void Print(std::ostream& s, const char* name, const std::optional<numdiff::Comparison>& c) {
+  if (c) Print(s, name, *c);
+}
 
 }  // namespace
 
@@ -45,19 +28,15 @@ Eigen::MatrixXd RandomMatrix(Index rows, Index cols, Rng* rng, double min_abs) {
   return m;
 }
 
-double RelativeError(const Eigen::MatrixXd& actual, const Eigen::MatrixXd& expected) {
-  if (actual.rows() != expected.rows() || actual.cols() != expected.cols())
-    return std::numeric_limits<double>::infinity();
-  if (actual.size() == 0) return 0.0;
-  const double scale = std::max(1.0, expected.cwiseAbs().maxCoeff());
-  return (actual - expected).cwiseAbs().maxCoeff() / scale;
-}
-
 std::string FdErrors::ToString() const {
   std::ostringstream s;
-  s << "input_gradient " << input_gradient << ", parameter_gradient " << parameter_gradient << ", tangent "
-    << tangent << ", tb_input " << tb_input << ", tb_tangent " << tb_tangent << ", tb_parameter "
-    << tb_parameter << ", tb_zero_ybar " << tb_zero_ybar;
+  Print(s, "input_gradient", input_gradient);
+  Print(s, "parameter_gradient", parameter_gradient);
+  Print(s, "tangent", tangent);
+  Print(s, "tb_input", tb_input);
+  Print(s, "tb_tangent", tb_tangent);
+  Print(s, "tb_parameter", tb_parameter);
+  if (tb_zero_ybar) s << "tb_zero_ybar: " << *tb_zero_ybar << "\n";
   return s.str();
 }
 
@@ -84,10 +63,9 @@ FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X0, ui
   Eigen::MatrixXd dX;
   Eigen::VectorXd grad = Eigen::VectorXd::Zero(net->num_parameters());
   net->Backward(R, &ws, &dX, &grad);
-  e.input_gradient = RelativeError(dX, FdGradient(&X, loss));
+  e.input_gradient = numdiff::Compare(dX, numdiff::Gradient(&X, loss));
   if (net->num_parameters() > 0) {
-    Eigen::VectorXd* p = net->mutable_parameters();
-    e.parameter_gradient = RelativeError(grad, FdGradient(p, loss));
+    e.parameter_gradient = numdiff::Compare(grad, numdiff::Gradient(net->mutable_parameters(), loss));
   }
 
   // Tangent with K columns per primal column: direction k is column c * K + k of every c.
@@ -96,16 +74,13 @@ FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X0, ui
   forward(X);
   const Eigen::MatrixXd Ydot = net->Tangent(Xdot, &ws);
   Eigen::MatrixXd fd_ydot(Y.rows(), Y.cols() * K);
-  const double h = Step(X.cwiseAbs().maxCoeff());
   for (Index k = 0; k < K; ++k) {
     Eigen::MatrixXd V(X.rows(), cols);
     for (Index c = 0; c < cols; ++c) V.col(c) = Xdot.col(c * K + k);
-    const Eigen::MatrixXd yp = forward(X + h * V);
-    const Eigen::MatrixXd ym = forward(X - h * V);
-    const Eigen::MatrixXd d = (yp - ym) / (2 * h);
+    const Eigen::MatrixXd d = numdiff::Jvp(forward, X, V);
     for (Index o = 0; o < Y.cols(); ++o) fd_ydot.col(o * K + k) = d.col(o);
   }
-  e.tangent = RelativeError(Ydot, fd_ydot);
+  e.tangent = numdiff::Compare(Ydot, fd_ydot);
 
   if (!net->supports_tangent_backward()) return e;
 
@@ -122,11 +97,10 @@ FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X0, ui
   Eigen::MatrixXd Xbar, Vbar;
   Eigen::VectorXd tgrad = Eigen::VectorXd::Zero(net->num_parameters());
   net->TangentBackward(Ybar, Ydotbar, &ws, &Xbar, &Vbar, &tgrad);
-  e.tb_input = RelativeError(Xbar, FdGradient(&X, s));
-  e.tb_tangent = RelativeError(Vbar, FdGradient(&V, s));
+  e.tb_input = numdiff::Compare(Xbar, numdiff::Gradient(&X, s));
+  e.tb_tangent = numdiff::Compare(Vbar, numdiff::Gradient(&V, s));
   if (net->num_parameters() > 0) {
-    Eigen::VectorXd* p = net->mutable_parameters();
-    e.tb_parameter = RelativeError(tgrad, FdGradient(p, s));
+    e.tb_parameter = numdiff::Compare(tgrad, numdiff::Gradient(net->mutable_parameters(), s));
   }
 
   // An empty Ybar means zero.
@@ -136,8 +110,8 @@ FdErrors CheckDerivatives(Sequential<double>* net, const Eigen::MatrixXd& X0, ui
   Eigen::VectorXd g0 = Eigen::VectorXd::Zero(net->num_parameters()), g1 = g0;
   net->TangentBackward(Eigen::MatrixXd(), Ydotbar, &ws, &xbar0, &vbar0, &g0);
   net->TangentBackward(Eigen::MatrixXd::Zero(Y.rows(), Y.cols()), Ydotbar, &ws, &xbar1, &vbar1, &g1);
-  e.tb_zero_ybar = std::max({RelativeError(xbar0, xbar1), RelativeError(vbar0, vbar1),
-                             net->num_parameters() > 0 ? RelativeError(g0, g1) : 0.0});
+  e.tb_zero_ybar = std::max({numdiff::Compare(xbar0, xbar1).error, numdiff::Compare(vbar0, vbar1).error,
+                             net->num_parameters() > 0 ? numdiff::Compare(g0, g1).error : 0.0});
   return e;
 }
 
@@ -145,18 +119,19 @@ void ExpectDerivativesMatch(Sequential<double>* net, const Eigen::MatrixXd& X, u
                             const FdOptions& options) {
   const FdErrors e = CheckDerivatives(net, X, seed, options);
   SCOPED_TRACE(net->Summary() + e.ToString());
-  EXPECT_GE(e.input_gradient, 0.0);
-  EXPECT_LT(e.input_gradient, tol);
-  EXPECT_LT(e.parameter_gradient, tol);
-  EXPECT_GE(e.tangent, 0.0);
-  EXPECT_LT(e.tangent, tol);
+  EXPECT_LT(e.input_gradient.error, tol);
+  if (e.parameter_gradient) {
+    EXPECT_LT(e.parameter_gradient->error, tol);
+  }
+  EXPECT_LT(e.tangent.error, tol);
+  EXPECT_EQ(e.tb_input.has_value(), net->supports_tangent_backward());
   if (net->supports_tangent_backward()) {
-    EXPECT_GE(e.tb_input, 0.0);
-    EXPECT_LT(e.tb_input, tol);
-    EXPECT_GE(e.tb_tangent, 0.0);
-    EXPECT_LT(e.tb_tangent, tol);
-    EXPECT_LT(e.tb_parameter, tol);
-    EXPECT_EQ(e.tb_zero_ybar, 0.0);
+    EXPECT_LT(e.tb_input->error, tol);
+    EXPECT_LT(e.tb_tangent->error, tol);
+    if (e.tb_parameter) {
+      EXPECT_LT(e.tb_parameter->error, tol);
+    }
+    EXPECT_EQ(*e.tb_zero_ybar, 0.0);
   }
 }
 

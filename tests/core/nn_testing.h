@@ -1,22 +1,22 @@
 #pragma once
-// Finite-difference checks for difftop networks (double precision), shared by the nn_*_test.cc files.
-// Central differences with step h = cbrt(eps) * max(1, |x|); errors are max |analytic - fd| relative to
-// the largest |fd| entry (at least 1).
+// Finite-difference checks of whole difftop networks (double precision), shared by the nn_*_test.cc
+// files: every derivative a Sequential offers (Backward, Tangent, TangentBackward) against the
+// finite-difference checker of core/numdiff.h (central differences, step cbrt(eps) * max(1, |x|);
+// errors max |analytic - fd| relative to the largest |fd| entry, at least 1).
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "core/nn/sequential.h"
+#include "core/numdiff.h"
 #include "core/rng.h"
 
 namespace difftop::nn::testing {
 
 /// rows x cols with entries uniform in +-[min_abs, 1] (min_abs > 0 keeps points off kinks at 0).
 Eigen::MatrixXd RandomMatrix(Index rows, Index cols, Rng* rng, double min_abs = 0.0);
-
-/// Relative error of `actual` against `expected` (max abs difference / max(1, max |expected|)).
-double RelativeError(const Eigen::MatrixXd& actual, const Eigen::MatrixXd& expected);
 
 struct FdOptions {
   /// Tangent columns per primal column for the JVP check.
@@ -28,15 +28,16 @@ struct FdOptions {
   bool randomize_parameters = true;
 };
 
-/// Errors of every derivative of `net` at X (all relative, see above); -1 where not applicable.
+/// Every derivative of `net` at X against finite differences; nullopt where not applicable.
 struct FdErrors {
-  double input_gradient = -1;      // Backward's dX vs FD of <R, F(X)>
-  double parameter_gradient = -1;  // Backward's grad vs FD over every parameter
-  double tangent = -1;             // Tangent (K columns) vs directional FD of Forward
-  double tb_input = -1;            // TangentBackward Xbar vs FD of S = <Ybar, Y> + <Ydotbar, Ydot>
-  double tb_tangent = -1;          // Xdotbar
-  double tb_parameter = -1;        // parameter gradient of S
-  double tb_zero_ybar = -1;        // empty Ybar vs explicit zeros (should be 0)
+  numdiff::Comparison input_gradient;                     // Backward's dX vs FD of <R, F(X)>
+  std::optional<numdiff::Comparison> parameter_gradient;  // Backward's grad vs FD over every parameter
+  numdiff::Comparison tangent;                            // Tangent (K columns) vs directional FD
+  // TangentBackward (when net.supports_tangent_backward()): S = <Ybar, Y> + <Ydotbar, Ydot>.
+  std::optional<numdiff::Comparison> tb_input;      // Xbar
+  std::optional<numdiff::Comparison> tb_tangent;    // Xdotbar
+  std::optional<numdiff::Comparison> tb_parameter;  // parameter gradient of S
+  std::optional<double> tb_zero_ybar;               // empty Ybar vs explicit zeros (should be 0)
   std::string ToString() const;
 };
 

@@ -11,6 +11,7 @@
 #include "baselines/bc.h"
 #include "baselines/bc_rnn.h"
 #include "core/errors.h"
+#include "core/numdiff.h"
 #include "tests/baselines/baselines_testing.h"
 
 namespace difftop {
@@ -62,11 +63,11 @@ class DiffTopPolicyTest : public testing::ScratchDirTest {
   std::string demos_;
 };
 
-// The loss's directional derivative along random directions against central differences (float, so a
-// moderate step), with the unrolled backward and fixed damping: the exact derivative of the 6-iteration
-// solve. The latent-consistency targets stopgrad(h(o_{t+k})) are constants of the gradient by design, so
-// directions that move the encoder are checked with w_dyn = 0 and the dynamics term with the encoder
-// held fixed.
+// The loss's directional derivative along random directions against central differences (core/numdiff.h;
+// float, so a moderate step), with the unrolled backward and fixed damping: the exact derivative of the
+// 6-iteration solve. The latent-consistency targets stopgrad(h(o_{t+k})) are constants of the gradient by
+// design, so directions that move the encoder are checked with w_dyn = 0 and the dynamics term with the
+// encoder held fixed.
 void CheckLossGradient(const std::string& demos, double w_dyn, bool move_encoder) {
   DiffTopConfig c = SmallConfig();
   c.solver.max_iterations = 6;
@@ -97,14 +98,14 @@ void CheckLossGradient(const std::string& demos, double w_dyn, bool move_encoder
   for (const nn::ParameterTensor& t : tensors) {
     if (t.name.rfind("encoder.", 0) == 0) encoder_size = std::max(encoder_size, t.offset + t.size());
   }
+  auto loss_at = [&](const Eigen::VectorXd& t) { return loss(t.cast<float>(), nullptr); };
   Rng rng(9);
   for (int trial = 0; trial < 3; ++trial) {
     nn::Vector<float> d(theta.size());
     for (int i = 0; i < d.size(); ++i) d[i] = static_cast<float>(rng.Normal());
     if (!move_encoder) d.head(encoder_size).setZero();
     d /= d.norm();
-    const float h = 1e-2f;
-    const double fd = (loss(theta + h * d, nullptr) - loss(theta - h * d, nullptr)) / (2 * h);
+    const double fd = numdiff::DirectionalDerivative(loss_at, theta.cast<double>(), d.cast<double>(), {.step = 1e-2});
     const double analytic = grad.dot(d);
     EXPECT_NEAR(analytic, fd, 0.01 * std::max(1e-3, std::abs(fd))) << "direction " << trial;
   }

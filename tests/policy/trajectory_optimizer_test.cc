@@ -14,6 +14,8 @@
 #include <functional>
 #include <limits>
 
+#include "core/numdiff.h"
+
 namespace difftop {
 namespace {
 
@@ -111,8 +113,9 @@ void Polish(const Instance& inst, Vec* a) {
   }
 }
 
-// Central differences of L(A*(.)) w.r.t. theta, z0 and c, re-solving from the same initial actions
-// (polished with Newton steps when `polish`: the implicit modes' reference is the exact optimum).
+// Central differences (core/numdiff.h, step h) of L(A*(.)) w.r.t. theta, z0 and c, re-solving from the
+// same initial actions (polished with Newton steps when `polish`: the implicit modes' reference is the
+// exact optimum).
 Grads Numeric(Instance& inst, const SolverConfig& solver, double h, bool polish = false) {
   auto loss = [&]() {
     TrajectoryOptimizer<double> opt(&inst.model, solver, BackwardConfig{});
@@ -122,19 +125,14 @@ Grads Numeric(Instance& inst, const SolverConfig& solver, double h, bool polish 
     return inst.w.dot(a);
   };
   auto diff = [&](Vec* x, const std::function<void()>& apply) {
-    Vec g(x->size());
-    for (Eigen::Index i = 0; i < x->size(); ++i) {
-      const double x0 = (*x)[i];
-      (*x)[i] = x0 + h;
-      apply();
-      const double lp = loss();
-      (*x)[i] = x0 - h;
-      apply();
-      const double lm = loss();
-      (*x)[i] = x0;
-      apply();
-      g[i] = (lp - lm) / (2 * h);
-    }
+    const Vec g = numdiff::Gradient(
+        x,
+        [&] {
+          apply();
+          return loss();
+        },
+        {.step = h});
+    apply();  // back at the unperturbed point
     return g;
   };
   Vec theta = inst.model.parameters();
@@ -145,15 +143,15 @@ Grads Numeric(Instance& inst, const SolverConfig& solver, double h, bool polish 
   return g;
 }
 
-double RelError(const Vec& got, const Vec& want) {
-  return (got - want).cwiseAbs().maxCoeff() / std::max(1e-12, want.cwiseAbs().maxCoeff());
-}
+// Relative to the largest entry of `want`, even below 1.
+numdiff::Comparison Compare(const Vec& got, const Vec& want) { return numdiff::Compare(got, want, 1e-12); }
+double RelError(const Vec& got, const Vec& want) { return Compare(got, want).error; }
 double Cosine(const Vec& a, const Vec& b) { return a.dot(b) / (a.norm() * b.norm()); }
 
 void ExpectGradsClose(const Grads& got, const Grads& want, double rel) {
-  EXPECT_LE(RelError(got.theta, want.theta), rel) << "dL/dtheta";
-  EXPECT_LE(RelError(got.z0, want.z0), rel) << "dL/dz0";
-  EXPECT_LE(RelError(got.c, want.c), rel) << "dL/dc";
+  EXPECT_LE(RelError(got.theta, want.theta), rel) << "dL/dtheta: " << Compare(got.theta, want.theta);
+  EXPECT_LE(RelError(got.z0, want.z0), rel) << "dL/dz0: " << Compare(got.z0, want.z0);
+  EXPECT_LE(RelError(got.c, want.c), rel) << "dL/dc: " << Compare(got.c, want.c);
 }
 
 BackwardConfig Mode(const std::string& mode, int truncated = 5) {

@@ -1,13 +1,14 @@
-// Finite-difference checks (double) of the trajectory problem's Jacobian dR/dA and of its second-order
-// reverse pass TangentBackward w.r.t. A, theta, z0 and c, for every residual form.
+// Finite-difference checks (core/numdiff.h, double) of the trajectory problem's Jacobian dR/dA and of its
+// second-order reverse pass TangentBackward w.r.t. A, theta, z0 and c, for every residual form.
 #include "policy/trajectory_problem.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <functional>
 #include <limits>
+
+#include "core/numdiff.h"
 
 namespace difftop {
 namespace {
@@ -52,28 +53,10 @@ std::vector<Case> Cases() {
   return cases;
 }
 
-double Step(double x) { return std::cbrt(std::numeric_limits<double>::epsilon()) * std::max(1.0, std::abs(x)); }
-
-// Central difference of a scalar function along every coordinate of *x.
-Vec Gradient(const std::function<double()>& f, Vec* x) {
-  Vec g(x->size());
-  for (Eigen::Index i = 0; i < x->size(); ++i) {
-    const double x0 = (*x)[i], h = Step(x0);
-    (*x)[i] = x0 + h;
-    const double fp = f();
-    (*x)[i] = x0 - h;
-    const double fm = f();
-    (*x)[i] = x0;
-    g[i] = (fp - fm) / (2 * h);
-  }
-  return g;
-}
-
+// A relative error: the largest entry of `want` sets the scale even when it is below 1.
 void ExpectClose(const Mat& got, const Mat& want, double rel, const std::string& what) {
-  ASSERT_EQ(got.rows(), want.rows()) << what;
-  ASSERT_EQ(got.cols(), want.cols()) << what;
-  const double scale = std::max(1e-12, want.cwiseAbs().maxCoeff());
-  EXPECT_LE((got - want).cwiseAbs().maxCoeff() / scale, rel) << what << "\ngot\n" << got << "\nwant\n" << want;
+  const numdiff::Comparison c = numdiff::Compare(got, want, 1e-12);
+  EXPECT_LE(c.error, rel) << what << ": " << c << "\ngot\n" << got << "\nwant\n" << want;
 }
 
 class TrajectoryProblem : public ::testing::TestWithParam<Case> {};
@@ -90,16 +73,13 @@ TEST_P(TrajectoryProblem, JacobianMatchesFiniteDifferences) {
   Mat J;
   ASSERT_TRUE(residual.Evaluate(A, &R, &J));
   EXPECT_EQ(R.size(), cfg.num_residuals());
-  Mat fd(R.size(), A.size());
-  for (Eigen::Index j = 0; j < A.size(); ++j) {
-    Vec Ap = A, Am = A, Rp, Rm;
-    const double h = Step(A[j]);
-    Ap[j] += h;
-    Am[j] -= h;
-    residual.Evaluate(Ap, &Rp, nullptr);
-    residual.Evaluate(Am, &Rm, nullptr);
-    fd.col(j) = (Rp - Rm) / (2 * h);
-  }
+  const Mat fd = numdiff::Jacobian(
+      [&](const Vec& a) {
+        Vec r;
+        residual.Evaluate(a, &r, nullptr);
+        return r;
+      },
+      A);
   ExpectClose(J, fd, 1e-6, "dR/dA");
   // Causality: with dynamics, residual k does not depend on actions after k.
   if (cfg.form == "vector") {
@@ -133,10 +113,10 @@ TEST_P(TrajectoryProblem, TangentBackwardMatchesFiniteDifferences) {
   Mat Abar, z0bar, cbar;
   Vec grad = Vec::Zero(model.num_parameters());
   residual.TangentBackward(A, V, Rbar, Rdotbar, &Abar, &z0bar, &cbar, &grad);
-  ExpectClose(Abar.rowwise().sum(), Gradient(S, &A), 1e-6, "dS/dA");
-  ExpectClose(grad, Gradient(S, &theta), 1e-6, "dS/dtheta");
-  ExpectClose(z0bar.rowwise().sum(), Gradient(S, &z0), 1e-6, "dS/dz0");
-  if (cfg.cvae_dim > 0) ExpectClose(cbar.rowwise().sum(), Gradient(S, &c), 1e-6, "dS/dc");
+  ExpectClose(Abar.rowwise().sum(), numdiff::Gradient(&A, S), 1e-6, "dS/dA");
+  ExpectClose(grad, numdiff::Gradient(&theta, S), 1e-6, "dS/dtheta");
+  ExpectClose(z0bar.rowwise().sum(), numdiff::Gradient(&z0, S), 1e-6, "dS/dz0");
+  if (cfg.cvae_dim > 0) ExpectClose(cbar.rowwise().sum(), numdiff::Gradient(&c, S), 1e-6, "dS/dc");
   // Columns are independent problems: column 0 alone gives column 0.
   S();  // restore the model and context after the finite differences
   Mat Abar0;
@@ -165,17 +145,15 @@ TEST(TrajectoryProblem, ExactHessianColumnsFromTangentBackward) {
   const Mat Rbar = J, Rdotbar = R.replicate(1, n);
   Mat H;
   residual.TangentBackward(A, E, Rbar, Rdotbar, &H, nullptr, nullptr, nullptr);
-  Mat fd(n, n);
-  for (int j = 0; j < n; ++j) {
-    Vec Ap = A, Am = A, Rp, Rm;
-    Mat Jp, Jm;
-    const double h = Step(A[j]);
-    Ap[j] += h;
-    Am[j] -= h;
-    residual.Evaluate(Ap, &Rp, &Jp);
-    residual.Evaluate(Am, &Rm, &Jm);
-    fd.col(j) = (Jp.transpose() * Rp - Jm.transpose() * Rm) / (2 * h);
-  }
+  // The exact Hessian is the Jacobian of the gradient J^T R.
+  const Mat fd = numdiff::Jacobian(
+      [&](const Vec& a) {
+        Vec r;
+        Mat j;
+        residual.Evaluate(a, &r, &j);
+        return Vec(j.transpose() * r);
+      },
+      A);
   ExpectClose(H, fd, 1e-6, "exact Hessian");
   ExpectClose(H, H.transpose(), 1e-10, "symmetry");
 }
