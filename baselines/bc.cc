@@ -111,7 +111,7 @@ TrainSummary BcPolicy::Train(const DemoDataset& data, const TrainOptions& option
                                 ") does not fit the policy (mode " + observation_mode() + ", n_obs " +
                                 std::to_string(n_obs()) + ", horizon " + std::to_string(horizon()) + ")");
   }
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  set_normalizers(data.FitObsNormalizers(config_.obs_normalizer));
   return RunTraining(config_.train, data, this, options);
 }
 

@@ -47,7 +47,7 @@ struct BcConfig {
   int horizon = 16;
   int n_action_steps = 8;
   /// Normalizer of proprio / state: "mean_std", "min_max" or "identity".
-  std::string obs_normalizer = "mean_std";
+  nn::Normalizer::Kind obs_normalizer = nn::Normalizer::Kind::kMeanStd;
   TrainConfig train;
 
   template <class A>
@@ -57,7 +57,7 @@ struct BcConfig {
     a->Visit("n_obs", &n_obs, Constraint::Range(1, 64));
     a->Visit("horizon", &horizon, Constraint::Range(1, 256));
     a->Visit("n_action_steps", &n_action_steps, Constraint::Range(1, 256));
-    a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
+    a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("train", &train);
     a->Require(n_action_steps <= horizon, "n_action_steps (" + std::to_string(n_action_steps) +
                                               ") must not exceed horizon (" + std::to_string(horizon) + ")");

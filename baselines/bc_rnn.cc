@@ -222,7 +222,7 @@ TrainSummary BcRnnPolicy::Train(const DemoDataset& data, const TrainOptions& opt
                                 observation_mode() + ", n_obs 1, horizon = seq_len " +
                                 std::to_string(config_.seq_len) + "): use BcRnnDatasetOptions");
   }
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  set_normalizers(data.FitObsNormalizers(config_.obs_normalizer));
   return RunTraining(config_.train, data, this, options);
 }
 

@@ -73,7 +73,7 @@ struct BcRnnConfig {
   GmmConfig gmm;
   /// Steps per training window and between hidden-state resets when acting (robomimic: 10).
   int seq_len = 10;
-  std::string obs_normalizer = "mean_std";
+  nn::Normalizer::Kind obs_normalizer = nn::Normalizer::Kind::kMeanStd;
   TrainConfig train;
 
   template <class A>
@@ -83,7 +83,7 @@ struct BcRnnConfig {
     a->Visit("head", &head);
     a->Visit("gmm", &gmm);
     a->Visit("seq_len", &seq_len, Constraint::Range(1, 256));
-    a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
+    a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("train", &train);
   }
 };

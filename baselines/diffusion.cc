@@ -21,12 +21,12 @@ TrainConfig DiffusionTrainDefaults() {
   TrainConfig t;
   t.steps = 20000;
   t.batch_size = 64;
-  t.optimizer.kind = "adamw";
+  t.optimizer.kind = nn::OptimizerKind::kAdamW;
   t.optimizer.lr = 1e-3;
   t.optimizer.beta1 = 0.95;
   t.optimizer.beta2 = 0.999;
   t.optimizer.weight_decay = 1e-6;
-  t.optimizer.schedule.kind = "cosine";
+  t.optimizer.schedule.kind = nn::LrScheduleKind::kCosine;
   t.optimizer.schedule.warmup_steps = 500;
   t.optimizer.schedule.total_steps = t.steps;
   t.use_ema = true;
@@ -172,7 +172,7 @@ TrainSummary DiffusionPolicy::Train(const DemoDataset& data, const TrainOptions&
                                 observation_mode() + ", n_obs " + std::to_string(n_obs()) + ", horizon " +
                                 std::to_string(horizon()) + ")");
   }
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  set_normalizers(data.FitObsNormalizers(config_.obs_normalizer));
   return RunTraining(config_.train, data, this, options);
 }
 

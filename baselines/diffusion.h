@@ -71,7 +71,7 @@ struct DiffusionConfig {
   int horizon = 16;
   int n_action_steps = 8;
   /// Normalizer of proprio / state: "mean_std", "min_max" or "identity".
-  std::string obs_normalizer = "mean_std";
+  nn::Normalizer::Kind obs_normalizer = nn::Normalizer::Kind::kMeanStd;
   /// DDIM steps at test time (1 .. noise.num_train_timesteps) and DDIM's eta (0: deterministic).
   int num_inference_steps = 10;
   double eta = 0.0;
@@ -85,7 +85,7 @@ struct DiffusionConfig {
     a->Visit("n_obs", &n_obs, Constraint::Range(1, 64));
     a->Visit("horizon", &horizon, Constraint::Range(1, 256));
     a->Visit("n_action_steps", &n_action_steps, Constraint::Range(1, 256));
-    a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
+    a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("num_inference_steps", &num_inference_steps, Constraint::Positive());
     a->Visit("eta", &eta, Constraint::Range(0.0, 1.0));
     a->Visit("train", &train);

@@ -34,10 +34,10 @@ TrainConfig IbcTrainDefaults() {
   TrainConfig t;
   t.steps = 2000;
   t.batch_size = 32;
-  t.optimizer.kind = "adamw";
+  t.optimizer.kind = nn::OptimizerKind::kAdamW;
   t.optimizer.lr = 1e-3;
   t.optimizer.weight_decay = 1e-6;
-  t.optimizer.schedule.kind = "cosine";
+  t.optimizer.schedule.kind = nn::LrScheduleKind::kCosine;
   t.optimizer.schedule.warmup_steps = 100;
   t.optimizer.schedule.total_steps = t.steps;
   t.use_ema = false;
@@ -311,7 +311,7 @@ TrainSummary IbcPolicy::Train(const DemoDataset& data, const TrainOptions& optio
                                 observation_mode() + ", n_obs " + std::to_string(n_obs()) + ", horizon " +
                                 std::to_string(horizon()) + ")");
   }
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  set_normalizers(data.FitObsNormalizers(config_.obs_normalizer));
   if (base_ != nullptr && !options.out_dir.empty()) SaveBaseBeside(*base_, base_dir_, options.out_dir);
   return RunTraining(config_.train, data, this, options);
 }

@@ -102,7 +102,7 @@ struct IbcConfig {
   int horizon = 1;
   int n_action_steps = 1;
   /// Normalizer of proprio / state: "mean_std", "min_max" or "identity".
-  std::string obs_normalizer = "mean_std";
+  nn::Normalizer::Kind obs_normalizer = nn::Normalizer::Kind::kMeanStd;
   int num_counter_examples = 256;
   double temperature = 1.0;
   /// "dfo" or "langevin".
@@ -121,7 +121,7 @@ struct IbcConfig {
     a->Visit("n_obs", &n_obs, Constraint::Range(1, 64));
     a->Visit("horizon", &horizon, Constraint::Range(1, 256));
     a->Visit("n_action_steps", &n_action_steps, Constraint::Range(1, 256));
-    a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
+    a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("num_counter_examples", &num_counter_examples, Constraint::Positive());
     a->Visit("temperature", &temperature, Constraint::Range(1e-6, 1e6));
     a->Visit("inference", &inference, Constraint::OneOf({"dfo", "langevin"}));

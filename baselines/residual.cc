@@ -175,7 +175,7 @@ TrainSummary ResidualPolicy::Train(const DemoDataset& data, const TrainOptions& 
                                 std::to_string(horizon()) + ")");
   }
   CacheBaseChunks(data);
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  set_normalizers(data.FitObsNormalizers(config_.obs_normalizer));
   if (!options.out_dir.empty()) SaveBaseBeside(*base_, base_dir_, options.out_dir);
   return RunTraining(config_.train, data, this, options);
 }

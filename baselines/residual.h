@@ -54,10 +54,10 @@ namespace difftop {
 struct ResidualConfig {
   EncoderConfig encoder;
   /// The delta MLP; its last Linear layer starts at zero.
-  nn::MlpConfig head{.hidden_dims = {256, 256}, .output_activation = "tanh"};
+  nn::MlpConfig head{.hidden_dims = {256, 256}, .output_activation = nn::Activation::kTanh};
   /// action = clip(base + scale * delta).
   double scale = 0.5;
-  std::string obs_normalizer = "mean_std";
+  nn::Normalizer::Kind obs_normalizer = nn::Normalizer::Kind::kMeanStd;
   TrainConfig train;
 
   template <class A>
@@ -65,7 +65,7 @@ struct ResidualConfig {
     a->Visit("encoder", &encoder);
     a->Visit("head", &head);
     a->Visit("scale", &scale, Constraint::Range(1e-6, 2.0));
-    a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
+    a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("train", &train);
   }
 };

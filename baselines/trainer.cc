@@ -57,7 +57,7 @@ void ApplyTrainOverrides(const TrainRequest& request, TrainConfig* train) {
     if (*request.steps < 1) throw ConfigError({"--steps", 0, 0}, "--steps must be positive");
     train->steps = *request.steps;
     nn::LrScheduleConfig& s = train->optimizer.schedule;
-    if (s.kind == "cosine") {
+    if (s.kind == nn::LrScheduleKind::kCosine) {
       s.total_steps = train->steps;
       s.warmup_steps = std::min(s.warmup_steps, train->steps - 1);
     }

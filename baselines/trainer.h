@@ -85,7 +85,7 @@ struct TrainConfig {
     a->Visit("seed", &seed);
     a->Visit("val_fraction", &val_fraction, Constraint::Range(0.0, 0.9));
     const nn::LrScheduleConfig& s = optimizer.schedule;
-    a->Require(s.kind != "cosine" || s.min_lr_ratio > 0.0 || s.total_steps >= steps,
+    a->Require(s.kind != nn::LrScheduleKind::kCosine || s.min_lr_ratio > 0.0 || s.total_steps >= steps,
                "optimizer.schedule.total_steps (" + std::to_string(s.total_steps) + ") < steps (" +
                    std::to_string(steps) +
                    "): the cosine schedule would reach a zero learning rate before training ends; set "

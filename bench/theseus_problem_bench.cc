@@ -29,7 +29,7 @@ BenchProblem MakeProblem(int nz, int hidden, int na) {
   c.horizon = 5;
   c.residual_dim = nz + na;
   c.dynamics.hidden_dims = {hidden, hidden};
-  c.dynamics.activation = "elu";
+  c.dynamics.activation = nn::Activation::kELU;
   c.residual_dynamics = false;
   c.terminal_cost = true;
   c.gamma = 1.0;

@@ -177,7 +177,7 @@ void CheckpointWriter::WriteAdam(const std::string& name, const std::vector<nn::
                                  const nn::Adam<T>& adam) {
   const h5::Group g = file().CreateGroup("optimizers/" + name);
   g.SetIntAttribute("step", adam.step());
-  g.SetStringAttribute("kind", adam.config().kind);
+  g.SetStringAttribute("kind", EnumName(adam.config().kind));
   WriteTensors(g.CreateGroup("m"), tensors, adam.first_moment());
   WriteTensors(g.CreateGroup("v"), tensors, adam.second_moment());
 }
@@ -192,7 +192,7 @@ void CheckpointWriter::WriteEma(const std::string& name, const std::vector<nn::P
 
 void CheckpointWriter::WriteNormalizer(const std::string& name, const nn::Normalizer& normalizer) {
   const h5::Group g = file().CreateGroup("normalizers/" + name);
-  g.SetStringAttribute("kind", nn::NormalizerKindName(normalizer.kind()));
+  g.SetStringAttribute("kind", EnumName(normalizer.kind()));
   const h5::Shape shape = {static_cast<int64_t>(normalizer.dim())};
   g.Write<double>("scale", normalizer.scale().data(), shape);
   g.Write<double>("offset", normalizer.offset().data(), shape);
@@ -270,10 +270,10 @@ void CheckpointReader::ReadAdam(const std::string& name, const std::vector<nn::P
   ReadTensors(file_, path + "/m", "optimizer state", tensors, &m);
   ReadTensors(file_, path + "/v", "optimizer state", tensors, &v);
   const h5::Group g = file_.OpenGroup(path);
-  if (g.GetStringAttribute("kind") != adam->config().kind) {
+  if (g.GetStringAttribute("kind") != EnumName(adam->config().kind)) {
     Fail(path_, path,
          "optimizer kind '" + g.GetStringAttribute("kind") + "' in the checkpoint, but the config says '" +
-             adam->config().kind + "'");
+             EnumName(adam->config().kind) + "'");
   }
   adam->SetState(g.GetIntAttribute("step"), m, v);
 }
@@ -302,10 +302,16 @@ nn::Normalizer CheckpointReader::ReadNormalizer(const std::string& name) const {
          "scale " + h5::ShapeToString(scale.shape) + " and offset " + h5::ShapeToString(offset.shape) +
              " must be vectors of one length");
   }
-  const std::string kind = g.GetStringAttribute("kind");
+  const std::string kind_name = g.GetStringAttribute("kind");
+  const std::optional<nn::Normalizer::Kind> kind = ParseEnum<nn::Normalizer::Kind>(kind_name);
+  if (!kind) {
+    Fail(path_, path,
+         "unknown normalizer kind '" + kind_name +
+             "' (valid: " + yaml_internal::JoinKeys(EnumNames<nn::Normalizer::Kind>()) + ")");
+  }
   try {
     return nn::Normalizer::FromScaleOffset(
-        nn::ParseNormalizerKind(kind), Eigen::Map<const Eigen::VectorXd>(scale.data.data(), scale.shape[0]),
+        *kind, Eigen::Map<const Eigen::VectorXd>(scale.data.data(), scale.shape[0]),
         Eigen::Map<const Eigen::VectorXd>(offset.data.data(), offset.shape[0]));
   } catch (const std::invalid_argument& e) {
     Fail(path_, path, e.what());

@@ -1,6 +1,11 @@
+# One file per encoder in encoders/ (docs/adding_an_encoder.md): a new one is picked up without editing
+# this list.
+file(GLOB encoder_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/encoders/*.cc)
 add_library(difftop_perception
   analytic_scene.cc
-  encoders.cc
+  encoder.cc
+  encoder_registry.cc
+  ${encoder_sources}
   farthest_point_sampling.cc
   image_io.cc
   pcl_bridge.cc

@@ -326,7 +326,7 @@ TrainSummary DiffTopPolicy::Train(const DemoDataset& data, const TrainOptions& o
                                 ") does not fit the policy (mode " + observation_mode() + ", n_obs " +
                                 std::to_string(n_obs()) + ", horizon " + std::to_string(horizon()) + ")");
   }
-  set_normalizers(data.FitObsNormalizers(nn::ParseNormalizerKind(config_.obs_normalizer)));
+  set_normalizers(data.FitObsNormalizers(config_.obs_normalizer));
   if (config_.init == "base") base_cache_.Fill(base_.get(), data);
   if (base_ && !options.out_dir.empty()) SaveBaseBeside(*base_, base_dir_, options.out_dir);
   return RunTraining(config_.train, data, this, options);

@@ -77,7 +77,7 @@ struct DiffTopConfig {
     return b;
   }();
   /// q(c | features, A_expert) -> [mu; log var] (used when model.cvae_dim > 0).
-  nn::MlpConfig posterior{{256, 256}, "relu", false, "identity", 0.0};
+  nn::MlpConfig posterior{{256, 256}, nn::Activation::kReLU, false, nn::Activation::kIdentity, 0.0};
   std::string test_latent = "sample";  // sample (from the prior) | zero (the prior's mean)
   double w_bc = 1.0;
   double w_dyn = 1.0;
@@ -87,14 +87,14 @@ struct DiffTopConfig {
   /// targets h(o_{t+k}) (image encoders).
   int dyn_steps = 3;
   int threads = 2;
-  std::string obs_normalizer = "mean_std";
+  nn::Normalizer::Kind obs_normalizer = nn::Normalizer::Kind::kMeanStd;
   TrainConfig train = [] {
     TrainConfig t;
     t.steps = 1000;
-    t.optimizer.kind = "adamw";
+    t.optimizer.kind = nn::OptimizerKind::kAdamW;
     t.optimizer.weight_decay = 1e-6;
     t.optimizer.grad_clip_norm = 10.0;
-    t.optimizer.schedule.kind = "cosine";
+    t.optimizer.schedule.kind = nn::LrScheduleKind::kCosine;
     t.optimizer.schedule.warmup_steps = 50;
     t.optimizer.schedule.total_steps = 1000;
     t.log_every = 25;
@@ -120,7 +120,7 @@ struct DiffTopConfig {
     a->Visit("dyn_discount", &dyn_discount, Constraint::Range(0.0, 1.0));
     a->Visit("dyn_steps", &dyn_steps, Constraint::NonNegative());
     a->Visit("threads", &threads, Constraint::Range(1, 64));
-    a->Visit("obs_normalizer", &obs_normalizer, Constraint::OneOf({"mean_std", "min_max", "identity"}));
+    a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("train", &train);
     a->Require(n_action_steps <= model.horizon, "n_action_steps (" + std::to_string(n_action_steps) +
                                                     ") must not exceed model.horizon (" +

@@ -48,9 +48,9 @@ struct LatentModelConfig {
   int horizon = 5;              // H
   int cvae_dim = 0;             // nc; 0 disables the CVAE latent
   int residual_dim = 16;        // nr, residuals per step (vector form)
-  nn::MlpConfig dynamics{{256, 256}, "elu", false, "identity", 0.0};
+  nn::MlpConfig dynamics{{256, 256}, nn::Activation::kELU, false, nn::Activation::kIdentity, 0.0};
   bool residual_dynamics = true;
-  nn::MlpConfig cost{{256, 256}, "elu", false, "identity", 0.0};
+  nn::MlpConfig cost{{256, 256}, nn::Activation::kELU, false, nn::Activation::kIdentity, 0.0};
   /// Multiplies the initial weights and bias of the cost network's last layer: a small scale starts the
   /// learned cost nearly flat, so that (with the anchor, magnitude_reference: init) the first solves
   /// stay at the initializer's chunk and training refines it, as Residual's zero-initialized last layer.

@@ -195,28 +195,12 @@ void Linear<T>::TangentBackward(const T* theta, const Matrix<T>& X, const Matrix
 // ---------------------------------------------------------------------------------------------------
 // Activations
 
-const char* ActivationName(Activation a) {
-  switch (a) {
-    case Activation::kIdentity:
-      return "identity";
-    case Activation::kReLU:
-      return "relu";
-    case Activation::kELU:
-      return "elu";
-    case Activation::kMish:
-      return "mish";
-    case Activation::kTanh:
-      return "tanh";
-  }
-  return "?";
-}
+const char* ActivationName(Activation a) { return EnumName(a); }
 
 Activation ParseActivation(const std::string& name) {
-  for (Activation a :
-       {Activation::kIdentity, Activation::kReLU, Activation::kELU, Activation::kMish, Activation::kTanh}) {
-    if (name == ActivationName(a)) return a;
-  }
-  throw std::invalid_argument("unknown activation '" + name + "' (valid: identity, relu, elu, mish, tanh)");
+  if (const std::optional<Activation> a = ParseEnum<Activation>(name)) return *a;
+  throw std::invalid_argument("unknown activation '" + name +
+                              "' (valid: " + yaml_internal::JoinKeys(EnumNames<Activation>()) + ")");
 }
 
 double InitGain(Activation a) {

@@ -7,6 +7,7 @@
 
 #include "core/nn/layer.h"
 #include "core/nn/packed_matrix.h"
+#include "core/yaml_io.h"
 
 namespace difftop::nn {
 
@@ -55,10 +56,13 @@ class Linear final : public Layer<T> {
 ///            precision and is taken as 1.
 ///  - kTanh:  y = tanh(x), smooth.
 enum class Activation { kIdentity, kReLU, kELU, kMish, kTanh };
+DIFFTOP_ENUM_NAMES(Activation, {Activation::kIdentity, "identity"}, {Activation::kReLU, "relu"},
+                   {Activation::kELU, "elu"}, {Activation::kMish, "mish"}, {Activation::kTanh, "tanh"})
 
-/// "identity", "relu", "elu", "mish", "tanh".
+/// EnumName(a): "identity", "relu", "elu", "mish", "tanh".
 const char* ActivationName(Activation a);
-/// The inverse of ActivationName; throws std::invalid_argument listing the valid names.
+/// ParseEnum<Activation>, throwing std::invalid_argument listing the valid names (for string fields
+/// outside core/nn that name an activation).
 Activation ParseActivation(const std::string& name);
 /// Initialization gain for weights feeding this activation: sqrt(2) for the ReLU family (ReLU, ELU,
 /// Mish), 5/3 for tanh, 1 for identity (torch.nn.init.calculate_gain; ELU and Mish use ReLU's).

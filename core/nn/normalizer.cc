@@ -74,26 +74,6 @@ Matrix<T> Normalizer::Unnormalize(const Matrix<T>& Y) const {
   return ((Y.array().colwise() - o.array()).colwise() / s.array()).matrix();
 }
 
-const char* NormalizerKindName(Normalizer::Kind kind) {
-  switch (kind) {
-    case Normalizer::Kind::kIdentity:
-      return "identity";
-    case Normalizer::Kind::kMinMax:
-      return "min_max";
-    case Normalizer::Kind::kMeanStd:
-      return "mean_std";
-  }
-  return "?";
-}
-
-Normalizer::Kind ParseNormalizerKind(const std::string& name) {
-  for (Normalizer::Kind k :
-       {Normalizer::Kind::kIdentity, Normalizer::Kind::kMinMax, Normalizer::Kind::kMeanStd}) {
-    if (name == NormalizerKindName(k)) return k;
-  }
-  throw std::invalid_argument("unknown normalizer kind '" + name + "' (valid: identity, min_max, mean_std)");
-}
-
 template Matrix<float> Normalizer::Normalize<float>(const Matrix<float>&) const;
 template Matrix<double> Normalizer::Normalize<double>(const Matrix<double>&) const;
 template Matrix<float> Normalizer::Unnormalize<float>(const Matrix<float>&) const;

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "core/nn/layer.h"
+#include "core/yaml_io.h"
 
 namespace difftop::nn {
 
@@ -44,8 +45,9 @@ class Normalizer {
   Eigen::VectorXd scale_, offset_;
 };
 
-/// "identity", "min_max", "mean_std"; and back (std::invalid_argument listing the names).
-const char* NormalizerKindName(Normalizer::Kind kind);
-Normalizer::Kind ParseNormalizerKind(const std::string& name);
+/// The kinds' names, "identity", "min_max", "mean_std" (config fields of this type read and write them;
+/// EnumName / ParseEnum convert in code).
+DIFFTOP_ENUM_NAMES(Normalizer::Kind, {Normalizer::Kind::kIdentity, "identity"},
+                   {Normalizer::Kind::kMinMax, "min_max"}, {Normalizer::Kind::kMeanStd, "mean_std"})
 
 }  // namespace difftop::nn

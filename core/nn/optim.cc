@@ -8,14 +8,17 @@ namespace difftop::nn {
 
 double LrMultiplier(const LrScheduleConfig& s, int64_t step) {
   if (step < s.warmup_steps) return static_cast<double>(step) / static_cast<double>(s.warmup_steps);
-  if (s.kind == "constant") return 1.0;
-  if (s.kind == "cosine") {
-    const double span = static_cast<double>(std::max<int64_t>(s.total_steps - s.warmup_steps, 1));
-    const double progress = std::clamp(static_cast<double>(step - s.warmup_steps) / span, 0.0, 1.0);
-    return s.min_lr_ratio + (1.0 - s.min_lr_ratio) * 0.5 * (1.0 + std::cos(M_PI * progress));
+  switch (s.kind) {
+    case LrScheduleKind::kConstant:
+      return 1.0;
+    case LrScheduleKind::kCosine: {
+      const double span = static_cast<double>(std::max<int64_t>(s.total_steps - s.warmup_steps, 1));
+      const double progress = std::clamp(static_cast<double>(step - s.warmup_steps) / span, 0.0, 1.0);
+      return s.min_lr_ratio + (1.0 - s.min_lr_ratio) * 0.5 * (1.0 + std::cos(M_PI * progress));
+    }
   }
-  throw std::invalid_argument("LrMultiplier: unknown schedule kind '" + s.kind +
-                              "' (valid: constant, cosine)");
+  throw std::invalid_argument("LrMultiplier: unknown schedule kind " + std::to_string(static_cast<int>(s.kind)) +
+                              " (valid: constant, cosine)");
 }
 
 template <class T>
@@ -30,7 +33,9 @@ Adam<T>::Adam(Index num_parameters, const AdamConfig& config)
     : config_(config),
       m_(Vector<T>::Zero(num_parameters)),
       v_(Vector<T>::Zero(num_parameters)),
-      g_(num_parameters) {}
+      g_(num_parameters) {
+  CheckValid(config, "Adam");
+}
 
 template <class T>
 AdamStepInfo Adam<T>::Step(const Vector<T>& grad, Vector<T>* params) {
@@ -46,7 +51,7 @@ AdamStepInfo Adam<T>::Step(const Vector<T>& grad, Vector<T>* params) {
   const T lr = static_cast<T>(info.lr);
   const T wd = static_cast<T>(config_.weight_decay);
   if (config_.weight_decay > 0.0) {
-    if (config_.kind == "adamw") {
+    if (config_.kind == OptimizerKind::kAdamW) {
       *params *= T(1) - lr * wd;
     } else {
       g_ += wd * *params;
@@ -78,7 +83,9 @@ void Adam<T>::SetState(int64_t step, const Vector<T>& first_moment, const Vector
 }
 
 template <class T>
-Ema<T>::Ema(const Vector<T>& initial, const EmaConfig& config) : config_(config), weights_(initial) {}
+Ema<T>::Ema(const Vector<T>& initial, const EmaConfig& config) : config_(config), weights_(initial) {
+  CheckValid(config, "Ema");
+}
 
 template <class T>
 double Ema<T>::decay() const {

@@ -27,8 +27,11 @@ namespace difftop::nn {
 ///    min_lr_ratio + (1 - min_lr_ratio) * 0.5 * (1 + cos(pi * progress)),
 ///    progress = (step - warmup_steps) / (total_steps - warmup_steps), clamped to [0, 1]; with
 ///    min_lr_ratio = 0 this is diffusers' get_cosine_schedule_with_warmup (used by Diffusion Policy).
+enum class LrScheduleKind { kConstant, kCosine };
+DIFFTOP_ENUM_NAMES(LrScheduleKind, {LrScheduleKind::kConstant, "constant"}, {LrScheduleKind::kCosine, "cosine"})
+
 struct LrScheduleConfig {
-  std::string kind = "constant";
+  LrScheduleKind kind = LrScheduleKind::kConstant;
   int64_t warmup_steps = 0;
   /// Steps over which the cosine decays (required > warmup_steps for "cosine").
   int64_t total_steps = 0;
@@ -36,23 +39,28 @@ struct LrScheduleConfig {
 
   template <class Archive>
   void Serialize(Archive* a) {
-    a->Visit("kind", &kind, Constraint::OneOf({"constant", "cosine"}));
+    a->Visit("kind", &kind);
     a->Visit("warmup_steps", &warmup_steps, Constraint::NonNegative());
     a->Visit("total_steps", &total_steps, Constraint::NonNegative());
     a->Visit("min_lr_ratio", &min_lr_ratio, Constraint::Range(0.0, 1.0));
-    a->Require(kind != "cosine" || total_steps > warmup_steps,
+    a->Require(kind != LrScheduleKind::kCosine || total_steps > warmup_steps,
                "a cosine schedule needs total_steps > warmup_steps (got total_steps = " +
                    std::to_string(total_steps) + ", warmup_steps = " + std::to_string(warmup_steps) + ")");
   }
 };
 
-/// The multiplier of the base learning rate at `step` (see LrScheduleConfig).
+/// The multiplier of the base learning rate at `step` (see LrScheduleConfig); std::invalid_argument for a
+/// kind outside the enum.
 double LrMultiplier(const LrScheduleConfig& schedule, int64_t step);
 
+/// kAdam ("adam"): L2 weight decay added to the gradient (torch.optim.Adam); kAdamW ("adamw"): decoupled
+/// weight decay, theta *= 1 - lr * weight_decay before the Adam step (Loshchilov & Hutter;
+/// torch.optim.AdamW).
+enum class OptimizerKind { kAdam, kAdamW };
+DIFFTOP_ENUM_NAMES(OptimizerKind, {OptimizerKind::kAdam, "adam"}, {OptimizerKind::kAdamW, "adamw"})
+
 struct AdamConfig {
-  /// "adam": L2 weight decay added to the gradient (torch.optim.Adam); "adamw": decoupled weight decay,
-  /// theta *= 1 - lr * weight_decay before the Adam step (Loshchilov & Hutter; torch.optim.AdamW).
-  std::string kind = "adam";
+  OptimizerKind kind = OptimizerKind::kAdam;
   double lr = 1e-3;
   double beta1 = 0.9;
   double beta2 = 0.999;
@@ -64,7 +72,7 @@ struct AdamConfig {
 
   template <class Archive>
   void Serialize(Archive* a) {
-    a->Visit("kind", &kind, Constraint::OneOf({"adam", "adamw"}));
+    a->Visit("kind", &kind);
     a->Visit("lr", &lr, Constraint::Positive());
     a->Visit("beta1", &beta1, Constraint::Range(0.0, 0.999999));
     a->Visit("beta2", &beta2, Constraint::Range(0.0, 0.999999999));
@@ -89,6 +97,8 @@ struct AdamStepInfo {
 template <class T>
 class Adam {
  public:
+  /// Throws std::invalid_argument ("Adam: invalid config: <field> ...") for a config that breaks its
+  /// Serialize() constraints.
   Adam(Index num_parameters, const AdamConfig& config);
 
   /// One update of *params with `grad` (same size; the gradient is copied, clipped and used).
@@ -138,6 +148,7 @@ struct EmaConfig {
 template <class T>
 class Ema {
  public:
+  /// Throws std::invalid_argument ("Ema: invalid config: ...") for a config that breaks its constraints.
   Ema(const Vector<T>& initial, const EmaConfig& config);
   /// The decay the next Update will use.
   double decay() const;

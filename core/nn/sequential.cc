@@ -450,11 +450,11 @@ Sequential<T> MakeMlp(const std::vector<int>& dims, Activation activation, bool 
 
 template <class T>
 Sequential<T> MakeMlp(int in_dim, int out_dim, const MlpConfig& config, Rng* rng) {
+  CheckValid(config, "MakeMlp");
   std::vector<int> dims = {in_dim};
   dims.insert(dims.end(), config.hidden_dims.begin(), config.hidden_dims.end());
   dims.push_back(out_dim);
-  return BuildMlp<T>(dims, ParseActivation(config.activation), config.layer_norm,
-                     ParseActivation(config.output_activation), config.dropout, rng);
+  return BuildMlp<T>(dims, config.activation, config.layer_norm, config.output_activation, config.dropout, rng);
 }
 
 template class Sequential<float>;

@@ -196,24 +196,24 @@ Sequential<T> MakeMlp(const std::vector<int>& dims, Activation activation, bool 
 /// YAML form of an MLP head (hidden widths and activations; input and output widths come from the caller).
 struct MlpConfig {
   std::vector<int> hidden_dims = {256, 256};
-  std::string activation = "relu";
+  Activation activation = Activation::kReLU;
   bool layer_norm = false;
-  std::string output_activation = "identity";
+  Activation output_activation = Activation::kIdentity;
   /// Dropout after each hidden activation (0 = none).
   double dropout = 0.0;
 
   template <class Archive>
   void Serialize(Archive* a) {
     a->Visit("hidden_dims", &hidden_dims, Constraint::Positive());
-    a->Visit("activation", &activation, Constraint::OneOf({"identity", "relu", "elu", "mish", "tanh"}));
+    a->Visit("activation", &activation);
     a->Visit("layer_norm", &layer_norm);
-    a->Visit("output_activation", &output_activation,
-             Constraint::OneOf({"identity", "relu", "elu", "mish", "tanh"}));
+    a->Visit("output_activation", &output_activation);
     a->Visit("dropout", &dropout, Constraint::Range(0.0, 0.95));
   }
 };
 
-/// MakeMlp from a config: in_dim -> hidden_dims -> out_dim.
+/// MakeMlp from a config: in_dim -> hidden_dims -> out_dim. Throws std::invalid_argument ("MakeMlp:
+/// invalid config: <field> ...") for a config that breaks its Serialize() constraints.
 template <class T>
 Sequential<T> MakeMlp(int in_dim, int out_dim, const MlpConfig& config, Rng* rng);
 

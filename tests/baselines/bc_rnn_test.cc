@@ -155,7 +155,7 @@ TEST_F(BcRnnTest, OverfitsATinyDataset) {
     BcRnnConfig c = SmallConfig();
     c.gmm.enabled = gmm;
     c.train.steps = 300;
-    c.train.optimizer.schedule.kind = "cosine";
+    c.train.optimizer.schedule.kind = nn::LrScheduleKind::kCosine;
     c.train.optimizer.schedule.total_steps = c.train.steps;
     const DemoDataset data(path, BcRnnDatasetOptions(c, "state"));
     auto policy = MakePolicy(c, "state", data);

@@ -83,7 +83,7 @@ TEST_F(BcTest, OverfitsATinyDatasetInEveryMode) {
   for (const std::string mode : {"state", "pointcloud", "rgb"}) {
     BcConfig c = SmallConfig();
     c.train.steps = mode == "state" ? 300 : 500;
-    c.train.optimizer.schedule.kind = "cosine";
+    c.train.optimizer.schedule.kind = nn::LrScheduleKind::kCosine;
     c.train.optimizer.schedule.total_steps = c.train.steps;
     c.encoder.image.random_shift_pad = 0;  // memorizing exact images
     const DemoDataset data(path, BcDatasetOptions(c, mode));
@@ -195,7 +195,7 @@ TEST_F(BcTest, TrainerWritesConfigLogAndCheckpointWithTrainingState) {
     c.train.val_every = 20;
     c.train.log_every = 10;
     c.train.use_ema = true;
-    c.train.optimizer.schedule = {"cosine", 5, 1000, 0.0};
+    c.train.optimizer.schedule = {nn::LrScheduleKind::kCosine, 5, 1000, 0.0};
     std::ofstream(request.config_path) << ToYaml(c);
   }
   TrainSummary summary;
@@ -267,7 +267,7 @@ TEST_F(BcTest, ErrorsNameTheProblem) {
 
 TEST(BcConfig, ShippedDefaultLoads) {
   const BcConfig c = LoadYamlFile<BcConfig>(DefaultPolicyConfigPath("bc"), "bc");
-  EXPECT_EQ(c.encoder.kind, "auto");
+  EXPECT_EQ(c.encoder.kind, EncoderKind::kAuto);
   EXPECT_EQ(c.horizon, 16);
   EXPECT_EQ(c.train.optimizer.schedule.total_steps, c.train.steps);
 }

@@ -80,7 +80,7 @@ TEST_F(DiffusionTest, OverfitsATinyDatasetWithEitherDenoiser) {
     c.denoiser.kind = kind;
     c.train.steps = 2000;
     c.train.optimizer.lr = 3e-3;
-    c.train.optimizer.schedule = {"cosine", 50, c.train.steps, 0.0};
+    c.train.optimizer.schedule = {nn::LrScheduleKind::kCosine, 50, c.train.steps, 0.0};
     const DemoDataset data(path, DiffusionDatasetOptions(c, "state"));
     auto policy = MakePolicy(c, "state", data);
     policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
@@ -224,7 +224,7 @@ TEST_F(DiffusionTest, TrainerWritesConfigLogAndCheckpointWithEmaState) {
     c.train.val_every = 20;
     c.train.log_every = 10;
     c.train.use_ema = true;
-    c.train.optimizer.schedule = {"cosine", 5, 1000, 0.0};
+    c.train.optimizer.schedule = {nn::LrScheduleKind::kCosine, 5, 1000, 0.0};
     std::ofstream(request.config_path) << ToYaml(c);
   }
   TrainSummary summary;

@@ -79,7 +79,7 @@ TEST_F(IbcTest, ActionGradientsMatchFiniteDifferences) {
   WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
   IbcConfig c = SmallConfig();
   c.horizon = 2;
-  c.energy.activation = "mish";
+  c.energy.activation = nn::Activation::kMish;
   const DemoDataset data(path, IbcDatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
   const ObsBatch window = FirstWindow(data);
@@ -107,8 +107,8 @@ TEST_F(IbcTest, InfoNceGradientMatchesFiniteDifferences) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
   IbcConfig c = SmallConfig();
-  c.encoder.state.activation = "mish";
-  c.energy.activation = "mish";
+  c.encoder.state.activation = nn::Activation::kMish;
+  c.energy.activation = nn::Activation::kMish;
   c.num_counter_examples = 8;
   c.temperature = 0.5;
   const DemoDataset data(path, IbcDatasetOptions(c, "state"));
@@ -165,7 +165,7 @@ TEST_F(IbcTest, DfoAndNoiselessLangevinLowerTheEnergy) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
   IbcConfig c = SmallConfig();
-  c.energy.activation = "mish";
+  c.energy.activation = nn::Activation::kMish;
   c.train.steps = 100;
   const DemoDataset data(path, IbcDatasetOptions(c, "state"));
   auto policy = MakePolicy(c, "state", data);
@@ -199,7 +199,7 @@ TEST_F(IbcTest, OverfitsATinyDataset) {
   IbcConfig c = SmallConfig();
   c.train.steps = 600;
   c.train.optimizer.lr = 3e-3;
-  c.train.optimizer.schedule = {"cosine", 20, c.train.steps, 0.0};
+  c.train.optimizer.schedule = {nn::LrScheduleKind::kCosine, 20, c.train.steps, 0.0};
   c.num_counter_examples = 64;
   c.dfo.samples = 2048;
   const DemoDataset data(path, IbcDatasetOptions(c, "state"));

@@ -195,7 +195,7 @@ TEST_F(ResidualTest, CorrectsAWeakBaseOnATinyDataset) {
     const std::string base_dir = TrainBase(kind, kind == "bc" ? 40 : 6, "weak_" + kind);
     ResidualConfig c = SmallConfig();
     c.scale = 1.0;
-    c.train.optimizer.schedule = {"cosine", 0, c.train.steps, 0.0};
+    c.train.optimizer.schedule = {nn::LrScheduleKind::kCosine, 0, c.train.steps, 0.0};
     std::unique_ptr<ChunkedPolicy> base = LoadBasePolicy(base_dir);
     const DemoDataset data(Path("toy.h5"), ResidualDatasetOptions(c, "state", *base));
     ResidualPolicy residual(c, MakeResidualMetadata(c, "state", data, {}, "toy_task", "name: toy_task\n"),
@@ -282,7 +282,7 @@ TEST_F(ResidualTest, ErrorsNameTheProblem) {
 
 TEST(ResidualConfig, ShippedDefaultLoads) {
   const ResidualConfig c = LoadYamlFile<ResidualConfig>(DefaultPolicyConfigPath("residual"), "residual");
-  EXPECT_EQ(c.head.output_activation, "tanh");
+  EXPECT_EQ(c.head.output_activation, nn::Activation::kTanh);
   EXPECT_EQ(c.scale, 0.5);
   EXPECT_EQ(c.train.optimizer.schedule.total_steps, c.train.steps);
 }

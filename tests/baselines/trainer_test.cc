@@ -152,7 +152,7 @@ TEST_F(TrainerTest, LogsTheScheduledLearningRateAndValidation) {
   TrainConfig c = Config(10, 4);
   c.log_every = 5;
   c.val_every = 5;
-  c.optimizer.schedule = {"cosine", 0, 10, 0.0};
+  c.optimizer.schedule = {nn::LrScheduleKind::kCosine, 0, 10, 0.0};
   TrainOptions run;
   run.progress = false;
   run.out_dir = Path("run");

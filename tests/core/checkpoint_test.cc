@@ -30,7 +30,7 @@ TEST_F(CheckpointTest, RoundTripGivesIdenticalOutputsAndState) {
   Rng rng(1);
   nn::Sequential<float> net = Net(&rng);
   nn::AdamConfig adam_config;
-  adam_config.kind = "adamw";
+  adam_config.kind = nn::OptimizerKind::kAdamW;
   nn::Adam<float> adam(net.num_parameters(), adam_config);
   nn::Ema<float> ema(net.parameters(), nn::EmaConfig{});
   Eigen::VectorXf grad = Eigen::VectorXf::Random(net.num_parameters());

@@ -9,10 +9,12 @@
 #include "core/nn/init.h"
 #include "core/nn/normalizer.h"
 #include "core/nn/optim.h"
+#include "tests/core/scratch_dir_testing.h"
 
 namespace difftop::nn {
 namespace {
 
+using ::difftop::testing::ErrorOf;
 using ::testing::HasSubstr;
 
 TEST(NnAdam, MatchesTwoHandComputedSteps) {
@@ -46,14 +48,14 @@ TEST(NnAdam, WeightDecayCoupledAndDecoupled) {
   c.lr = 0.1;
   c.weight_decay = 0.2;
   {
-    c.kind = "adamw";  // p *= 1 - lr wd, then the plain Adam step (m_hat / sqrt(v_hat) = sign(g))
+    c.kind = OptimizerKind::kAdamW;  // p *= 1 - lr wd, then the plain Adam step (m_hat / sqrt(v_hat) = sign(g))
     Adam<double> adam(1, c);
     p << 2.0;
     adam.Step(g, &p);
     EXPECT_NEAR(p(0), 2.0 * (1.0 - 0.02) - 0.1 * 0.5 / (0.5 + 1e-8), 1e-14);
   }
   {
-    c.kind = "adam";  // g += wd p = 0.5 + 0.4
+    c.kind = OptimizerKind::kAdam;  // g += wd p = 0.5 + 0.4
     Adam<double> adam(1, c);
     p << 2.0;
     adam.Step(g, &p);
@@ -82,7 +84,7 @@ TEST(NnAdam, ClipsTheGlobalGradientNorm) {
 
 TEST(NnSchedule, CosineWithWarmupAtKnownSteps) {
   LrScheduleConfig s;
-  s.kind = "cosine";
+  s.kind = LrScheduleKind::kCosine;
   s.warmup_steps = 10;
   s.total_steps = 110;
   EXPECT_EQ(LrMultiplier(s, 0), 0.0);
@@ -119,7 +121,8 @@ TEST(NnSchedule, YamlChecksTheCosineSpan) {
       "kind: adamw\nlr: 3e-4\nweight_decay: 1e-6\nschedule: {kind: cosine, warmup_steps: 500, total_steps: "
       "10000}\n",
       "train.yaml", "optimizer");
-  EXPECT_EQ(ok.kind, "adamw");
+  EXPECT_EQ(ok.kind, OptimizerKind::kAdamW);
+  EXPECT_EQ(ok.schedule.kind, LrScheduleKind::kCosine);
   EXPECT_EQ(ok.schedule.total_steps, 10000);
   try {
     LoadYamlString<AdamConfig>("schedule: {kind: cosine, warmup_steps: 10}\n", "train.yaml", "optimizer");
@@ -129,6 +132,33 @@ TEST(NnSchedule, YamlChecksTheCosineSpan) {
   }
   EXPECT_THROW(LoadYamlString<AdamConfig>("kind: sgd\n", "train.yaml", "optimizer"), ConfigError);
   EXPECT_THROW(LoadYamlString<AdamConfig>("lr: 0\n", "train.yaml", "optimizer"), ConfigError);
+}
+
+TEST(NnAdam, ConfigsBuiltInCodeAreChecked) {
+  auto message = [](auto f) { return ErrorOf<std::invalid_argument>(f); };
+  AdamConfig c;
+  c.lr = -1e-3;
+  EXPECT_THAT(message([&] { Adam<float>(3, c); }),
+              HasSubstr("Adam: invalid config: lr = -0.001 is out of range: expected lr > 0"));
+  c = AdamConfig{};
+  c.schedule.kind = LrScheduleKind::kCosine;
+  c.schedule.total_steps = 5;
+  c.schedule.warmup_steps = 5;
+  EXPECT_THAT(message([&] { Adam<float>(3, c); }),
+              HasSubstr("Adam: invalid config: in schedule: a cosine schedule needs total_steps > warmup_steps"));
+  c = AdamConfig{};
+  c.kind = static_cast<OptimizerKind>(4);
+  EXPECT_THAT(message([&] { Adam<float>(3, c); }),
+              HasSubstr("Adam: invalid config: kind = 4: not a valid value (valid: adam, adamw)"));
+  EmaConfig e;
+  e.min_decay = 0.5;
+  e.max_decay = 0.4;
+  EXPECT_THAT(message([&] { Ema<float>(Eigen::VectorXf::Zero(2), e); }),
+              HasSubstr("Ema: invalid config: min_decay must not exceed max_decay"));
+  LrScheduleConfig s;
+  s.kind = static_cast<LrScheduleKind>(7);
+  EXPECT_THAT(message([&] { LrMultiplier(s, 3); }), HasSubstr("unknown schedule kind 7"));
+  EXPECT_EQ(message([&] { Adam<float>(3, AdamConfig{}); }), "");
 }
 
 TEST(NnEma, FollowsDiffusionPolicysWarmup) {
@@ -221,8 +251,9 @@ TEST(NnNormalizer, MeanStdStandardizes) {
     EXPECT_NEAR(y.row(i).squaredNorm() / 500.0, 1.0, 1e-12);
   }
   EXPECT_EQ(n.kind(), Normalizer::Kind::kMeanStd);
-  EXPECT_EQ(ParseNormalizerKind("min_max"), Normalizer::Kind::kMinMax);
-  EXPECT_THROW(ParseNormalizerKind("minmax"), std::invalid_argument);
+  EXPECT_EQ(ParseEnum<Normalizer::Kind>("min_max"), Normalizer::Kind::kMinMax);
+  EXPECT_STREQ(EnumName(Normalizer::Kind::kMeanStd), "mean_std");
+  EXPECT_FALSE(ParseEnum<Normalizer::Kind>("minmax").has_value());
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 
 #include "core/nn/sequential.h"
 #include "tests/core/nn_testing.h"
+#include "tests/core/scratch_dir_testing.h"
 
 namespace difftop::nn {
 namespace {
@@ -153,6 +154,34 @@ TEST(NnSequential, MakeMlpFromYaml) {
   }
   const MlpConfig d = LoadYamlString<MlpConfig>("dropout: 0.1\n", "mlp.yaml", "head");
   EXPECT_EQ(MakeMlp<float>(10, 4, d, &rng).layer(2).type_name(), "Dropout");
+}
+
+TEST(NnSequential, MakeMlpChecksAConfigBuiltInCode) {
+  Rng rng(162);
+  auto message = [&](const MlpConfig& c) {
+    return ::difftop::testing::ErrorOf<std::invalid_argument>([&] { MakeMlp<float>(4, 2, c, &rng); });
+  };
+  MlpConfig c;
+  c.dropout = 2.0;
+  EXPECT_THAT(message(c), HasSubstr("MakeMlp: invalid config: dropout = 2.0 is out of range: expected 0.0 <= "
+                                    "dropout <= 0.95"));
+  c = MlpConfig{};
+  c.hidden_dims = {8, 0};
+  EXPECT_THAT(message(c), HasSubstr("MakeMlp: invalid config: hidden_dims[1] = 0.0 is out of range"));
+  c = MlpConfig{};
+  c.output_activation = static_cast<Activation>(9);
+  EXPECT_THAT(message(c), HasSubstr("MakeMlp: invalid config: output_activation = 9: not a valid value (valid: "
+                                    "identity, relu, elu, mish, tanh)"));
+  // The enums are read and written by name.
+  c = MlpConfig{};
+  c.activation = Activation::kTanh;
+  c.output_activation = Activation::kELU;
+  EXPECT_THAT(ToYaml(c), HasSubstr("activation: tanh"));
+  EXPECT_THAT(ToYaml(c), HasSubstr("output_activation: elu"));
+  const MlpConfig back = LoadYamlString<MlpConfig>(ToYaml(c), "mlp.yaml", "head");
+  EXPECT_EQ(back.activation, Activation::kTanh);
+  EXPECT_EQ(back.output_activation, Activation::kELU);
+  EXPECT_EQ(message(back), "");
 }
 
 TEST(NnSequential, ShapeAndOrderErrorsAreExplicit) {

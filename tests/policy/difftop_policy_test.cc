@@ -27,9 +27,9 @@ DiffTopConfig SmallConfig() {
   c.model.residual_dim = 4;
   c.model.cvae_dim = 2;
   c.model.dynamics.hidden_dims = {16};
-  c.model.dynamics.activation = "tanh";
+  c.model.dynamics.activation = nn::Activation::kTanh;
   c.model.cost.hidden_dims = {16};
-  c.model.cost.activation = "tanh";
+  c.model.cost.activation = nn::Activation::kTanh;
   c.posterior.hidden_dims = {16};
   c.n_obs = 2;
   c.n_action_steps = 2;

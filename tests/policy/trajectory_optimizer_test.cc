@@ -30,9 +30,9 @@ LatentModelConfig SmallConfig() {
   c.cvae_dim = 2;
   c.residual_dim = 3;
   c.dynamics.hidden_dims = {8};
-  c.dynamics.activation = "tanh";
+  c.dynamics.activation = nn::Activation::kTanh;
   c.cost.hidden_dims = {8};
-  c.cost.activation = "tanh";
+  c.cost.activation = nn::Activation::kTanh;
   c.gamma = 0.95;
   c.magnitude_weight = 0.1;
   return c;
@@ -362,7 +362,7 @@ TEST(TrajectoryOptimizer, ScalarChunkFormWithTheReleasedCodesSettings) {
   LatentModelConfig cfg = SmallConfig();
   cfg.form = "scalar_chunk";
   cfg.cost.hidden_dims = {8, 8};
-  cfg.cost.activation = "elu";
+  cfg.cost.activation = nn::Activation::kELU;
   Instance inst = MakeInstance(cfg, 9);
   SolverConfig s = FixedDamping(12);  // the released code: 100 iterations, step 3e-5, damping 0.01
   s.adaptive_damping = false;

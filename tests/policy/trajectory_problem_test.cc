@@ -34,8 +34,8 @@ std::vector<Case> Cases() {
   std::vector<Case> cases;
   cases.push_back({"vector_elu", base});
   LatentModelConfig c = base;
-  c.dynamics.activation = "mish";
-  c.cost.activation = "tanh";
+  c.dynamics.activation = nn::Activation::kMish;
+  c.cost.activation = nn::Activation::kTanh;
   c.dynamics.layer_norm = true;
   c.smoothness_weight = 0.3;
   c.magnitude_weight = 0.2;
@@ -48,7 +48,7 @@ std::vector<Case> Cases() {
   c = base;
   c.form = "scalar_chunk";
   c.cost.hidden_dims = {16, 16};
-  c.cost.activation = "elu";
+  c.cost.activation = nn::Activation::kELU;
   cases.push_back({"scalar_chunk", c});
   return cases;
 }
