@@ -21,7 +21,7 @@ DemoDatasetOptions BcPolicy::DatasetOptions(const BcConfig& config, const std::s
 BcPolicy::BcPolicy(const BcConfig& config, PolicyMetadata metadata, BasePolicy base)
     : LearnedPolicy({kKind, ToYaml(config), DatasetOptions(config, metadata.observation_mode), config.n_obs,
                      config.horizon, config.n_action_steps, config.train,
-                     nn::ParseNormalizerKind(config.obs_normalizer)},
+                     config.obs_normalizer},
                     std::move(metadata), std::move(base)),
       config_(config) {
   CheckValid(config_, "BcPolicy");

@@ -77,7 +77,7 @@ void FillSequenceFrames(const DemoBatch& batch, const ObsDims& dims, int seq_len
 // One action per step: the recurrent state carries the history (n_obs 1, horizon 1).
 BcRnnPolicy::BcRnnPolicy(const BcRnnConfig& config, PolicyMetadata metadata, BasePolicy base)
     : LearnedPolicy({kKind, ToYaml(config), DatasetOptions(config, metadata.observation_mode), 1, 1, 1, config.train,
-                     nn::ParseNormalizerKind(config.obs_normalizer)},
+                     config.obs_normalizer},
                     std::move(metadata), std::move(base)),
       config_(config) {
   CheckValid(config_, "BcRnnPolicy");

@@ -270,7 +270,7 @@ void Denoiser<T>::Backward(const Matrix& dy, Workspace* ws, Matrix* dx, Matrix* 
 template <class T>
 MlpDenoiser<T>::MlpDenoiser(const DenoiserConfig& config, int horizon, int action_dim, int cond_dim, Rng* rng)
     : Denoiser<T>(config, horizon, action_dim, cond_dim, rng) {
-  const nn::Activation act = nn::ParseActivation(config.mlp.activation);
+  const nn::Activation act = config.mlp.activation;
   int in = this->sample_dim();
   for (std::size_t i = 0; i < config.mlp.hidden_dims.size(); ++i) {
     const int w = config.mlp.hidden_dims[i];

@@ -50,6 +50,7 @@
 #include <vector>
 
 #include "core/nn/layer.h"
+#include "core/nn/layers.h"
 #include "core/nn/sequential.h"
 #include "core/rng.h"
 #include "core/yaml_io.h"
@@ -58,11 +59,12 @@ namespace difftop {
 
 struct MlpDenoiserConfig {
   std::vector<int> hidden_dims = {256, 256, 256};
-  std::string activation = "mish";
+  nn::Activation activation = nn::Activation::kMish;
   template <class A>
   void Serialize(A* a) {
     a->Visit("hidden_dims", &hidden_dims, Constraint::Positive());
-    a->Visit("activation", &activation, Constraint::OneOf({"relu", "elu", "mish", "tanh"}));
+    a->Visit("activation", &activation);
+    a->Require(activation != nn::Activation::kIdentity, "mlp: the activation must be nonlinear (not identity)");
     a->Require(!hidden_dims.empty(), "mlp: hidden_dims needs at least one width");
   }
 };

@@ -20,12 +20,12 @@ TrainConfig DiffusionTrainDefaults() {
   TrainConfig t;
   t.steps = 20000;
   t.batch_size = 64;
-  t.optimizer.kind = "adamw";
+  t.optimizer.kind = nn::OptimizerKind::kAdamW;
   t.optimizer.lr = 1e-3;
   t.optimizer.beta1 = 0.95;
   t.optimizer.beta2 = 0.999;
   t.optimizer.weight_decay = 1e-6;
-  t.optimizer.schedule.kind = "cosine";
+  t.optimizer.schedule.kind = nn::LrScheduleKind::kCosine;
   t.optimizer.schedule.warmup_steps = 500;
   t.optimizer.schedule.total_steps = t.steps;
   t.use_ema = true;
@@ -48,7 +48,7 @@ DemoDatasetOptions DiffusionPolicy::DatasetOptions(const DiffusionConfig& config
 DiffusionPolicy::DiffusionPolicy(const DiffusionConfig& config, PolicyMetadata metadata, BasePolicy base)
     : LearnedPolicy({kKind, ToYaml(config), DatasetOptions(config, metadata.observation_mode), config.n_obs,
                      config.horizon, config.n_action_steps, config.train,
-                     nn::ParseNormalizerKind(config.obs_normalizer)},
+                     config.obs_normalizer},
                     std::move(metadata), std::move(base)),
       config_(config),
       schedule_(config.noise) {

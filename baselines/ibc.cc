@@ -33,10 +33,10 @@ TrainConfig IbcTrainDefaults() {
   TrainConfig t;
   t.steps = 2000;
   t.batch_size = 32;
-  t.optimizer.kind = "adamw";
+  t.optimizer.kind = nn::OptimizerKind::kAdamW;
   t.optimizer.lr = 1e-3;
   t.optimizer.weight_decay = 1e-6;
-  t.optimizer.schedule.kind = "cosine";
+  t.optimizer.schedule.kind = nn::LrScheduleKind::kCosine;
   t.optimizer.schedule.warmup_steps = 100;
   t.optimizer.schedule.total_steps = t.steps;
   t.use_ema = false;
@@ -70,7 +70,7 @@ std::string IbcPolicy::BaseMismatch(const IbcConfig& config, const ChunkedPolicy
 IbcPolicy::IbcPolicy(const IbcConfig& config, PolicyMetadata metadata, BasePolicy base)
     : LearnedPolicy({kKind, ToYaml(config), DatasetOptions(config, metadata.observation_mode), config.n_obs,
                      config.horizon, config.n_action_steps, config.train,
-                     nn::ParseNormalizerKind(config.obs_normalizer)},
+                     config.obs_normalizer},
                     std::move(metadata), std::move(base)),
       config_(config) {
   CheckValid(config_, "IbcPolicy");

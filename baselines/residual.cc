@@ -40,7 +40,7 @@ LearnedPolicy::Setup ResidualSetup(const ResidualConfig& config, const PolicyMet
   return {ResidualPolicy::kKind,  ToYaml(config),
           data,                   data.n_obs,
           data.horizon,           base.policy->n_action_steps(),
-          config.train,           nn::ParseNormalizerKind(config.obs_normalizer)};
+          config.train,           config.obs_normalizer};
 }
 
 }  // namespace

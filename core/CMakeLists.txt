@@ -6,6 +6,7 @@ add_library(difftop_core
   format.cc
   h5.cc
   json_io.cc
+  numdiff.cc
   obs_batch.cc
   observation.cc
   paths.cc

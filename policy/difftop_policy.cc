@@ -58,7 +58,7 @@ struct DiffTopPolicy::LossWork {
 
 DiffTopPolicy::DiffTopPolicy(const DiffTopConfig& config, PolicyMetadata metadata, BasePolicy base)
     : LearnedPolicy({kKind, "", DatasetOptions(config, metadata.observation_mode), config.n_obs, config.model.horizon,
-                     config.n_action_steps, config.train, nn::ParseNormalizerKind(config.obs_normalizer)},
+                     config.n_action_steps, config.train, config.obs_normalizer},
                     std::move(metadata), BaseIfUsed(config, std::move(base))),
       config_(config),
       work_(std::make_unique<LossWork>()) {

@@ -198,7 +198,7 @@ TEST_F(ResidualTest, CorrectsAWeakBaseOnATinyDataset) {
     const std::string base_dir = TrainBase(kind, kind == "bc" ? 40 : 6, "weak_" + kind);
     ResidualConfig c = SmallConfig();
     c.scale = 1.0;
-    c.train.optimizer.schedule = {"cosine", 0, c.train.steps, 0.0};
+    c.train.optimizer.schedule = {nn::LrScheduleKind::kCosine, 0, c.train.steps, 0.0};
     std::unique_ptr<ChunkedPolicy> base = LoadBase(base_dir).policy;
     const DemoDataset data(Path("toy.h5"), ResidualPolicy::DatasetOptions(c, "state", base.get()));
     ResidualPolicy residual(c, MakePolicyMetadata("residual", "", "state", data, "toy_task", "name: toy_task\n"),
@@ -291,7 +291,7 @@ TEST_F(ResidualTest, ErrorsNameTheProblem) {
 
 TEST(ResidualConfig, ShippedDefaultLoads) {
   const ResidualConfig c = LoadYamlFile<ResidualConfig>(Policies().DefaultConfigPath("residual"), "residual");
-  EXPECT_EQ(c.head.output_activation, "tanh");
+  EXPECT_EQ(c.head.output_activation, nn::Activation::kTanh);
   EXPECT_EQ(c.scale, 0.5);
   EXPECT_EQ(c.train.optimizer.schedule.total_steps, c.train.steps);
 }

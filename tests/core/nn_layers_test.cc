@@ -171,16 +171,5 @@ TEST(NnLayers, IdentityPassesEverythingThrough) {
   ExpectDerivativesMatch(&net, RandomMatrix(3, 2, &rng), 51);
 }
 
-TEST(NnLayers, ParseActivationListsValidNames) {
-  EXPECT_EQ(ParseActivation("mish"), Activation::kMish);
-  try {
-    ParseActivation("gelu");
-    FAIL();
-  } catch (const std::invalid_argument& e) {
-    EXPECT_THAT(e.what(),
-                ::testing::HasSubstr("unknown activation 'gelu' (valid: identity, relu, elu, mish, tanh)"));
-  }
-}
-
 }  // namespace
 }  // namespace difftop::nn

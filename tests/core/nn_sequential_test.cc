@@ -8,6 +8,7 @@
 
 #include "core/nn/sequential.h"
 #include "tests/core/nn_testing.h"
+#include "tests/core/scratch_dir_testing.h"
 
 namespace difftop::nn {
 namespace {
@@ -65,22 +66,22 @@ TEST(NnSequential, FloatAndDoubleAgree) {
   Sequential<float>::Workspace wf;
   const Eigen::MatrixXd yd = d.Forward(x, &wd);
   const Eigen::MatrixXf yf = f.Forward(x.cast<float>(), &wf);
-  EXPECT_LT(testing::RelativeError(yf.cast<double>(), yd), 1e-5);
+  EXPECT_LT(numdiff::Compare(yf.cast<double>(), yd).error, 1e-5);
   Eigen::VectorXd gd = Eigen::VectorXd::Zero(d.num_parameters());
   Eigen::VectorXf gf = Eigen::VectorXf::Zero(f.num_parameters());
   Eigen::MatrixXd dxd;
   Eigen::MatrixXf dxf;
   d.Backward(dy, &wd, &dxd, &gd);
   f.Backward(dy.cast<float>(), &wf, &dxf, &gf);
-  EXPECT_LT(testing::RelativeError(dxf.cast<double>(), dxd), 1e-5);
-  EXPECT_LT(testing::RelativeError(gf.cast<double>(), gd), 1e-5);
-  EXPECT_LT(testing::RelativeError(f.Tangent(v.cast<float>(), &wf).cast<double>(), d.Tangent(v, &wd)), 1e-5);
+  EXPECT_LT(numdiff::Compare(dxf.cast<double>(), dxd).error, 1e-5);
+  EXPECT_LT(numdiff::Compare(gf.cast<double>(), gd).error, 1e-5);
+  EXPECT_LT(numdiff::Compare(f.Tangent(v.cast<float>(), &wf).cast<double>(), d.Tangent(v, &wd)).error, 1e-5);
   Eigen::MatrixXd xbd, vbd;
   Eigen::MatrixXf xbf, vbf;
   d.TangentBackward(Eigen::MatrixXd(), dy, &wd, &xbd, &vbd, nullptr);
   f.TangentBackward(Eigen::MatrixXf(), dy.cast<float>(), &wf, &xbf, &vbf, nullptr);
-  EXPECT_LT(testing::RelativeError(xbf.cast<double>(), xbd), 1e-4);
-  EXPECT_LT(testing::RelativeError(vbf.cast<double>(), vbd), 1e-5);
+  EXPECT_LT(numdiff::Compare(xbf.cast<double>(), xbd).error, 1e-4);
+  EXPECT_LT(numdiff::Compare(vbf.cast<double>(), vbd).error, 1e-5);
 }
 
 TEST(NnSequential, OneNetworkManyThreadsOneWorkspaceEach) {
@@ -153,6 +154,34 @@ TEST(NnSequential, MakeMlpFromYaml) {
   }
   const MlpConfig d = LoadYamlString<MlpConfig>("dropout: 0.1\n", "mlp.yaml", "head");
   EXPECT_EQ(MakeMlp<float>(10, 4, d, &rng).layer(2).type_name(), "Dropout");
+}
+
+TEST(NnSequential, MakeMlpChecksAConfigBuiltInCode) {
+  Rng rng(162);
+  auto message = [&](const MlpConfig& c) {
+    return ::difftop::testing::ErrorOf<std::invalid_argument>([&] { MakeMlp<float>(4, 2, c, &rng); });
+  };
+  MlpConfig c;
+  c.dropout = 2.0;
+  EXPECT_THAT(message(c), HasSubstr("MakeMlp: invalid config: dropout = 2.0 is out of range: expected 0.0 <= "
+                                    "dropout <= 0.95"));
+  c = MlpConfig{};
+  c.hidden_dims = {8, 0};
+  EXPECT_THAT(message(c), HasSubstr("MakeMlp: invalid config: hidden_dims[1] = 0.0 is out of range"));
+  c = MlpConfig{};
+  c.output_activation = static_cast<Activation>(9);
+  EXPECT_THAT(message(c), HasSubstr("MakeMlp: invalid config: output_activation = 9: not a valid value (valid: "
+                                    "identity, relu, elu, mish, tanh)"));
+  // The enums are read and written by name.
+  c = MlpConfig{};
+  c.activation = Activation::kTanh;
+  c.output_activation = Activation::kELU;
+  EXPECT_THAT(ToYaml(c), HasSubstr("activation: tanh"));
+  EXPECT_THAT(ToYaml(c), HasSubstr("output_activation: elu"));
+  const MlpConfig back = LoadYamlString<MlpConfig>(ToYaml(c), "mlp.yaml", "head");
+  EXPECT_EQ(back.activation, Activation::kTanh);
+  EXPECT_EQ(back.output_activation, Activation::kELU);
+  EXPECT_EQ(message(back), "");
 }
 
 TEST(NnSequential, ShapeAndOrderErrorsAreExplicit) {
