@@ -60,120 +60,169 @@ double EvaluateLoss(const DemoDataset& data, const std::vector<SampleIndex>& sam
   return sum / static_cast<double>(samples.size());
 }
 
-TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, TrainableModel* model,
-                         const TrainOptions& options) {
-  if (data.train_samples().empty())
-    throw std::invalid_argument("RunTraining: the train split has no samples");
-  const auto start = std::chrono::steady_clock::now();
-  const bool write = !options.out_dir.empty();
-  std::ofstream log;
-  if (write) {
-    MakeDirs(options.out_dir);
-    if (!options.resolved_config_yaml.empty()) {
-      WriteFileAtomic(options.out_dir + "/config.yaml", options.resolved_config_yaml);
-    }
-    log.open(options.out_dir + "/train_log.jsonl", std::ios::trunc);
-    if (!log)
-      throw ConfigError({options.out_dir + "/train_log.jsonl", 0, 0}, "cannot write the training log");
+namespace {
+
+// One run of the training loop (see trainer.h); RunTraining is its steps in order. The model holds the
+// training weights theta between steps and the inference weights (EMA's or theta) when it validates,
+// saves, and at the end.
+class TrainingRun {
+ public:
+  TrainingRun(const TrainConfig& config, const DemoDataset& data, TrainableModel* model, const TrainOptions& options)
+      : config_(config),
+        data_(data),
+        model_(model),
+        options_(options),
+        write_(!options.out_dir.empty()),
+        root_(config.seed),
+        sampler_(data.train_samples(), root_.Fork(1)),
+        aug_(root_.Fork(2)),
+        theta_(model->GetParameters()),
+        tensors_(model->parameter_tensors()),
+        adam_(theta_.size(), config.optimizer),
+        grad_(theta_.size()),
+        bar_(options.label, config.steps) {
+    if (config.use_ema) ema_.emplace(theta_, config.ema);
   }
-  const Rng root(config.seed);
-  EpochSampler sampler(data.train_samples(), root.Fork(1));
-  Rng aug = root.Fork(2);
-  nn::Vector<float> theta = model->GetParameters();
-  const std::vector<nn::ParameterTensor> tensors = model->parameter_tensors();
-  nn::Adam<float> adam(theta.size(), config.optimizer);
-  std::optional<nn::Ema<float>> ema;
-  if (config.use_ema) ema.emplace(theta, config.ema);
-  nn::Vector<float> grad(theta.size());
-  DemoBatch batch;
-  std::vector<SampleIndex> indices;
-  TrainSummary summary;
-  const bool has_val = !data.val_samples().empty();
 
-  auto inference_weights = [&]() -> const nn::Vector<float>& { return ema ? ema->weights() : theta; };
-  auto validate = [&] {
-    model->SetParameters(inference_weights());
-    const double v = EvaluateLoss(data, data.val_samples(), config.batch_size, model);
-    model->SetParameters(theta);
-    return v;
-  };
-  auto save = [&](int64_t step) {
-    if (!write) return;
-    CheckpointWriter w(CheckpointPath(options.out_dir));
-    model->SetParameters(inference_weights());
-    model->WriteCheckpoint(&w);
-    model->SetParameters(theta);
-    w.SetMetadata("train_step", std::to_string(step));
-    w.WriteAdam("train", tensors, adam);
-    if (ema) {
-      w.WriteEma("train", tensors, *ema);
-      w.WriteParameters("train_weights", tensors, theta);
+  TrainSummary Run() {
+    const auto start = std::chrono::steady_clock::now();
+    OpenOutputs();
+    for (int64_t step = 1; step <= config_.steps; ++step) {
+      const bool last = step == config_.steps;
+      const double loss = Step(step);
+      const bool do_val = !data_.val_samples().empty() &&
+                          (last || (config_.val_every > 0 && step % config_.val_every == 0));
+      if (do_val) last_val_ = Validate();
+      if (last || step % config_.log_every == 0) LogInterval(step, do_val);
+      if (!last && config_.checkpoint_every > 0 && step % config_.checkpoint_every == 0) Save(step);
+      if (options_.progress) bar_.Update(step, Status(loss));
     }
-    w.Commit();
-  };
+    Save(config_.steps);
+    model_->SetParameters(inference_weights());
+    summary_.steps = config_.steps;
+    summary_.final_val_loss = last_val_;
+    summary_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (options_.progress) bar_.Finish(Status(summary_.final_train_loss));
+    return summary_;
+  }
 
-  ProgressBar bar(options.label, config.steps);
-  double loss_sum = 0.0, norm_sum = 0.0, last_val = std::numeric_limits<double>::quiet_NaN();
-  std::map<std::string, double> term_sums;
-  int64_t interval = 0;
-  for (int64_t step = 1; step <= config.steps; ++step) {
-    sampler.Next(config.batch_size, &indices);
-    data.FillBatch(indices, &batch, model->needs_next_obs());
-    grad.setZero();
-    const double lr = adam.current_lr();
-    const double loss = model->Loss(batch, {true, &aug}, &grad);
-    if (!std::isfinite(loss) || !nn::AllFinite(grad)) {
-      throw std::runtime_error(options.label + ": the loss or its gradient is not finite at step " +
-                               std::to_string(step) + " (loss " + Fmt(loss) + ", lr " + Fmt(lr) +
+ private:
+  // config.yaml and an empty train_log.jsonl in the output directory.
+  void OpenOutputs() {
+    if (!write_) return;
+    MakeDirs(options_.out_dir);
+    if (!options_.resolved_config_yaml.empty()) {
+      WriteFileAtomic(options_.out_dir + "/config.yaml", options_.resolved_config_yaml);
+    }
+    log_.open(options_.out_dir + "/train_log.jsonl", std::ios::trunc);
+    if (!log_) throw ConfigError({options_.out_dir + "/train_log.jsonl", 0, 0}, "cannot write the training log");
+  }
+
+  // One optimizer step on the next batch; returns its loss.
+  double Step(int64_t step) {
+    sampler_.Next(config_.batch_size, &indices_);
+    data_.FillBatch(indices_, &batch_, model_->needs_next_obs());
+    grad_.setZero();
+    lr_ = adam_.current_lr();
+    const double loss = model_->Loss(batch_, {true, &aug_}, &grad_);
+    if (!std::isfinite(loss) || !nn::AllFinite(grad_)) {
+      throw std::runtime_error(options_.label + ": the loss or its gradient is not finite at step " +
+                               std::to_string(step) + " (loss " + Fmt(loss) + ", lr " + Fmt(lr_) +
                                "); lower optimizer.lr or set optimizer.grad_clip_norm");
     }
-    const nn::AdamStepInfo info = adam.Step(grad, &theta);
-    model->SetParameters(theta);
-    if (ema) ema->Update(theta);
-    if (step == 1) summary.first_loss = loss;
-    for (const auto& [name, value] : model->LastLossTerms()) term_sums[name] += value;
-    loss_sum += loss;
-    norm_sum += info.grad_norm;
-    ++interval;
-    const bool last = step == config.steps;
-    const bool do_val = has_val && (last || (config.val_every > 0 && step % config.val_every == 0));
-    if (do_val) last_val = validate();
-    if (last || step % config.log_every == 0) {
-      const double mean_loss = loss_sum / static_cast<double>(interval);
-      summary.final_train_loss = mean_loss;
-      if (write) {
-        Json line;
-        line["step"] = step;
-        line["train_loss"] = mean_loss;
-        if (do_val) line["val_loss"] = last_val;
-        line["lr"] = lr;
-        line["grad_norm"] = norm_sum / static_cast<double>(interval);
-        for (const auto& [name, sum] : term_sums) line["loss_" + name] = sum / static_cast<double>(interval);
-        log << DumpJson(line) << "\n";
-        log.flush();
-      }
-      loss_sum = norm_sum = 0.0;
-      term_sums.clear();
-      interval = 0;
-    }
-    if (!last && config.checkpoint_every > 0 && step % config.checkpoint_every == 0) save(step);
-    if (options.progress) {
-      std::string status = "loss " + Fmt(loss);
-      if (std::isfinite(last_val)) status += " val " + Fmt(last_val);
-      bar.Update(step, status);
-    }
+    const nn::AdamStepInfo info = adam_.Step(grad_, &theta_);
+    model_->SetParameters(theta_);
+    if (ema_) ema_->Update(theta_);
+    if (step == 1) summary_.first_loss = loss;
+    for (const auto& [name, value] : model_->LastLossTerms()) term_sums_[name] += value;
+    loss_sum_ += loss;
+    norm_sum_ += info.grad_norm;
+    ++interval_;
+    return loss;
   }
-  save(config.steps);
-  model->SetParameters(inference_weights());
-  summary.steps = config.steps;
-  summary.final_val_loss = last_val;
-  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (options.progress) {
-    std::string status = "loss " + Fmt(summary.final_train_loss);
-    if (std::isfinite(last_val)) status += " val " + Fmt(last_val);
-    bar.Finish(status);
+
+  // The mean validation loss with the inference weights.
+  double Validate() {
+    model_->SetParameters(inference_weights());
+    const double v = EvaluateLoss(data_, data_.val_samples(), config_.batch_size, model_);
+    model_->SetParameters(theta_);
+    return v;
   }
-  return summary;
+
+  // One train_log.jsonl line: the means since the previous line.
+  void LogInterval(int64_t step, bool with_val) {
+    const double n = static_cast<double>(interval_);
+    summary_.final_train_loss = loss_sum_ / n;
+    if (write_) {
+      Json line;
+      line["step"] = step;
+      line["train_loss"] = loss_sum_ / n;
+      if (with_val) line["val_loss"] = last_val_;
+      line["lr"] = lr_;
+      line["grad_norm"] = norm_sum_ / n;
+      for (const auto& [name, sum] : term_sums_) line["loss_" + name] = sum / n;
+      log_ << DumpJson(line) << "\n";
+      log_.flush();
+    }
+    loss_sum_ = norm_sum_ = 0.0;
+    term_sums_.clear();
+    interval_ = 0;
+  }
+
+  // checkpoint.h5: the model with its inference weights, and the training state.
+  void Save(int64_t step) {
+    if (!write_) return;
+    CheckpointWriter w(CheckpointPath(options_.out_dir));
+    model_->SetParameters(inference_weights());
+    model_->WriteCheckpoint(&w);
+    model_->SetParameters(theta_);
+    w.SetMetadata("train_step", std::to_string(step));
+    w.WriteAdam("train", tensors_, adam_);
+    if (ema_) {
+      w.WriteEma("train", tensors_, *ema_);
+      w.WriteParameters("train_weights", tensors_, theta_);
+    }
+    w.Commit();
+  }
+
+  const nn::Vector<float>& inference_weights() const { return ema_ ? ema_->weights() : theta_; }
+
+  std::string Status(double loss) const {
+    std::string status = "loss " + Fmt(loss);
+    if (std::isfinite(last_val_)) status += " val " + Fmt(last_val_);
+    return status;
+  }
+
+  const TrainConfig& config_;
+  const DemoDataset& data_;
+  TrainableModel* model_;
+  const TrainOptions& options_;
+  const bool write_;
+  const Rng root_;
+  EpochSampler sampler_;
+  Rng aug_;
+  nn::Vector<float> theta_;
+  const std::vector<nn::ParameterTensor> tensors_;
+  nn::Adam<float> adam_;
+  std::optional<nn::Ema<float>> ema_;
+  nn::Vector<float> grad_;
+  DemoBatch batch_;
+  std::vector<SampleIndex> indices_;
+  std::ofstream log_;
+  ProgressBar bar_;
+  TrainSummary summary_;
+  double lr_ = 0.0, loss_sum_ = 0.0, norm_sum_ = 0.0;
+  double last_val_ = std::numeric_limits<double>::quiet_NaN();
+  std::map<std::string, double> term_sums_;
+  int64_t interval_ = 0;
+};
+
+}  // namespace
+
+TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, TrainableModel* model,
+                         const TrainOptions& options) {
+  if (data.train_samples().empty()) throw std::invalid_argument("RunTraining: the train split has no samples");
+  return TrainingRun(config, data, model, options).Run();
 }
 
 void SaveModelCheckpoint(const TrainableModel& model, const std::string& dir) {
