@@ -14,7 +14,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BENCH = os.path.join(ROOT, "results", "bench")
 BEGIN, END = "<!-- bench-table:begin -->", "<!-- bench-table:end -->"
 
-# Reference figures quoted beside a benchmark (from ../shared/toolchain.md and the issues).
+# Reference figures quoted beside a benchmark: the Theseus peer measured on this machine kind (README,
+# docs/method.md) and the performance goals the project set itself.
 REFERENCES = {
     "theseus_problem/solve_implicit_backward": "Theseus 108-157 ms; goal 1.7 ms",
     "theseus_problem/solve_forward_only": "Theseus 76 ms",
