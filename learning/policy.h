@@ -2,7 +2,7 @@
 /// The Policy extension point. BC, BC-RNN, Residual, IBC, Diffusion and DiffTOP all implement it; the
 /// evaluator and the benchmark runner see only this interface and never special-case a policy.
 ///
-///   std::unique_ptr<Policy> policy = LoadPolicy("runs/bc_lift");   // apps/policy_registry.h
+///   std::unique_ptr<Policy> policy = Policies().Load("runs/bc_lift");   // apps/policies.h
 ///   policy->Reset(seed);
 ///   Observation obs = env.Reset(seed);
 ///   while (!done) { StepResult r = env.Step(policy->Act(obs)); ...; obs = r.observation; }

@@ -3,7 +3,7 @@
 /// the directory: the policy kind, the observation mode and sizes, the resolved policy and task configs,
 /// and the seeds the demonstrations came from (evaluation must not reuse them).
 ///
-/// Directory layout (written by the trainer, baselines/trainer.h, and Policy::Save):
+/// Directory layout (written by the trainer, learning/trainer.h, and Policy::Save):
 ///   <dir>/checkpoint.h5    core/checkpoint.h file; /metadata/<key> as below, /networks, /normalizers, and
 ///                          after training /optimizers/train, /ema/train, /networks/train_weights
 ///   <dir>/config.yaml      the resolved run config (policy, observation mode, task, demos, policy config)
