@@ -28,6 +28,18 @@ SourceLocation Where(const SourceLocation& where, const TaskConfig& config) {
   return w;
 }
 
+// The scripted expert (peg_insertion.h, "Expert"). One function per phase; each returns the phase's action
+// for this control step and moves to the next phase (Next) when its exit condition holds:
+//   kApproach -> kDescend   the TCP is 6 cm above the grasp point at the grasp yaw
+//   kDescend  -> kClose     the TCP reached the grasp point (or 20 steps)
+//   kClose    -> kLift      5 steps of closing
+//   kLift     -> kAlign     the peg's bottom is (about) 3 cm above the hole's top
+//   kAlign    -> kInsert    the bottom is 1.5 cm above the hole's axis, within 1 mm and 0.02 rad
+//   kInsert   -> kRelease   full depth, or deep enough and stalled
+//   kInsert   -> kBackOff   stalled short of the required depth (or 30 steps): retry with a wiggle
+//   kBackOff  -> kAlign     the bottom is back 1 cm above the hole (or 6 steps)
+//   kRelease  -> kRetreat   2 steps of opening
+//   kRetreat                up, open, for the rest of the episode
 class PegInsertionExpert : public Expert {
  public:
   explicit PegInsertionExpert(const PegInsertion* task) : task_(task) {}
@@ -40,109 +52,181 @@ class PegInsertionExpert : public Expert {
     wiggle_ = 0.0;
   }
   Eigen::VectorXf Act(const Scene& scene) override {
-    const Robot& robot = scene.robot();
-    const Eigen::Isometry3d X_WP = scene.X_WO("peg");
-    const Eigen::Isometry3d X_WH = task_->X_WH(scene);
-    const Eigen::Vector3d p_tcp = robot.X_WG().translation();
-    const Eigen::Vector3d p_bottom = task_->PegBottom(scene);
-    const Eigen::Vector3d p_hole = X_WH.translation();
-    const double depth = task_->InsertionDepth(scene);
-    const double required = task_->success_param("insertion_depth_m");
-    // TCP target that moves the peg's bottom-face centre to p (the grasp is rigid).
-    const auto tcp_for_bottom = [&](const Eigen::Vector3d& p) -> Eigen::Vector3d {
-      return p_tcp + (p - p_bottom);
-    };
-    // The yaw change that turns the peg's faces parallel to the hole's (quarter-turn symmetry).
-    const double peg_yaw = YawOf(X_WP);
-    const double yaw_error = NearestSymmetricYaw(YawOf(X_WH), kQuarterTurn, peg_yaw) - peg_yaw;
+    const View v = Observe(scene);
     ++phase_steps_;
     switch (phase_) {
-      case Phase::kApproach: {
-        if (!grasp_yaw_set_) {
-          grasp_yaw_ = GraspYaw(peg_yaw, robot.yaw(), (p_hole - X_WP.translation()).head<2>());
-          grasp_yaw_set_ = true;
-        }
-        const double yaw = NearestSymmetricYaw(peg_yaw, kQuarterTurn, grasp_yaw_);
-        const Eigen::Vector3d above = GraspPoint(X_WP) + Eigen::Vector3d(0, 0, 0.06);
-        if ((above - p_tcp).head<2>().norm() < 0.003 && std::abs(WrapAngle(yaw - robot.yaw())) < 0.03 &&
-            std::abs(above.z() - p_tcp.z()) < 0.02) {
-          Next(Phase::kDescend);
-        }
-        return ActionTowards(robot, above, yaw, -1.0);
-      }
-      case Phase::kDescend: {
-        const double yaw = NearestSymmetricYaw(peg_yaw, kQuarterTurn, grasp_yaw_);
-        const Eigen::Vector3d grasp = GraspPoint(X_WP);
-        if (std::abs(p_tcp.z() - grasp.z()) < 0.003 || phase_steps_ > 20) Next(Phase::kClose);
-        return ActionTowards(robot, grasp, yaw, -1.0, 0.8);
-      }
-      case Phase::kClose: {
-        if (phase_steps_ > 5) Next(Phase::kLift);
-        return ActionTowards(robot, p_tcp, robot.yaw(), 1.0, 0.0);
-      }
-      case Phase::kLift: {
-        const double z = tcp_for_bottom(p_hole + Eigen::Vector3d(0, 0, 0.03)).z();
-        if (p_tcp.z() > z - 0.01) Next(Phase::kAlign);
-        return ActionTowards(robot, Eigen::Vector3d(p_tcp.x(), p_tcp.y(), z), robot.yaw(), 1.0, 0.8);
-      }
-      case Phase::kAlign: {
-        const Eigen::Vector3d above = p_hole + Eigen::Vector3d(0, 0, 0.015);
-        const double xy_error = (p_bottom - p_hole).head<2>().norm();
-        if (xy_error < 0.001 && std::abs(yaw_error) < 0.02 && std::abs(p_bottom.z() - above.z()) < 0.003) {
-          Next(Phase::kInsert);
-          last_depth_ = depth;
-        }
-        return ActionTowards(robot, tcp_for_bottom(above), robot.yaw() + yaw_error, 1.0);
-      }
-      case Phase::kInsert: {
-        // Guarded entry: the peg enters only while aligned; above the opening it holds and re-aligns.
-        const double xy_error = (p_bottom - p_hole).head<2>().norm();
-        if (depth < 0.003 && (xy_error > 0.0015 || std::abs(yaw_error) > 0.03)) {
-          last_depth_ = depth;
-          stalled_steps_ = 0;
-          const Eigen::Vector3d hold(p_hole.x(), p_hole.y(), std::max(p_bottom.z(), p_hole.z() + 0.002));
-          return ActionTowards(robot, tcp_for_bottom(hold), robot.yaw() + yaw_error, 1.0);
-        }
-        const bool full = depth > task_->hole_depth() - 0.003;
-        const bool progressing = depth - last_depth_ > 0.0005;
-        last_depth_ = depth;
-        stalled_steps_ = progressing ? 0 : stalled_steps_ + 1;
-        if (full || (depth > required + 0.003 && stalled_steps_ >= 2)) {
-          Next(Phase::kRelease);
-        } else if (stalled_steps_ >= 2 || phase_steps_ > 30) {
-          ++retries_;
-          wiggle_ = 0.02 * std::min(retries_, 3) * (rng_.Bernoulli(0.5) ? 1.0 : -1.0);
-          Next(Phase::kBackOff);
-        }
-        // After a retry, a small yaw wiggle (alternating every step) helps a wedged peg slide in.
-        const double wiggle = phase_steps_ % 2 == 0 ? wiggle_ : -wiggle_;
-        // Once the bottom is in the hole, servo the peg's axis at the TCP's height (not the bottom) onto
-        // the hole's axis: the walls then hold the bottom while the grasp pivots a tilted peg upright.
-        const Eigen::Vector3d axis = X_WP.linear().col(2);  // unit
-        const Eigen::Vector3d p_axis = p_bottom + axis * (p_tcp - p_bottom).dot(axis);
-        const Eigen::Vector3d p_ref = depth > 0.004 ? p_axis : p_bottom;
-        Eigen::Vector3d target = p_tcp + (p_hole - p_ref);
-        target.z() = p_tcp.z() - 0.004;
-        return ActionTowards(robot, target, robot.yaw() + yaw_error + wiggle, 1.0);
-      }
-      case Phase::kBackOff: {
-        const Eigen::Vector3d above = p_hole + Eigen::Vector3d(0, 0, 0.01);
-        if (p_bottom.z() > above.z() - 0.002 || phase_steps_ > 6) Next(Phase::kAlign);
-        return ActionTowards(robot, tcp_for_bottom(above), robot.yaw() + yaw_error, 1.0);
-      }
-      case Phase::kRelease: {
-        if (phase_steps_ > 2) Next(Phase::kRetreat);
-        return ActionTowards(robot, p_tcp, robot.yaw(), -1.0, 0.0);
-      }
+      case Phase::kApproach:
+        return Approach(v);
+      case Phase::kDescend:
+        return Descend(v);
+      case Phase::kClose:
+        return Close(v);
+      case Phase::kLift:
+        return Lift(v);
+      case Phase::kAlign:
+        return Align(v);
+      case Phase::kInsert:
+        return Insert(v);
+      case Phase::kBackOff:
+        return BackOff(v);
+      case Phase::kRelease:
+        return Release(v);
       case Phase::kRetreat:
-        return ActionTowards(robot, Eigen::Vector3d(p_tcp.x(), p_tcp.y(), p_hole.z() + 0.15), robot.yaw(),
-                             -1.0, 0.5);
+        return Retreat(v);
     }
-    return ActionTowards(robot, p_tcp, robot.yaw(), -1.0);
+    return ActionTowards(v.robot, v.p_tcp, v.robot.yaw(), -1.0);
   }
 
  private:
   enum class Phase { kApproach, kDescend, kClose, kLift, kAlign, kInsert, kBackOff, kRelease, kRetreat };
+
+  // What one control step sees (world frame).
+  struct View {
+    const Robot& robot;
+    Eigen::Isometry3d X_WP;   // the peg
+    Eigen::Vector3d p_tcp;    // the TCP
+    Eigen::Vector3d p_bottom;  // the centre of the peg's bottom face
+    Eigen::Vector3d p_hole;   // the centre of the hole's top opening
+    double depth = 0.0;       // InsertionDepth
+    double peg_yaw = 0.0;
+    double yaw_error = 0.0;  // the yaw change that turns the peg's faces parallel to the hole's
+    // TCP target that moves the peg's bottom-face centre to p (the grasp is rigid).
+    Eigen::Vector3d TcpForBottom(const Eigen::Vector3d& p) const { return p_tcp + (p - p_bottom); }
+  };
+
+  View Observe(const Scene& scene) const {
+    const Eigen::Isometry3d X_WP = scene.X_WO("peg");
+    const Eigen::Isometry3d X_WH = task_->X_WH(scene);
+    const double peg_yaw = YawOf(X_WP);
+    return View{scene.robot(),
+                X_WP,
+                scene.robot().X_WG().translation(),
+                task_->PegBottom(scene),
+                X_WH.translation(),
+                task_->InsertionDepth(scene),
+                peg_yaw,
+                // Quarter-turn symmetry: the nearest of the hole's four face directions.
+                NearestSymmetricYaw(YawOf(X_WH), kQuarterTurn, peg_yaw) - peg_yaw};
+  }
+
+  // Above the grasp point, at the grasp yaw (chosen once, on the first step), gripper open.
+  Eigen::VectorXf Approach(const View& v) {
+    if (!grasp_yaw_set_) {
+      grasp_yaw_ = GraspYaw(v.peg_yaw, v.robot.yaw(), (v.p_hole - v.X_WP.translation()).head<2>());
+      grasp_yaw_set_ = true;
+    }
+    const double yaw = NearestSymmetricYaw(v.peg_yaw, kQuarterTurn, grasp_yaw_);
+    const Eigen::Vector3d above = GraspPoint(v.X_WP) + Eigen::Vector3d(0, 0, 0.06);
+    if ((above - v.p_tcp).head<2>().norm() < 0.003 && std::abs(WrapAngle(yaw - v.robot.yaw())) < 0.03 &&
+        std::abs(above.z() - v.p_tcp.z()) < 0.02) {
+      Next(Phase::kDescend);
+    }
+    return ActionTowards(v.robot, above, yaw, -1.0);
+  }
+
+  // Down to the grasp point, open.
+  Eigen::VectorXf Descend(const View& v) {
+    const double yaw = NearestSymmetricYaw(v.peg_yaw, kQuarterTurn, grasp_yaw_);
+    const Eigen::Vector3d grasp = GraspPoint(v.X_WP);
+    if (std::abs(v.p_tcp.z() - grasp.z()) < 0.003 || phase_steps_ > 20) Next(Phase::kClose);
+    return ActionTowards(v.robot, grasp, yaw, -1.0, 0.8);
+  }
+
+  // Close in place.
+  Eigen::VectorXf Close(const View& v) {
+    if (phase_steps_ > 5) Next(Phase::kLift);
+    return ActionTowards(v.robot, v.p_tcp, v.robot.yaw(), 1.0, 0.0);
+  }
+
+  // Straight up until the peg's bottom is 3 cm above the hole's top.
+  Eigen::VectorXf Lift(const View& v) {
+    const double z = v.TcpForBottom(v.p_hole + Eigen::Vector3d(0, 0, 0.03)).z();
+    if (v.p_tcp.z() > z - 0.01) Next(Phase::kAlign);
+    return ActionTowards(v.robot, Eigen::Vector3d(v.p_tcp.x(), v.p_tcp.y(), z), v.robot.yaw(), 1.0, 0.8);
+  }
+
+  // The peg's bottom 1.5 cm above the hole's axis, its faces turned parallel to the hole's.
+  Eigen::VectorXf Align(const View& v) {
+    const Eigen::Vector3d above = v.p_hole + Eigen::Vector3d(0, 0, 0.015);
+    const double xy_error = (v.p_bottom - v.p_hole).head<2>().norm();
+    if (xy_error < 0.001 && std::abs(v.yaw_error) < 0.02 && std::abs(v.p_bottom.z() - above.z()) < 0.003) {
+      Next(Phase::kInsert);
+      last_depth_ = v.depth;
+    }
+    return ActionTowards(v.robot, v.TcpForBottom(above), v.robot.yaw() + v.yaw_error, 1.0);
+  }
+
+  // Descend in 4 mm leads, correcting every step (guarded entry, then the axis servo), until full depth
+  // (release) or a stall (release when deep enough, else back off and retry).
+  Eigen::VectorXf Insert(const View& v) {
+    if (!Entered(v)) return HoldAboveOpening(v);
+    UpdateStall(v.depth);
+    const double required = task_->success_param("insertion_depth_m");
+    const bool full = v.depth > task_->hole_depth() - 0.003;
+    if (full || (v.depth > required + 0.003 && stalled_steps_ >= 2)) {
+      Next(Phase::kRelease);
+    } else if (stalled_steps_ >= 2 || phase_steps_ > 30) {
+      ++retries_;
+      wiggle_ = 0.02 * std::min(retries_, 3) * (rng_.Bernoulli(0.5) ? 1.0 : -1.0);
+      Next(Phase::kBackOff);
+    }
+    return InsertStep(v);
+  }
+
+  // Guarded entry: the peg enters only while aligned (or once its bottom is 3 mm in).
+  static bool Entered(const View& v) {
+    const double xy_error = (v.p_bottom - v.p_hole).head<2>().norm();
+    return !(v.depth < 0.003 && (xy_error > 0.0015 || std::abs(v.yaw_error) > 0.03));
+  }
+
+  // Above the opening: hold at the bottom's height (at least 2 mm above the top) and re-align.
+  Eigen::VectorXf HoldAboveOpening(const View& v) {
+    last_depth_ = v.depth;
+    stalled_steps_ = 0;
+    const Eigen::Vector3d hold(v.p_hole.x(), v.p_hole.y(), std::max(v.p_bottom.z(), v.p_hole.z() + 0.002));
+    return ActionTowards(v.robot, v.TcpForBottom(hold), v.robot.yaw() + v.yaw_error, 1.0);
+  }
+
+  // Counts the steps without 0.5 mm of progress.
+  void UpdateStall(double depth) {
+    const bool progressing = depth - last_depth_ > 0.0005;
+    last_depth_ = depth;
+    stalled_steps_ = progressing ? 0 : stalled_steps_ + 1;
+  }
+
+  // One descent step: the target 4 mm below the TCP's actual height, centred on the hole's axis.
+  Eigen::VectorXf InsertStep(const View& v) const {
+    // After a retry, a small yaw wiggle (alternating every step) helps a wedged peg slide in.
+    const double wiggle = phase_steps_ % 2 == 0 ? wiggle_ : -wiggle_;
+    // Once the bottom is in the hole, servo the peg's axis at the TCP's height (not the bottom) onto the
+    // hole's axis: the walls then hold the bottom while the grasp pivots a tilted peg upright.
+    const Eigen::Vector3d axis = v.X_WP.linear().col(2);  // unit
+    const Eigen::Vector3d p_axis = v.p_bottom + axis * (v.p_tcp - v.p_bottom).dot(axis);
+    const Eigen::Vector3d p_ref = v.depth > 0.004 ? p_axis : v.p_bottom;
+    Eigen::Vector3d target = v.p_tcp + (v.p_hole - p_ref);
+    target.z() = v.p_tcp.z() - 0.004;
+    return ActionTowards(v.robot, target, v.robot.yaw() + v.yaw_error + wiggle, 1.0);
+  }
+
+  // Out to 1 cm above the hole, re-aligning.
+  Eigen::VectorXf BackOff(const View& v) {
+    const Eigen::Vector3d above = v.p_hole + Eigen::Vector3d(0, 0, 0.01);
+    if (v.p_bottom.z() > above.z() - 0.002 || phase_steps_ > 6) Next(Phase::kAlign);
+    return ActionTowards(v.robot, v.TcpForBottom(above), v.robot.yaw() + v.yaw_error, 1.0);
+  }
+
+  // Open in place.
+  Eigen::VectorXf Release(const View& v) {
+    if (phase_steps_ > 2) Next(Phase::kRetreat);
+    return ActionTowards(v.robot, v.p_tcp, v.robot.yaw(), -1.0, 0.0);
+  }
+
+  // Up to 15 cm above the hole, open.
+  Eigen::VectorXf Retreat(const View& v) const {
+    return ActionTowards(v.robot, Eigen::Vector3d(v.p_tcp.x(), v.p_tcp.y(), v.p_hole.z() + 0.15), v.robot.yaw(),
+                         -1.0, 0.5);
+  }
+
   void Next(Phase p) {
     phase_ = p;
     phase_steps_ = 0;
