@@ -83,11 +83,11 @@ class PegInsertionExpert : public Expert {
   // What one control step sees (world frame).
   struct View {
     const Robot& robot;
-    Eigen::Isometry3d X_WP;   // the peg
-    Eigen::Vector3d p_tcp;    // the TCP
+    Eigen::Isometry3d X_WP;    // the peg
+    Eigen::Vector3d p_tcp;     // the TCP
     Eigen::Vector3d p_bottom;  // the centre of the peg's bottom face
-    Eigen::Vector3d p_hole;   // the centre of the hole's top opening
-    double depth = 0.0;       // InsertionDepth
+    Eigen::Vector3d p_hole;    // the centre of the hole's top opening
+    double depth = 0.0;        // InsertionDepth
     double peg_yaw = 0.0;
     double yaw_error = 0.0;  // the yaw change that turns the peg's faces parallel to the hole's
     // TCP target that moves the peg's bottom-face centre to p (the grasp is rigid).
@@ -98,13 +98,8 @@ class PegInsertionExpert : public Expert {
     const Eigen::Isometry3d X_WP = scene.X_WO("peg");
     const Eigen::Isometry3d X_WH = task_->X_WH(scene);
     const double peg_yaw = YawOf(X_WP);
-    return View{scene.robot(),
-                X_WP,
-                scene.robot().X_WG().translation(),
-                task_->PegBottom(scene),
-                X_WH.translation(),
-                task_->InsertionDepth(scene),
-                peg_yaw,
+    return View{scene.robot(), X_WP, scene.robot().X_WG().translation(), task_->PegBottom(scene),
+                X_WH.translation(), task_->InsertionDepth(scene), peg_yaw,
                 // Quarter-turn symmetry: the nearest of the hole's four face directions.
                 NearestSymmetricYaw(YawOf(X_WH), kQuarterTurn, peg_yaw) - peg_yaw};
   }
@@ -223,8 +218,8 @@ class PegInsertionExpert : public Expert {
 
   // Up to 15 cm above the hole, open.
   Eigen::VectorXf Retreat(const View& v) const {
-    return ActionTowards(v.robot, Eigen::Vector3d(v.p_tcp.x(), v.p_tcp.y(), v.p_hole.z() + 0.15), v.robot.yaw(),
-                         -1.0, 0.5);
+    return ActionTowards(v.robot, Eigen::Vector3d(v.p_tcp.x(), v.p_tcp.y(), v.p_hole.z() + 0.15),
+                         v.robot.yaw(), -1.0, 0.5);
   }
 
   void Next(Phase p) {

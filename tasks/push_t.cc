@@ -71,7 +71,8 @@ std::vector<int> EdgeParts(const Ring& footprint, const std::vector<ShapePart>& 
     for (std::size_t j = 0; j < parts.size() && part < 0; ++j) {
       const Pose2 X{Vec2(parts[j].position_m[0], parts[j].position_m[1]), parts[j].rpy_rad[2]};
       const Vec2 q = X.ToBody(m);
-      if (std::abs(q.x()) <= 0.5 * parts[j].size_m[0] + 1e-9 && std::abs(q.y()) <= 0.5 * parts[j].size_m[1] + 1e-9) {
+      if (std::abs(q.x()) <= 0.5 * parts[j].size_m[0] + 1e-9 &&
+          std::abs(q.y()) <= 0.5 * parts[j].size_m[1] + 1e-9) {
         part = static_cast<int>(j);
       }
     }
@@ -165,7 +166,8 @@ void PushT::BuildScene(Scene* scene, Rng* rng) {
 }
 
 double PushT::Coverage(const Eigen::Isometry3d& X_WB) const {
-  const double overlap = planar::OverlapArea(planar::Transform(footprint_B_, planar::PlanarOf(X_WB)), target_W_);
+  const double overlap =
+      planar::OverlapArea(planar::Transform(footprint_B_, planar::PlanarOf(X_WB)), target_W_);
   return std::clamp(overlap / area_m2_, 0.0, 1.0);
 }
 

@@ -34,7 +34,8 @@
 /// PrivilegedState (9): p_WB (x, y), sin(yaw_B), cos(yaw_B), p_WB - p_WTarget (x, y), wrap(yaw_B -
 /// yaw_Target), the pusher's position in the block frame p_BP (x, y). Metres and radians.
 ///
-/// Expert: a state-feedback pushing controller on a quasi-static model. It considers normal pushes at
+/// Expert (tasks/push_t_expert.h, its phases and planner; the geometry in tasks/push_t_geometry.h): a
+/// state-feedback pushing controller on a quasi-static model. It considers normal pushes at
 /// points 1 cm apart along the footprint's edges (plus each edge's point in line with the centroid),
 /// keeping those where the pusher disc touches only that edge all along its last 6 mm of approach, and
 /// predicts each one's motion per metre pushed with an ellipsoidal limit surface: (dp_B, dyaw) =

@@ -170,7 +170,8 @@ std::optional<Eigen::VectorXf> PushTExpert::StepPlan(const View& v) {
 }
 
 std::optional<Eigen::VectorXf> PushTExpert::StepApproach(const View& v) {
-  while (waypoint_ < path_B_.size() && (v.X.ToWorld(path_B_[waypoint_]) - v.p_W).norm() <= kWaypointToleranceM) {
+  while (waypoint_ < path_B_.size() &&
+         (v.X.ToWorld(path_B_[waypoint_]) - v.p_W).norm() <= kWaypointToleranceM) {
     ++waypoint_;
   }
   if (waypoint_ < path_B_.size() && phase_steps_ <= kMaxApproachSteps) {
@@ -195,7 +196,8 @@ std::optional<Eigen::VectorXf> PushTExpert::StepPush(const View& v) {
 
 std::optional<Eigen::VectorXf> PushTExpert::StepRetreat(const View& v) {
   const Vec2 back = v.X.ToWorld(push_.q_pre_B);
-  if ((back - v.p_W).norm() > kWaypointToleranceM && phase_steps_ <= kMaxRetreatSteps) return Move(v.robot, back);
+  if ((back - v.p_W).norm() > kWaypointToleranceM && phase_steps_ <= kMaxRetreatSteps)
+    return Move(v.robot, back);
   Next(finishing_ ? Phase::kHold : Phase::kPlan);
   return std::nullopt;
 }
@@ -322,7 +324,8 @@ std::vector<double> PushTExpert::ContactPositions(const Vec2& a, const Vec2& b) 
 }
 
 std::optional<PushTExpert::Candidate> PushTExpert::PredictPush(int edge, const Vec2& c_B, const Vec2& n_in,
-                                                               const Eigen::Vector3d& E, bool restrict_mode) const {
+                                                               const Eigen::Vector3d& E,
+                                                               bool restrict_mode) const {
   Candidate k;
   k.edge = edge;
   k.c_B = c_B;
@@ -389,8 +392,9 @@ PushTExpert::PathStart PushTExpert::LeaveContact(const Vec2& start) const {
   if (out.clearance >= r + kTouchingM) return out;
   // Touching (just after a push): step straight away from the nearest boundary point first.
   const Vec2 nearest = planar::NearestBoundaryPoint(poly_, start);
-  const Vec2 away = planar::Inside(poly_, start) || (start - nearest).norm() < 1e-9 ? start.normalized()
-                                                                                     : (start - nearest).normalized();
+  const Vec2 away = planar::Inside(poly_, start) || (start - nearest).norm() < 1e-9
+                        ? start.normalized()
+                        : (start - nearest).normalized();
   out.s = nearest + away * (r + kPreContactM);
   out.prefix.push_back(out.s);
   out.clearance = DistanceToPolygon(poly_, out.s);

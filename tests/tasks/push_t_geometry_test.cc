@@ -19,8 +19,8 @@ Ring Square() { return {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}}; }
 
 // A T: the bar [-0.1, 0.1] x [0.15, 0.2] on top of the stem [-0.025, 0.025] x [0, 0.15].
 Ring T() {
-  const std::vector<UnionPiece> pieces = Union({Rectangle(0.2, 0.05, Pose2{Vec2(0, 0.175), 0.0}),
-                                                Rectangle(0.05, 0.15, Pose2{Vec2(0, 0.075), 0.0})});
+  const std::vector<UnionPiece> pieces = Union(
+      {Rectangle(0.2, 0.05, Pose2{Vec2(0, 0.175), 0.0}), Rectangle(0.05, 0.15, Pose2{Vec2(0, 0.075), 0.0})});
   EXPECT_EQ(pieces.size(), 1u);
   return WithoutCollinearVertices(pieces.at(0).outer);
 }
@@ -46,7 +46,8 @@ TEST(PlanarGeometry, Pose2MapsBodyPointsToTheWorldAndBack) {
   const Ring moved = Transform(Square(), X);
   ASSERT_EQ(moved.size(), 4u);
   ExpectNear(moved[0], {2, 1});  // (-1, -1) turned to (1, -1), then shifted by (1, 2)
-  const Eigen::Isometry3d X3 = Eigen::Translation3d(1, 2, 0.5) * Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ());
+  const Eigen::Isometry3d X3 =
+      Eigen::Translation3d(1, 2, 0.5) * Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ());
   const Pose2 planar = PlanarOf(X3);
   ExpectNear(planar.p, {1, 2});
   EXPECT_NEAR(planar.yaw, 0.3, kTol);
@@ -82,10 +83,9 @@ TEST(PlanarGeometry, UnionReportsPiecesAndHoles) {
   const Pose2 origin;
   EXPECT_EQ(Union({Rectangle(1, 1, origin), Rectangle(1, 1, Pose2{Vec2(3, 0), 0.0})}).size(), 2u);
   // Four walls around a 1 x 1 hole.
-  const std::vector<UnionPiece> frame = Union({Rectangle(3, 1, Pose2{Vec2(0, 1), 0.0}),
-                                               Rectangle(3, 1, Pose2{Vec2(0, -1), 0.0}),
-                                               Rectangle(1, 3, Pose2{Vec2(1, 0), 0.0}),
-                                               Rectangle(1, 3, Pose2{Vec2(-1, 0), 0.0})});
+  const std::vector<UnionPiece> frame =
+      Union({Rectangle(3, 1, Pose2{Vec2(0, 1), 0.0}), Rectangle(3, 1, Pose2{Vec2(0, -1), 0.0}),
+             Rectangle(1, 3, Pose2{Vec2(1, 0), 0.0}), Rectangle(1, 3, Pose2{Vec2(-1, 0), 0.0})});
   ASSERT_EQ(frame.size(), 1u);
   EXPECT_EQ(frame[0].holes, 1);
   EXPECT_NEAR(Area(frame[0].outer), 9.0, kTol);  // the outer ring only
@@ -162,10 +162,10 @@ TEST(PlanarGeometry, InsideIsStrict) {
   EXPECT_FALSE(Inside(s, {1, 1}));  // a vertex
   EXPECT_FALSE(Inside(s, {1.5, 0}));
   const Ring t = T();
-  EXPECT_TRUE(Inside(t, {0.0, 0.1}));    // in the stem
+  EXPECT_TRUE(Inside(t, {0.0, 0.1}));     // in the stem
   EXPECT_TRUE(Inside(t, {-0.09, 0.19}));  // in the bar's left end
-  EXPECT_FALSE(Inside(t, {0.06, 0.1}));  // beside the stem, under the bar
-  EXPECT_FALSE(Inside(t, {0.0, 0.21}));  // above the bar
+  EXPECT_FALSE(Inside(t, {0.06, 0.1}));   // beside the stem, under the bar
+  EXPECT_FALSE(Inside(t, {0.0, 0.21}));   // above the bar
 }
 
 TEST(PlanarGeometry, DistanceToASquare) {
@@ -204,13 +204,13 @@ TEST(PlanarGeometry, DistanceExceptOneEdge) {
 
 TEST(PlanarGeometry, SegmentToPolygon) {
   const Ring s = Square();
-  EXPECT_NEAR(SegmentDistanceToPolygon(s, {2, -3}, {2, 3}), 1.0, kTol);  // parallel to a side
+  EXPECT_NEAR(SegmentDistanceToPolygon(s, {2, -3}, {2, 3}), 1.0, kTol);            // parallel to a side
   EXPECT_NEAR(SegmentDistanceToPolygon(s, {3, 0}, {0, 3}), std::sqrt(0.5), kTol);  // past the corner (1, 1)
   EXPECT_NEAR(SegmentDistanceToPolygon(s, {3, 3}, {4, 2}), std::sqrt(8.0), kTol);  // endpoint to corner
-  EXPECT_EQ(SegmentDistanceToPolygon(s, {-2, 0}, {2, 0}), 0.0);                   // crossing
-  EXPECT_EQ(SegmentDistanceToPolygon(s, {-0.5, 0}, {0.5, 0}), 0.0);               // inside
-  EXPECT_EQ(SegmentDistanceToPolygon(s, {0.5, 0}, {3, 0}), 0.0);                  // leaving
-  EXPECT_EQ(SegmentDistanceToPolygon(s, {2, 0}, {0, 2}), 0.0);                    // touching the corner
+  EXPECT_EQ(SegmentDistanceToPolygon(s, {-2, 0}, {2, 0}), 0.0);                    // crossing
+  EXPECT_EQ(SegmentDistanceToPolygon(s, {-0.5, 0}, {0.5, 0}), 0.0);                // inside
+  EXPECT_EQ(SegmentDistanceToPolygon(s, {0.5, 0}, {3, 0}), 0.0);                   // leaving
+  EXPECT_EQ(SegmentDistanceToPolygon(s, {2, 0}, {0, 2}), 0.0);                     // touching the corner
   // Across the notch under the T's bar, beside the stem: the segment passes 0.01 under the bar.
   EXPECT_NEAR(SegmentDistanceToPolygon(T(), {0.04, 0.14}, {0.2, 0.14}), 0.01, kTol);
 }
