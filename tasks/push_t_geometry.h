@@ -5,8 +5,10 @@
 /// Conventions: points are Eigen::Vector2d in metres, in the frame the caller names (B: the block, origin
 /// at the footprint's centroid; W: the world). A Ring is a simple polygon given by its vertices in order,
 /// not closed (the first vertex is not repeated at the end); functions that need an orientation say so.
-/// The implementation is Boost.Geometry (distances, inside tests, union, intersection, areas) built with
-/// BOOST_GEOMETRY_NO_ROBUSTNESS, so overlay operations are exact up to floating-point rounding.
+/// The implementation is Boost.Geometry (distances, inside tests, union, intersection, areas, centroid)
+/// built with BOOST_GEOMETRY_NO_ROBUSTNESS, so overlay operations are exact up to floating-point
+/// rounding. Hand-written where Boost 1.74 has no such algorithm: nearest points (closest_points came in
+/// 1.80), the polar moment of area, the removal of collinear vertices and the offset corners.
 
 #include <Eigen/Geometry>
 #include <vector>
