@@ -1,6 +1,8 @@
 // After the first call at a given batch size, Forward / Backward / Tangent / TangentBackward must not
 // allocate. Counted exactly: this test program interposes malloc (every operator new and every Eigen
-// allocation goes through it) and counts calls while `g_counting` is set.
+// allocation goes through it) and counts calls while `g_counting` is set. Under AddressSanitizer, which
+// owns malloc itself (a second definition aborts the program at start), nothing is interposed and the
+// tests skip themselves.
 
 #include <gtest/gtest.h>
 
@@ -12,17 +14,31 @@
 #include "core/nn/max_pool_groups.h"
 #include "core/nn/sequential.h"
 
-extern "C" void* __libc_malloc(std::size_t size);  // glibc's allocator
+#if defined(__SANITIZE_ADDRESS__)
+#define DIFFTOP_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define DIFFTOP_ASAN 1
+#endif
+#endif
 
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_mallocs{0};
 }  // namespace
 
+#ifndef DIFFTOP_ASAN
+extern "C" void* __libc_malloc(std::size_t size);  // glibc's allocator
+
 extern "C" void* malloc(std::size_t size) {
   if (g_counting.load(std::memory_order_relaxed)) g_mallocs.fetch_add(1, std::memory_order_relaxed);
   return __libc_malloc(size);
 }
+#define DIFFTOP_SKIP_UNDER_ASAN() (void)0
+#else
+#define DIFFTOP_SKIP_UNDER_ASAN() \
+  GTEST_SKIP() << "built with AddressSanitizer, which owns malloc: the allocation counter is not installed"
+#endif
 
 namespace difftop::nn {
 namespace {
@@ -38,6 +54,7 @@ class CountMallocs {
 };
 
 TEST(NnWorkspace, TheCounterSeesAllocations) {
+  DIFFTOP_SKIP_UNDER_ASAN();
   CountMallocs c;
   Eigen::MatrixXf m(64, 64);
   auto v = std::make_unique<std::vector<int>>(100);
@@ -76,6 +93,7 @@ void ExpectNoAllocationAfterWarmUp(const Sequential<T>& net, Index batch, Index 
 }
 
 TEST(NnWorkspace, MlpCallsDoNotAllocateAfterWarmUp) {
+  DIFFTOP_SKIP_UNDER_ASAN();
   Rng rng(1);
   const auto elu = MakeMlp<float>({36, 256, 256, 32}, Activation::kELU, false, Activation::kIdentity, &rng);
   ExpectNoAllocationAfterWarmUp(elu, 1, 60, true);  // DiffTOP's Jacobian pass
@@ -88,6 +106,7 @@ TEST(NnWorkspace, MlpCallsDoNotAllocateAfterWarmUp) {
 }
 
 TEST(NnWorkspace, ConvPoolAndGruDoNotAllocateAfterWarmUp) {
+  DIFFTOP_SKIP_UNDER_ASAN();
   Conv2dShape s;
   s.in_channels = 3;
   s.in_height = 16;
