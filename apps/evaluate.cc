@@ -7,6 +7,7 @@
 #include <set>
 
 #include "learning/policy_checkpoint.h"
+#include "core/atomic_file.h"
 #include "core/errors.h"
 #include "core/format.h"
 #include "core/paths.h"

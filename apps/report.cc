@@ -6,6 +6,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "core/atomic_file.h"
 #include "core/errors.h"
 #include "core/format.h"
 #include "core/paths.h"

@@ -13,6 +13,7 @@
 
 #include "apps/policies.h"
 #include "apps/process_pool.h"
+#include "core/atomic_file.h"
 #include "learning/policy_checkpoint.h"
 #include "core/errors.h"
 #include "core/format.h"

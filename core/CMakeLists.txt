@@ -1,7 +1,9 @@
 add_library(difftop_core
+  atomic_file.cc
   checkpoint.cc
   dataset.cc
   demo_file.cc
+  digest.cc
   errors.cc
   format.cc
   h5.cc

@@ -1,9 +1,6 @@
 #include "core/checkpoint.h"
 
-#include <unistd.h>
-
 #include <algorithm>
-#include <atomic>
 #include <filesystem>
 #include <set>
 #include <stdexcept>
@@ -132,29 +129,20 @@ void ReadTensors(const h5::File& file, const std::string& path, const std::strin
   }
 }
 
-std::string TempPath(const std::string& path) {
-  static std::atomic<int> counter{0};
-  return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1));
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------------
 // CheckpointWriter
 
-CheckpointWriter::CheckpointWriter(const std::string& path) : path_(path), tmp_path_(TempPath(path)) {
-  file_.emplace(h5::File::Create(tmp_path_));
+CheckpointWriter::CheckpointWriter(const std::string& path) : path_(path), out_(path) {
+  file_.emplace(h5::File::Create(out_.temp_path()));
   file_->SetStringAttribute("format", kFormat);
   file_->SetIntAttribute("format_version", kCheckpointFormatVersion);
 }
 
-CheckpointWriter::~CheckpointWriter() {
-  if (file_.has_value()) {
-    file_.reset();
-    std::error_code ec;
-    std::filesystem::remove(tmp_path_, ec);
-  }
-}
+// Without Commit, out_ removes the temporary file after file_ has closed it (members are destroyed in
+// reverse order).
+CheckpointWriter::~CheckpointWriter() = default;
 
 h5::File& CheckpointWriter::file() {
   if (!file_.has_value()) throw std::logic_error("CheckpointWriter: already committed (" + path_ + ")");
@@ -201,13 +189,9 @@ void CheckpointWriter::WriteNormalizer(const std::string& name, const nn::Normal
 void CheckpointWriter::Commit() {
   file();  // throws if already committed
   file_->Flush();
+  file_->Close();
   file_.reset();
-  std::error_code ec;
-  std::filesystem::rename(tmp_path_, path_, ec);
-  if (ec) {
-    std::filesystem::remove(tmp_path_, ec);
-    Fail(path_, "/", "cannot move the finished checkpoint into place: " + ec.message());
-  }
+  out_.Commit();
 }
 
 // ---------------------------------------------------------------------------------------------------

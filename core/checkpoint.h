@@ -31,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/h5.h"
 #include "core/nn/normalizer.h"
 #include "core/nn/optim.h"
@@ -42,7 +43,8 @@ inline constexpr int64_t kCheckpointFormatVersion = 1;
 
 class CheckpointWriter {
  public:
-  /// Starts writing `path` (into a temporary file beside it). DataError if the directory does not exist.
+  /// Starts writing `path` (into a unique temporary file beside it, core/atomic_file.h). DataError if the
+  /// directory does not exist or is not writable.
   explicit CheckpointWriter(const std::string& path);
   /// Without Commit(), removes the temporary file and leaves `path` untouched.
   ~CheckpointWriter();
@@ -67,12 +69,14 @@ class CheckpointWriter {
                 const nn::Ema<T>& ema);
   void WriteNormalizer(const std::string& name, const nn::Normalizer& normalizer);
 
-  /// Closes the file and renames it to `path` (replacing an existing file). Further writes are errors.
+  /// Closes the file, flushes it to disk and renames it to `path` (replacing an existing file). Further
+  /// writes are errors.
   void Commit();
 
  private:
   h5::File& file();
-  std::string path_, tmp_path_;
+  std::string path_;
+  AtomicFile out_;  // the temporary file and its rename
   std::optional<h5::File> file_;
 };
 

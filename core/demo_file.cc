@@ -84,7 +84,7 @@ void DemoEpisode::AppendObs(const std::string& key, const h5::Shape& step_shape,
 }
 
 DemoWriter::DemoWriter(const std::string& path, const std::string& task, const std::string& env_meta)
-    : file_(h5::File::Create(path)) {
+    : out_(path), file_(h5::File::Create(out_.temp_path())) {
   h5::Group data = file_.CreateGroup("data");
   data.SetStringAttribute("format", kDemoFormat);
   data.SetIntAttribute("format_version", kDemoFormatVersion);
@@ -123,8 +123,9 @@ void DemoWriter::Write(const DemoEpisode& e) {
   if (num_ == 0) obs_keys_ = keys;
   ++num_;
   total_ += T;
-  file_.Flush();
 }
+
+void DemoWriter::SetCacheKey(const std::string& key) { file_.OpenGroup("data").SetStringAttribute("cache_key", key); }
 
 void DemoWriter::Finish(int attempted, int dropped) {
   h5::Group data = file_.OpenGroup("data");
@@ -133,7 +134,8 @@ void DemoWriter::Finish(int attempted, int dropped) {
   data.SetIntAttribute("dropped", dropped);
   data.SetStringAttribute("obs_keys", Join(obs_keys_));
   data.SetIntAttribute("num_demos", num_);  // written last: its presence marks a complete file
-  file_.Flush();
+  file_.Close();
+  out_.Commit();
 }
 
 DemoFileInfo ReadDemoFileInfo(const std::string& path) {
@@ -148,6 +150,11 @@ DemoFileInfo ReadDemoFileInfo(const std::string& path) {
   info.attempted = static_cast<int>(data.GetIntAttribute("attempted"));
   info.dropped = static_cast<int>(data.GetIntAttribute("dropped"));
   info.obs_keys = Split(data.GetStringAttribute("obs_keys"));
+  if (data.HasAttribute("cache_key")) info.cache_key = data.GetStringAttribute("cache_key");
+  if (info.num_demos < 0) {
+    throw DataError({path, 0, 0}, "/data: attribute 'num_demos' is " + std::to_string(info.num_demos) +
+                                      ", expected >= 0: the file is damaged or was edited");
+  }
   for (int k = 0; k < info.num_demos; ++k) {
     const std::string name = "demo_" + std::to_string(k);
     if (!data.HasGroup(name)) {
@@ -213,6 +220,19 @@ DemoEpisode ReadDemoEpisode(const std::string& path, int k, const std::vector<st
     e.obs[key] = std::move(a);
   }
   return e;
+}
+
+DemoFileInfo VerifyDemoFile(const std::string& path) {
+  DemoFileInfo info = ReadDemoFileInfo(path);
+  for (int k = 0; k < info.num_demos; ++k) {
+    const DemoEpisode e = ReadDemoEpisode(path, k);
+    if (e.num_samples() != info.episodes[k].num_samples) {
+      throw DataError({path, 0, 0}, "/data/demo_" + std::to_string(k) + ": holds " + std::to_string(e.num_samples()) +
+                                        " samples, its attribute num_samples says " +
+                                        std::to_string(info.episodes[k].num_samples));
+    }
+  }
+  return info;
 }
 
 }  // namespace difftop

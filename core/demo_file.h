@@ -3,7 +3,8 @@
 ///
 ///   /data                      attrs: env_meta (the resolved task YAML: the environment can be rebuilt
 ///                              from the file alone), task, format ("difftop-demos"), format_version,
-///                              num_demos, total (samples), attempted, dropped, obs_keys (comma-separated)
+///                              num_demos, total (samples), attempted, dropped, obs_keys (comma-separated),
+///                              and cache_key when the writer gave one (apps/runner.h: what made the file)
 ///   /data/demo_<k>             attrs: seed, success (0/1), num_samples, mode (the expert's strategy)
 ///   /data/demo_<k>/actions     (T, na) float32, normalized actions in [-1, 1]
 ///   /data/demo_<k>/states      (T, S) float64, the full simulator state before each action (Env::FlatState)
@@ -16,7 +17,12 @@
 ///   /data/demo_<k>/obs/points      (T, N, 3 or 6) float32 (x, y, z [, r, g, b])
 ///
 /// obs[t] is the observation before actions[t]. Demonstrations are numbered 0..num_demos-1 contiguously.
-/// Reading a truncated or foreign file throws DataError naming the file and the missing piece.
+/// Every dataset carries its checksum (core/h5.h), which ReadDemoEpisode verifies.
+/// Reading a truncated, damaged or foreign file throws DataError naming the file and the dataset.
+///
+/// Writing is atomic (core/atomic_file.h): DemoWriter writes a temporary file beside the target and
+/// Finish() renames it into place, so an existing file at the path stays intact until the new one is
+/// complete, and a recording that fails or is killed leaves it untouched.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -25,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/h5.h"
 
 namespace difftop {
@@ -70,6 +77,7 @@ struct DemoFileInfo {
   int attempted = 0;
   int dropped = 0;
   std::vector<std::string> obs_keys;
+  std::string cache_key;  // "" when the writer gave none
   struct Episode {
     uint64_t seed;
     bool success;
@@ -83,15 +91,20 @@ struct DemoFileInfo {
 
 class DemoWriter {
  public:
-  /// Creates the file (truncating an existing one). `env_meta` is the resolved task YAML.
+  /// Starts the file in a temporary file beside `path` (an existing file at `path` is not touched).
+  /// `env_meta` is the resolved task YAML.
   DemoWriter(const std::string& path, const std::string& task, const std::string& env_meta);
-  /// Writes the episode as data/demo_<next index> and flushes, so a crash later loses nothing before it.
+  /// Stores /data.attrs['cache_key'] (what made the file, for a cache to check before reuse).
+  void SetCacheKey(const std::string& key);
+  /// Writes the episode as data/demo_<next index>.
   void Write(const DemoEpisode& episode);
-  /// Writes the totals. `attempted` counts every rollout, kept or not.
+  /// Writes the totals, closes the file and renames it to `path`. `attempted` counts every rollout, kept
+  /// or not. Without Finish (an error, an exception) the temporary file is removed.
   void Finish(int attempted, int dropped);
   int num_written() const { return num_; }
 
  private:
+  AtomicFile out_;  // declared first: destroyed after file_ has closed the temporary file
   h5::File file_;
   int num_ = 0;
   int64_t total_ = 0;
@@ -100,7 +113,10 @@ class DemoWriter {
 
 /// Reads the summary; DataError for a missing, truncated or foreign file.
 DemoFileInfo ReadDemoFileInfo(const std::string& path);
-/// Reads demo k fully (all obs keys, or only `obs_keys` when not empty).
+/// Reads demo k fully (all obs keys, or only `obs_keys` when not empty), verifying the checksums.
 DemoEpisode ReadDemoEpisode(const std::string& path, int k, const std::vector<std::string>& obs_keys = {});
+/// Reads the whole file (every dataset of every demonstration, verifying the checksums) and returns its
+/// summary; DataError naming the file and the first damaged dataset.
+DemoFileInfo VerifyDemoFile(const std::string& path);
 
 }  // namespace difftop

@@ -3,9 +3,11 @@
 #include <H5Cpp.h>
 
 #include <algorithm>
+#include <bit>
 #include <filesystem>
 #include <sstream>
 
+#include "core/digest.h"
 #include "core/errors.h"
 
 namespace difftop::h5 {
@@ -13,6 +15,8 @@ namespace difftop::h5 {
 struct FileState {
   std::string path;
   H5::H5File file;
+  bool closed = false;
+  ~FileState();
 };
 
 class Group::Impl {
@@ -67,6 +71,33 @@ std::string ErrorStackText() {
 
 [[noreturn]] void FailHdf(const std::string& file, const std::string& object, const std::string& what) {
   Fail(file, object, what + " (HDF5: " + ErrorStackText() + ")");
+}
+
+// ---- Checksums: every dataset carries the FNV-1a digest of its elements (little-endian bytes, row-major)
+// or of its text in the attribute kChecksumAttribute; full reads verify it.
+
+static_assert(std::endian::native == std::endian::little,
+              "dataset checksums hash the little-endian element bytes as they lie in memory");
+
+void WriteChecksum(const H5::DataSet& ds, uint64_t digest) {
+  H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+  ds.createAttribute(kChecksumAttribute, type, H5::DataSpace(H5S_SCALAR)).write(type, Hex64(digest));
+}
+
+// Throws DataError naming the dataset when it carries a checksum that `digest` does not match. Datasets
+// without one (files written before checksums, or by other tools) are not checked.
+void VerifyChecksum(const std::string& file, const std::string& object, const H5::DataSet& ds,
+                    uint64_t digest) {
+  if (!ds.attrExists(kChecksumAttribute)) return;
+  const H5::Attribute a = ds.openAttribute(kChecksumAttribute);
+  std::string stored;
+  a.read(a.getStrType(), stored);
+  if (stored != Hex64(digest)) {
+    Fail(file, object,
+         std::string("checksum mismatch (attribute ") + kChecksumAttribute + " is " + stored +
+             ", the data gives " + Hex64(digest) +
+             "): the dataset is corrupt (damaged on disk or in a copy); record, train or copy the file again");
+  }
 }
 
 std::vector<std::string> Split(const std::string& path) {
@@ -306,6 +337,28 @@ int64_t NumElements(const Shape& shape) {
 // ---------------------------------------------------------------------------------------------------
 // File
 
+namespace {
+
+// Closing the file closes every object opened in it (H5F_CLOSE_STRONG), so no handle can keep a file
+// open, unflushed, until the library shuts down at exit.
+H5::FileAccPropList StrongClose() {
+  H5::FileAccPropList fapl;
+  fapl.setFcloseDegree(H5F_CLOSE_STRONG);
+  return fapl;
+}
+
+}  // namespace
+
+FileState::~FileState() {
+  if (closed) return;
+  Quiet();
+  try {
+    file.close();
+  } catch (const H5::Exception&) {
+    // Already reported by the write that failed; see File::Close.
+  }
+}
+
 File File::Create(const std::string& path) {
   Quiet();
   const std::filesystem::path p(path);
@@ -317,7 +370,7 @@ File File::Create(const std::string& path) {
   auto state = std::make_shared<FileState>();
   state->path = path;
   try {
-    state->file = H5::H5File(path, H5F_ACC_TRUNC);
+    state->file = H5::H5File(path, H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, StrongClose());
     return File(NewImpl(state, state->file.openGroup("/"), "/"));
   } catch (const H5::Exception&) {
     FailHdf(path, "/", "cannot create the file (is it open elsewhere, or the directory read-only?)");
@@ -342,7 +395,8 @@ File File::Open(const std::string& path, Mode mode) {
   auto state = std::make_shared<FileState>();
   state->path = path;
   try {
-    state->file = H5::H5File(path, mode == Mode::kReadOnly ? H5F_ACC_RDONLY : H5F_ACC_RDWR);
+    state->file = H5::H5File(path, mode == Mode::kReadOnly ? H5F_ACC_RDONLY : H5F_ACC_RDWR,
+                             H5::FileCreatPropList::DEFAULT, StrongClose());
     return File(NewImpl(state, state->file.openGroup("/"), "/"));
   } catch (const H5::Exception&) {
     const std::string detail = ErrorStackText();
@@ -354,6 +408,18 @@ File File::Open(const std::string& path, Mode mode) {
     Fail(path, "/",
          "cannot open the HDF5 file (HDF5: " + detail +
              "): is it corrupt, or open for writing in another program?");
+  }
+}
+
+void File::Close() const {
+  Quiet();
+  FileState& state = *impl_->file;
+  if (state.closed) return;
+  state.closed = true;
+  try {
+    state.file.close();
+  } catch (const H5::Exception&) {
+    FailHdf(state.path, "/", "cannot finish writing the file (is the disk full?)");
   }
 }
 
@@ -535,6 +601,7 @@ void Group::Write(const std::string& path, const T* data, const Shape& shape,
     }
     H5::DataSet ds = parent.createDataSet(comps.back(), FileType<T>(), space, plist);
     if (n > 0) ds.write(data, MemType<T>());
+    WriteChecksum(ds, Fnv1a64(data, static_cast<std::size_t>(n) * sizeof(T)));
   } catch (const H5::Exception&) {
     FailHdf(file, abs, "cannot write the dataset (is the file open read-only, or the disk full?)");
   }
@@ -612,7 +679,10 @@ Array<T> ReadDataset(const FileState& file, const std::vector<std::string>& comp
       out.shape[0] = *count;
     }
     out.data.resize(static_cast<std::size_t>(NumElements(out.shape)));
-    if (out.data.empty()) return out;
+    if (out.data.empty()) {
+      if (first == nullptr) VerifyChecksum(file.path, abs, ds, Fnv1a64(nullptr, 0));
+      return out;
+    }
     if (first != nullptr) {
       std::vector<hsize_t> start(shape.size(), 0), cnt(out.shape.begin(), out.shape.end());
       start[0] = static_cast<hsize_t>(*first);
@@ -621,6 +691,7 @@ Array<T> ReadDataset(const FileState& file, const std::vector<std::string>& comp
       ds.read(out.data.data(), MemType<T>(), mem, space);
     } else {
       ds.read(out.data.data(), MemType<T>());
+      VerifyChecksum(file.path, abs, ds, Fnv1a64(out.data.data(), out.data.size() * sizeof(T)));
     }
     return out;
   } catch (const H5::Exception&) {
@@ -663,6 +734,7 @@ void Group::WriteString(const std::string& path, const std::string& text) const 
     type.setCset(H5T_CSET_UTF8);
     H5::DataSet ds = parent.createDataSet(comps.back(), type, H5::DataSpace(H5S_SCALAR));
     ds.write(text, type);
+    WriteChecksum(ds, Fnv1a64(text));
   } catch (const H5::Exception&) {
     FailHdf(file, abs, "cannot write the text dataset (is the file open read-only?)");
   }
@@ -680,6 +752,7 @@ std::string Group::ReadString(const std::string& path) const {
     }
     std::string out;
     ds.read(out, ds.getStrType());
+    VerifyChecksum(impl_->file->path, abs, ds, Fnv1a64(out));
     return out;
   } catch (const H5::Exception&) {
     FailHdf(impl_->file->path, abs, "cannot read the text dataset");

@@ -23,6 +23,13 @@
 /// with the message "<file>: <absolute object path>: <what is wrong and how to fix it>". HDF5's own
 /// error printing is turned off: nothing is written to stderr.
 ///
+/// Checksums: every dataset (numeric or text) carries the attribute "fnv1a64" (kChecksumAttribute): the
+/// 64-bit FNV-1a digest (core/digest.h) of its elements' little-endian bytes in row-major order (of the
+/// UTF-8 bytes for text), as 16 hex digits. Read and ReadString verify it and throw DataError
+/// "<file>: <dataset>: checksum mismatch ..." when the data were damaged; ReadRows (a partial read)
+/// does not. Datasets without the attribute (written by other tools) are read unchecked. numpy:
+/// the digest of a.astype('<f4').tobytes() with FNV-1a 64.
+///
 /// Types: element types are float32, float64, int32, int64 and uint8, stored in little-endian IEEE /
 /// two's complement. Reading is strict: a float64 dataset read as float is a DataError (no silent
 /// conversion); convert in the writer (numpy: a.astype(np.float32)).
@@ -38,6 +45,8 @@
 #include <vector>
 
 namespace difftop::h5 {
+
+inline constexpr const char* kChecksumAttribute = "fnv1a64";
 
 enum class DType { kFloat32, kFloat64, kInt32, kInt64, kUint8 };
 
@@ -208,6 +217,12 @@ class File : public Group {
 
   /// Writes buffered data to disk.
   void Flush() const;
+  /// Closes the file now (and with it every object opened through any of its handles), so that a
+  /// failure to write the last buffered data is an error here (DataError: "is the disk full?") rather
+  /// than lost in a destructor. The handles must not be used afterwards. Writers call it before they
+  /// rename the finished file into place; a file not closed explicitly is closed when its last handle
+  /// goes away, ignoring errors.
+  void Close() const;
 
  private:
   explicit File(std::shared_ptr<Impl> impl) : Group(std::move(impl)) {}

@@ -50,20 +50,6 @@ void MakeDirs(const std::string& path) {
   if (ec) throw ConfigError({path, 0, 0}, "cannot create directory: " + ec.message());
 }
 
-void WriteFileAtomic(const std::string& path, const std::string& contents) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw ConfigError({path, 0, 0}, "cannot write file (is the directory writable?)");
-    out << contents;
-    out.flush();
-    if (!out) throw ConfigError({path, 0, 0}, "write failed (disk full?)");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw ConfigError({path, 0, 0}, "cannot move " + tmp + " into place: " + ec.message());
-}
-
 std::string ReadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw DataError({path, 0, 0}, "cannot open the file");

@@ -22,9 +22,6 @@ bool FileExists(const std::string& path);
 /// Creates a directory and its parents; throws ConfigError on failure.
 void MakeDirs(const std::string& path);
 
-/// Writes `contents` to `path` atomically (write to a temporary file, then rename).
-void WriteFileAtomic(const std::string& path, const std::string& contents);
-
 /// Reads a whole file; throws DataError if it cannot be opened.
 std::string ReadFile(const std::string& path);
 

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "learning/policy_checkpoint.h"
+#include "core/atomic_file.h"
 #include "core/errors.h"
 #include "core/json_io.h"
 #include "core/paths.h"

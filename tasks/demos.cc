@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 
 #include "core/progress.h"
 #include "perception/video.h"
@@ -72,6 +73,7 @@ RecordStats RecordDemos(const TaskConfig& config, const RecordOptions& options, 
   env_options.stop_after_success_steps = options.stop_after_success_steps;
   Env env(MakeTask(config), env_options);
   DemoWriter writer(path, config.name, ToYaml(config));
+  if (!options.cache_key.empty()) writer.SetCacheKey(options.cache_key);
   RecordStats stats;
   ProgressBar bar("demos " + config.name, options.episodes);
   for (int i = 0; i < options.episodes; ++i) {
@@ -87,6 +89,10 @@ RecordStats RecordDemos(const TaskConfig& config, const RecordOptions& options, 
     if (options.progress) {
       bar.Update(i + 1, "kept " + std::to_string(stats.kept) + ", dropped " + std::to_string(stats.dropped));
     }
+  }
+  if (options.require_kept && stats.kept == 0) {
+    throw std::runtime_error("the scripted expert of " + config.name + " succeeded on none of its " +
+                             std::to_string(stats.attempted) + " demonstration seeds");
   }
   writer.Finish(stats.attempted, stats.dropped);
   if (options.progress) {

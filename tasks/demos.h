@@ -16,6 +16,10 @@ struct RecordOptions {
   bool keep_failed = false;                    // keep unsuccessful rollouts too
   int stop_after_success_steps = 5;            // end a rollout once success held this long
   bool progress = true;
+  /// Stored as /data.attrs['cache_key'] when not empty (core/demo_file.h).
+  std::string cache_key;
+  /// Throw (writing nothing) when no rollout was kept, instead of writing a file of no demonstrations.
+  bool require_kept = false;
 };
 
 struct RecordStats {
@@ -30,8 +34,10 @@ struct RecordStats {
 /// depth_<cam>, points) for the requested modes.
 void AppendObservation(const Observation& obs, const std::vector<std::string>& modes, DemoEpisode* episode);
 
-/// Rolls out the task's expert on the training seeds and writes `path`. Throws ConfigError when the
-/// seeds would overlap the evaluation seeds.
+/// Rolls out the task's expert on the training seeds and writes `path`, atomically: an existing file
+/// there stays intact until the new one is complete, and is untouched when recording fails. Throws
+/// ConfigError when the seeds would overlap the evaluation seeds, std::runtime_error when
+/// `require_kept` and the expert succeeded on none.
 RecordStats RecordDemos(const TaskConfig& config, const RecordOptions& options, const std::string& path);
 
 /// Runs one expert episode on `seed` (no file). Used by the contract tests and `demos`.

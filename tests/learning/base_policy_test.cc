@@ -10,6 +10,7 @@
 #include <iterator>
 
 #include "baselines/bc.h"
+#include "core/atomic_file.h"
 #include "core/checkpoint.h"
 #include "core/paths.h"
 #include "tests/baselines/baselines_testing.h"
