@@ -30,7 +30,9 @@ Command BenchCommand() {
       "config of the suite and of every cell. The suite file is checked completely before any work starts.\n"
       "Cells run in --workers child processes; the results do not depend on their number. Every finished\n"
       "cell is written atomically, so an interrupted run continues with --resume; a failed cell is recorded\n"
-      "with its error and the suite goes on. Shipped suites: " +
+      "with its error and the suite goes on; a worker killed by a signal is retried once. --out is locked\n"
+      "while the run writes it. Exit status: 0 when every cell is ok, 3 when some failed (the count is\n"
+      "printed), 2 for bad input, 1 for other errors. Shipped suites: " +
       Join(ShippedSuiteNames()) + ".";
   c.spec.options = {
       {"suite", "<name|file.yaml>", "shipped suite name or path of a suite YAML", "quick"},
@@ -55,7 +57,10 @@ Command BenchCommand() {
     if (s.reused > 0) std::cout << " (" << s.reused << " kept from an earlier run)";
     std::cout << ", in " << FormatDuration(s.wall_s) << "\nwrote " << options.out_dir
               << "/{table.md, table.csv, timing.md, episodes.jsonl, success.png, loss_*.png, cells/}\n";
-    return 0;
+    if (s.failed == 0) return 0;
+    std::cerr << "difftop bench: " << s.failed << " of " << s.cells << " cells failed (their errors: the "
+              << "\"Failed cells\" of " << options.out_dir << "/table.md and cells/<id>/result.json)\n";
+    return kExitCellsFailed;
   };
   return c;
 }

@@ -21,8 +21,12 @@ const std::vector<Command>& Commands();
 
 /// Entry point of the program: returns the process exit status (0 success, 1 failure while running,
 /// 2 bad input: a usage, configuration or data error, printed as "difftop <command>: <place>: ...", the
-/// place as core/errors.h describes it, e.g. "difftop bench: --workers: must be >= 1 ...").
+/// place as core/errors.h describes it, e.g. "difftop bench: --workers: must be >= 1 ...", and
+/// kExitCellsFailed for a `bench` that ran to the end with failed cells).
 int Main(int argc, char** argv);
+
+/// `difftop bench`: every cell ran, and some failed (their count is printed on stderr).
+inline constexpr int kExitCellsFailed = 3;
 
 // One function per command (apps/<command>_command.cc).
 Command RenderCommand();

@@ -5,6 +5,9 @@
 #include "apps/evaluate.h"
 #include "apps/policies.h"
 #include "learning/policy_checkpoint.h"
+#include "core/atomic_file.h"
+#include "core/errors.h"
+#include "core/paths.h"
 
 namespace difftop {
 
@@ -33,6 +36,8 @@ Command EvalCommand() {
   };
   c.run = [](const ParsedArgs& args) {
     const std::string dir = args.get("checkpoint");
+    const std::string out = args.has("out") ? args.get("out") : dir + "/episodes.jsonl";
+    CheckWritableDirectory(DirName(out), "--out");  // before any episode runs
     std::unique_ptr<Policy> policy = Policies().Load(dir);
     const TaskConfig task = TaskConfigOfCheckpoint(dir);
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
@@ -42,10 +47,13 @@ Command EvalCommand() {
     CheckSeedsDisjoint(seeds, task, meta.train_seeds);
     EvalOptions options;
     options.stop_after_success_steps = args.GetInt("stop-after-success");
+    if (options.stop_after_success_steps < 0) {
+      throw ConfigError({"--stop-after-success"}, "must be >= 0 (steps; 0: the full horizon), got " +
+                                                      std::to_string(options.stop_after_success_steps));
+    }
     options.progress = !args.flag("quiet");
     options.label = "eval " + policy->kind() + " " + task.name;
     const std::vector<EpisodeRecord> records = Evaluate(policy.get(), task, seeds, options);
-    const std::string out = args.has("out") ? args.get("out") : dir + "/episodes.jsonl";
     WriteEpisodesJsonl(out, records);
     std::cout << policy->kind() << " (" << policy->observation_mode() << ") on " << task.name << ", seeds "
               << seeds.front() << ".." << seeds.back() << ":\n"

@@ -1,6 +1,7 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "core/errors.h"
 #include "core/paths.h"
 #include "envs/env.h"
 #include "perception/image_io.h"
@@ -27,7 +28,9 @@ Command RenderCommand() {
     EnvOptions options;
     options.keep_depth = true;
     Env env(MakeTask(config), options);
-    env.Reset(static_cast<uint64_t>(args.GetInt64("seed")));
+    const int64_t seed = args.GetInt64("seed");
+    if (seed < 0) throw ConfigError({"--seed"}, "must be >= 0 (an episode seed), got " + std::to_string(seed));
+    env.Reset(static_cast<uint64_t>(seed));
     const std::string out = args.get("out");
     MakeDirs(out);
     const std::vector<CameraImage> views = env.RenderAll();

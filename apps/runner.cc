@@ -1,5 +1,6 @@
 #include "apps/runner.h"
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -15,6 +16,7 @@
 #include "apps/process_pool.h"
 #include "core/atomic_file.h"
 #include "learning/policy_checkpoint.h"
+#include "core/demo_file.h"
 #include "core/errors.h"
 #include "core/format.h"
 #include "core/paths.h"
@@ -210,6 +212,9 @@ class BenchRun {
   bool StartNextJob();
   void StartDemos(std::size_t d);
   bool StartCellOrRecordUnrun(std::size_t i);
+  void StartCell(std::size_t i);
+  bool RetryAfterSignal(const Job& job, const ProcessPool::Exit& exit);
+  bool DemosReusable(std::size_t d) const;
   void OnExit(const ProcessPool::Exit& exit);
   void OnDemosExit(const Job& job, const ProcessPool::Exit& exit);
   void OnCellExit(const Job& job, const ProcessPool::Exit& exit);
@@ -227,6 +232,7 @@ class BenchRun {
   std::map<std::string, std::size_t> cell_index_;
   std::vector<std::optional<CellResult>> results_;
   std::vector<bool> started_;
+  std::vector<std::vector<std::string>> cell_retries_, demos_retries_;  // why earlier attempts were retried
   int existing_ = 0;  // cells with a result.json before this run
   int reused_ = 0;    // of those, kept
   std::map<std::string, std::size_t> demos_index_;
@@ -256,10 +262,13 @@ BenchRun::BenchRun(const SuitePlan& plan, const RunnerOptions& options)
   }
   results_.resize(n_cells_);
   started_.assign(n_cells_, false);
+  cell_retries_.resize(n_cells_);
+  demos_retries_.resize(plan.demos.size());
   for (std::size_t i = 0; i < n_cells_; ++i) cell_index_[plan.cells[i].id] = i;
 }
 
 BenchSummary BenchRun::Run() {
+  const DirectoryLock lock(out_, "difftop bench --suite " + plan_.suite.name + " --out " + out_);
   MakeDirs(out_ + "/cells");
   MakeDirs(out_ + "/demos");
   LoadEarlierResults();
@@ -289,7 +298,8 @@ BenchSummary BenchRun::Run() {
 }
 
 // --resume: a cell whose result.json carries its current fingerprint is kept (unreadable ones, e.g.
-// written by another version, are redone). Without --resume, existing results only count (Run refuses
+// written by another version, are redone), unless its worker was killed by a signal (an OOM kill, a
+// crash): that cell runs again. Without --resume, existing results only count (Run refuses
 // to overwrite them).
 void BenchRun::LoadEarlierResults() {
   for (std::size_t i = 0; i < n_cells_; ++i) {
@@ -300,7 +310,7 @@ void BenchRun::LoadEarlierResults() {
     if (!options_.resume) continue;
     try {
       CellResult r = CellResultFromJson(ReadJsonFile(path));
-      if (r.id == c.id && r.fingerprint == c.fingerprint) {
+      if (r.id == c.id && r.fingerprint == c.fingerprint && !r.FailedBySignal()) {
         results_[i] = std::move(r);
         ++reused_;
       }
@@ -345,12 +355,38 @@ void BenchRun::PlanDemos() {
       } catch (const std::exception&) {
       }
     }
-    if (FileExists(out_ + "/" + plan_.demos[d].file)) demos_state_[d] = DemosState::kReady;
   }
   for (std::size_t i = 0; i < n_cells_; ++i) {
     const std::size_t d = demos_index_.at(plan_.cells[i].demos);
-    if (!results_[i] && demos_state_[d] == DemosState::kUnneeded) demos_state_[d] = DemosState::kNeeded;
+    if (!results_[i] && demos_state_[d] == DemosState::kUnneeded) {
+      demos_state_[d] = DemosReusable(d) ? DemosState::kReady : DemosState::kNeeded;
+    }
   }
+}
+
+// A cached demonstration file is reused only when it is complete, every dataset matches its checksum and
+// its cache key is the one of the spec (the inputs that made it); otherwise it is recorded again, with a
+// line on stderr.
+bool BenchRun::DemosReusable(std::size_t d) const {
+  const DemosSpec& spec = plan_.demos[d];
+  const std::string path = out_ + "/" + spec.file;
+  if (!FileExists(path)) return false;
+  std::string why;
+  try {
+    const DemoFileInfo info = VerifyDemoFile(path);
+    if (info.cache_key != spec.cache_key) {
+      why = info.cache_key.empty() ? "it has no cache key (written by an older difftop)"
+                                   : "its cache key " + info.cache_key + " is not " + spec.cache_key +
+                                         " (made from other inputs)";
+    }
+  } catch (const std::exception& e) {
+    why = e.what();
+  }
+  if (why.empty()) return true;
+  if (options_.progress) std::cerr << "demos " << spec.id << ": the cached file is not reused: " << why << "; recording it again\n";
+  std::error_code ec;
+  fs::remove(path, ec);
+  return false;
 }
 
 void BenchRun::PrintStart() const {
@@ -401,7 +437,6 @@ bool BenchRun::StartNextJob() {
 void BenchRun::StartDemos(std::size_t d) {
   const DemosSpec& spec = plan_.demos[d];
   const std::string path = out_ + "/" + spec.file;
-  fs::remove(path + ".tmp");
   WriteFileAtomic(DemosSpecPath(out_, spec), ToYaml(spec));
   const std::string log = path.substr(0, path.size() - 3) + ".log";
   const pid_t pid = pool_.Start(exe_, {"bench-cell", "--out", out_, "--demos", spec.file}, log);
@@ -426,6 +461,12 @@ bool BenchRun::StartCellOrRecordUnrun(std::size_t i) {
       return true;
     }
   }
+  StartCell(i);
+  return true;
+}
+
+void BenchRun::StartCell(std::size_t i) {
+  const CellSpec& c = plan_.cells[i];
   const std::string dir = CellDir(out_, c.id);
   fs::remove_all(dir);
   MakeDirs(dir);
@@ -433,6 +474,24 @@ bool BenchRun::StartCellOrRecordUnrun(std::size_t i) {
   const pid_t pid = pool_.Start(exe_, {"bench-cell", "--out", out_, "--cell", c.id}, dir + "/log.txt");
   jobs_[pid] = {true, i, dir + "/log.txt"};
   started_[i] = true;
+}
+
+// A worker killed by a signal other than an interruption (SIGKILL from the OOM killer, a crash) is
+// started once more; the reason is kept for the cell's record. False when the job had its retry.
+bool BenchRun::RetryAfterSignal(const Job& job, const ProcessPool::Exit& exit) {
+  if (!WIFSIGNALED(exit.status)) return false;
+  std::vector<std::string>& retries = job.is_cell ? cell_retries_[job.index] : demos_retries_[job.index];
+  if (!retries.empty()) return false;
+  const std::string tail = LogTail(job.log, 2);
+  retries.push_back(DescribeExit(exit.status) + " after " + FormatDuration(exit.seconds) +
+                    (tail.empty() ? "" : "; its log ended with: " + tail));
+  const std::string what = job.is_cell ? plan_.cells[job.index].id : "demos " + plan_.demos[job.index].id;
+  if (options_.progress) std::cerr << what << ": " << DescribeExit(exit.status) << "; retrying once\n";
+  if (job.is_cell) {
+    StartCell(job.index);
+  } else {
+    StartDemos(job.index);
+  }
   return true;
 }
 
@@ -448,6 +507,7 @@ void BenchRun::OnExit(const ProcessPool::Exit& exit) {
                              std::to_string(finished_) + " of " + std::to_string(n_cells_) +
                              " cells are recorded in " + out_ + "; continue with --resume");
   }
+  if (RetryAfterSignal(job, exit)) return;
   if (job.is_cell) {
     OnCellExit(job, exit);
   } else {
@@ -467,6 +527,7 @@ void BenchRun::OnDemosExit(const Job& job, const ProcessPool::Exit& exit) {
   } else {
     demos_state_[job.index] = DemosState::kFailed;
     demos_error_[job.index] = DescribeExit(exit.status) + ": " + LogTail(job.log, 3);
+    for (const std::string& why : demos_retries_[job.index]) demos_error_[job.index] += " (retried after: " + why + ")";
   }
   if (options_.progress) {
     std::cerr << "demos " << spec.id << " (" << spec.episodes << " episodes): "
@@ -494,8 +555,12 @@ void BenchRun::OnCellExit(const Job& job, const ProcessPool::Exit& exit) {
     const std::string tail = LogTail(job.log, 4);
     failed.error = DescribeExit(exit.status) + (tail.empty() ? "" : "; its log ends with:\n" + tail);
     failed.total_s = exit.seconds;
-    WriteResult(result_path, failed);
+    if (WIFSIGNALED(exit.status)) failed.signal = WTERMSIG(exit.status);
     r = std::move(failed);
+  }
+  if (!cell_retries_[job.index].empty() || !r->ok() || !FileExists(result_path)) {
+    r->retries = cell_retries_[job.index];
+    WriteResult(result_path, *r);
   }
   Record(job.index, std::move(*r), exit.seconds, true);
 }
@@ -623,6 +688,8 @@ Json CellResultToJson(const CellResult& r) {
   j["status"] = EnumName(r.status);
   j["error"] = StringOrNull(r.error);
   j["warnings"] = r.warnings;
+  j["retries"] = r.retries;
+  j["signal"] = r.signal == 0 ? Json() : Json(r.signal);
   Json& train = j["train"];
   train["steps"] = r.train.steps;
   train["first_loss"] = r.train.first_loss;
@@ -656,6 +723,8 @@ CellResult CellResultFromJson(const Json& j) {
   r.status = *state;
   r.error = StringOrEmpty(j.at("error"));
   r.warnings = j.at("warnings").get<std::vector<std::string>>();
+  if (j.contains("retries")) r.retries = j.at("retries").get<std::vector<std::string>>();
+  if (j.contains("signal") && !j.at("signal").is_null()) r.signal = j.at("signal").get<int>();
   const Json& train = j.at("train");
   r.train.steps = train.at("steps").get<int64_t>();
   r.train.first_loss = NumberOrNaN(train.at("first_loss"));
@@ -676,18 +745,11 @@ void RunDemosJob(const std::string& out_dir, const DemosSpec& spec, bool progres
   options.episodes = spec.episodes;
   options.observations = {spec.obs};
   options.progress = progress;
+  options.cache_key = spec.cache_key;
+  options.require_kept = true;
   const std::string path = out_dir + "/" + spec.file;
-  const std::string tmp = path + ".tmp";
   MakeDirs(DirName(path));
-  const RecordStats stats = RecordDemos(task, options, tmp);
-  if (stats.kept == 0) {
-    fs::remove(tmp);
-    throw std::runtime_error("the scripted expert of " + spec.task + " succeeded on none of its " +
-                             std::to_string(stats.attempted) + " demonstration seeds");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw DataError({path}, "cannot move " + tmp + " into place: " + ec.message());
+  const RecordStats stats = RecordDemos(task, options, path);  // atomic: nothing at `path` on failure
   std::cout << "recorded " << stats.kept << " demonstrations of " << spec.task << " (" << spec.obs
             << "); the expert succeeded on " << stats.succeeded << "/" << stats.attempted << " seeds\n";
 }

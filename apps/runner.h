@@ -121,10 +121,21 @@ struct CellResult {
   CellState status = CellState::kFailed;  // kOk or kFailed
   std::string error;                      // why it failed (empty when ok)
   std::vector<std::string> warnings;
+  /// Why earlier attempts of the cell were retried ("worker killed by signal 9 (Killed) after 12s; ...").
+  std::vector<std::string> retries;
+  /// The signal that killed the cell's worker (its last attempt), 0 when none did.
+  int signal = 0;
   std::vector<EpisodeRecord> episodes;
   TrainSummary train;  // NaN / 0 when training did not finish
   double train_s = 0.0, eval_s = 0.0, video_s = 0.0, total_s = 0.0;
   bool ok() const { return status == CellState::kOk; }
+  /// Failed because a worker was killed by a signal: its own, its base cell's or its demonstrations'
+  /// (--resume runs it again). Also recognizes the records of older versions, which kept the signal in
+  /// the error only.
+  bool FailedBySignal() const {
+    return status == CellState::kFailed &&
+           (signal != 0 || error.find("worker killed by signal") != std::string::npos);
+  }
 };
 
 Json CellResultToJson(const CellResult& result);

@@ -8,6 +8,7 @@
 
 #include "apps/policies.h"
 #include "learning/trainer.h"
+#include "core/demo_file.h"
 #include "core/format.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
@@ -178,6 +179,8 @@ void SuitePlanner::ResolvePolicy(std::size_t i) {
   } else {
     p.config = ResolveSuiteRelative(p.config, suite_dir_, p.where, what + ".config");
   }
+  const PolicyEntry& entry = Policies().Get(p.policy);
+  if (entry.check_config) entry.check_config(p.config);  // the whole config, before any work starts
   CheckNoRepeats(p.observations, p.where, what + ".observations");
 }
 
@@ -306,6 +309,11 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
   const std::string demos_key =
       Fingerprint(task.yaml + "\nobs: " + mode + "\nepisodes: " + std::to_string(d.episodes));
   d.file = "demos/" + name + "-" + mode + "-n" + std::to_string(d.episodes) + "-" + demos_key + ".h5";
+  const int64_t seed_start = task.config.demos.seed_start;
+  d.cache_key = Fingerprint("difftop demos cache v" + std::to_string(kDemoCacheVersion) + ", format v" +
+                            std::to_string(kDemoFormatVersion) + "\nseeds: [" + std::to_string(seed_start) +
+                            ", " + std::to_string(seed_start + d.episodes) + ")\nobs: " + mode +
+                            "\nepisodes: " + std::to_string(d.episodes) + "\ntask:\n" + task.yaml);
   plan_.demos.push_back(d);
 
   std::map<std::string, std::string> fingerprints;  // "<entry>/<seed>" -> fingerprint, for the bases

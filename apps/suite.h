@@ -164,6 +164,11 @@ std::vector<std::string> ShippedSuiteNames();
 SuiteConfig LoadSuiteConfig(const std::string& name_or_path);
 SuiteConfig LoadSuiteConfigFromString(const std::string& yaml, const std::string& file);
 
+/// The version of the demonstration recording in the demo cache key: bump it when a change to the code
+/// (the experts, the recorder, the file layout) changes what a recorded file holds, so that cached files
+/// are recorded again.
+inline constexpr int kDemoCacheVersion = 1;
+
 /// A set of demonstrations shared by every cell of a (task, observation mode).
 struct DemosSpec {
   std::string id;         // "<task>/<obs>"
@@ -174,6 +179,11 @@ struct DemosSpec {
   /// Relative to the output directory: demos/<task>-<obs>-n<episodes>-<16 hex digits>.h5, the digits
   /// hashing the resolved task config, the mode and the count (a changed task never reuses a file).
   std::string file;
+  /// Digest of everything that makes the file's content: the resolved task config, the demonstration
+  /// seeds, the mode, the count and the recorder's version (kDemoCacheVersion). Stored in the file
+  /// (/data.attrs['cache_key']); the runner reuses a cached file only when it matches and the file
+  /// verifies (apps/runner.h).
+  std::string cache_key;
 
   template <class A>
   void Serialize(A* a) {
@@ -183,6 +193,7 @@ struct DemosSpec {
     a->Visit("obs", &obs);
     a->Visit("episodes", &episodes);
     a->Visit("file", &file);
+    a->Visit("cache_key", &cache_key);
   }
 };
 

@@ -190,7 +190,7 @@ TrainOptions PrepareOutput(const std::string& kind, const TrainRequest& request,
   options.resolved_config_yaml = RunConfigYaml(kind, request, config_yaml);
   if (!request.out_dir.empty()) {
     MakeDirs(request.out_dir);
-    WriteFileAtomic(request.out_dir + "/task.yaml", request.task_config_yaml);
+    options.files["task.yaml"] = request.task_config_yaml;  // written with the first checkpoint
   }
   return options;
 }

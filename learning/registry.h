@@ -84,6 +84,9 @@ struct PolicyEntry {
   std::function<TrainedPolicy(const PolicyRegistry&, const TrainRequest& request)> train;
   /// Loads <dir>/checkpoint.h5 written by this policy (and its base from <dir>/base/).
   std::function<std::unique_ptr<LearnedPolicy>(const PolicyRegistry&, const std::string& dir)> load;
+  /// Loads and checks the config at `config_path` completely (what training would reject: unknown keys,
+  /// bad values), without training: a located ConfigError otherwise.
+  std::function<void(const std::string& config_path)> check_config;
 };
 
 class PolicyRegistry {
@@ -250,6 +253,7 @@ PolicyEntry Entry(EntryInfo info) {
   e.load = [](const PolicyRegistry& registry, const std::string& dir) -> std::unique_ptr<LearnedPolicy> {
     return LoadLearnedPolicy<P>(registry, dir);
   };
+  e.check_config = [](const std::string& config_path) { LoadYamlFile<typename P::Config>(config_path, P::kKind); };
   return e;
 }
 

@@ -88,6 +88,23 @@ class TrainingRun {
   TrainSummary Run() {
     const auto start = std::chrono::steady_clock::now();
     OpenOutputs();
+    try {
+      Steps();
+    } catch (...) {
+      if (saved_) WriteLog();  // the directory is this run's: its log goes as far as the run got
+      throw;
+    }
+    model_->SetParameters(inference_weights());
+    summary_.steps = config_.steps;
+    summary_.final_val_loss = last_val_;
+    summary_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (options_.progress) bar_.Finish(Status(summary_.final_train_loss));
+    return summary_;
+  }
+
+ private:
+  // Every step, its validation and log line, the checkpoints (the last one included).
+  void Steps() {
     for (int64_t step = 1; step <= config_.steps; ++step) {
       const bool last = step == config_.steps;
       const double loss = Step(step);
@@ -99,25 +116,17 @@ class TrainingRun {
       if (options_.progress) bar_.Update(step, Status(loss));
     }
     Save(config_.steps);
-    model_->SetParameters(inference_weights());
-    summary_.steps = config_.steps;
-    summary_.final_val_loss = last_val_;
-    summary_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (options_.progress) bar_.Finish(Status(summary_.final_train_loss));
-    return summary_;
   }
 
- private:
-  // config.yaml and an empty train_log.jsonl in the output directory.
+  // The output directory, checked before the first step (nothing is written into it until the first
+  // checkpoint: a run that fails before leaves an earlier run's files as they were).
   void OpenOutputs() {
     if (!write_) return;
     MakeDirs(options_.out_dir);
-    if (!options_.resolved_config_yaml.empty()) {
-      WriteFileAtomic(options_.out_dir + "/config.yaml", options_.resolved_config_yaml);
-    }
-    log_.open(options_.out_dir + "/train_log.jsonl", std::ios::trunc);
-    if (!log_) throw ConfigError({options_.out_dir + "/train_log.jsonl", 0, 0}, "cannot write the training log");
+    CheckWritableDirectory(options_.out_dir, options_.out_dir);
   }
+
+  void WriteLog() const { WriteFileAtomic(options_.out_dir + "/train_log.jsonl", log_text_); }
 
   // One optimizer step on the next batch; returns its loss.
   double Step(int64_t step) {
@@ -162,15 +171,15 @@ class TrainingRun {
       line["lr"] = lr_;
       line["grad_norm"] = norm_sum_ / n;
       for (const auto& [name, sum] : term_sums_) line["loss_" + name] = sum / n;
-      log_ << DumpJson(line) << "\n";
-      log_.flush();
+      log_text_ += DumpJson(line) + "\n";
     }
     loss_sum_ = norm_sum_ = 0.0;
     term_sums_.clear();
     interval_ = 0;
   }
 
-  // checkpoint.h5: the model with its inference weights, and the training state.
+  // checkpoint.h5: the model with its inference weights, and the training state; before it is renamed
+  // into place, the files beside it (config.yaml, options.files, train_log.jsonl), each atomically.
   void Save(int64_t step) {
     if (!write_) return;
     CheckpointWriter w(CheckpointPath(options_.out_dir));
@@ -183,7 +192,15 @@ class TrainingRun {
       w.WriteEma("train", tensors_, *ema_);
       w.WriteParameters("train_weights", tensors_, theta_);
     }
+    if (!saved_) {
+      if (!options_.resolved_config_yaml.empty()) {
+        WriteFileAtomic(options_.out_dir + "/config.yaml", options_.resolved_config_yaml);
+      }
+      for (const auto& [name, contents] : options_.files) WriteFileAtomic(options_.out_dir + "/" + name, contents);
+    }
+    WriteLog();
     w.Commit();
+    saved_ = true;
   }
 
   const nn::Vector<float>& inference_weights() const { return ema_ ? ema_->weights() : theta_; }
@@ -209,7 +226,8 @@ class TrainingRun {
   nn::Vector<float> grad_;
   DemoBatch batch_;
   std::vector<SampleIndex> indices_;
-  std::ofstream log_;
+  std::string log_text_;  // train_log.jsonl so far
+  bool saved_ = false;    // a checkpoint of this run is in out_dir
   ProgressBar bar_;
   TrainSummary summary_;
   double lr_ = 0.0, loss_sum_ = 0.0, norm_sum_ = 0.0;

@@ -27,17 +27,21 @@
 /// false), every val_every steps and at the end; skipped when the split is empty.
 ///
 /// Files in options.out_dir (created; nothing is written when it is empty), see
-/// learning/policy_checkpoint.h: config.yaml (options.resolved_config_yaml), train_log.jsonl (one line
-/// per logged step: {"step", "train_loss" (mean since the previous line), "val_loss" (when computed),
-/// "lr", "grad_norm" (mean before clipping)}, flushed line by line), checkpoint.h5 every
-/// checkpoint_every steps and at the end (one file, replaced atomically: the checkpoint rule is "last").
+/// learning/policy_checkpoint.h: config.yaml (options.resolved_config_yaml) and options.files,
+/// train_log.jsonl (one line per logged step: {"step", "train_loss" (mean since the previous line),
+/// "val_loss" (when computed), "lr", "grad_norm" (mean before clipping)}), checkpoint.h5 every
+/// checkpoint_every steps and at the end (one file: the checkpoint rule is "last"). Every file is
+/// replaced atomically (core/atomic_file.h), and nothing is written before the first checkpoint: the
+/// files beside it are written just before it is renamed into place (the log as far as it goes), so a
+/// run that fails or is killed before its first checkpoint leaves the directory (an earlier run's
+/// checkpoint, config and log) untouched.
 /// The checkpoint holds what model.WriteCheckpoint writes (with the inference weights set) plus the
 /// training state: /metadata/train_step, /optimizers/train (Adam moments of theta, named like
 /// parameter_tensors()), and with EMA /ema/train and /networks/train_weights (theta).
 ///
 /// Failure: a non-finite loss or gradient stops training with std::runtime_error naming the step and the
-/// learning rate; checkpoints written before (checkpoint_every) stay on disk, the log holds every line
-/// up to the last interval.
+/// learning rate; checkpoints written before (checkpoint_every) stay on disk, and then the log holds every
+/// line up to the last interval.
 
 #include <cmath>
 #include <cstdint>
@@ -123,8 +127,10 @@ struct TrainOptions {
   std::string label = "train";
   /// Output directory; empty: write nothing (tests).
   std::string out_dir;
-  /// Written to <out_dir>/config.yaml before the first step.
+  /// Written to <out_dir>/config.yaml with the first checkpoint.
   std::string resolved_config_yaml;
+  /// Other files written into out_dir with the first checkpoint: name -> contents (e.g. task.yaml).
+  std::map<std::string, std::string> files;
   bool progress = true;
 };
 
