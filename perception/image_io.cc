@@ -5,19 +5,23 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/atomic_file.h"
 #include "core/errors.h"
 
 namespace difftop {
 namespace {
 
+// Encoded in memory, then written atomically (core/atomic_file.h).
 void Write(const cv::Mat& bgr, const std::string& path) {
+  std::vector<uchar> png;
   bool ok = false;
   try {
-    ok = cv::imwrite(path, bgr);
+    ok = cv::imencode(".png", bgr, png);
   } catch (const cv::Exception& e) {
-    throw DataError({path, 0, 0}, std::string("cannot write PNG: ") + e.what());
+    throw DataError({path, 0, 0}, std::string("cannot encode PNG: ") + e.what());
   }
-  if (!ok) throw DataError({path, 0, 0}, "cannot write PNG (does the directory exist and is it writable?)");
+  if (!ok) throw DataError({path, 0, 0}, "cannot encode PNG");
+  WriteFileAtomic(path, std::string(png.begin(), png.end()));
 }
 
 void CheckSize(const CameraImage& image, std::size_t n, std::size_t channels, const char* what) {

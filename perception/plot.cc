@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "core/atomic_file.h"
 #include "core/errors.h"
 
 namespace difftop {
@@ -420,13 +421,15 @@ void WritePng(const RgbImage& image, const std::string& path) {
   cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  std::vector<uchar> png;
   bool ok = false;
   try {
-    ok = cv::imwrite(path, bgr);
+    ok = cv::imencode(".png", bgr, png);
   } catch (const cv::Exception& e) {
-    throw DataError({path, 0, 0}, std::string("cannot write the PNG: ") + e.what());
+    throw DataError({path, 0, 0}, std::string("cannot encode the PNG: ") + e.what());
   }
-  if (!ok) throw DataError({path, 0, 0}, "cannot write the PNG (does the directory exist?)");
+  if (!ok) throw DataError({path, 0, 0}, "cannot encode the PNG");
+  WriteFileAtomic(path, std::string(png.begin(), png.end()));  // core/atomic_file.h
 }
 
 }  // namespace difftop
