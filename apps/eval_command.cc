@@ -36,8 +36,6 @@ Command EvalCommand() {
   };
   c.run = [](const ParsedArgs& args) {
     const std::string dir = args.get("checkpoint");
-    const std::string out = args.has("out") ? args.get("out") : dir + "/episodes.jsonl";
-    CheckWritableDirectory(DirName(out), "--out");  // before any episode runs
     std::unique_ptr<Policy> policy = Policies().Load(dir);
     const TaskConfig task = TaskConfigOfCheckpoint(dir);
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
@@ -53,6 +51,8 @@ Command EvalCommand() {
     }
     options.progress = !args.flag("quiet");
     options.label = "eval " + policy->kind() + " " + task.name;
+    const std::string out = args.has("out") ? args.get("out") : dir + "/episodes.jsonl";
+    CheckWritableDirectory(DirName(out), "--out");  // before any episode runs
     const std::vector<EpisodeRecord> records = Evaluate(policy.get(), task, seeds, options);
     WriteEpisodesJsonl(out, records);
     std::cout << policy->kind() << " (" << policy->observation_mode() << ") on " << task.name << ", seeds "

@@ -24,12 +24,12 @@ Command RenderCommand() {
       {"out", "<dir>", "output directory (created if missing)", "", true},
   };
   c.run = [](const ParsedArgs& args) {
+    const int64_t seed = args.GetInt64("seed");
+    if (seed < 0) throw ConfigError({"--seed"}, "must be >= 0 (an episode seed), got " + std::to_string(seed));
     const TaskConfig config = LoadTaskConfig(args.get("task"));
     EnvOptions options;
     options.keep_depth = true;
     Env env(MakeTask(config), options);
-    const int64_t seed = args.GetInt64("seed");
-    if (seed < 0) throw ConfigError({"--seed"}, "must be >= 0 (an episode seed), got " + std::to_string(seed));
     env.Reset(static_cast<uint64_t>(seed));
     const std::string out = args.get("out");
     MakeDirs(out);

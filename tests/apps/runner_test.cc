@@ -313,37 +313,34 @@ policies:
   EXPECT_EQ(RunBench(plan, o).reused, 2);
 }
 
+// A config error in a policy YAML is caught by PlanSuite (tests/apps/reliability_test.cc); here a cell
+// fails in training (bc takes no base policy) and its dependent is recorded without running.
 TEST_F(RunnerTest, FailedCellsAreRecordedWithTheirErrorAndTheSuiteGoesOn) {
-  const std::string bad_config = WriteFile(Root("bc_bad.yaml"), "train: {steps: 10, step_size: 3}\n");
   const SuitePlan plan = PlanOf("failing", R"(name: failing
 tasks: [{task: lift_cube}]
 demos: 4
 eval_episodes: 2
 videos: 0
 policies:
-  - {name: broken, policy: bc, config: )" + bad_config +
+  - {name: broken, policy: bc, base: bc, config: )" + TinyBcConfig() +
                                                R"(}
   - {name: on_broken, policy: bc, base: broken, config: )" +
                                                TinyBcConfig() + R"(}
   - {name: bc, config: )" + TinyBcConfig() + R"(}
-  - {name: bc_on_bc, policy: bc, base: bc, config: )" +
-                                               TinyBcConfig() + R"(}
 )");
   const std::string out = Root("failing");
   const BenchSummary s = RunBench(plan, Options(out, 2));
   EXPECT_EQ(s.ok, 1);
-  EXPECT_EQ(s.failed, 3);
+  EXPECT_EQ(s.failed, 2);
   const std::vector<CellStatus> cells = ReadCellStatuses(out + "/cells.jsonl");
-  ASSERT_EQ(cells.size(), 4u);
+  ASSERT_EQ(cells.size(), 3u);
   EXPECT_EQ(cells[0].status, CellState::kFailed);
   EXPECT_THAT(cells[0].error, HasSubstr("training: "));
-  EXPECT_THAT(cells[0].error, HasSubstr("unknown key 'step_size'"));
+  EXPECT_THAT(cells[0].error, HasSubstr("takes no base policy"));
   EXPECT_EQ(cells[1].status, CellState::kFailed);
   EXPECT_THAT(cells[1].error, HasSubstr("base broken failed: training: "));
   EXPECT_FALSE(FileExists(CellDir(out, cells[1].cell) + "/log.txt"));  // never ran
   EXPECT_EQ(cells[2].status, CellState::kOk);
-  EXPECT_EQ(cells[3].status, CellState::kFailed);
-  EXPECT_THAT(cells[3].error, HasSubstr("takes no base policy"));
   EXPECT_EQ(ReadBenchEpisodes(out + "/episodes.jsonl").size(), 2u);  // bc's
   const std::string table = ReadFile(out + "/table.md");
   EXPECT_THAT(table, HasSubstr("| lift_cube | failed | failed | "));
