@@ -135,7 +135,7 @@ void ReadTensors(const h5::File& file, const std::string& path, const std::strin
 // CheckpointWriter
 
 CheckpointWriter::CheckpointWriter(const std::string& path) : path_(path), out_(path) {
-  file_.emplace(h5::File::Create(out_.temp_path()));
+  file_.emplace(h5::File::CreateInMemory(path));  // written to out_ by Commit
   file_->SetStringAttribute("format", kFormat);
   file_->SetIntAttribute("format_version", kCheckpointFormatVersion);
 }
@@ -188,9 +188,9 @@ void CheckpointWriter::WriteNormalizer(const std::string& name, const nn::Normal
 
 void CheckpointWriter::Commit() {
   file();  // throws if already committed
-  file_->Flush();
-  file_->Close();
+  const std::string image = file_->CloseToImage();
   file_.reset();
+  out_.Write(image);
   out_.Commit();
 }
 

@@ -43,7 +43,8 @@ inline constexpr int64_t kCheckpointFormatVersion = 1;
 
 class CheckpointWriter {
  public:
-  /// Starts writing `path` (into a unique temporary file beside it, core/atomic_file.h). DataError if the
+  /// Starts writing `path`: the file is built in memory (h5::File::CreateInMemory) and Commit writes it to
+  /// a unique temporary file beside `path` and renames it (core/atomic_file.h). DataError if the
   /// directory does not exist or is not writable.
   explicit CheckpointWriter(const std::string& path);
   /// Without Commit(), removes the temporary file and leaves `path` untouched.

@@ -84,7 +84,7 @@ void DemoEpisode::AppendObs(const std::string& key, const h5::Shape& step_shape,
 }
 
 DemoWriter::DemoWriter(const std::string& path, const std::string& task, const std::string& env_meta)
-    : out_(path), file_(h5::File::Create(out_.temp_path())) {
+    : out_(path), file_(h5::File::CreateInMemory(path)) {
   h5::Group data = file_.CreateGroup("data");
   data.SetStringAttribute("format", kDemoFormat);
   data.SetIntAttribute("format_version", kDemoFormatVersion);
@@ -134,7 +134,7 @@ void DemoWriter::Finish(int attempted, int dropped) {
   data.SetIntAttribute("dropped", dropped);
   data.SetStringAttribute("obs_keys", Join(obs_keys_));
   data.SetIntAttribute("num_demos", num_);  // written last: its presence marks a complete file
-  file_.Close();
+  out_.Write(file_.CloseToImage());
   out_.Commit();
 }
 

@@ -20,9 +20,10 @@
 /// Every dataset carries its checksum (core/h5.h), which ReadDemoEpisode verifies.
 /// Reading a truncated, damaged or foreign file throws DataError naming the file and the dataset.
 ///
-/// Writing is atomic (core/atomic_file.h): DemoWriter writes a temporary file beside the target and
-/// Finish() renames it into place, so an existing file at the path stays intact until the new one is
-/// complete, and a recording that fails or is killed leaves it untouched.
+/// Writing is atomic (core/atomic_file.h): DemoWriter builds the file in memory (h5::File::CreateInMemory)
+/// and Finish() writes it to a temporary file beside the target and renames it into place, so an
+/// existing file at the path stays intact until the new one is complete, and a recording that fails
+/// (a full disk included) or is killed leaves it untouched. The file is held in memory until Finish.
 
 #include <Eigen/Core>
 #include <cstdint>

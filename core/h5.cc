@@ -369,12 +369,49 @@ File File::Create(const std::string& path) {
   }
   auto state = std::make_shared<FileState>();
   state->path = path;
+  // Outside the try: closing a property list resets HDF5's error stack, which the catch reads.
+  const H5::FileAccPropList fapl = StrongClose();
   try {
-    state->file = H5::H5File(path, H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, StrongClose());
+    state->file = H5::H5File(path, H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, fapl);
     return File(NewImpl(state, state->file.openGroup("/"), "/"));
   } catch (const H5::Exception&) {
     FailHdf(path, "/", "cannot create the file (is it open elsewhere, or the directory read-only?)");
   }
+}
+
+File File::CreateInMemory(const std::string& name) {
+  Quiet();
+  auto state = std::make_shared<FileState>();
+  state->path = name;
+  H5::FileAccPropList fapl = StrongClose();
+  fapl.setCore(size_t{4} << 20, false);  // grows by 4 MiB; no backing store: HDF5 never writes the disk
+  try {
+    state->file = H5::H5File(name, H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, fapl);
+    return File(NewImpl(state, state->file.openGroup("/"), "/"));
+  } catch (const H5::Exception&) {
+    FailHdf(name, "/", "cannot create the file in memory");
+  }
+}
+
+std::string File::CloseToImage() const {
+  Quiet();
+  FileState& state = *impl_->file;
+  if (state.closed) Fail(state.path, "/", "the file is already closed");
+  std::string image;
+  try {
+    state.file.flush(H5F_SCOPE_GLOBAL);
+    const hid_t id = state.file.getId();
+    const ssize_t size = H5Fget_file_image(id, nullptr, 0);
+    if (size < 0) FailHdf(state.path, "/", "cannot take the file's image");
+    image.resize(static_cast<std::size_t>(size));
+    if (H5Fget_file_image(id, image.data(), image.size()) != size) {
+      FailHdf(state.path, "/", "cannot take the file's image");
+    }
+  } catch (const H5::Exception&) {
+    FailHdf(state.path, "/", "cannot take the file's image");
+  }
+  Close();
+  return image;
 }
 
 File File::Open(const std::string& path, Mode mode) {
@@ -394,9 +431,11 @@ File File::Open(const std::string& path, Mode mode) {
   }
   auto state = std::make_shared<FileState>();
   state->path = path;
+  // Outside the try: closing a property list resets HDF5's error stack, which the catch reads.
+  const H5::FileAccPropList fapl = StrongClose();
   try {
     state->file = H5::H5File(path, mode == Mode::kReadOnly ? H5F_ACC_RDONLY : H5F_ACC_RDWR,
-                             H5::FileCreatPropList::DEFAULT, StrongClose());
+                             H5::FileCreatPropList::DEFAULT, fapl);
     return File(NewImpl(state, state->file.openGroup("/"), "/"));
   } catch (const H5::Exception&) {
     const std::string detail = ErrorStackText();

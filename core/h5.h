@@ -210,6 +210,11 @@ class File : public Group {
   /// Creates (or truncates) a file for writing. DataError if it cannot be created (missing directory,
   /// permissions).
   static File Create(const std::string& path);
+  /// A new file held in memory (HDF5's core driver without a backing store): HDF5 itself never writes
+  /// the disk, so a full disk cannot leave the library with a half-flushed file. CloseToImage returns its
+  /// bytes, which the caller writes (atomically: core/atomic_file.h); destroyed without it, it is
+  /// discarded. `name` (the file it will become) names the file in messages.
+  static File CreateInMemory(const std::string& name);
   enum class Mode { kReadOnly, kReadWrite };
   /// Opens an existing file. DataError if it does not exist, is not an HDF5 file, or is truncated or
   /// corrupt.
@@ -223,6 +228,8 @@ class File : public Group {
   /// rename the finished file into place; a file not closed explicitly is closed when its last handle
   /// goes away, ignoring errors.
   void Close() const;
+  /// For a file made by CreateInMemory: its complete bytes (an HDF5 file), then Close().
+  std::string CloseToImage() const;
 
  private:
   explicit File(std::shared_ptr<Impl> impl) : Group(std::move(impl)) {}

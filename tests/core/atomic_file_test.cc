@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <sys/mount.h>
+#include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -200,7 +201,7 @@ TEST_F(ChecksumTest, AFlippedByteInADemoDatasetIsDetectedOnLoad) {
 
 TEST_F(ChecksumTest, AFlippedByteInCheckpointWeightsIsDetectedOnLoad) {
   Rng rng(1);
-  nn::Sequential<float> net = nn::MakeMlp<float>({3, 4, 2}, nn::Activation::kRelu, true, nn::Activation::kIdentity, &rng);
+  nn::Sequential<float> net = nn::MakeMlp<float>({3, 4, 2}, nn::Activation::kReLU, true, nn::Activation::kIdentity, &rng);
   nn::Vector<float> theta = net.parameters();
   const float marker = 12345.678f;
   theta[0] = marker;
@@ -281,10 +282,14 @@ TEST_F(FullDiskTest, AFailedWriteKeepsTheOldFileAndTheProcessExitsNormally) {
     w.Finish(1, 0);
   }
   const std::string before = Bytes(good);
-  {  // fill the rest of the filesystem
+  {  // fill the filesystem but for 200 KiB: the new file (about 1.9 MiB) fails in the middle
+    struct statvfs st {};
+    ASSERT_EQ(::statvfs(mount_.c_str(), &st), 0);
+    const std::size_t free_bytes = static_cast<std::size_t>(st.f_bavail) * st.f_frsize;
+    ASSERT_GT(free_bytes, std::size_t{200} << 10);
     std::ofstream filler(mount_ + "/filler", std::ios::binary);
-    const std::string block(64 << 10, 'f');
-    for (int i = 0; i < 64 && filler; ++i) filler.write(block.data(), static_cast<std::streamsize>(block.size()));
+    const std::string bytes(free_bytes - (std::size_t{200} << 10), 'f');
+    filler.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   }
   // In a child, so that its exit (HDF5's library shutdown in an atexit handler) is observed.
   EXPECT_EXIT(
