@@ -16,8 +16,9 @@
 /// evaluation episodes, and <out>/cells/<id>/result.json, written atomically: status "ok" or "failed"
 /// with the error, the episode records, the training summary and the timings. A cell whose training or
 /// evaluation throws (a config error in the policy YAML, a diverged loss, a missing file) is recorded as
-/// failed with the message; a worker that crashes (a signal, an abort) is recorded as failed with the
-/// signal and the end of its log; a cell whose base cell failed is recorded as failed ("base <name>
+/// failed with the message; a worker killed by a signal (SIGKILL from the OOM killer, a crash, an abort)
+/// is started once more, the reason kept in result.json ("retries"), and when the retry is killed too the
+/// cell is recorded as failed with the signal ("signal") and the end of its log; a cell whose base cell failed is recorded as failed ("base <name>
 /// failed: ...") without running; a cell whose demonstrations could not be recorded likewise. The suite
 /// always goes on. Videos are best effort: they are rendered by evaluating the first episodes again
 /// (which must reproduce the same records; a mismatch or a video error is a warning in result.json,
@@ -43,11 +44,13 @@
 /// cells in flight. Without `resume`, an output directory that already holds cell results is refused
 /// (ConfigError) rather than overwritten. With `resume`, a cell whose result.json exists and carries the
 /// cell's current fingerprint (apps/suite.h: every input that determines its results) is kept, failed
-/// ones included; every other cell is redone from scratch (its directory is cleared first). A kept base
+/// ones included except those that failed by a signal (CellResult::FailedBySignal: an OOM kill is not a
+/// result); every other cell is redone from scratch (its directory is cleared first). A kept base
 /// cell whose checkpoint is missing (a fresh clone of a committed results directory has no checkpoints
 /// or demonstrations) is redone too when a cell to be run builds on it; training is deterministic, so
-/// it gives the same result. Cached
-/// demonstration files are reused whenever their name (which hashes the task config) matches. Workers
+/// it gives the same result. A cached demonstration file is reused only when it reads back completely
+/// with every checksum matching and its cache key (DemosSpec::cache_key: the inputs that made it) is the
+/// spec's; otherwise it is recorded again, with a line on stderr. Workers
 /// killed by SIGINT, SIGTERM or SIGHUP count as an interruption: the runner stops the others and throws,
 /// recording nothing for them.
 ///
@@ -70,6 +73,10 @@
 /// Progress (stderr): a line per finished cell, "[3/12] lift_cube/state/bc/seed0: success 0.92 [0.81,
 /// 0.97] in 41s (elapsed 2m03s, ETA 6m10s)", and one per demonstration set. The ETA assumes the
 /// remaining cells take as long as the finished ones (per worker).
+///
+/// Concurrency: the run holds an exclusive lock on <out>/.lock (core/atomic_file.h: DirectoryLock) while
+/// it writes the directory; a second run into it fails at once with a ConfigError naming the holder.
+/// Every file is written atomically (core/atomic_file.h).
 ///
 /// Thread-safety: RunBench forks; call it from a single-threaded process.
 
