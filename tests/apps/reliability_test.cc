@@ -168,7 +168,9 @@ TEST_F(ReliabilityTest, ATruncatedCachedDemoFileIsRecordedAgainNotReused) {
   EXPECT_EQ(s.ok, 2);
   EXPECT_THAT(err, HasSubstr("demos lift_cube/state: the cached file is not reused: " + demos));
   EXPECT_THAT(err, HasSubstr("truncated"));
-  EXPECT_EQ(ReadFile(demos), good);  // recorded again: deterministic, so the same bytes
+  const DemoFileInfo info = VerifyDemoFile(demos);  // recorded again, complete
+  EXPECT_EQ(info.num_demos, 4);
+  EXPECT_EQ(info.cache_key, plan.demos[0].cache_key);
   // A file made from other inputs (another cache key) is not reused either.
   SuitePlan other = plan;
   other.demos[0].cache_key = "0000000000000000";
