@@ -39,10 +39,15 @@ Command BenchCommand() {
       {"workers", "<n>", "worker processes running cells in parallel",
        std::to_string(DefaultWorkers()) + " (the CPU cores)"},
       {"resume", "", "keep the finished cells of an earlier run in --out and run the rest", ""},
+      SetOption("task.* (every task of the suite) or policy.* (every policy entry's config)",
+                "applies to every cell it plans, after the suite's own set: list; recorded in suite.yaml and each "
+                "cell's cell.yaml, config.yaml and task.yaml, and part of every cell's fingerprint"),
       {"quiet", "", "no progress lines", ""},
   };
   c.run = [](const ParsedArgs& args) {
-    const SuitePlan plan = PlanSuite(LoadSuiteConfig(args.has("suite") ? args.get("suite") : "quick"));
+    SuiteConfig suite = LoadSuiteConfig(args.has("suite") ? args.get("suite") : "quick");
+    for (const std::string& s : SetValues(args, {"task", "policy"})) suite.set.push_back(s);
+    const SuitePlan plan = PlanSuite(suite);
     RunnerOptions options;
     options.out_dir = args.has("out") ? args.get("out") : "out/" + plan.suite.name;
     options.workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();

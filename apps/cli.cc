@@ -4,6 +4,7 @@
 
 #include "core/errors.h"
 #include "core/format.h"
+#include "core/yaml_merge.h"
 
 namespace difftop {
 namespace {
@@ -34,6 +35,11 @@ std::string ParsedArgs::get(const std::string& name) const {
     if (const OptionSpec* o = Find(*spec_, name)) return o->default_value;
   }
   return "";
+}
+
+std::vector<std::string> ParsedArgs::GetAll(const std::string& name) const {
+  auto it = repeated_.find(name);
+  return it == repeated_.end() ? std::vector<std::string>{} : it->second;
 }
 
 int64_t ParsedArgs::GetInt64(const std::string& name) const {
@@ -90,6 +96,7 @@ ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& ar
         value = args[++i];
       }
       out.values_[name] = value;
+      if (o->repeatable) out.repeated_[name].push_back(value);
     } else {
       out.positionals_.push_back(a);
     }
@@ -128,10 +135,29 @@ std::string CommandHelp(const CommandSpec& spec) {
     if (item.size() < 28) item += std::string(28 - item.size(), ' ');
     out << item << " " << o.help;
     if (!o.default_value.empty()) out << " (default: " << o.default_value << ")";
+    if (o.repeatable) out << " (repeatable)";
     out << "\n";
   }
   out << "  --help                     show this help\n";
   return out.str();
+}
+
+OptionSpec SetOption(const std::string& scopes, const std::string& more) {
+  OptionSpec o;
+  o.name = "set";
+  o.value_name = "<key.path=value>";
+  o.help = "override a config value before it is checked: " + scopes +
+           ", dotted keys, lists of named maps indexed by name (task.objects.drawer.joint.friction_n=6.0), "
+           "the value parsed as YAML ([0.1, 0.2] for a list); recorded in the resolved config" +
+           (more.empty() ? "" : "; " + more);
+  o.repeatable = true;
+  return o;
+}
+
+std::vector<std::string> SetValues(const ParsedArgs& args, const std::vector<std::string>& scopes) {
+  const std::vector<std::string> sets = args.GetAll("set");
+  CheckOverrides(sets, scopes);
+  return sets;
 }
 
 std::vector<std::string> SplitList(const std::string& s) {

@@ -19,6 +19,7 @@ struct OptionSpec {
   std::string help;
   std::string default_value;  // shown in --help; empty: none
   bool required = false;
+  bool repeatable = false;  // may be given several times (ParsedArgs::GetAll); get() returns the last
 };
 
 struct CommandSpec {
@@ -38,12 +39,15 @@ class ParsedArgs {
   int64_t GetInt64(const std::string& name) const;
   double GetDouble(const std::string& name) const;
   bool flag(const std::string& name) const { return has(name); }
+  /// Every value of a repeatable option, in command-line order (empty when not given).
+  std::vector<std::string> GetAll(const std::string& name) const;
   const std::vector<std::string>& positionals() const { return positionals_; }
 
  private:
   friend ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& args);
   const CommandSpec* spec_ = nullptr;
   std::map<std::string, std::string> values_;
+  std::map<std::string, std::vector<std::string>> repeated_;
   std::vector<std::string> positionals_;
 };
 
@@ -53,6 +57,12 @@ ParsedArgs ParseArgs(const CommandSpec& spec, const std::vector<std::string>& ar
 
 /// The --help text of a command.
 std::string CommandHelp(const CommandSpec& spec);
+
+/// The repeatable `--set <scope>.<key.path>=<value>` option (core/yaml_merge.h) of the commands that take a
+/// task or policy config; `scopes` names what the command takes, e.g. "task.* or policy.*".
+OptionSpec SetOption(const std::string& scopes, const std::string& more = "");
+/// The command's --set values, each checked against `scopes` ("task", "policy"): ConfigError at the flag.
+std::vector<std::string> SetValues(const ParsedArgs& args, const std::vector<std::string>& scopes);
 
 /// Comma-separated list -> items ("rgb,state" -> {"rgb", "state"}).
 std::vector<std::string> SplitList(const std::string& s);

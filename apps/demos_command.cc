@@ -23,9 +23,10 @@ Command DemosCommand() {
       {"obs", "<modes>", "comma-separated observation modes to store: state, rgb, pointcloud", "state"},
       {"out", "<file.h5>", "output file (overwritten)", "", true},
       {"keep-failed", "", "keep unsuccessful rollouts too", ""},
+      SetOption("task.*", "env_meta holds the overridden config, headed by a '# --set ...' comment line each"),
   };
   c.run = [](const ParsedArgs& args) {
-    const TaskConfig config = LoadTaskConfig(args.get("task"));
+    const TaskConfig config = LoadTaskConfig(args.get("task"), SetValues(args, {"task"}));
     RecordOptions options;
     options.episodes = args.has("episodes") ? args.GetInt("episodes") : config.demos.episodes;
     options.observations = SplitList(args.get("obs"));

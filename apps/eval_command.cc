@@ -4,7 +4,9 @@
 #include "apps/commands.h"
 #include "apps/evaluate.h"
 #include "apps/policies.h"
+#include "core/paths.h"
 #include "learning/policy_checkpoint.h"
+#include "tasks/registry.h"
 
 namespace difftop {
 
@@ -21,7 +23,9 @@ Command EvalCommand() {
       "maxima,\n"
       "steps, ms_per_action, numerical_failures, failure) and prints the success rate with its 95% Wilson\n"
       "interval. Seeds default to the task's eval split and must not overlap the training seeds. Everything\n"
-      "but ms_per_action is deterministic for a checkpoint and seeds.";
+      "but ms_per_action is deterministic for a checkpoint and seeds. With --set task.*, the episodes run on\n"
+      "the checkpoint's task config so changed (e.g. a stiffer drawer), written to <out stem>_task.yaml\n"
+      "headed by the --set values.";
   c.spec.options = {
       {"checkpoint", "<dir>", "checkpoint directory written by `difftop train`", "", true},
       {"episodes", "<n>", "number of episodes", "the task's eval.episodes"},
@@ -29,12 +33,13 @@ Command EvalCommand() {
       {"out", "<file.jsonl>", "per-episode results", "<checkpoint>/episodes.jsonl"},
       {"stop-after-success", "<steps>", "end an episode once success held this many steps (0: full horizon)",
        "0"},
+      SetOption("task.* (the checkpoint's task config; the policy is the checkpoint's)"),
       {"quiet", "", "no progress bar", ""},
   };
   c.run = [](const ParsedArgs& args) {
     const std::string dir = args.get("checkpoint");
     std::unique_ptr<Policy> policy = Policies().Load(dir);
-    const TaskConfig task = TaskConfigOfCheckpoint(dir);
+    const TaskConfig task = TaskConfigOfCheckpoint(dir, SetValues(args, {"task"}));
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
     const std::vector<uint64_t> seeds = EvalSeeds(
         task, args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
@@ -47,6 +52,11 @@ Command EvalCommand() {
     const std::vector<EpisodeRecord> records = Evaluate(policy.get(), task, seeds, options);
     const std::string out = args.has("out") ? args.get("out") : dir + "/episodes.jsonl";
     WriteEpisodesJsonl(out, records);
+    if (!task.overrides.empty()) {
+      const std::string task_out = (out.ends_with(".jsonl") ? out.substr(0, out.size() - 6) : out) + "_task.yaml";
+      WriteFileAtomic(task_out, RecordedTaskYaml(task));
+      std::cout << "wrote " << task_out << " (the task config with the --set values)\n";
+    }
     std::cout << policy->kind() << " (" << policy->observation_mode() << ") on " << task.name << ", seeds "
               << seeds.front() << ".." << seeds.back() << ":\n"
               << FormatSummary(Summarize(records)) << "wrote " << out << "\n";

@@ -248,10 +248,10 @@ void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& ta
   }
 }
 
-TaskConfig TaskConfigOfCheckpoint(const std::string& dir) {
+TaskConfig TaskConfigOfCheckpoint(const std::string& dir, const std::vector<std::string>& overrides) {
   const CheckpointReader r(CheckpointPath(dir));
-  return LoadTaskConfigFromString(r.GetMetadata("task_config_yaml"),
-                                  r.path() + ":/metadata/task_config_yaml");
+  return LoadTaskConfigFromString(r.GetMetadata("task_config_yaml"), r.path() + ":/metadata/task_config_yaml",
+                                  overrides);
 }
 
 }  // namespace difftop

@@ -119,7 +119,8 @@ std::vector<uint64_t> EvalSeeds(const TaskConfig& task, std::optional<int64_t> s
 void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& task,
                         const std::vector<uint64_t>& train_seeds);
 
-/// The resolved task config stored in checkpoint directory `dir`.
-TaskConfig TaskConfigOfCheckpoint(const std::string& dir);
+/// The resolved task config stored in checkpoint directory `dir`, with the `task.` overrides of
+/// `overrides` (--set, core/yaml_merge.h) applied.
+TaskConfig TaskConfigOfCheckpoint(const std::string& dir, const std::vector<std::string>& overrides = {});
 
 }  // namespace difftop

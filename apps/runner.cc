@@ -566,7 +566,8 @@ TrainRequest CellTrainRequest(const std::string& out_dir, const CellSpec& spec, 
   request.demos_path = out_dir + "/" + spec.demos_file;
   request.out_dir = CellDir(out_dir, spec.id) + "/checkpoint";
   request.task_name = task.name;
-  request.task_config_yaml = ToYaml(task);
+  request.task_config_yaml = RecordedTaskYaml(task);
+  request.overrides = spec.set;
   request.steps = spec.steps;
   request.seed = spec.train_seed;
   if (!spec.base_cell.empty()) request.base_dir = CellDir(out_dir, spec.base_cell) + "/checkpoint";
@@ -670,7 +671,7 @@ CellResult CellResultFromJson(const Json& j) {
 }
 
 void RunDemosJob(const std::string& out_dir, const DemosSpec& spec, bool progress) {
-  const TaskConfig task = LoadTaskConfig(spec.task_path);
+  const TaskConfig task = LoadTaskConfig(spec.task_path, spec.set);
   RecordOptions options;
   options.episodes = spec.episodes;
   options.observations = {spec.obs};
@@ -700,7 +701,7 @@ CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progre
   MakeDirs(dir);
   std::string stage = "setup";
   try {
-    const TaskConfig task = LoadTaskConfig(spec.task_path);
+    const TaskConfig task = LoadTaskConfig(spec.task_path, spec.set);
     const TrainRequest request = CellTrainRequest(out_dir, spec, task, progress);
     if (!FileExists(request.demos_path)) {
       throw DataError({request.demos_path}, "the demonstrations of " + spec.demos + " are missing");

@@ -10,6 +10,7 @@
 #include "learning/trainer.h"
 #include "core/format.h"
 #include "core/paths.h"
+#include "core/yaml_merge.h"
 #include "tasks/registry.h"
 
 namespace difftop {
@@ -88,6 +89,7 @@ class SuitePlanner {
 
  private:
   void CheckNameAndSeeds() const;
+  void CheckOverridesApply() const;
   void ResolvePolicy(std::size_t i);
   void CheckBase(std::size_t i) const;
   ResolvedTask ResolveTask(std::size_t i);
@@ -127,6 +129,7 @@ SuitePlan SuitePlanner::Plan() {
   for (std::size_t i = 0; i < suite_.policies.size(); ++i) ResolvePolicy(i);
   for (std::size_t i = 0; i < suite_.policies.size(); ++i) CheckBase(i);
   for (const SuitePolicyConfig& p : suite_.policies) config_texts_.push_back(ReadFile(p.config));
+  CheckOverridesApply();
   for (std::size_t i = 0; i < suite_.tasks.size(); ++i) {
     const ResolvedTask task = ResolveTask(i);
     for (const std::string& mode : suite_.tasks[i].observations) ExpandTaskMode(suite_.tasks[i], task, mode);
@@ -144,6 +147,22 @@ void SuitePlanner::CheckNameAndSeeds() const {
   for (uint64_t s : suite_.seeds) {
     if (!seen.insert(s).second)
       throw ConfigError(top, "seeds lists training seed " + std::to_string(s) + " twice");
+  }
+}
+
+// The suite's --set values are well formed, and the policy.* ones apply to every entry's config (the
+// task.* ones are checked as each task loads). Errors name the flag and the entry.
+void SuitePlanner::CheckOverridesApply() const {
+  CheckOverrides(suite_.set, {"task", "policy"});
+  if (OverridesOf(suite_.set, "policy").empty()) return;
+  for (std::size_t i = 0; i < suite_.policies.size(); ++i) {
+    const SuitePolicyConfig& p = suite_.policies[i];
+    try {
+      Policies().ResolvedConfigYaml(p.policy, p.config, suite_.set);
+    } catch (const InputError& e) {
+      throw ConfigError(e.where(), "policies[" + std::to_string(i) + "] (" + p.name + ", " + p.config +
+                                       "): " + e.message());
+    }
   }
 }
 
@@ -220,7 +239,7 @@ ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
   }
   TaskConfig task;
   try {
-    task = LoadTaskConfig(path);
+    task = LoadTaskConfig(path, suite_.set);
   } catch (const InputError& e) {
     throw ConfigError(t.where, what + ".task: task '" + t.task + "' does not load: " + e.what());
   }
@@ -303,6 +322,7 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
   d.task = name;
   d.obs = mode;
   d.episodes = *t.demos;
+  d.set = OverridesOf(suite_.set, "task");
   const std::string demos_key =
       Fingerprint(task.yaml + "\nobs: " + mode + "\nepisodes: " + std::to_string(d.episodes));
   d.file = "demos/" + name + "-" + mode + "-n" + std::to_string(d.episodes) + "-" + demos_key + ".h5";
@@ -321,6 +341,7 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
       c.policy = p.name;
       c.policy_kind = p.policy;
       c.policy_config = p.config;
+      c.set = suite_.set;
       c.steps = StepsOf(t, k);
       c.train_seed = seed;
       c.base = p.base;
@@ -353,6 +374,9 @@ std::string SuitePlanner::CellFingerprint(const SuiteTaskConfig& t, const Resolv
       "\ndemos: " + demos.file + "\neval: " + std::to_string(*t.eval_seed_start) + " " +
       std::to_string(*t.eval_episodes) + " " + std::to_string(suite_.stop_after_success_steps) +
       "\ncheckpoint: " + EnumName(suite_.checkpoint);
+  // The task.* overrides are in the task's YAML; the policy.* ones change the config (absent: no text, so
+  // the fingerprints of runs without overrides stay what they were).
+  for (const std::string& o : OverridesOf(suite_.set, "policy")) text += "\nset: " + o;
   if (!p.base.empty()) {
     text += "\nbase: " + CellFingerprint(t, task, mode, demos, policy_index_.at(p.base), seed, memo);
   }

@@ -130,6 +130,9 @@ struct SuiteConfig {
   CheckpointRule checkpoint = CheckpointRule::kLast;
   /// The success definition of the tables.
   SuccessMetric success = SuccessMetric::kSuccessOnce;
+  /// Overrides applied to every cell (`difftop bench --set` appends to them): "task.<path>=<value>" to
+  /// every task config, "policy.<path>=<value>" to every entry's policy config (core/yaml_merge.h).
+  std::vector<std::string> set;
   std::string source_file;  // the file it came from (not serialized)
 
   template <class A>
@@ -147,6 +150,7 @@ struct SuiteConfig {
     a->Visit("videos", &videos, Constraint::NonNegative());
     a->Visit("checkpoint", &checkpoint);
     a->Visit("success", &success);
+    a->Visit("set", &set);
     a->Require(!name.empty(), "missing key 'name' (every suite names itself: name: <suite>)");
     a->Require(!tasks.empty(), "missing key 'tasks' (e.g. tasks: [{task: lift_cube}])");
     a->Require(!policies.empty(), "missing key 'policies' (e.g. policies: [{name: bc}])");
@@ -171,6 +175,7 @@ struct DemosSpec {
   std::string task;       // the task's name
   std::string obs;
   int episodes = 0;
+  std::vector<std::string> set;  // the suite's task.* overrides
   /// Relative to the output directory: demos/<task>-<obs>-n<episodes>-<16 hex digits>.h5, the digits
   /// hashing the resolved task config, the mode and the count (a changed task never reuses a file).
   std::string file;
@@ -182,6 +187,7 @@ struct DemosSpec {
     a->Visit("task", &task);
     a->Visit("obs", &obs);
     a->Visit("episodes", &episodes);
+    a->Visit("set", &set);
     a->Visit("file", &file);
   }
 };
@@ -196,6 +202,7 @@ struct CellSpec {
   std::string policy;         // entry name (the column label)
   std::string policy_kind;    // registry kind
   std::string policy_config;  // resolved path; empty: the kind's default config
+  std::vector<std::string> set;  // the suite's overrides (task.* and policy.*), applied by the worker
   std::optional<int64_t> steps;
   uint64_t train_seed = 0;
   std::string base;        // base entry name; empty: none
@@ -222,6 +229,7 @@ struct CellSpec {
     a->Visit("policy", &policy);
     a->Visit("policy_kind", &policy_kind);
     a->Visit("policy_config", &policy_config);
+    a->Visit("set", &set);
     a->Visit("steps", &steps);
     a->Visit("train_seed", &train_seed);
     a->Visit("base", &base);

@@ -36,10 +36,13 @@ Command TrainCommand() {
       {"seed", "<n>", "override train.seed (initialization, batches, augmentation, split)", "the config's"},
       {"base", "<checkpoint dir>", "trained base policy (residual, difftop, ibc seeded by another policy)",
        ""},
+      SetOption("task.* (the task config) or policy.* (the policy config)",
+                "the overridden task config is task.yaml, the --set values are listed under set: in config.yaml"),
       {"quiet", "", "no progress bar", ""},
   };
   c.run = [](const ParsedArgs& args) {
-    const TaskConfig task = LoadTaskConfig(args.get("task"));
+    const std::vector<std::string> sets = SetValues(args, {"task", "policy"});
+    const TaskConfig task = LoadTaskConfig(args.get("task"), sets);
     const std::string obs = args.get("obs");
     if (std::find(task.observations.begin(), task.observations.end(), obs) == task.observations.end()) {
       throw ConfigError({"--obs"}, "task '" + task.name + "' does not offer observation mode '" + obs +
@@ -51,7 +54,8 @@ Command TrainCommand() {
     request.demos_path = args.get("demos");
     request.out_dir = args.get("out");
     request.task_name = task.name;
-    request.task_config_yaml = ToYaml(task);
+    request.task_config_yaml = RecordedTaskYaml(task);
+    request.overrides = sets;
     if (args.has("steps")) request.steps = args.GetInt64("steps");
     if (args.has("seed")) {
       const int64_t seed = args.GetInt64("seed");

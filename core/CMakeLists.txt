@@ -14,6 +14,7 @@ add_library(difftop_core
   rng.cc
   stats.cc
   yaml_io.cc
+  yaml_merge.cc
 )
 add_library(difftop::core ALIAS difftop_core)
 target_link_libraries(difftop_core PUBLIC Eigen3::Eigen yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)

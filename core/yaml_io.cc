@@ -113,18 +113,74 @@ std::string JoinKeys(const std::vector<std::string>& keys) {
 
 }  // namespace yaml_internal
 
-YamlReadArchive::YamlReadArchive(const YAML::Node& node, std::string file, std::string context)
-    : node_(node), file_(std::move(file)), context_(std::move(context)) {
-  map_location_ = Locate(file_, node_);
+void YamlSources::AddFile(const YAML::Node& node, const std::string& file) {
+  origins_.push_back({file, false});
+  Add(node, origins_.size() - 1);
 }
 
-SourceLocation YamlReadArchive::Locate(const std::string& file, const YAML::Node& node) {
-  return yaml_internal::Locate(file, node.Mark());
+void YamlSources::AddFlag(const YAML::Node& node, const std::string& flag) {
+  origins_.push_back({flag, true});
+  Add(node, origins_.size() - 1);
+}
+
+void YamlSources::Add(const YAML::Node& node, std::size_t origin) {
+  if (!node.IsDefined()) return;
+  entries_.push_back({node, origin});
+  if (node.IsMap()) {
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      Add(it->first, origin);
+      Add(it->second, origin);
+    }
+  } else if (node.IsSequence()) {
+    for (std::size_t i = 0; i < node.size(); ++i) Add(node[i], origin);
+  }
+}
+
+const YamlSources::Origin* YamlSources::Find(const YAML::Node& node) const {
+  if (!node.IsDefined()) return nullptr;
+  const YAML::Mark mark = node.Mark();
+  // Newest first: an override that aliased an older node wins. The mark comparison is a cheap filter
+  // (a node and its aliases share their data, mark included).
+  for (auto it = entries_.rbegin(); it != entries_.rend(); ++it) {
+    const YAML::Mark m = it->node.Mark();
+    if (m.pos == mark.pos && m.line == mark.line && m.column == mark.column && it->node.is(node)) {
+      return &origins_[it->origin];
+    }
+  }
+  return nullptr;
+}
+
+SourceLocation YamlSources::Locate(const YAML::Node& node) const {
+  const Origin* o = Find(node);
+  if (o == nullptr) return yaml_internal::Locate(default_file_, node.Mark());
+  if (o->flag) return {o->name, 0, 0};
+  return yaml_internal::Locate(o->name, node.Mark());
+}
+
+const std::string& YamlSources::FileOf(const YAML::Node& node) const {
+  const Origin* o = Find(node);
+  return o == nullptr ? default_file_ : o->name;
+}
+
+bool YamlSources::IsFlag(const YAML::Node& node) const {
+  const Origin* o = Find(node);
+  return o != nullptr && o->flag;
+}
+
+YamlReadArchive::YamlReadArchive(const YAML::Node& node, std::string file, std::string context,
+                                 const YamlSources* sources)
+    : node_(node), file_(std::move(file)), context_(std::move(context)), sources_(sources) {
+  map_location_ = Where(node_);
+}
+
+SourceLocation YamlReadArchive::Where(const YAML::Node& node) const {
+  if (sources_ != nullptr) return sources_->Locate(node);
+  return yaml_internal::Locate(file_, node.Mark());
 }
 
 SourceLocation YamlReadArchive::KeyLocation(const char* key) const {
   for (auto it = node_.begin(); it != node_.end(); ++it) {
-    if (it->first.IsScalar() && it->first.Scalar() == key) return Locate(file_, it->first);
+    if (it->first.IsScalar() && it->first.Scalar() == key) return Where(it->first);
   }
   return map_location_;
 }
@@ -154,7 +210,7 @@ void YamlReadArchive::Finish() const {
     bool known = false;
     for (const std::string& v : visited_) known = known || v == key;
     if (!known) {
-      Fail(Locate(file_, it->first),
+      Fail(Where(it->first),
            "unknown key '" + key + "' in " + context_ + " (valid: " + yaml_internal::JoinKeys(visited_) + ")");
     }
   }

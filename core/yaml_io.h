@@ -177,11 +177,54 @@ std::string JoinKeys(const std::vector<std::string>& keys);
 
 }  // namespace yaml_internal
 
+/// Which file each node of a YAML tree came from. yaml-cpp marks carry a line and column but no file, so a
+/// tree merged from several files (a task variant and its base: tasks/registry.h) or changed by
+/// command-line overrides (`--set`: core/yaml_merge.h) records here where each node was written, and a
+/// YamlReadArchive given the sources locates every error in the node's own file:
+///   base.yaml:12:7: 'friction_n' in task.objects[2].joint = -1 is out of range: expected friction_n >= 0
+/// A node added by a flag is located at the flag alone, never at a made-up position:
+///   --set task.horizon_steps=abc: 'horizon_steps' in task: expected an integer, found 'abc'
+/// Nodes never added are attributed to the default file. Nodes are matched by identity (Node::is).
+class YamlSources {
+ public:
+  explicit YamlSources(std::string default_file) : default_file_(std::move(default_file)) {}
+  /// Attributes `node` and every node under it (map keys included) to `file`. Later additions win, so
+  /// a node that an override made an alias of another is attributed to the override.
+  void AddFile(const YAML::Node& node, const std::string& file);
+  /// Attributes `node` and every node under it to the command-line flag `flag` (no line or column).
+  void AddFlag(const YAML::Node& node, const std::string& flag);
+  /// "<file>:<line>:<col>" of `node`, or its flag.
+  SourceLocation Locate(const YAML::Node& node) const;
+  /// The file (or flag) of `node`.
+  const std::string& FileOf(const YAML::Node& node) const;
+  /// Whether `node` came from a flag rather than a file.
+  bool IsFlag(const YAML::Node& node) const;
+  const std::string& default_file() const { return default_file_; }
+
+ private:
+  struct Entry {
+    YAML::Node node;
+    std::size_t origin;  // index into origins_
+  };
+  struct Origin {
+    std::string name;
+    bool flag;
+  };
+  void Add(const YAML::Node& node, std::size_t origin);
+  const Origin* Find(const YAML::Node& node) const;
+
+  std::string default_file_;
+  std::vector<Origin> origins_;
+  std::vector<Entry> entries_;
+};
+
 /// Reads one YAML map into a struct. Normally used through LoadYaml*().
 class YamlReadArchive {
  public:
-  /// `context` names the map in messages, e.g. "task.cameras[0]".
-  YamlReadArchive(const YAML::Node& node, std::string file, std::string context);
+  /// `context` names the map in messages, e.g. "task.cameras[0]". With `sources` (kept by pointer: it
+  /// must outlive the archive), errors name each node's own file or flag instead of `file`.
+  YamlReadArchive(const YAML::Node& node, std::string file, std::string context,
+                  const YamlSources* sources = nullptr);
 
   template <class T>
   void Visit(const char* key, T* value, const Constraint& constraint = {}) {
@@ -200,13 +243,15 @@ class YamlReadArchive {
 
   /// Reads `node` into `*value` (any supported type) with full checking.
   template <class T>
-  static void Read(const YAML::Node& node, const std::string& file, const std::string& context, T* value) {
-    YamlReadArchive archive(node, file, context);
-    archive.ReadValue(node, Locate(file, node), context, context, value, Constraint());
+  static void Read(const YAML::Node& node, const std::string& file, const std::string& context, T* value,
+                   const YamlSources* sources = nullptr) {
+    YamlReadArchive archive(node, file, context, sources);
+    archive.ReadValue(node, archive.Where(node), context, context, value, Constraint());
   }
 
  private:
-  static SourceLocation Locate(const std::string& file, const YAML::Node& node);
+  /// Where `node` was written: its file (or flag) from the sources, else file_, at its mark.
+  SourceLocation Where(const YAML::Node& node) const;
   SourceLocation KeyLocation(const char* key) const;
   [[noreturn]] void Fail(const SourceLocation& where, const std::string& message) const;
   void CheckNumber(double x, const SourceLocation& where, const std::string& what, const std::string& key,
@@ -278,14 +323,14 @@ class YamlReadArchive {
         typename T::mapped_type inner{};
         if (auto found = value->find(k); found != value->end()) inner = found->second;
         const std::string sub = StripQuotes(what) + "." + k;
-        ReadNested(it->second, sub, &inner, c, Locate(file_, it->first));
+        ReadNested(it->second, sub, &inner, c, Where(it->first));
         out[k] = std::move(inner);
       }
       *value = std::move(out);
     } else if constexpr (yaml_internal::HasSerialize<T>::value) {
       // A null (an empty document or "key:") means "all defaults".
       if (!node.IsMap() && !node.IsNull()) Fail(where, what + ": expected a map, found " + Describe(node));
-      YamlReadArchive sub(node, file_, StripQuotes(what));
+      YamlReadArchive sub(node, file_, StripQuotes(what), sources_);
       value->Serialize(&sub);
       sub.Finish();
     } else {
@@ -297,7 +342,7 @@ class YamlReadArchive {
   void ReadElement(const YAML::Node& node, const std::string& what, const std::string& /*key*/, std::size_t i,
                    T* value, const Constraint& c) const {
     const std::string sub = StripQuotes(what) + "[" + std::to_string(i) + "]";
-    ReadNested(node, sub, value, c, Locate(file_, node));
+    ReadNested(node, sub, value, c, Where(node));
   }
 
   template <class T>
@@ -306,7 +351,7 @@ class YamlReadArchive {
     if constexpr (yaml_internal::HasSerialize<T>::value) {
       if (!node.IsMap() && !node.IsNull())
         Fail(where, context + ": expected a map, found " + yaml_internal::Describe(node));
-      YamlReadArchive sub(node, file_, context);
+      YamlReadArchive sub(node, file_, context, sources_);
       value->Serialize(&sub);
       sub.Finish();
     } else {
@@ -321,6 +366,7 @@ class YamlReadArchive {
   YAML::Node node_;
   std::string file_;
   std::string context_;
+  const YamlSources* sources_ = nullptr;
   SourceLocation map_location_;
   std::vector<std::string> visited_;
 };
@@ -456,6 +502,12 @@ YAML::Node ParseYamlFile(const std::string& path);
 template <class T>
 T LoadYamlNode(const YAML::Node& node, const std::string& file, const std::string& context, T value = T{}) {
   YamlReadArchive::Read(node, file, context, &value);
+  return value;
+}
+/// The same for a tree merged from several files or changed by flags: errors name each node's source.
+template <class T>
+T LoadYamlNode(const YAML::Node& node, const YamlSources& sources, const std::string& context, T value = T{}) {
+  YamlReadArchive::Read(node, sources.default_file(), context, &value, &sources);
   return value;
 }
 template <class T>

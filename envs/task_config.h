@@ -1,7 +1,9 @@
 #pragma once
 /// The uniform task schema: every task YAML (tasks/configs/<task>.yaml) has these keys. A variant of a
-/// task is another YAML file naming the same class. Defaults live here; `difftop config --task <name>`
-/// prints the fully resolved config. docs/adding_a_task.md walks through every key.
+/// task is another YAML file that names its base config (`base: open_drawer`) and states only what
+/// differs; the loader merges it onto the base before this schema reads it (tasks/registry.h). Defaults
+/// live here; `difftop config --task <name>` prints the fully resolved config. docs/adding_a_task.md
+/// walks through every key.
 ///
 /// The task class declares which randomization ranges and success parameters it reads (TaskSpec); the
 /// loader (tasks/registry.h) rejects unknown ones and fills in the class's defaults, so a resolved
@@ -144,6 +146,8 @@ struct TaskConfig {
   SplitConfig demos{100, 0};
   SplitConfig eval{50, 100000};
   std::string source_file;  // the YAML this came from (not serialized)
+  std::vector<std::string> base_files;  // the files its `base:` chain merged in, nearest first (not serialized)
+  std::vector<std::string> overrides;   // the `--set task.<path>=<value>` applied to it, in order (not serialized)
 
   template <class A>
   void Serialize(A* a) {

@@ -35,6 +35,11 @@ std::string RunConfigYaml(const std::string& policy_kind, const TrainRequest& re
   node["obs"] = request.obs_mode;
   node["task"] = request.task_name;
   node["demos"] = request.demos_path;
+  if (!request.overrides.empty()) {
+    YAML::Node set(YAML::NodeType::Sequence);
+    for (const std::string& o : request.overrides) set.push_back(o);
+    node["set"] = set;
+  }
   node["config"] = YAML::Load(policy_config_yaml);
   return "# difftop train: the resolved run config (the task's is in task.yaml)\n" + EmitYaml(node) + "\n";
 }
@@ -77,6 +82,11 @@ std::vector<std::string> PolicyRegistry::base_names() const {
 
 std::string PolicyRegistry::DefaultConfigPath(const std::string& name) const {
   return RepoRoot() + "/" + Get(name).default_config;
+}
+
+std::string PolicyRegistry::ResolvedConfigYaml(const std::string& kind, const std::string& config_path,
+                                               const std::vector<std::string>& overrides) const {
+  return Get(kind).resolve_config(*this, config_path, overrides);
 }
 
 std::unique_ptr<LearnedPolicy> PolicyRegistry::Make(const std::string& kind, const std::string& config_path,

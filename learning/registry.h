@@ -14,7 +14,8 @@
 /// registry contract test (tests/apps/policies_test.cc) checks every entry: save, load, act identically.
 ///
 /// Training by request (`difftop train`, the runner): the config is the request's YAML or the entry's
-/// default, with --steps / --seed applied; a base (--base) is copied into <out>/base/ and loaded from
+/// default, with the request's `policy.` overrides (--set) applied to the YAML and --steps / --seed to
+/// the loaded config; a base (--base) is copied into <out>/base/ and loaded from
 /// there through this registry; the demonstrations must be of the request's task; the checkpoint
 /// directory gets config.yaml (RunConfigYaml), task.yaml, train_log.jsonl and checkpoint.h5.
 
@@ -27,6 +28,7 @@
 #include "core/dataset.h"
 #include "core/errors.h"
 #include "core/yaml_io.h"
+#include "core/yaml_merge.h"
 #include "learning/learned_policy.h"
 
 namespace difftop {
@@ -45,6 +47,10 @@ struct TrainRequest {
   /// schedule's total_steps to the new count.
   std::optional<int64_t> steps;
   std::optional<uint64_t> seed;
+  /// The command's `--set <scope>.<path>=<value>` values (core/yaml_merge.h), in order: the `policy.`
+  /// ones change the policy's YAML before it is checked; all are listed under `set` in config.yaml
+  /// (the `task.` ones were applied to task_config_yaml by the caller).
+  std::vector<std::string> overrides;
   /// Checkpoint directory of a trained base policy (learning/base_policy.h); empty: none. A policy
   /// that needs one rejects an empty base_dir; one whose config can take a base (IBC's seed_from_base)
   /// is set up to use it; one that takes none rejects a non-empty one.
@@ -55,8 +61,8 @@ struct TrainRequest {
 /// Applies the request's steps / seed overrides to a TrainConfig (see TrainRequest).
 void ApplyTrainOverrides(const TrainRequest& request, TrainConfig* train);
 
-/// The resolved run config for <dir>/config.yaml: policy, obs, task, demos, and the policy's resolved
-/// config (YAML text) under `config`.
+/// The resolved run config for <dir>/config.yaml: policy, obs, task, demos, the --set values (`set`, when
+/// there are any) and the policy's resolved config (YAML text) under `config`.
 std::string RunConfigYaml(const std::string& policy_kind, const TrainRequest& request,
                           const std::string& policy_config_yaml);
 
@@ -84,6 +90,11 @@ struct PolicyEntry {
   std::function<TrainedPolicy(const PolicyRegistry&, const TrainRequest& request)> train;
   /// Loads <dir>/checkpoint.h5 written by this policy (and its base from <dir>/base/).
   std::function<std::unique_ptr<LearnedPolicy>(const PolicyRegistry&, const std::string& dir)> load;
+  /// The resolved config (YAML text) of the YAML at `config_path` (empty: the default config) with the
+  /// `policy.` overrides of `overrides` applied: what training would use before --steps / --seed.
+  std::function<std::string(const PolicyRegistry&, const std::string& config_path,
+                            const std::vector<std::string>& overrides)>
+      resolve_config;
 };
 
 class PolicyRegistry {
@@ -102,6 +113,9 @@ class PolicyRegistry {
   std::vector<std::string> base_names() const;
   /// <root>/<entry.default_config>
   std::string DefaultConfigPath(const std::string& name) const;
+  /// PolicyEntry::resolve_config of `kind` (`difftop config --policy`).
+  std::string ResolvedConfigYaml(const std::string& kind, const std::string& config_path,
+                                 const std::vector<std::string>& overrides) const;
 
   std::unique_ptr<LearnedPolicy> Make(const std::string& kind, const std::string& config_path,
                                       const PolicyMetadata& metadata) const;
@@ -200,7 +214,7 @@ TrainedPolicy TrainLearnedPolicy(const PolicyRegistry& registry, const TrainRequ
   using Config = typename P::Config;
   namespace ri = registry_internal;
   const std::string path = request.config_path.empty() ? registry.DefaultConfigPath(P::kKind) : request.config_path;
-  Config config = LoadYamlFile<Config>(path, P::kKind);
+  Config config = LoadYamlFileWithOverrides<Config>(path, P::kKind, request.overrides, "policy");
   ApplyTrainOverrides(request, &config.train);
   ri::ResolveBaseUse<P>(registry, request, path, &config);
   BasePolicy base;
@@ -249,6 +263,11 @@ PolicyEntry Entry(EntryInfo info) {
   };
   e.load = [](const PolicyRegistry& registry, const std::string& dir) -> std::unique_ptr<LearnedPolicy> {
     return LoadLearnedPolicy<P>(registry, dir);
+  };
+  e.resolve_config = [](const PolicyRegistry& registry, const std::string& config_path,
+                        const std::vector<std::string>& overrides) {
+    const std::string path = config_path.empty() ? registry.DefaultConfigPath(P::kKind) : config_path;
+    return ToYaml(LoadYamlFileWithOverrides<typename P::Config>(path, P::kKind, overrides, "policy"));
   };
   return e;
 }

@@ -71,7 +71,7 @@ RecordStats RecordDemos(const TaskConfig& config, const RecordOptions& options, 
   env_options.observations = options.observations;
   env_options.stop_after_success_steps = options.stop_after_success_steps;
   Env env(MakeTask(config), env_options);
-  DemoWriter writer(path, config.name, ToYaml(config));
+  DemoWriter writer(path, config.name, RecordedTaskYaml(config));
   RecordStats stats;
   ProgressBar bar("demos " + config.name, options.episodes);
   for (int i = 0; i < options.episodes; ++i) {

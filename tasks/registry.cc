@@ -1,9 +1,11 @@
 #include "tasks/registry.h"
 
 #include <algorithm>
+#include <filesystem>
 
 #include "core/paths.h"
 #include "core/yaml_io.h"
+#include "core/yaml_merge.h"
 #include "envs/render/mesh.h"
 #include "tasks/lift_cube.h"
 #include "tasks/open_drawer.h"
@@ -26,86 +28,188 @@ std::string Join(const std::vector<std::string>& v) {
   return s;
 }
 
-SourceLocation KeyLocation(const YAML::Node& map, const std::string& key, const std::string& file) {
+// Where `key` of `map` was written (the map itself when it lacks the key), in the file it came from.
+SourceLocation KeyLocation(const YAML::Node& map, const std::string& key, const YamlSources& sources) {
   if (map.IsMap()) {
     for (auto it = map.begin(); it != map.end(); ++it) {
-      if (it->first.Scalar() == key) return yaml_internal::Locate(file, it->first.Mark());
+      if (it->first.Scalar() == key) return sources.Locate(it->first);
     }
   }
-  return yaml_internal::Locate(file, map.Mark());
+  return sources.Locate(map);
 }
 
-TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
-  TaskConfig config = LoadYamlNode<TaskConfig>(root, file, "task");
-  config.source_file = file;
-  if (config.task_class.empty()) config.task_class = config.name;
-  const TaskEntry* entry = FindTaskClass(config.task_class);
-  if (entry == nullptr) {
-    std::vector<std::string> names;
-    for (const TaskEntry& e : TaskRegistry()) names.push_back(e.name);
-    const std::string key = root["class"] ? "class" : "name";
-    throw ConfigError(KeyLocation(root, key, file), "unknown task class '" + config.task_class +
-                                                        "' (registered: " + Join(names) +
-                                                        "); a variant names its class with 'class: <name>'");
+// ---- Variants: `base:` names the config a variant starts from (see registry.h). ----
+
+std::string Stem(const std::string& path) {
+  std::string s = path.substr(path.find_last_of('/') + 1);
+  if (const std::size_t dot = s.rfind('.'); dot != std::string::npos && dot > 0) s = s.substr(0, dot);
+  return s;
+}
+
+std::string Canonical(const std::string& path) {
+  std::error_code ec;
+  const std::filesystem::path p = std::filesystem::weakly_canonical(path, ec);
+  return ec ? path : p.string();
+}
+
+// The file a variant's `base:` names: a shipped config name, or a path relative to the variant's file.
+std::string ResolveBasePath(const YAML::Node& base, const std::string& variant_file, const YamlSources& sources) {
+  if (!base.IsScalar() || base.Scalar().empty()) {
+    throw ConfigError(sources.Locate(base), "base: expected the name of a task config or the path of a task YAML, "
+                                            "found " + yaml_internal::Describe(base));
   }
-  const TaskSpec spec = entry->spec();
-  // Randomization ranges.
+  const std::string name = base.Scalar();
+  const bool is_path = name.find('/') != std::string::npos || name.ends_with(".yaml") || name.ends_with(".yml");
+  if (!is_path) {
+    const std::string path = RepoRoot() + "/tasks/configs/" + name + ".yaml";
+    if (FileExists(path)) return path;
+    throw ConfigError(sources.Locate(base), "unknown base task '" + name + "' (shipped: " +
+                                                Join(RegisteredTaskNames()) +
+                                                "; or the path of a task YAML, relative to this file)");
+  }
+  const std::string path = name.starts_with("/") ? name : DirName(variant_file) + "/" + name;
+  if (!FileExists(path)) {
+    throw ConfigError(sources.Locate(base), "base '" + name + "': no such file (looked for " + path +
+                                                "; a relative path is relative to this file's directory)");
+  }
+  return path;
+}
+
+// Parses `path` (or takes `root`, already parsed) and, when it names a base, loads that (recursively)
+// and merges this file onto it. `chain` holds the files that led here (a cycle is an error naming it).
+YAML::Node LoadVariantTree(YAML::Node root, const std::string& path, YamlSources* sources,
+                           std::vector<std::string>* chain, std::vector<std::string>* bases) {
+  sources->AddFile(root, path);
+  const YAML::Node& view = root;
+  if (!root.IsMap() || !view["base"]) return root;
+  const YAML::Node base = view["base"];
+  const std::string base_path = ResolveBasePath(base, path, *sources);
+  chain->push_back(Canonical(path));
+  for (const std::string& seen : *chain) {
+    if (seen != Canonical(base_path)) continue;
+    std::string cycle;
+    for (const std::string& f : *chain) cycle += f + " -> ";
+    throw ConfigError(KeyLocation(root, "base", *sources), "the bases form a cycle: " + cycle + Canonical(base_path) +
+                                                               " (a config cannot inherit from itself)");
+  }
+  bases->push_back(base_path);
+  YAML::Node merged = LoadVariantTree(ParseYamlFile(base_path), base_path, sources, chain, bases);
+  chain->pop_back();
+  if (!merged.IsMap()) throw ConfigError({base_path}, "a base task config must be a map of keys");
+  const YAML::Node& merged_view = merged;
+  // The class comes from the base (its `class:`, else its name) unless the variant names one.
+  if (!merged_view["class"] && merged_view["name"]) {
+    YAML::Node key("class");
+    sources->AddFile(key, base_path);
+    merged.force_insert(key, merged_view["name"]);
+  }
+  // A variant's name is its own: stated, or its file's name.
+  if (!view["name"]) {
+    YAML::Node key("name"), value(Stem(path));
+    sources->AddFile(key, path);
+    sources->AddFile(value, path);
+    root.force_insert(key, value);
+  }
+  root.remove("base");
+  MergeYamlInto(merged, root);
+  return merged;
+}
+
+// ---- Resolution of the merged tree: one step per rule of LoadTaskConfig (registry.h). ----
+
+const TaskEntry& ResolveClass(const YAML::Node& root, const YamlSources& sources, TaskConfig* config) {
+  if (config->task_class.empty()) config->task_class = config->name;
+  const TaskEntry* entry = FindTaskClass(config->task_class);
+  if (entry == nullptr) {
+    const std::string key = root["class"] ? "class" : "name";
+    throw ConfigError(KeyLocation(root, key, sources), "unknown task class '" + config->task_class +
+                                                           "' (registered: " + Join(RegisteredTaskNames()) +
+                                                           "); a variant names its class with 'class: <name>' "
+                                                           "or its base config with 'base: <name>'");
+  }
+  return *entry;
+}
+
+const TaskSpec::Range* FindRange(const TaskSpec& spec, const std::string& name) {
+  for (const TaskSpec::Range& r : spec.randomization) {
+    if (r.name == name) return &r;
+  }
+  return nullptr;
+}
+
+const TaskSpec::Param* FindParam(const TaskSpec& spec, const std::string& name) {
+  for (const TaskSpec::Param& p : spec.success) {
+    if (p.name == name) return &p;
+  }
+  return nullptr;
+}
+
+void ResolveRandomization(const YAML::Node& root, const YamlSources& sources, const TaskSpec& spec,
+                          TaskConfig* config) {
   std::vector<std::string> range_names;
   for (const TaskSpec::Range& r : spec.randomization) range_names.push_back(r.name);
-  for (const auto& [name, range] : config.randomization) {
-    auto it = std::find_if(spec.randomization.begin(), spec.randomization.end(),
-                           [&](const TaskSpec::Range& r) { return r.name == name; });
-    if (it == spec.randomization.end()) {
-      throw ConfigError(KeyLocation(root["randomization"], name, file),
-                        "unknown randomization range '" + name + "' for task class '" + config.task_class +
+  for (const auto& entry : config->randomization) {
+    const std::string& name = entry.first;
+    const RangeConfig& range = entry.second;
+    const TaskSpec::Range* declared = FindRange(spec, name);
+    if (declared == nullptr) {
+      throw ConfigError(KeyLocation(root["randomization"], name, sources),
+                        "unknown randomization range '" + name + "' for task class '" + config->task_class +
                             "' (valid: " + Join(range_names) + ")");
     }
-    if (range.low.size() != it->low.size()) {
-      throw ConfigError(range.where, "randomization range '" + name + "' needs " + std::to_string(it->low.size()) +
-                                         " values in low and high (" + it->doc + "), found " +
-                                         std::to_string(range.low.size()));
+    if (range.low.size() != declared->low.size()) {
+      throw ConfigError(range.where, "randomization range '" + name + "' needs " +
+                                         std::to_string(declared->low.size()) + " values in low and high (" +
+                                         declared->doc + "), found " + std::to_string(range.low.size()));
     }
   }
   for (const TaskSpec::Range& r : spec.randomization) {
-    if (!config.randomization.count(r.name)) config.randomization[r.name] = RangeConfig{r.low, r.high, {}};
+    if (!config->randomization.count(r.name)) config->randomization[r.name] = RangeConfig{r.low, r.high, {}};
   }
-  // Success parameters.
+}
+
+void ResolveSuccess(const YAML::Node& root, const YamlSources& sources, const TaskSpec& spec, TaskConfig* config) {
   std::vector<std::string> param_names;
   for (const TaskSpec::Param& p : spec.success) param_names.push_back(p.name);
-  for (const auto& [name, value] : config.success) {
-    auto it = std::find_if(spec.success.begin(), spec.success.end(),
-                           [&](const TaskSpec::Param& p) { return p.name == name; });
-    const SourceLocation where = KeyLocation(root["success"], name, file);
-    if (it == spec.success.end()) {
-      throw ConfigError(where, "unknown success parameter '" + name + "' for task class '" + config.task_class +
+  for (const auto& entry : config->success) {
+    const std::string& name = entry.first;
+    const double value = entry.second;
+    const TaskSpec::Param* declared = FindParam(spec, name);
+    const SourceLocation where = KeyLocation(root["success"], name, sources);
+    if (declared == nullptr) {
+      throw ConfigError(where, "unknown success parameter '" + name + "' for task class '" + config->task_class +
                                    "' (valid: " + Join(param_names) + ")");
     }
-    if (value < it->min || value > it->max) {
+    if (value < declared->min || value > declared->max) {
       throw ConfigError(where, "success." + name + " = " + yaml_internal::FormatDouble(value) +
-                                   " is out of range: expected " + yaml_internal::FormatDouble(it->min) +
-                                   " <= " + name + " <= " + yaml_internal::FormatDouble(it->max));
+                                   " is out of range: expected " + yaml_internal::FormatDouble(declared->min) +
+                                   " <= " + name + " <= " + yaml_internal::FormatDouble(declared->max));
     }
   }
   for (const TaskSpec::Param& p : spec.success) {
-    if (!config.success.count(p.name)) config.success[p.name] = p.value;
+    if (!config->success.count(p.name)) config->success[p.name] = p.value;
   }
-  // Metrics.
-  for (std::size_t i = 0; i < config.metrics.size(); ++i) {
-    if (std::find(spec.metrics.begin(), spec.metrics.end(), config.metrics[i]) == spec.metrics.end()) {
-      throw ConfigError(KeyLocation(root, "metrics", file), "unknown metric '" + config.metrics[i] +
-                                                                "' for task class '" + config.task_class +
-                                                                "' (valid: " + Join(spec.metrics) + ")");
+}
+
+void ResolveMetrics(const YAML::Node& root, const YamlSources& sources, const TaskSpec& spec, TaskConfig* config) {
+  for (const std::string& metric : config->metrics) {
+    if (std::find(spec.metrics.begin(), spec.metrics.end(), metric) == spec.metrics.end()) {
+      throw ConfigError(KeyLocation(root, "metrics", sources), "unknown metric '" + metric + "' for task class '" +
+                                                                   config->task_class + "' (valid: " +
+                                                                   Join(spec.metrics) + ")");
     }
   }
-  if (config.metrics.empty()) config.metrics = spec.metrics;
-  // Objects the class needs.
+  if (config->metrics.empty()) config->metrics = spec.metrics;
+}
+
+// The objects the class needs exist, and joints hang on another object of the task.
+void CheckObjects(const YAML::Node& root, const YamlSources& sources, const TaskSpec& spec, const TaskConfig& config) {
   for (const std::string& name : spec.objects) {
     if (config.FindObject(name) == nullptr) {
-      throw ConfigError(KeyLocation(root, "objects", file), "task class '" + config.task_class +
-                                                                "' needs an object named '" + name + "'");
+      throw ConfigError(KeyLocation(root, "objects", sources), "task class '" + config.task_class +
+                                                                   "' needs an object named '" + name + "'");
     }
   }
-  // Joints hang on another object of the task.
   std::vector<std::string> object_names;
   for (const ObjectConfig& o : config.objects) object_names.push_back(o.name);
   for (const ObjectConfig& o : config.objects) {
@@ -120,12 +224,28 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
                                             "' is not an object (objects: " + Join(object_names) + ")");
     }
   }
-  // Assets must exist and meshes must load (fail at load time, not mid-run).
-  for (const ObjectConfig& o : config.objects) {
+}
+
+// The directory that a relative asset reference (`key` of object i) is relative to: that of the file
+// that wrote it (a variant inherits its base's meshes), the current directory for a --set value.
+std::string AssetDir(const YAML::Node& root, std::size_t i, const std::string& key, const YamlSources& sources) {
+  const YAML::Node& objects = root["objects"];
+  if (!objects.IsSequence() || i >= objects.size()) return DirName(sources.default_file());
+  const YAML::Node& object = objects[i];
+  const YAML::Node value = object[key];
+  if (!value.IsDefined()) return DirName(sources.default_file());
+  return sources.IsFlag(value) ? "." : DirName(sources.FileOf(value));
+}
+
+// Assets must exist and meshes must load (fail at load time, not mid-run).
+void ResolveAssets(const YAML::Node& root, const YamlSources& sources, TaskConfig* config) {
+  for (std::size_t i = 0; i < config->objects.size(); ++i) {
+    ObjectConfig& o = config->objects[i];
     if (o.geometry.shape == "mesh") {
+      o.geometry.source_dir = AssetDir(root, i, "mesh", sources);
       std::string path;
       try {
-        path = ResolveAsset(o.geometry.mesh, DirName(file));
+        path = ResolveAsset(o.geometry.mesh, o.geometry.source_dir);
       } catch (const DataError& e) {
         throw ConfigError(o.geometry.where, "object '" + o.name + "': " + e.message());
       }
@@ -137,15 +257,41 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
       }
     }
     if (!o.texture.empty()) {
+      const std::string dir = AssetDir(root, i, "texture", sources);
+      if (o.geometry.source_dir.empty()) o.geometry.source_dir = dir;
       try {
-        ResolveAsset(o.texture, DirName(file));
+        ResolveAsset(o.texture, dir);
       } catch (const DataError& e) {
         throw ConfigError(o.geometry.where, "object '" + o.name + "': texture " + e.message());
       }
     }
   }
+}
+
+TaskConfig Resolve(const YAML::Node& root, const YamlSources& sources) {
+  TaskConfig config = LoadYamlNode<TaskConfig>(root, sources, "task");
+  config.source_file = sources.default_file();
+  const TaskEntry& entry = ResolveClass(root, sources, &config);
+  const TaskSpec spec = entry.spec();
+  ResolveRandomization(root, sources, spec, &config);
+  ResolveSuccess(root, sources, spec, &config);
+  ResolveMetrics(root, sources, spec, &config);
+  CheckObjects(root, sources, spec, config);
+  ResolveAssets(root, sources, &config);
   // The class's own checks (its constructor throws a located ConfigError) run now, not at the first reset.
-  entry->make(config);
+  entry.make(config);
+  return config;
+}
+
+// Loads a task tree (its bases merged in), applies the task.* overrides and resolves it.
+TaskConfig LoadTree(const YAML::Node& parsed, const std::string& file, const std::vector<std::string>& overrides) {
+  YamlSources sources(file);
+  std::vector<std::string> chain, bases;
+  YAML::Node root = LoadVariantTree(parsed, file, &sources, &chain, &bases);
+  ApplyOverrides(overrides, "task", &root, &sources);
+  TaskConfig config = Resolve(root, sources);
+  config.base_files = bases;
+  config.overrides = OverridesOf(overrides, "task");
   return config;
 }
 
@@ -188,13 +334,20 @@ std::string ResolveTaskPath(const std::string& name_or_path) {
   return path;
 }
 
-TaskConfig LoadTaskConfig(const std::string& name_or_path) {
+TaskConfig LoadTaskConfig(const std::string& name_or_path, const std::vector<std::string>& overrides) {
   const std::string path = ResolveTaskPath(name_or_path);
-  return Resolve(ParseYamlFile(path), path);
+  return LoadTree(ParseYamlFile(path), path, overrides);
 }
 
-TaskConfig LoadTaskConfigFromString(const std::string& yaml, const std::string& file) {
-  return Resolve(ParseYamlString(yaml, file), file);
+TaskConfig LoadTaskConfigFromString(const std::string& yaml, const std::string& file,
+                                    const std::vector<std::string>& overrides) {
+  return LoadTree(ParseYamlString(yaml, file), file, overrides);
+}
+
+std::string RecordedTaskYaml(const TaskConfig& config) {
+  std::string s;
+  for (const std::string& o : config.overrides) s += "# --set " + o + "\n";
+  return s + ToYaml(config);
 }
 
 std::unique_ptr<Task> MakeTask(const TaskConfig& config) {

@@ -1,27 +1,19 @@
-# lift_cube_large: a variant of lift_cube made only of this file (docs/adding_a_task.md). Same class,
-# a larger and heavier cube in a smaller region off to one side of the table, a camera from the side,
-# a lower lift. Everything not written here takes the schema's or the class's default
-# (`difftop config --task lift_cube_large` prints the resolved config).
+# lift_cube_large: a variant of lift_cube made only of this file (docs/adding_a_task.md, "Variants"). It
+# inherits everything from lift_cube (`base:`) and states only what differs: a larger and heavier cube in
+# a smaller region off to one side of the table, a camera from the side instead of the front one, a lower
+# lift, a smaller point-cloud crop, fewer demonstrations and other evaluation seeds.
+# `difftop config --task lift_cube_large` prints the merged, resolved config.
+base: lift_cube
 name: lift_cube_large
-class: lift_cube
 description: Grasp a 6 cm cube in the front-right corner of the table and lift it 8 cm.
-horizon_steps: 60
 
 robot:
   home_position_m: [0.0, 0.0, 0.22]
 
-objects:
-  - name: table
-    shape: box
-    size_m: [1.0, 1.0, 0.05]
-    position_m: [0.0, 0.0, -0.025]
-    rgba: [0.78, 0.74, 0.68, 1.0]
-    friction: 1.0
+objects:  # merged by name: only the cube changes
   - name: cube
-    shape: box
     size_m: [0.06, 0.06, 0.06]
     mass_kg: 0.15
-    friction: 1.0
     rgba: [0.15, 0.35, 0.85, 1.0]
 
 randomization:
@@ -31,7 +23,7 @@ randomization:
 success:
   lift_height_m: 0.08
 
-cameras:
+cameras: !replace  # the side camera replaces lift_cube's front one (a list merged by name would add it)
   - name: side
     width: 96
     height: 72
@@ -44,5 +36,5 @@ pointcloud:
   crop_max_m: [0.35, 0.1, 0.4]
   num_points: 256
 
-demos: {episodes: 50, seed_start: 0}
-eval: {episodes: 50, seed_start: 200000}
+demos: {episodes: 50}
+eval: {seed_start: 200000}

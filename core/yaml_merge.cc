@@ -1,0 +1,235 @@
+#include "core/yaml_merge.h"
+
+#include <charconv>
+#include <utility>
+
+namespace difftop {
+namespace {
+
+using Entries = std::vector<std::pair<YAML::Node, YAML::Node>>;
+
+constexpr const char* kReplaceTag = "!replace";
+
+std::string Join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s;
+}
+
+// The entries of a map, in order.
+Entries MapEntries(const YAML::Node& map) {
+  Entries out;
+  for (auto it = map.begin(); it != map.end(); ++it) out.emplace_back(it->first, it->second);
+  return out;
+}
+
+// Replaces the entries of `map` by `entries` in place (the map node keeps its identity and mark).
+void SetEntries(YAML::Node map, const Entries& entries) {
+  std::vector<std::string> keys;
+  for (auto it = map.begin(); it != map.end(); ++it) keys.push_back(it->first.Scalar());
+  for (const std::string& k : keys) map.remove(k);
+  for (const auto& entry : entries) map.force_insert(entry.first, entry.second);
+}
+
+Entries::iterator FindKey(Entries& entries, const std::string& key) {
+  for (auto it = entries.begin(); it != entries.end(); ++it) {
+    if (it->first.IsScalar() && it->first.Scalar() == key) return it;
+  }
+  return entries.end();
+}
+
+std::string NameOf(const YAML::Node& entry) {
+  const YAML::Node& e = entry;
+  return e["name"].Scalar();
+}
+
+void MergeNamedLists(YAML::Node base, const YAML::Node& variant) {
+  for (std::size_t i = 0; i < variant.size(); ++i) {
+    const std::string name = NameOf(variant[i]);
+    bool merged = false;
+    for (std::size_t j = 0; j < base.size() && !merged; ++j) {
+      if (NameOf(base[j]) == name) {
+        MergeYamlInto(base[j], variant[i]);
+        merged = true;
+      }
+    }
+    if (!merged) base.push_back(variant[i]);
+  }
+}
+
+[[noreturn]] void Fail(const YamlOverride& o, const std::string& message) {
+  throw ConfigError({o.flag(), 0, 0}, message);
+}
+
+// "objects" -> "object" (names the entries of a list in messages).
+std::string Singular(const std::string& key) {
+  return key.size() > 1 && key.back() == 's' ? key.substr(0, key.size() - 1) : key + " entry";
+}
+
+std::string Dotted(const YamlOverride& o, std::size_t n) {
+  std::string s = o.scope;
+  for (std::size_t i = 0; i < n; ++i) s += "." + o.path[i];
+  return s;
+}
+
+// The index of path[k] in the list `seq` (reached by path[0..k-1]): by name in a list of named maps,
+// else by position.
+std::size_t ListIndex(const YAML::Node& seq, const YamlOverride& o, std::size_t k) {
+  const std::string& key = o.path[k];
+  const std::string list = k == 0 ? o.scope : o.path[k - 1];
+  if (IsNamedList(seq)) {
+    std::vector<std::string> names;
+    for (std::size_t i = 0; i < seq.size(); ++i) {
+      names.push_back(NameOf(seq[i]));
+      if (names.back() == key) return i;
+    }
+    Fail(o, "no " + Singular(list) + " named '" + key + "' (" + list + ": " + Join(names) + ")");
+  }
+  std::size_t index = 0;
+  const auto [end, ec] = std::from_chars(key.data(), key.data() + key.size(), index);
+  if (ec != std::errc() || end != key.data() + key.size() || index >= seq.size()) {
+    Fail(o, "'" + Dotted(o, k) + "' is a list of " + std::to_string(seq.size()) + " (index it with 0.." +
+                std::to_string(seq.size() == 0 ? 0 : seq.size() - 1) + "), not '" + key + "'");
+  }
+  return index;
+}
+
+YAML::Node ParseValue(const YamlOverride& o) {
+  try {
+    return YAML::Load(o.value);
+  } catch (const YAML::Exception& e) {
+    Fail(o, "the value '" + o.value + "' is not YAML: " + e.msg);
+  }
+}
+
+// Sets path[k] of the map `map` to `value` (keeping the order of keys); attributes new nodes to the flag.
+void SetInMap(YAML::Node map, const YamlOverride& o, std::size_t k, const YAML::Node& value, YamlSources* sources) {
+  YAML::Node key(o.path[k]);
+  if (sources != nullptr) {
+    sources->AddFlag(key, o.flag());
+    sources->AddFlag(value, o.flag());
+  }
+  Entries entries = MapEntries(map);
+  auto it = FindKey(entries, o.path[k]);
+  if (it == entries.end()) {
+    entries.emplace_back(key, value);
+  } else {
+    *it = {key, value};
+  }
+  SetEntries(map, entries);
+}
+
+// The child path[k] of `node`, created (an empty map) when a map lacks it.
+YAML::Node Descend(YAML::Node node, const YamlOverride& o, std::size_t k, YamlSources* sources) {
+  if (node.IsSequence()) return node[ListIndex(node, o, k)];
+  if (node.IsMap()) {
+    const YAML::Node& map = node;
+    const YAML::Node child = map[o.path[k]];
+    if (child.IsDefined() && !child.IsNull()) return child;
+  } else if (!node.IsNull()) {
+    Fail(o, "'" + Dotted(o, k) + "' is a value (" + yaml_internal::Describe(node) + "), not a map: it has no '" +
+                o.path[k] + "'");
+  }
+  YAML::Node child(YAML::NodeType::Map);
+  SetInMap(node, o, k, child, sources);
+  return child;
+}
+
+void ApplyOverride(const YamlOverride& o, YAML::Node* root, YamlSources* sources) {
+  const YAML::Node value = ParseValue(o);
+  if (!root->IsDefined() || root->IsNull()) *root = YAML::Node(YAML::NodeType::Map);
+  YAML::Node node = *root;
+  const std::size_t last = o.path.size() - 1;
+  for (std::size_t k = 0; k < last; ++k) node = Descend(node, o, k, sources);
+  if (node.IsSequence()) {
+    if (sources != nullptr) sources->AddFlag(value, o.flag());
+    node[ListIndex(node, o, last)] = value;
+  } else if (node.IsMap() || node.IsNull()) {
+    SetInMap(node, o, last, value, sources);
+  } else {
+    Fail(o, "'" + Dotted(o, last) + "' is a value (" + yaml_internal::Describe(node) + "), not a map: it has no '" +
+                o.path[last] + "'");
+  }
+}
+
+}  // namespace
+
+bool IsNamedList(const YAML::Node& node) {
+  if (!node.IsSequence() || node.size() == 0) return false;
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    const YAML::Node& e = node[i];
+    if (!e.IsMap() || !e["name"] || !e["name"].IsScalar()) return false;
+  }
+  return true;
+}
+
+void MergeYamlInto(YAML::Node base, const YAML::Node& variant) {
+  Entries entries = MapEntries(base);
+  for (auto it = variant.begin(); it != variant.end(); ++it) {
+    auto found = FindKey(entries, it->first.Scalar());
+    if (found == entries.end()) {
+      entries.emplace_back(it->first, it->second);
+    } else if (it->second.Tag() == kReplaceTag) {
+      *found = {it->first, it->second};
+    } else if (found->second.IsMap() && it->second.IsMap()) {
+      MergeYamlInto(found->second, it->second);
+    } else if (IsNamedList(found->second) && IsNamedList(it->second)) {
+      MergeNamedLists(found->second, it->second);
+    } else {
+      *found = {it->first, it->second};
+    }
+  }
+  SetEntries(base, entries);
+}
+
+YamlOverride ParseOverride(const std::string& text, const std::vector<std::string>& scopes) {
+  YamlOverride o;
+  o.text = text;
+  const std::size_t eq = text.find('=');
+  if (eq == std::string::npos) {
+    Fail(o, "expected <scope>.<key.path>=<value>, e.g. task.objects.drawer.joint.friction_n=2.0");
+  }
+  o.value = text.substr(eq + 1);
+  const std::string path = text.substr(0, eq);
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t dot = path.find('.', start);
+    parts.push_back(path.substr(start, dot == std::string::npos ? std::string::npos : dot - start));
+    if (dot == std::string::npos) break;
+    start = dot + 1;
+  }
+  for (const std::string& p : parts) {
+    if (p.empty()) Fail(o, "empty key in '" + path + "' (keys are separated by single dots)");
+  }
+  o.scope = parts.front();
+  bool known = scopes.empty();
+  for (const std::string& s : scopes) known = known || s == o.scope;
+  if (!known) {
+    Fail(o, "'" + o.scope + "' is not a config this command takes: start the path with " + Join(scopes) +
+                " (e.g. " + scopes.front() + ".<key>=<value>)");
+  }
+  if (parts.size() < 2) Fail(o, "name a key in the " + o.scope + " config (" + o.scope + ".<key>=<value>)");
+  o.path.assign(parts.begin() + 1, parts.end());
+  if (o.value.empty()) Fail(o, "needs a value after '=' (parsed as YAML: 2.0, true, [0.1, 0.2], {a: 1})");
+  return o;
+}
+
+void CheckOverrides(const std::vector<std::string>& texts, const std::vector<std::string>& scopes) {
+  for (const std::string& t : texts) ParseOverride(t, scopes);
+}
+
+std::vector<std::string> OverridesOf(const std::vector<std::string>& texts, const std::string& scope) {
+  std::vector<std::string> out;
+  for (const std::string& t : texts) {
+    if (t.starts_with(scope + ".")) out.push_back(t);
+  }
+  return out;
+}
+
+void ApplyOverrides(const std::vector<std::string>& texts, const std::string& scope, YAML::Node* root,
+                    YamlSources* sources) {
+  for (const std::string& t : OverridesOf(texts, scope)) ApplyOverride(ParseOverride(t, {scope}), root, sources);
+}
+
+}  // namespace difftop
