@@ -6,7 +6,14 @@
 namespace difftop {
 namespace {
 
+// Node handles: `a = b` on a YAML::Node assigns b's contents into the node a refers to (it changes the
+// tree), so handles are rebound with reset() and entries replaced with Rebind, never with operator=.
 using Entries = std::vector<std::pair<YAML::Node, YAML::Node>>;
+
+void Rebind(std::pair<YAML::Node, YAML::Node>* entry, const YAML::Node& key, const YAML::Node& value) {
+  entry->first.reset(key);
+  entry->second.reset(value);
+}
 
 constexpr const char* kReplaceTag = "!replace";
 
@@ -114,7 +121,7 @@ void SetInMap(YAML::Node map, const YamlOverride& o, std::size_t k, const YAML::
   if (it == entries.end()) {
     entries.emplace_back(key, value);
   } else {
-    *it = {key, value};
+    Rebind(&*it, key, value);
   }
   SetEntries(map, entries);
 }
@@ -137,10 +144,10 @@ YAML::Node Descend(YAML::Node node, const YamlOverride& o, std::size_t k, YamlSo
 
 void ApplyOverride(const YamlOverride& o, YAML::Node* root, YamlSources* sources) {
   const YAML::Node value = ParseValue(o);
-  if (!root->IsDefined() || root->IsNull()) *root = YAML::Node(YAML::NodeType::Map);
+  if (!root->IsDefined() || root->IsNull()) root->reset(YAML::Node(YAML::NodeType::Map));
   YAML::Node node = *root;
   const std::size_t last = o.path.size() - 1;
-  for (std::size_t k = 0; k < last; ++k) node = Descend(node, o, k, sources);
+  for (std::size_t k = 0; k < last; ++k) node.reset(Descend(node, o, k, sources));
   if (node.IsSequence()) {
     if (sources != nullptr) sources->AddFlag(value, o.flag());
     node[ListIndex(node, o, last)] = value;
@@ -170,13 +177,13 @@ void MergeYamlInto(YAML::Node base, const YAML::Node& variant) {
     if (found == entries.end()) {
       entries.emplace_back(it->first, it->second);
     } else if (it->second.Tag() == kReplaceTag) {
-      *found = {it->first, it->second};
+      Rebind(&*found, it->first, it->second);
     } else if (found->second.IsMap() && it->second.IsMap()) {
       MergeYamlInto(found->second, it->second);
     } else if (IsNamedList(found->second) && IsNamedList(it->second)) {
       MergeNamedLists(found->second, it->second);
     } else {
-      *found = {it->first, it->second};
+      Rebind(&*found, it->first, it->second);
     }
   }
   SetEntries(base, entries);
