@@ -50,18 +50,50 @@ std::string NameOf(const YAML::Node& entry) {
   return e["name"].Scalar();
 }
 
-void MergeNamedLists(YAML::Node base, const YAML::Node& variant) {
-  for (std::size_t i = 0; i < variant.size(); ++i) {
-    const std::string name = NameOf(variant[i]);
+YAML::Node MergeValue(const YAML::Node& base, const YAML::Node& variant);
+
+// Maps: the base's keys in order (values merged or replaced), then the variant's new keys, written into
+// the variant's map node.
+YAML::Node MergeMaps(const YAML::Node& base, YAML::Node variant) {
+  Entries entries = MapEntries(base);
+  for (auto it = variant.begin(); it != variant.end(); ++it) {
+    auto found = FindKey(entries, it->first.Scalar());
+    if (found == entries.end()) {
+      entries.emplace_back(it->first, it->second);
+    } else {
+      Rebind(&*found, it->first, MergeValue(found->second, it->second));
+    }
+  }
+  SetEntries(variant, entries);
+  return variant;
+}
+
+// Lists of named maps: the base's entries in order (an entry the variant names merged), then the
+// variant's new names, written into the variant's list node.
+YAML::Node MergeNamedLists(const YAML::Node& base, YAML::Node variant) {
+  std::vector<YAML::Node> out, added;
+  for (std::size_t i = 0; i < base.size(); ++i) out.push_back(base[i]);
+  for (std::size_t i = 0; i < variant.size(); ++i) added.push_back(variant[i]);
+  for (const YAML::Node& entry : added) {
     bool merged = false;
-    for (std::size_t j = 0; j < base.size() && !merged; ++j) {
-      if (NameOf(base[j]) == name) {
-        MergeYamlInto(base[j], variant[i]);
+    for (YAML::Node& o : out) {
+      if (!merged && NameOf(o) == NameOf(entry)) {
+        o.reset(MergeMaps(o, entry));
         merged = true;
       }
     }
-    if (!merged) base.push_back(variant[i]);
+    if (!merged) out.push_back(entry);
   }
+  while (variant.size() > 0) variant.remove(std::size_t{0});
+  for (const YAML::Node& o : out) variant.push_back(o);
+  return variant;
+}
+
+YAML::Node MergeValue(const YAML::Node& base, const YAML::Node& variant) {
+  if (variant.Tag() == kReplaceTag) return variant;
+  if (base.IsMap() && variant.IsMap()) return MergeMaps(base, variant);
+  if (IsNamedList(base) && IsNamedList(variant)) return MergeNamedLists(base, variant);
+  return variant;
 }
 
 [[noreturn]] void Fail(const YamlOverride& o, const std::string& message) {
@@ -170,24 +202,7 @@ bool IsNamedList(const YAML::Node& node) {
   return true;
 }
 
-void MergeYamlInto(YAML::Node base, const YAML::Node& variant) {
-  Entries entries = MapEntries(base);
-  for (auto it = variant.begin(); it != variant.end(); ++it) {
-    auto found = FindKey(entries, it->first.Scalar());
-    if (found == entries.end()) {
-      entries.emplace_back(it->first, it->second);
-    } else if (it->second.Tag() == kReplaceTag) {
-      Rebind(&*found, it->first, it->second);
-    } else if (found->second.IsMap() && it->second.IsMap()) {
-      MergeYamlInto(found->second, it->second);
-    } else if (IsNamedList(found->second) && IsNamedList(it->second)) {
-      MergeNamedLists(found->second, it->second);
-    } else {
-      Rebind(&*found, it->first, it->second);
-    }
-  }
-  SetEntries(base, entries);
-}
+YAML::Node MergeYaml(const YAML::Node& base, const YAML::Node& variant) { return MergeValue(base, variant); }
 
 YamlOverride ParseOverride(const std::string& text, const std::vector<std::string>& scopes) {
   YamlOverride o;

@@ -2,7 +2,7 @@
 /// Changing a parsed YAML tree before it is loaded into its typed struct (core/yaml_io.h): merging a
 /// variant onto its base (task variants: tasks/registry.h) and command-line overrides (`--set`).
 ///
-/// Merge rules (MergeYamlInto): maps merge key by key; a list of maps that all have a `name` merges with
+/// Merge rules (MergeYaml): maps merge key by key; a list of maps that all have a `name` merges with
 /// another such list by name (an entry of the same name is merged key by key, a new name is appended in
 /// order); every other value, and every other list, is replaced by the variant's. A map or list tagged
 /// `!replace` replaces the base's whole (`cameras: !replace [{name: side, ...}]` drops the base's cameras).
@@ -30,9 +30,12 @@
 
 namespace difftop {
 
-/// Merges `variant` onto `base` in place (the rules above). Nodes of the variant are moved into the
-/// base's tree as they are (their marks, and their entries in a YamlSources, stay valid).
-void MergeYamlInto(YAML::Node base, const YAML::Node& variant);
+/// Merges `variant` onto `base` (the rules above) and returns the merged tree. The merge is made in the
+/// variant's nodes: a merged map or list is the variant's node, holding the base's entries first, in
+/// the base's order, then the variant's new ones; so a check of a merged map as a whole (keys that must
+/// agree) is located in the variant, the file that changed it. Nodes are moved as they are: their marks,
+/// and their entries in a YamlSources, stay valid. Both trees are changed (parse them for this).
+YAML::Node MergeYaml(const YAML::Node& base, const YAML::Node& variant);
 
 /// Whether `node` is a non-empty list of maps that all have a scalar `name`.
 bool IsNamedList(const YAML::Node& node);

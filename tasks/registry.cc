@@ -111,8 +111,7 @@ YAML::Node LoadVariantTree(YAML::Node root, const std::string& path, YamlSources
     root.force_insert(key, value);
   }
   root.remove("base");
-  MergeYamlInto(merged, root);
-  return merged;
+  return MergeYaml(merged, root);
 }
 
 // ---- Resolution of the merged tree: one step per rule of LoadTaskConfig (registry.h). ----

@@ -21,9 +21,7 @@ std::string Emit(const YAML::Node& n) {
 }
 
 std::string Merged(const std::string& base, const std::string& variant) {
-  YAML::Node b = YAML::Load(base);
-  MergeYamlInto(b, YAML::Load(variant));
-  return Emit(b);
+  return Emit(MergeYaml(YAML::Load(base), YAML::Load(variant)));
 }
 
 TEST(YamlMerge, MapsMergeKeyByKeyInTheBasesOrder) {
@@ -44,8 +42,8 @@ TEST(YamlMerge, OtherListsAndValuesAreReplaced) {
   EXPECT_EQ(Merged("{objects: [{name: a}]}", "{objects: [1, 2]}"), "{objects: [1, 2]}");
   EXPECT_EQ(Merged("{objects: [1]}", "{objects: [{name: a}]}"), "{objects: [{name: a}]}");
   // `!replace` replaces a named list (or a map) whole.
-  YAML::Node b = YAML::Load("{cameras: [{name: front, w: 1}], m: {a: 1, b: 2}}");
-  MergeYamlInto(b, YAML::Load("{cameras: !replace [{name: side}], m: !replace {c: 3}}"));
+  const YAML::Node b = MergeYaml(YAML::Load("{cameras: [{name: front, w: 1}], m: {a: 1, b: 2}}"),
+                                 YAML::Load("{cameras: !replace [{name: side}], m: !replace {c: 3}}"));
   EXPECT_EQ(b["cameras"].size(), 1u);
   EXPECT_EQ(b["cameras"][0]["name"].Scalar(), "side");
   EXPECT_FALSE(b["m"]["a"]);
@@ -58,10 +56,12 @@ TEST(YamlMerge, SourcesNameTheFileOfEveryMergedNode) {
   YamlSources sources("variant.yaml");
   sources.AddFile(base, "base.yaml");
   sources.AddFile(variant, "variant.yaml");
-  MergeYamlInto(base, variant);
-  EXPECT_EQ(sources.Locate(base["b"]["x"]).ToString(), "base.yaml:3:6");
-  EXPECT_EQ(sources.Locate(base["b"]["y"]).ToString(), "variant.yaml:4:6");
-  EXPECT_EQ(sources.FileOf(base["a"]), "base.yaml");
+  const YAML::Node merged = MergeYaml(base, variant);
+  EXPECT_EQ(sources.Locate(merged["b"]["x"]).ToString(), "base.yaml:3:6");
+  EXPECT_EQ(sources.Locate(merged["b"]["y"]).ToString(), "variant.yaml:4:6");
+  EXPECT_EQ(sources.FileOf(merged["a"]), "base.yaml");
+  // A merged map is the variant's (a check of the whole is located where it was changed).
+  EXPECT_EQ(sources.Locate(merged["b"]).ToString(), "variant.yaml:4:3");
 }
 
 std::string Overridden(const std::string& yaml, const std::vector<std::string>& sets) {

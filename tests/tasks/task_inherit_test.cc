@@ -145,6 +145,9 @@ TEST_F(TaskInherit, ErrorsNameTheFileThatWroteTheKey) {
   Write("bad_cube.yaml", bad_cube);
   const std::string e = ErrorOf(Write("v4.yaml", "base: bad_cube.yaml\nobjects:\n  - {name: cube, friction: 0.5}\n"));
   EXPECT_THAT(e, StartsWith(dir_ + "/bad_cube.yaml:26:5: 'mass_kg' in task.objects[1] = -0.1 is out of range"));
+  // A check of a merged map as a whole is located in the variant that changed it.
+  EXPECT_THAT(ErrorOf(Write("v6.yaml", "base: lift_cube\neval: {seed_start: 10}\n")),
+              StartsWith(dir_ + "/v6.yaml:1:1: in task: demos and eval seed ranges overlap"));
   // A class check that involves the merged whole is located in the variant when it wrote the key.
   EXPECT_THAT(ErrorOf(Write("v5.yaml", "base: lift_cube\nsuccess: {lift_height_mm: 1}\n")),
               StartsWith(dir_ + "/v5.yaml:2:11: unknown success parameter 'lift_height_mm'"));
