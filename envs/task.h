@@ -1,6 +1,6 @@
 #pragma once
 /// The Task extension point: a task is one class + one YAML + one registry line + its contract test
-/// (docs/adding_a_task.md). Variants are YAML files for the same class, never subclasses.
+/// (docs/adding_a_task.md). Variants are YAML files for the same class (`base: <config>`), never subclasses.
 ///
 ///   class LiftCube : public Task {
 ///    public:

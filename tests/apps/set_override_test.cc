@@ -8,7 +8,7 @@
 #include "apps/cli.h"
 #include "apps/commands.h"
 #include "apps/suite.h"
-#include "baselines_testing.h"
+#include "tests/baselines/baselines_testing.h"
 #include "core/demo_file.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
@@ -20,6 +20,8 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 using ::testing::StartsWith;
 using testing::ScratchDirTest;
+using testing::ToyDemoOptions;
+using testing::WriteToyDemos;
 
 int Run(const std::string& name, const std::vector<std::string>& args) {
   for (const Command& c : Commands()) {
