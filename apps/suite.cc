@@ -241,6 +241,10 @@ ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
   try {
     task = LoadTaskConfig(path, suite_.set);
   } catch (const InputError& e) {
+    // A --set override that does not fit is the flag's error (the suite file is fine).
+    if (e.where().file.starts_with("--set ")) {
+      throw ConfigError(e.where(), what + " (" + t.task + "): " + e.message());
+    }
     throw ConfigError(t.where, what + ".task: task '" + t.task + "' does not load: " + e.what());
   }
   if (!task_index_.emplace(task.name, i).second) {

@@ -172,7 +172,8 @@ TEST(BenchSet, AppliesToEveryCellAndChangesTheFingerprints) {
     PlanSuite(suite);
     ADD_FAILURE() << "no error";
   } catch (const ConfigError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("no object named 'drawr'"));
+    EXPECT_EQ(std::string(e.what()), "--set task.objects.drawr.mass_kg=1: tasks[0] (open_drawer_stiff): no object "
+                                     "named 'drawr' (objects: table, cabinet, drawer)");
   }
 }
 
