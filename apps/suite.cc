@@ -11,6 +11,7 @@
 #include "core/demo_file.h"
 #include "core/format.h"
 #include "core/paths.h"
+#include "core/yaml_merge.h"
 #include "tasks/registry.h"
 
 namespace difftop {
@@ -89,6 +90,7 @@ class SuitePlanner {
 
  private:
   void CheckNameAndSeeds() const;
+  void CheckOverridesApply() const;
   void ResolvePolicy(std::size_t i);
   void CheckBase(std::size_t i) const;
   ResolvedTask ResolveTask(std::size_t i);
@@ -128,6 +130,7 @@ SuitePlan SuitePlanner::Plan() {
   for (std::size_t i = 0; i < suite_.policies.size(); ++i) ResolvePolicy(i);
   for (std::size_t i = 0; i < suite_.policies.size(); ++i) CheckBase(i);
   for (const SuitePolicyConfig& p : suite_.policies) config_texts_.push_back(ReadFile(p.config));
+  CheckOverridesApply();
   for (std::size_t i = 0; i < suite_.tasks.size(); ++i) {
     const ResolvedTask task = ResolveTask(i);
     for (const std::string& mode : suite_.tasks[i].observations) ExpandTaskMode(suite_.tasks[i], task, mode);
@@ -145,6 +148,22 @@ void SuitePlanner::CheckNameAndSeeds() const {
   for (uint64_t s : suite_.seeds) {
     if (!seen.insert(s).second)
       throw ConfigError(top, "seeds lists training seed " + std::to_string(s) + " twice");
+  }
+}
+
+// The suite's --set values are well formed, and the policy.* ones apply to every entry's config (the
+// task.* ones are checked as each task loads). Errors name the flag and the entry.
+void SuitePlanner::CheckOverridesApply() const {
+  CheckOverrides(suite_.set, {"task", "policy"});
+  if (OverridesOf(suite_.set, "policy").empty()) return;
+  for (std::size_t i = 0; i < suite_.policies.size(); ++i) {
+    const SuitePolicyConfig& p = suite_.policies[i];
+    try {
+      Policies().ResolvedConfigYaml(p.policy, p.config, suite_.set);
+    } catch (const InputError& e) {
+      throw ConfigError(e.where(), "policies[" + std::to_string(i) + "] (" + p.name + ", " + p.config +
+                                       "): " + e.message());
+    }
   }
 }
 
@@ -180,7 +199,7 @@ void SuitePlanner::ResolvePolicy(std::size_t i) {
     p.config = ResolveSuiteRelative(p.config, suite_dir_, p.where, what + ".config");
   }
   const PolicyEntry& entry = Policies().Get(p.policy);
-  if (entry.check_config) entry.check_config(p.config);  // the whole config, before any work starts
+  entry.resolve_config(Policies(), p.config, {});  // loads and checks the whole config, before any work starts
   CheckNoRepeats(p.observations, p.where, what + ".observations");
 }
 
@@ -223,8 +242,12 @@ ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
   }
   TaskConfig task;
   try {
-    task = LoadTaskConfig(path);
+    task = LoadTaskConfig(path, suite_.set);
   } catch (const InputError& e) {
+    // A --set override that does not fit is the flag's error (the suite file is fine).
+    if (e.where().file.starts_with("--set ")) {
+      throw ConfigError(e.where(), what + " (" + t.task + "): " + e.message());
+    }
     throw ConfigError(t.where, what + ".task: task '" + t.task + "' does not load: " + e.what());
   }
   if (!task_index_.emplace(task.name, i).second) {
@@ -306,6 +329,7 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
   d.task = name;
   d.obs = mode;
   d.episodes = *t.demos;
+  d.set = OverridesOf(suite_.set, "task");
   const std::string demos_key =
       Fingerprint(task.yaml + "\nobs: " + mode + "\nepisodes: " + std::to_string(d.episodes));
   d.file = "demos/" + name + "-" + mode + "-n" + std::to_string(d.episodes) + "-" + demos_key + ".h5";
@@ -329,6 +353,7 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
       c.policy = p.name;
       c.policy_kind = p.policy;
       c.policy_config = p.config;
+      c.set = suite_.set;
       c.steps = StepsOf(t, k);
       c.train_seed = seed;
       c.base = p.base;
@@ -361,6 +386,9 @@ std::string SuitePlanner::CellFingerprint(const SuiteTaskConfig& t, const Resolv
       "\ndemos: " + demos.file + "\neval: " + std::to_string(*t.eval_seed_start) + " " +
       std::to_string(*t.eval_episodes) + " " + std::to_string(suite_.stop_after_success_steps) +
       "\ncheckpoint: " + EnumName(suite_.checkpoint);
+  // The task.* overrides are in the task's YAML; the policy.* ones change the config (absent: no text, so
+  // the fingerprints of runs without overrides stay what they were).
+  for (const std::string& o : OverridesOf(suite_.set, "policy")) text += "\nset: " + o;
   if (!p.base.empty()) {
     text += "\nbase: " + CellFingerprint(t, task, mode, demos, policy_index_.at(p.base), seed, memo);
   }

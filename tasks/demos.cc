@@ -72,7 +72,7 @@ RecordStats RecordDemos(const TaskConfig& config, const RecordOptions& options, 
   env_options.observations = options.observations;
   env_options.stop_after_success_steps = options.stop_after_success_steps;
   Env env(MakeTask(config), env_options);
-  DemoWriter writer(path, config.name, ToYaml(config));
+  DemoWriter writer(path, config.name, RecordedTaskYaml(config));
   if (!options.cache_key.empty()) writer.SetCacheKey(options.cache_key);
   RecordStats stats;
   ProgressBar bar("demos " + config.name, options.episodes);
