@@ -39,6 +39,7 @@
 
 #include "apps/evaluate.h"
 #include "core/errors.h"
+#include "core/limits.h"
 #include "core/yaml_io.h"
 #include "envs/task_config.h"
 
@@ -69,10 +70,10 @@ struct SuiteTaskConfig {
     a->Location(&where);
     a->Visit("task", &task, Constraint::NonEmpty());
     a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
-    a->Visit("demos", &demos, Constraint::Positive());
-    a->Visit("eval_episodes", &eval_episodes, Constraint::Positive());
+    a->Visit("demos", &demos, Constraint::Range(1, limits::kMaxEpisodes));
+    a->Visit("eval_episodes", &eval_episodes, Constraint::Range(1, limits::kMaxEpisodes));
     a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
-    a->Visit("steps", &steps, Constraint::Positive());
+    a->Visit("steps", &steps, Constraint::Range(1, limits::kMaxTrainSteps));
     a->Require(!task.empty(), "missing key 'task' (a registered task name or the path of a task YAML)");
   }
 };
@@ -102,7 +103,7 @@ struct SuitePolicyConfig {
     a->Visit("policy", &policy);
     a->Visit("config", &config);
     a->Visit("base", &base);
-    a->Visit("steps", &steps, Constraint::Positive());
+    a->Visit("steps", &steps, Constraint::Range(1, limits::kMaxTrainSteps));
     a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
     a->Require(!name.empty(), "missing key 'name' (the column label of the policy, e.g. name: bc)");
   }
@@ -140,11 +141,11 @@ struct SuiteConfig {
     a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
     a->Visit("policies", &policies, Constraint::NonEmpty());
     a->Visit("seeds", &seeds, Constraint::NonEmpty());
-    a->Visit("demos", &demos, Constraint::Positive());
-    a->Visit("eval_episodes", &eval_episodes, Constraint::Positive());
+    a->Visit("demos", &demos, Constraint::Range(1, limits::kMaxEpisodes));
+    a->Visit("eval_episodes", &eval_episodes, Constraint::Range(1, limits::kMaxEpisodes));
     a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
-    a->Visit("stop_after_success_steps", &stop_after_success_steps, Constraint::NonNegative());
-    a->Visit("videos", &videos, Constraint::NonNegative());
+    a->Visit("stop_after_success_steps", &stop_after_success_steps, Constraint::Range(0, limits::kMaxHorizonSteps));
+    a->Visit("videos", &videos, Constraint::Range(0, limits::kMaxEpisodes));
     a->Visit("checkpoint", &checkpoint);
     a->Visit("success", &success);
     a->Require(!name.empty(), "missing key 'name' (every suite names itself: name: <suite>)");

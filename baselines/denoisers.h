@@ -49,6 +49,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/nn/layer.h"
 #include "core/nn/layers.h"
 #include "core/nn/sequential.h"
@@ -62,7 +63,7 @@ struct MlpDenoiserConfig {
   nn::Activation activation = nn::Activation::kMish;
   template <class A>
   void Serialize(A* a) {
-    a->Visit("hidden_dims", &hidden_dims, Constraint::Positive());
+    a->Visit("hidden_dims", &hidden_dims, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("activation", &activation);
     a->Require(activation != nn::Activation::kIdentity, "mlp: the activation must be nonlinear (not identity)");
     a->Require(!hidden_dims.empty(), "mlp: hidden_dims needs at least one width");
@@ -80,9 +81,9 @@ struct UnetDenoiserConfig {
   template <class A>
   void Serialize(A* a) {
     a->Location(&where);
-    a->Visit("down_dims", &down_dims, Constraint::Positive());
+    a->Visit("down_dims", &down_dims, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("kernel_size", &kernel_size, Constraint::Range(1, 31));
-    a->Visit("n_groups", &n_groups, Constraint::Positive());
+    a->Visit("n_groups", &n_groups, Constraint::Range(1, 1024));
     a->Require(!down_dims.empty(), "unet: down_dims needs at least one level");
     a->Require(kernel_size % 2 == 1, "unet: kernel_size must be odd (the convolutions keep the length)");
     bool divides = true;

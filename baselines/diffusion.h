@@ -49,6 +49,7 @@
 #include "baselines/denoisers.h"
 #include "baselines/diffusion_schedule.h"
 #include "core/dataset.h"
+#include "core/limits.h"
 #include "core/rng.h"
 #include "learning/learned_policy.h"
 #include "perception/encoders.h"
@@ -84,7 +85,7 @@ struct DiffusionConfig {
     a->Visit("horizon", &horizon, Constraint::Range(1, 256));
     a->Visit("n_action_steps", &n_action_steps, Constraint::Range(1, 256));
     a->Visit("obs_normalizer", &obs_normalizer);
-    a->Visit("num_inference_steps", &num_inference_steps, Constraint::Positive());
+    a->Visit("num_inference_steps", &num_inference_steps, Constraint::Range(1, 10000));
     a->Visit("eta", &eta, Constraint::Range(0.0, 1.0));
     a->Visit("train", &train);
     a->Require(n_action_steps <= horizon, "n_action_steps (" + std::to_string(n_action_steps) +

@@ -45,6 +45,7 @@
 #include <string>
 
 #include "core/dataset.h"
+#include "core/limits.h"
 #include "core/nn/sequential.h"
 #include "core/rng.h"
 #include "learning/learned_policy.h"
@@ -61,7 +62,7 @@ struct IbcDfoConfig {
 
   template <class A>
   void Serialize(A* a) {
-    a->Visit("samples", &samples, Constraint::Positive());
+    a->Visit("samples", &samples, Constraint::Range(1, limits::kMaxSamples));
     a->Visit("iterations", &iterations, Constraint::Range(0, 1000));
     a->Visit("noise_scale", &noise_scale, Constraint::Range(0.0, 10.0));
     a->Visit("noise_shrink", &noise_shrink, Constraint::Range(0.0, 1.0));
@@ -80,7 +81,7 @@ struct IbcLangevinConfig {
 
   template <class A>
   void Serialize(A* a) {
-    a->Visit("samples", &samples, Constraint::Positive());
+    a->Visit("samples", &samples, Constraint::Range(1, limits::kMaxSamples));
     a->Visit("iterations", &iterations, Constraint::Range(0, 100000));
     a->Visit("step_size_init", &step_size_init, Constraint::Range(0.0, 10.0));
     a->Visit("step_size_final", &step_size_final, Constraint::Range(0.0, 10.0));
@@ -123,7 +124,7 @@ struct IbcConfig {
     a->Visit("horizon", &horizon, Constraint::Range(1, 256));
     a->Visit("n_action_steps", &n_action_steps, Constraint::Range(1, 256));
     a->Visit("obs_normalizer", &obs_normalizer);
-    a->Visit("num_counter_examples", &num_counter_examples, Constraint::Positive());
+    a->Visit("num_counter_examples", &num_counter_examples, Constraint::Range(1, limits::kMaxSamples));
     a->Visit("temperature", &temperature, Constraint::Range(1e-6, 1e6));
     a->Visit("inference", &inference);
     a->Visit("dfo", &dfo);

@@ -15,6 +15,7 @@ add_library(difftop_core
   progress.cc
   rng.cc
   stats.cc
+  yaml_checks.cc
   yaml_io.cc
 )
 add_library(difftop::core ALIAS difftop_core)

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/nn/normalizer.h"
 #include "core/observation.h"
 #include "core/yaml_io.h"
@@ -44,8 +45,8 @@ struct CameraDims {
   template <class A>
   void Serialize(A* a) {
     a->Visit("name", &name, Constraint::NonEmpty());
-    a->Visit("height", &height, Constraint::Positive());
-    a->Visit("width", &width, Constraint::Positive());
+    a->Visit("height", &height, Constraint::Range(1, limits::kMaxImageSide));
+    a->Visit("width", &width, Constraint::Range(1, limits::kMaxImageSide));
   }
 };
 
@@ -60,11 +61,11 @@ struct ObsDims {
 
   template <class A>
   void Serialize(A* a) {
-    a->Visit("proprio_dim", &proprio_dim, Constraint::NonNegative());
-    a->Visit("state_dim", &state_dim, Constraint::NonNegative());
+    a->Visit("proprio_dim", &proprio_dim, Constraint::Range(0, limits::kMaxLayerWidth));
+    a->Visit("state_dim", &state_dim, Constraint::Range(0, limits::kMaxLayerWidth));
     a->Visit("cameras", &cameras);
-    a->Visit("point_rows", &point_rows, Constraint::NonNegative());
-    a->Visit("num_points", &num_points, Constraint::NonNegative());
+    a->Visit("point_rows", &point_rows, Constraint::Range(0, 6));
+    a->Visit("num_points", &num_points, Constraint::Range(0, limits::kMaxPoints));
   }
   bool operator==(const ObsDims& o) const;
 };

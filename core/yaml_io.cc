@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/yaml_checks.h"
+
 namespace difftop {
 
 Constraint Constraint::Range(double lo, double hi) {
@@ -178,13 +180,16 @@ std::string YamlReadArchive::LastKey(const std::string& context) {
 
 YAML::Node ParseYamlString(const std::string& text, const std::string& file) {
   try {
-    return YAML::Load(text);
+    YAML::Node root = YAML::Load(text);
+    CheckNoDuplicateYamlKeys(root, file);
+    return root;
   } catch (const YAML::Exception& e) {
     throw ConfigError(yaml_internal::Locate(file, e.mark), "YAML syntax error: " + e.msg);
   }
 }
 
 YAML::Node ParseYamlFile(const std::string& path) {
+  CheckYamlFileBeforeReading(path);
   std::ifstream in(path);
   if (!in) throw ConfigError({path, 0, 0}, "cannot open the file (check the path; relative paths are relative to the current directory)");
   std::stringstream ss;

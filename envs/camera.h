@@ -11,6 +11,7 @@
 #include <array>
 #include <string>
 
+#include "core/limits.h"
 #include "core/observation.h"
 #include "core/yaml_io.h"
 
@@ -33,15 +34,15 @@ struct CameraConfig {
   void Serialize(A* a) {
     a->Location(&where);
     a->Visit("name", &name, Constraint::NonEmpty());
-    a->Visit("width", &width, Constraint::Range(8, 4096));
-    a->Visit("height", &height, Constraint::Range(8, 4096));
+    a->Visit("width", &width, Constraint::Range(8, limits::kMaxImageSide));
+    a->Visit("height", &height, Constraint::Range(8, limits::kMaxImageSide));
     a->Visit("fov_deg", &fov_deg, Constraint::Range(1.0, 170.0));
     a->Visit("mount", &mount, Constraint::OneOf({"world", "gripper"}));
-    a->Visit("position_m", &position_m);
-    a->Visit("look_at_m", &look_at_m);
-    a->Visit("up", &up);
-    a->Visit("near_m", &near_m, Constraint::Positive());
-    a->Visit("far_m", &far_m, Constraint::Positive());
+    a->Visit("position_m", &position_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("look_at_m", &look_at_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("up", &up, Constraint::Range(-1000000.0, 1000000.0));
+    a->Visit("near_m", &near_m, Constraint::Range(limits::kMinLength, limits::kMaxDepth));
+    a->Visit("far_m", &far_m, Constraint::Range(limits::kMinLength, limits::kMaxDepth));
     a->Require(near_m < far_m, "camera '" + name + "': need near_m < far_m");
     const Eigen::Vector3d d = Eigen::Vector3d(look_at_m.data()) - Eigen::Vector3d(position_m.data());
     a->Require(d.norm() > 1e-6, "camera '" + name + "': look_at_m must differ from position_m");

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/yaml_io.h"
 #include "envs/world.h"
 
@@ -73,28 +74,28 @@ struct RobotConfig {
   void Serialize(A* a) {
     a->Visit("kind", &kind, Constraint::OneOf({"gripper", "pusher"}));
     a->Visit("actions", &actions, Constraint::OneOf({"x", "y", "z", "yaw", "gripper"}));
-    a->Visit("max_delta_pos_m", &max_delta_pos_m, Constraint::Positive());
-    a->Visit("max_delta_yaw_rad", &max_delta_yaw_rad, Constraint::NonNegative());
-    a->Visit("max_target_lead_m", &max_target_lead_m, Constraint::Positive());
-    a->Visit("workspace_min_m", &workspace_min_m);
-    a->Visit("workspace_max_m", &workspace_max_m);
-    a->Visit("home_position_m", &home_position_m);
-    a->Visit("home_yaw_rad", &home_yaw_rad);
+    a->Visit("max_delta_pos_m", &max_delta_pos_m, Constraint::Range(1e-06, limits::kMaxDeltaPos));
+    a->Visit("max_delta_yaw_rad", &max_delta_yaw_rad, Constraint::Range(0.0, limits::kMaxDeltaYaw));
+    a->Visit("max_target_lead_m", &max_target_lead_m, Constraint::Range(1e-06, limits::kMaxLength));
+    a->Visit("workspace_min_m", &workspace_min_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("workspace_max_m", &workspace_max_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("home_position_m", &home_position_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("home_yaw_rad", &home_yaw_rad, Constraint::Range(-limits::kMaxAngle, limits::kMaxAngle));
     a->Visit("home_gripper", &home_gripper, Constraint::Range(-1.0, 1.0));
-    a->Visit("max_force_n", &max_force_n, Constraint::Positive());
-    a->Visit("palm_size_m", &palm_size_m, Constraint::Positive());
-    a->Visit("finger_size_m", &finger_size_m, Constraint::Positive());
-    a->Visit("finger_travel_m", &finger_travel_m, Constraint::Positive());
-    a->Visit("finger_force_n", &finger_force_n, Constraint::Positive());
-    a->Visit("finger_speed_mps", &finger_speed_mps, Constraint::Positive());
-    a->Visit("friction", &friction, Constraint::NonNegative());
-    a->Visit("palm_mass_kg", &palm_mass_kg, Constraint::Positive());
-    a->Visit("finger_mass_kg", &finger_mass_kg, Constraint::Positive());
-    a->Visit("pusher_radius_m", &pusher_radius_m, Constraint::Positive());
-    a->Visit("pusher_height_m", &pusher_height_m, Constraint::Positive());
-    a->Visit("pusher_mass_kg", &pusher_mass_kg, Constraint::Positive());
-    a->Visit("base_position_m", &base_position_m);
-    a->Visit("base_yaw_rad", &base_yaw_rad);
+    a->Visit("max_force_n", &max_force_n, Constraint::Range(1e-06, limits::kMaxForce));
+    a->Visit("palm_size_m", &palm_size_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("finger_size_m", &finger_size_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("finger_travel_m", &finger_travel_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("finger_force_n", &finger_force_n, Constraint::Range(1e-06, limits::kMaxForce));
+    a->Visit("finger_speed_mps", &finger_speed_mps, Constraint::Range(1e-06, limits::kMaxSpeed));
+    a->Visit("friction", &friction, Constraint::Range(0.0, limits::kMaxFriction));
+    a->Visit("palm_mass_kg", &palm_mass_kg, Constraint::Range(1e-06, limits::kMaxMass));
+    a->Visit("finger_mass_kg", &finger_mass_kg, Constraint::Range(1e-06, limits::kMaxMass));
+    a->Visit("pusher_radius_m", &pusher_radius_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("pusher_height_m", &pusher_height_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("pusher_mass_kg", &pusher_mass_kg, Constraint::Range(1e-06, limits::kMaxMass));
+    a->Visit("base_position_m", &base_position_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("base_yaw_rad", &base_yaw_rad, Constraint::Range(-limits::kMaxAngle, limits::kMaxAngle));
     a->Visit("rgba", &rgba, Constraint::Range(0.0, 1.0));
     a->Visit("finger_rgba", &finger_rgba, Constraint::Range(0.0, 1.0));
     bool ordered = !actions.empty();

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/yaml_io.h"
 
 namespace difftop {
@@ -32,11 +33,11 @@ struct ShapePart {
   template <class A>
   void Serialize(A* a) {
     a->Visit("shape", &shape, Constraint::OneOf({"box", "sphere", "cylinder", "capsule"}));
-    a->Visit("size_m", &size_m, Constraint::Positive());
-    a->Visit("radius_m", &radius_m, Constraint::Positive());
-    a->Visit("height_m", &height_m, Constraint::Positive());
-    a->Visit("position_m", &position_m);
-    a->Visit("rpy_rad", &rpy_rad);
+    a->Visit("size_m", &size_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("radius_m", &radius_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("height_m", &height_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("position_m", &position_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("rpy_rad", &rpy_rad, Constraint::Range(-limits::kMaxAngle, limits::kMaxAngle));
   }
 };
 
@@ -56,11 +57,11 @@ struct ShapeConfig {
   void Serialize(A* a) {
     a->Location(&where);
     a->Visit("shape", &shape, Constraint::OneOf({"box", "sphere", "cylinder", "capsule", "mesh", "compound"}));
-    a->Visit("size_m", &size_m, Constraint::Positive());
-    a->Visit("radius_m", &radius_m, Constraint::Positive());
-    a->Visit("height_m", &height_m, Constraint::Positive());
+    a->Visit("size_m", &size_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("radius_m", &radius_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
+    a->Visit("height_m", &height_m, Constraint::Range(limits::kMinLength, limits::kMaxLength));
     a->Visit("mesh", &mesh);
-    a->Visit("mesh_scale", &mesh_scale, Constraint::Positive());
+    a->Visit("mesh_scale", &mesh_scale, Constraint::Range(1e-06, 1000.0));
     a->Visit("parts", &parts);
     a->Require(shape != "mesh" || !mesh.empty(), "shape 'mesh' needs a 'mesh' file (relative to assets/)");
     a->Require(shape != "compound" || !parts.empty(), "shape 'compound' needs a non-empty 'parts' list");

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/yaml_io.h"
 #include "envs/camera.h"
 #include "envs/robot.h"
@@ -36,10 +37,10 @@ struct JointConfig {
     a->Location(&where);
     a->Visit("type", &type, Constraint::OneOf({"prismatic"}));
     a->Visit("parent", &parent, Constraint::NonEmpty());
-    a->Visit("axis", &axis);
-    a->Visit("lower_m", &lower_m);
-    a->Visit("upper_m", &upper_m);
-    a->Visit("friction_n", &friction_n, Constraint::NonNegative());
+    a->Visit("axis", &axis, Constraint::Range(-1000000.0, 1000000.0));
+    a->Visit("lower_m", &lower_m, Constraint::Range(-limits::kMaxLength, limits::kMaxLength));
+    a->Visit("upper_m", &upper_m, Constraint::Range(-limits::kMaxLength, limits::kMaxLength));
+    a->Visit("friction_n", &friction_n, Constraint::Range(0.0, limits::kMaxForce));
     a->Require(lower_m < upper_m, "joint: need lower_m < upper_m");
     a->Require(Eigen::Vector3d(axis.data()).norm() > 1e-9, "joint: axis must not be zero");
   }
@@ -68,18 +69,18 @@ struct ObjectConfig {
   void Serialize(A* a) {
     a->Visit("name", &name, Constraint::NonEmpty());
     geometry.Serialize(a);
-    a->Visit("mass_kg", &mass_kg, Constraint::NonNegative());
-    a->Visit("friction", &friction, Constraint::NonNegative());
-    a->Visit("rolling_friction", &rolling_friction, Constraint::NonNegative());
-    a->Visit("spinning_friction", &spinning_friction, Constraint::NonNegative());
+    a->Visit("mass_kg", &mass_kg, Constraint::Range(0.0, limits::kMaxMass));
+    a->Visit("friction", &friction, Constraint::Range(0.0, limits::kMaxFriction));
+    a->Visit("rolling_friction", &rolling_friction, Constraint::Range(0.0, limits::kMaxFriction));
+    a->Visit("spinning_friction", &spinning_friction, Constraint::Range(0.0, limits::kMaxFriction));
     a->Visit("restitution", &restitution, Constraint::Range(0.0, 1.0));
     a->Visit("linear_damping", &linear_damping, Constraint::Range(0.0, 1.0));
     a->Visit("angular_damping", &angular_damping, Constraint::Range(0.0, 1.0));
     a->Visit("collision", &collision);
     a->Visit("rgba", &rgba, Constraint::Range(0.0, 1.0));
     a->Visit("texture", &texture);
-    a->Visit("position_m", &position_m);
-    a->Visit("rpy_rad", &rpy_rad);
+    a->Visit("position_m", &position_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
+    a->Visit("rpy_rad", &rpy_rad, Constraint::Range(-limits::kMaxAngle, limits::kMaxAngle));
     a->Visit("joint", &joint);
     a->Require(collision || mass_kg == 0.0,
                "object '" + name + "': collision: false needs a static object (mass_kg: 0)");
@@ -107,8 +108,8 @@ struct RangeConfig {
   template <class A>
   void Serialize(A* a) {
     a->Location(&where);
-    a->Visit("low", &low);
-    a->Visit("high", &high);
+    a->Visit("low", &low, Constraint::Range(-1000000.0, 1000000.0));
+    a->Visit("high", &high, Constraint::Range(-1000000.0, 1000000.0));
     bool ok = low.size() == high.size();
     for (std::size_t i = 0; ok && i < low.size(); ++i) ok = low[i] <= high[i];
     a->Require(ok, "need low and high of the same length with low <= high");
@@ -121,7 +122,7 @@ struct SplitConfig {
   int64_t seed_start = 0;
   template <class A>
   void Serialize(A* a) {
-    a->Visit("episodes", &episodes, Constraint::NonNegative());
+    a->Visit("episodes", &episodes, Constraint::Range(0, limits::kMaxEpisodes));
     a->Visit("seed_start", &seed_start, Constraint::NonNegative());
   }
 };
@@ -150,7 +151,7 @@ struct TaskConfig {
     a->Visit("name", &name, Constraint::NonEmpty());
     a->Visit("class", &task_class);
     a->Visit("description", &description);
-    a->Visit("horizon_steps", &horizon_steps, Constraint::Range(1, 100000));
+    a->Visit("horizon_steps", &horizon_steps, Constraint::Range(1, limits::kMaxHorizonSteps));
     a->Visit("control_hz", &control_hz, Constraint::Range(1.0, 1000.0));
     physics.Serialize(a);
     a->Visit("robot", &robot);

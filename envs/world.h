@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/yaml_io.h"
 #include "envs/shapes.h"
 
@@ -34,7 +35,7 @@ struct PhysicsConfig {
   void Serialize(A* a) {
     a->Visit("physics_hz", &physics_hz, Constraint::Range(30.0, 10000.0));
     a->Visit("solver_iterations", &solver_iterations, Constraint::Range(1, 1000));
-    a->Visit("gravity_mps2", &gravity_mps2, Constraint::NonNegative());
+    a->Visit("gravity_mps2", &gravity_mps2, Constraint::Range(0.0, limits::kMaxGravity));
   }
 };
 

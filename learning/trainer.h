@@ -53,6 +53,7 @@
 
 #include "core/checkpoint.h"
 #include "core/dataset.h"
+#include "core/limits.h"
 #include "core/nn/optim.h"
 #include "core/yaml_io.h"
 
@@ -77,14 +78,14 @@ struct TrainConfig {
 
   template <class A>
   void Serialize(A* a) {
-    a->Visit("steps", &steps, Constraint::Positive());
-    a->Visit("batch_size", &batch_size, Constraint::Positive());
+    a->Visit("steps", &steps, Constraint::Range(1, limits::kMaxTrainSteps));
+    a->Visit("batch_size", &batch_size, Constraint::Range(1, limits::kMaxBatch));
     a->Visit("optimizer", &optimizer);
     a->Visit("use_ema", &use_ema);
     a->Visit("ema", &ema);
-    a->Visit("log_every", &log_every, Constraint::Positive());
-    a->Visit("val_every", &val_every, Constraint::NonNegative());
-    a->Visit("checkpoint_every", &checkpoint_every, Constraint::NonNegative());
+    a->Visit("log_every", &log_every, Constraint::Range(1, limits::kMaxTrainSteps));
+    a->Visit("val_every", &val_every, Constraint::Range(0, limits::kMaxTrainSteps));
+    a->Visit("checkpoint_every", &checkpoint_every, Constraint::Range(0, limits::kMaxTrainSteps));
     a->Visit("seed", &seed);
     a->Visit("val_fraction", &val_fraction, Constraint::Range(0.0, 0.9));
     const nn::LrScheduleConfig& s = optimizer.schedule;

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/nn/layers.h"
 #include "core/yaml_io.h"
 
@@ -36,7 +37,7 @@ struct StateEncoderConfig {
   bool layer_norm = false;
   template <class A>
   void Serialize(A* a) {
-    a->Visit("hidden_dims", &hidden_dims, Constraint::Positive());
+    a->Visit("hidden_dims", &hidden_dims, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("activation", &activation);
     a->Visit("layer_norm", &layer_norm);
     a->Require(activation != nn::Activation::kIdentity,
@@ -61,9 +62,9 @@ struct ImageEncoderConfig {
   template <class A>
   void Serialize(A* a) {
     a->Visit("image_size", &image_size, Constraint::Range(8, 1024));
-    a->Visit("channels", &channels, Constraint::Positive());
-    a->Visit("kernels", &kernels, Constraint::Positive());
-    a->Visit("strides", &strides, Constraint::Positive());
+    a->Visit("channels", &channels, Constraint::Range(1, limits::kMaxLayerWidth));
+    a->Visit("kernels", &kernels, Constraint::Range(1, 64));
+    a->Visit("strides", &strides, Constraint::Range(1, 64));
     a->Visit("layer_norm", &layer_norm);
     a->Visit("tanh", &tanh);
     a->Visit("random_shift_pad", &random_shift_pad, Constraint::Range(0, 64));
@@ -82,7 +83,7 @@ struct PointNetConfig {
   bool tanh = false;
   template <class A>
   void Serialize(A* a) {
-    a->Visit("point_dims", &point_dims, Constraint::Positive());
+    a->Visit("point_dims", &point_dims, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("color", &color);
     a->Visit("layer_norm", &layer_norm);
     a->Visit("tanh", &tanh);
@@ -104,7 +105,7 @@ struct EncoderConfig {
   void Serialize(A* a) {
     a->Location(&where);
     a->Visit("kind", &kind);
-    a->Visit("latent_dim", &latent_dim, Constraint::Positive());
+    a->Visit("latent_dim", &latent_dim, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("cameras", &cameras);
     a->Visit("state", &state);
     a->Visit("image", &image);

@@ -51,6 +51,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/observation.h"
 #include "core/yaml_io.h"
 
@@ -86,12 +87,12 @@ struct PointCloudConfig {
     a->Visit("frame", &frame, Constraint::OneOf({"world", "base", "gripper"}));
     a->Visit("cameras", &cameras);
     a->Visit("crop", &crop);
-    a->Visit("crop_min_m", &crop_min_m);
-    a->Visit("crop_max_m", &crop_max_m);
-    a->Visit("voxel_size_m", &voxel_size_m, Constraint::NonNegative());
-    a->Visit("num_points", &num_points, Constraint::NonNegative());
+    a->Visit("crop_min_m", &crop_min_m, Constraint::Range(-limits::kMaxDepth, limits::kMaxDepth));
+    a->Visit("crop_max_m", &crop_max_m, Constraint::Range(-limits::kMaxDepth, limits::kMaxDepth));
+    a->Visit("voxel_size_m", &voxel_size_m, Constraint::Range(0.0, limits::kMaxLength));
+    a->Visit("num_points", &num_points, Constraint::Range(0, limits::kMaxPoints));
     a->Visit("color", &color);
-    a->Visit("max_depth_m", &max_depth_m, Constraint::Positive());
+    a->Visit("max_depth_m", &max_depth_m, Constraint::Range(limits::kMinLength, limits::kMaxDepth));
     a->Require(Validate().empty(), Validate());
   }
 

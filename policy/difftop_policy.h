@@ -41,6 +41,7 @@
 #include <string>
 
 #include "core/dataset.h"
+#include "core/limits.h"
 #include "core/nn/sequential.h"
 #include "learning/learned_policy.h"
 #include "perception/encoders.h"
@@ -125,7 +126,7 @@ struct DiffTopConfig {
     a->Visit("w_dyn", &w_dyn, Constraint::NonNegative());
     a->Visit("w_kl", &w_kl, Constraint::NonNegative());
     a->Visit("dyn_discount", &dyn_discount, Constraint::Range(0.0, 1.0));
-    a->Visit("dyn_steps", &dyn_steps, Constraint::NonNegative());
+    a->Visit("dyn_steps", &dyn_steps, Constraint::Range(0, 256));
     a->Visit("threads", &threads, Constraint::Range(1, 64));
     a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("train", &train);

@@ -35,6 +35,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/nn/sequential.h"
 #include "core/rng.h"
 #include "core/yaml_io.h"
@@ -73,11 +74,11 @@ struct LatentModelConfig {
   template <class A>
   void Serialize(A* a) {
     a->Visit("form", &form);
-    a->Visit("latent_dim", &latent_dim, Constraint::Positive());
-    a->Visit("action_dim", &action_dim, Constraint::Positive());
+    a->Visit("latent_dim", &latent_dim, Constraint::Range(1, limits::kMaxLayerWidth));
+    a->Visit("action_dim", &action_dim, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("horizon", &horizon, Constraint::Range(1, 256));
-    a->Visit("cvae_dim", &cvae_dim, Constraint::NonNegative());
-    a->Visit("residual_dim", &residual_dim, Constraint::Positive());
+    a->Visit("cvae_dim", &cvae_dim, Constraint::Range(0, limits::kMaxLayerWidth));
+    a->Visit("residual_dim", &residual_dim, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("dynamics", &dynamics);
     a->Visit("residual_dynamics", &residual_dynamics);
     a->Visit("cost", &cost);

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <string>
 
+#include "core/limits.h"
 #include "core/nn/layer.h"
 #include "core/yaml_io.h"
 
@@ -40,8 +41,8 @@ struct LrScheduleConfig {
   template <class Archive>
   void Serialize(Archive* a) {
     a->Visit("kind", &kind);
-    a->Visit("warmup_steps", &warmup_steps, Constraint::NonNegative());
-    a->Visit("total_steps", &total_steps, Constraint::NonNegative());
+    a->Visit("warmup_steps", &warmup_steps, Constraint::Range(0, limits::kMaxTrainSteps));
+    a->Visit("total_steps", &total_steps, Constraint::Range(0, limits::kMaxTrainSteps));
     a->Visit("min_lr_ratio", &min_lr_ratio, Constraint::Range(0.0, 1.0));
     a->Require(kind != LrScheduleKind::kCosine || total_steps > warmup_steps,
                "a cosine schedule needs total_steps > warmup_steps (got total_steps = " +

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "core/limits.h"
 #include "core/nn/layer.h"
 #include "core/nn/layers.h"
 #include "core/nn/packed_matrix.h"
@@ -204,7 +205,7 @@ struct MlpConfig {
 
   template <class Archive>
   void Serialize(Archive* a) {
-    a->Visit("hidden_dims", &hidden_dims, Constraint::Positive());
+    a->Visit("hidden_dims", &hidden_dims, Constraint::Range(1, limits::kMaxLayerWidth));
     a->Visit("activation", &activation);
     a->Visit("layer_norm", &layer_norm);
     a->Visit("output_activation", &output_activation);
