@@ -1,8 +1,10 @@
 add_library(difftop_apps
+  arg_checks.cc
   bench_command.cc
   cli.cc
   commands.cc
   config_command.cc
+  data_checks.cc
   demos_command.cc
   eval_command.cc
   evaluate.cc

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "apps/arg_checks.h"
 #include "core/errors.h"
 
 namespace difftop {
@@ -59,7 +60,9 @@ int Main(int argc, char** argv) {
       }
     }
     try {
-      return c.run(ParseArgs(c.spec, args));
+      const ParsedArgs parsed = ParseArgs(c.spec, args);
+      CheckArgs(c.spec, parsed);
+      return c.run(parsed);
     } catch (const InputError& e) {
       std::cerr << "difftop " << name << ": " << e.what() << "\n";
       return 2;

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "apps/commands.h"
+#include "apps/data_checks.h"
 #include "apps/policies.h"
 #include "core/errors.h"
 #include "core/format.h"
@@ -45,6 +46,7 @@ Command TrainCommand() {
       throw ConfigError({"--obs"}, "task '" + task.name + "' does not offer observation mode '" + obs +
                                        "' (it offers: " + Join(task.observations) + ")");
     }
+    CheckDemosFitTask(args.get("demos"), task);  // apps/data_checks.h
     TrainRequest request;
     request.config_path = args.has("config") ? args.get("config") : "";
     request.obs_mode = obs;

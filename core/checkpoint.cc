@@ -1,6 +1,7 @@
 #include "core/checkpoint.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <set>
 #include <stdexcept>
@@ -51,6 +52,22 @@ void FromRowMajor(const std::vector<S>& rows, const nn::ParameterTensor& t, T* f
   T* dst = flat + t.offset;
   for (int64_t i = 0; i < static_cast<int64_t>(rows.size()); ++i)
     dst[FortranIndex(i, t.shape)] = static_cast<T>(rows[i]);
+}
+
+// DataError at the first stored value of tensor `object` that is NaN or infinite as a T (a double too large
+// for a float network included): a network with such a weight computes nothing but NaN, so it is refused.
+template <class T, class S>
+void CheckFinite(const std::string& file, const std::string& object, const std::vector<S>& rows,
+                 const nn::ParameterTensor& t) {
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const T v = static_cast<T>(rows[i]);
+    if (std::isfinite(v)) continue;
+    Fail(file, object,
+         "value " + std::to_string(i) + " (row-major, of shape " + nn::ShapeString(t.shape) + ") is " +
+             (std::isnan(v) ? std::string("nan") : v > 0 ? std::string("inf") : std::string("-inf")) +
+             ": a non-finite weight; the checkpoint is damaged or was saved from a diverged run (retrain it, "
+             "e.g. with a lower optimizer.lr)");
+  }
 }
 
 void CheckTensorsFit(const std::vector<nn::ParameterTensor>& tensors, nn::Index size,
@@ -118,9 +135,13 @@ void ReadTensors(const h5::File& file, const std::string& path, const std::strin
                nn::ShapeString(t.shape) + ": written with a different config?");
     }
     if (info.dtype == h5::DType::kFloat32) {
-      FromRowMajor(g.Read<float>(t.name).data, t, flat->data());
+      const std::vector<float> rows = g.Read<float>(t.name).data;
+      CheckFinite<T>(f, object, rows, t);
+      FromRowMajor(rows, t, flat->data());
     } else if (info.dtype == h5::DType::kFloat64) {
-      FromRowMajor(g.Read<double>(t.name).data, t, flat->data());
+      const std::vector<double> rows = g.Read<double>(t.name).data;
+      CheckFinite<T>(f, object, rows, t);
+      FromRowMajor(rows, t, flat->data());
     } else {
       Fail(f, object,
            std::string("tensor has element type ") + h5::DTypeName(info.dtype) +

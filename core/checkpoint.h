@@ -23,7 +23,8 @@
 ///
 /// Errors: a missing or foreign file, an unknown format or version, a missing network or tensor, a shape
 /// mismatch or an extra tensor throw difftop::DataError "<file>: <object path>: ..." naming the
-/// tensor, the expected and found shapes and the likely cause.
+/// tensor, the expected and found shapes and the likely cause. A tensor holding a NaN or infinite value
+/// (as the network's scalar type) is refused the same way, naming the tensor and the value's index.
 /// Values: tensors are written in the network's scalar type and may be read into float or double networks.
 
 #include <memory>

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -25,6 +26,32 @@ bool Has(const std::vector<std::string>& v, const std::string& x) {
 std::string RecordHint(const std::string& task, const std::string& mode, const std::string& path) {
   return "record them with `difftop demos --task " + (task.empty() ? std::string("<task>") : task) +
          " --obs " + mode + " --out " + path + "`";
+}
+
+// Actions are normalized to [-1, 1] (the file comment); anything past this is damage, not data.
+constexpr double kMaxAbsAction = 1e6;
+
+std::string Number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%g", x);
+  return buf;
+}
+
+// DataError at the first value of `values` (rows of `row_size`, one per step) that is NaN or infinite, or
+// larger in magnitude than `max_abs`: "<file>: /data/demo_3/actions: step 17, value 2 is nan (...)".
+void CheckValues(const std::string& path, const std::string& object, const std::vector<float>& values,
+                 int64_t row_size, double max_abs, uint64_t seed) {
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    const float v = values[i];
+    if (std::isfinite(v) && std::abs(v) <= max_abs) continue;
+    const int64_t row = row_size > 0 ? static_cast<int64_t>(i) / row_size : 0;
+    const int64_t col = row_size > 0 ? static_cast<int64_t>(i) % row_size : 0;
+    const std::string beyond = std::isfinite(v) ? ", beyond the limit " + Number(max_abs) : "";
+    throw DataError({path, 0, 0}, object + ": step " + std::to_string(row) + " (row " + std::to_string(row) +
+                                      "), value " + std::to_string(col) + " is " + Number(v) + beyond +
+                                      " (the demonstration of seed " + std::to_string(seed) +
+                                      "): the file is damaged; record it again with `difftop demos`");
+  }
 }
 
 }  // namespace
@@ -120,6 +147,10 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
     if (d.action_dim != action_dim_) {
       throw DataError({path, 0, 0}, where + "/actions: " + std::to_string(d.action_dim) +
                                         " columns, demo_0 has " + std::to_string(action_dim_));
+    }
+    CheckValues(path, where + "/actions", d.actions, action_dim_, kMaxAbsAction, d.seed);
+    for (const auto& [key, a] : d.obs) {
+      if (!a.is_uint8) CheckValues(path, where + "/obs/" + key, a.f32, a.step_size(), HUGE_VAL, d.seed);
     }
     Episode& ep = episodes_[e];
     ep.seed = d.seed;

@@ -42,7 +42,10 @@
 ///
 /// Errors. A missing file, an empty file (no demonstrations), a missing key for the mode, or a camera
 /// that was not recorded throw DataError "<file>: <object>: ..." naming the key and saying how to
-/// record it (`difftop demos --task <task> --obs <mode> --out <file>`).
+/// record it (`difftop demos --task <task> --obs <mode> --out <file>`). A NaN or infinite value in the
+/// actions or a float observation of any episode, or an action beyond 1e6 in magnitude (they are
+/// normalized to [-1, 1]), is a DataError naming the episode, the dataset, the step and the value:
+///   "d.h5: /data/demo_3/obs/agent_pos: step 17 (row 17), value 2 is nan (the demonstration of seed 103)..."
 ///
 /// Thread-safety: const methods may be called from several threads (FillBatch writes only its output).
 

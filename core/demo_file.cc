@@ -58,6 +58,17 @@ h5::Group DataGroup(const h5::File& f) {
   return data;
 }
 
+// DataError when /data holds a demo_<k> group with k >= num_demos: the count is damaged (too small), and a
+// reader trusting it would silently drop episodes.
+void CheckNoDemosBeyondCount(const std::string& path, const h5::Group& data, int num_demos) {
+  int groups = 0;
+  for (const std::string& name : data.ListGroups()) groups += name.starts_with("demo_") ? 1 : 0;
+  if (groups > num_demos) {
+    throw DataError({path, 0, 0}, "/data: attribute 'num_demos' is " + std::to_string(num_demos) + ", but /data holds " +
+                                      std::to_string(groups) + " demo_<k> groups: the file is damaged or was edited");
+  }
+}
+
 }  // namespace
 
 int64_t ObsArray::steps() const {
@@ -155,6 +166,7 @@ DemoFileInfo ReadDemoFileInfo(const std::string& path) {
     throw DataError({path, 0, 0}, "/data: attribute 'num_demos' is " + std::to_string(info.num_demos) +
                                       ", expected >= 0: the file is damaged or was edited");
   }
+  CheckNoDemosBeyondCount(path, data, info.num_demos);
   for (int k = 0; k < info.num_demos; ++k) {
     const std::string name = "demo_" + std::to_string(k);
     if (!data.HasGroup(name)) {
