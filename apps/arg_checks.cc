@@ -57,7 +57,6 @@ struct CountLimit {
 constexpr CountLimit kCountLimits[] = {
     {"episodes", 1, limits::kMaxEpisodes},
     {"steps", 1, limits::kMaxTrainSteps},
-    {"stop-after-success", 0, limits::kMaxHorizonSteps},
 };
 
 void CheckCount(const ParsedArgs& args, const CountLimit& limit) {

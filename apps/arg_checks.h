@@ -6,7 +6,7 @@
 ///    dir>") must not be an existing file; the same for positionals ("file.h5", "dir"):
 ///      --config: 'runs/' is a directory, expected a file (<file.yaml>)
 ///      --checkpoint: 'run/checkpoint.h5' is a file, expected a directory (<dir>): give the directory
-///  - counts that size memory or time (--episodes, --steps, --stop-after-success) must lie within the
+///  - counts that size memory or time (--episodes, --steps) must lie within the
 ///    limits of core/limits.h, checked on the 64-bit value before anything narrows it:
 ///      --episodes: 1000000000 is out of range: expected 1 <= --episodes <= 1000000
 /// A missing file is left to the code that opens it (it names the file and says what to do).

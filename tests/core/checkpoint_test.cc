@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <limits>
 
 #include "core/errors.h"
 #include "tests/core/scratch_dir_testing.h"
@@ -195,6 +196,47 @@ TEST_F(CheckpointTest, TruncatedCheckpointIsADataError) {
   }
   std::filesystem::resize_file(path, std::filesystem::file_size(path) * 2 / 3);
   EXPECT_THAT(ErrorOf([&] { CheckpointReader r(path); }), HasSubstr(path + ": /: the file is truncated"));
+}
+
+}  // namespace
+}  // namespace difftop
+
+namespace difftop {
+namespace {
+
+// Issue 13 item 6: NaN weights (a diverged run, flipped bytes that still carry a valid digest) loaded
+// silently and every evaluation episode ended with "non-finite action" and exit 0.
+TEST_F(CheckpointTest, NonFiniteWeightsAreRefusedNamingTheTensor) {
+  Rng rng(5);
+  const std::string path = Path("nan.h5");
+  nn::Sequential<float> net = Net(&rng);
+  const std::vector<nn::ParameterTensor> tensors = net.parameter_tensors();
+  const nn::ParameterTensor& bias = tensors[1];  // 0.bias, shape (16)
+  (*net.mutable_parameters())[bias.offset + 3] = std::numeric_limits<float>::quiet_NaN();
+  {
+    CheckpointWriter w(path);
+    w.WriteNetwork("actor", net);
+    w.Commit();
+  }
+  nn::Sequential<float> into = Net(&rng);
+  EXPECT_EQ(ErrorOf([&] { CheckpointReader(path).ReadNetwork("actor", &into); }),
+            path + ": /networks/actor/" + bias.name + ": value 3 (row-major, of shape " +
+                nn::ShapeString(bias.shape) +
+                ") is nan: a non-finite weight; the checkpoint is damaged or was saved from a diverged run "
+                "(retrain it, e.g. with a lower optimizer.lr)");
+  // A double too large for a float network is refused too; a double network reads it.
+  nn::Sequential<double> wide = nn::MakeMlp<double>({6, 16, 16, 3}, nn::Activation::kMish, true,
+                                                    nn::Activation::kIdentity, &rng);
+  (*wide.mutable_parameters())[0] = 1e300;
+  const std::string big = Path("big.h5");
+  {
+    CheckpointWriter w(big);
+    w.WriteNetwork("actor", wide);
+    w.Commit();
+  }
+  EXPECT_THAT(ErrorOf([&] { CheckpointReader(big).ReadNetwork("actor", &into); }),
+              HasSubstr("/networks/actor/" + wide.parameter_tensors()[0].name + ": value 0 (row-major"));
+  EXPECT_NO_THROW(CheckpointReader(big).ReadNetwork("actor", &wide));
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <set>
 
 #include "core/demo_file.h"
@@ -374,6 +375,78 @@ TEST(ObsBatch, SetObsFrameCopiesAnObservationAndChecksSizes) {
   EXPECT_THAT(ErrorOf<std::invalid_argument>([&] { SetObsFrame(wrong, dims, 0, 0, &batch); }),
               HasSubstr("points are 3 x 5, the policy expects 3 x 2"));
   EXPECT_THROW(SetObsFrame(obs, dims, 2, 0, &batch), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace difftop
+
+namespace difftop {
+namespace {
+
+
+// Issue 13 item 6: damaged demonstrations used to give internal errors ("map::at", "Normalizer: scale must
+// be finite (entry 2)", "lower optimizer.lr") or pass silently (NaN in one demo only made the validation
+// loss null). Every one now names the file, the dataset, the episode and the step.
+class DamagedDemosTest : public DemoDatasetTest {
+ protected:
+  // Five episodes of length 4; `damage` edits episode 2 before it is written.
+  template <class F>
+  std::string WriteDamaged(const std::string& name, F damage) {
+    const std::string path = Path(name);
+    DemoWriter w(path, "toy_task", "name: toy_task\n");
+    for (int e = 0; e < 5; ++e) {
+      DemoEpisode ep = MakeEpisode(e, 4, false, false);
+      if (e == 2) damage(&ep);
+      w.Write(ep);
+    }
+    w.Finish(5, 0);
+    return path;
+  }
+  void SetNumDemos(const std::string& path, int64_t n) {
+    h5::File f = h5::File::Open(path, h5::File::Mode::kReadWrite);
+    f.OpenGroup("data").SetIntAttribute("num_demos", n);
+  }
+};
+
+TEST_F(DamagedDemosTest, NanInTheObservationsOfOneDemoNamesTheDemoAndTheStep) {
+  const std::string path = WriteDamaged("nan_obs.h5", [](DemoEpisode* ep) {
+    ep->obs["agent_pos"].f32[3 * kP + 2] = std::numeric_limits<float>::quiet_NaN();
+  });
+  EXPECT_EQ(ErrorOf<DataError>([&] { DemoDataset(path, Options("state")); }),
+            path + ": /data/demo_2/obs/agent_pos: step 3 (row 3), value 2 is nan (the demonstration of seed "
+                   "1002): the file is damaged; record it again with `difftop demos`");
+  const std::string inf = WriteDamaged("inf_state.h5", [](DemoEpisode* ep) {
+    ep->obs["object"].f32[kS + 1] = -std::numeric_limits<float>::infinity();
+  });
+  EXPECT_THAT(ErrorOf<DataError>([&] { DemoDataset(inf, Options("state")); }),
+              HasSubstr("/data/demo_2/obs/object: step 1 (row 1), value 1 is -inf"));
+}
+
+TEST_F(DamagedDemosTest, NonFiniteOrHugeActionsNameTheDemoAndTheStep) {
+  const std::string nan = WriteDamaged("nan_actions.h5", [](DemoEpisode* ep) {
+    ep->actions[2 * kNa + 1] = std::numeric_limits<float>::quiet_NaN();
+  });
+  EXPECT_THAT(ErrorOf<DataError>([&] { DemoDataset(nan, Options("state")); }),
+              HasSubstr(nan + ": /data/demo_2/actions: step 2 (row 2), value 1 is nan"));
+  const std::string huge = WriteDamaged("huge_actions.h5", [](DemoEpisode* ep) { ep->actions[0] = 1e30f; });
+  EXPECT_THAT(ErrorOf<DataError>([&] { DemoDataset(huge, Options("state")); }),
+              HasSubstr("/data/demo_2/actions: step 0 (row 0), value 0 is 1e+30, beyond the limit 1e+06"));
+}
+
+TEST_F(DamagedDemosTest, ANumDemosThatDoesNotMatchTheGroupsIsNamed) {
+  const std::string path = Write("count.h5", false, false);
+  SetNumDemos(path, -1);
+  EXPECT_EQ(ErrorOf<DataError>([&] { DemoDataset(path, Options("state")); }),
+            path + ": /data: attribute 'num_demos' is -1, expected >= 0: the file is damaged or was edited");
+  SetNumDemos(path, 3);  // five groups
+  EXPECT_EQ(ErrorOf<DataError>([&] { DemoDataset(path, Options("state")); }),
+            path + ": /data: attribute 'num_demos' is 3, but /data holds 5 demo_<k> groups: the file is damaged "
+                   "or was edited");
+  SetNumDemos(path, 7);
+  EXPECT_THAT(ErrorOf<DataError>([&] { DemoDataset(path, Options("state")); }),
+              HasSubstr("/data/demo_5: missing group (num_demos says 7)"));
+  SetNumDemos(path, 5);
+  EXPECT_EQ(DemoDataset(path, Options("state")).num_episodes(), 5);
 }
 
 }  // namespace
