@@ -383,7 +383,6 @@ TEST(ObsBatch, SetObsFrameCopiesAnObservationAndChecksSizes) {
 namespace difftop {
 namespace {
 
-
 // Issue 13 item 6: damaged demonstrations used to give internal errors ("map::at", "Normalizer: scale must
 // be finite (entry 2)", "lower optimizer.lr") or pass silently (NaN in one demo only made the validation
 // loss null). Every one now names the file, the dataset, the episode and the step.
