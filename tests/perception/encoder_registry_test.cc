@@ -270,7 +270,7 @@ TEST(EncoderRegistry, ConfigsBuiltInCodeAreChecked) {
   c.latent_dim = 0;
   EXPECT_THAT(
       ErrorOf<std::invalid_argument>([&] { MakeEncoder<float>(c, "state", dims, 2, &rng); }),
-      HasSubstr("MakeEncoder: invalid config: latent_dim = 0.0 is out of range: expected latent_dim > 0.0"));
+      HasSubstr("MakeEncoder: invalid config: latent_dim = 0.0 is out of range: expected 1.0 <= latent_dim <= 8192.0"));
   c = SmallConfig();
   c.kind = static_cast<EncoderKind>(17);
   EXPECT_THAT(

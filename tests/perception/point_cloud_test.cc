@@ -664,12 +664,12 @@ TEST(PointCloudConfig, ErrorsNameTheProblem) {
               HasSubstr("crop_min_m[0] = 0.2 must be < crop_max_m[0] = 0.2"));
   EXPECT_THAT(
       ConfigErrorOf("num_points: -1\n"),
-      HasSubstr("pc.yaml:1:1: 'num_points' in point_cloud = -1.0 is out of range: expected num_points >= 0"));
+      HasSubstr("pc.yaml:1:1: 'num_points' in point_cloud = -1.0 is out of range: expected 0.0 <= num_points <= 65536.0"));
   EXPECT_THAT(
       ConfigErrorOf("frame: camera\n"),
       HasSubstr("'frame' in point_cloud = 'camera': expected frame to be one of: world, base, gripper"));
-  EXPECT_THAT(ConfigErrorOf("voxel_size_m: -0.01\n"), HasSubstr("expected voxel_size_m >= 0"));
-  EXPECT_THAT(ConfigErrorOf("max_depth_m: 0\n"), HasSubstr("expected max_depth_m > 0"));
+  EXPECT_THAT(ConfigErrorOf("voxel_size_m: -0.01\n"), HasSubstr("expected 0.0 <= voxel_size_m <= 10.0"));
+  EXPECT_THAT(ConfigErrorOf("max_depth_m: 0\n"), HasSubstr("expected 0.0001 <= max_depth_m <= 1000.0"));
   EXPECT_THAT(ConfigErrorOf("cameras: [front, front]\n"), HasSubstr("cameras[1] = 'front' is listed twice"));
   EXPECT_THAT(ConfigErrorOf("voxel_size_m: 0.00001\n"),
               HasSubstr("voxel_size_m = 1e-05 is too small for the crop box"));
