@@ -32,38 +32,38 @@ std::string ErrorOf(const std::string& yaml) {
 
 TEST(TaskLimits, SizesOfMemoryAndTimeAreBounded) {
   EXPECT_EQ(ErrorOf(Edit("num_points: 512", "num_points: 100000000")),
-            "bad.yaml:53:3: 'num_points' in task.pointcloud = 100000000.0 is out of range: expected 0.0 <= "
-            "num_points <= 65536.0");
+            "bad.yaml:53:3: 'num_points' in task.pointcloud = 1e+08 is out of range: expected 0.0 <= num_points "
+            "<= 65536.0");
   EXPECT_THAT(ErrorOf(Edit("    width: 84", "    width: 2048")),
               HasSubstr("bad.yaml:39:5: 'width' in task.cameras[0] = 2048.0 is out of range: expected 8.0 <= "
                         "width <= 1024.0"));
   EXPECT_THAT(ErrorOf(Edit("    height: 84", "    height: 100000")), HasSubstr("height <= 1024.0"));
   EXPECT_THAT(ErrorOf(Edit("demos: {episodes: 100", "demos: {episodes: 1000000000")),
-              HasSubstr("bad.yaml:55:9: 'episodes' in task.demos = 1000000000.0 is out of range: expected 0.0 <= "
-                        "episodes <= 1000000.0"));
-  EXPECT_THAT(ErrorOf(Edit("eval: {episodes: 50", "eval: {episodes: 2000000")), HasSubstr("episodes <= 1000000.0"));
+              HasSubstr("bad.yaml:55:9: 'episodes' in task.demos = 1e+09 is out of range: expected 0.0 <= "
+                        "episodes <= 1e+06"));
+  EXPECT_THAT(ErrorOf(Edit("eval: {episodes: 50", "eval: {episodes: 2000000")), HasSubstr("bad.yaml:56:8: 'episodes' in task.eval = 2e+06 is out of range"));
   EXPECT_THAT(ErrorOf(Edit("horizon_steps: 60", "horizon_steps: 1000000")),
-              HasSubstr("bad.yaml:4:1: 'horizon_steps' in task = 1000000.0 is out of range: expected 1.0 <= "
-                        "horizon_steps <= 100000.0"));
+              HasSubstr("bad.yaml:4:1: 'horizon_steps' in task = 1e+06 is out of range: expected 1.0 <= "
+                        "horizon_steps <= 1e+05"));
 }
 
 TEST(TaskLimits, PhysicalValuesAreInSaneRanges) {
   EXPECT_EQ(ErrorOf(Edit("size_m: [0.04, 0.04, 0.04]", "size_m: [0.04, 1e308, 0.04]")),
-            "bad.yaml:24:5: 'size_m' in task.objects[1] = 1e+308 is out of range: expected 0.0001 <= size_m <= 10.0");
+            "bad.yaml:25:20: task.objects[1].size_m[1] = 1e+308 is out of range: expected 1e-04 <= size_m <= 10.0");
   EXPECT_THAT(ErrorOf(Edit("physics_hz: 240", "physics_hz: 240\ngravity_mps2: 1e308")),
               HasSubstr("bad.yaml:7:1: 'gravity_mps2' in task = 1e+308 is out of range: expected 0.0 <= "
                         "gravity_mps2 <= 100.0"));
   EXPECT_THAT(ErrorOf(Edit("mass_kg: 0.1", "mass_kg: 5e4")), HasSubstr("expected 0.0 <= mass_kg <= 1000.0"));
   EXPECT_THAT(ErrorOf(Edit("position_m: [0.0, 0.0, -0.025]", "position_m: [0.0, 0.0, -1e9]")),
-              HasSubstr("'position_m' in task.objects[0] = -1e+09 is out of range: expected -10.0 <= position_m <= "
-                        "10.0"));
+              HasSubstr("bad.yaml:20:28: task.objects[0].position_m[2] = -1e+09 is out of range: expected -10.0 <= "
+                        "position_m <= 10.0"));
   EXPECT_THAT(ErrorOf(Edit("max_delta_pos_m: 0.02", "max_delta_pos_m: 50")),
               HasSubstr("'max_delta_pos_m' in task.robot = 50.0 is out of range: expected 1e-06 <= max_delta_pos_m "
                         "<= 1.0"));
   EXPECT_THAT(ErrorOf(Edit("max_delta_yaw_rad: 0.2", "max_delta_yaw_rad: 100")),
               HasSubstr("max_delta_yaw_rad <= 3.2"));
   EXPECT_THAT(ErrorOf(Edit("look_at_m: [0.0, 0.0, 0.05]", "look_at_m: [0.0, 0.0, .inf]")),
-              HasSubstr("'look_at_m' in task.cameras[0] = .inf is out of range"));
+              HasSubstr("bad.yaml:43:27: task.cameras[0].look_at_m[2] = .inf is out of range"));
   // The shipped tasks lie well inside every range.
   for (const std::string& name : RegisteredTaskNames()) EXPECT_NO_THROW(LoadTaskConfig(name)) << name;
 }
