@@ -104,9 +104,9 @@ TEST_F(ValidationTest, PolicyConfigsBoundStepsAndBatch) {
     return testing::ErrorOf<ConfigError>([&] { LoadYamlString<BcConfig>(yaml, "bc.yaml", "bc"); });
   };
   EXPECT_EQ(error("train:\n  steps: 1000000000000\n"),
-            "bc.yaml:2:3: 'steps' in bc.train = 1000000000000.0 is out of range: expected 1.0 <= steps <= 1e+08");
+            "bc.yaml:2:3: 'steps' in bc.train = 1e+12 is out of range: expected 1.0 <= steps <= 1e+08");
   EXPECT_THAT(error("train: {batch_size: 1000000000}\n"),
-              HasSubstr("bc.yaml:1:9: 'batch_size' in bc.train = 1000000000.0 is out of range: expected 1.0 <= "
+              HasSubstr("bc.yaml:1:9: 'batch_size' in bc.train = 1e+09 is out of range: expected 1.0 <= "
                         "batch_size <= 65536.0"));
   EXPECT_THAT(error("head: {hidden_dims: [256, 1000000]}\n"), HasSubstr("hidden_dims <= 8192.0"));
   EXPECT_THAT(error("train: {steps: 10}\ntrain: {steps: 20}\n"), HasSubstr("bc.yaml:2:1: duplicate key 'train'"));
