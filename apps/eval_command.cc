@@ -2,6 +2,7 @@
 #include <optional>
 
 #include "apps/commands.h"
+#include "apps/data_checks.h"
 #include "apps/evaluate.h"
 #include "apps/policies.h"
 #include "learning/policy_checkpoint.h"
@@ -39,6 +40,7 @@ Command EvalCommand() {
     std::unique_ptr<Policy> policy = Policies().Load(dir);
     const TaskConfig task = TaskConfigOfCheckpoint(dir);
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
+    CheckCheckpointFitsTask(CheckpointPath(dir), meta, task);  // apps/data_checks.h: before any episode
     const std::vector<uint64_t> seeds = EvalSeeds(
         task, args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
         args.has("episodes") ? std::optional<int>(args.GetInt("episodes")) : std::nullopt);

@@ -6,7 +6,6 @@
 #include <memory>
 #include <set>
 
-#include "apps/data_checks.h"
 #include "learning/policy_checkpoint.h"
 #include "core/atomic_file.h"
 #include "core/errors.h"
@@ -252,10 +251,8 @@ void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& ta
 
 TaskConfig TaskConfigOfCheckpoint(const std::string& dir) {
   const CheckpointReader r(CheckpointPath(dir));
-  TaskConfig task = LoadTaskConfigFromString(r.GetMetadata("task_config_yaml"),
-                                             r.path() + ":/metadata/task_config_yaml");
-  CheckCheckpointFitsTask(r.path(), ReadPolicyMetadata(r), task);  // apps/data_checks.h
-  return task;
+  return LoadTaskConfigFromString(r.GetMetadata("task_config_yaml"),
+                                  r.path() + ":/metadata/task_config_yaml");
 }
 
 }  // namespace difftop

@@ -119,8 +119,7 @@ std::vector<uint64_t> EvalSeeds(const TaskConfig& task, std::optional<int64_t> s
 void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& task,
                         const std::vector<uint64_t>& train_seeds);
 
-/// The resolved task config stored in checkpoint directory `dir`; DataError when it does not fit the
-/// checkpoint's networks (their observation sizes and action_dim: apps/data_checks.h).
+/// The resolved task config stored in checkpoint directory `dir`.
 TaskConfig TaskConfigOfCheckpoint(const std::string& dir);
 
 }  // namespace difftop
