@@ -40,7 +40,7 @@ struct JointConfig {
     a->Visit("axis", &axis, Constraint::Range(-1000000.0, 1000000.0));
     a->Visit("lower_m", &lower_m, Constraint::Range(-limits::kMaxLength, limits::kMaxLength));
     a->Visit("upper_m", &upper_m, Constraint::Range(-limits::kMaxLength, limits::kMaxLength));
-    a->Visit("friction_n", &friction_n, Constraint::Range(0.0, limits::kMaxForce));
+    a->Visit("friction_n", &friction_n, Constraint::NonNegative());
     a->Require(lower_m < upper_m, "joint: need lower_m < upper_m");
     a->Require(Eigen::Vector3d(axis.data()).norm() > 1e-9, "joint: axis must not be zero");
   }
