@@ -669,7 +669,7 @@ TEST(PointCloudConfig, ErrorsNameTheProblem) {
       ConfigErrorOf("frame: camera\n"),
       HasSubstr("'frame' in point_cloud = 'camera': expected frame to be one of: world, base, gripper"));
   EXPECT_THAT(ConfigErrorOf("voxel_size_m: -0.01\n"), HasSubstr("expected 0.0 <= voxel_size_m <= 10.0"));
-  EXPECT_THAT(ConfigErrorOf("max_depth_m: 0\n"), HasSubstr("expected 0.0001 <= max_depth_m <= 1000.0"));
+  EXPECT_THAT(ConfigErrorOf("max_depth_m: 0\n"), HasSubstr("expected 1e-04 <= max_depth_m <= 1000.0"));
   EXPECT_THAT(ConfigErrorOf("cameras: [front, front]\n"), HasSubstr("cameras[1] = 'front' is listed twice"));
   EXPECT_THAT(ConfigErrorOf("voxel_size_m: 0.00001\n"),
               HasSubstr("voxel_size_m = 1e-05 is too small for the crop box"));
