@@ -101,6 +101,7 @@ TEST_F(SetWritten, TrainWritesTheOverriddenTaskAndPolicyConfigsAndListsTheSetVal
   toy.task = "lift_cube";
   toy.rgb = false;
   toy.points = false;
+  toy.action_dim = 5;  // lift_cube's actions (x, y, z, yaw, gripper): train checks the demos fit the task
   WriteToyDemos(Path("toy.h5"), toy);
   const std::vector<std::string> sets = {"task.horizon_steps=40", "policy.horizon=4", "policy.n_action_steps=2",
                                          "policy.head.hidden_dims=[16]", "policy.train.batch_size=8"};
