@@ -12,6 +12,8 @@ endif()
 option(DIFFTOP_NATIVE "Build for this machine's CPU (-march=native); turn off for portable binaries" ON)
 option(DIFFTOP_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DIFFTOP_BUILD_BENCH "Build difftop_bench (Google Benchmark)" ON)
+option(DIFFTOP_FUZZ "Build the libFuzzer harnesses of fuzz/ (clang only; scripts/fuzz.sh): every target gets \
+coverage instrumentation, AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 # Release flags: -O3 (toolchain.md: -O2 loses 3.4x on Eigen GEMM) and, by default, the host's ISA.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
@@ -25,6 +27,17 @@ if(DIFFTOP_NATIVE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILE
   add_compile_options(-Wno-maybe-uninitialized)
 endif()
 add_link_options(-fuse-ld=lld)
+# The fuzzers (fuzz/README.md) need every object instrumented for coverage (-fsanitize=fuzzer-no-link) and
+# checked (ASan, UBSan, aborting on the first report); the harnesses link libFuzzer's main.
+if(DIFFTOP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "DIFFTOP_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-14 "
+                        "-DCMAKE_C_COMPILER=clang-14, or use scripts/fuzz.sh")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # The repository root (DIFFTOP_SOURCE_DIR, defined for core/paths.cc only, so that other objects do not
 # depend on where the checkout lives) lets the program find tasks/configs and assets/ without
@@ -63,6 +76,9 @@ add_subdirectory(apps)
 if(DIFFTOP_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+if(DIFFTOP_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(DIFFTOP_BUILD_TESTS)
   enable_testing()

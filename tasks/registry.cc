@@ -54,7 +54,7 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
   for (const TaskSpec::Range& r : spec.randomization) range_names.push_back(r.name);
   for (const auto& [name, range] : config.randomization) {
     auto it = std::find_if(spec.randomization.begin(), spec.randomization.end(),
-                           [&](const TaskSpec::Range& r) { return r.name == name; });
+                           [name = name](const TaskSpec::Range& r) { return r.name == name; });
     if (it == spec.randomization.end()) {
       throw ConfigError(KeyLocation(root["randomization"], name, file),
                         "unknown randomization range '" + name + "' for task class '" + config.task_class +
@@ -74,7 +74,7 @@ TaskConfig Resolve(const YAML::Node& root, const std::string& file) {
   for (const TaskSpec::Param& p : spec.success) param_names.push_back(p.name);
   for (const auto& [name, value] : config.success) {
     auto it = std::find_if(spec.success.begin(), spec.success.end(),
-                           [&](const TaskSpec::Param& p) { return p.name == name; });
+                           [name = name](const TaskSpec::Param& p) { return p.name == name; });
     const SourceLocation where = KeyLocation(root["success"], name, file);
     if (it == spec.success.end()) {
       throw ConfigError(where, "unknown success parameter '" + name + "' for task class '" + config.task_class +
