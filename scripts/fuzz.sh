@@ -9,7 +9,7 @@
 # seed corpus fuzz/corpus/<name>/ (read only) and keeps what it finds in build-fuzz/corpus/<name>/; a
 # finding (a crash, an uncaught exception other than ConfigError / DataError, a sanitizer report, an
 # input slower than 10 s or using over 2 GiB) is written to build-fuzz/artifacts/<name>/ and the log is
-# build-fuzz/logs/<name>.log. Exits 1 when any fuzzer found something.
+# build-fuzz/logs/<name>.log. Exits 1 when any fuzzer found something. DIFFTOP_FUZZ_SKIP_BUILD=1: no build.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 seconds="${1:-600}"
@@ -21,12 +21,14 @@ build="$root/build-fuzz"
 cc="${DIFFTOP_FUZZ_CC:-clang-14}"
 cxx="${DIFFTOP_FUZZ_CXX:-clang++-14}"
 
+if [[ -z "${DIFFTOP_FUZZ_SKIP_BUILD:-}" ]]; then  # set: run the harnesses already built
 launcher=()
 command -v ccache > /dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 cmake -S "$root" -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DDIFFTOP_FUZZ=ON \
   -DDIFFTOP_BUILD_TESTS=OFF -DDIFFTOP_BUILD_BENCH=OFF "${launcher[@]}" > "$build.configure.log"
 cmake --build "$build" -j "${DIFFTOP_BUILD_JOBS:-$(nproc)}" --target "${names[@]/#/fuzz_}"
+fi
 
 # Leaks are findings too, except those of the system libraries named in scripts/sanitize.supp.
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:symbolize=1:detect_stack_use_after_return=1"
