@@ -12,8 +12,9 @@ endif()
 option(DIFFTOP_NATIVE "Build for this machine's CPU (-march=native); turn off for portable binaries" ON)
 option(DIFFTOP_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DIFFTOP_BUILD_BENCH "Build difftop_bench (Google Benchmark)" ON)
-option(DIFFTOP_FUZZ "Build the libFuzzer harnesses of fuzz/ (clang only; scripts/fuzz.sh): every target gets \
-coverage instrumentation, AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(DIFFTOP_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer (scripts/sanitize.sh)" OFF)
+option(DIFFTOP_FUZZ "DIFFTOP_SANITIZE, coverage instrumentation and the libFuzzer harnesses of fuzz/ (clang only; \
+scripts/fuzz.sh)" OFF)
 
 # Release flags: -O3 (toolchain.md: -O2 loses 3.4x on Eigen GEMM) and, by default, the host's ISA.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
@@ -27,8 +28,9 @@ if(DIFFTOP_NATIVE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILE
   add_compile_options(-Wno-maybe-uninitialized)
 endif()
 add_link_options(-fuse-ld=lld)
-# The fuzzers (fuzz/README.md) need every object instrumented for coverage (-fsanitize=fuzzer-no-link) and
-# checked (ASan, UBSan, aborting on the first report); the harnesses link libFuzzer's main.
+# Sanitized builds: every object checked by ASan and UBSan (aborting on the first report). The fuzzers
+# (fuzz/README.md) also need every object instrumented for coverage (-fsanitize=fuzzer-no-link); their
+# harnesses link libFuzzer's main. The tests and the CLI of a fuzzing build are sanitized builds as well.
 if(DIFFTOP_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "DIFFTOP_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-14 "
@@ -36,6 +38,9 @@ if(DIFFTOP_FUZZ)
   endif()
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+elseif(DIFFTOP_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -205,12 +205,12 @@ DemoEpisode ReadDemoEpisode(const std::string& path, int k, const std::vector<st
                                         "e.g. difftop demos --obs state,rgb,pointcloud)");
     }
     const h5::DatasetInfo info = g.Info(p);
-    ObsArray a;
-    a.step_shape.assign(info.shape.begin() + 1, info.shape.end());
     if (info.shape.empty() || info.shape[0] != T) {
       throw DataError({path, 0, 0}, g.path() + "/" + p + ": has " + h5::ShapeToString(info.shape) +
                                         ", expected " + std::to_string(T) + " steps");
     }
+    ObsArray a;  // after the check: a scalar dataset has no step dimension to drop
+    a.step_shape.assign(info.shape.begin() + 1, info.shape.end());
     if (info.dtype == h5::DType::kUint8) {
       a.is_uint8 = true;
       a.u8 = g.Read<uint8_t>(p).data;

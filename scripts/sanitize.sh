@@ -1,48 +1,49 @@
 #!/usr/bin/env bash
-# The sanitizer job: builds the unit tests and the CLI with AddressSanitizer and UndefinedBehaviorSanitizer
-# (-O1, frame pointers, UBSan aborting on the first report) into build-sanitize/, then runs the unit tests
-# (ctest -L unit) and a short pipeline (demos with every observation mode, train, eval, and bench of the
-# runner's tiny test suite with two workers) under them. Exits non-zero on a failed test or step and on any
-# sanitizer report, of the tests, the CLI or a child process (every report is also written to
-# build-sanitize/reports/). Only the system libraries named in scripts/sanitize.supp are suppressed.
+# The sanitizer job: builds the unit tests, the CLI and the fuzzers with AddressSanitizer and
+# UndefinedBehaviorSanitizer (-O1 -g, frame pointers, UBSan aborting on the first report; clang-14 by
+# default, see scripts/sanitize_config.sh) into build-sanitize/, then runs under them: the unit tests
+# (ctest -L unit), each fuzzer over its seed corpus and its regression inputs (clang builds), and a short
+# pipeline (demos with every observation mode, inspect, train, eval, and bench of the runner's tiny test
+# suite with two workers). Exits non-zero on a failed test or step and on any sanitizer report, of the
+# tests, the CLI or a child process (every report is written to build-sanitize/reports/). Only the system
+# libraries named in scripts/sanitize.supp are exempt from leak checking.
 #
-#   scripts/sanitize.sh            # clang-14 (DIFFTOP_SANITIZE_CC / DIFFTOP_SANITIZE_CXX: e.g. gcc / g++)
-#   DIFFTOP_TEST_JOBS=2 scripts/sanitize.sh
+#   scripts/sanitize.sh
+#   DIFFTOP_SANITIZE_CC=gcc DIFFTOP_SANITIZE_CXX=g++ scripts/sanitize.sh    # gcc: no fuzzers
+#   DIFFTOP_TEST_JOBS=2 DIFFTOP_BUILD_JOBS=2 scripts/sanitize.sh
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-build="$root/build-sanitize"
-cc="${DIFFTOP_SANITIZE_CC:-clang-14}"
-cxx="${DIFFTOP_SANITIZE_CXX:-clang++-14}"
+# shellcheck source=scripts/sanitize_config.sh
+source "$root/scripts/sanitize_config.sh"
+build="$(sanitized_build_dir "$root")"
 jobs="${DIFFTOP_TEST_JOBS:-$(nproc)}"
 build_jobs="${DIFFTOP_BUILD_JOBS:-$jobs}"
 start=$SECONDS
 
-flags="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
-launcher=()
-command -v ccache > /dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
-mkdir -p "$build"
-cmake -S "$root" -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
-  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
-  -DCMAKE_C_FLAGS_RELWITHDEBINFO="$flags" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
-  -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" -DDIFFTOP_BUILD_BENCH=OFF "${launcher[@]}" \
-  > "$build/configure.log"
+configure_sanitized_build "$root"
 targets=(difftop)
-while read -r t; do targets+=("$t"); done < <(ninja -C "$build" -t targets all | grep -o '^difftop_[a-z]*_tests:' | tr -d :)
+while read -r t; do targets+=("$t"); done < <(ninja -C "$build" -t targets all | grep -oE '^(difftop_[a-z]+_tests|fuzz_[a-z_]+):' | tr -d :)
 cmake --build "$build" -j "$build_jobs" --target "${targets[@]}"
 echo "sanitize: built in $((SECONDS - start)) s"
 
 reports="$build/reports"
 rm -rf "$reports"
 mkdir -p "$reports"
-# Leak checking is on: only the system libraries of scripts/sanitize.supp (Mesa's EGL / llvmpipe stack,
-# ...) are exempt. log_path: every process (tests, workers) writes its reports to a file of its own.
-export ASAN_OPTIONS="detect_leaks=1:detect_stack_use_after_return=1:strict_string_checks=1:check_initialization_order=1:log_path=$reports/asan:symbolize=1"
-export LSAN_OPTIONS="suppressions=$root/scripts/sanitize.supp:print_suppressions=0"
-export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:log_path=$reports/ubsan"
+export_sanitizer_options "$root" "$reports"
 
 status=0
 (cd "$build" && ctest -L unit --output-on-failure -j "$jobs" --timeout 1800) || status=1
 echo "sanitize: unit tests done at $((SECONDS - start)) s"
+
+for fuzzer in "$build"/fuzz/fuzz_*; do
+  [[ -x "$fuzzer" ]] || continue
+  name="${fuzzer##*/fuzz_}"
+  inputs=("$root/fuzz/corpus/$name")
+  [[ -d "$root/tests/data/fuzz/$name" ]] && inputs+=("$root/tests/data/fuzz/$name")
+  "$fuzzer" -runs=0 "${inputs[@]}" > "$build/fuzz_$name.log" 2>&1 ||
+    { status=1; echo "sanitize: fuzz_$name fails on its corpus:"; tail -30 "$build/fuzz_$name.log"; }
+done
+echo "sanitize: fuzz corpora done at $((SECONDS - start)) s"
 
 # The pipeline: every command of a short benchmark, in a scratch directory.
 work="$(mktemp -d)"
@@ -65,7 +66,7 @@ if compgen -G "$reports/*" > /dev/null; then
   echo "sanitize: sanitizer reports:"
   for f in "$reports"/*; do
     echo "== $f"
-    head -40 "$f"
+    head -60 "$f"
   done
 fi
 if [[ $status -eq 0 ]]; then
