@@ -24,11 +24,14 @@ configure_sanitized_build() {
 }
 
 # Sanitizer settings of every process of both scripts. Leak checking is on: only the system libraries of
-# scripts/sanitize.supp are exempt. With a report directory, every process (tests, workers) writes its
+# scripts/sanitize.supp are exempt. allocator_may_return_null: an impossible allocation fails as it does
+# without ASan (malloc returns null, operator new throws std::bad_alloc) instead of aborting: HDF5 asks for
+# sizes read from a corrupt file (2^56 bytes) and handles the failure, while a std::bad_alloc escaping our
+# code is still a finding (the fuzzers' -rss_limit_mb also stops any allocation over 2 GiB). With a report directory, every process (tests, workers) writes its
 # reports to a file of its own there (log_path), so that a report of a child process is not lost.
 export_sanitizer_options() {
   local root="$1" reports="${2:-}"
-  local asan="detect_leaks=1:detect_stack_use_after_return=1:check_initialization_order=1:symbolize=1"
+  local asan="detect_leaks=1:allocator_may_return_null=1:detect_stack_use_after_return=1:check_initialization_order=1:symbolize=1"
   local ubsan="print_stacktrace=1:halt_on_error=1"
   if [[ -n "$reports" ]]; then
     asan+=":log_path=$reports/asan"
