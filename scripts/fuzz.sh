@@ -32,12 +32,19 @@ run_one() {
   local name="$1"
   mkdir -p "$build/corpus/$name" "$build/artifacts/$name" "$build/logs"
   local start=$SECONDS rc=0
+  local keep_going=()
+  # The HDF5 readers: HDF5 itself crashes on some corrupt files (fuzz/README.md), so these fuzzers run in
+  # fork mode and go on after a finding; each one is still saved and counted below.
+  [[ $name == demo_file || $name == checkpoint ]] && keep_going=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1)
   nice -n 19 "$build/fuzz/fuzz_$name" "$build/corpus/$name" "$root/fuzz/corpus/$name" \
-    -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+    -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 "${keep_going[@]}" \
     -artifact_prefix="$build/artifacts/$name/" > "$build/logs/$name.log" 2>&1 || rc=$?
+  local found
+  found="$(find "$build/artifacts/$name" -type f | wc -l)"
+  [[ $found -eq 0 ]] || rc=1
   local runs
   runs="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$build/logs/$name.log" | grep -o '[0-9]*$' || echo '?')"
-  echo "fuzz_$name: exit $rc after $((SECONDS - start)) s, $runs inputs (log: $build/logs/$name.log)"
+  echo "fuzz_$name: exit $rc after $((SECONDS - start)) s, $runs inputs, $found findings (log: $build/logs/$name.log)"
   return "$rc"
 }
 
