@@ -1,5 +1,30 @@
 // Compiled for baseline x86-64 like Debian's libpcl, so that Eigen allocates PCL clouds the way libpcl does
 // (see pcl_bridge.h and perception/CMakeLists.txt).
+//
+// Eigen's heap functions are inline functions (and function templates on the element type) with the same
+// mangled names in every object, and the linker keeps one copy of each for the whole program: where the
+// compiler does not inline them (the -O1 sanitizer build, scripts/sanitize.sh), this file's calls went to
+// the -march=native copies, so a cloud buffer was allocated by the 64-byte scheme and freed by plain free()
+// (ASan: "attempting free on address which was not malloc()-ed" in Fill, from VoxelGridFilter and
+// SavePcdBinary). Renamed here, before any Eigen header, this file's copies are its own in every build.
+#define handmade_aligned_malloc pcl_bridge_handmade_aligned_malloc
+#define handmade_aligned_free pcl_bridge_handmade_aligned_free
+#define handmade_aligned_realloc pcl_bridge_handmade_aligned_realloc
+#define aligned_malloc pcl_bridge_aligned_malloc
+#define aligned_free pcl_bridge_aligned_free
+#define aligned_realloc pcl_bridge_aligned_realloc
+#define conditional_aligned_malloc pcl_bridge_conditional_aligned_malloc
+#define conditional_aligned_free pcl_bridge_conditional_aligned_free
+#define conditional_aligned_realloc pcl_bridge_conditional_aligned_realloc
+#define aligned_new pcl_bridge_aligned_new
+#define aligned_delete pcl_bridge_aligned_delete
+#define conditional_aligned_new pcl_bridge_conditional_aligned_new
+#define conditional_aligned_delete pcl_bridge_conditional_aligned_delete
+#define conditional_aligned_realloc_new pcl_bridge_conditional_aligned_realloc_new
+#define conditional_aligned_new_auto pcl_bridge_conditional_aligned_new_auto
+#define conditional_aligned_realloc_new_auto pcl_bridge_conditional_aligned_realloc_new_auto
+#define conditional_aligned_delete_auto pcl_bridge_conditional_aligned_delete_auto
+
 #include "perception/pcl_bridge.h"
 
 #include <pcl/PCLPointCloud2.h>

@@ -10,10 +10,12 @@
 /// output). EIGEN_MAX_ALIGN_BYTES=16 does not help: Eigen 3.4 keeps its 64-byte heap scheme. So
 /// pcl_bridge.cc is compiled for libpcl's ISA (perception/CMakeLists.txt; checked by an #error), every PCL
 /// object is created and destroyed inside it, and no other file may include PCL headers: the inline PCL
-/// templates they would instantiate would then exist with two memory ABIs in one program. Checked with
-/// nm: the bridge's object shares only std::string, shared_ptr, exception and
-/// Eigen::internal::throw_std_bad_alloc symbols with the other objects, none of which allocates through
-/// Eigen.
+/// templates they would instantiate would then exist with two memory ABIs in one program. Eigen's own heap
+/// functions are renamed inside pcl_bridge.cc (where they are not inlined, as at -O1, the linker would
+/// otherwise keep one copy of them for the whole program). Checked with nm, in the Release and in the
+/// sanitizer build: the bridge's object shares only std::string, std::vector<int>, shared_ptr, exception,
+/// DataError and fixed-size Eigen::Vector4f symbols with the other objects, none of which allocates
+/// through Eigen.
 
 #include <memory>
 #include <string>

@@ -61,10 +61,12 @@ pipeline() {
 (pipeline) > "$build/pipeline.log" 2>&1 || { status=1; echo "sanitize: pipeline failed:"; tail -30 "$build/pipeline.log"; }
 echo "sanitize: pipeline done at $((SECONDS - start)) s (log: $build/pipeline.log)"
 
-if compgen -G "$reports/*" > /dev/null; then
+# A report (ASan / LSan "ERROR:", UBSan "runtime error:"); allocator_may_return_null's warnings are not.
+found="$(grep -lE 'ERROR: |runtime error:' "$reports"/* 2> /dev/null || true)"
+if [[ -n "$found" ]]; then
   status=1
   echo "sanitize: sanitizer reports:"
-  for f in "$reports"/*; do
+  for f in $found; do
     echo "== $f"
     head -60 "$f"
   done

@@ -19,7 +19,7 @@ configure_sanitized_build() {
   mkdir -p "$build"
   cmake -S "$root" -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
-    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" "$mode" -DDIFFTOP_BUILD_BENCH=OFF "${launcher[@]}" \
+    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" "$mode" -DDIFFTOP_BUILD_TESTS=ON -DDIFFTOP_BUILD_BENCH=OFF "${launcher[@]}" \
     > "$build/configure.log" || { cat "$build/configure.log" >&2; return 1; }
 }
 
