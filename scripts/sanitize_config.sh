@@ -29,9 +29,17 @@ configure_sanitized_build() {
 # sizes read from a corrupt file (2^56 bytes) and handles the failure, while a std::bad_alloc escaping our
 # code is still a finding (the fuzzers' -rss_limit_mb also stops any allocation over 2 GiB). With a report directory, every process (tests, workers) writes its
 # reports to a file of its own there (log_path), so that a report of a child process is not lost.
+#
+# Leak checking: on for the fuzzers (what they run loads no GL), off for sanitize.sh (a report directory
+# given). Every program that renders (the renderer's tests, `demos --obs rgb`, bench's videos) ends with
+# LeakSanitizer reports of 112 bytes allocated by "<unknown module>": libglvnd dlopens Mesa's EGL driver
+# and unloads it at exit, before the leak check, which turns the blocks its globals held into leaks that
+# no suppression can name (with dlclose made a no-op they are reachable and nothing is reported).
 export_sanitizer_options() {
   local root="$1" reports="${2:-}"
-  local asan="detect_leaks=1:allocator_may_return_null=1:detect_stack_use_after_return=1:check_initialization_order=1:symbolize=1"
+  local leaks=1
+  [[ -z "$reports" ]] || leaks=0
+  local asan="detect_leaks=$leaks:allocator_may_return_null=1:detect_stack_use_after_return=1:check_initialization_order=1:symbolize=1"
   local ubsan="print_stacktrace=1:halt_on_error=1"
   if [[ -n "$reports" ]]; then
     asan+=":log_path=$reports/asan"

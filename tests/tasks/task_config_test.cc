@@ -179,7 +179,7 @@ TEST(TaskConfig, BadMeshFileContentsAreLocatedAtTheObject) {
   EXPECT_THAT(garbage, HasSubstr("garbage.obj): mesh file holds no triangles"));
   EXPECT_THAT(MeshError("empty.obj", ""), HasSubstr("object 'cube': mesh 'empty.obj' ("));
   EXPECT_THAT(MeshError("faces.obj", "v 0 0 0\nf 1 2 3\n"), HasSubstr("vertex index out of range"));
-  EXPECT_THAT(MeshError("junk.stl", std::string("\x01\x02\x03\x04 not an STL", 17)),
+  EXPECT_THAT(MeshError("junk.stl", std::string("\x01\x02\x03\x04 not an STL")),
               HasSubstr("cannot load mesh (assimp: "));
 }
 
