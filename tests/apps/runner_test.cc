@@ -164,6 +164,7 @@ TEST_F(RunnerTest, EvaluatesTheLastCheckpointAsDifftopEvalWould) {
       Evaluate(policy.get(), TaskConfigOfCheckpoint(dir), EvalSeeds(plan.tasks[0], std::nullopt, 3), options);
   const std::vector<BenchEpisode> episodes = ReadBenchEpisodes(Root("w2") + "/episodes.jsonl");
   ASSERT_EQ(again.size(), 3u);
+  ASSERT_GE(episodes.size(), 6u);  // cell 1's episodes follow cell 0's (a failed cell would have none)
   for (std::size_t i = 0; i < 3; ++i) {
     BenchEpisode e{c.policy, c.policy_kind, c.train_seed, again[i]};
     EXPECT_EQ(DumpJson(BenchEpisodeToJson(e)), DumpJson(BenchEpisodeToJson(episodes[3 + i])));
