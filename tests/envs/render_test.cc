@@ -478,6 +478,13 @@ long ResidentBytes() {
 }
 
 TEST_F(RenderTest, ClearSceneFreesGpuMemoryAcrossManyResets) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "built with AddressSanitizer, whose quarantine of freed blocks grows resident memory";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  GTEST_SKIP() << "built with AddressSanitizer, whose quarantine of freed blocks grows resident memory";
+#endif
+#endif
   // ~0.5 MB of vertex and index data per reset (~0.46 MB more resident memory per leaked reset, measured
   // by disabling ClearScene's deletions): 100 leaked resets would add ~46 MB.
   const TriangleMesh big = MakeSphere(0.05, 64, 128);
