@@ -43,7 +43,9 @@ run_one() {
   found="$(find "$build/artifacts/$name" -type f | wc -l)"
   [[ $found -eq 0 ]] || rc=1
   local runs
-  runs="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$build/logs/$name.log" | grep -o '[0-9]*$' || echo '?')"
+  # The final stats, or in fork mode the last progress line ("#<inputs>: cov: ...").
+  runs="$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$build/logs/$name.log" | grep -o '[0-9]*$' ||
+    grep -oE '^#[0-9]+:' "$build/logs/$name.log" | tail -1 | tr -d '#:' || true)"
   echo "fuzz_$name: exit $rc after $((SECONDS - start)) s, $runs inputs, $found findings (log: $build/logs/$name.log)"
   return "$rc"
 }
