@@ -20,25 +20,25 @@ observations: [state]
 policies:
   - name: bc
     policy: bc
-    config: /tmp/ci_clone/baselines/configs/bc.yaml
+    config: /work/main/baselines/configs/bc.yaml
     base: ""
     steps: 1000
     observations: []
   - name: bc_rnn
     policy: bc_rnn
-    config: /tmp/ci_clone/baselines/configs/bc_rnn.yaml
+    config: /work/main/baselines/configs/bc_rnn.yaml
     base: ""
     steps: 1000
     observations: []
   - name: residual+bc
     policy: residual
-    config: /tmp/ci_clone/baselines/configs/residual.yaml
+    config: /work/main/baselines/configs/residual.yaml
     base: bc
     steps: 500
     observations: []
   - name: difftop+bc
     policy: difftop
-    config: /tmp/ci_clone/policy/configs/difftop.yaml
+    config: /work/main/policy/configs/difftop.yaml
     base: bc
     steps: 300
     observations: []
@@ -48,3 +48,4 @@ stop_after_success_steps: 0
 videos: 2
 checkpoint: last
 success: success_once
+set: []

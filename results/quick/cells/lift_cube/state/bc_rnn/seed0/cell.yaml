@@ -1,10 +1,11 @@
 id: lift_cube/state/bc_rnn/seed0
-task_path: /tmp/ci_clone/tasks/configs/lift_cube.yaml
+task_path: /work/main/tasks/configs/lift_cube.yaml
 task: lift_cube
 obs: state
 policy: bc_rnn
 policy_kind: bc_rnn
-policy_config: /tmp/ci_clone/baselines/configs/bc_rnn.yaml
+policy_config: /work/main/baselines/configs/bc_rnn.yaml
+set: []
 steps: 1000
 train_seed: 0
 base: ""

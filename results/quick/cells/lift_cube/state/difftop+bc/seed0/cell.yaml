@@ -1,10 +1,11 @@
 id: lift_cube/state/difftop+bc/seed0
-task_path: /tmp/ci_clone/tasks/configs/lift_cube.yaml
+task_path: /work/main/tasks/configs/lift_cube.yaml
 task: lift_cube
 obs: state
 policy: difftop+bc
 policy_kind: difftop
-policy_config: /tmp/ci_clone/policy/configs/difftop.yaml
+policy_config: /work/main/policy/configs/difftop.yaml
+set: []
 steps: 300
 train_seed: 0
 base: bc
@@ -16,4 +17,4 @@ eval_seed_start: 100000
 eval_episodes: 20
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 3ed1021697982216
+fingerprint: 43223fac94a894e1

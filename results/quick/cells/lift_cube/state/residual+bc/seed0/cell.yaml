@@ -1,10 +1,11 @@
 id: lift_cube/state/residual+bc/seed0
-task_path: /tmp/ci_clone/tasks/configs/lift_cube.yaml
+task_path: /work/main/tasks/configs/lift_cube.yaml
 task: lift_cube
 obs: state
 policy: residual+bc
 policy_kind: residual
-policy_config: /tmp/ci_clone/baselines/configs/residual.yaml
+policy_config: /work/main/baselines/configs/residual.yaml
+set: []
 steps: 500
 train_seed: 0
 base: bc

@@ -1,10 +1,11 @@
 id: push_t/state/bc/seed0
-task_path: /tmp/ci_clone/tasks/configs/push_t.yaml
+task_path: /work/main/tasks/configs/push_t.yaml
 task: push_t
 obs: state
 policy: bc
 policy_kind: bc
-policy_config: /tmp/ci_clone/baselines/configs/bc.yaml
+policy_config: /work/main/baselines/configs/bc.yaml
+set: []
 steps: 2000
 train_seed: 0
 base: ""

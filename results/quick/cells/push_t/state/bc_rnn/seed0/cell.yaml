@@ -1,10 +1,11 @@
 id: push_t/state/bc_rnn/seed0
-task_path: /tmp/ci_clone/tasks/configs/push_t.yaml
+task_path: /work/main/tasks/configs/push_t.yaml
 task: push_t
 obs: state
 policy: bc_rnn
 policy_kind: bc_rnn
-policy_config: /tmp/ci_clone/baselines/configs/bc_rnn.yaml
+policy_config: /work/main/baselines/configs/bc_rnn.yaml
+set: []
 steps: 1000
 train_seed: 0
 base: ""

@@ -1,10 +1,11 @@
 id: push_t/state/difftop+bc/seed0
-task_path: /tmp/ci_clone/tasks/configs/push_t.yaml
+task_path: /work/main/tasks/configs/push_t.yaml
 task: push_t
 obs: state
 policy: difftop+bc
 policy_kind: difftop
-policy_config: /tmp/ci_clone/policy/configs/difftop.yaml
+policy_config: /work/main/policy/configs/difftop.yaml
+set: []
 steps: 300
 train_seed: 0
 base: bc
@@ -16,4 +17,4 @@ eval_seed_start: 100000
 eval_episodes: 20
 stop_after_success_steps: 0
 videos: 2
-fingerprint: f8fb7b5faaabe339
+fingerprint: f6766da50f7e96a0
