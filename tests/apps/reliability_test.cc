@@ -22,6 +22,7 @@
 #include "core/errors.h"
 #include "core/json_io.h"
 #include "core/paths.h"
+#include "tests/apps/main_testing.h"
 
 #ifndef DIFFTOP_EXECUTABLE
 #error "tests/CMakeLists.txt defines DIFFTOP_EXECUTABLE (the difftop binary) for the apps tests"
@@ -49,16 +50,7 @@ int Shell(const std::string& command, std::string* output) {
   return WEXITSTATUS(status);
 }
 
-// Main() in this process with its stderr.
-int RunMain(std::vector<std::string> args, std::string* err) {
-  args.insert(args.begin(), "difftop");
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  ::testing::internal::CaptureStderr();
-  const int code = Main(static_cast<int>(argv.size()), argv.data());
-  *err = ::testing::internal::GetCapturedStderr();
-  return code;
-}
+using testing::RunMain;
 
 std::vector<std::string> TempFiles(const std::string& dir) {
   std::vector<std::string> out;

@@ -19,6 +19,7 @@
 #include "core/yaml_io.h"
 #include "tasks/registry.h"
 #include "tests/baselines/baselines_testing.h"
+#include "tests/apps/main_testing.h"
 
 namespace difftop {
 namespace {
@@ -26,16 +27,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-// Main() in this process: its exit status, and its stderr in *err.
-int RunMain(std::vector<std::string> args, std::string* err) {
-  args.insert(args.begin(), "difftop");
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  ::testing::internal::CaptureStderr();
-  const int code = Main(static_cast<int>(argv.size()), argv.data());
-  *err = ::testing::internal::GetCapturedStderr();
-  return code;
-}
+using testing::RunMain;
 
 class ValidationTest : public testing::ScratchDirTest {
  protected:

@@ -12,6 +12,7 @@
 #include "envs/env.h"
 #include "tasks/common.h"
 #include "tasks/registry.h"
+#include "tests/tasks/task_config_testing.h"
 
 namespace difftop {
 namespace {
@@ -239,16 +240,7 @@ TEST(OpenDrawer, EpisodeFrictionReachesTheJoint) {
 std::string Shipped() { return ReadFile(RepoRoot() + "/tasks/configs/open_drawer.yaml"); }
 
 std::string ErrorOf(const std::string& from, const std::string& to) {
-  std::string yaml = Shipped();
-  const std::size_t at = yaml.find(from);
-  EXPECT_NE(at, std::string::npos) << from;
-  yaml.replace(at, from.size(), to);
-  try {
-    LoadTaskConfigFromString(yaml, "bad.yaml");
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "(no error)";
+  return testing::TaskConfigErrorOf(testing::EditedTaskYaml("open_drawer", from, to));
 }
 
 TEST(OpenDrawer, ClassChecksAreLocatedConfigErrors) {

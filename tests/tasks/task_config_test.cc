@@ -10,6 +10,7 @@
 #include "core/paths.h"
 #include "core/yaml_io.h"
 #include "tasks/registry.h"
+#include "tests/tasks/task_config_testing.h"
 
 namespace difftop {
 namespace {
@@ -21,20 +22,10 @@ std::string Base() { return ReadFile(RepoRoot() + "/tasks/configs/lift_cube.yaml
 
 // Replaces the first occurrence of `from` in the base config.
 std::string Edit(const std::string& from, const std::string& to) {
-  std::string s = Base();
-  const std::size_t at = s.find(from);
-  EXPECT_NE(at, std::string::npos) << from;
-  return s.replace(at, from.size(), to);
+  return testing::EditedTaskYaml("lift_cube", from, to);
 }
 
-std::string ErrorOf(const std::string& yaml) {
-  try {
-    LoadTaskConfigFromString(yaml, "bad.yaml");
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+std::string ErrorOf(const std::string& yaml) { return testing::TaskConfigErrorOf(yaml); }
 
 TEST(TaskConfig, ShippedConfigResolves) {
   const TaskConfig c = LoadTaskConfig("lift_cube");

@@ -8,6 +8,7 @@
 #include "core/errors.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
+#include "tests/tasks/task_config_testing.h"
 
 namespace difftop {
 namespace {
@@ -15,20 +16,10 @@ namespace {
 using ::testing::HasSubstr;
 
 std::string Edit(const std::string& from, const std::string& to) {
-  std::string s = ReadFile(RepoRoot() + "/tasks/configs/lift_cube.yaml");
-  const std::size_t at = s.find(from);
-  EXPECT_NE(at, std::string::npos) << from;
-  return s.replace(at, from.size(), to);
+  return testing::EditedTaskYaml("lift_cube", from, to);
 }
 
-std::string ErrorOf(const std::string& yaml) {
-  try {
-    LoadTaskConfigFromString(yaml, "bad.yaml");
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+std::string ErrorOf(const std::string& yaml) { return testing::TaskConfigErrorOf(yaml); }
 
 TEST(TaskLimits, SizesOfMemoryAndTimeAreBounded) {
   EXPECT_EQ(ErrorOf(Edit("num_points: 512", "num_points: 100000000")),
