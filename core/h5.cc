@@ -4,7 +4,10 @@
 
 #include <algorithm>
 #include <bit>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 #include "core/digest.h"
@@ -347,6 +350,68 @@ H5::FileAccPropList StrongClose() {
   return fapl;
 }
 
+// The whole-file digest. CloseToImage puts a user block of kUserBlock bytes in front of the HDF5 image
+// (HDF5 skips it) holding a line that names the FNV-1a digest of every byte after it. Open
+// checks that line before HDF5 reads anything, so a damaged file is refused by us rather than parsed by
+// HDF5 (whose readers crash or hang on some corrupt metadata: fuzz/hdf5_findings/). The per-dataset
+// digests still name the damaged dataset in files without the line (written on disk by File::Create,
+// or by other programs).
+constexpr std::size_t kUserBlock = 512;
+constexpr char kDigestMagic[] = "DIFFTOP-FILE-DIGEST fnv1a64 ";
+constexpr std::size_t kMagicSize = sizeof(kDigestMagic) - 1;
+
+// "<magic><16 hex digits> bytes <size of the HDF5 image>\n", padded with zeros to the user block.
+std::string DigestBlock(uint64_t digest, std::size_t size) {
+  char line[96];
+  std::snprintf(line, sizeof(line), "%s%016llx bytes %zu\n", kDigestMagic, static_cast<unsigned long long>(digest),
+                size);
+  std::string block(line);
+  block.resize(kUserBlock, '\0');
+  return block;
+}
+
+// Checks the digest line of `path`, if it has one: DataError naming the file when the bytes after the
+// user block are fewer than it states (truncated) or do not match its digest (damaged). When `forget`
+// is set (the file is about to be opened for writing, after which it is no longer the file the digest
+// describes), the line is blanked once it has been checked.
+void CheckFileDigest(const std::string& path, bool forget) {
+  std::ifstream in(path, std::ios::binary);
+  std::string block(kUserBlock, '\0');
+  if (!in.read(block.data(), kUserBlock) || block.compare(0, kMagicSize, kDigestMagic) != 0) return;
+  unsigned long long stored = 0;
+  std::size_t size = 0;
+  if (std::sscanf(block.c_str() + kMagicSize, "%16llx bytes %zu", &stored, &size) != 2) {
+    Fail(path, "/", "the file's digest line is damaged: record or copy the file again");
+  }
+  uint64_t digest = kFnv1a64Offset;
+  std::size_t read = 0;
+  std::vector<char> buffer(std::size_t{1} << 20);
+  while (in) {
+    in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+    digest = Fnv1a64(buffer.data(), static_cast<std::size_t>(in.gcount()), digest);
+    read += static_cast<std::size_t>(in.gcount());
+  }
+  if (read < size) {
+    Fail(path, "/", "the file is truncated (" + std::to_string(read) + " of its " + std::to_string(size) +
+                        " bytes after the user block): it was not completely written or copied; write or copy "
+                        "it again");
+  }
+  if (read != size || digest != stored) {
+    char hex[40];
+    std::snprintf(hex, sizeof(hex), "stored %016llx, computed %016llx", stored,
+                  static_cast<unsigned long long>(digest));
+    Fail(path, "/", std::string("the file's digest does not match its bytes (") + hex +
+                        "): it was damaged after it was written; record or copy it again");
+  }
+  if (forget) {
+    std::fstream out(path, std::ios::binary | std::ios::in | std::ios::out);
+    const std::string blank(kUserBlock, '\0');
+    if (!out.write(blank.data(), static_cast<std::streamsize>(blank.size()))) {
+      Fail(path, "/", "cannot open the file for writing (its digest line could not be cleared)");
+    }
+  }
+}
+
 }  // namespace
 
 FileState::~FileState() {
@@ -411,7 +476,9 @@ std::string File::CloseToImage() const {
     FailHdf(state.path, "/", "cannot take the file's image");
   }
   Close();
-  return image;
+  // A user block in front of the HDF5 image: HDF5 looks for its signature at 0, 512, 1024, ... and takes
+  // the offset where it finds it as the file's base address, so the addresses inside stay valid.
+  return DigestBlock(Fnv1a64(image.data(), image.size()), image.size()) + image;
 }
 
 File File::Open(const std::string& path, Mode mode) {
@@ -425,6 +492,7 @@ File File::Open(const std::string& path, Mode mode) {
   const auto size = std::filesystem::file_size(path, ec);
   if (!ec && size == 0)
     Fail(path, "/", "the file is empty (0 bytes): not an HDF5 file; was it written completely?");
+  CheckFileDigest(path, mode == Mode::kReadWrite);
   const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
   if (is_hdf5 == 0) {
     Fail(path, "/", "not an HDF5 file (no HDF5 signature found): is this the right file?");

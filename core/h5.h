@@ -217,7 +217,9 @@ class File : public Group {
   static File CreateInMemory(const std::string& name);
   enum class Mode { kReadOnly, kReadWrite };
   /// Opens an existing file. DataError if it does not exist, is not an HDF5 file, or is truncated or
-  /// corrupt.
+  /// corrupt. A file written through CloseToImage is checked against its whole-file digest before HDF5
+  /// reads it; opening it kReadWrite blanks the digest line (the file will no longer be the one it
+  /// describes).
   static File Open(const std::string& path, Mode mode = Mode::kReadOnly);
 
   /// Writes buffered data to disk.
@@ -228,7 +230,8 @@ class File : public Group {
   /// rename the finished file into place; a file not closed explicitly is closed when its last handle
   /// goes away, ignoring errors.
   void Close() const;
-  /// For a file made by CreateInMemory: its complete bytes (an HDF5 file), then Close().
+  /// For a file made by CreateInMemory: its complete bytes, then Close(): a 512-byte user block holding
+  /// the whole-file digest line that Open checks before HDF5 reads anything, then the HDF5 image.
   std::string CloseToImage() const;
 
  private:

@@ -50,6 +50,14 @@ void FlipByteOf(const std::string& path, const std::string& pattern) {
   Overwrite(path, bytes);
 }
 
+// Clears the whole-file digest line that difftop's HDF5 writers put in front of a file (h5::File::
+// CloseToImage), leaving a file like one from another writer: only the per-dataset digests remain.
+void BlankFileDigest(const std::string& path) {
+  std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+  const std::string blank(64, '\0');
+  ASSERT_TRUE(f.write(blank.data(), static_cast<std::streamsize>(blank.size())));
+}
+
 TEST_F(AtomicFileTest, ReplacesTheFileAndLeavesNoTemporary) {
   const std::string path = Path("a.txt");
   WriteFileAtomic(path, "one\n");
@@ -194,6 +202,12 @@ TEST_F(ChecksumTest, AFlippedByteInADemoDatasetIsDetectedOnLoad) {
   EXPECT_EQ(VerifyDemoFile(path).cache_key, "0123456789abcdef");
   const float marker = 0.8765432f;
   FlipByteOf(path, std::string(reinterpret_cast<const char*>(&marker), 4));
+  // The whole-file digest refuses the file before HDF5 reads it...
+  EXPECT_THAT(testing::ErrorOf<DataError>([&] { ReadDemoEpisode(path, 0); }),
+              StartsWith(path + ": /: the file's digest does not match its bytes"));
+  EXPECT_THAT(testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }), HasSubstr("digest does not match"));
+  // ...and without that line (a file from another writer) the dataset's own digest names the dataset.
+  BlankFileDigest(path);
   EXPECT_THAT(testing::ErrorOf<DataError>([&] { ReadDemoEpisode(path, 0); }),
               StartsWith(path + ": /data/demo_0/actions: checksum mismatch"));
   EXPECT_THAT(testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }), HasSubstr("/data/demo_0/actions"));
@@ -215,6 +229,9 @@ TEST_F(ChecksumTest, AFlippedByteInCheckpointWeightsIsDetectedOnLoad) {
   nn::Sequential<float> read = net;
   CheckpointReader(path).ReadNetwork("actor", &read);
   FlipByteOf(path, std::string(reinterpret_cast<const char*>(&marker), 4));
+  EXPECT_THAT(testing::ErrorOf<DataError>([&] { CheckpointReader{path}; }),
+              StartsWith(path + ": /: the file's digest does not match its bytes"));
+  BlankFileDigest(path);
   EXPECT_THAT(testing::ErrorOf<DataError>([&] { CheckpointReader(path).ReadNetwork("actor", &read); }),
               StartsWith(path + ": /networks/actor/"));
   EXPECT_THAT(testing::ErrorOf<DataError>([&] { CheckpointReader(path).ReadNetwork("actor", &read); }),

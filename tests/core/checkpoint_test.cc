@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <limits>
 
 #include "core/errors.h"
@@ -195,6 +196,13 @@ TEST_F(CheckpointTest, TruncatedCheckpointIsADataError) {
     w.Commit();
   }
   std::filesystem::resize_file(path, std::filesystem::file_size(path) * 2 / 3);
+  EXPECT_THAT(ErrorOf([&] { CheckpointReader r(path); }), HasSubstr(path + ": /: the file is truncated ("));
+  // Without the whole-file digest line (a file from another writer), HDF5's own check names it.
+  {
+    std::fstream f(path, std::ios::binary | std::ios::in | std::ios::out);
+    const std::string blank(64, '\0');
+    f.write(blank.data(), static_cast<std::streamsize>(blank.size()));
+  }
   EXPECT_THAT(ErrorOf([&] { CheckpointReader r(path); }), HasSubstr(path + ": /: the file is truncated"));
 }
 
