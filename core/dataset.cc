@@ -74,7 +74,8 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
   if (!(options.val_fraction >= 0.0 && options.val_fraction < 1.0)) {
     throw std::invalid_argument("DemoDataset: val_fraction must be in [0, 1)");
   }
-  const DemoFileInfo info = ReadDemoFileInfo(path);
+  const h5::File file = h5::File::Open(path);  // once: Open checks the whole-file digest
+  const DemoFileInfo info = ReadDemoFileInfo(file, path);
   task_ = info.task;
   env_meta_ = info.env_meta;
   if (info.num_demos == 0) {
@@ -141,7 +142,7 @@ DemoDataset::DemoDataset(const std::string& path, const DemoDatasetOptions& opti
   const int num = options.max_episodes > 0 ? std::min(options.max_episodes, info.num_demos) : info.num_demos;
   episodes_.resize(num);
   for (int e = 0; e < num; ++e) {
-    DemoEpisode d = ReadDemoEpisode(path, e, keys);
+    DemoEpisode d = ReadDemoEpisode(file, path, e, keys);
     const std::string where = "/data/demo_" + std::to_string(e);
     if (e == 0) action_dim_ = d.action_dim;
     if (d.action_dim != action_dim_) {

@@ -149,8 +149,9 @@ void DemoWriter::Finish(int attempted, int dropped) {
   out_.Commit();
 }
 
-DemoFileInfo ReadDemoFileInfo(const std::string& path) {
-  const h5::File f = h5::File::Open(path);
+DemoFileInfo ReadDemoFileInfo(const std::string& path) { return ReadDemoFileInfo(h5::File::Open(path), path); }
+
+DemoFileInfo ReadDemoFileInfo(const h5::File& f, const std::string& path) {
   const h5::Group data = DataGroup(f);
   DemoFileInfo info;
   info.path = path;
@@ -185,7 +186,11 @@ DemoFileInfo ReadDemoFileInfo(const std::string& path) {
 }
 
 DemoEpisode ReadDemoEpisode(const std::string& path, int k, const std::vector<std::string>& obs_keys) {
-  const h5::File f = h5::File::Open(path);
+  return ReadDemoEpisode(h5::File::Open(path), path, k, obs_keys);
+}
+
+DemoEpisode ReadDemoEpisode(const h5::File& f, const std::string& path, int k,
+                            const std::vector<std::string>& obs_keys) {
   const h5::Group data = DataGroup(f);
   const int num = static_cast<int>(data.GetIntAttribute("num_demos"));
   if (k < 0 || k >= num) {
@@ -235,9 +240,10 @@ DemoEpisode ReadDemoEpisode(const std::string& path, int k, const std::vector<st
 }
 
 DemoFileInfo VerifyDemoFile(const std::string& path) {
-  DemoFileInfo info = ReadDemoFileInfo(path);
+  const h5::File file = h5::File::Open(path);
+  DemoFileInfo info = ReadDemoFileInfo(file, path);
   for (int k = 0; k < info.num_demos; ++k) {
-    const DemoEpisode e = ReadDemoEpisode(path, k);
+    const DemoEpisode e = ReadDemoEpisode(file, path, k);
     if (e.num_samples() != info.episodes[k].num_samples) {
       throw DataError({path, 0, 0}, "/data/demo_" + std::to_string(k) + ": holds " + std::to_string(e.num_samples()) +
                                         " samples, its attribute num_samples says " +

@@ -116,6 +116,11 @@ class DemoWriter {
 DemoFileInfo ReadDemoFileInfo(const std::string& path);
 /// Reads demo k fully (all obs keys, or only `obs_keys` when not empty), verifying the checksums.
 DemoEpisode ReadDemoEpisode(const std::string& path, int k, const std::vector<std::string>& obs_keys = {});
+/// The same from the file `path` already opened: h5::File::Open checks the whole-file digest, so a reader
+/// of many episodes opens the file once and passes it here.
+DemoFileInfo ReadDemoFileInfo(const h5::File& file, const std::string& path);
+DemoEpisode ReadDemoEpisode(const h5::File& file, const std::string& path, int k,
+                            const std::vector<std::string>& obs_keys = {});
 /// Reads the whole file (every dataset of every demonstration, verifying the checksums) and returns its
 /// summary; DataError naming the file and the first damaged dataset.
 DemoFileInfo VerifyDemoFile(const std::string& path);

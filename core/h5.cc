@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <bit>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -362,10 +361,7 @@ constexpr std::size_t kMagicSize = sizeof(kDigestMagic) - 1;
 
 // "<magic><16 hex digits> bytes <size of the HDF5 image>\n", padded with zeros to the user block.
 std::string DigestBlock(uint64_t digest, std::size_t size) {
-  char line[96];
-  std::snprintf(line, sizeof(line), "%s%016llx bytes %zu\n", kDigestMagic, static_cast<unsigned long long>(digest),
-                size);
-  std::string block(line);
+  std::string block = kDigestMagic + Hex64(digest) + " bytes " + std::to_string(size) + "\n";
   block.resize(kUserBlock, '\0');
   return block;
 }
@@ -397,11 +393,8 @@ void CheckFileDigest(const std::string& path, bool forget) {
                         "it again");
   }
   if (read != size || digest != stored) {
-    char hex[40];
-    std::snprintf(hex, sizeof(hex), "stored %016llx, computed %016llx", stored,
-                  static_cast<unsigned long long>(digest));
-    Fail(path, "/", std::string("the file's digest does not match its bytes (") + hex +
-                        "): it was damaged after it was written; record or copy it again");
+    Fail(path, "/", "the file's digest does not match its bytes (stored " + Hex64(stored) + ", computed " +
+                        Hex64(digest) + "): it was damaged after it was written; record or copy it again");
   }
   if (forget) {
     std::fstream out(path, std::ios::binary | std::ios::in | std::ios::out);
