@@ -6,6 +6,7 @@
 
 #include "core/errors.h"
 #include "core/limits.h"
+#include "core/paths.h"
 
 namespace difftop {
 namespace {
@@ -27,15 +28,9 @@ PathKind KindOf(const std::string& value_name) {
   return PathKind::kNone;
 }
 
-// A registered name has no '/' and no YAML extension (the rule of tasks/registry.h ResolveTaskPath and of
-// the suite loader); anything else is a path.
-bool LooksLikePath(const std::string& v) {
-  return v.find('/') != std::string::npos || v.ends_with(".yaml") || v.ends_with(".yml");
-}
-
 void CheckPath(const SourceLocation& where, const std::string& value, PathKind kind, const std::string& shown) {
   if (kind == PathKind::kNone || value.empty()) return;
-  if (kind == PathKind::kNameOrFile && !LooksLikePath(value)) return;
+  if (kind == PathKind::kNameOrFile && !NamesYamlFile(value)) return;
   std::error_code ec;
   const fs::file_status status = fs::status(value, ec);
   if (!fs::exists(status)) return;

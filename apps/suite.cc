@@ -23,10 +23,6 @@ bool Contains(const std::vector<std::string>& v, const std::string& x) {
   return std::find(v.begin(), v.end(), x) != v.end();
 }
 
-bool LooksLikePath(const std::string& s) {
-  return s.find('/') != std::string::npos || s.ends_with(".yaml") || s.ends_with(".yml");
-}
-
 // Names that become directory and column names: letters, digits and _ . + -, not "." or "..".
 bool IsSafeName(const std::string& s) {
   if (s.empty() || s == "." || s == "..") return false;
@@ -231,7 +227,7 @@ ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
   SuiteTaskConfig& t = suite_.tasks[i];
   const std::string what = "tasks[" + std::to_string(i) + "]";
   std::string path;
-  if (LooksLikePath(t.task)) {
+  if (NamesYamlFile(t.task)) {
     path = ResolveSuiteRelative(t.task, suite_dir_, t.where, what + ".task");
   } else {
     try {
@@ -254,7 +250,7 @@ ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
     throw ConfigError(t.where, what + ": task '" + task.name + "' is listed twice (also tasks[" +
                                    std::to_string(task_index_[task.name]) + "])");
   }
-  if (LooksLikePath(t.task)) t.task = path;
+  if (NamesYamlFile(t.task)) t.task = path;
   if (t.observations.empty()) t.observations = suite_.observations;
   CheckTaskModesAndSteps(t, task, what);
   if (!t.demos) t.demos = suite_.demos.value_or(task.demos.episodes);
@@ -429,7 +425,7 @@ std::vector<std::string> ShippedSuiteNames() {
 }
 
 std::string ResolveSuitePath(const std::string& name_or_path) {
-  if (LooksLikePath(name_or_path)) return name_or_path;
+  if (NamesYamlFile(name_or_path)) return name_or_path;
   const std::string path = RepoRoot() + "/tasks/suites/" + name_or_path + ".yaml";
   if (!FileExists(path)) {
     throw ConfigError({"--suite"}, "unknown suite '" + name_or_path +

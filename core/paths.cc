@@ -21,6 +21,11 @@ bool FileExists(const std::string& path) {
   return fs::is_regular_file(path, ec);
 }
 
+bool NamesYamlFile(const std::string& name_or_path) {
+  return name_or_path.find('/') != std::string::npos || name_or_path.ends_with(".yaml") ||
+         name_or_path.ends_with(".yml");
+}
+
 std::string DirName(const std::string& path) {
   const fs::path p(path);
   const std::string d = p.parent_path().string();

@@ -14,6 +14,10 @@ std::string RepoRoot();
 /// <root>/assets/. Throws DataError naming the reference and every place it looked.
 std::string ResolveAsset(const std::string& reference, const std::string& relative_to = "");
 
+/// Whether a value that is a registered name or a YAML path (--task, a variant's base:, a suite's task
+/// or policy config) is a path: it holds a '/' or ends in .yaml / .yml. Anything else is a name.
+bool NamesYamlFile(const std::string& name_or_path);
+
 /// The directory part of a path ("a/b/c.yaml" -> "a/b"; "c.yaml" -> ".").
 std::string DirName(const std::string& path);
 

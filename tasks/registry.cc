@@ -59,7 +59,7 @@ std::string ResolveBasePath(const YAML::Node& base, const std::string& variant_f
                                             "found " + yaml_internal::Describe(base));
   }
   const std::string name = base.Scalar();
-  const bool is_path = name.find('/') != std::string::npos || name.ends_with(".yaml") || name.ends_with(".yml");
+  const bool is_path = NamesYamlFile(name);
   if (!is_path) {
     const std::string path = RepoRoot() + "/tasks/configs/" + name + ".yaml";
     if (FileExists(path)) return path;
@@ -321,10 +321,7 @@ std::vector<std::string> RegisteredTaskNames() {
 }
 
 std::string ResolveTaskPath(const std::string& name_or_path) {
-  if (name_or_path.find('/') != std::string::npos || name_or_path.ends_with(".yaml") ||
-      name_or_path.ends_with(".yml")) {
-    return name_or_path;
-  }
+  if (NamesYamlFile(name_or_path)) return name_or_path;
   const std::string path = RepoRoot() + "/tasks/configs/" + name_or_path + ".yaml";
   if (!FileExists(path)) {
     throw ConfigError({"--task", 0, 0}, "unknown task '" + name_or_path + "' (registered: " +
