@@ -9,6 +9,7 @@ add_library(difftop_core
   h5.cc
   json_io.cc
   numdiff.cc
+  parallel.cc
   obs_batch.cc
   observation.cc
   paths.cc
