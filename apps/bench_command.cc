@@ -1,5 +1,5 @@
+#include <algorithm>
 #include <iostream>
-#include <thread>
 
 #include "apps/commands.h"
 #include "apps/report.h"
@@ -7,12 +7,13 @@
 #include "apps/suite.h"
 #include "core/errors.h"
 #include "core/format.h"
+#include "core/parallel.h"
 #include "core/paths.h"
 
 namespace difftop {
 namespace {
 
-int DefaultWorkers() { return std::max(1u, std::thread::hardware_concurrency()); }
+int DefaultWorkers() { return AvailableCores(); }
 
 }  // namespace
 
@@ -40,6 +41,7 @@ Command BenchCommand() {
        "out/<suite name>"},
       {"workers", "<n>", "worker processes running cells in parallel",
        std::to_string(DefaultWorkers()) + " (the CPU cores)"},
+      ThreadsOption("the CPU cores / --workers (at least 1)"),
       {"resume", "", "keep the finished cells of an earlier run in --out and run the rest", ""},
       SetOption("task.* (every task of the suite) or policy.* (every policy entry's config)",
                 "applies to every cell it plans, after the suite's own set: list; recorded in suite.yaml and each "
@@ -53,6 +55,8 @@ Command BenchCommand() {
     RunnerOptions options;
     options.out_dir = args.has("out") ? args.get("out") : "out/" + plan.suite.name;
     options.workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
+    if (options.workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
+    options.threads = args.has("threads") ? ApplyThreads(args, 1) : std::max(1, AvailableCores() / options.workers);
     options.resume = args.flag("resume");
     options.progress = !args.flag("quiet");
     const BenchSummary s = RunBench(plan, options);
@@ -86,9 +90,11 @@ Command BenchCellCommand() {
       {"out", "<dir>", "output directory of the benchmark run", "", true},
       {"cell", "<id>", "cell to run, e.g. lift_cube/state/bc/seed0", ""},
       {"demos", "<file>", "demonstration file to record, relative to --out", ""},
+      ThreadsOption("1"),
       {"quiet", "", "no progress bars", ""},
   };
   c.run = [](const ParsedArgs& args) {
+    ApplyThreads(args, 1);
     const std::string out = args.get("out");
     const bool progress = !args.flag("quiet");
     if (args.has("cell") == args.has("demos")) {

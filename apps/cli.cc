@@ -4,6 +4,7 @@
 
 #include "core/errors.h"
 #include "core/format.h"
+#include "core/parallel.h"
 #include "core/yaml_merge.h"
 
 namespace difftop {
@@ -158,6 +159,22 @@ std::vector<std::string> SetValues(const ParsedArgs& args, const std::vector<std
   const std::vector<std::string> sets = args.GetAll("set");
   CheckOverrides(sets, scopes);
   return sets;
+}
+
+OptionSpec ThreadsOption(const std::string& default_text) {
+  return {"threads", "<n>",
+          "compute threads of the training and evaluation math (1-64); results are bit-identical for any "
+          "value",
+          default_text};
+}
+
+int ApplyThreads(const ParsedArgs& args, int default_threads) {
+  const int threads = args.has("threads") ? args.GetInt("threads") : default_threads;
+  if (threads < 1 || threads > 64) {
+    throw ConfigError({"--threads"}, "must be in [1, 64] (compute threads), got " + std::to_string(threads));
+  }
+  SetComputeThreads(threads);
+  return threads;
 }
 
 std::vector<std::string> SplitList(const std::string& s) {

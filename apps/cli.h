@@ -64,6 +64,13 @@ OptionSpec SetOption(const std::string& scopes, const std::string& more = "");
 /// The command's --set values, each checked against `scopes` ("task", "policy"): ConfigError at the flag.
 std::vector<std::string> SetValues(const ParsedArgs& args, const std::vector<std::string>& scopes);
 
+/// The --threads option of the commands that train or evaluate: the compute threads of the process
+/// (core/parallel.h); results are bit-identical for every value. `default_text` is shown in --help.
+OptionSpec ThreadsOption(const std::string& default_text);
+/// --threads when given (1..64, else ConfigError at the flag), else `default_threads`; applied with
+/// SetComputeThreads and returned.
+int ApplyThreads(const ParsedArgs& args, int default_threads);
+
 /// Comma-separated list -> items ("rgb,state" -> {"rgb", "state"}).
 std::vector<std::string> SplitList(const std::string& s);
 

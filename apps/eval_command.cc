@@ -7,6 +7,7 @@
 #include "apps/policies.h"
 #include "core/atomic_file.h"
 #include "core/errors.h"
+#include "core/parallel.h"
 #include "core/paths.h"
 #include "learning/policy_checkpoint.h"
 #include "tasks/registry.h"
@@ -37,9 +38,11 @@ Command EvalCommand() {
       {"stop-after-success", "<steps>", "end an episode once success held this many steps (0: full horizon)",
        "0"},
       SetOption("task.* (the checkpoint's task config; the policy is the checkpoint's)"),
+      ThreadsOption(std::to_string(AvailableCores()) + " (the CPU cores)"),
       {"quiet", "", "no progress bar", ""},
   };
   c.run = [](const ParsedArgs& args) {
+    ApplyThreads(args, AvailableCores());
     const std::string dir = args.get("checkpoint");
     std::unique_ptr<Policy> policy = Policies().Load(dir);
     const TaskConfig task = TaskConfigOfCheckpoint(dir, SetValues(args, {"task"}));

@@ -621,6 +621,7 @@ std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
          "Wall-clock times measured on the machine that ran the cells (reported only; no result depends on "
          "them). Workers: " +
          std::to_string(timing.at("workers").get<int64_t>()) +
+         (timing.contains("threads") ? " x " + std::to_string(timing.at("threads").get<int64_t>()) + " threads" : "") +
          "; wall time of the last run: " + FormatSeconds(timing.at("wall_s").get<double>()) +
          ". Cells kept from an earlier run (--resume) keep the times measured when they ran.\n\n" +
          PerPolicyTimingTable(tally) + "\n" + PerTaskTimingTable(tally) + demos +

@@ -155,10 +155,11 @@ Json CellTiming(const CellSpec& c, const std::optional<CellResult>& r) {
 }
 
 Json TimingJson(const SuitePlan& plan, const std::vector<std::optional<CellResult>>& results,
-                const std::vector<double>& demos_seconds, int workers, double wall_s) {
+                const std::vector<double>& demos_seconds, int workers, int threads, double wall_s) {
   Json timing;
   timing["suite"] = plan.suite.name;
   timing["workers"] = workers;
+  timing["threads"] = threads;
   timing["wall_s"] = wall_s;
   timing["cells"] = Json::array();
   for (std::size_t i = 0; i < plan.cells.size(); ++i)
@@ -176,11 +177,11 @@ Json TimingJson(const SuitePlan& plan, const std::vector<std::optional<CellResul
 
 void WriteOutputs(const SuitePlan& plan, const std::string& out,
                   const std::vector<std::optional<CellResult>>& results,
-                  const std::vector<double>& demos_seconds, int workers, double wall_s) {
+                  const std::vector<double>& demos_seconds, int workers, int threads, double wall_s) {
   WriteFileAtomic(out + "/episodes.jsonl", EpisodesJsonl(plan, results));
   WriteFileAtomic(out + "/cells.jsonl", CellsJsonl(plan, results));
   WriteFileAtomic(out + "/timing.json",
-                  DumpJson(TimingJson(plan, results, demos_seconds, workers, wall_s)) + "\n");
+                  DumpJson(TimingJson(plan, results, demos_seconds, workers, threads, wall_s)) + "\n");
   WriteReport(out);
 }
 
@@ -255,6 +256,9 @@ BenchRun::BenchRun(const SuitePlan& plan, const RunnerOptions& options)
       n_cells_(plan.cells.size()),
       start_(Clock::now()) {
   if (options.workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
+  if (options.threads < 1 || options.threads > 64) {
+    throw ConfigError({"--threads"}, "must be in [1, 64] (compute threads per worker)");
+  }
   if (options.out_dir.empty()) throw ConfigError({"--out"}, "the output directory is empty");
   exe_ = options.executable.empty() ? SelfExecutable() : options.executable;
   if (::access(exe_.c_str(), X_OK) != 0) {
@@ -397,7 +401,8 @@ void BenchRun::PrintStart() const {
             << Count(plan_.suite.seeds.size(), "seed", "seeds") << "), "
             << static_cast<int>(n_cells_) - reused_ << " to run";
   if (reused_ > 0) std::cerr << " (" << reused_ << " kept from an earlier run)";
-  std::cerr << ", " << Count(options_.workers, "worker", "workers") << " -> " << out_ << "\n";
+  std::cerr << ", " << Count(options_.workers, "worker", "workers") << " x "
+            << Count(options_.threads, "thread", "threads") << " -> " << out_ << "\n";
 }
 
 // Base cells first (others wait for them), then the cells built on a base (in this project the costlier
@@ -439,7 +444,7 @@ void BenchRun::StartDemos(std::size_t d) {
   const std::string path = out_ + "/" + spec.file;
   WriteFileAtomic(DemosSpecPath(out_, spec), ToYaml(spec));
   const std::string log = path.substr(0, path.size() - 3) + ".log";
-  const pid_t pid = pool_.Start(exe_, {"bench-cell", "--out", out_, "--demos", spec.file}, log);
+  const pid_t pid = pool_.Start(exe_, {"bench-cell", "--out", out_, "--demos", spec.file, "--threads", std::to_string(options_.threads)}, log);
   jobs_[pid] = {false, d, log};
   demos_state_[d] = DemosState::kRunning;
 }
@@ -471,7 +476,7 @@ void BenchRun::StartCell(std::size_t i) {
   fs::remove_all(dir);
   MakeDirs(dir);
   WriteFileAtomic(dir + "/cell.yaml", ToYaml(c));
-  const pid_t pid = pool_.Start(exe_, {"bench-cell", "--out", out_, "--cell", c.id}, dir + "/log.txt");
+  const pid_t pid = pool_.Start(exe_, {"bench-cell", "--out", out_, "--cell", c.id, "--threads", std::to_string(options_.threads)}, dir + "/log.txt");
   jobs_[pid] = {true, i, dir + "/log.txt"};
   started_[i] = true;
 }
@@ -607,7 +612,7 @@ void BenchRun::RecordUnrun(std::size_t i, const std::string& error) {
 }
 
 void BenchRun::WriteOutputsNow() const {
-  WriteOutputs(plan_, out_, results_, demos_seconds_, options_.workers, SecondsSince(start_));
+  WriteOutputs(plan_, out_, results_, demos_seconds_, options_.workers, options_.threads, SecondsSince(start_));
 }
 
 BenchSummary BenchRun::Summary() const {

@@ -35,7 +35,7 @@
 ///
 /// Determinism. A cell is a pure function of its CellSpec (seeds come from the suite and the task
 /// configs, never from scheduling; training and evaluation are single-threaded and seeded), so the
-/// results do not depend on `workers` or on the order cells finish. The assembled files are written in
+/// results do not depend on `workers`, `threads` or on the order cells finish. The assembled files are written in
 /// suite order (task, mode, policy entry, seed) from the per-cell results, and episodes.jsonl and
 /// cells.jsonl hold no wall-clock field: 1 and N workers give byte-identical files. Timings go to
 /// timing.json and timing.md only.
@@ -96,6 +96,9 @@ struct RunnerOptions {
   std::string out_dir;
   /// Worker processes (>= 1).
   int workers = 1;
+  /// Compute threads of each worker (`bench-cell --threads`; core/parallel.h). Results do not depend on it;
+  /// timing.json records it. `difftop bench` divides the CPU cores among the workers.
+  int threads = 1;
   bool resume = false;
   /// The difftop executable that runs `bench-cell`; empty: this process's own (/proc/self/exe).
   std::string executable;

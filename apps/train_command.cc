@@ -7,6 +7,7 @@
 #include "apps/policies.h"
 #include "core/errors.h"
 #include "core/format.h"
+#include "core/parallel.h"
 #include "core/paths.h"
 #include "core/yaml_io.h"
 #include "tasks/registry.h"
@@ -39,9 +40,11 @@ Command TrainCommand() {
        ""},
       SetOption("task.* (the task config) or policy.* (the policy config)",
                 "the overridden task config is task.yaml, the --set values are listed under set: in config.yaml"),
+      ThreadsOption(std::to_string(AvailableCores()) + " (the CPU cores)"),
       {"quiet", "", "no progress bar", ""},
   };
   c.run = [](const ParsedArgs& args) {
+    ApplyThreads(args, AvailableCores());
     const std::vector<std::string> sets = SetValues(args, {"task", "policy"});
     const TaskConfig task = LoadTaskConfig(args.get("task"), sets);
     const std::string obs = args.get("obs");

@@ -22,6 +22,9 @@
 
 namespace difftop {
 
+/// The CPUs this process may run on (its affinity mask; at least 1).
+int AvailableCores();
+
 /// Sets the number of threads ParallelFor uses (1..64; throws std::invalid_argument otherwise). Default 1.
 void SetComputeThreads(int threads);
 int ComputeThreads();

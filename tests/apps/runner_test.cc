@@ -75,7 +75,9 @@ class RunnerTest : public ::testing::Test {
     fs::create_directories(*root_);
     const SuitePlan plan = PlanSuite(LoadSuiteConfig(TinySuitePath()));
     w2_ = new BenchSummary(RunBench(plan, Options(Root("w2"), 2)));
-    w1_ = new BenchSummary(RunBench(plan, Options(Root("w1"), 1)));
+    RunnerOptions one_worker_two_threads = Options(Root("w1"), 1);
+    one_worker_two_threads.threads = 2;
+    w1_ = new BenchSummary(RunBench(plan, one_worker_two_threads));
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
@@ -171,6 +173,7 @@ TEST_F(RunnerTest, EvaluatesTheLastCheckpointAsDifftopEvalWould) {
   }
 }
 
+// 2 workers x 1 thread against 1 worker x 2 threads.
 TEST_F(RunnerTest, OneAndTwoWorkersGiveByteIdenticalResults) {
   EXPECT_EQ(w1_->ok, 4);
   for (const char* f : {"episodes.jsonl", "cells.jsonl", "table.md", "table.csv"}) {
