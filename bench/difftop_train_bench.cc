@@ -1,0 +1,129 @@
+// DiffTOP's training step (policy/difftop_policy.h) on lift_cube's state observations, the shipped default
+// config (policy/configs/difftop.yaml: batch 64, H 8, nz 64) except init: zero (a base policy only adds
+// a cached chunk lookup per sample to a training step), on a synthetic batch (random observations, next
+// observations and expert chunks; untrained weights, which the cost does not depend on: every solve runs
+// its 10 LM iterations):
+//   difftop_train/loss_and_gradient/threads:T   one Loss(batch, ctx, &grad) with the gradient, T threads
+//   difftop_train/batch_solve_backward_serial   the batch's 64 problems, solve + implicit backward one after
+//                                               another on one thread: ms_per_problem (the floor: batch x
+//                                               ms_per_problem / threads)
+//   ./build/difftop_bench --benchmark_filter=difftop_train
+#include <benchmark/benchmark.h>
+
+#include <memory>
+
+#include "core/parallel.h"
+#include "envs/env.h"
+#include "policy/difftop_policy.h"
+#include "tasks/registry.h"
+
+namespace difftop {
+namespace {
+
+PolicyMetadata LiftCubeStateMetadata() {
+  EnvOptions options;
+  options.observations = {"state"};
+  Env env(MakeTask(LoadTaskConfig("lift_cube")), options);
+  const Observation o = env.Reset(0);
+  PolicyMetadata m;
+  m.observation_mode = "state";
+  m.obs_dims.proprio_dim = static_cast<int>(o.proprio.size());
+  m.obs_dims.state_dim = static_cast<int>(o.state.size());
+  m.action_dim = env.action_dim();
+  m.task_name = "lift_cube";
+  return m;
+}
+
+DiffTopConfig BenchConfig(int threads) {
+  DiffTopConfig c;  // the shipped defaults (a policy test checks that they agree with difftop.yaml)
+  c.init = DiffTopInit::kZero;
+  c.threads = threads;
+  return c;
+}
+
+// B samples of n_obs frames, their next-observation windows (all real) and expert chunks in [-1, 1].
+DemoBatch SyntheticBatch(const DiffTopConfig& c, const PolicyMetadata& m, uint64_t seed) {
+  const int B = c.train.batch_size, H = c.model.horizon;
+  Rng rng(seed);
+  auto fill = [&rng](Eigen::MatrixXf* x) {
+    for (Eigen::Index i = 0; i < x->size(); ++i) x->data()[i] = static_cast<float>(rng.Normal());
+  };
+  DemoBatch batch;
+  batch.obs.Resize(m.obs_dims, B, c.n_obs);
+  fill(&batch.obs.proprio);
+  fill(&batch.obs.state);
+  batch.next_obs.Resize(m.obs_dims, B * H, c.n_obs);
+  fill(&batch.next_obs.proprio);
+  fill(&batch.next_obs.state);
+  batch.actions.resize(H * m.action_dim, B);
+  for (Eigen::Index i = 0; i < batch.actions.size(); ++i) {
+    batch.actions.data()[i] = static_cast<float>(rng.Uniform(-1.0, 1.0));
+  }
+  batch.num_valid_actions.assign(B, H);
+  batch.num_valid_next_obs.assign(B, H);
+  for (int b = 0; b < B; ++b) batch.samples.push_back({0, b});
+  return batch;
+}
+
+void BM_LossAndGradient(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
+  SetComputeThreads(threads);
+  const PolicyMetadata m = LiftCubeStateMetadata();
+  const DiffTopConfig c = BenchConfig(threads);
+  DiffTopPolicy policy(c, m);
+  const DemoBatch batch = SyntheticBatch(c, m, 1);
+  nn::Vector<float> grad = nn::Vector<float>::Zero(policy.GetParameters().size());
+  Rng rng(2);
+  double loss = 0.0;
+  for (auto _ : state) {
+    grad.setZero();
+    loss = policy.Loss(batch, {true, &rng}, &grad);
+    benchmark::DoNotOptimize(grad.data());
+  }
+  state.counters["loss"] = loss;
+  state.counters["failures"] = policy.LastLossTerms().at("solver_failures");
+  SetComputeThreads(1);
+}
+BENCHMARK(BM_LossAndGradient)
+    ->Name("difftop_train/loss_and_gradient")
+    ->Arg(1)
+    ->Arg(2)
+    ->ArgName("threads")
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// The floor: the batch's problems solved + differentiated one after another by one optimizer with the
+// policy's own model (z_0 ~ N(0, I), A_init = 0, dL/dA* = A* - expert), reported per problem.
+void BM_OneProblem(benchmark::State& state) {
+  const PolicyMetadata m = LiftCubeStateMetadata();
+  const DiffTopConfig c = BenchConfig(1);
+  DiffTopPolicy policy(c, m);
+  const DemoBatch batch = SyntheticBatch(c, m, 1);
+  const int B = c.train.batch_size, n = c.model.horizon * m.action_dim, nz = policy.model().config().latent_dim;
+  TrajectoryOptimizer<float> opt(&policy.model(), c.solver, c.backward);
+  std::vector<Eigen::VectorXf> z0(B, Eigen::VectorXf(nz));
+  Rng rng(3);
+  for (Eigen::VectorXf& z : z0) {
+    for (Eigen::Index i = 0; i < nz; ++i) z[i] = static_cast<float>(rng.Normal());
+  }
+  const Eigen::VectorXf c0 = Eigen::VectorXf::Zero(0), a_init = Eigen::VectorXf::Zero(n);
+  Eigen::VectorXf a, g = Eigen::VectorXf::Zero(policy.model().num_parameters()), gz, gc;
+  double iterations = 0.0, flops = 0.0;
+  for (auto _ : state) {
+    for (int b = 0; b < B; ++b) {
+      iterations += opt.Solve(z0[b], c0, a_init, &a).iterations;
+      flops += opt.last_solve_flops();
+      opt.Backward(Eigen::VectorXf(a - batch.actions.col(b)), &g, &gz, &gc);
+    }
+    benchmark::DoNotOptimize(g.data());
+  }
+  const double problems = static_cast<double>(B) * static_cast<double>(state.iterations());
+  state.counters["lm_iterations"] = iterations / problems;
+  state.counters["solve_MFLOP"] = flops / problems / 1e6;
+  state.counters["ms_per_problem"] = benchmark::Counter(problems * 1e-3, benchmark::Counter::kIsRate |
+                                                                             benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_OneProblem)->Name("difftop_train/batch_solve_backward_serial")->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace difftop
