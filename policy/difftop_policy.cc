@@ -48,7 +48,8 @@ BasePolicy BaseIfUsed(const DiffTopConfig& config, BasePolicy&& base) {
 struct DiffTopPolicy::LossWork {
   Eigen::MatrixXf Z, dZ;                                          // z_0 per sample, and dL/dz_0
   Eigen::MatrixXf C, mu, logvar, raw_logvar, eps, var, sigma;     // the CVAE posterior sample
-  std::vector<Eigen::VectorXf> a_star, grads, dz0, dc;            // solves and their gradients
+  std::vector<Eigen::VectorXf> a_star, dz0, dc;                   // solves and their gradients
+  nn::Vector<float> g_solver;                                     // sum over the batch of dL_b/dtheta
   std::vector<SolveSummary> summaries;
   std::vector<Eigen::MatrixXf> zhat, diff;                        // latent consistency rollout
   Eigen::MatrixXf Y;                                              // its targets h(o_{t+k})
@@ -144,10 +145,9 @@ double DiffTopPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx
   const nn::Index ne = encoder_->num_parameters(), nm = model_->num_parameters(), np = posterior_.num_parameters();
   if (grad->size() != ne + nm + np) throw std::invalid_argument("DiffTopPolicy::Loss: grad has the wrong size");
   LossWork& w = *work_;
-  nn::Vector<float> g_model = nn::Vector<float>::Zero(nm);
+  nn::Vector<float> g_model = w.g_solver;  // summed in problem order by the batch optimizer
   Eigen::MatrixXf dC = Eigen::MatrixXf::Zero(nc(), B);
   for (int b = 0; b < B; ++b) {
-    g_model += w.grads[b];
     w.dZ.col(b) += w.dz0[b];
     if (nc() > 0) dC.col(b) = w.dc[b];
   }
@@ -209,10 +209,9 @@ double DiffTopPolicy::SolveBatch(const Eigen::MatrixXf& A0, const Eigen::MatrixX
   if (want_grad) {
     loss_gradient = [&](int b, const Eigen::VectorXf& a) { return Eigen::VectorXf(scale * (a - A_expert.col(b))); };
   }
-  std::vector<BackwardSummary> backward;
-  batch_opt_->SolveAndBackward(z0, c, init, &w.a_star, &w.summaries, loss_gradient, want_grad ? &w.grads : nullptr,
-                               want_grad ? &w.dz0 : nullptr, want_grad ? &w.dc : nullptr,
-                               want_grad ? &backward : nullptr);
+  batch_opt_->SolveAndBackward(z0, c, init, &w.a_star, &w.summaries, loss_gradient, /*grads=*/nullptr,
+                               want_grad ? &w.dz0 : nullptr, want_grad ? &w.dc : nullptr, /*backward=*/nullptr,
+                               want_grad ? &w.g_solver : nullptr);
   double bc = 0.0;
   for (int b = 0; b < B; ++b) {
     bc += static_cast<double>((w.a_star[b] - A_expert.col(b)).squaredNorm()) / n;

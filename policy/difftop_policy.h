@@ -18,8 +18,8 @@
 /// + w_kl  * KL(q(c | .) || N(0, I))
 /// The base policy is frozen; its chunks for the training windows are computed once and cached. The
 /// encoder, the latent dynamics, the cost and the posterior train jointly (dL/dz_0 from the solver
-/// reaches the encoder). Problems of a batch are solved on `threads` threads with results identical to
-/// serial.
+/// reaches the encoder). Problems of a batch are solved on `threads` threads (0: the process's compute
+/// threads) with results bit-identical to serial: the per-problem gradients are summed in problem order.
 ///
 /// Flat parameters (TrainableModel): [encoder; dynamics; cost; posterior] ("encoder.*", "dynamics.*",
 /// "cost.*", "posterior.*"; the scalar_chunk form keeps its scorer in "cost").
@@ -94,7 +94,9 @@ struct DiffTopConfig {
   /// Latent-consistency steps k = 1 .. dyn_steps (0: all H); fewer steps bound the cost of encoding the
   /// targets h(o_{t+k}) (image encoders).
   int dyn_steps = 3;
-  int threads = 2;
+  /// Threads solving the problems of a batch: 0 = the process's compute threads (--threads; core/parallel.h),
+  /// n >= 1 = exactly n. Results are bit-identical for any number.
+  int threads = 0;
   nn::Normalizer::Kind obs_normalizer = nn::Normalizer::Kind::kMeanStd;
   TrainConfig train = [] {
     TrainConfig t;
@@ -127,7 +129,7 @@ struct DiffTopConfig {
     a->Visit("w_kl", &w_kl, Constraint::NonNegative());
     a->Visit("dyn_discount", &dyn_discount, Constraint::Range(0.0, 1.0));
     a->Visit("dyn_steps", &dyn_steps, Constraint::Range(0, 256));
-    a->Visit("threads", &threads, Constraint::Range(1, 64));
+    a->Visit("threads", &threads, Constraint::Range(0, 64));
     a->Visit("obs_normalizer", &obs_normalizer);
     a->Visit("train", &train);
     a->Require(n_action_steps <= model.horizon, "n_action_steps (" + std::to_string(n_action_steps) +

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <stdexcept>
 #include <thread>
 
@@ -454,10 +455,70 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardUnrolled(const Vec& dL_dA, int m
 
 template <class T>
 BatchTrajectoryOptimizer<T>::BatchTrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver,
-                                                      const BackwardConfig& backward, int num_threads) {
-  for (int i = 0; i < std::max(1, num_threads); ++i) {
-    optimizers_.push_back(std::make_unique<TrajectoryOptimizer<T>>(model, solver, backward));
+                                                      const BackwardConfig& backward, int num_threads)
+    : model_(model), solver_(solver), backward_(backward), num_threads_(num_threads) {
+  if (num_threads < 0 || num_threads > 64) {
+    throw std::invalid_argument("BatchTrajectoryOptimizer: num_threads must be in [0, 64] (0: ComputeThreads()), got " +
+                                std::to_string(num_threads));
   }
+  // The first optimizer checks the configs now rather than on the first call.
+  optimizers_.push_back(std::make_unique<TrajectoryOptimizer<T>>(model, solver, backward));
+  free_.push_back(optimizers_.back().get());
+}
+
+template <class T>
+int BatchTrajectoryOptimizer<T>::num_threads() const {
+  return num_threads_ > 0 ? num_threads_ : ComputeThreads();
+}
+
+template <class T>
+TrajectoryOptimizer<T>* BatchTrajectoryOptimizer<T>::Acquire() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (free_.empty()) {
+    optimizers_.push_back(std::make_unique<TrajectoryOptimizer<T>>(model_, solver_, backward_));
+    return optimizers_.back().get();
+  }
+  TrajectoryOptimizer<T>* opt = free_.back();
+  free_.pop_back();
+  return opt;
+}
+
+template <class T>
+void BatchTrajectoryOptimizer<T>::Release(TrajectoryOptimizer<T>* opt) {
+  std::lock_guard<std::mutex> lock(mu_);
+  free_.push_back(opt);
+}
+
+// Runs task(t), t < num_tasks, on `threads` threads: the calling thread alone, the process's pool, or threads
+// started for this call (an explicit thread count other than the pool's).
+template <class T>
+void BatchTrajectoryOptimizer<T>::RunTasks(int64_t num_tasks, int threads, TaskRef task) {
+  if (threads <= 1 || num_tasks <= 1) {
+    for (int64_t t = 0; t < num_tasks; ++t) task(t);
+    return;
+  }
+  if (threads == ComputeThreads()) {
+    ParallelFor(num_tasks, task);
+    return;
+  }
+  std::atomic<int64_t> next{0};
+  std::mutex error_mu;
+  std::exception_ptr error;
+  auto work = [&] {
+    for (int64_t t = next++; t < num_tasks; t = next++) {
+      try {
+        task(t);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mu);
+        if (!error) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> started;
+  for (int64_t i = 1; i < std::min<int64_t>(threads, num_tasks); ++i) started.emplace_back(work);
+  work();
+  for (std::thread& t : started) t.join();
+  if (error) std::rethrow_exception(error);
 }
 
 template <class T>
@@ -466,52 +527,58 @@ void BatchTrajectoryOptimizer<T>::SolveAndBackward(const std::vector<Vec>& z0, c
                                                    std::vector<SolveSummary>* summaries,
                                                    const LossGradient& loss_gradient, std::vector<Vec>* grads,
                                                    std::vector<Vec>* dz0, std::vector<Vec>* dc,
-                                                   std::vector<BackwardSummary>* backward) {
+                                                   std::vector<BackwardSummary>* backward, Vec* grad_sum) {
   const int B = static_cast<int>(z0.size());
   if (static_cast<int>(c.size()) != B || static_cast<int>(A_init.size()) != B) {
     throw std::invalid_argument("BatchTrajectoryOptimizer: z0, c and A_init must have the same length");
   }
-  A_star->assign(B, Vec());
-  summaries->assign(B, SolveSummary());
+  A_star->resize(B);
+  summaries->resize(B);
   const bool with_backward = static_cast<bool>(loss_gradient);
+  const bool with_sum = with_backward && grad_sum != nullptr;
+  const Eigen::Index np = model_->num_parameters();
   if (with_backward) {
-    const Eigen::Index np = optimizers_[0]->model().num_parameters();
     if (grads) grads->assign(B, Vec::Zero(np));
-    if (dz0) dz0->assign(B, Vec());
-    if (dc) dc->assign(B, Vec());
+    if (dz0) dz0->resize(B);
+    if (dc) dc->resize(B);
     if (backward) backward->assign(B, BackwardSummary());
   }
+  const int64_t num_tasks = NumChunks(B, kProblemsPerTask);
+  if (with_sum && static_cast<int64_t>(partial_.size()) < num_tasks) partial_.resize(num_tasks);
   // Each problem is solved entirely by one optimizer; which one does not affect the result.
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::atomic<bool> failed{false};
-  auto work = [&](TrajectoryOptimizer<T>* opt) {
-    try {
-      for (int b = next++; b < B && !failed; b = next++) {
-        (*summaries)[b] = opt->Solve(z0[b], c[b], A_init[b], &(*A_star)[b]);
-        if (with_backward) {
-          Vec g = Vec::Zero(opt->model().num_parameters()), gz, gc;
-          const BackwardSummary bs = opt->Backward(loss_gradient(b, (*A_star)[b]), &g, &gz, &gc);
-          if (grads) (*grads)[b] = std::move(g);
-          if (dz0) (*dz0)[b] = std::move(gz);
-          if (dc) (*dc)[b] = std::move(gc);
-          if (backward) (*backward)[b] = bs;
-        }
-      }
-    } catch (...) {
-      failed = true;
-      error = std::current_exception();
+  auto task = [&](int64_t t) {
+    TrajectoryOptimizer<T>* opt = Acquire();
+    struct Releaser {
+      BatchTrajectoryOptimizer* self;
+      TrajectoryOptimizer<T>* opt;
+      ~Releaser() { self->Release(opt); }
+    } releaser{this, opt};
+    Vec* part = with_sum ? &partial_[t] : nullptr;
+    if (part) part->setZero(np);
+    for (int64_t i = ChunkBegin(t, kProblemsPerTask); i < ChunkEnd(t, B, kProblemsPerTask); ++i) {
+      const int b = static_cast<int>(i);
+      (*summaries)[b] = opt->Solve(z0[b], c[b], A_init[b], &(*A_star)[b]);
+      if (!with_backward) continue;
+      // Backward accumulates: straight into the task's sum unless the caller wants the problem's own.
+      Vec* g = grads ? &(*grads)[b] : part;
+      const BackwardSummary bs = opt->Backward(loss_gradient(b, (*A_star)[b]), g, dz0 ? &(*dz0)[b] : nullptr,
+                                               dc ? &(*dc)[b] : nullptr);
+      if (grads && part) *part += (*grads)[b];
+      if (backward) (*backward)[b] = bs;
     }
   };
-  if (optimizers_.size() == 1 || B <= 1) {
-    work(optimizers_[0].get());
-  } else {
-    std::vector<std::thread> threads;
-    for (std::size_t t = 1; t < optimizers_.size(); ++t) threads.emplace_back(work, optimizers_[t].get());
-    work(optimizers_[0].get());
-    for (std::thread& t : threads) t.join();
-  }
-  if (error) std::rethrow_exception(error);
+  const int threads = num_threads();
+  RunTasks(num_tasks, threads, task);
+  if (!with_sum) return;
+  // The tasks' sums in task order, element-wise (segments of the vector in parallel: the same order).
+  grad_sum->resize(np);
+  constexpr Eigen::Index kSegment = 16384;
+  RunTasks(NumChunks(np, kSegment), threads, [&](int64_t s) {
+    const Eigen::Index begin = ChunkBegin(s, kSegment), size = ChunkEnd(s, np, kSegment) - begin;
+    auto out = grad_sum->segment(begin, size);
+    out.setZero();
+    for (int64_t t = 0; t < num_tasks; ++t) out += partial_[t].segment(begin, size);
+  });
 }
 
 template class TrajectoryOptimizer<float>;

@@ -44,9 +44,11 @@
 #include <Eigen/Core>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
+#include "core/parallel.h"
 #include "core/yaml_io.h"
 #include "policy/trajectory_problem.h"
 
@@ -179,27 +181,51 @@ class TrajectoryOptimizer {
   double solve_flops_ = 0.0;
 };
 
-/// Solves independent problems of a batch on several threads (one optimizer per thread); the results
-/// are identical to solving them one by one, in any order, with any number of threads.
+/// Solves independent problems of a batch on several threads (one optimizer per running thread); the
+/// results are identical to solving them one by one, in any order, with any number of threads.
+///
+/// Threads: num_threads = 0 runs on the process's compute threads (core/parallel.h: ParallelFor on its pool,
+/// ComputeThreads() at each call, e.g. from --threads); n >= 1 runs on exactly n threads (1: the calling
+/// thread; n = ComputeThreads(): the pool; any other n: n - 1 threads started for the call).
+///
+/// Work: the batch is split into tasks of kProblemsPerTask consecutive problems (a split that does not depend
+/// on the threads); each task sums its problems' dL_b/dtheta, in problem order, into its own buffer, and
+/// grad_sum adds the tasks' buffers in task order: the sum is bit-identical for any number of threads. A
+/// call allocates nothing once the buffers have the batch's sizes (per-problem outputs aside).
 template <class T>
 class BatchTrajectoryOptimizer {
  public:
   using Vec = nn::Vector<T>;
+  static constexpr int kProblemsPerTask = 2;
   BatchTrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver, const BackwardConfig& backward,
-                           int num_threads);
-  int num_threads() const { return static_cast<int>(optimizers_.size()); }
+                           int num_threads = 0);
+  /// The threads of the next call: num_threads, or ComputeThreads() when it is 0.
+  int num_threads() const;
   /// Gradient of the loss for problem b at its solution: returns dL/dA* (may depend only on b and A*).
   using LossGradient = std::function<Vec(int b, const Vec& A_star)>;
   /// Solves problem b for (z0[b], c[b], A_init[b]) and, when loss_gradient is set, runs its Backward:
-  /// grads[b] (zeroed here, then dL_b/dtheta), dz0[b], dc[b] and backward[b].
+  /// grads[b] (zeroed here, then dL_b/dtheta), dz0[b], dc[b] and backward[b], each where not null, and
+  /// *grad_sum = sum_b dL_b/dtheta (resized to model().num_parameters(); the reduction of the class
+  /// comment). A failed backward contributes zero.
   void SolveAndBackward(const std::vector<Vec>& z0, const std::vector<Vec>& c, const std::vector<Vec>& A_init,
                         std::vector<Vec>* A_star, std::vector<SolveSummary>* summaries,
                         const LossGradient& loss_gradient = nullptr, std::vector<Vec>* grads = nullptr,
                         std::vector<Vec>* dz0 = nullptr, std::vector<Vec>* dc = nullptr,
-                        std::vector<BackwardSummary>* backward = nullptr);
+                        std::vector<BackwardSummary>* backward = nullptr, Vec* grad_sum = nullptr);
 
  private:
-  std::vector<std::unique_ptr<TrajectoryOptimizer<T>>> optimizers_;
+  TrajectoryOptimizer<T>* Acquire();
+  void Release(TrajectoryOptimizer<T>* opt);
+  void RunTasks(int64_t num_tasks, int threads, TaskRef task);
+
+  const LatentModel<T>* model_;
+  SolverConfig solver_;
+  BackwardConfig backward_;
+  int num_threads_;
+  std::vector<std::unique_ptr<TrajectoryOptimizer<T>>> optimizers_;  // one per running thread, made on demand
+  std::mutex mu_;                                                      // guards free_
+  std::vector<TrajectoryOptimizer<T>*> free_;                          // optimizers not in use
+  std::vector<Vec> partial_;                                           // per task: its problems' gradient sum
 };
 
 extern template class TrajectoryOptimizer<float>;

@@ -45,7 +45,8 @@ w_dyn: 1.0
 w_kl: 1.0e-3
 dyn_discount: 0.9
 dyn_steps: 3             # latent consistency over the first 3 steps (bounds the cost of encoding future images)
-threads: 2                # problems of a batch solved in parallel (identical to serial)
+threads: 0                # threads solving the problems of a batch: 0 = the process's compute threads
+                          # (--threads), n = exactly n; results are bit-identical for any number
 obs_normalizer: mean_std
 train:
   steps: 1000

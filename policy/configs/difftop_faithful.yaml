@@ -36,7 +36,7 @@ test_latent: sample
 w_bc: 3000.0
 w_dyn: 0.0
 w_kl: 10.0
-threads: 2
+threads: 0                # 0: the process's compute threads (--threads); bit-identical for any number
 train:
   steps: 1000
   batch_size: 64

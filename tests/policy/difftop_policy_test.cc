@@ -12,6 +12,7 @@
 #include "baselines/bc_rnn.h"
 #include "core/errors.h"
 #include "core/numdiff.h"
+#include "core/parallel.h"
 #include "tests/baselines/baselines_testing.h"
 
 namespace difftop {
@@ -301,6 +302,43 @@ TEST_F(DiffTopPolicyTest, FewerConsistencyStepsUseTheFirstTargets) {
   EXPECT_DOUBLE_EQ(dyn_term(3, 0.9), dyn_term(0, 0.9));  // horizon 3: all steps
 }
 
+// One training step (the whole loss with the CVAE and latent consistency, and its gradient) is bit-identical
+// whatever the threads: the process's pool at 1 and 2 threads (threads: 0), an explicit 2 and 3 (threads
+// started for the call) and 1. The batch has more problems than the batch optimizer's tasks hold, so the
+// per-task gradient sums are reduced.
+TEST_F(DiffTopPolicyTest, TrainingStepIsBitIdenticalForOneAndTwoThreads) {
+  struct Step {
+    double loss;
+    nn::Vector<float> grad;
+  };
+  auto step = [&](int config_threads, int compute_threads) {
+    DiffTopConfig c = SmallConfig();
+    c.threads = config_threads;
+    c.w_kl = 0.1;
+    SetComputeThreads(compute_threads);
+    const DemoDataset data(demos_, DiffTopPolicy::DatasetOptions(c, "state"));
+    DiffTopPolicy policy(c, Metadata(data));
+    policy.set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
+    DemoBatch batch;
+    data.FillBatch(std::span(data.train_samples()).subspan(0, 11), &batch, /*with_next_obs=*/true);
+    Step s;
+    s.grad = nn::Vector<float>::Zero(policy.GetParameters().size());
+    Rng rng(4);
+    s.loss = policy.Loss(batch, {true, &rng}, &s.grad);
+    EXPECT_GT(policy.LastLossTerms().at("dyn"), 0.0);
+    SetComputeThreads(1);
+    return s;
+  };
+  const Step serial = step(0, 1);
+  ASSERT_GT(serial.grad.cwiseAbs().maxCoeff(), 0.0f);
+  for (const auto& [config_threads, compute_threads] : {std::pair{0, 2}, {2, 2}, {2, 1}, {3, 2}, {1, 2}}) {
+    const Step s = step(config_threads, compute_threads);
+    EXPECT_EQ(s.loss, serial.loss) << "threads " << config_threads << ", compute threads " << compute_threads;
+    EXPECT_TRUE(s.grad == serial.grad) << "threads " << config_threads << ", compute threads " << compute_threads
+                                       << ": max difference " << (s.grad - serial.grad).cwiseAbs().maxCoeff();
+  }
+}
+
 // magnitude_reference, cost_init_scale and dyn_steps are validated by the typed schema, naming the key.
 TEST(DiffTopConfig, NewKeysRejectBadValues) {
   auto error = [](const std::string& yaml) {
@@ -309,6 +347,9 @@ TEST(DiffTopConfig, NewKeysRejectBadValues) {
   EXPECT_THAT(error("model: {magnitude_reference: base}\n"), HasSubstr("magnitude_reference"));
   EXPECT_THAT(error("model: {cost_init_scale: 0}\n"), HasSubstr("cost_init_scale"));
   EXPECT_THAT(error("dyn_steps: -1\n"), HasSubstr("dyn_steps"));
+  EXPECT_THAT(error("threads: -1\n"), HasSubstr("threads"));
+  EXPECT_EQ(LoadYamlString<DiffTopConfig>("threads: 3\n", "x.yaml", "difftop").threads, 3);
+  EXPECT_EQ(DiffTopConfig{}.threads, 0);  // the process's compute threads
 }
 
 // The ablation configs hold only `init`; they rely on the struct's defaults being the shipped default's.

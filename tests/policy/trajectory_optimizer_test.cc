@@ -15,6 +15,7 @@
 #include <limits>
 
 #include "core/numdiff.h"
+#include "core/parallel.h"
 
 namespace difftop {
 namespace {
@@ -402,6 +403,10 @@ TEST(TrajectoryOptimizer, NumericalFailureFallsBackToTheInitialActions) {
   EXPECT_EQ(g.cwiseAbs().maxCoeff(), 0.0);
 }
 
+// Every thread set-up gives the serial results, bit for bit: explicit 1, 2 and 3 threads (3: threads started
+// for the call) and 0 (the process's pool) at 1 and 2 compute threads; grad_sum is the per-problem
+// gradients' sum (in tasks of kProblemsPerTask problems, so equal up to rounding) and the same with or
+// without the per-problem outputs.
 TEST(TrajectoryOptimizer, BatchOnTwoThreadsEqualsSerial) {
   const LatentModelConfig cfg = SmallConfig();
   Rng rng(11);
@@ -413,18 +418,48 @@ TEST(TrajectoryOptimizer, BatchOnTwoThreadsEqualsSerial) {
     init.push_back(0.5 * Vec::Random(cfg.num_actions()));
   }
   auto loss_grad = [](int b, const Vec& a) { return Vec(a * (b + 1.0)); };
-  std::vector<std::vector<Vec>> a(2), grads(2), dz0(2);
-  for (int threads : {1, 2}) {
+  struct Run {
+    std::vector<Vec> a, grads, dz0;
+    Vec sum, sum_alone;
+  };
+  auto run = [&](int threads, int compute_threads) {
+    SetComputeThreads(compute_threads);
     BatchTrajectoryOptimizer<double> batch(&model, SolverConfig{}, Mode(BackwardMode::kImplicitGn), threads);
+    EXPECT_EQ(batch.num_threads(), threads > 0 ? threads : compute_threads);
+    Run r;
     std::vector<SolveSummary> summaries;
-    batch.SolveAndBackward(z0, c, init, &a[threads - 1], &summaries, loss_grad, &grads[threads - 1],
-                           &dz0[threads - 1]);
+    std::vector<Vec> a;
+    for (int repeat = 0; repeat < 2; ++repeat) {  // the second call reuses the buffers
+      batch.SolveAndBackward(z0, c, init, &r.a, &summaries, loss_grad, &r.grads, &r.dz0, nullptr, nullptr, &r.sum);
+    }
+    batch.SolveAndBackward(z0, c, init, &a, &summaries, loss_grad, nullptr, nullptr, nullptr, nullptr, &r.sum_alone);
+    SetComputeThreads(1);
+    return r;
+  };
+  const Run serial = run(1, 1);
+  Vec sum = Vec::Zero(model.num_parameters());
+  for (const Vec& g : serial.grads) sum += g;
+  EXPECT_LT((serial.sum - sum).cwiseAbs().maxCoeff(), 1e-12 * (1.0 + sum.cwiseAbs().maxCoeff()));
+  EXPECT_GT(sum.cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_TRUE(serial.sum_alone == serial.sum);
+  for (const auto& [threads, compute_threads] : {std::pair{2, 1}, {3, 1}, {0, 1}, {0, 2}, {2, 2}}) {
+    const Run r = run(threads, compute_threads);
+    for (int b = 0; b < 9; ++b) {
+      EXPECT_EQ(r.a[b], serial.a[b]);
+      EXPECT_EQ(r.grads[b], serial.grads[b]);
+      EXPECT_EQ(r.dz0[b], serial.dz0[b]);
+    }
+    EXPECT_TRUE(r.sum == serial.sum) << threads << " threads, " << compute_threads << " compute threads";
+    EXPECT_TRUE(r.sum_alone == serial.sum);
   }
-  for (int b = 0; b < 9; ++b) {
-    EXPECT_EQ(a[0][b], a[1][b]);
-    EXPECT_EQ(grads[0][b], grads[1][b]);
-    EXPECT_EQ(dz0[0][b], dz0[1][b]);
-  }
+}
+
+TEST(TrajectoryOptimizer, BatchRejectsABadThreadCount) {
+  const LatentModelConfig cfg = SmallConfig();
+  Rng rng(11);
+  const LatentModel<double> model(cfg, &rng);
+  EXPECT_THROW(BatchTrajectoryOptimizer<double>(&model, SolverConfig{}, BackwardConfig{}, -1), std::invalid_argument);
+  EXPECT_THROW(BatchTrajectoryOptimizer<double>(&model, SolverConfig{}, BackwardConfig{}, 65), std::invalid_argument);
 }
 
 TEST(TrajectoryOptimizer, FloatNetworksAgreeWithDouble) {
