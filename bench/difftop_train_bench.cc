@@ -81,6 +81,7 @@ void BM_LossAndGradient(benchmark::State& state) {
     benchmark::DoNotOptimize(grad.data());
   }
   state.counters["loss"] = loss;
+  state.counters["grad_norm"] = static_cast<double>(grad.norm());  // the last step's (a check, not a timing)
   state.counters["failures"] = policy.LastLossTerms().at("solver_failures");
   SetComputeThreads(1);
 }

@@ -92,8 +92,23 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
 
   std::vector<Eigen::VectorXd>& jacobian_points() const { return jacobian_points_; }
   std::vector<Eigen::VectorXi>& free_masks() const { return free_masks_; }
-  /// Forgets the cached forward pass (the context or the model changed).
-  void Invalidate() const { forward_only_valid_ = false; }
+  /// Forgets the cached forward pass and the last Jacobian point (the context or the model changed).
+  void Invalidate() const {
+    forward_only_valid_ = false;
+    last_point_.resize(0);
+  }
+  /// R at `x` through Evaluate's forward-only pass (remembered, so that Ceres' first Jacobian request at x
+  /// reuses it); null if R is not finite.
+  const Vec* ResidualAt(const Eigen::VectorXd& x) const {
+    const double* parameters[] = {x.data()};
+    residual_buffer_.resize(residual_->num_residuals());
+    if (!Evaluate(parameters, residual_buffer_.data(), nullptr)) return nullptr;
+    return &forward_only_r_;
+  }
+  /// R (finite) at `x` if that was the last Jacobian point, else null.
+  const Vec* LastResidualAt(const Eigen::VectorXd& x) const {
+    return last_point_.size() == x.size() && last_point_ == x ? &last_r_ : nullptr;
+  }
   /// R and J (before the active-set masking) at `x` if that was the last Jacobian point.
   bool LastJacobianAt(const Eigen::VectorXd& x, Vec* R, Mat* J) const {
     if (last_point_.size() != x.size() || last_point_ != x) return false;
@@ -116,6 +131,7 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
   mutable Mat last_j_;
   mutable Vec a_, r_;
   mutable Mat j_;
+  mutable Eigen::VectorXd residual_buffer_;
   mutable std::vector<Eigen::VectorXd> jacobian_points_;
   mutable double flops_ = 0.0;
 };
@@ -222,9 +238,9 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
   SolveSummary summary;
   const Eigen::VectorXd x_init = Clamp(A_init.template cast<double>());
   Eigen::VectorXd x = x_init;
-  Vec r;
-  const bool init_ok = A_init.allFinite() && residual_.Evaluate(x_init.template cast<T>(), &r, nullptr);
-  summary.initial_cost = init_ok ? 0.5 * static_cast<double>(r.squaredNorm()) : 0.0;
+  const Vec* r_init = A_init.allFinite() ? cost_->ResidualAt(x_init) : nullptr;
+  const bool init_ok = r_init != nullptr;
+  summary.initial_cost = init_ok ? 0.5 * static_cast<double>(r_init->squaredNorm()) : 0.0;
   bool ok = init_ok;
   if (!init_ok) {
     summary.numerical_failure = true;
@@ -254,17 +270,25 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
       if (!solver_.adaptive_damping) radius = 1.0 / solver_.damping;
     }
   }
-  if (ok && !residual_.Evaluate(x.template cast<T>(), &r, nullptr)) {
-    ok = false;
-    summary.numerical_failure = true;
-    summary.failure = "non-finite residual at the solution";
+  // The residual at the solution: that of Ceres' last Jacobian point when x is that point (the last
+  // accepted one), else a forward pass.
+  Vec r;
+  const Vec* r_final = ok ? cost_->LastResidualAt(x) : nullptr;
+  if (ok && r_final == nullptr) {
+    if (residual_.Evaluate(x.template cast<T>(), &r, nullptr)) {
+      r_final = &r;
+    } else {
+      ok = false;
+      summary.numerical_failure = true;
+      summary.failure = "non-finite residual at the solution";
+    }
   }
   if (!ok) {
     x = x_init;
     steps_.clear();
     summary.final_cost = summary.initial_cost;
   } else {
-    summary.final_cost = 0.5 * static_cast<double>(r.squaredNorm());
+    summary.final_cost = 0.5 * static_cast<double>(r_final->squaredNorm());
   }
   for (int i = 0; i < nA; ++i) {
     summary.active_bounds += (x[i] <= solver_.action_lower || x[i] >= solver_.action_upper) ? 1 : 0;
