@@ -14,6 +14,7 @@
 
 #include "core/parallel.h"
 #include "envs/env.h"
+#include "perception/encoder_registry.h"
 #include "policy/difftop_policy.h"
 #include "tasks/registry.h"
 
@@ -81,6 +82,7 @@ void BM_LossAndGradient(benchmark::State& state) {
     benchmark::DoNotOptimize(grad.data());
   }
   state.counters["loss"] = loss;
+  state.counters["bc"] = policy.LastLossTerms().at("bc");
   state.counters["grad_norm"] = static_cast<double>(grad.norm());  // the last step's (a check, not a timing)
   state.counters["failures"] = policy.LastLossTerms().at("solver_failures");
   SetComputeThreads(1);
@@ -93,32 +95,38 @@ BENCHMARK(BM_LossAndGradient)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
-// The floor: the batch's problems solved + differentiated one after another by one optimizer with the
-// policy's own model (z_0 ~ N(0, I), A_init = 0, dL/dA* = A* - expert), reported per problem.
+// The floor: the step's own 64 problems (z_0 = h(o) from the encoder the policy builds first from
+// Rng(train.seed), A_init = 0, its BC gradient) solved + differentiated one after another by one optimizer
+// with the policy's model; reported per problem. Its bc counter equals the step's (the same solves).
 void BM_OneProblem(benchmark::State& state) {
   const PolicyMetadata m = LiftCubeStateMetadata();
   const DiffTopConfig c = BenchConfig(1);
   DiffTopPolicy policy(c, m);
   const DemoBatch batch = SyntheticBatch(c, m, 1);
-  const int B = c.train.batch_size, n = c.model.horizon * m.action_dim, nz = policy.model().config().latent_dim;
+  Rng enc_rng(c.train.seed);
+  const std::unique_ptr<Encoder<float>> encoder = MakeEncoder<float>(c.encoder, "state", m.obs_dims, c.n_obs, &enc_rng);
+  Eigen::MatrixXf Z;
+  Encoder<float>::Workspace ws;
+  encoder->Encode(batch.obs, nn::ForwardContext{}, &Z, &ws);  // the policy's normalizers are the identity
+  const int B = c.train.batch_size, n = c.model.horizon * m.action_dim;
+  const float scale = static_cast<float>(2.0 * c.w_bc / (static_cast<double>(n) * B));
   TrajectoryOptimizer<float> opt(&policy.model(), c.solver, c.backward);
-  std::vector<Eigen::VectorXf> z0(B, Eigen::VectorXf(nz));
-  Rng rng(3);
-  for (Eigen::VectorXf& z : z0) {
-    for (Eigen::Index i = 0; i < nz; ++i) z[i] = static_cast<float>(rng.Normal());
-  }
   const Eigen::VectorXf c0 = Eigen::VectorXf::Zero(0), a_init = Eigen::VectorXf::Zero(n);
-  Eigen::VectorXf a, g = Eigen::VectorXf::Zero(policy.model().num_parameters()), gz, gc;
-  double iterations = 0.0, flops = 0.0;
+  Eigen::VectorXf z0, a, g = Eigen::VectorXf::Zero(policy.model().num_parameters()), gz, gc;
+  double iterations = 0.0, flops = 0.0, bc = 0.0;
   for (auto _ : state) {
+    bc = 0.0;
     for (int b = 0; b < B; ++b) {
-      iterations += opt.Solve(z0[b], c0, a_init, &a).iterations;
+      z0 = Z.col(b);
+      iterations += opt.Solve(z0, c0, a_init, &a).iterations;
       flops += opt.last_solve_flops();
-      opt.Backward(Eigen::VectorXf(a - batch.actions.col(b)), &g, &gz, &gc);
+      bc += static_cast<double>((a - batch.actions.col(b)).squaredNorm()) / n;
+      opt.Backward(Eigen::VectorXf(scale * (a - batch.actions.col(b))), &g, &gz, &gc);
     }
     benchmark::DoNotOptimize(g.data());
   }
   const double problems = static_cast<double>(B) * static_cast<double>(state.iterations());
+  state.counters["bc"] = bc / B;
   state.counters["lm_iterations"] = iterations / problems;
   state.counters["solve_MFLOP"] = flops / problems / 1e6;
   state.counters["ms_per_problem"] = benchmark::Counter(problems * 1e-3, benchmark::Counter::kIsRate |
