@@ -4,12 +4,14 @@
 // observations and expert chunks; untrained weights, which the cost does not depend on: every solve runs
 // its 10 LM iterations):
 //   difftop_train/loss_and_gradient/threads:T   one Loss(batch, ctx, &grad) with the gradient, T threads
+//                                               (process_cpu_ms: CPU time of all threads per step)
 //   difftop_train/batch_solve_backward_serial   the batch's 64 problems, solve + implicit backward one after
 //                                               another on one thread: ms_per_problem (the floor: batch x
 //                                               ms_per_problem / threads)
 //   ./build/difftop_bench --benchmark_filter=difftop_train
 #include <benchmark/benchmark.h>
 
+#include <ctime>
 #include <memory>
 
 #include "core/parallel.h"
@@ -33,6 +35,12 @@ PolicyMetadata LiftCubeStateMetadata() {
   m.action_dim = env.action_dim();
   m.task_name = "lift_cube";
   return m;
+}
+
+double ProcessCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 DiffTopConfig BenchConfig(int threads) {
@@ -76,11 +84,15 @@ void BM_LossAndGradient(benchmark::State& state) {
   nn::Vector<float> grad = nn::Vector<float>::Zero(policy.GetParameters().size());
   Rng rng(2);
   double loss = 0.0;
+  const double cpu_start = ProcessCpuSeconds();
   for (auto _ : state) {
     grad.setZero();
     loss = policy.Loss(batch, {true, &rng}, &grad);
     benchmark::DoNotOptimize(grad.data());
   }
+  // CPU time of all the process's threads per step (the benchmark's CPU column is the main thread's): on a
+  // loaded machine, process_cpu_ms / threads bounds what the step would take on idle cores from below.
+  state.counters["process_cpu_ms"] = 1e3 * (ProcessCpuSeconds() - cpu_start) / static_cast<double>(state.iterations());
   state.counters["loss"] = loss;
   state.counters["bc"] = policy.LastLossTerms().at("bc");
   state.counters["grad_norm"] = static_cast<double>(grad.norm());  // the last step's (a check, not a timing)
