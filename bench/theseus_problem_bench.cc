@@ -10,6 +10,7 @@
 #include <optional>
 #include <thread>
 
+#include "core/parallel.h"
 #include "policy/trajectory_optimizer.h"
 
 namespace difftop {
@@ -102,12 +103,15 @@ BENCHMARK(BM_PaperScaleImplicit)
     ->Name("difftop_solver/paper_scale_nz50_h512_na7_implicit")
     ->Unit(benchmark::kMillisecond);
 
-// Batch-64 throughput on 2 threads (solve + implicit backward per problem).
+// Batch-64 throughput on 1 and 2 threads (solve + implicit backward per problem, the gradients summed over
+// the batch as DiffTopPolicy's training step does), on the process's pool (SetComputeThreads).
 void BM_Batch64(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
+  SetComputeThreads(threads);
   BenchProblem p = MakeProblem(32, 256, 4);
-  BatchTrajectoryOptimizer<float> batch(p.model.get(), TenIterations(), BackwardConfig{}, threads);
-  std::vector<Eigen::VectorXf> z0(64), c(64, p.c), init(64, p.a_init), a, grads;
+  BatchTrajectoryOptimizer<float> batch(p.model.get(), TenIterations(), BackwardConfig{}, /*num_threads=*/0);
+  std::vector<Eigen::VectorXf> z0(64), c(64, p.c), init(64, p.a_init), a, dz0;
+  Eigen::VectorXf grad_sum;
   Rng rng(2);
   for (auto& z : z0) {
     z = Eigen::VectorXf(p.config.latent_dim);
@@ -116,10 +120,11 @@ void BM_Batch64(benchmark::State& state) {
   std::vector<SolveSummary> summaries;
   auto loss = [](int, const Eigen::VectorXf& x) { return Eigen::VectorXf(x); };
   for (auto _ : state) {
-    batch.SolveAndBackward(z0, c, init, &a, &summaries, loss, &grads);
-    benchmark::DoNotOptimize(a.data());
+    batch.SolveAndBackward(z0, c, init, &a, &summaries, loss, nullptr, &dz0, nullptr, nullptr, &grad_sum);
+    benchmark::DoNotOptimize(grad_sum.data());
   }
   state.counters["problems_per_s"] = benchmark::Counter(64.0 * state.iterations(), benchmark::Counter::kIsRate);
+  SetComputeThreads(1);
 }
 BENCHMARK(BM_Batch64)
     ->Name("difftop_solver/batch64_implicit")
