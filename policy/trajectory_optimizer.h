@@ -190,8 +190,9 @@ class TrajectoryOptimizer {
 ///
 /// Work: the batch is split into tasks of kProblemsPerTask consecutive problems (a split that does not depend
 /// on the threads); each task sums its problems' dL_b/dtheta, in problem order, into its own buffer, and
-/// grad_sum adds the tasks' buffers in task order: the sum is bit-identical for any number of threads. A
-/// call allocates nothing once the buffers have the batch's sizes (per-problem outputs aside).
+/// grad_sum adds the tasks' buffers in task order: the sum is bit-identical for any number of threads. The
+/// task buffers and the optimizers are kept between calls; per-problem gradient vectors are made only when
+/// `grads` asks for them. One call at a time per object.
 template <class T>
 class BatchTrajectoryOptimizer {
  public:
@@ -223,7 +224,7 @@ class BatchTrajectoryOptimizer {
   BackwardConfig backward_;
   int num_threads_;
   std::vector<std::unique_ptr<TrajectoryOptimizer<T>>> optimizers_;  // one per running thread, made on demand
-  std::mutex mu_;                                                      // guards free_
+  std::mutex mu_;                                                      // guards optimizers_, free_
   std::vector<TrajectoryOptimizer<T>*> free_;                          // optimizers not in use
   std::vector<Vec> partial_;                                           // per task: its problems' gradient sum
 };
