@@ -1,41 +1,73 @@
 #include "core/nn/conv2d.h"
 
+#include <algorithm>
 #include <stdexcept>
+#include <vector>
 
 #include "core/nn/init.h"
+#include "core/parallel.h"
 
 namespace difftop::nn {
 namespace {
 
+// Samples per task of ParallelFor (core/parallel.h): fixed, so the tasks' boundaries and the order in which
+// the weight gradient's partial sums are added do not depend on the thread count.
+constexpr Index kSamplesPerTask = 8;
+
 template <class T>
 struct Conv2dCache : LayerCache {
-  Matrix<T> cols;   // (Ho Wo) x (C k k) patches of one sample
-  Matrix<T> dcols;  // adjoint of cols
+  // One set per task (buffers are reused; sized on the first call at a batch size).
+  std::vector<Matrix<T>> cols;   // (Ho Wo) x (C k k) patches of one sample
+  std::vector<Matrix<T>> dcols;  // adjoint of cols
+  std::vector<Matrix<T>> dw;     // Cout x (C k k) partial weight gradient of the task's samples
+  std::vector<Vector<T>> db;     // Cout partial bias gradient
+  void Reserve(Index tasks) {
+    if (static_cast<Index>(cols.size()) >= tasks) return;
+    cols.resize(tasks);
+    dcols.resize(tasks);
+    dw.resize(tasks);
+    db.resize(tasks);
+  }
 };
+
+// The output columns ox whose input column ix = ox s - pad + kx lies in [0, W): [*lo, *hi).
+inline void ValidRange(Index pad_minus_k, Index stride, Index in_size, Index out_size, Index* lo, Index* hi) {
+  // ix = ox s - pad_minus_k >= 0  <=>  ox >= ceil(pad_minus_k / s); ix <= W - 1  <=>  ox <= (W - 1 + pmk) / s.
+  const Index first = pad_minus_k <= 0 ? 0 : (pad_minus_k + stride - 1) / stride;
+  const Index last = in_size - 1 + pad_minus_k < 0 ? -1 : (in_size - 1 + pad_minus_k) / stride;
+  *lo = std::min(first, out_size);
+  *hi = std::max(*lo, std::min(last + 1, out_size));
+}
 
 // cols(p, j) = x[c, oy * s - pad + ky, ox * s - pad + kx] (0 outside), p = oy * Wo + ox,
 // j = c + C (ky + k kx).
 template <class T>
 void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
-  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels;
+  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride;
   cols->resize(ho * wo, c_in * k * k);
   for (Index kx = 0; kx < k; ++kx) {
+    Index lo, hi;
+    ValidRange(s.padding - kx, st, s.in_width, wo, &lo, &hi);
     for (Index ky = 0; ky < k; ++ky) {
       for (Index c = 0; c < c_in; ++c) {
         T* col = cols->data() + (c + c_in * (ky + k * kx)) * ho * wo;
         const T* plane = x + c * s.in_height * s.in_width;
         for (Index oy = 0; oy < ho; ++oy) {
-          const Index iy = oy * s.stride - s.padding + ky;
+          const Index iy = oy * st - s.padding + ky;
           T* out = col + oy * wo;
           if (iy < 0 || iy >= s.in_height) {
             std::fill(out, out + wo, T(0));
             continue;
           }
           const T* row = plane + iy * s.in_width;
-          for (Index ox = 0; ox < wo; ++ox) {
-            const Index ix = ox * s.stride - s.padding + kx;
-            out[ox] = (ix >= 0 && ix < s.in_width) ? row[ix] : T(0);
+          const Index off = kx - s.padding;  // ix = ox s + off, in [0, W) for ox in [lo, hi)
+          std::fill(out, out + lo, T(0));
+          if (st == 1) {
+            if (hi > lo) std::copy(row + lo + off, row + hi + off, out + lo);
+          } else {
+            for (Index ox = lo; ox < hi; ++ox) out[ox] = row[ox * st + off];
           }
+          std::fill(out + hi, out + wo, T(0));
         }
       }
     }
@@ -45,20 +77,24 @@ void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
 // The adjoint of Im2Col: dx[c, iy, ix] += dcols(p, j) for every patch entry that read it.
 template <class T>
 void Col2Im(const Conv2dShape& s, const Matrix<T>& dcols, T* dx) {
-  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels;
+  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride;
   for (Index kx = 0; kx < k; ++kx) {
+    Index lo, hi;
+    ValidRange(s.padding - kx, st, s.in_width, wo, &lo, &hi);
     for (Index ky = 0; ky < k; ++ky) {
       for (Index c = 0; c < c_in; ++c) {
         const T* col = dcols.data() + (c + c_in * (ky + k * kx)) * ho * wo;
         T* plane = dx + c * s.in_height * s.in_width;
         for (Index oy = 0; oy < ho; ++oy) {
-          const Index iy = oy * s.stride - s.padding + ky;
+          const Index iy = oy * st - s.padding + ky;
           if (iy < 0 || iy >= s.in_height) continue;
           const T* in = col + oy * wo;
           T* row = plane + iy * s.in_width;
-          for (Index ox = 0; ox < wo; ++ox) {
-            const Index ix = ox * s.stride - s.padding + kx;
-            if (ix >= 0 && ix < s.in_width) row[ix] += in[ox];
+          const Index off = kx - s.padding;
+          if (st == 1) {
+            for (Index ox = lo; ox < hi; ++ox) row[ox + off] += in[ox];
+          } else {
+            for (Index ox = lo; ox < hi; ++ox) row[ox * st + off] += in[ox];
           }
         }
       }
@@ -108,14 +144,23 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
   const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
   const Eigen::Map<const Vector<T>> bias(theta + s_.out_channels * ckk, s_.out_channels);
-  Y->resize(out_rows(), X.cols());
-  for (Index b = 0; b < X.cols(); ++b) {
-    Im2Col(s_, X.col(b).data(), &c->cols);
-    // Output column b viewed as (Ho Wo) x Cout: channel-major (c * Ho + y) * Wo + x.
-    Eigen::Map<Matrix<T>> yb(Y->col(b).data(), hw, s_.out_channels);
-    yb.noalias() = c->cols * W.transpose();
-    if (with_bias) yb.rowwise() += bias.transpose();
-  }
+  const Index batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
+  Y->resize(out_rows(), batch);
+  c->Reserve(tasks);
+  ParallelFor(tasks, [&](int64_t t) {
+    Matrix<T>& cols = c->cols[t];
+    for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
+      Im2Col(s_, X.col(b).data(), &cols);
+      // Output column b viewed as (Ho Wo) x Cout: channel-major (c * Ho + y) * Wo + x.
+      Eigen::Map<Matrix<T>> yb(Y->col(b).data(), hw, s_.out_channels);
+      if (with_bias) {
+        yb.rowwise() = bias.transpose();
+        yb.noalias() += cols * W.transpose();
+      } else {
+        yb.noalias() = cols * W.transpose();
+      }
+    }
+  });
 }
 
 template <class T>
@@ -123,20 +168,32 @@ void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY,
                         Matrix<T>* dX, T* dW, T* db) const {
   auto* c = static_cast<Conv2dCache<T>*>(cache);
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
-  const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
-  if (dX != nullptr) dX->setZero(in_rows(), X.cols());
-  for (Index b = 0; b < X.cols(); ++b) {
-    const Eigen::Map<const Matrix<T>> dyb(dY.col(b).data(), hw, s_.out_channels);
-    if (dW != nullptr) {
-      Im2Col(s_, X.col(b).data(), &c->cols);
-      Eigen::Map<Matrix<T>>(dW, s_.out_channels, ckk).noalias() += dyb.transpose() * c->cols;
+  const Index cout = s_.out_channels, batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
+  const Eigen::Map<const Matrix<T>> W(theta, cout, ckk);
+  if (dX != nullptr) dX->resize(in_rows(), batch);
+  c->Reserve(tasks);
+  ParallelFor(tasks, [&](int64_t t) {
+    if (dW != nullptr) c->dw[t].setZero(cout, ckk);
+    if (db != nullptr) c->db[t].setZero(cout);
+    for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
+      const Eigen::Map<const Matrix<T>> dyb(dY.col(b).data(), hw, cout);
+      if (dW != nullptr) {
+        Im2Col(s_, X.col(b).data(), &c->cols[t]);
+        c->dw[t].noalias() += dyb.transpose() * c->cols[t];
+      }
+      if (db != nullptr) c->db[t] += dyb.colwise().sum().transpose();
+      if (dX != nullptr) {
+        c->dcols[t].resize(hw, ckk);
+        c->dcols[t].noalias() = dyb * W;
+        dX->col(b).setZero();
+        Col2Im(s_, c->dcols[t], dX->col(b).data());
+      }
     }
-    if (db != nullptr) Eigen::Map<Vector<T>>(db, s_.out_channels) += dyb.colwise().sum().transpose();
-    if (dX != nullptr) {
-      c->dcols.resize(hw, ckk);
-      c->dcols.noalias() = dyb * W;
-      Col2Im(s_, c->dcols, dX->col(b).data());
-    }
+  });
+  // The tasks' partial sums, added in task order (the same for every thread count).
+  for (Index t = 0; t < tasks; ++t) {
+    if (dW != nullptr) Eigen::Map<Matrix<T>>(dW, cout, ckk) += c->dw[t];
+    if (db != nullptr) Eigen::Map<Vector<T>>(db, cout) += c->db[t];
   }
 }
 

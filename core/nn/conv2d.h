@@ -7,8 +7,12 @@
 /// Parameters: "weight" (Cout, C, k, k) and "bias" (Cout), torch's layout on disk. In the flat vector the
 /// weight is column-major of that shape, i.e. an Eigen Cout x (C k k) matrix whose column
 /// c + C (ky + k kx) holds kernel entry (c, ky, kx).
-/// Implementation: per sample, im2col into a (Ho Wo) x (C k k) matrix and one Eigen GEMM with the weight;
-/// Backward recomputes the im2col matrix (no per-batch storage of patches).
+/// Implementation: per sample, im2col into a (Ho Wo) x (C k k) matrix and one Eigen GEMM with the weight
+/// (M = Ho Wo rows is large enough for Eigen's full rate; stacking samples would not give the output's
+/// layout); Backward recomputes the im2col matrix (no per-batch storage of patches).
+/// Threads: the batch is split into fixed tasks of 8 samples run by ParallelFor (core/parallel.h); each task
+/// has its own buffers and partial weight / bias gradients, added in task order, so every output is
+/// bit-identical for any ComputeThreads().
 
 #include "core/nn/layer.h"
 
