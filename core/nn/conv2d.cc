@@ -63,7 +63,8 @@ void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
           const Index off = kx - s.padding;  // ix = ox s + off, in [0, W) for ox in [lo, hi)
           std::fill(out, out + lo, T(0));
           if (st == 1) {
-            if (hi > lo) std::copy(row + lo + off, row + hi + off, out + lo);
+            // An Eigen copy (vectorized inline): std::copy of rows this short spent more in memmove's call.
+            Eigen::Map<Vector<T>>(out + lo, hi - lo) = Eigen::Map<const Vector<T>>(row + lo + off, hi - lo);
           } else {
             for (Index ox = lo; ox < hi; ++ox) out[ox] = row[ox * st + off];
           }
@@ -92,7 +93,7 @@ void Col2Im(const Conv2dShape& s, const Matrix<T>& dcols, T* dx) {
           T* row = plane + iy * s.in_width;
           const Index off = kx - s.padding;
           if (st == 1) {
-            for (Index ox = lo; ox < hi; ++ox) row[ox + off] += in[ox];
+            Eigen::Map<Vector<T>>(row + lo + off, hi - lo) += Eigen::Map<const Vector<T>>(in + lo, hi - lo);
           } else {
             for (Index ox = lo; ox < hi; ++ox) row[ox * st + off] += in[ox];
           }

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "core/parallel.h"
+
 namespace difftop::nn {
 namespace {
 
@@ -23,13 +25,24 @@ void Gather(const MaxPoolCache& cache, Index n, const Matrix<T>& in, Matrix<T>* 
   }
 }
 
+// Groups per task of ParallelFor (fixed: tasks write disjoint columns, so any thread count gives the same
+// result).
+constexpr Index kGroupsPerTask = 4;
+
 template <class T>
 void Scatter(const MaxPoolCache& cache, Index n, const Matrix<T>& in, Matrix<T>* out) {
   const Index channels = cache.argmax.rows(), batch = cache.argmax.cols();
-  out->setZero(channels, batch * n);
-  for (Index b = 0; b < batch; ++b) {
-    for (Index c = 0; c < channels; ++c) (*out)(c, b * n + cache.argmax(c, b)) = in(c, b);
-  }
+  out->resize(channels, batch * n);
+  ParallelFor(NumChunks(batch, kGroupsPerTask), [&](int64_t t) {
+    const Index b0 = ChunkBegin(t, kGroupsPerTask), b1 = ChunkEnd(t, batch, kGroupsPerTask);
+    out->middleCols(b0 * n, (b1 - b0) * n).setZero();
+    for (Index b = b0; b < b1; ++b) {
+      const Index* arg = cache.argmax.col(b).data();
+      T* group = out->col(b * n).data();  // the n columns of group b, channels values each
+      const T* g = in.col(b).data();
+      for (Index c = 0; c < channels; ++c) group[arg[c] * channels + c] = g[c];
+    }
+  });
 }
 
 }  // namespace
@@ -59,23 +72,29 @@ template <class T>
 void MaxPoolGroups<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                                const ForwardContext&) const {
   auto* c = static_cast<MaxPoolCache*>(cache);
-  const Index batch = OutputCols(X.cols()), n = group_size_;
-  c->argmax.resize(channels_, batch);
-  Y->resize(channels_, batch);
-  for (Index b = 0; b < batch; ++b) {
-    for (Index ch = 0; ch < channels_; ++ch) {
-      Index best = 0;
-      T value = X(ch, b * n);
+  const Index batch = OutputCols(X.cols()), n = group_size_, channels = channels_;
+  c->argmax.resize(channels, batch);
+  Y->resize(channels, batch);
+  // Column by column (contiguous channels, vectorized compare-and-select) rather than row by row.
+  ParallelFor(NumChunks(batch, kGroupsPerTask), [&](int64_t t) {
+    for (Index b = ChunkBegin(t, kGroupsPerTask); b < ChunkEnd(t, batch, kGroupsPerTask); ++b) {
+      T* value = Y->col(b).data();
+      Index* best = c->argmax.col(b).data();
+      const T* first = X.col(b * n).data();
+      for (Index ch = 0; ch < channels; ++ch) {
+        value[ch] = first[ch];
+        best[ch] = 0;
+      }
       for (Index i = 1; i < n; ++i) {
-        if (X(ch, b * n + i) > value) {  // strict: ties keep the lowest index
-          value = X(ch, b * n + i);
-          best = i;
+        const T* x = X.col(b * n + i).data();
+        for (Index ch = 0; ch < channels; ++ch) {
+          const bool greater = x[ch] > value[ch];  // strict: ties keep the lowest index
+          value[ch] = greater ? x[ch] : value[ch];
+          best[ch] = greater ? i : best[ch];
         }
       }
-      c->argmax(ch, b) = best;
-      (*Y)(ch, b) = value;
     }
-  }
+  });
 }
 
 template <class T>

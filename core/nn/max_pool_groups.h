@@ -4,6 +4,8 @@
 /// Input: C x (B N), the N points of sample b in the consecutive columns b N .. b N + N - 1. Output: C x B,
 /// Y(c, b) = max_n X(c, b N + n). The derivative routes to the arg-max; ties go to the lowest n. The
 /// layer is piecewise linear, so TangentBackward has no second-order term.
+/// Threads: Forward and Backward split the groups into fixed tasks (core/parallel.h) that write disjoint
+/// columns; results do not depend on ComputeThreads().
 
 #include "core/nn/layer.h"
 
