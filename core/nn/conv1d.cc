@@ -2,17 +2,37 @@
 
 #include <algorithm>
 #include <stdexcept>
+#include <vector>
 
 #include "core/nn/init.h"
+#include "core/parallel.h"
 
 namespace difftop::nn {
 namespace {
+
+// Samples per task of ParallelFor (core/parallel.h): fixed, so the tasks' boundaries, their GEMM shapes and
+// the order in which partial parameter gradients are added do not depend on the thread count.
+constexpr Index kSamplesPerTask = 16;
 
 template <class T>
 struct Conv1dCache : LayerCache {
   Matrix<T> cols;   // (C k) x (B n) patches
   Matrix<T> dcols;  // their adjoint
+  // Per task: partial weight and bias gradients.
+  std::vector<Matrix<T>> dw;
+  std::vector<Vector<T>> db;
+  void Reserve(Index tasks) {
+    if (static_cast<Index>(dw.size()) >= tasks) return;
+    dw.resize(tasks);
+    db.resize(tasks);
+  }
 };
+
+// The sample range [*b0, *b1) of task t.
+inline void TaskSamples(int64_t t, Index batch, Index* b0, Index* b1) {
+  *b0 = ChunkBegin(t, kSamplesPerTask);
+  *b1 = ChunkEnd(t, batch, kSamplesPerTask);
+}
 
 // A signal of `length` steps of `channels` values per column (time-major) read through n windows of k
 // steps, window o starting at step o * stride - padding: cols.col(b n + o) = [x[o s - p], ..,
@@ -28,11 +48,11 @@ struct Windows {
   }
 };
 
+// Columns b n .. of *cols for the samples b in [b0, b1); *cols must be sized (C k) x (B n).
 template <class T>
-void Gather(const Windows& w, const Matrix<T>& x, Matrix<T>* cols) {
-  const Index batch = x.cols(), c = w.channels;
-  cols->resize(c * w.kernel, batch * w.n);
-  for (Index b = 0; b < batch; ++b) {
+void Gather(const Windows& w, const Matrix<T>& x, Index b0, Index b1, Matrix<T>* cols) {
+  const Index c = w.channels;
+  for (Index b = b0; b < b1; ++b) {
     const T* src = x.col(b).data();
     for (Index o = 0; o < w.n; ++o) {
       T* dst = cols->col(b * w.n + o).data();
@@ -47,10 +67,11 @@ void Gather(const Windows& w, const Matrix<T>& x, Matrix<T>* cols) {
 }
 
 // The adjoint of Gather: x[step] += every window entry that read it. *x must be sized and initialized.
+// Samples b in [b0, b1) only.
 template <class T>
-void ScatterAdd(const Windows& w, const Matrix<T>& cols, Matrix<T>* x) {
-  const Index batch = x->cols(), c = w.channels;
-  for (Index b = 0; b < batch; ++b) {
+void ScatterAdd(const Windows& w, const Matrix<T>& cols, Index b0, Index b1, Matrix<T>* x) {
+  const Index c = w.channels;
+  for (Index b = b0; b < b1; ++b) {
     T* dst = x->col(b).data();
     for (Index o = 0; o < w.n; ++o) {
       Index lo, hi;
@@ -111,48 +132,71 @@ void Conv1d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
   auto* c = static_cast<Conv1dCache<T>*>(cache);
   const Index ck = s_.in_channels * s_.kernel, lo = out_length(), batch = X.cols();
   const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ck);
+  const Eigen::Map<const Vector<T>> bias(theta + s_.out_channels * ck, s_.out_channels);
+  const bool pointwise = s_.kernel == 1 && s_.stride == 1 && s_.padding == 0;
+  const Windows w{s_.in_channels, s_.length, lo, s_.kernel, s_.stride, s_.padding};
   Y->resize(out_rows(), batch);
+  if (!pointwise) c->cols.resize(ck, batch * lo);
   // Output column b (time-major, Lo x Cout) is columns b Lo .. b Lo + Lo - 1 of a Cout x (B Lo) matrix.
   Eigen::Map<Matrix<T>> y(Y->data(), s_.out_channels, batch * lo);
-  if (s_.kernel == 1 && s_.stride == 1 && s_.padding == 0) {
-    y.noalias() = W * Eigen::Map<const Matrix<T>>(X.data(), s_.in_channels, batch * s_.length);
-  } else {
-    Gather(Windows{s_.in_channels, s_.length, lo, s_.kernel, s_.stride, s_.padding}, X, &c->cols);
-    y.noalias() = W * c->cols;
-  }
-  if (with_bias) y.colwise() += Eigen::Map<const Vector<T>>(theta + s_.out_channels * ck, s_.out_channels);
+  ParallelFor(NumChunks(batch, kSamplesPerTask), [&](int64_t t) {
+    Index b0, b1;
+    TaskSamples(t, batch, &b0, &b1);
+    auto yt = y.middleCols(b0 * lo, (b1 - b0) * lo);
+    if (pointwise) {
+      yt.noalias() = W * Eigen::Map<const Matrix<T>>(X.data(), s_.in_channels, batch * s_.length)
+                             .middleCols(b0 * s_.length, (b1 - b0) * s_.length);
+    } else {
+      Gather(w, X, b0, b1, &c->cols);
+      yt.noalias() = W * c->cols.middleCols(b0 * lo, (b1 - b0) * lo);
+    }
+    if (with_bias) yt.colwise() += bias;
+  });
 }
 
 template <class T>
 void Conv1d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache,
                         Matrix<T>* dX, T* dW, T* db) const {
   auto* c = static_cast<Conv1dCache<T>*>(cache);
-  const Index ck = s_.in_channels * s_.kernel, lo = out_length(), batch = dY.cols();
-  const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ck);
-  const Eigen::Map<const Matrix<T>> dy(dY.data(), s_.out_channels, batch * lo);
+  const Index ck = s_.in_channels * s_.kernel, lo = out_length(), batch = dY.cols(), L = s_.length;
+  const Index cout = s_.out_channels, tasks = NumChunks(batch, kSamplesPerTask);
+  const Eigen::Map<const Matrix<T>> W(theta, cout, ck);
+  const Eigen::Map<const Matrix<T>> dy(dY.data(), cout, batch * lo);
+  const Eigen::Map<const Matrix<T>> x(X.data(), s_.in_channels, batch * L);  // used when pointwise
   const bool pointwise = s_.kernel == 1 && s_.stride == 1 && s_.padding == 0;
-  const Windows w{s_.in_channels, s_.length, lo, s_.kernel, s_.stride, s_.padding};
-  if (dW != nullptr) {
-    Eigen::Map<Matrix<T>> dw(dW, s_.out_channels, ck);
-    if (pointwise) {
-      dw.noalias() +=
-          dy * Eigen::Map<const Matrix<T>>(X.data(), s_.in_channels, batch * s_.length).transpose();
-    } else {
-      Gather(w, X, &c->cols);
-      dw.noalias() += dy * c->cols.transpose();
+  const Windows w{s_.in_channels, L, lo, s_.kernel, s_.stride, s_.padding};
+  if (!pointwise && dW != nullptr) c->cols.resize(ck, batch * lo);
+  if (dX != nullptr) dX->resize(in_rows(), batch);
+  if (!pointwise && dX != nullptr) c->dcols.resize(ck, batch * lo);
+  c->Reserve(tasks);
+  ParallelFor(tasks, [&](int64_t t) {
+    Index b0, b1;
+    TaskSamples(t, batch, &b0, &b1);
+    const auto dyt = dy.middleCols(b0 * lo, (b1 - b0) * lo);
+    if (dW != nullptr) {
+      if (pointwise) {
+        c->dw[t].noalias() = dyt * x.middleCols(b0 * L, (b1 - b0) * L).transpose();
+      } else {
+        Gather(w, X, b0, b1, &c->cols);
+        c->dw[t].noalias() = dyt * c->cols.middleCols(b0 * lo, (b1 - b0) * lo).transpose();
+      }
     }
+    if (db != nullptr) c->db[t].noalias() = dyt.rowwise().sum();
+    if (dX == nullptr) return;
+    if (pointwise) {
+      Eigen::Map<Matrix<T>>(dX->data(), s_.in_channels, batch * L).middleCols(b0 * L, (b1 - b0) * L).noalias() =
+          W.transpose() * dyt;
+      return;
+    }
+    c->dcols.middleCols(b0 * lo, (b1 - b0) * lo).noalias() = W.transpose() * dyt;
+    dX->middleCols(b0, b1 - b0).setZero();
+    ScatterAdd(w, c->dcols, b0, b1, dX);
+  });
+  // The tasks' partial sums, added in task order (the same for every thread count).
+  for (Index t = 0; t < tasks; ++t) {
+    if (dW != nullptr) Eigen::Map<Matrix<T>>(dW, cout, ck) += c->dw[t];
+    if (db != nullptr) Eigen::Map<Vector<T>>(db, cout) += c->db[t];
   }
-  if (db != nullptr) Eigen::Map<Vector<T>>(db, s_.out_channels) += dy.rowwise().sum();
-  if (dX == nullptr) return;
-  dX->resize(in_rows(), batch);
-  if (pointwise) {
-    Eigen::Map<Matrix<T>>(dX->data(), s_.in_channels, batch * s_.length).noalias() = W.transpose() * dy;
-    return;
-  }
-  c->dcols.resize(ck, batch * lo);
-  c->dcols.noalias() = W.transpose() * dy;
-  dX->setZero();
-  ScatterAdd(w, c->dcols, dX);
 }
 
 template <class T>
@@ -217,38 +261,54 @@ template <class T>
 void ConvTranspose1d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache,
                                Matrix<T>* Y) const {
   auto* c = static_cast<Conv1dCache<T>*>(cache);
-  const Index ck = s_.out_channels * s_.kernel, lo = out_length(), batch = X.cols();
+  const Index ck = s_.out_channels * s_.kernel, lo = out_length(), batch = X.cols(), L = s_.length;
   // W (Cin, Cout, k) column-major: an Eigen Cin x (Cout k) matrix, column co + Cout j.
   const Eigen::Map<const Matrix<T>> W(theta, s_.in_channels, ck);
-  c->cols.resize(ck, batch * s_.length);
-  c->cols.noalias() =
-      W.transpose() * Eigen::Map<const Matrix<T>>(X.data(), s_.in_channels, batch * s_.length);
-  Y->setZero(out_rows(), batch);
-  ScatterAdd(Windows{s_.out_channels, lo, s_.length, s_.kernel, s_.stride, s_.padding}, c->cols, Y);
-  if (with_bias) {
-    Eigen::Map<Matrix<T>>(Y->data(), s_.out_channels, batch * lo).colwise() +=
-        Eigen::Map<const Vector<T>>(theta + s_.in_channels * ck, s_.out_channels);
-  }
+  const Eigen::Map<const Matrix<T>> x(X.data(), s_.in_channels, batch * L);
+  const Eigen::Map<const Vector<T>> bias(theta + s_.in_channels * ck, s_.out_channels);
+  const Windows w{s_.out_channels, lo, L, s_.kernel, s_.stride, s_.padding};
+  c->cols.resize(ck, batch * L);
+  Y->resize(out_rows(), batch);
+  ParallelFor(NumChunks(batch, kSamplesPerTask), [&](int64_t t) {
+    Index b0, b1;
+    TaskSamples(t, batch, &b0, &b1);
+    c->cols.middleCols(b0 * L, (b1 - b0) * L).noalias() = W.transpose() * x.middleCols(b0 * L, (b1 - b0) * L);
+    Y->middleCols(b0, b1 - b0).setZero();
+    ScatterAdd(w, c->cols, b0, b1, Y);
+    if (with_bias) {
+      Eigen::Map<Matrix<T>>(Y->data(), s_.out_channels, batch * lo).middleCols(b0 * lo, (b1 - b0) * lo).colwise() +=
+          bias;
+    }
+  });
 }
 
 template <class T>
 void ConvTranspose1d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache,
                                  Matrix<T>* dX, T* dW, T* db) const {
   auto* c = static_cast<Conv1dCache<T>*>(cache);
-  const Index ck = s_.out_channels * s_.kernel, lo = out_length(), batch = dY.cols();
-  const Eigen::Map<const Matrix<T>> W(theta, s_.in_channels, ck);
-  Gather(Windows{s_.out_channels, lo, s_.length, s_.kernel, s_.stride, s_.padding}, dY, &c->dcols);
-  if (dW != nullptr) {
-    Eigen::Map<Matrix<T>>(dW, s_.in_channels, ck).noalias() +=
-        Eigen::Map<const Matrix<T>>(X.data(), s_.in_channels, batch * s_.length) * c->dcols.transpose();
-  }
-  if (db != nullptr) {
-    Eigen::Map<Vector<T>>(db, s_.out_channels) +=
-        Eigen::Map<const Matrix<T>>(dY.data(), s_.out_channels, batch * lo).rowwise().sum();
-  }
-  if (dX != nullptr) {
-    dX->resize(in_rows(), batch);
-    Eigen::Map<Matrix<T>>(dX->data(), s_.in_channels, batch * s_.length).noalias() = W * c->dcols;
+  const Index ck = s_.out_channels * s_.kernel, lo = out_length(), batch = dY.cols(), L = s_.length;
+  const Index cin = s_.in_channels, tasks = NumChunks(batch, kSamplesPerTask);
+  const Eigen::Map<const Matrix<T>> W(theta, cin, ck);
+  const Eigen::Map<const Matrix<T>> x(X.data(), cin, batch * L);
+  const Eigen::Map<const Matrix<T>> dy(dY.data(), s_.out_channels, batch * lo);
+  const Windows w{s_.out_channels, lo, L, s_.kernel, s_.stride, s_.padding};
+  c->dcols.resize(ck, batch * L);
+  if (dX != nullptr) dX->resize(in_rows(), batch);
+  c->Reserve(tasks);
+  ParallelFor(tasks, [&](int64_t t) {
+    Index b0, b1;
+    TaskSamples(t, batch, &b0, &b1);
+    Gather(w, dY, b0, b1, &c->dcols);
+    const auto dct = c->dcols.middleCols(b0 * L, (b1 - b0) * L);
+    if (dW != nullptr) c->dw[t].noalias() = x.middleCols(b0 * L, (b1 - b0) * L) * dct.transpose();
+    if (db != nullptr) c->db[t].noalias() = dy.middleCols(b0 * lo, (b1 - b0) * lo).rowwise().sum();
+    if (dX != nullptr) {
+      Eigen::Map<Matrix<T>>(dX->data(), cin, batch * L).middleCols(b0 * L, (b1 - b0) * L).noalias() = W * dct;
+    }
+  });
+  for (Index t = 0; t < tasks; ++t) {
+    if (dW != nullptr) Eigen::Map<Matrix<T>>(dW, cin, ck) += c->dw[t];
+    if (db != nullptr) Eigen::Map<Vector<T>>(db, s_.out_channels) += c->db[t];
   }
 }
 
