@@ -2,15 +2,29 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <vector>
+
+#include "core/parallel.h"
 
 namespace difftop::nn {
 namespace {
+
+// Columns per task of ParallelFor (core/parallel.h): fixed, so the order in which the parameter gradient's
+// partial sums are added does not depend on the thread count.
+constexpr Index kColumnsPerTask = 16;
 
 template <class T>
 struct GroupNormCache : LayerCache {
   Matrix<T> xhat;  // normalized input, (L C) x B
   Matrix<T> rstd;  // 1 / sqrt(var + eps), G x B
-  Matrix<T> a;     // scratch, C x L
+  // Per task: scratch a (C x L) and the partial parameter gradient [dgain; dbias] (2 C).
+  std::vector<Matrix<T>> a;
+  std::vector<Vector<T>> grad;
+  void Reserve(Index tasks) {
+    if (static_cast<Index>(a.size()) >= tasks) return;
+    a.resize(tasks);
+    grad.resize(tasks);
+  }
 };
 
 }  // namespace
@@ -54,19 +68,21 @@ void GroupNorm<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, Lay
   c->xhat.resize(in_rows(), batch);
   c->rstd.resize(groups_, batch);
   Y->resize(in_rows(), batch);
-  for (Index b = 0; b < batch; ++b) {
-    const Eigen::Map<const Matrix<T>> x(X.col(b).data(), channels_, length_);
-    Eigen::Map<Matrix<T>> xhat(c->xhat.col(b).data(), channels_, length_);
-    for (Index g = 0; g < groups_; ++g) {
-      const T mean = x.middleRows(g * cg, cg).sum() / n;
-      xhat.middleRows(g * cg, cg).array() = x.middleRows(g * cg, cg).array() - mean;
-      const T r = T(1) / std::sqrt(xhat.middleRows(g * cg, cg).squaredNorm() / n + T(eps_));
-      c->rstd(g, b) = r;
-      xhat.middleRows(g * cg, cg) *= r;
+  ParallelFor(NumChunks(batch, kColumnsPerTask), [&](int64_t t) {
+    for (Index b = ChunkBegin(t, kColumnsPerTask); b < ChunkEnd(t, batch, kColumnsPerTask); ++b) {
+      const Eigen::Map<const Matrix<T>> x(X.col(b).data(), channels_, length_);
+      Eigen::Map<Matrix<T>> xhat(c->xhat.col(b).data(), channels_, length_);
+      for (Index g = 0; g < groups_; ++g) {
+        const T mean = x.middleRows(g * cg, cg).sum() / n;
+        xhat.middleRows(g * cg, cg).array() = x.middleRows(g * cg, cg).array() - mean;
+        const T r = T(1) / std::sqrt(xhat.middleRows(g * cg, cg).squaredNorm() / n + T(eps_));
+        c->rstd(g, b) = r;
+        xhat.middleRows(g * cg, cg) *= r;
+      }
+      Eigen::Map<Matrix<T>> y(Y->col(b).data(), channels_, length_);
+      y = (xhat.array().colwise() * gain.array()).colwise() + bias.array();
     }
-    Eigen::Map<Matrix<T>> y(Y->col(b).data(), channels_, length_);
-    y = (xhat.array().colwise() * gain.array()).colwise() + bias.array();
-  }
+  });
 }
 
 template <class T>
@@ -75,31 +91,35 @@ void GroupNorm<T>::Backward(const T* theta, const Matrix<T>&, const Matrix<T>&, 
   // Per group, with a = gain .* dy: dx = r (a - mean(a) - xhat mean(a .* xhat)).
   auto* c = static_cast<GroupNormCache<T>*>(cache);
   const Eigen::Map<const Vector<T>> gain(theta, channels_);
-  const Index batch = dY.cols(), cg = channels_ / groups_;
+  const Index batch = dY.cols(), cg = channels_ / groups_, tasks = NumChunks(batch, kColumnsPerTask);
   const T n = T(cg * length_);
-  if (grad != nullptr) {
-    Eigen::Map<Vector<T>> dgain(grad, channels_), dbias(grad + channels_, channels_);
-    for (Index b = 0; b < batch; ++b) {
+  if (dX != nullptr) dX->resize(in_rows(), batch);
+  c->Reserve(tasks);
+  ParallelFor(tasks, [&](int64_t t) {
+    if (grad != nullptr) c->grad[t].setZero(2 * channels_);
+    for (Index b = ChunkBegin(t, kColumnsPerTask); b < ChunkEnd(t, batch, kColumnsPerTask); ++b) {
       const Eigen::Map<const Matrix<T>> dy(dY.col(b).data(), channels_, length_);
       const Eigen::Map<const Matrix<T>> xhat(c->xhat.col(b).data(), channels_, length_);
-      dgain += (dy.array() * xhat.array()).rowwise().sum().matrix();
-      dbias += dy.rowwise().sum();
+      if (grad != nullptr) {
+        c->grad[t].head(channels_) += (dy.array() * xhat.array()).rowwise().sum().matrix();
+        c->grad[t].tail(channels_) += dy.rowwise().sum();
+      }
+      if (dX == nullptr) continue;
+      Eigen::Map<Matrix<T>> dx(dX->col(b).data(), channels_, length_);
+      Matrix<T>& a_all = c->a[t];
+      a_all = dy.array().colwise() * gain.array();
+      for (Index g = 0; g < groups_; ++g) {
+        const auto a = a_all.middleRows(g * cg, cg);
+        const auto xh = xhat.middleRows(g * cg, cg);
+        const T mean_a = a.sum() / n, mean_ax = (a.array() * xh.array()).sum() / n;
+        dx.middleRows(g * cg, cg).array() = c->rstd(g, b) * (a.array() - mean_a - xh.array() * mean_ax);
+      }
     }
-  }
-  if (dX == nullptr) return;
-  dX->resize(in_rows(), batch);
-  for (Index b = 0; b < batch; ++b) {
-    const Eigen::Map<const Matrix<T>> dy(dY.col(b).data(), channels_, length_);
-    const Eigen::Map<const Matrix<T>> xhat(c->xhat.col(b).data(), channels_, length_);
-    Eigen::Map<Matrix<T>> dx(dX->col(b).data(), channels_, length_);
-    c->a = dy.array().colwise() * gain.array();
-    for (Index g = 0; g < groups_; ++g) {
-      const auto a = c->a.middleRows(g * cg, cg);
-      const auto xh = xhat.middleRows(g * cg, cg);
-      const T mean_a = a.sum() / n, mean_ax = (a.array() * xh.array()).sum() / n;
-      dx.middleRows(g * cg, cg).array() = c->rstd(g, b) * (a.array() - mean_a - xh.array() * mean_ax);
-    }
-  }
+  });
+  if (grad == nullptr) return;
+  // The tasks' partial sums, added in task order (the same for every thread count).
+  Eigen::Map<Vector<T>> g(grad, 2 * channels_);
+  for (Index t = 0; t < tasks; ++t) g += c->grad[t];
 }
 
 template <class T>
@@ -108,22 +128,24 @@ void GroupNorm<T>::Tangent(const T* theta, const Matrix<T>&, const Matrix<T>&, c
   // The Jacobian of xhat is r (v - mean(v) - xhat mean(xhat .* v)) per group; ydot = gain .* that.
   auto* c = static_cast<GroupNormCache<T>*>(cache);
   const Eigen::Map<const Vector<T>> gain(theta, channels_);
-  const Index batch = c->xhat.cols(), k = Xdot.cols() / batch, cg = channels_ / groups_;
+  const Index batch = c->xhat.cols(), k = Xdot.cols() / batch, cg = channels_ / groups_, cols = Xdot.cols();
   const T n = T(cg * length_);
-  Ydot->resize(in_rows(), Xdot.cols());
-  for (Index j = 0; j < Xdot.cols(); ++j) {
-    const Index b = j / k;
-    const Eigen::Map<const Matrix<T>> v(Xdot.col(j).data(), channels_, length_);
-    const Eigen::Map<const Matrix<T>> xhat(c->xhat.col(b).data(), channels_, length_);
-    Eigen::Map<Matrix<T>> ydot(Ydot->col(j).data(), channels_, length_);
-    for (Index g = 0; g < groups_; ++g) {
-      const auto vg = v.middleRows(g * cg, cg);
-      const auto xh = xhat.middleRows(g * cg, cg);
-      const T mean_v = vg.sum() / n, mean_xv = (xh.array() * vg.array()).sum() / n;
-      ydot.middleRows(g * cg, cg).array() = c->rstd(g, b) * (vg.array() - mean_v - xh.array() * mean_xv);
+  Ydot->resize(in_rows(), cols);
+  ParallelFor(NumChunks(cols, kColumnsPerTask), [&](int64_t t) {
+    for (Index j = ChunkBegin(t, kColumnsPerTask); j < ChunkEnd(t, cols, kColumnsPerTask); ++j) {
+      const Index b = j / k;
+      const Eigen::Map<const Matrix<T>> v(Xdot.col(j).data(), channels_, length_);
+      const Eigen::Map<const Matrix<T>> xhat(c->xhat.col(b).data(), channels_, length_);
+      Eigen::Map<Matrix<T>> ydot(Ydot->col(j).data(), channels_, length_);
+      for (Index g = 0; g < groups_; ++g) {
+        const auto vg = v.middleRows(g * cg, cg);
+        const auto xh = xhat.middleRows(g * cg, cg);
+        const T mean_v = vg.sum() / n, mean_xv = (xh.array() * vg.array()).sum() / n;
+        ydot.middleRows(g * cg, cg).array() = c->rstd(g, b) * (vg.array() - mean_v - xh.array() * mean_xv);
+      }
+      ydot = ydot.array().colwise() * gain.array();
     }
-    ydot = ydot.array().colwise() * gain.array();
-  }
+  });
 }
 
 template class GroupNorm<float>;
