@@ -1,6 +1,9 @@
 #include "core/nn/conv2d.h"
 
 #include <algorithm>
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 #include <stdexcept>
 #include <vector>
 
@@ -39,22 +42,51 @@ inline void ValidRange(Index pad_minus_k, Index stride, Index in_size, Index out
   *hi = std::max(*lo, std::min(last + 1, out_size));
 }
 
-// cols(p, j) = x[c, oy * s - pad + ky, ox * s - pad + kx] (0 outside), p = oy * Wo + ox,
+// dst[i] = src[i] (Add: +=) for i < n: the rows of im2col / col2im are short (Wo = 35..41 floats), so the tail
+// is done with one masked AVX-512 operation instead of a scalar loop (Eigen) or a memmove call.
+template <bool Add, class T>
+inline void CopyRow(const T* src, T* dst, Index n) {
+  if constexpr (Add) {
+    Eigen::Map<Vector<T>>(dst, n) += Eigen::Map<const Vector<T>>(src, n);
+  } else {
+    Eigen::Map<Vector<T>>(dst, n) = Eigen::Map<const Vector<T>>(src, n);
+  }
+}
+
+#if defined(__AVX512F__)
+template <bool Add>
+inline void CopyRow(const float* src, float* dst, Index n) {
+  Index i = 0;
+  for (; i + 16 <= n; i += 16) {
+    __m512 v = _mm512_loadu_ps(src + i);
+    if constexpr (Add) v = _mm512_add_ps(v, _mm512_loadu_ps(dst + i));
+    _mm512_storeu_ps(dst + i, v);
+  }
+  if (i < n) {
+    const __mmask16 m = static_cast<__mmask16>((1u << (n - i)) - 1);
+    __m512 v = _mm512_maskz_loadu_ps(m, src + i);
+    if constexpr (Add) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, dst + i));
+    _mm512_mask_storeu_ps(dst + i, m, v);
+  }
+}
+#endif
+
+// Output rows [oy0, oy1) of one sample into the (oy1 - oy0) Wo x (C k k) column-major matrix at `cols`:
+// cols(p, j) = x[c, oy * s - pad + ky, ox * s - pad + kx] (0 outside), p = (oy - oy0) * Wo + ox,
 // j = c + C (ky + k kx).
 template <class T>
-void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
-  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride;
-  cols->resize(ho * wo, c_in * k * k);
+void Im2Col(const Conv2dShape& s, const T* x, Index oy0, Index oy1, T* cols) {
+  const Index wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride, rows = (oy1 - oy0) * wo;
   for (Index kx = 0; kx < k; ++kx) {
     Index lo, hi;
     ValidRange(s.padding - kx, st, s.in_width, wo, &lo, &hi);
     for (Index ky = 0; ky < k; ++ky) {
       for (Index c = 0; c < c_in; ++c) {
-        T* col = cols->data() + (c + c_in * (ky + k * kx)) * ho * wo;
+        T* col = cols + (c + c_in * (ky + k * kx)) * rows;
         const T* plane = x + c * s.in_height * s.in_width;
-        for (Index oy = 0; oy < ho; ++oy) {
+        for (Index oy = oy0; oy < oy1; ++oy) {
           const Index iy = oy * st - s.padding + ky;
-          T* out = col + oy * wo;
+          T* out = col + (oy - oy0) * wo;
           if (iy < 0 || iy >= s.in_height) {
             std::fill(out, out + wo, T(0));
             continue;
@@ -63,8 +95,7 @@ void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
           const Index off = kx - s.padding;  // ix = ox s + off, in [0, W) for ox in [lo, hi)
           std::fill(out, out + lo, T(0));
           if (st == 1) {
-            // An Eigen copy (vectorized inline): std::copy of rows this short spent more in memmove's call.
-            Eigen::Map<Vector<T>>(out + lo, hi - lo) = Eigen::Map<const Vector<T>>(row + lo + off, hi - lo);
+            CopyRow<false>(row + lo + off, out + lo, hi - lo);
           } else {
             for (Index ox = lo; ox < hi; ++ox) out[ox] = row[ox * st + off];
           }
@@ -75,25 +106,25 @@ void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
   }
 }
 
-// The adjoint of Im2Col: dx[c, iy, ix] += dcols(p, j) for every patch entry that read it.
+// The adjoint of Im2Col (the same rows): dx[c, iy, ix] += dcols(p, j) for every patch entry that read it.
 template <class T>
-void Col2Im(const Conv2dShape& s, const Matrix<T>& dcols, T* dx) {
-  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride;
+void Col2Im(const Conv2dShape& s, const T* dcols, Index oy0, Index oy1, T* dx) {
+  const Index wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride, rows = (oy1 - oy0) * wo;
   for (Index kx = 0; kx < k; ++kx) {
     Index lo, hi;
     ValidRange(s.padding - kx, st, s.in_width, wo, &lo, &hi);
     for (Index ky = 0; ky < k; ++ky) {
       for (Index c = 0; c < c_in; ++c) {
-        const T* col = dcols.data() + (c + c_in * (ky + k * kx)) * ho * wo;
+        const T* col = dcols + (c + c_in * (ky + k * kx)) * rows;
         T* plane = dx + c * s.in_height * s.in_width;
-        for (Index oy = 0; oy < ho; ++oy) {
+        for (Index oy = oy0; oy < oy1; ++oy) {
           const Index iy = oy * st - s.padding + ky;
           if (iy < 0 || iy >= s.in_height) continue;
-          const T* in = col + oy * wo;
+          const T* in = col + (oy - oy0) * wo;
           T* row = plane + iy * s.in_width;
           const Index off = kx - s.padding;
           if (st == 1) {
-            Eigen::Map<Vector<T>>(row + lo + off, hi - lo) += Eigen::Map<const Vector<T>>(in + lo, hi - lo);
+            CopyRow<true>(in + lo, row + lo + off, hi - lo);
           } else {
             for (Index ox = lo; ox < hi; ++ox) row[ox * st + off] += in[ox];
           }
@@ -101,6 +132,12 @@ void Col2Im(const Conv2dShape& s, const Matrix<T>& dcols, T* dx) {
       }
     }
   }
+}
+
+// Output rows per im2col block: about 384 output pixels, so a block of patches (384 x C k k, 440 KB at
+// C k k = 288) and its packed copy stay in L2 between im2col and the GEMM that reads them.
+inline Index RowsPerBlock(const Conv2dShape& s) {
+  return std::min(s.out_height(), std::max<Index>(1, 384 / s.out_width()));
 }
 
 }  // namespace
@@ -146,19 +183,25 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
   const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
   const Eigen::Map<const Vector<T>> bias(theta + s_.out_channels * ckk, s_.out_channels);
   const Index batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
+  const Index ho = s_.out_height(), wo = s_.out_width(), block = RowsPerBlock(s_);
   Y->resize(out_rows(), batch);
   c->Reserve(tasks);
   ParallelFor(tasks, [&](int64_t t) {
-    Matrix<T>& cols = c->cols[t];
+    c->cols[t].resize(block * wo, ckk);  // the largest block; a shorter last block uses its front
     for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
-      Im2Col(s_, X.col(b).data(), &cols);
       // Output column b viewed as (Ho Wo) x Cout: channel-major (c * Ho + y) * Wo + x.
       Eigen::Map<Matrix<T>> yb(Y->col(b).data(), hw, s_.out_channels);
-      if (with_bias) {
-        yb.rowwise() = bias.transpose();
-        yb.noalias() += cols * W.transpose();
-      } else {
-        yb.noalias() = cols * W.transpose();
+      for (Index oy0 = 0; oy0 < ho; oy0 += block) {
+        const Index oy1 = std::min(ho, oy0 + block);
+        Eigen::Map<Matrix<T>> cols(c->cols[t].data(), (oy1 - oy0) * wo, ckk);
+        Im2Col(s_, X.col(b).data(), oy0, oy1, cols.data());
+        auto y = yb.middleRows(oy0 * wo, (oy1 - oy0) * wo);
+        if (with_bias) {
+          y.rowwise() = bias.transpose();
+          y.noalias() += cols * W.transpose();
+        } else {
+          y.noalias() = cols * W.transpose();
+        }
       }
     }
   });
@@ -170,24 +213,32 @@ void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY,
   auto* c = static_cast<Conv2dCache<T>*>(cache);
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
   const Index cout = s_.out_channels, batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
+  const Index ho = s_.out_height(), wo = s_.out_width(), block = RowsPerBlock(s_);
   const Eigen::Map<const Matrix<T>> W(theta, cout, ckk);
   if (dX != nullptr) dX->resize(in_rows(), batch);
   c->Reserve(tasks);
   ParallelFor(tasks, [&](int64_t t) {
     if (dW != nullptr) c->dw[t].setZero(cout, ckk);
+    if (dW != nullptr) c->cols[t].resize(block * wo, ckk);  // the largest block (see Apply)
+    if (dX != nullptr) c->dcols[t].resize(block * wo, ckk);
     if (db != nullptr) c->db[t].setZero(cout);
     for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
       const Eigen::Map<const Matrix<T>> dyb(dY.col(b).data(), hw, cout);
-      if (dW != nullptr) {
-        Im2Col(s_, X.col(b).data(), &c->cols[t]);
-        c->dw[t].noalias() += dyb.transpose() * c->cols[t];
-      }
       if (db != nullptr) c->db[t] += dyb.colwise().sum().transpose();
-      if (dX != nullptr) {
-        c->dcols[t].resize(hw, ckk);
-        c->dcols[t].noalias() = dyb * W;
-        dX->col(b).setZero();
-        Col2Im(s_, c->dcols[t], dX->col(b).data());
+      if (dX != nullptr) dX->col(b).setZero();
+      for (Index oy0 = 0; oy0 < ho; oy0 += block) {
+        const Index oy1 = std::min(ho, oy0 + block);
+        const auto dy = dyb.middleRows(oy0 * wo, (oy1 - oy0) * wo);
+        if (dW != nullptr) {
+          Eigen::Map<Matrix<T>> cols(c->cols[t].data(), (oy1 - oy0) * wo, ckk);
+          Im2Col(s_, X.col(b).data(), oy0, oy1, cols.data());
+          c->dw[t].noalias() += dy.transpose() * cols;
+        }
+        if (dX != nullptr) {
+          Eigen::Map<Matrix<T>> dcols(c->dcols[t].data(), (oy1 - oy0) * wo, ckk);
+          dcols.noalias() = dy * W;
+          Col2Im(s_, dcols.data(), oy0, oy1, dX->col(b).data());
+        }
       }
     }
   });

@@ -121,6 +121,19 @@ TEST(NnWorkspace, ConvPoolAndGruDoNotAllocateAfterWarmUp) {
       .Add(std::make_unique<ActivationLayer<float>>(Activation::kReLU, cnn.out_rows()))
       .Add(std::make_unique<Linear<float>>(cnn.out_rows(), 10), &rng);
   ExpectNoAllocationAfterWarmUp(cnn, 4, 2, true);
+  // Several im2col row blocks per sample (58 output rows of 8 pixels; the last block shorter) and several
+  // tasks of samples (20 = 8 + 8 + 4).
+  Conv2dShape tall = s;
+  tall.in_channels = 2;
+  tall.in_height = 60;
+  tall.in_width = 10;
+  tall.out_channels = 4;
+  tall.stride = 1;
+  tall.padding = 0;
+  Sequential<float> tall_cnn;
+  tall_cnn.Add(std::make_unique<Conv2d<float>>(tall), &rng)
+      .Add(std::make_unique<Linear<float>>(tall_cnn.out_rows(), 3), &rng);
+  ExpectNoAllocationAfterWarmUp(tall_cnn, 20, 2, true);
   Sequential<float> pointnet;
   pointnet.Add(std::make_unique<Linear<float>>(3, 64), &rng)
       .Add(std::make_unique<LayerNorm<float>>(64), &rng)
