@@ -7,9 +7,11 @@
 /// Parameters: "weight" (Cout, C, k, k) and "bias" (Cout), torch's layout on disk. In the flat vector the
 /// weight is column-major of that shape, i.e. an Eigen Cout x (C k k) matrix whose column
 /// c + C (ky + k kx) holds kernel entry (c, ky, kx).
-/// Implementation: per sample, im2col into a (Ho Wo) x (C k k) matrix and one Eigen GEMM with the weight
-/// (M = Ho Wo rows is large enough for Eigen's full rate; stacking samples would not give the output's
-/// layout); Backward recomputes the im2col matrix (no per-batch storage of patches).
+/// Implementation: per sample and block of output rows (about 384 output pixels), im2col into a
+/// (pixels) x (C k k) matrix and one Eigen GEMM with the weight, so the patches stay in L2 between the
+/// two (at M = 384 rows the product runs at Eigen's full rate; stacking samples would not give the
+/// output's layout). The bias is written first and the product accumulated onto it. Backward recomputes
+/// the im2col blocks (no per-batch storage of patches): dW += dY_block^T cols, dX += col2im(dY_block W).
 /// Threads: the batch is split into fixed tasks of 8 samples run by ParallelFor (core/parallel.h); each task
 /// has its own buffers and partial weight / bias gradients, added in task order, so every output is
 /// bit-identical for any ComputeThreads().
