@@ -1,14 +1,23 @@
 #include "core/nn/conv2d.h"
 
 #include <algorithm>
-#if defined(__AVX512F__)
-#include <immintrin.h>
-#endif
 #include <stdexcept>
 #include <vector>
 
 #include "core/nn/init.h"
 #include "core/parallel.h"
+
+// The masked AVX-512 row copy below reads (masked-off) lanes past a row's end, which AddressSanitizer may
+// count as an out-of-bounds access: sanitizer builds use the portable copy.
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define DIFFTOP_CONV2D_ASAN 1
+#endif
+#endif
+#if defined(__AVX512F__) && !defined(__SANITIZE_ADDRESS__) && !defined(DIFFTOP_CONV2D_ASAN)
+#define DIFFTOP_CONV2D_AVX512 1
+#include <immintrin.h>
+#endif
 
 namespace difftop::nn {
 namespace {
@@ -53,7 +62,7 @@ inline void CopyRow(const T* src, T* dst, Index n) {
   }
 }
 
-#if defined(__AVX512F__)
+#if defined(DIFFTOP_CONV2D_AVX512)
 template <bool Add>
 inline void CopyRow(const float* src, float* dst, Index n) {
   Index i = 0;
