@@ -1,40 +1,141 @@
 #include "core/nn/conv2d.h"
 
+#include <algorithm>
 #include <stdexcept>
+#include <vector>
 
 #include "core/nn/init.h"
+#include "core/parallel.h"
+
+// The masked AVX-512 row copy below reads (masked-off) lanes past a row's end, which AddressSanitizer may
+// count as an out-of-bounds access: sanitizer builds use the portable copy.
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define DIFFTOP_CONV2D_ASAN 1
+#endif
+#endif
+#if defined(__AVX512F__) && !defined(__SANITIZE_ADDRESS__) && !defined(DIFFTOP_CONV2D_ASAN)
+#define DIFFTOP_CONV2D_AVX512 1
+#include <immintrin.h>
+#endif
 
 namespace difftop::nn {
 namespace {
 
+// Samples per task of ParallelFor (core/parallel.h): fixed, so the tasks' boundaries and the order in which
+// the weight gradient's partial sums are added do not depend on the thread count.
+constexpr Index kSamplesPerTask = 8;
+
 template <class T>
 struct Conv2dCache : LayerCache {
-  Matrix<T> cols;   // (Ho Wo) x (C k k) patches of one sample
-  Matrix<T> dcols;  // adjoint of cols
+  // One set per task (buffers are reused; sized on the first call at a batch size).
+  std::vector<Matrix<T>> cols;   // (Ho Wo) x (C k k) patches of one sample
+  std::vector<Matrix<T>> dcols;  // adjoint of cols
+  std::vector<Matrix<T>> dw;     // Cout x (C k k) partial weight gradient of the task's samples
+  std::vector<Vector<T>> db;     // Cout partial bias gradient
+  void Reserve(Index tasks) {
+    if (static_cast<Index>(cols.size()) >= tasks) return;
+    cols.resize(tasks);
+    dcols.resize(tasks);
+    dw.resize(tasks);
+    db.resize(tasks);
+  }
 };
 
-// cols(p, j) = x[c, oy * s - pad + ky, ox * s - pad + kx] (0 outside), p = oy * Wo + ox,
+// The output columns ox whose input column ix = ox s - pad + kx lies in [0, W): [*lo, *hi).
+inline void ValidRange(Index pad_minus_k, Index stride, Index in_size, Index out_size, Index* lo, Index* hi) {
+  // ix = ox s - pad_minus_k >= 0  <=>  ox >= ceil(pad_minus_k / s); ix <= W - 1  <=>  ox <= (W - 1 + pmk) / s.
+  const Index first = pad_minus_k <= 0 ? 0 : (pad_minus_k + stride - 1) / stride;
+  const Index last = in_size - 1 + pad_minus_k < 0 ? -1 : (in_size - 1 + pad_minus_k) / stride;
+  *lo = std::min(first, out_size);
+  *hi = std::max(*lo, std::min(last + 1, out_size));
+}
+
+// dst[i] = src[i] (Add: +=) for i < n: the rows of im2col / col2im are short (Wo = 35..41 floats), so the tail
+// is done with one masked AVX-512 operation instead of a scalar loop (Eigen) or a memmove call.
+template <bool Add, class T>
+inline void CopyRow(const T* src, T* dst, Index n) {
+  if constexpr (Add) {
+    Eigen::Map<Vector<T>>(dst, n) += Eigen::Map<const Vector<T>>(src, n);
+  } else {
+    Eigen::Map<Vector<T>>(dst, n) = Eigen::Map<const Vector<T>>(src, n);
+  }
+}
+
+#if defined(DIFFTOP_CONV2D_AVX512)
+template <bool Add>
+inline void CopyRow(const float* src, float* dst, Index n) {
+  Index i = 0;
+  for (; i + 16 <= n; i += 16) {
+    __m512 v = _mm512_loadu_ps(src + i);
+    if constexpr (Add) v = _mm512_add_ps(v, _mm512_loadu_ps(dst + i));
+    _mm512_storeu_ps(dst + i, v);
+  }
+  if (i < n) {
+    const __mmask16 m = static_cast<__mmask16>((1u << (n - i)) - 1);
+    __m512 v = _mm512_maskz_loadu_ps(m, src + i);
+    if constexpr (Add) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, dst + i));
+    _mm512_mask_storeu_ps(dst + i, m, v);
+  }
+}
+#endif
+
+// Output rows [oy0, oy1) of one sample into the (oy1 - oy0) Wo x (C k k) column-major matrix at `cols`:
+// cols(p, j) = x[c, oy * s - pad + ky, ox * s - pad + kx] (0 outside), p = (oy - oy0) * Wo + ox,
 // j = c + C (ky + k kx).
 template <class T>
-void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
-  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels;
-  cols->resize(ho * wo, c_in * k * k);
+void Im2Col(const Conv2dShape& s, const T* x, Index oy0, Index oy1, T* cols) {
+  const Index wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride, rows = (oy1 - oy0) * wo;
   for (Index kx = 0; kx < k; ++kx) {
+    Index lo, hi;
+    ValidRange(s.padding - kx, st, s.in_width, wo, &lo, &hi);
     for (Index ky = 0; ky < k; ++ky) {
       for (Index c = 0; c < c_in; ++c) {
-        T* col = cols->data() + (c + c_in * (ky + k * kx)) * ho * wo;
+        T* col = cols + (c + c_in * (ky + k * kx)) * rows;
         const T* plane = x + c * s.in_height * s.in_width;
-        for (Index oy = 0; oy < ho; ++oy) {
-          const Index iy = oy * s.stride - s.padding + ky;
-          T* out = col + oy * wo;
+        for (Index oy = oy0; oy < oy1; ++oy) {
+          const Index iy = oy * st - s.padding + ky;
+          T* out = col + (oy - oy0) * wo;
           if (iy < 0 || iy >= s.in_height) {
             std::fill(out, out + wo, T(0));
             continue;
           }
           const T* row = plane + iy * s.in_width;
-          for (Index ox = 0; ox < wo; ++ox) {
-            const Index ix = ox * s.stride - s.padding + kx;
-            out[ox] = (ix >= 0 && ix < s.in_width) ? row[ix] : T(0);
+          const Index off = kx - s.padding;  // ix = ox s + off, in [0, W) for ox in [lo, hi)
+          std::fill(out, out + lo, T(0));
+          if (st == 1) {
+            CopyRow<false>(row + lo + off, out + lo, hi - lo);
+          } else {
+            for (Index ox = lo; ox < hi; ++ox) out[ox] = row[ox * st + off];
+          }
+          std::fill(out + hi, out + wo, T(0));
+        }
+      }
+    }
+  }
+}
+
+// The adjoint of Im2Col (the same rows): dx[c, iy, ix] += dcols(p, j) for every patch entry that read it.
+template <class T>
+void Col2Im(const Conv2dShape& s, const T* dcols, Index oy0, Index oy1, T* dx) {
+  const Index wo = s.out_width(), k = s.kernel, c_in = s.in_channels, st = s.stride, rows = (oy1 - oy0) * wo;
+  for (Index kx = 0; kx < k; ++kx) {
+    Index lo, hi;
+    ValidRange(s.padding - kx, st, s.in_width, wo, &lo, &hi);
+    for (Index ky = 0; ky < k; ++ky) {
+      for (Index c = 0; c < c_in; ++c) {
+        const T* col = dcols + (c + c_in * (ky + k * kx)) * rows;
+        T* plane = dx + c * s.in_height * s.in_width;
+        for (Index oy = oy0; oy < oy1; ++oy) {
+          const Index iy = oy * st - s.padding + ky;
+          if (iy < 0 || iy >= s.in_height) continue;
+          const T* in = col + (oy - oy0) * wo;
+          T* row = plane + iy * s.in_width;
+          const Index off = kx - s.padding;
+          if (st == 1) {
+            CopyRow<true>(in + lo, row + lo + off, hi - lo);
+          } else {
+            for (Index ox = lo; ox < hi; ++ox) row[ox * st + off] += in[ox];
           }
         }
       }
@@ -42,28 +143,10 @@ void Im2Col(const Conv2dShape& s, const T* x, Matrix<T>* cols) {
   }
 }
 
-// The adjoint of Im2Col: dx[c, iy, ix] += dcols(p, j) for every patch entry that read it.
-template <class T>
-void Col2Im(const Conv2dShape& s, const Matrix<T>& dcols, T* dx) {
-  const Index ho = s.out_height(), wo = s.out_width(), k = s.kernel, c_in = s.in_channels;
-  for (Index kx = 0; kx < k; ++kx) {
-    for (Index ky = 0; ky < k; ++ky) {
-      for (Index c = 0; c < c_in; ++c) {
-        const T* col = dcols.data() + (c + c_in * (ky + k * kx)) * ho * wo;
-        T* plane = dx + c * s.in_height * s.in_width;
-        for (Index oy = 0; oy < ho; ++oy) {
-          const Index iy = oy * s.stride - s.padding + ky;
-          if (iy < 0 || iy >= s.in_height) continue;
-          const T* in = col + oy * wo;
-          T* row = plane + iy * s.in_width;
-          for (Index ox = 0; ox < wo; ++ox) {
-            const Index ix = ox * s.stride - s.padding + kx;
-            if (ix >= 0 && ix < s.in_width) row[ix] += in[ox];
-          }
-        }
-      }
-    }
-  }
+// Output rows per im2col block: about 384 output pixels, so a block of patches (384 x C k k, 440 KB at
+// C k k = 288) and its packed copy stay in L2 between im2col and the GEMM that reads them.
+inline Index RowsPerBlock(const Conv2dShape& s) {
+  return std::min(s.out_height(), std::max<Index>(1, 384 / s.out_width()));
 }
 
 }  // namespace
@@ -108,14 +191,29 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
   const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
   const Eigen::Map<const Vector<T>> bias(theta + s_.out_channels * ckk, s_.out_channels);
-  Y->resize(out_rows(), X.cols());
-  for (Index b = 0; b < X.cols(); ++b) {
-    Im2Col(s_, X.col(b).data(), &c->cols);
-    // Output column b viewed as (Ho Wo) x Cout: channel-major (c * Ho + y) * Wo + x.
-    Eigen::Map<Matrix<T>> yb(Y->col(b).data(), hw, s_.out_channels);
-    yb.noalias() = c->cols * W.transpose();
-    if (with_bias) yb.rowwise() += bias.transpose();
-  }
+  const Index batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
+  const Index ho = s_.out_height(), wo = s_.out_width(), block = RowsPerBlock(s_);
+  Y->resize(out_rows(), batch);
+  c->Reserve(tasks);
+  ParallelFor(tasks, [&](int64_t t) {
+    c->cols[t].resize(block * wo, ckk);  // the largest block; a shorter last block uses its front
+    for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
+      // Output column b viewed as (Ho Wo) x Cout: channel-major (c * Ho + y) * Wo + x.
+      Eigen::Map<Matrix<T>> yb(Y->col(b).data(), hw, s_.out_channels);
+      for (Index oy0 = 0; oy0 < ho; oy0 += block) {
+        const Index oy1 = std::min(ho, oy0 + block);
+        Eigen::Map<Matrix<T>> cols(c->cols[t].data(), (oy1 - oy0) * wo, ckk);
+        Im2Col(s_, X.col(b).data(), oy0, oy1, cols.data());
+        auto y = yb.middleRows(oy0 * wo, (oy1 - oy0) * wo);
+        if (with_bias) {
+          y.rowwise() = bias.transpose();
+          y.noalias() += cols * W.transpose();
+        } else {
+          y.noalias() = cols * W.transpose();
+        }
+      }
+    }
+  });
 }
 
 template <class T>
@@ -123,20 +221,40 @@ void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY,
                         Matrix<T>* dX, T* dW, T* db) const {
   auto* c = static_cast<Conv2dCache<T>*>(cache);
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
-  const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
-  if (dX != nullptr) dX->setZero(in_rows(), X.cols());
-  for (Index b = 0; b < X.cols(); ++b) {
-    const Eigen::Map<const Matrix<T>> dyb(dY.col(b).data(), hw, s_.out_channels);
-    if (dW != nullptr) {
-      Im2Col(s_, X.col(b).data(), &c->cols);
-      Eigen::Map<Matrix<T>>(dW, s_.out_channels, ckk).noalias() += dyb.transpose() * c->cols;
+  const Index cout = s_.out_channels, batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
+  const Index ho = s_.out_height(), wo = s_.out_width(), block = RowsPerBlock(s_);
+  const Eigen::Map<const Matrix<T>> W(theta, cout, ckk);
+  if (dX != nullptr) dX->resize(in_rows(), batch);
+  c->Reserve(tasks);
+  ParallelFor(tasks, [&](int64_t t) {
+    if (dW != nullptr) c->dw[t].setZero(cout, ckk);
+    if (dW != nullptr) c->cols[t].resize(block * wo, ckk);  // the largest block (see Apply)
+    if (dX != nullptr) c->dcols[t].resize(block * wo, ckk);
+    if (db != nullptr) c->db[t].setZero(cout);
+    for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
+      const Eigen::Map<const Matrix<T>> dyb(dY.col(b).data(), hw, cout);
+      if (db != nullptr) c->db[t] += dyb.colwise().sum().transpose();
+      if (dX != nullptr) dX->col(b).setZero();
+      for (Index oy0 = 0; oy0 < ho; oy0 += block) {
+        const Index oy1 = std::min(ho, oy0 + block);
+        const auto dy = dyb.middleRows(oy0 * wo, (oy1 - oy0) * wo);
+        if (dW != nullptr) {
+          Eigen::Map<Matrix<T>> cols(c->cols[t].data(), (oy1 - oy0) * wo, ckk);
+          Im2Col(s_, X.col(b).data(), oy0, oy1, cols.data());
+          c->dw[t].noalias() += dy.transpose() * cols;
+        }
+        if (dX != nullptr) {
+          Eigen::Map<Matrix<T>> dcols(c->dcols[t].data(), (oy1 - oy0) * wo, ckk);
+          dcols.noalias() = dy * W;
+          Col2Im(s_, dcols.data(), oy0, oy1, dX->col(b).data());
+        }
+      }
     }
-    if (db != nullptr) Eigen::Map<Vector<T>>(db, s_.out_channels) += dyb.colwise().sum().transpose();
-    if (dX != nullptr) {
-      c->dcols.resize(hw, ckk);
-      c->dcols.noalias() = dyb * W;
-      Col2Im(s_, c->dcols, dX->col(b).data());
-    }
+  });
+  // The tasks' partial sums, added in task order (the same for every thread count).
+  for (Index t = 0; t < tasks; ++t) {
+    if (dW != nullptr) Eigen::Map<Matrix<T>>(dW, cout, ckk) += c->dw[t];
+    if (db != nullptr) Eigen::Map<Vector<T>>(db, cout) += c->db[t];
   }
 }
 
