@@ -49,14 +49,16 @@ Command BenchCommand() {
       {"quiet", "", "no progress lines", ""},
   };
   c.run = [](const ParsedArgs& args) {
+    const int workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
+    if (workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
+    const int threads = args.has("threads") ? ApplyThreads(args, 1) : std::max(1, AvailableCores() / workers);
     SuiteConfig suite = LoadSuiteConfig(args.has("suite") ? args.get("suite") : "quick");
     for (const std::string& s : SetValues(args, {"task", "policy"})) suite.set.push_back(s);
     const SuitePlan plan = PlanSuite(suite);
     RunnerOptions options;
     options.out_dir = args.has("out") ? args.get("out") : "out/" + plan.suite.name;
-    options.workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
-    if (options.workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
-    options.threads = args.has("threads") ? ApplyThreads(args, 1) : std::max(1, AvailableCores() / options.workers);
+    options.workers = workers;
+    options.threads = threads;
     options.resume = args.flag("resume");
     options.progress = !args.flag("quiet");
     const BenchSummary s = RunBench(plan, options);

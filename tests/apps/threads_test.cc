@@ -74,6 +74,7 @@ TEST_P(ThreadsEncoderTest, BcTrainingIsBitIdenticalOnOneAndTwoThreads) {
 INSTANTIATE_TEST_SUITE_P(ImageAndPoints, ThreadsEncoderTest, ::testing::Values("rgb", "pointcloud"));
 
 TEST(ThreadsFlagTest, OutOfRangeValuesAreRefusedAtTheFlag) {
+  SetComputeThreads(1);  // earlier tests of this process may have run commands that set it
   for (const char* command : {"train", "eval", "bench"}) {
     for (const char* bad : {"0", "65"}) {
       std::vector<std::string> args = {command, "--threads", bad};
@@ -90,7 +91,7 @@ TEST(ThreadsFlagTest, OutOfRangeValuesAreRefusedAtTheFlag) {
       EXPECT_THAT(err, HasSubstr("--threads: must be in [1, 64]")) << command << " " << bad << ": " << err;
     }
   }
-  EXPECT_EQ(ComputeThreads(), 1);
+  EXPECT_EQ(ComputeThreads(), 1);  // a refused value changes nothing
 }
 
 }  // namespace
