@@ -10,6 +10,7 @@ add_library(difftop_apps
   evaluate.cc
   policies.cc
   process_pool.cc
+  reference_policies.cc
   render_command.cc
   report.cc
   runner.cc

@@ -7,12 +7,24 @@
 #include "apps/policies.h"
 #include "core/atomic_file.h"
 #include "core/errors.h"
+#include "core/format.h"
 #include "core/parallel.h"
 #include "core/paths.h"
 #include "learning/policy_checkpoint.h"
 #include "tasks/registry.h"
 
 namespace difftop {
+namespace {
+
+EvalSplit ParseSplit(const std::string& text) {
+  const std::optional<EvalSplit> split = ParseEnum<EvalSplit>(text);
+  if (!split) {
+    throw ConfigError({"--split"}, "must be one of " + Join(EnumNames<EvalSplit>()) + ", not '" + text + "'");
+  }
+  return *split;
+}
+
+}  // namespace
 
 Command EvalCommand() {
   Command c;
@@ -26,14 +38,16 @@ Command EvalCommand() {
       "(task, policy, obs, seed, success_once, success_at_end, the task's metrics at the end and their "
       "maxima,\n"
       "steps, ms_per_action, numerical_failures, failure) and prints the success rate with its 95% Wilson\n"
-      "interval. Seeds default to the task's eval split and must not overlap the training seeds. Everything\n"
+      "interval. Seeds default to the task's test range (its `eval` split; --split validation: its validation\n"
+      "split, the one to tune on; docs/protocol.md) and must not overlap the training seeds. Everything\n"
       "but ms_per_action is deterministic for a checkpoint and seeds. With --set task.*, the episodes run on\n"
       "the checkpoint's task config so changed (e.g. a stiffer drawer), written to <out stem>_task.yaml\n"
       "headed by the --set values.";
   c.spec.options = {
       {"checkpoint", "<dir>", "checkpoint directory written by `difftop train`", "", true},
-      {"episodes", "<n>", "number of episodes", "the task's eval.episodes"},
-      {"seed-start", "<seed>", "first seed (seeds seed-start + 0 .. n-1)", "the task's eval.seed_start"},
+      {"split", "<test|validation>", "the task's seed range to evaluate on", "test"},
+      {"episodes", "<n>", "number of episodes", "the split's episodes (test: eval.episodes)"},
+      {"seed-start", "<seed>", "first seed (seeds seed-start + 0 .. n-1)", "the split's seed_start (test: eval.seed_start)"},
       {"out", "<file.jsonl>", "per-episode results", "<checkpoint>/episodes.jsonl"},
       {"stop-after-success", "<steps>", "end an episode once success held this many steps (0: full horizon)",
        "0"},
@@ -49,7 +63,7 @@ Command EvalCommand() {
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
     CheckCheckpointFitsTask(CheckpointPath(dir), meta, task);  // apps/data_checks.h: before any episode
     const std::vector<uint64_t> seeds = EvalSeeds(
-        task, args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
+        task, ParseSplit(args.get("split")), args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
         args.has("episodes") ? std::optional<int>(args.GetInt("episodes")) : std::nullopt);
     CheckSeedsDisjoint(seeds, task, meta.train_seeds);
     EvalOptions options;

@@ -231,6 +231,30 @@ std::vector<uint64_t> EvalSeeds(const TaskConfig& task, std::optional<int64_t> s
   return seeds;
 }
 
+const SplitConfig& SplitOf(const TaskConfig& task, EvalSplit split) {
+  return split == EvalSplit::kTest ? task.eval : task.validation;
+}
+
+std::vector<uint64_t> EvalSeeds(const TaskConfig& task, EvalSplit split, std::optional<int64_t> seed_start,
+                                std::optional<int> episodes) {
+  const SplitConfig& s = SplitOf(task, split);
+  return EvalSeeds(task, seed_start.value_or(s.seed_start), episodes.value_or(s.episodes));
+}
+
+void CheckTuningSeeds(const std::vector<uint64_t>& seeds, const TaskConfig& task, const SourceLocation& where) {
+  for (uint64_t s : seeds) {
+    for (const auto& [name, split] : {std::pair<const char*, const SplitConfig*>{"demos", &task.demos},
+                                      std::pair<const char*, const SplitConfig*>{"eval (test)", &task.eval}}) {
+      if (static_cast<int64_t>(s) >= split->seed_start && static_cast<int64_t>(s) < split->end()) {
+        throw ConfigError(where, "seed " + std::to_string(s) + " of an evaluation used for training or tuning is in " +
+                                     task.name + "'s " + name + " range [" + std::to_string(split->seed_start) + ", " +
+                                     std::to_string(split->end()) + "): tune on the validation seeds from " +
+                                     std::to_string(task.validation.seed_start) + " only");
+      }
+    }
+  }
+}
+
 void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& task,
                         const std::vector<uint64_t>& train_seeds) {
   const std::set<uint64_t> used(train_seeds.begin(), train_seeds.end());

@@ -111,9 +111,24 @@ EvalSummary Summarize(const std::vector<EpisodeRecord>& records);
 /// Human-readable lines, e.g. "success 0.82 [0.69, 0.90] (41/50 episodes, 95% Wilson) ...".
 std::string FormatSummary(const EvalSummary& summary);
 
-/// Seeds seed_start + 0 .. episodes - 1, by default the task's eval split (eval.seed_start, eval.episodes).
+/// The seed range an evaluation runs on (docs/protocol.md): kTest, the task's `eval` split, the only one
+/// tables report; kValidation, the task's `validation` split, the only one anything may be tuned or
+/// chosen on.
+enum class EvalSplit { kTest, kValidation };
+DIFFTOP_ENUM_NAMES(EvalSplit, {EvalSplit::kTest, "test"}, {EvalSplit::kValidation, "validation"})
+/// task.eval for kTest, task.validation for kValidation.
+const SplitConfig& SplitOf(const TaskConfig& task, EvalSplit split);
+
+/// Seeds seed_start + 0 .. episodes - 1, by default the task's eval (test) split (eval.seed_start,
+/// eval.episodes), or the given split's.
 std::vector<uint64_t> EvalSeeds(const TaskConfig& task, std::optional<int64_t> seed_start,
                                 std::optional<int> episodes);
+std::vector<uint64_t> EvalSeeds(const TaskConfig& task, EvalSplit split, std::optional<int64_t> seed_start,
+                                std::optional<int> episodes);
+/// The gate of every evaluation made while training or to choose anything (a checkpoint, a learning
+/// rate, a budget): ConfigError at `where` unless every seed is outside the task's demonstration and test
+/// ranges (demos and eval). There is no evaluation during training yet; when it lands it calls this.
+void CheckTuningSeeds(const std::vector<uint64_t>& seeds, const TaskConfig& task, const SourceLocation& where);
 /// ConfigError (at "--seed-start") if a seed is among the training seeds: the task's demonstration range
 /// demos.seed_start .. + demos.episodes or `train_seeds` (the seeds of the demonstrations used).
 void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& task,

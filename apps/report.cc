@@ -6,6 +6,9 @@
 #include <set>
 #include <stdexcept>
 
+#include <boost/math/distributions/students_t.hpp>
+
+#include "apps/reference_policies.h"
 #include "core/atomic_file.h"
 #include "core/errors.h"
 #include "core/format.h"
@@ -152,6 +155,7 @@ int ColumnIndex(const ResultsTable& t, const std::string& policy, const std::str
 struct EntryTally {
   struct SeedCount {
     int n = 0, k = 0;
+    std::vector<uint64_t> eval_seeds;
   };
   std::map<uint64_t, SeedCount> per_seed;
   std::map<std::string, std::vector<double>> metrics, max_metrics;  // finite values only
@@ -172,6 +176,7 @@ std::map<std::pair<std::string, int>, EntryTally> TallyEpisodes(const std::vecto
     EntryTally::SeedCount& sc = tally.per_seed[e.train_seed];
     ++sc.n;
     sc.k += ok ? 1 : 0;
+    sc.eval_seeds.push_back(e.record.seed);
     for (const auto& [name, v] : e.record.metrics) {
       task_metrics[e.record.task].insert(name);
       if (std::isfinite(v)) tally.metrics[name].push_back(v);
@@ -207,20 +212,38 @@ void CountCells(const std::vector<CellStatus>& cells,
 // The interval, the per-seed rates with their mean and sample standard deviation, the metric means.
 void FinishEntry(const EntryTally& tally, TableEntry* entry) {
   entry->ci = WilsonInterval(entry->successes, entry->episodes);
-  for (const auto& [seed, sc] : tally.per_seed) entry->seed_rates.push_back(static_cast<double>(sc.k) / sc.n);
-  entry->seed_mean = Mean(entry->seed_rates);
-  if (entry->seed_rates.size() >= 2) {
-    double ss = 0.0;
-    for (double r : entry->seed_rates) ss += (r - entry->seed_mean) * (r - entry->seed_mean);
-    entry->seed_std = std::sqrt(ss / static_cast<double>(entry->seed_rates.size() - 1));
-  } else {
-    entry->seed_std = kNaN;
+  for (const auto& [seed, sc] : tally.per_seed) {
+    entry->seed_rates.push_back(static_cast<double>(sc.k) / sc.n);
+    entry->seeds.push_back(seed);
+    entry->eval_seeds[seed] = sc.eval_seeds;
   }
+  const SeedStats stats = MeanAndTInterval(entry->seed_rates);
+  entry->seed_mean = stats.mean;
+  entry->seed_std = stats.sd;
+  entry->seed_ci = stats.ci;
   for (const auto& [name, v] : tally.metrics) entry->mean_metrics[name] = Mean(v);
   for (const auto& [name, v] : tally.max_metrics) entry->mean_max_metrics[name] = Mean(v);
 }
 
 }  // namespace
+
+SeedStats MeanAndTInterval(const std::vector<double>& x) {
+  SeedStats s;
+  s.n = static_cast<int>(x.size());
+  s.mean = s.sd = kNaN;
+  s.ci = {kNaN, kNaN};
+  if (x.empty()) return s;
+  s.mean = Mean(x);
+  if (x.size() < 2) return s;
+  double ss = 0.0;
+  for (double v : x) ss += (v - s.mean) * (v - s.mean);
+  s.sd = std::sqrt(ss / static_cast<double>(x.size() - 1));
+  const boost::math::students_t dist(static_cast<double>(x.size() - 1));
+  const double half = boost::math::quantile(boost::math::complement(dist, 0.025)) * s.sd /
+                      std::sqrt(static_cast<double>(x.size()));
+  s.ci = {s.mean - half, s.mean + half};
+  return s;
+}
 
 ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
                                const std::vector<CellStatus>& cells, SuccessMetric success) {
@@ -235,6 +258,109 @@ ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
     FinishEntry(it == tallies.end() ? kNone : it->second, &entry);
   }
   return t;
+}
+
+namespace {
+
+// The per-seed rates of an entry by training seed; a reference row's single run stands for every seed.
+struct SeedRates {
+  bool reference = false;
+  std::map<uint64_t, double> rate;
+  std::map<uint64_t, std::vector<uint64_t>> eval_seeds;
+};
+
+std::optional<SeedRates> RatesOf(const ResultsTable& t, const std::string& task, const std::string& policy,
+                                 const std::string& obs) {
+  const int col = ColumnIndex(t, policy, obs);
+  const auto it = t.entries.find({task, col});
+  if (col >= static_cast<int>(t.columns.size()) || it == t.entries.end() || it->second.seeds.empty()) return {};
+  SeedRates r;
+  const auto kind = t.column_kinds.find({policy, obs});
+  r.reference = kind != t.column_kinds.end() && IsReferenceKind(kind->second) && it->second.seeds.size() == 1;
+  for (std::size_t i = 0; i < it->second.seeds.size(); ++i) r.rate[it->second.seeds[i]] = it->second.seed_rates[i];
+  r.eval_seeds = it->second.eval_seeds;
+  return r;
+}
+
+// d_k = rate_a(k) - rate_b(k) for every training seed both have on the same evaluation seeds.
+PairedDifference PairOnTask(const SeedRates& a, const SeedRates& b) {
+  PairedDifference d;
+  const SeedRates& driver = a.reference && !b.reference ? b : a;
+  std::vector<std::string> left_out;
+  for (const auto& [seed, rate] : driver.rate) {
+    const uint64_t sa = a.reference ? a.rate.begin()->first : seed, sb = b.reference ? b.rate.begin()->first : seed;
+    if (!a.rate.count(sa) || !b.rate.count(sb)) {
+      left_out.push_back("seed " + std::to_string(seed) + " missing");
+      continue;
+    }
+    if (a.eval_seeds.at(sa) != b.eval_seeds.at(sb)) {
+      left_out.push_back("seed " + std::to_string(seed) + " on other evaluation seeds");
+      continue;
+    }
+    d.seeds.push_back(seed);
+    d.diffs.push_back(a.rate.at(sa) - b.rate.at(sb));
+  }
+  d.note = Join(left_out, "; ");
+  d.stats = MeanAndTInterval(d.diffs);
+  return d;
+}
+
+// The average over tasks of their per-seed differences, on the seeds every task has.
+PairedDifference AverageOverTasks(const std::vector<PairedDifference>& per_task) {
+  PairedDifference avg;
+  std::map<uint64_t, std::pair<double, int>> sums;
+  for (const PairedDifference& d : per_task) {
+    avg.tasks.push_back(d.task);
+    for (std::size_t i = 0; i < d.seeds.size(); ++i) {
+      sums[d.seeds[i]].first += d.diffs[i];
+      ++sums[d.seeds[i]].second;
+    }
+  }
+  std::vector<std::string> left_out;
+  for (const auto& [seed, sum] : sums) {
+    if (sum.second != static_cast<int>(per_task.size())) {
+      left_out.push_back("seed " + std::to_string(seed) + " not on every task");
+      continue;
+    }
+    avg.seeds.push_back(seed);
+    avg.diffs.push_back(sum.first / sum.second);
+  }
+  avg.note = Join(left_out, "; ");
+  avg.stats = MeanAndTInterval(avg.diffs);
+  return avg;
+}
+
+}  // namespace
+
+std::vector<PairedDifference> PairedDifferences(const ResultsTable& t, const std::vector<SuiteComparison>& comparisons) {
+  std::vector<std::string> obs_modes;
+  for (const auto& c : t.columns) {
+    if (std::find(obs_modes.begin(), obs_modes.end(), c.second) == obs_modes.end()) obs_modes.push_back(c.second);
+  }
+  std::vector<PairedDifference> out;
+  for (const SuiteComparison& c : comparisons) {
+    for (const std::string& obs : obs_modes) {
+      std::vector<PairedDifference> per_task;
+      for (const std::string& task : t.tasks) {
+        const std::optional<SeedRates> a = RatesOf(t, task, c.a, obs), b = RatesOf(t, task, c.b, obs);
+        if (!a || !b) continue;
+        PairedDifference d = PairOnTask(*a, *b);
+        d.a = c.a;
+        d.b = c.b;
+        d.obs = obs;
+        d.task = task;
+        per_task.push_back(std::move(d));
+      }
+      if (per_task.empty()) continue;
+      out.insert(out.end(), per_task.begin(), per_task.end());
+      PairedDifference avg = AverageOverTasks(per_task);
+      avg.a = c.a;
+      avg.b = c.b;
+      avg.obs = obs;
+      out.push_back(std::move(avg));
+    }
+  }
+  return out;
 }
 
 std::string ColumnLabel(const std::pair<std::string, std::string>& column) {
@@ -267,14 +393,29 @@ std::string EntryText(const TableEntry* e) {
   return notes.empty() ? s : s + ")";
 }
 
-std::string SeedText(const TableEntry* e) {
+// The headline text of an entry: the mean over training seeds of their success rates with the 95% t
+// interval over seeds (clipped to [0, 1]); one seed: no interval, said; a reference row: one run.
+std::string SeedText(const TableEntry* e, bool reference) {
   if (e == nullptr) return "";
   if (e->seed_rates.empty()) return EntryText(e);
-  const int per_seed = static_cast<int>(std::lround(static_cast<double>(e->episodes) / e->seed_rates.size()));
-  const std::string n = std::to_string(e->seed_rates.size()) +
-                        (e->seed_rates.size() == 1 ? " seed" : " seeds") + " x " + std::to_string(per_seed);
-  if (e->seed_rates.size() < 2) return FormatFixed(e->seed_mean, 2) + " (" + n + ")";
-  return FormatFixed(e->seed_mean, 2) + " ± " + FormatFixed(e->seed_std, 2) + " (" + n + ")";
+  const std::size_t n = e->seed_rates.size();
+  const int per_seed = static_cast<int>(std::lround(static_cast<double>(e->episodes) / n));
+  std::string s = FormatFixed(e->seed_mean, 2);
+  std::vector<std::string> notes;
+  if (reference && n == 1) {
+    notes.push_back("reference, 1 run x " + std::to_string(per_seed));
+  } else if (n == 1) {
+    notes.push_back("1 seed x " + std::to_string(per_seed) + ", no interval");
+  } else {
+    s += " [" + FormatFixed(std::max(0.0, e->seed_ci.lo), 2) + ", " + FormatFixed(std::min(1.0, e->seed_ci.hi), 2) +
+         "]";
+    notes.push_back(std::to_string(n) + " seeds x " + std::to_string(per_seed));
+  }
+  if (e->failed_cells > 0) notes.push_back(std::to_string(e->failed_cells) + "/" + std::to_string(e->cells) + " seeds failed");
+  if (e->pending_cells > 0) {
+    notes.push_back(std::to_string(e->pending_cells) + "/" + std::to_string(e->cells) + " seeds pending");
+  }
+  return s + " (" + Join(notes, ", ") + ")";
 }
 
 const TableEntry* Find(const ResultsTable& t, const std::string& task, int col) {
@@ -298,37 +439,89 @@ std::string HeaderRow(const ResultsTable& t, const std::vector<std::string>& fir
 
 }  // namespace
 
-std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
+namespace {
+
+std::string DefinitionText(SuccessMetric m) {
+  return m == SuccessMetric::kSuccessOnce
+             ? "`success_once`: the task's success condition held at some control step of the episode"
+             : "`success_at_end`: the task's success condition held at the last control step of the episode";
+}
+
+bool IsReferenceColumn(const ResultsTable& t, std::size_t c) {
+  const auto it = t.column_kinds.find(t.columns[c]);
+  return it != t.column_kinds.end() && IsReferenceKind(it->second);
+}
+
+// "## Success (`<definition>`) ..." : the headline table of one success definition.
+std::string SeedMeanSection(const ResultsTable& t) {
+  std::string md = "\n## Success (`" + std::string(EnumName(t.success)) +
+                   "`), mean over training seeds\n\nMean of the per-seed success rates [95% Student-t interval over "
+                   "seeds, clipped to [0, 1]] (seeds x evaluation episodes each).\n\n" +
+                   HeaderRow(t, {"task"});
+  for (const std::string& task : t.tasks) {
+    md += "| " + task + " |";
+    for (std::size_t c = 0; c < t.columns.size(); ++c)
+      md += " " + SeedText(Find(t, task, static_cast<int>(c)), IsReferenceColumn(t, c)) + " |";
+    md += "\n";
+  }
+  return md;
+}
+
+std::string SignedFixed(double x) { return (x >= 0.0 ? "+" : "") + FormatFixed(x, 2); }
+
+std::string PairedDifferencesSection(const ResultsTable& t, const std::vector<SuiteComparison>& comparisons) {
+  const std::vector<PairedDifference> diffs = PairedDifferences(t, comparisons);
+  std::string md = "\n## Paired differences\n\nSuccess (`" + std::string(EnumName(t.success)) +
+                   "`) of a minus b per training seed (the same seed index and the same evaluation seeds), mean "
+                   "[95% Student-t interval over seeds]; the average over tasks takes each seed's mean difference "
+                   "over the tasks. A reference row is one run, paired with every seed.\n\n"
+                   "| a - b | obs | task | difference | seeds | note |\n|---|---|---|---|---|---|\n";
+  if (diffs.empty()) md += "| (no comparison has both entries in the table) | | | | | |\n";
+  for (const PairedDifference& d : diffs) {
+    std::string value = "-";
+    if (d.stats.n >= 2) {
+      value = SignedFixed(d.stats.mean) + " [" + SignedFixed(d.stats.ci.lo) + ", " + SignedFixed(d.stats.ci.hi) + "]";
+    } else if (d.stats.n == 1) {
+      value = SignedFixed(d.stats.mean) + " (1 seed, no interval)";
+    }
+    md += "| " + d.a + " - " + d.b + " | " + d.obs + " | " +
+          (d.task.empty() ? "**mean over " + std::to_string(d.tasks.size()) + " tasks**" : d.task) + " | " + value +
+          " | " + std::to_string(d.stats.n) + " | " + OneLine(d.note) + " |\n";
+  }
+  return md;
+}
+
+}  // namespace
+
+std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h, const ResultsTable* other) {
   std::string md = "# Results of suite `" + (h.suite.empty() ? std::string("?") : h.suite) + "`\n\n";
   if (!h.description.empty()) md += OneLine(h.description, 2000) + "\n\n";
-  const std::string definition =
-      t.success == SuccessMetric::kSuccessOnce
-          ? "`success_once`: the task's success condition held at some control step of the episode"
-          : "`success_at_end`: the task's success condition held at the last control step of the episode";
-  md += "- Success: " + definition + ".\n";
-  md += "- Checkpoint: `" + std::string(EnumName(h.checkpoint)) +
+  md += "- Success: " + DefinitionText(t.success) + " (the headline).";
+  if (other != nullptr) md += " Also reported: " + DefinitionText(other->success) + ".";
+  md += "\n- Checkpoint: `" + std::string(EnumName(h.checkpoint)) +
         "` (the weights at the end of training; no checkpoint selection on evaluation episodes).\n";
+  md += h.eval_split == EvalSplit::kTest
+            ? "- Evaluation seeds: the tasks' test range (`eval` split), disjoint from the demonstration and "
+              "validation seeds (docs/protocol.md).\n"
+            : "- Evaluation seeds: the tasks' **validation** range (a tuning run, not a result to report; "
+              "docs/protocol.md).\n";
   md +=
-      "- Each entry pools every evaluation episode of every training seed: success rate "
-      "[95% Wilson interval over the pooled episodes]. Evaluation seeds are held out from the "
-      "demonstration seeds.\n";
+      "- Headline: the mean over training seeds of each seed's success rate, with a 95% Student-t interval over "
+      "seeds (none with one seed). The pooled table below counts every episode of every seed as independent "
+      "(95% Wilson interval), which understates the spread between seeds.\n";
   if (t.pending_cells > 0) {
     md += "- **Partial**: " + std::to_string(t.planned_cells - t.pending_cells) + " of " +
           std::to_string(t.planned_cells) + " cells finished.\n";
   }
-  md += "\n" + HeaderRow(t, {"task"});
+  md += SeedMeanSection(t);
+  if (other != nullptr) md += SeedMeanSection(*other);
+  md += "\n## Pooled episodes (`" + std::string(EnumName(t.success)) +
+        "`)\n\nSuccess rate over every evaluation episode of every training seed [95% Wilson interval over the "
+        "pooled episodes].\n\n" +
+        HeaderRow(t, {"task"});
   for (const std::string& task : t.tasks) {
     md += "| " + task + " |";
     for (std::size_t c = 0; c < t.columns.size(); ++c) md += " " + EntryText(Find(t, task, c)) + " |";
-    md += "\n";
-  }
-  md +=
-      "\n## Mean over training seeds\n\nMean of the per-seed success rates ± their standard deviation "
-      "(sample, over seeds; seeds x evaluation episodes each).\n\n" +
-      HeaderRow(t, {"task"});
-  for (const std::string& task : t.tasks) {
-    md += "| " + task + " |";
-    for (std::size_t c = 0; c < t.columns.size(); ++c) md += " " + SeedText(Find(t, task, c)) + " |";
     md += "\n";
   }
   bool any_metric = false;
@@ -360,6 +553,7 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
       }
     }
   }
+  if (!h.comparisons.empty()) md += PairedDifferencesSection(t, h.comparisons);
   if (!t.failures.empty()) {
     md += "\n## Failed cells\n\n";
     for (const CellStatus& f : t.failures) md += "- `" + f.cell + "`: " + OneLine(f.error) + "\n";
@@ -367,7 +561,7 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h) {
   return md;
 }
 
-std::string FormatTableCsv(const ResultsTable& t) {
+std::string FormatTableCsv(const ResultsTable& t, const ResultsTable* other) {
   std::vector<std::string> all_metrics;
   for (const auto& [task, names] : t.task_metrics) {
     for (const std::string& m : names) {
@@ -378,9 +572,15 @@ std::string FormatTableCsv(const ResultsTable& t) {
   std::vector<std::string> header = {"task"};
   for (const auto& c : t.columns) {
     const std::string l = ColumnLabel(c);
-    for (const char* f : {" success", " ci_lo", " ci_hi", " episodes", " failed_seeds"})
+    for (const char* f : {" success", " ci_lo", " ci_hi", " episodes", " failed_seeds", " seed_mean", " seed_t_lo",
+                          " seed_t_hi", " seeds"})
       header.push_back(l + f);
+    if (other != nullptr) {
+      for (const char* f : {" seed_mean", " seed_t_lo", " seed_t_hi"})
+        header.push_back(l + " " + EnumName(other->success) + f);
+    }
     for (const std::string& m : all_metrics) header.push_back(l + " " + m);
+    for (const std::string& m : all_metrics) header.push_back(l + " max_" + m);
   }
   rows.push_back(std::move(header));
   for (const std::string& task : t.tasks) {
@@ -393,8 +593,20 @@ std::string FormatTableCsv(const ResultsTable& t) {
       row.push_back(has ? CsvNumber(e->ci.hi) : "");
       row.push_back(e != nullptr ? std::to_string(e->episodes) : "");
       row.push_back(e != nullptr ? std::to_string(e->failed_cells) : "");
+      auto seed_fields = [&](const TableEntry* x) {
+        const bool any = x != nullptr && !x->seed_rates.empty();
+        row.push_back(any ? CsvNumber(x->seed_mean) : "");
+        row.push_back(any ? CsvNumber(x->seed_ci.lo) : "");
+        row.push_back(any ? CsvNumber(x->seed_ci.hi) : "");
+      };
+      seed_fields(e);
+      row.push_back(e != nullptr ? std::to_string(e->seed_rates.size()) : "");
+      if (other != nullptr) seed_fields(Find(*other, task, static_cast<int>(c)));
       for (const std::string& m : all_metrics) {
         row.push_back(has && e->mean_metrics.count(m) ? CsvNumber(e->mean_metrics.at(m)) : "");
+      }
+      for (const std::string& m : all_metrics) {
+        row.push_back(has && e->mean_max_metrics.count(m) ? CsvNumber(e->mean_max_metrics.at(m)) : "");
       }
     }
     rows.push_back(std::move(row));
@@ -484,6 +696,8 @@ void WriteLossPlots(const std::string& dir, const ResultsTable& t, const std::ve
       std::size_t max_seeds = 0;
       for (const auto& col : t.columns) {
         if (col.second != obs) continue;
+        const auto kind = t.column_kinds.find(col);
+        if (kind != t.column_kinds.end() && IsReferenceKind(kind->second)) continue;  // not trained
         const auto it = seeds.find(key(task, obs, col.first));
         if (it == seeds.end()) continue;
         std::vector<std::string> logs;
@@ -650,11 +864,15 @@ void WriteReport(const std::string& dir) {
     header.suite = suite.name;
     header.description = suite.description;
     header.checkpoint = suite.checkpoint;
+    header.eval_split = suite.eval_split;
+    header.comparisons = suite.comparisons;
     success = suite.success;
   }
   const ResultsTable table = BuildResultsTable(episodes, cells, success);
-  WriteFileAtomic(dir + "/table.md", FormatTableMarkdown(table, header));
-  WriteFileAtomic(dir + "/table.csv", FormatTableCsv(table));
+  const ResultsTable other = BuildResultsTable(
+      episodes, cells, success == SuccessMetric::kSuccessOnce ? SuccessMetric::kSuccessAtEnd : SuccessMetric::kSuccessOnce);
+  WriteFileAtomic(dir + "/table.md", FormatTableMarkdown(table, header, &other));
+  WriteFileAtomic(dir + "/table.csv", FormatTableCsv(table, &other));
   if (const std::string timing_path = dir + "/timing.json"; FileExists(timing_path)) {
     const Json timing = ReadJsonFile(timing_path);
     std::string md;

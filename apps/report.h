@@ -80,8 +80,12 @@ struct TableEntry {
   int successes = 0;
   Interval ci;                     // 95% Wilson over the pooled episodes
   std::vector<double> seed_rates;  // success rate of each training seed with episodes, in seed order
-  double seed_mean = 0.0;          // mean of seed_rates (NaN without any)
+  std::vector<uint64_t> seeds;     // those training seeds (parallel to seed_rates)
+  /// The evaluation (test) seeds of each training seed's episodes, in episode order (pairing checks them).
+  std::map<uint64_t, std::vector<uint64_t>> eval_seeds;
+  double seed_mean = 0.0;          // mean of seed_rates (NaN without any): the headline
   double seed_std = 0.0;           // sample standard deviation of seed_rates (NaN with fewer than 2)
+  Interval seed_ci;                // 95% Student-t interval of the mean over seeds (NaN with fewer than 2)
   std::map<std::string, double> mean_metrics, mean_max_metrics;
   int cells = 0;  // cells known for the entry (from cells.jsonl, else from the episodes)
   int failed_cells = 0;
@@ -102,6 +106,34 @@ struct ResultsTable {
   int pending_cells = 0;
 };
 
+/// Mean, sample standard deviation and 95% Student-t interval of the mean of `x` (the values of
+/// independent training seeds): mean +- t_{0.975, n-1} * sd / sqrt(n), t from Boost.Math's students_t.
+/// Not clipped. n = 0: all NaN; n = 1: the mean, NaN elsewhere (no interval from one seed).
+struct SeedStats {
+  int n = 0;
+  double mean = 0.0, sd = 0.0;
+  Interval ci;
+};
+SeedStats MeanAndTInterval(const std::vector<double>& x);
+
+/// One paired comparison (SuiteConfig::comparisons) on one task, or averaged over the tasks (task ""):
+/// for every training seed k that both entries have, on the same evaluation seeds, d_k = rate_a(k) -
+/// rate_b(k) (for the average over tasks: d_k = the mean over the tasks of their d_k, counting only seeds
+/// present on every task of the comparison). A reference row (noop, expert: one untrained run) is paired
+/// with every seed of the other entry. `stats` are over the d_k.
+struct PairedDifference {
+  std::string a, b, obs;
+  std::string task;  // "" for the average over tasks
+  std::vector<std::string> tasks;  // the tasks averaged (task == "")
+  std::vector<uint64_t> seeds;
+  std::vector<double> diffs;
+  SeedStats stats;
+  std::string note;  // why seeds were left out (different evaluation seeds, missing seeds); "" when none
+};
+/// Every comparison, per observation mode where both entries have a column, per task in row order, then
+/// the average over tasks. Entries missing from the table are skipped.
+std::vector<PairedDifference> PairedDifferences(const ResultsTable& table, const std::vector<SuiteComparison>& comparisons);
+
 /// Aggregates episodes (and cell statuses, possibly empty) as described in the file comment, counting
 /// an episode as a success under `success`.
 ResultsTable BuildResultsTable(const std::vector<BenchEpisode>& episodes,
@@ -112,14 +144,21 @@ struct ReportHeader {
   std::string suite;  // name
   std::string description;
   CheckpointRule checkpoint = CheckpointRule::kLast;
+  EvalSplit eval_split = EvalSplit::kTest;
+  std::vector<SuiteComparison> comparisons;
 };
 
 /// "<col> (<obs>)"
 std::string ColumnLabel(const std::pair<std::string, std::string>& column);
 /// "0.92 [0.85, 0.96]" (two decimals).
 std::string FormatRate(const TableEntry& entry);
-std::string FormatTableMarkdown(const ResultsTable& table, const ReportHeader& header);
-std::string FormatTableCsv(const ResultsTable& table);
+/// `other`: the same episodes under the other success definition (its table follows the headline's);
+/// nullptr: none.
+std::string FormatTableMarkdown(const ResultsTable& table, const ReportHeader& header,
+                                const ResultsTable* other = nullptr);
+/// `other` as for FormatTableMarkdown: its per-seed means and intervals are added as "<col> <definition> ..."
+/// fields.
+std::string FormatTableCsv(const ResultsTable& table, const ResultsTable* other = nullptr);
 
 /// Rebuilds every report file of `dir` from its inputs (see the file comment). DataError when
 /// episodes.jsonl is missing or malformed.

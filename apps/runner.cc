@@ -14,6 +14,7 @@
 
 #include "apps/policies.h"
 #include "apps/process_pool.h"
+#include "apps/reference_policies.h"
 #include "core/atomic_file.h"
 #include "learning/policy_checkpoint.h"
 #include "core/demo_file.h"
@@ -361,6 +362,7 @@ void BenchRun::PlanDemos() {
     }
   }
   for (std::size_t i = 0; i < n_cells_; ++i) {
+    if (plan_.cells[i].demos.empty()) continue;  // a reference row needs none
     const std::size_t d = demos_index_.at(plan_.cells[i].demos);
     if (!results_[i] && demos_state_[d] == DemosState::kUnneeded) {
       demos_state_[d] = DemosReusable(d) ? DemosState::kReady : DemosState::kNeeded;
@@ -452,12 +454,14 @@ void BenchRun::StartDemos(std::size_t d) {
 // False when cell i must wait (for its demonstrations or its base).
 bool BenchRun::StartCellOrRecordUnrun(std::size_t i) {
   const CellSpec& c = plan_.cells[i];
-  const std::size_t d = demos_index_.at(c.demos);
-  if (demos_state_[d] == DemosState::kFailed) {
-    RecordUnrun(i, "demonstrations " + c.demos + " failed: " + demos_error_[d]);
-    return true;
+  if (!c.demos.empty()) {  // a reference row needs none
+    const std::size_t d = demos_index_.at(c.demos);
+    if (demos_state_[d] == DemosState::kFailed) {
+      RecordUnrun(i, "demonstrations " + c.demos + " failed: " + demos_error_[d]);
+      return true;
+    }
+    if (demos_state_[d] != DemosState::kReady) return false;
   }
-  if (demos_state_[d] != DemosState::kReady) return false;
   if (!c.base_cell.empty()) {
     const std::optional<CellResult>& base = results_[cell_index_.at(c.base_cell)];
     if (!base) return false;
@@ -760,8 +764,42 @@ void RunDemosJob(const std::string& out_dir, const DemosSpec& spec, bool progres
             << "); the expert succeeded on " << stats.succeeded << "/" << stats.attempted << " seeds\n";
 }
 
-// The steps of a cell: setup (task config, request, demonstrations), training, evaluation of the last
-// checkpoint as reloaded from disk, videos. A step that throws makes the cell failed with "<step>: <what>".
+// The seed ranges of a cell spec (written by the planner, possibly edited since): the seeds training may
+// evaluate on (the validation range) never reach the demonstration or test seeds, and the evaluation
+// seeds are not the demonstrations'. ConfigError located in cell.yaml.
+void CheckCellSeedRanges(const std::string& out_dir, const CellSpec& spec, const TaskConfig& task) {
+  const SourceLocation where{CellDir(out_dir, spec.id) + "/cell.yaml"};
+  if (spec.validation_episodes > 0) {
+    CheckTuningSeeds(EvalSeeds(task, spec.validation_seed_start, spec.validation_episodes), task, where);
+  }
+  if (spec.eval_split == EvalSplit::kValidation) {
+    CheckTuningSeeds(EvalSeeds(task, spec.eval_seed_start, spec.eval_episodes), task, where);
+  }
+}
+
+// Trains the cell (nothing for a reference row) and loads the policy it evaluates, with the seeds its
+// training used (none for a reference row).
+std::unique_ptr<Policy> TrainOrMakePolicy(const std::string& out_dir, const CellSpec& spec, const TaskConfig& task,
+                                          bool progress, std::string* stage, CellResult* r,
+                                          std::vector<uint64_t>* train_seeds) {
+  if (IsReferenceKind(spec.policy_kind)) return MakeReferencePolicy(spec.policy_kind, task, spec.obs);
+  const TrainRequest request = CellTrainRequest(out_dir, spec, task, progress);
+  if (!FileExists(request.demos_path)) {
+    throw DataError({request.demos_path}, "the demonstrations of " + spec.demos + " are missing");
+  }
+  *stage = "training";
+  const Clock::time_point t0 = Clock::now();
+  r->train = Policies().Train(spec.policy_kind, request).summary;
+  r->train_s = SecondsSince(t0);
+  *stage = "evaluation";
+  std::unique_ptr<Policy> policy = Policies().Load(request.out_dir);  // the checkpoint rule: last
+  *train_seeds = ReadPolicyMetadata(CheckpointReader(CheckpointPath(request.out_dir))).train_seeds;
+  return policy;
+}
+
+// The steps of a cell: setup (task config, seed ranges, request, demonstrations), training (none for a
+// reference row), evaluation of the last checkpoint as reloaded from disk, videos. A step that throws
+// makes the cell failed with "<step>: <what>".
 CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progress) {
   const Clock::time_point start = Clock::now();
   CellResult r = ResultOf(spec);
@@ -770,21 +808,13 @@ CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progre
   std::string stage = "setup";
   try {
     const TaskConfig task = LoadTaskConfig(spec.task_path, spec.set);
-    const TrainRequest request = CellTrainRequest(out_dir, spec, task, progress);
-    if (!FileExists(request.demos_path)) {
-      throw DataError({request.demos_path}, "the demonstrations of " + spec.demos + " are missing");
-    }
-    stage = "training";
-    Clock::time_point t0 = Clock::now();
-    r.train = Policies().Train(spec.policy_kind, request).summary;
-    r.train_s = SecondsSince(t0);
-
+    CheckCellSeedRanges(out_dir, spec, task);
+    std::vector<uint64_t> train_seeds;
+    std::unique_ptr<Policy> policy = TrainOrMakePolicy(out_dir, spec, task, progress, &stage, &r, &train_seeds);
     stage = "evaluation";
-    t0 = Clock::now();
-    std::unique_ptr<Policy> policy = Policies().Load(request.out_dir);  // the checkpoint rule: last
-    const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(request.out_dir)));
+    Clock::time_point t0 = Clock::now();
     const std::vector<uint64_t> seeds = EvalSeeds(task, spec.eval_seed_start, spec.eval_episodes);
-    CheckSeedsDisjoint(seeds, task, meta.train_seeds);
+    CheckSeedsDisjoint(seeds, task, train_seeds);
     EvalOptions eval;
     eval.stop_after_success_steps = spec.stop_after_success_steps;
     eval.progress = progress;

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "apps/policies.h"
+#include "apps/reference_policies.h"
 #include "learning/trainer.h"
 #include "core/demo_file.h"
 #include "core/format.h"
@@ -87,6 +88,8 @@ class SuitePlanner {
  private:
   void CheckNameAndSeeds() const;
   void CheckOverridesApply() const;
+  void CheckComparisons() const;
+  void CheckReferenceEntry(std::size_t i) const;
   void ResolvePolicy(std::size_t i);
   void CheckBase(std::size_t i) const;
   ResolvedTask ResolveTask(std::size_t i);
@@ -125,8 +128,10 @@ SuitePlan SuitePlanner::Plan() {
   CheckNameAndSeeds();
   for (std::size_t i = 0; i < suite_.policies.size(); ++i) ResolvePolicy(i);
   for (std::size_t i = 0; i < suite_.policies.size(); ++i) CheckBase(i);
-  for (const SuitePolicyConfig& p : suite_.policies) config_texts_.push_back(ReadFile(p.config));
+  for (const SuitePolicyConfig& p : suite_.policies)
+    config_texts_.push_back(p.config.empty() ? "" : ReadFile(p.config));
   CheckOverridesApply();
+  CheckComparisons();
   for (std::size_t i = 0; i < suite_.tasks.size(); ++i) {
     const ResolvedTask task = ResolveTask(i);
     for (const std::string& mode : suite_.tasks[i].observations) ExpandTaskMode(suite_.tasks[i], task, mode);
@@ -154,6 +159,7 @@ void SuitePlanner::CheckOverridesApply() const {
   if (OverridesOf(suite_.set, "policy").empty()) return;
   for (std::size_t i = 0; i < suite_.policies.size(); ++i) {
     const SuitePolicyConfig& p = suite_.policies[i];
+    if (IsReferenceKind(p.policy)) continue;  // no config
     try {
       Policies().ResolvedConfigYaml(p.policy, p.config, suite_.set);
     } catch (const InputError& e) {
@@ -178,9 +184,11 @@ void SuitePlanner::ResolvePolicy(std::size_t i) {
                                    std::to_string(policy_index_[p.name]) + "])");
   }
   if (p.policy.empty()) p.policy = p.name;
+  if (IsReferenceKind(p.policy)) return CheckReferenceEntry(i);
   if (Policies().Find(p.policy) == nullptr) {
     throw ConfigError(p.where, what + " (" + p.name + "): unknown policy '" + p.policy +
-                                   "' (registered: " + Join(Policies().names()) +
+                                   "' (registered: " + Join(Policies().names()) + "; reference rows: " +
+                                   Join(ReferenceKinds()) +
                                    "; set `policy:` to one of them when `name` is a column label)");
   }
   if (p.config.empty()) {
@@ -199,6 +207,36 @@ void SuitePlanner::ResolvePolicy(std::size_t i) {
   CheckNoRepeats(p.observations, p.where, what + ".observations");
 }
 
+// A reference entry (noop, expert: apps/reference_policies.h) is neither trained nor configured: no
+// config, base or steps.
+void SuitePlanner::CheckReferenceEntry(std::size_t i) const {
+  const SuitePolicyConfig& p = suite_.policies[i];
+  const std::string what = "policies[" + std::to_string(i) + "] (" + p.name + ")";
+  auto refuse = [&](const std::string& key) {
+    throw ConfigError(p.where, what + ": the reference policy '" + p.policy + "' is not trained and takes no `" +
+                                   key + "`; remove it");
+  };
+  if (!p.config.empty()) refuse("config");
+  if (!p.base.empty()) refuse("base");
+  if (p.steps) refuse("steps");
+  CheckNoRepeats(p.observations, p.where, what + ".observations");
+}
+
+// Every comparison names two entries of the suite, different ones.
+void SuitePlanner::CheckComparisons() const {
+  for (std::size_t i = 0; i < suite_.comparisons.size(); ++i) {
+    const SuiteComparison& c = suite_.comparisons[i];
+    const std::string what = "comparisons[" + std::to_string(i) + "]";
+    for (const std::string* e : {&c.a, &c.b}) {
+      if (!policy_index_.count(*e)) {
+        throw ConfigError(c.where, what + ": '" + *e + "' names no policy entry of the suite (entries: " +
+                                       EntryNames() + ")");
+      }
+    }
+    if (c.a == c.b) throw ConfigError(c.where, what + ": compares '" + c.a + "' with itself");
+  }
+}
+
 // Entry i's base names an entry, and following the bases never comes back to an entry on the chain.
 void SuitePlanner::CheckBase(std::size_t i) const {
   const SuitePolicyConfig& p = suite_.policies[i];
@@ -207,6 +245,11 @@ void SuitePlanner::CheckBase(std::size_t i) const {
   if (!policy_index_.count(p.base)) {
     throw ConfigError(p.where, what + ": base '" + p.base +
                                    "' names no policy entry of the suite (entries: " + EntryNames() + ")");
+  }
+  if (IsReferenceKind(suite_.policies[policy_index_.at(p.base)].policy)) {
+    throw ConfigError(p.where, what + ": base '" + p.base + "' is a reference row (" +
+                                   suite_.policies[policy_index_.at(p.base)].policy +
+                                   "), which has no checkpoint to build on");
   }
   std::vector<std::string> chain = {p.name};
   std::string next = p.base;
@@ -254,8 +297,9 @@ ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
   if (t.observations.empty()) t.observations = suite_.observations;
   CheckTaskModesAndSteps(t, task, what);
   if (!t.demos) t.demos = suite_.demos.value_or(task.demos.episodes);
-  if (!t.eval_episodes) t.eval_episodes = suite_.eval_episodes.value_or(task.eval.episodes);
-  if (!t.eval_seed_start) t.eval_seed_start = suite_.eval_seed_start.value_or(task.eval.seed_start);
+  const SplitConfig& split = SplitOf(task, suite_.eval_split);
+  if (!t.eval_episodes) t.eval_episodes = suite_.eval_episodes.value_or(split.episodes);
+  if (!t.eval_seed_start) t.eval_seed_start = suite_.eval_seed_start.value_or(split.seed_start);
   CheckSeedSplits(t, task, what);
   CheckBasesRunWhereDependentsDo(t, task);
   plan_.tasks.push_back(task);
@@ -277,25 +321,38 @@ void SuitePlanner::CheckTaskModesAndSteps(const SuiteTaskConfig& t, const TaskCo
       throw ConfigError(t.where, what + ".steps: '" + entry +
                                      "' names no policy entry of the suite (entries: " + EntryNames() + ")");
     }
+    if (IsReferenceKind(suite_.policies[policy_index_.at(entry)].policy)) {
+      throw ConfigError(t.where, what + ".steps: '" + entry + "' is a reference row, which is not trained");
+    }
   }
 }
 
-// The demonstration seeds must not reach the evaluation seeds of the suite or the task's eval split.
+// The protocol's seed ranges (docs/protocol.md): the suite's demonstrations must stay out of the task's
+// validation and test ranges, and the cells' evaluation seeds must stay out of the demonstrations and of
+// the split they are not evaluated on (a test suite never reports validation seeds, a validation suite
+// never looks at test seeds).
 void SuitePlanner::CheckSeedSplits(const SuiteTaskConfig& t, const TaskConfig& task,
                                    const std::string& what) const {
-  const int64_t d0 = task.demos.seed_start, d1 = d0 + *t.demos;
-  const int64_t e0 = *t.eval_seed_start, e1 = e0 + *t.eval_episodes;
-  const int64_t s0 = task.eval.seed_start, s1 = s0 + task.eval.episodes;
-  if (d0 < e1 && e0 < d1) {
-    throw ConfigError(t.where, what + " (" + task.name + "): demonstration seeds [" + std::to_string(d0) +
-                                   ", " + std::to_string(d1) + ") overlap the evaluation seeds [" +
-                                   std::to_string(e0) + ", " + std::to_string(e1) +
-                                   "): use fewer demos or another eval_seed_start");
-  }
-  if (d0 < s1 && s0 < d1) {
-    throw ConfigError(t.where, what + " (" + task.name + "): " + std::to_string(*t.demos) +
-                                   " demonstrations (seeds from " + std::to_string(d0) +
-                                   ") would reach the task's evaluation split from " + std::to_string(s0));
+  struct Range {
+    std::string name;
+    int64_t lo, hi;
+  };
+  auto text = [](const Range& r) { return r.name + " [" + std::to_string(r.lo) + ", " + std::to_string(r.hi) + ")"; };
+  const Range demos{"the demonstration seeds (" + std::to_string(*t.demos) + " demos)", task.demos.seed_start,
+                    task.demos.seed_start + *t.demos};
+  const Range validation{"the task's validation seeds", task.validation.seed_start, task.validation.end()};
+  const Range test{"the task's test seeds (its `eval` split)", task.eval.seed_start, task.eval.end()};
+  const bool on_test = suite_.eval_split == EvalSplit::kTest;
+  const Range evaluated{std::string("the evaluation seeds (eval_split: ") + EnumName(suite_.eval_split) + ")",
+                        *t.eval_seed_start, *t.eval_seed_start + *t.eval_episodes};
+  const std::pair<const Range*, const Range*> pairs[] = {
+      {&demos, &validation}, {&demos, &test}, {&evaluated, &demos}, {&evaluated, on_test ? &validation : &test}};
+  for (const auto& [a, b] : pairs) {
+    if (a->lo < b->hi && b->lo < a->hi) {
+      throw ConfigError(t.where, what + " (" + task.name + "): " + text(*a) + " overlap " + text(*b) +
+                                     (a == &evaluated ? ": change eval_seed_start / eval_episodes or eval_split"
+                                                      : ": use fewer demos or move the task's seed ranges"));
+    }
   }
 }
 
@@ -340,7 +397,10 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
   for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
     const SuitePolicyConfig& p = suite_.policies[k];
     if (!RunsOn(p, mode)) continue;
+    // A reference row is not trained: one cell per (task, mode), under the first training seed.
+    const bool reference = IsReferenceKind(p.policy);
     for (uint64_t seed : suite_.seeds) {
+      if (reference && seed != suite_.seeds.front()) break;
       CellSpec c;
       c.id = name + "/" + mode + "/" + p.name + "/seed" + std::to_string(seed);
       c.task_path = task.path;
@@ -354,11 +414,16 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
       c.train_seed = seed;
       c.base = p.base;
       if (!p.base.empty()) c.base_cell = name + "/" + mode + "/" + p.base + "/seed" + std::to_string(seed);
-      c.demos = d.id;
-      c.demos_file = d.file;
-      c.demos_episodes = d.episodes;
+      if (!reference) {
+        c.demos = d.id;
+        c.demos_file = d.file;
+        c.demos_episodes = d.episodes;
+      }
+      c.eval_split = suite_.eval_split;
       c.eval_seed_start = *t.eval_seed_start;
       c.eval_episodes = *t.eval_episodes;
+      c.validation_seed_start = task.config.validation.seed_start;
+      c.validation_episodes = task.config.validation.episodes;
       c.stop_after_success_steps = suite_.stop_after_success_steps;
       c.videos = std::min(suite_.videos, *t.eval_episodes);
       c.fingerprint = CellFingerprint(t, task, mode, d, k, seed, &fingerprints);
@@ -379,12 +444,14 @@ std::string SuitePlanner::CellFingerprint(const SuiteTaskConfig& t, const Resolv
   std::string text =
       "task:\n" + task.yaml + "\nobs: " + mode + "\nkind: " + p.policy + "\nconfig:\n" + config_texts_[k] +
       "\nsteps: " + (steps ? std::to_string(*steps) : "default") + "\nseed: " + std::to_string(seed) +
-      "\ndemos: " + demos.file + "\neval: " + std::to_string(*t.eval_seed_start) + " " +
+      "\ndemos: " + (IsReferenceKind(p.policy) ? std::string("none") : demos.file) +
+      "\neval: " + std::to_string(*t.eval_seed_start) + " " +
       std::to_string(*t.eval_episodes) + " " + std::to_string(suite_.stop_after_success_steps) +
       "\ncheckpoint: " + EnumName(suite_.checkpoint);
   // The task.* overrides are in the task's YAML; the policy.* ones change the config (absent: no text, so
   // the fingerprints of runs without overrides stay what they were).
   for (const std::string& o : OverridesOf(suite_.set, "policy")) text += "\nset: " + o;
+  if (suite_.eval_split != EvalSplit::kTest) text += "\neval_split: " + std::string(EnumName(suite_.eval_split));
   if (!p.base.empty()) {
     text += "\nbase: " + CellFingerprint(t, task, mode, demos, policy_index_.at(p.base), seed, memo);
   }

@@ -109,6 +109,19 @@ struct SuitePolicyConfig {
   }
 };
 
+/// A paired comparison the report computes: entry `a` minus entry `b` (policy entry names).
+struct SuiteComparison {
+  std::string a, b;
+  SourceLocation where;
+  template <class A>
+  void Serialize(A* ar) {
+    ar->Location(&where);
+    ar->Visit("a", &a, Constraint::NonEmpty());
+    ar->Visit("b", &b, Constraint::NonEmpty());
+    ar->Require(!a.empty() && !b.empty(), "a comparison needs both entries: {a: difftop+bc, b: bc}");
+  }
+};
+
 struct SuiteConfig {
   std::string name;
   std::string description;
@@ -120,9 +133,15 @@ struct SuiteConfig {
   std::vector<uint64_t> seeds = {0};
   /// Demonstrations per task (seeds demos.seed_start + 0..n-1 of the task); empty: demos.episodes.
   std::optional<int> demos;
-  /// Evaluation episodes per cell and their first seed; empty: the task's eval split.
+  /// The seed range the cells are evaluated on (docs/protocol.md): test (the task's `eval` split, the only
+  /// one a table may report) or validation (the task's `validation` split, for suites that tune or choose
+  /// anything). The planner refuses evaluation seeds that reach the other split or the demonstrations.
+  EvalSplit eval_split = EvalSplit::kTest;
+  /// Evaluation episodes per cell and their first seed; empty: the eval_split's.
   std::optional<int> eval_episodes;
   std::optional<int64_t> eval_seed_start;
+  /// Paired comparisons of the report (apps/report.h): per training seed, a's success rate minus b's.
+  std::vector<SuiteComparison> comparisons;
   /// End an evaluation episode once success held this many steps (0: run the whole horizon).
   int stop_after_success_steps = 0;
   /// Rollout videos per cell (the first k evaluation episodes, MP4 from the task's first camera).
@@ -145,8 +164,10 @@ struct SuiteConfig {
     a->Visit("policies", &policies, Constraint::NonEmpty());
     a->Visit("seeds", &seeds, Constraint::NonEmpty());
     a->Visit("demos", &demos, Constraint::Range(1, limits::kMaxEpisodes));
+    a->Visit("eval_split", &eval_split);
     a->Visit("eval_episodes", &eval_episodes, Constraint::Range(1, limits::kMaxEpisodes));
     a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
+    a->Visit("comparisons", &comparisons);
     a->Visit("stop_after_success_steps", &stop_after_success_steps, Constraint::Range(0, limits::kMaxHorizonSteps));
     a->Visit("videos", &videos, Constraint::Range(0, limits::kMaxEpisodes));
     a->Visit("checkpoint", &checkpoint);
@@ -222,8 +243,14 @@ struct CellSpec {
   std::string demos;       // id of the DemosSpec
   std::string demos_file;  // relative to the output directory
   int demos_episodes = 0;
+  EvalSplit eval_split = EvalSplit::kTest;  // the split the evaluation seeds belong to
   int64_t eval_seed_start = 0;
   int eval_episodes = 0;
+  /// The seeds any evaluation during training (or selection) may use: the task's validation split. Not
+  /// used yet (there is no evaluation during training); RunCell refuses a spec whose range reaches the
+  /// demonstration or test seeds (CheckTuningSeeds), so that it is enforced when it lands.
+  int64_t validation_seed_start = 0;
+  int validation_episodes = 0;
   int stop_after_success_steps = 0;
   int videos = 0;
   /// 16 hex digits hashing every input that determines the cell's results: the resolved task config,
@@ -249,8 +276,11 @@ struct CellSpec {
     a->Visit("demos", &demos);
     a->Visit("demos_file", &demos_file);
     a->Visit("demos_episodes", &demos_episodes);
+    a->Visit("eval_split", &eval_split);
     a->Visit("eval_seed_start", &eval_seed_start);
     a->Visit("eval_episodes", &eval_episodes);
+    a->Visit("validation_seed_start", &validation_seed_start);
+    a->Visit("validation_episodes", &validation_episodes);
     a->Visit("stop_after_success_steps", &stop_after_success_steps);
     a->Visit("videos", &videos);
     a->Visit("fingerprint", &fingerprint);

@@ -9,10 +9,12 @@
 /// loader (tasks/registry.h) rejects unknown ones and fills in the class's defaults, so a resolved
 /// TaskConfig always holds every parameter its class uses.
 
+#include <algorithm>
 #include <array>
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/limits.h"
@@ -120,6 +122,7 @@ struct RangeConfig {
 
 /// Episodes of one split: indices 0..episodes-1 use seeds seed_start + index.
 struct SplitConfig {
+  int64_t end() const { return seed_start + episodes; }  // one past the last seed
   int episodes = 50;
   int64_t seed_start = 0;
   template <class A>
@@ -144,7 +147,12 @@ struct TaskConfig {
   std::vector<CameraConfig> cameras;
   std::vector<std::string> observations = {"state", "rgb", "pointcloud"};  // modes this task supports
   PointCloudConfig pointcloud;
+  /// The three disjoint seed ranges of the evaluation protocol (docs/protocol.md): `demos` records the
+  /// demonstrations; `validation` is the only range anything may be tuned or chosen on (learning rates,
+  /// budgets, checkpoints); `eval` is the test range, the only one the tables report. The key keeps its
+  /// name `eval` (the test split) so that existing configs and `difftop eval` keep their meaning.
   SplitConfig demos{100, 0};
+  SplitConfig validation{50, 50000};
   SplitConfig eval{50, 100000};
   std::string source_file;  // the YAML this came from (not serialized)
   std::vector<std::string> base_files;  // the files its `base:` chain merged in, nearest first (not serialized)
@@ -167,6 +175,7 @@ struct TaskConfig {
     a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
     a->Visit("pointcloud", &pointcloud);
     a->Visit("demos", &demos);
+    a->Visit("validation", &validation);
     a->Visit("eval", &eval);
     a->Require(!name.empty(), "missing key 'name' (every task config names itself: name: <task>)");
     a->Require(!cameras.empty(),
@@ -187,9 +196,28 @@ struct TaskConfig {
     const double substeps = physics.physics_hz / control_hz;
     a->Require(std::abs(substeps - std::round(substeps)) < 1e-9,
                "physics_hz must be a whole multiple of control_hz");
-    const bool disjoint = demos.seed_start + demos.episodes <= eval.seed_start ||
-                          eval.seed_start + eval.episodes <= demos.seed_start;
-    a->Require(disjoint, "demos and eval seed ranges overlap: training and evaluation seeds must be disjoint");
+    a->Require(SplitOverlap().empty(), SplitOverlap());
+  }
+  /// "" when demos, validation and eval (test) are pairwise disjoint; else which two overlap, where, and
+  /// the fix ("demos and eval seed ranges overlap: demos [0, 100) and eval [50, 100) share [50, 100); ...").
+  std::string SplitOverlap() const {
+    const std::pair<const char*, const SplitConfig*> splits[] = {
+        {"demos", &demos}, {"validation", &validation}, {"eval", &eval}};
+    for (int i = 0; i < 3; ++i) {
+      for (int j = i + 1; j < 3; ++j) {
+        const SplitConfig& a = *splits[i].second;
+        const SplitConfig& b = *splits[j].second;
+        const int64_t lo = std::max(a.seed_start, b.seed_start), hi = std::min(a.end(), b.end());
+        if (lo >= hi) continue;
+        auto range = [](int64_t x, int64_t y) { return "[" + std::to_string(x) + ", " + std::to_string(y) + ")"; };
+        return std::string(splits[i].first) + " and " + splits[j].first + " seed ranges overlap: " +
+               splits[i].first + " " + range(a.seed_start, a.end()) + " and " + splits[j].first + " " +
+               range(b.seed_start, b.end()) + " share " + range(lo, hi) +
+               "; the demonstration, validation and eval (test) seeds must be disjoint: move " + splits[j].first +
+               ".seed_start or use fewer episodes";
+      }
+    }
+    return "";
   }
   int substeps() const { return static_cast<int>(std::lround(physics.physics_hz / control_hz)); }
   const ObjectConfig* FindObject(const std::string& object_name) const {

@@ -60,13 +60,12 @@ DemoEpisode RunExpertEpisode(Env* env, uint64_t seed, const std::vector<std::str
 }
 
 RecordStats RecordDemos(const TaskConfig& config, const RecordOptions& options, const std::string& path) {
-  const int64_t first = config.demos.seed_start, last = first + options.episodes;
-  if (first < config.eval.seed_start + config.eval.episodes && config.eval.seed_start < last) {
-    throw ConfigError({config.source_file, 0, 0},
-                      "demonstration seeds [" + std::to_string(first) + ", " + std::to_string(last) +
-                          ") overlap the evaluation seeds [" + std::to_string(config.eval.seed_start) + ", " +
-                          std::to_string(config.eval.seed_start + config.eval.episodes) +
-                          "): record fewer episodes or move demos.seed_start / eval.seed_start");
+  const int64_t first = config.demos.seed_start;
+  TaskConfig recorded = config;  // the demonstration range as recorded: options.episodes from demos.seed_start
+  recorded.demos.episodes = options.episodes;
+  if (const std::string overlap = recorded.SplitOverlap(); !overlap.empty()) {
+    throw ConfigError({config.source_file, 0, 0}, "recording " + std::to_string(options.episodes) +
+                                                      " demonstrations: " + overlap + " (or record fewer episodes)");
   }
   EnvOptions env_options;
   env_options.observations = options.observations;

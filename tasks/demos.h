@@ -36,7 +36,8 @@ void AppendObservation(const Observation& obs, const std::vector<std::string>& m
 
 /// Rolls out the task's expert on the training seeds and writes `path`, atomically: an existing file
 /// there stays intact until the new one is complete, and is untouched when recording fails. Throws
-/// ConfigError when the seeds would overlap the evaluation seeds, std::runtime_error when
+/// ConfigError when the seeds would overlap the validation or
+/// evaluation (test) seeds, std::runtime_error when
 /// `require_kept` and the expert succeeded on none.
 RecordStats RecordDemos(const TaskConfig& config, const RecordOptions& options, const std::string& path);
 

@@ -65,4 +65,5 @@ pointcloud:
   num_points: 512
 
 demos: {episodes: 100, seed_start: 0}
-eval: {episodes: 50, seed_start: 100000}
+validation: {episodes: 50, seed_start: 50000}
+eval: {episodes: 50, seed_start: 100000}  # the test seeds (docs/protocol.md)

@@ -28,3 +28,14 @@ policies:
   - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
   - {name: difftop+bc_rnn, policy: difftop, config: policy/configs/difftop_bc_rnn.yaml, base: bc_rnn, steps: 300}
   - {name: difftop+diffusion, policy: difftop, base: diffusion, steps: 300}
+  # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
+  - {name: noop}
+  - {name: expert}
+# Paired differences of the report (a - b per training seed, on the same test seeds; apps/report.h).
+comparisons:
+  - {a: difftop+bc, b: bc}
+  - {a: difftop+bc, b: residual+bc}
+  - {a: difftop+diffusion, b: diffusion}
+  - {a: difftop+diffusion, b: residual+diffusion}
+  - {a: ibc+diffusion, b: diffusion}
+  - {a: ibc+diffusion, b: ibc}

@@ -19,3 +19,10 @@ policies:
   - {name: bc, steps: 2000}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
   - {name: difftop_faithful+bc, policy: difftop, config: policy/configs/difftop_faithful.yaml, base: bc, steps: 300}
+  # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
+  - {name: noop}
+  - {name: expert}
+# Paired differences of the report (a - b per training seed, on the same test seeds; apps/report.h).
+comparisons:
+  - {a: difftop+bc, b: bc}
+  - {a: difftop_faithful+bc, b: difftop+bc}

@@ -22,3 +22,11 @@ policies:
      observations: [rgb, pointcloud]}
   - {name: difftop_gaussian_init, policy: difftop, config: policy/configs/difftop_gaussian_init.yaml,
      steps: 200, observations: [rgb, pointcloud]}
+  # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
+  - {name: noop}
+  - {name: expert}
+# Paired differences of the report (a - b per training seed, on the same test seeds; apps/report.h).
+comparisons:
+  - {a: difftop+bc, b: bc}
+  - {a: difftop_zero_init, b: difftop+bc}
+  - {a: difftop_gaussian_init, b: difftop+bc}

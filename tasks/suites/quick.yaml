@@ -18,3 +18,10 @@ policies:
   - {name: bc_rnn, steps: 1000}
   - {name: residual+bc, policy: residual, base: bc, steps: 500}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
+  # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
+  - {name: noop}
+  - {name: expert}
+# Paired differences of the report (a - b per training seed, on the same test seeds; apps/report.h).
+comparisons:
+  - {a: difftop+bc, b: bc}
+  - {a: difftop+bc, b: residual+bc}

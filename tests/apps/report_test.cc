@@ -1,6 +1,8 @@
 // apps/report.h: the table from hand-made episodes (pooled rate and Wilson interval, per-seed mean and
 // standard deviation, metrics, failed and pending cells, both success definitions), its Markdown and
-// CSV text, and the located errors of malformed results files.
+// CSV text, the located errors of malformed results files, and the protocol's statistics (mean over
+// seeds with a Student-t interval, paired differences, reference rows) rebuilt by WriteReport from an
+// episodes.jsonl written here, against values computed by hand.
 #include "apps/report.h"
 
 #include <gmock/gmock.h>
@@ -11,6 +13,7 @@
 
 #include "core/errors.h"
 #include "core/format.h"
+#include "core/paths.h"
 #include "tests/core/scratch_dir_testing.h"
 
 namespace difftop {
@@ -60,6 +63,99 @@ TEST(Report, PoolsEpisodesAndSeedsUnderEitherSuccessDefinition) {
   const ResultsTable at_end = BuildResultsTable(Episodes(), {}, SuccessMetric::kSuccessAtEnd);
   EXPECT_EQ(at_end.entries.at({"push_t", 0}).successes, 1);
   EXPECT_THAT(FormatTableMarkdown(at_end, {}), HasSubstr("Success: `success_at_end`"));
+  // The headline table says both definitions when given the other one.
+  const std::string both = FormatTableMarkdown(once, {}, &at_end);
+  EXPECT_THAT(both, HasSubstr("## Success (`success_once`), mean over training seeds"));
+  EXPECT_THAT(both, HasSubstr("## Success (`success_at_end`), mean over training seeds"));
+  EXPECT_THAT(both, HasSubstr("| push_t | 0.25 [0.00, 1.00] (2 seeds x 2) |"));  // at end: 1/2, 0/2
+}
+
+TEST(Report, TIntervalOverSeedsMatchesTheTable) {
+  // t(0.975, 2) = 4.30265272974946 (a t table), t(0.975, 4) = 2.77644510519779.
+  const SeedStats three = MeanAndTInterval({1.0, 0.75, 0.5});
+  EXPECT_EQ(three.n, 3);
+  EXPECT_DOUBLE_EQ(three.mean, 0.75);
+  EXPECT_DOUBLE_EQ(three.sd, 0.25);
+  EXPECT_NEAR(three.ci.lo, 0.75 - 4.30265272974946 * 0.25 / std::sqrt(3.0), 1e-9);
+  EXPECT_NEAR(three.ci.hi, 0.75 + 4.30265272974946 * 0.25 / std::sqrt(3.0), 1e-9);
+  const SeedStats five = MeanAndTInterval({0.2, 0.4, 0.4, 0.6, 0.9});
+  const double sd5 = std::sqrt((0.09 + 0.01 + 0.01 + 0.01 + 0.16) / 4.0);  // mean 0.5
+  EXPECT_NEAR(five.sd, sd5, 1e-9);
+  EXPECT_NEAR(five.ci.hi - five.mean, 2.77644510519779 * sd5 / std::sqrt(5.0), 1e-9);
+  const SeedStats one = MeanAndTInterval({0.4});
+  EXPECT_DOUBLE_EQ(one.mean, 0.4);
+  EXPECT_TRUE(std::isnan(one.sd));
+  EXPECT_TRUE(std::isnan(one.ci.lo));
+  EXPECT_TRUE(std::isnan(MeanAndTInterval({}).mean));
+}
+
+// k successes out of 4 episodes on the evaluation seeds 100000..100003 (first k succeed); success at the
+// end only for entry "a".
+void AddCell(const std::string& task, const std::string& policy, const std::string& kind, uint64_t seed, int k,
+             std::vector<BenchEpisode>* out, uint64_t first_eval_seed = 100000) {
+  for (int i = 0; i < 4; ++i) {
+    BenchEpisode e = Episode(policy, seed, i < k, i < k && policy == "a", 0.5);
+    e.policy_kind = kind;
+    e.record.policy = kind;
+    e.record.task = task;
+    e.record.seed = first_eval_seed + i;
+    out->push_back(e);
+  }
+}
+
+// lift_cube: a 4,3,2 of 4; b 2,2,1; push_t: a 3,1,2; b 1,1,1; noop (a reference row, seed 0 only) 0.
+std::vector<BenchEpisode> HandEpisodes() {
+  std::vector<BenchEpisode> out;
+  const int a_lift[] = {4, 3, 2}, b_lift[] = {2, 2, 1}, a_push[] = {3, 1, 2}, b_push[] = {1, 1, 1};
+  for (uint64_t s = 0; s < 3; ++s) AddCell("lift_cube", "a", "bc", s, a_lift[s], &out);
+  for (uint64_t s = 0; s < 3; ++s) AddCell("lift_cube", "b", "bc", s, b_lift[s], &out);
+  AddCell("lift_cube", "noop", "noop", 0, 0, &out);
+  for (uint64_t s = 0; s < 3; ++s) AddCell("push_t", "a", "bc", s, a_push[s], &out);
+  for (uint64_t s = 0; s < 3; ++s) AddCell("push_t", "b", "bc", s, b_push[s], &out);
+  AddCell("push_t", "noop", "noop", 0, 0, &out);
+  return out;
+}
+
+TEST(Report, PairedDifferencesPerTaskAndOverTasksByHand) {
+  const ResultsTable t = BuildResultsTable(HandEpisodes(), {}, SuccessMetric::kSuccessOnce);
+  const double t2 = 4.30265272974946;
+  const std::vector<PairedDifference> d = PairedDifferences(t, {{"a", "b", {}}, {"a", "noop", {}}});
+  ASSERT_EQ(d.size(), 6u);  // a - b: lift_cube, push_t, mean; a - noop: the same
+  // a - b on lift_cube: 0.5, 0.25, 0.25 -> mean 1/3, sd sqrt(1/48).
+  EXPECT_EQ(d[0].task, "lift_cube");
+  EXPECT_EQ(d[0].diffs, (std::vector<double>{0.5, 0.25, 0.25}));
+  EXPECT_NEAR(d[0].stats.mean, 1.0 / 3.0, 1e-9);
+  EXPECT_NEAR(d[0].stats.ci.lo, 1.0 / 3.0 - t2 * std::sqrt(1.0 / 48.0) / std::sqrt(3.0), 1e-9);
+  // push_t: 0.5, 0, 0.25.
+  EXPECT_EQ(d[1].diffs, (std::vector<double>{0.5, 0.0, 0.25}));
+  // The mean over the two tasks, seed by seed: 0.5, 0.125, 0.25 -> mean 7/24.
+  EXPECT_EQ(d[2].task, "");
+  EXPECT_EQ(d[2].tasks, (std::vector<std::string>{"lift_cube", "push_t"}));
+  EXPECT_EQ(d[2].diffs, (std::vector<double>{0.5, 0.125, 0.25}));
+  const double sd = std::sqrt((std::pow(0.5 - 7.0 / 24, 2) + std::pow(0.125 - 7.0 / 24, 2) +
+                               std::pow(0.25 - 7.0 / 24, 2)) / 2.0);
+  EXPECT_NEAR(d[2].stats.mean, 7.0 / 24.0, 1e-9);
+  EXPECT_NEAR(d[2].stats.sd, sd, 1e-9);
+  EXPECT_NEAR(d[2].stats.ci.hi, 7.0 / 24.0 + t2 * sd / std::sqrt(3.0), 1e-9);
+  // The reference row's single run is paired with every seed of a.
+  EXPECT_EQ(d[3].b, "noop");
+  EXPECT_EQ(d[3].seeds, (std::vector<uint64_t>{0, 1, 2}));
+  EXPECT_EQ(d[3].diffs, (std::vector<double>{1.0, 0.75, 0.5}));
+}
+
+TEST(Report, PairedDifferencesLeaveOutSeedsOnOtherEvaluationSeeds) {
+  std::vector<BenchEpisode> episodes;
+  AddCell("lift_cube", "a", "bc", 0, 4, &episodes);
+  AddCell("lift_cube", "a", "bc", 1, 3, &episodes);
+  AddCell("lift_cube", "b", "bc", 0, 2, &episodes);
+  AddCell("lift_cube", "b", "bc", 1, 2, &episodes, 200000);  // not the same test seeds
+  const ResultsTable t = BuildResultsTable(episodes, {}, SuccessMetric::kSuccessOnce);
+  const std::vector<PairedDifference> d = PairedDifferences(t, {{"a", "b", {}}});
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_EQ(d[0].seeds, std::vector<uint64_t>{0});
+  EXPECT_EQ(d[0].note, "seed 1 on other evaluation seeds");
+  EXPECT_EQ(d[0].stats.n, 1);
+  EXPECT_TRUE(std::isnan(d[0].stats.ci.lo));  // one seed: no interval
 }
 
 TEST(Report, MarkdownAndCsvStateTheRulesAndTheFailedCells) {
@@ -79,7 +175,8 @@ TEST(Report, MarkdownAndCsvStateTheRulesAndTheFailedCells) {
   EXPECT_THAT(md, HasSubstr("- Checkpoint: `last`"));
   EXPECT_THAT(md, HasSubstr("**Partial**: 3 of 4 cells finished."));
   EXPECT_THAT(md, HasSubstr("| push_t | 0.50 [0.15, 0.85] | pending |"));
-  EXPECT_THAT(md, HasSubstr("| push_t | 0.50 ± 0.71 (2 seeds x 2) |"));
+  // mean 0.5, sd sqrt(0.5), t(0.975, 1) = 12.706: [-5.85, 6.85], clipped.
+  EXPECT_THAT(md, HasSubstr("| push_t | 0.50 [0.00, 1.00] (2 seeds x 2) | pending |"));
   EXPECT_THAT(md, HasSubstr("| push_t | coverage | 0.333 (max 0.833) | - |"));
   EXPECT_THAT(md, HasSubstr("- `push_t/state/r/seed0`: training: diverged / at step 3"));
   const std::string csv = FormatTableCsv(t);
@@ -88,6 +185,33 @@ TEST(Report, MarkdownAndCsvStateTheRulesAndTheFailedCells) {
 }
 
 class ReportFilesTest : public testing::ScratchDirTest {};
+
+TEST_F(ReportFilesTest, ReportRebuildsTheProtocolTablesFromEpisodesJsonl) {
+  std::string text;
+  for (const BenchEpisode& e : HandEpisodes()) text += DumpJson(BenchEpisodeToJson(e)) + "\n";
+  std::ofstream(Path("episodes.jsonl")) << text;
+  std::ofstream(Path("suite.yaml")) << "name: hand\ntasks: [{task: lift_cube}, {task: push_t}]\nseeds: [0, 1, 2]\n"
+                                       "policies: [{name: a, policy: bc}, {name: b, policy: bc}, {name: noop}]\n"
+                                       "comparisons: [{a: a, b: b}, {a: a, b: noop}]\n";
+  WriteReport(DirName(Path("episodes.jsonl")));
+  const std::string md = ReadFile(Path("table.md"));
+  // lift_cube a: 1, 0.75, 0.5 -> 0.75 +- 4.303 * 0.25 / sqrt(3) = [0.13, 1.37]; b: 0.5, 0.5, 0.25 -> 0.42
+  // [0.06, 0.78].
+  EXPECT_THAT(md, HasSubstr("| lift_cube | 0.75 [0.13, 1.00] (3 seeds x 4) | 0.42 [0.06, 0.78] (3 seeds x 4) | "
+                            "0.00 (reference, 1 run x 4) |"));
+  // At the end only a succeeds: its rates, b 0.
+  EXPECT_THAT(md, HasSubstr("## Success (`success_at_end`), mean over training seeds"));
+  EXPECT_THAT(md, HasSubstr("| lift_cube | 0.75 [0.13, 1.00] (3 seeds x 4) | 0.00 [0.00, 0.00] (3 seeds x 4) |"));
+  EXPECT_THAT(md, HasSubstr("## Paired differences"));
+  EXPECT_THAT(md, HasSubstr("| a - b | state | lift_cube | +0.33 [-0.03, +0.69] | 3 |  |"));
+  // 7/24 = 0.29; sd 0.1909: +- 0.474.
+  EXPECT_THAT(md, HasSubstr("| a - b | state | **mean over 2 tasks** | +0.29 [-0.18, +0.77] | 3 |  |"));
+  EXPECT_THAT(md, HasSubstr("| a - noop | state | lift_cube | +0.75 [+0.13, +1.37] | 3 |  |"));
+  EXPECT_THAT(md, HasSubstr("(docs/protocol.md)"));
+  const std::string csv = ReadFile(Path("table.csv"));
+  EXPECT_THAT(csv, HasSubstr("a (state) seed_mean,a (state) seed_t_lo,a (state) seed_t_hi,a (state) seeds,"
+                             "a (state) success_at_end seed_mean,"));
+}
 
 TEST_F(ReportFilesTest, ResultsFilesRoundTripAndBadLinesAreLocated) {
   const CellStatus s{"a/state/bc/seed0", "a", "state", "bc", "bc", 0, CellState::kFailed, "boom"};

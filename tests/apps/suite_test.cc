@@ -218,12 +218,71 @@ TEST(SuiteTest, OtherMistakesAreLocated) {
       HasSubstr("expected observations to be one of: state, rgb, pointcloud"));
   EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube, demos: 10, eval_seed_start: 5}]\n"
                         "policies: [{name: bc}]\n"),
-              HasSubstr("demonstration seeds [0, 10) overlap the evaluation seeds [5, 55)"));
+              HasSubstr("the evaluation seeds (eval_split: test) [5, 55) overlap the demonstration seeds (10 demos) "
+                        "[0, 10)"));
   EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\ncheckpoint: best\n"),
               HasSubstr("expected checkpoint to be one of: last"));
   EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\n"), HasSubstr("missing key 'policies'"));
   EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\ndemos: 0\n"),
               HasSubstr("demos"));
+}
+
+// The protocol's splits: test by default, validation on request; evaluation seeds that reach the other
+// split or the demonstrations are refused, and so are demonstrations that reach validation or test seeds.
+TEST(SuiteTest, EvalSplitChoosesTheSeedsAndTheOtherSplitIsRefused) {
+  const SuitePlan test = Plan(kTwoEntries);
+  EXPECT_EQ(test.cells[0].eval_split, EvalSplit::kTest);
+  EXPECT_EQ(test.cells[0].eval_seed_start, test.tasks[0].eval.seed_start);
+  EXPECT_EQ(test.cells[0].validation_seed_start, test.tasks[0].validation.seed_start);
+  EXPECT_EQ(test.cells[0].validation_episodes, test.tasks[0].validation.episodes);
+  const std::string base = "name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}]\n";
+  const SuitePlan validation = Plan(base + "eval_split: validation\n");
+  EXPECT_EQ(validation.cells[0].eval_split, EvalSplit::kValidation);
+  EXPECT_EQ(validation.cells[0].eval_seed_start, validation.tasks[0].validation.seed_start);
+  EXPECT_EQ(validation.cells[0].eval_episodes, validation.tasks[0].validation.episodes);
+  EXPECT_NE(validation.cells[0].fingerprint, Plan(base).cells[0].fingerprint);
+  EXPECT_THAT(PlanError(base + "eval_split: validation\neval_seed_start: 100010\n"),
+              HasSubstr("tasks[0] (lift_cube): the evaluation seeds (eval_split: validation) [100010, 100060) "
+                        "overlap the task's test seeds (its `eval` split) [100000, 100050)"));
+  EXPECT_THAT(PlanError(base + "eval_seed_start: 50020\n"),
+              HasSubstr("the evaluation seeds (eval_split: test) [50020, 50070) overlap the task's validation "
+                        "seeds [50000, 50050)"));
+  EXPECT_THAT(PlanError(base + "demos: 50010\n"),
+              HasSubstr("the demonstration seeds (50010 demos) [0, 50010) overlap the task's validation seeds"));
+  EXPECT_THAT(PlanError(base + "eval_split: tuning\n"), HasSubstr("expected eval_split to be one of: test, validation"));
+}
+
+// noop and expert need no demonstrations and no training: one cell per (task, mode), whatever the seeds.
+TEST(SuiteTest, ReferenceRowsAreOneUntrainedCellPerTaskAndMode) {
+  const SuitePlan plan = Plan(std::string(kTwoEntries) + "  - {name: noop}\n  - {name: scripted, policy: expert}\n");
+  ASSERT_EQ(plan.cells.size(), 6u);  // 2 entries x 2 seeds + 2 reference cells
+  const CellSpec& noop = plan.cells[4];
+  EXPECT_EQ(noop.id, "lift_cube/state/noop/seed0");
+  EXPECT_EQ(noop.policy_kind, "noop");
+  EXPECT_EQ(noop.demos, "");  // needs none
+  EXPECT_EQ(noop.demos_file, "");
+  EXPECT_EQ(noop.policy_config, "");
+  EXPECT_EQ(plan.cells[5].id, "lift_cube/state/scripted/seed0");
+  EXPECT_EQ(plan.cells[5].policy_kind, "expert");
+  EXPECT_EQ(noop.eval_seed_start, plan.cells[0].eval_seed_start);  // the same test seeds as everyone
+  const std::string base = "name: t\ntasks: [{task: lift_cube}]\n";
+  EXPECT_THAT(PlanError(base + "policies: [{name: noop, steps: 10}]\n"),
+              HasSubstr("policies[0] (noop): the reference policy 'noop' is not trained and takes no `steps`"));
+  EXPECT_THAT(PlanError(base + "policies: [{name: expert, config: bc_tiny.yaml}]\n"),
+              HasSubstr("takes no `config`"));
+  EXPECT_THAT(PlanError(base + "policies: [{name: noop}, {name: r, policy: residual, base: noop}]\n"),
+              HasSubstr("policies[1] (r): base 'noop' is a reference row (noop), which has no checkpoint"));
+  EXPECT_THAT(PlanError("name: t\ntasks: [{task: lift_cube, steps: {noop: 5}}]\npolicies: [{name: noop}]\n"),
+              HasSubstr("tasks[0].steps: 'noop' is a reference row, which is not trained"));
+}
+
+TEST(SuiteTest, ComparisonsNameTwoEntries) {
+  const std::string base = "name: t\ntasks: [{task: lift_cube}]\npolicies: [{name: bc}, {name: noop}]\n";
+  EXPECT_EQ(Plan(base + "comparisons: [{a: bc, b: noop}]\n").suite.comparisons.size(), 1u);
+  EXPECT_THAT(PlanError(base + "comparisons: [{a: bc, b: diffusion}]\n"),
+              HasSubstr("comparisons[0]: 'diffusion' names no policy entry of the suite (entries: bc, noop)"));
+  EXPECT_THAT(PlanError(base + "comparisons: [{a: bc, b: bc}]\n"), HasSubstr("compares 'bc' with itself"));
+  EXPECT_THAT(PlanError(base + "comparisons: [{a: bc}]\n"), HasSubstr("a comparison needs both entries"));
 }
 
 TEST(SuiteTest, ChoicesAreEnumsAndASuiteBuiltInCodeIsChecked) {
@@ -265,6 +324,12 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
 TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape) {
   for (const std::string& name : ShippedSuiteNames()) {
     EXPECT_NO_THROW(PlanSuite(LoadSuiteConfig(name))) << name;
+    // Every shipped suite has both reference rows, evaluated on the test seeds.
+    const SuitePlan plan = PlanSuite(LoadSuiteConfig(name));
+    std::set<std::string> kinds;
+    for (const SuitePolicyConfig& p : plan.suite.policies) kinds.insert(p.policy);
+    EXPECT_TRUE(kinds.count("noop") && kinds.count("expert")) << name;
+    EXPECT_EQ(plan.suite.eval_split, EvalSplit::kTest) << name;
   }
   const SuitePlan quick = PlanSuite(LoadSuiteConfig("quick"));
   std::vector<std::string> quick_tasks;

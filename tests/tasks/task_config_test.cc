@@ -97,7 +97,20 @@ TEST(TaskConfig, ClassSpecificChecks) {
 
 TEST(TaskConfig, SeedRangesMustBeDisjoint) {
   EXPECT_THAT(ErrorOf(Edit("eval: {episodes: 50, seed_start: 100000}", "eval: {episodes: 50, seed_start: 50}")),
-              HasSubstr("demos and eval seed ranges overlap"));
+              HasSubstr("demos and eval seed ranges overlap: demos [0, 100) and eval [50, 100) share [50, 100)"));
+  EXPECT_THAT(ErrorOf(Edit("validation: {episodes: 50, seed_start: 50000}", "validation: {episodes: 50, seed_start: 99990}")),
+              HasSubstr("validation and eval seed ranges overlap: validation [99990, 100040) and eval [100000, 100050) "
+                        "share [100000, 100040); the demonstration, validation and eval (test) seeds must be disjoint: "
+                        "move eval.seed_start or use fewer episodes"));
+  EXPECT_THAT(ErrorOf(Edit("validation: {episodes: 50, seed_start: 50000}", "validation: {episodes: 50, seed_start: 60}")),
+              HasSubstr("demos and validation seed ranges overlap: demos [0, 100) and validation [60, 110)"));
+  // Every shipped task has three disjoint ranges, validation strictly between demonstrations and test.
+  for (const std::string& name : RegisteredTaskNames()) {
+    const TaskConfig c = LoadTaskConfig(name);
+    EXPECT_EQ(c.SplitOverlap(), "") << name;
+    EXPECT_LE(c.demos.end(), c.validation.seed_start) << name;
+    EXPECT_LE(c.validation.end(), c.eval.seed_start) << name;
+  }
 }
 
 // "bad.yaml:<line>:<col>: " of the first occurrence of `text` in `yaml` (1-based, like yaml-cpp's marks).

@@ -32,7 +32,7 @@ TEST(TaskLimits, SizesOfMemoryAndTimeAreBounded) {
   EXPECT_THAT(ErrorOf(Edit("demos: {episodes: 100", "demos: {episodes: 1000000000")),
               HasSubstr("bad.yaml:55:9: 'episodes' in task.demos = 1e+09 is out of range: expected 0.0 <= "
                         "episodes <= 1e+06"));
-  EXPECT_THAT(ErrorOf(Edit("eval: {episodes: 50", "eval: {episodes: 2000000")), HasSubstr("bad.yaml:56:8: 'episodes' in task.eval = 2e+06 is out of range"));
+  EXPECT_THAT(ErrorOf(Edit("eval: {episodes: 50", "eval: {episodes: 2000000")), HasSubstr("bad.yaml:57:8: 'episodes' in task.eval = 2e+06 is out of range"));
   EXPECT_THAT(ErrorOf(Edit("horizon_steps: 60", "horizon_steps: 1000000")),
               HasSubstr("bad.yaml:4:1: 'horizon_steps' in task = 1e+06 is out of range: expected 1.0 <= "
                         "horizon_steps <= 1e+05"));
