@@ -25,8 +25,11 @@ Command BenchCommand() {
   c.spec.description =
       "Runs every cell of a suite (tasks/suites/*.yaml; schema in apps/suite.h and tasks/suites/README.md):\n"
       "records the demonstrations of each task and observation mode (or reuses them), trains every policy\n"
-      "entry on them for every training seed, evaluates the last checkpoint on held-out seeds and writes\n"
-      "--out: episodes.jsonl (every episode), table.md and table.csv (success with 95% Wilson intervals,\n"
+      "entry on them for every training seed (the reference rows noop and expert are not trained), evaluates\n"
+      "the last checkpoint on the suite's eval_split (the test seeds by default; docs/protocol.md) and writes\n"
+      "--out: episodes.jsonl (every episode), table.md and table.csv (the mean over training seeds of each\n"
+      "seed's success rate with a 95% t-interval under both success definitions, pooled rates with 95% Wilson\n"
+      "intervals, paired differences for the suite's comparisons,\n"
       "the task metrics), timing.md, success.png, loss_<task>_<obs>.png, rollout videos, and the resolved\n"
       "config of the suite and of every cell. The suite file is checked completely before any work starts.\n"
       "Cells run in --workers child processes; the results do not depend on their number. Every finished\n"

@@ -57,13 +57,14 @@ Command EvalCommand() {
   };
   c.run = [](const ParsedArgs& args) {
     ApplyThreads(args, AvailableCores());
+    const EvalSplit split = ParseSplit(args.get("split"));  // a bad flag fails before any work
     const std::string dir = args.get("checkpoint");
     std::unique_ptr<Policy> policy = Policies().Load(dir);
     const TaskConfig task = TaskConfigOfCheckpoint(dir, SetValues(args, {"task"}));
     const PolicyMetadata meta = ReadPolicyMetadata(CheckpointReader(CheckpointPath(dir)));
     CheckCheckpointFitsTask(CheckpointPath(dir), meta, task);  // apps/data_checks.h: before any episode
     const std::vector<uint64_t> seeds = EvalSeeds(
-        task, ParseSplit(args.get("split")), args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
+        task, split, args.has("seed-start") ? std::optional<int64_t>(args.GetInt64("seed-start")) : std::nullopt,
         args.has("episodes") ? std::optional<int>(args.GetInt("episodes")) : std::nullopt);
     CheckSeedsDisjoint(seeds, task, meta.train_seeds);
     EvalOptions options;

@@ -5,24 +5,30 @@
 ///   WriteReport("results/quick");   // table.md, table.csv, timing.md, success.png, loss_*.png
 ///
 /// Inputs in <dir>: episodes.jsonl (required), and when present: cells.jsonl (failed and unfinished
-/// cells), suite.yaml (name, description, success definition, checkpoint rule), timing.json (timing.md),
+/// cells), suite.yaml (name, description, success definition, checkpoint rule,
+/// eval split, comparisons), timing.json (timing.md),
 /// cells/<task>/<obs>/<policy>/seed<k>/checkpoint/train_log.jsonl (loss curves).
 ///
-/// The table. Rows are tasks, columns "<policy> (<obs>)", both in order of first appearance in
-/// episodes.jsonl / cells.jsonl (suite order), columns grouped by observation mode. An entry pools
-/// every episode of every training seed of its cell: "0.92 [0.85, 0.96]" is the success rate under the
-/// suite's success definition (success_once: the success condition held at some step; or
-/// success_at_end) with the 95% Wilson interval over the pooled episodes (core/stats.h). A second table
-/// gives the mean over training seeds of the per-seed success rates +- their sample standard deviation
-/// (n - 1; omitted for one seed), a third the task metrics (mean over episodes of each metric at the end
-/// of the episode, and of its maximum over the episode, e.g. push_t coverage). Cells that failed
+/// The tables (docs/protocol.md). Rows are tasks, columns "<policy> (<obs>)", both in order of first
+/// appearance in episodes.jsonl / cells.jsonl (suite order), columns grouped by observation mode. The
+/// headline entry is the mean over training seeds of each seed's success rate with a 95% Student-t
+/// interval over seeds ("0.75 [0.13, 1.00] (3 seeds x 50)", clipped to [0, 1]; one seed: no interval,
+/// said; a reference row: "reference, 1 run"), under the suite's success definition (success_once: the
+/// success condition held at some step; or success_at_end), then the same table under the other
+/// definition. A secondary table pools every episode of every training seed: the rate with the 95%
+/// Wilson interval over the pooled episodes (core/stats.h). Then the task metrics (mean over episodes of
+/// each metric at the end of the episode, and of its maximum over the episode, e.g. push_t coverage),
+/// and "Paired differences" for the suite's comparisons (PairedDifferences). Cells that failed
 /// contribute no episodes; the entry says how many seeds failed ("2/3 seeds failed") or "failed", and a
 /// list under the tables gives each error. The checkpoint rule (default: last) and the success
 /// definition are stated above the tables.
 ///
-/// table.csv: one row per task; per column the fields "<col> success", "<col> ci_lo", "<col> ci_hi",
-/// "<col> episodes", "<col> failed_seeds", then "<col> <metric>" (mean at the end) for every metric of
-/// the row's task; numbers in shortest round-trip form, empty where there is no data.
+/// table.csv: one row per task; per column the fields "<col> success", "<col> ci_lo", "<col> ci_hi"
+/// (pooled, Wilson), "<col> episodes", "<col> failed_seeds", "<col> seed_mean", "<col> seed_t_lo",
+/// "<col> seed_t_hi" (the headline, interval not clipped), "<col> seeds", the same three for the other
+/// success definition ("<col> success_at_end seed_mean", ...), then "<col> <metric>" (mean at the end) and
+/// "<col> max_<metric>" (mean of the maximum) for every metric; numbers in shortest round-trip form,
+/// empty where there is no data.
 
 #include <cstdint>
 #include <map>

@@ -8,11 +8,14 @@
 ///   options.workers = 2;
 ///   BenchSummary s = RunBench(plan, options);
 ///
-/// Cells. A cell is (task, observation mode, policy entry, training seed). Its work: the demonstrations
+/// Cells. A cell is (task, observation mode, policy entry, training seed); a reference row (noop, expert:
+/// apps/reference_policies.h) is one cell per (task, mode) that needs no demonstrations and skips
+/// training, and is otherwise evaluated like any cell. Its work: the demonstrations
 /// of its (task, mode) (recorded once per suite output, reused by every cell and by later runs), training
 /// through the policy registry into <out>/cells/<id>/checkpoint (with the base cell's checkpoint as
 /// TrainRequest::base_dir when the entry names a base), evaluation of the LAST checkpoint (reloaded from
-/// disk, as `difftop eval` would) on the cell's evaluation seeds, rollout videos of the first `videos`
+/// disk, as `difftop eval` would) on the cell's evaluation seeds (its suite's eval_split; the worker first
+/// refuses a spec whose validation range or validation-split seeds reach the demonstration or test seeds), rollout videos of the first `videos`
 /// evaluation episodes, and <out>/cells/<id>/result.json, written atomically: status "ok" or "failed"
 /// with the error, the episode records, the training summary and the timings. A cell whose training or
 /// evaluation throws (a config error in the policy YAML, a diverged loss, a missing file) is recorded as

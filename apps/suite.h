@@ -16,10 +16,14 @@
 ///   observations: [state]                # default observation modes of a task
 ///   seeds: [0]                           # training seeds (train.seed of every policy)
 ///   demos: 30                            # demonstrations per task (default: the task's demos.episodes)
-///   eval_episodes: 20                    # default: the task's eval.episodes
+///   eval_split: test                     # test (the task's eval split) or validation (docs/protocol.md)
+///   eval_episodes: 20                    # default: the split's episodes
 ///   policies:                            # columns, in order
 ///     - {name: bc, steps: 1000}
 ///     - {name: residual+bc, policy: residual, base: bc}
+///     - {name: noop}                     # reference rows: untrained (apps/reference_policies.h), one
+///     - {name: expert}                   #   cell per (task, mode)
+///   comparisons: [{a: residual+bc, b: bc}]   # paired differences in the report (apps/report.h)
 ///
 /// Paths (task YAMLs, policy configs) are absolute, or relative to the suite file's directory, or
 /// relative to the repository root, tried in that order.
@@ -27,8 +31,10 @@
 /// Validation happens entirely at load time, before any work: unknown keys (the typed schema), unknown
 /// tasks (each task config is fully loaded), unknown policy kinds (the policy registry), observation
 /// modes a task does not offer, missing policy configs, bases that name no entry, dependency cycles,
-/// bases that do not run where their dependents do, duplicate names, and demonstration seeds that
-/// overlap the evaluation seeds. Messages start with "<suite file>:<line>:<col>: ". A suite built in code
+/// bases that do not run where their dependents do, duplicate names, reference rows given a config, base
+/// or steps (or used as a base), comparisons that name no entry, demonstration seeds that reach the
+/// task's validation or test seeds, and evaluation seeds that reach the demonstrations or the split that
+/// `eval_split` does not name (docs/protocol.md). Messages start with "<suite file>:<line>:<col>: ". A suite built in code
 /// is first checked against the schema's constraints (CheckValid: std::invalid_argument naming the field).
 
 #include <cstdint>

@@ -18,6 +18,7 @@
 #include "core/paths.h"
 #include "tasks/demos.h"
 #include "tasks/registry.h"
+#include "tests/apps/main_testing.h"
 
 namespace difftop {
 namespace {
@@ -211,6 +212,27 @@ class ConstantPolicy : public Policy {
  private:
   float value_;
 };
+
+TEST(EvalSeeds, SplitsChooseTheRangeAndTuningSeedsStayOffDemosAndTest) {
+  const TaskConfig task = LoadTaskConfig("lift_cube");
+  EXPECT_EQ(EvalSeeds(task, EvalSplit::kTest, std::nullopt, std::nullopt), EvalSeeds(task, std::nullopt, std::nullopt));
+  const std::vector<uint64_t> validation = EvalSeeds(task, EvalSplit::kValidation, std::nullopt, std::nullopt);
+  ASSERT_EQ(validation.size(), static_cast<std::size_t>(task.validation.episodes));
+  EXPECT_EQ(validation.front(), static_cast<uint64_t>(task.validation.seed_start));
+  EXPECT_NO_THROW(CheckTuningSeeds(validation, task, {"cell.yaml"}));
+  try {
+    CheckTuningSeeds({50000, 100003}, task, {"cell.yaml"});
+    ADD_FAILURE() << "expected a ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("cell.yaml: seed 100003 of an evaluation used for training or tuning is in "
+                                    "lift_cube's eval (test) range [100000, 100050): tune on the validation seeds "
+                                    "from 50000 only"));
+  }
+  EXPECT_THROW(CheckTuningSeeds({7}, task, {"x"}), ConfigError);  // a demonstration seed
+  std::string err;
+  EXPECT_EQ(testing::RunMain({"eval", "--checkpoint", "/nonexistent", "--split", "tuning"}, &err), 2);
+  EXPECT_THAT(err, HasSubstr("--split: must be one of test, validation, not 'tuning'"));
+}
 
 TEST(Evaluate, RecordsFailuresInsteadOfThrowing) {
   const TaskConfig task = LoadTaskConfig("lift_cube");

@@ -209,7 +209,7 @@ TEST_F(RunnerTest, ReportRebuildsTheTablesFromTheResultsFiles) {
     ++rows;
     EXPECT_NE(std::find(got.begin(), got.end(), line), got.end()) << line;
   }
-  EXPECT_EQ(rows, 3);  // pooled, per-seed and metric rows
+  EXPECT_EQ(rows, 4);  // per-seed (success_once, success_at_end), pooled and metric rows
   EXPECT_TRUE(FileExists(alone + "/success.png"));
 }
 
@@ -315,6 +315,39 @@ policies:
   EXPECT_EQ(after.fingerprint, before.fingerprint);
   // Resuming the finished clone keeps both cells (the checkpoints exist now).
   EXPECT_EQ(RunBench(plan, o).reused, 2);
+}
+
+// Reference rows run without demonstrations or training, one cell per task and mode; a reference-only
+// (task, mode) records no demonstrations. The expert succeeds where noop does not, and the table shows
+// them as reference runs.
+TEST_F(RunnerTest, ReferenceRowsRunUntrainedOnTheTestSeeds) {
+  const SuitePlan plan = PlanOf("reference", R"(name: reference
+tasks: [{task: lift_cube}]
+seeds: [3, 4]
+eval_episodes: 2
+videos: 1
+policies:
+  - {name: noop}
+  - {name: expert}
+)");
+  ASSERT_EQ(plan.cells.size(), 2u);
+  const std::string out = Root("reference");
+  const BenchSummary s = RunBench(plan, Options(out, 2));
+  EXPECT_EQ(s.ok, 2);
+  EXPECT_FALSE(fs::exists(out + "/" + plan.demos[0].file));  // nobody needed them
+  const CellResult noop = CellResultFromJson(ReadJsonFile(CellDir(out, "lift_cube/state/noop/seed3") + "/result.json"));
+  const CellResult expert =
+      CellResultFromJson(ReadJsonFile(CellDir(out, "lift_cube/state/expert/seed3") + "/result.json"));
+  EXPECT_EQ(noop.train.steps, 0);
+  EXPECT_FALSE(fs::exists(CellDir(out, "lift_cube/state/noop/seed3") + "/checkpoint"));
+  ASSERT_EQ(expert.episodes.size(), 2u);
+  EXPECT_EQ(expert.episodes[0].seed, static_cast<uint64_t>(plan.tasks[0].eval.seed_start));
+  for (const EpisodeRecord& e : noop.episodes) EXPECT_FALSE(e.success_once);
+  int expert_successes = 0;
+  for (const EpisodeRecord& e : expert.episodes) expert_successes += e.success_once ? 1 : 0;
+  EXPECT_GE(expert_successes, 1);
+  EXPECT_TRUE(expert.warnings.empty()) << expert.warnings[0];  // the video rollout reproduced the episode
+  EXPECT_THAT(ReadFile(out + "/table.md"), HasSubstr("(reference, 1 run x 2)"));
 }
 
 // A config error in a policy YAML is caught by PlanSuite (tests/apps/reliability_test.cc); here a cell

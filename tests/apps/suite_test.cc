@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <map>
 #include <set>
 
 #include "apps/policies.h"
@@ -338,6 +339,11 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   for (const SuiteTaskConfig& t : quick.suite.tasks)
     EXPECT_EQ(t.observations, std::vector<std::string>{"state"});
   EXPECT_EQ(quick.suite.seeds.size(), 1u);
+  // The cell counts of tasks/suites/README.md (reference rows: one cell per task and mode).
+  std::map<std::string, std::size_t> cells;
+  for (const std::string& name : ShippedSuiteNames()) cells[name] = PlanSuite(LoadSuiteConfig(name)).cells.size();
+  EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"faithful", 10}, {"full", 525},
+                                                       {"observations", 30}, {"quick", 12}, {"standard", 70}}));
 
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
   std::set<std::string> standard_tasks;
