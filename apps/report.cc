@@ -351,8 +351,8 @@ std::vector<PairedDifference> PairedDifferences(const ResultsTable& t, const std
         d.task = task;
         per_task.push_back(std::move(d));
       }
-      if (per_task.empty()) continue;
       out.insert(out.end(), per_task.begin(), per_task.end());
+      if (per_task.size() < 2) continue;  // an average of one task is that task
       PairedDifference avg = AverageOverTasks(per_task);
       avg.a = c.a;
       avg.b = c.b;

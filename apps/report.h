@@ -137,7 +137,8 @@ struct PairedDifference {
   std::string note;  // why seeds were left out (different evaluation seeds, missing seeds); "" when none
 };
 /// Every comparison, per observation mode where both entries have a column, per task in row order, then
-/// the average over tasks. Entries missing from the table are skipped.
+/// the average over those tasks (when there are at least two; tasks of another observation mode are
+/// averaged separately). Entries missing from the table are skipped.
 std::vector<PairedDifference> PairedDifferences(const ResultsTable& table, const std::vector<SuiteComparison>& comparisons);
 
 /// Aggregates episodes (and cell statuses, possibly empty) as described in the file comment, counting

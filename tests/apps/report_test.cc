@@ -151,7 +151,7 @@ TEST(Report, PairedDifferencesLeaveOutSeedsOnOtherEvaluationSeeds) {
   AddCell("lift_cube", "b", "bc", 1, 2, &episodes, 200000);  // not the same test seeds
   const ResultsTable t = BuildResultsTable(episodes, {}, SuccessMetric::kSuccessOnce);
   const std::vector<PairedDifference> d = PairedDifferences(t, {{"a", "b", {}}});
-  ASSERT_EQ(d.size(), 2u);
+  ASSERT_EQ(d.size(), 1u);  // one task: no average row
   EXPECT_EQ(d[0].seeds, std::vector<uint64_t>{0});
   EXPECT_EQ(d[0].note, "seed 1 on other evaluation seeds");
   EXPECT_EQ(d[0].stats.n, 1);
