@@ -16,10 +16,14 @@
 ///   observations: [state]                # default observation modes of a task
 ///   seeds: [0]                           # training seeds (train.seed of every policy)
 ///   demos: 30                            # demonstrations per task (default: the task's demos.episodes)
-///   eval_episodes: 20                    # default: the task's eval.episodes
+///   eval_split: test                     # test (the task's eval split) or validation (docs/protocol.md)
+///   eval_episodes: 20                    # default: the split's episodes
 ///   policies:                            # columns, in order
 ///     - {name: bc, steps: 1000}
 ///     - {name: residual+bc, policy: residual, base: bc}
+///     - {name: noop}                     # reference rows: untrained (apps/reference_policies.h), one
+///     - {name: expert}                   #   cell per (task, mode)
+///   comparisons: [{a: residual+bc, b: bc}]   # paired differences in the report (apps/report.h)
 ///
 /// Paths (task YAMLs, policy configs) are absolute, or relative to the suite file's directory, or
 /// relative to the repository root, tried in that order.
@@ -27,8 +31,10 @@
 /// Validation happens entirely at load time, before any work: unknown keys (the typed schema), unknown
 /// tasks (each task config is fully loaded), unknown policy kinds (the policy registry), observation
 /// modes a task does not offer, missing policy configs, bases that name no entry, dependency cycles,
-/// bases that do not run where their dependents do, duplicate names, and demonstration seeds that
-/// overlap the evaluation seeds. Messages start with "<suite file>:<line>:<col>: ". A suite built in code
+/// bases that do not run where their dependents do, duplicate names, reference rows given a config, base
+/// or steps (or used as a base), comparisons that name no entry, demonstration seeds that reach the
+/// task's validation or test seeds, and evaluation seeds that reach the demonstrations or the split that
+/// `eval_split` does not name (docs/protocol.md). Messages start with "<suite file>:<line>:<col>: ". A suite built in code
 /// is first checked against the schema's constraints (CheckValid: std::invalid_argument naming the field).
 
 #include <cstdint>
@@ -109,6 +115,19 @@ struct SuitePolicyConfig {
   }
 };
 
+/// A paired comparison the report computes: entry `a` minus entry `b` (policy entry names).
+struct SuiteComparison {
+  std::string a, b;
+  SourceLocation where;
+  template <class A>
+  void Serialize(A* ar) {
+    ar->Location(&where);
+    ar->Visit("a", &a, Constraint::NonEmpty());
+    ar->Visit("b", &b, Constraint::NonEmpty());
+    ar->Require(!a.empty() && !b.empty(), "a comparison needs both entries: {a: difftop+bc, b: bc}");
+  }
+};
+
 struct SuiteConfig {
   std::string name;
   std::string description;
@@ -120,9 +139,15 @@ struct SuiteConfig {
   std::vector<uint64_t> seeds = {0};
   /// Demonstrations per task (seeds demos.seed_start + 0..n-1 of the task); empty: demos.episodes.
   std::optional<int> demos;
-  /// Evaluation episodes per cell and their first seed; empty: the task's eval split.
+  /// The seed range the cells are evaluated on (docs/protocol.md): test (the task's `eval` split, the only
+  /// one a table may report) or validation (the task's `validation` split, for suites that tune or choose
+  /// anything). The planner refuses evaluation seeds that reach the other split or the demonstrations.
+  EvalSplit eval_split = EvalSplit::kTest;
+  /// Evaluation episodes per cell and their first seed; empty: the eval_split's.
   std::optional<int> eval_episodes;
   std::optional<int64_t> eval_seed_start;
+  /// Paired comparisons of the report (apps/report.h): per training seed, a's success rate minus b's.
+  std::vector<SuiteComparison> comparisons;
   /// End an evaluation episode once success held this many steps (0: run the whole horizon).
   int stop_after_success_steps = 0;
   /// Rollout videos per cell (the first k evaluation episodes, MP4 from the task's first camera).
@@ -145,8 +170,10 @@ struct SuiteConfig {
     a->Visit("policies", &policies, Constraint::NonEmpty());
     a->Visit("seeds", &seeds, Constraint::NonEmpty());
     a->Visit("demos", &demos, Constraint::Range(1, limits::kMaxEpisodes));
+    a->Visit("eval_split", &eval_split);
     a->Visit("eval_episodes", &eval_episodes, Constraint::Range(1, limits::kMaxEpisodes));
     a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
+    a->Visit("comparisons", &comparisons);
     a->Visit("stop_after_success_steps", &stop_after_success_steps, Constraint::Range(0, limits::kMaxHorizonSteps));
     a->Visit("videos", &videos, Constraint::Range(0, limits::kMaxEpisodes));
     a->Visit("checkpoint", &checkpoint);
@@ -222,8 +249,14 @@ struct CellSpec {
   std::string demos;       // id of the DemosSpec
   std::string demos_file;  // relative to the output directory
   int demos_episodes = 0;
+  EvalSplit eval_split = EvalSplit::kTest;  // the split the evaluation seeds belong to
   int64_t eval_seed_start = 0;
   int eval_episodes = 0;
+  /// The seeds any evaluation during training (or selection) may use: the task's validation split. Not
+  /// used yet (there is no evaluation during training); RunCell refuses a spec whose range reaches the
+  /// demonstration or test seeds (CheckTuningSeeds), so that it is enforced when it lands.
+  int64_t validation_seed_start = 0;
+  int validation_episodes = 0;
   int stop_after_success_steps = 0;
   int videos = 0;
   /// 16 hex digits hashing every input that determines the cell's results: the resolved task config,
@@ -249,8 +282,11 @@ struct CellSpec {
     a->Visit("demos", &demos);
     a->Visit("demos_file", &demos_file);
     a->Visit("demos_episodes", &demos_episodes);
+    a->Visit("eval_split", &eval_split);
     a->Visit("eval_seed_start", &eval_seed_start);
     a->Visit("eval_episodes", &eval_episodes);
+    a->Visit("validation_seed_start", &validation_seed_start);
+    a->Visit("validation_episodes", &validation_episodes);
     a->Visit("stop_after_success_steps", &stop_after_success_steps);
     a->Visit("videos", &videos);
     a->Visit("fingerprint", &fingerprint);
