@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <type_traits>
 
 #include "core/digest.h"
 #include "core/errors.h"
@@ -18,6 +19,9 @@ struct FileState {
   std::string path;
   H5::H5File file;
   bool closed = false;
+  // Whether HDF5 may read variable-length strings of this file: it was made here (Create,
+  // CreateInMemory) or its whole-file digest was checked when it was opened. See ReadStoredString.
+  bool verified = false;
   ~FileState();
 };
 
@@ -81,21 +85,96 @@ std::string ErrorStackText() {
 static_assert(std::endian::native == std::endian::little,
               "dataset checksums hash the little-endian element bytes as they lie in memory");
 
+// ---- Strings. Written as fixed-length, NUL-padded UTF-8 (the bytes lie in the object header or the
+// dataset's storage, never in the global heap). Variable-length strings (difftop before this change,
+// h5py's default for str) are kept in the global heap, whose readers in HDF5 1.10 crash or hang on a
+// damaged file (fuzz/hdf5_findings/README.md); they are read only from a file whose whole-file digest
+// was checked (FileState::verified). The type is checked first: that reads only the object header.
+
+// A fixed-length string type for `size` bytes of text (HDF5 types are at least one byte long).
+H5::StrType FixedStringType(std::size_t size) {
+  H5::StrType type(H5::PredType::C_S1, std::max<std::size_t>(size, 1));
+  type.setStrpad(H5T_STR_NULLPAD);
+  type.setCset(H5T_CSET_UTF8);
+  return type;
+}
+
+// `text` padded to the size of FixedStringType(text.size()).
+std::string FixedStringBytes(const std::string& text) { return text.empty() ? std::string(1, '\0') : text; }
+
+// The text of a fixed-length string of `bytes` stored with `pad`: what precedes the first NUL for
+// NUL-terminated strings, without trailing NULs (NUL-padded) or spaces (space-padded).
+std::string TrimFixedString(std::string bytes, H5T_str_t pad) {
+  if (pad == H5T_STR_NULLTERM) {
+    bytes.resize(std::min(bytes.size(), bytes.find('\0')));
+    return bytes;
+  }
+  const char fill = pad == H5T_STR_SPACEPAD ? ' ' : '\0';
+  while (!bytes.empty() && bytes.back() == fill) bytes.pop_back();
+  return bytes;
+}
+
+// Reads the scalar string of `obj` (an H5::Attribute or H5::DataSet of string class). `object` names it
+// in messages ("/data@format", "/metadata/config_yaml"), `kind` is "attribute" or "text dataset".
+template <class Object>
+std::string ReadStoredString(const FileState& file, const std::string& object, const Object& obj,
+                             const char* kind) {
+  const H5::StrType type = obj.getStrType();
+  const htri_t variable = H5Tis_variable_str(type.getId());
+  if (variable < 0) FailHdf(file.path, object, std::string("cannot read the ") + kind + "'s string type");
+  if (variable > 0) {
+    if (!file.verified) {
+      Fail(file.path, object,
+           std::string(kind) +
+               " is a variable-length string and the file has no difftop digest; HDF5 1.10 cannot read such "
+               "strings safely from an unverified file (a damaged one crashes or hangs it). Re-save it with "
+               "difftop (record the demonstrations with `difftop demos`, train the checkpoint with `difftop "
+               "train`), or write fixed-length strings (h5py: np.bytes_ / dtype 'S')");
+    }
+    std::string out;
+    if constexpr (std::is_same_v<Object, H5::Attribute>) {
+      obj.read(type, out);
+    } else {
+      obj.read(out, type);
+    }
+    return out;
+  }
+  // A fixed-length string lies in the file: a size beyond the file's is a damaged type.
+  const std::size_t size = type.getSize();
+  hsize_t file_size = 0;
+  if (H5Fget_filesize(file.file.getId(), &file_size) < 0 || size > file_size) {
+    Fail(file.path, object,
+         std::string(kind) + " claims a string of " + std::to_string(size) + " bytes, more than the file's " +
+             std::to_string(file_size) + ": the file is corrupt");
+  }
+  std::string bytes(size, '\0');
+  if constexpr (std::is_same_v<Object, H5::Attribute>) {
+    obj.read(type, bytes.data());
+  } else {
+    obj.read(bytes.data(), type);
+  }
+  return TrimFixedString(std::move(bytes), type.getStrpad());
+}
+
 void WriteChecksum(const H5::DataSet& ds, uint64_t digest) {
-  H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
-  ds.createAttribute(kChecksumAttribute, type, H5::DataSpace(H5S_SCALAR)).write(type, Hex64(digest));
+  const std::string hex = Hex64(digest);
+  const H5::StrType type = FixedStringType(hex.size());
+  ds.createAttribute(kChecksumAttribute, type, H5::DataSpace(H5S_SCALAR)).write(type, hex.data());
 }
 
 // Throws DataError naming the dataset when it carries a checksum that `digest` does not match. Datasets
 // without one (files written before checksums, or by other tools) are not checked.
-void VerifyChecksum(const std::string& file, const std::string& object, const H5::DataSet& ds,
-                    uint64_t digest) {
+void VerifyChecksum(const FileState& file, const std::string& object, const H5::DataSet& ds, uint64_t digest) {
   if (!ds.attrExists(kChecksumAttribute)) return;
   const H5::Attribute a = ds.openAttribute(kChecksumAttribute);
-  std::string stored;
-  a.read(a.getStrType(), stored);
+  const std::string where = object + "@" + kChecksumAttribute;
+  if (a.getTypeClass() != H5T_STRING) Fail(file.path, where, "attribute is numeric, expected text");
+  if (a.getSpace().getSimpleExtentNpoints() != 1) {
+    Fail(file.path, where, "attribute holds an array, expected a single value");
+  }
+  const std::string stored = ReadStoredString(file, where, a, "attribute");
   if (stored != Hex64(digest)) {
-    Fail(file, object,
+    Fail(file.path, object,
          std::string("checksum mismatch (attribute ") + kChecksumAttribute + " is " + stored +
              ", the data gives " + Hex64(digest) +
              "): the dataset is corrupt (damaged on disk or in a copy); record, train or copy the file again");
@@ -366,14 +445,14 @@ std::string DigestBlock(uint64_t digest, std::size_t size) {
   return block;
 }
 
-// Checks the digest line of `path`, if it has one: DataError naming the file when the bytes after the
-// user block are fewer than it states (truncated) or do not match its digest (damaged). When `forget`
-// is set (the file is about to be opened for writing, after which it is no longer the file the digest
-// describes), the line is blanked once it has been checked.
-void CheckFileDigest(const std::string& path, bool forget) {
+// Checks the digest line of `path`, if it has one, and returns whether it had one: DataError naming the
+// file when the bytes after the user block are fewer than it states (truncated) or do not match its
+// digest (damaged). When `forget` is set (the file is about to be opened for writing, after which it is
+// no longer the file the digest describes), the line is blanked once it has been checked.
+bool CheckFileDigest(const std::string& path, bool forget) {
   std::ifstream in(path, std::ios::binary);
   std::string block(kUserBlock, '\0');
-  if (!in.read(block.data(), kUserBlock) || block.compare(0, kMagicSize, kDigestMagic) != 0) return;
+  if (!in.read(block.data(), kUserBlock) || block.compare(0, kMagicSize, kDigestMagic) != 0) return false;
   unsigned long long stored = 0;
   std::size_t size = 0;
   if (std::sscanf(block.c_str() + kMagicSize, "%16llx bytes %zu", &stored, &size) != 2) {
@@ -403,6 +482,7 @@ void CheckFileDigest(const std::string& path, bool forget) {
       Fail(path, "/", "cannot open the file for writing (its digest line could not be cleared)");
     }
   }
+  return true;
 }
 
 }  // namespace
@@ -427,6 +507,7 @@ File File::Create(const std::string& path) {
   }
   auto state = std::make_shared<FileState>();
   state->path = path;
+  state->verified = true;  // everything in it is written here
   // Outside the try: closing a property list resets HDF5's error stack, which the catch reads.
   const H5::FileAccPropList fapl = StrongClose();
   try {
@@ -441,6 +522,7 @@ File File::CreateInMemory(const std::string& name) {
   Quiet();
   auto state = std::make_shared<FileState>();
   state->path = name;
+  state->verified = true;
   H5::FileAccPropList fapl = StrongClose();
   fapl.setCore(size_t{4} << 20, false);  // grows by 4 MiB; no backing store: HDF5 never writes the disk
   try {
@@ -485,13 +567,14 @@ File File::Open(const std::string& path, Mode mode) {
   const auto size = std::filesystem::file_size(path, ec);
   if (!ec && size == 0)
     Fail(path, "/", "the file is empty (0 bytes): not an HDF5 file; was it written completely?");
-  CheckFileDigest(path, mode == Mode::kReadWrite);
+  const bool verified = CheckFileDigest(path, mode == Mode::kReadWrite);
   const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
   if (is_hdf5 == 0) {
     Fail(path, "/", "not an HDF5 file (no HDF5 signature found): is this the right file?");
   }
   auto state = std::make_shared<FileState>();
   state->path = path;
+  state->verified = verified;
   // Outside the try: closing a property list resets HDF5's error stack, which the catch reads.
   const H5::FileAccPropList fapl = StrongClose();
   try {
@@ -780,7 +863,7 @@ Array<T> ReadDataset(const FileState& file, const std::vector<std::string>& comp
     }
     out.data.resize(static_cast<std::size_t>(NumElements(out.shape)));
     if (out.data.empty()) {
-      if (first == nullptr) VerifyChecksum(file.path, abs, ds, Fnv1a64(nullptr, 0));
+      if (first == nullptr) VerifyChecksum(file, abs, ds, Fnv1a64(nullptr, 0));
       return out;
     }
     if (first != nullptr) {
@@ -791,7 +874,7 @@ Array<T> ReadDataset(const FileState& file, const std::vector<std::string>& comp
       ds.read(out.data.data(), MemType<T>(), mem, space);
     } else {
       ds.read(out.data.data(), MemType<T>());
-      VerifyChecksum(file.path, abs, ds, Fnv1a64(out.data.data(), out.data.size() * sizeof(T)));
+      VerifyChecksum(file, abs, ds, Fnv1a64(out.data.data(), out.data.size() * sizeof(T)));
     }
     return out;
   } catch (const H5::Exception&) {
@@ -830,10 +913,9 @@ void Group::WriteString(const std::string& path, const std::string& text) const 
     if (parent.nameExists(comps.back())) {
       Fail(file, abs, "cannot write the text: the name already exists (use a new name or a new file)");
     }
-    H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
-    type.setCset(H5T_CSET_UTF8);
+    const H5::StrType type = FixedStringType(text.size());
     H5::DataSet ds = parent.createDataSet(comps.back(), type, H5::DataSpace(H5S_SCALAR));
-    ds.write(text, type);
+    ds.write(FixedStringBytes(text).data(), type);
     WriteChecksum(ds, Fnv1a64(text));
   } catch (const H5::Exception&) {
     FailHdf(file, abs, "cannot write the text dataset (is the file open read-only?)");
@@ -850,9 +932,8 @@ std::string Group::ReadString(const std::string& path) const {
     if (ds.getSpace().getSimpleExtentNpoints() != 1) {
       Fail(impl_->file->path, abs, "text dataset must hold one string (a scalar), found an array");
     }
-    std::string out;
-    ds.read(out, ds.getStrType());
-    VerifyChecksum(impl_->file->path, abs, ds, Fnv1a64(out));
+    const std::string out = ReadStoredString(*impl_->file, abs, ds, "text dataset");
+    VerifyChecksum(*impl_->file, abs, ds, Fnv1a64(out));
     return out;
   } catch (const H5::Exception&) {
     FailHdf(impl_->file->path, abs, "cannot read the text dataset");
@@ -890,10 +971,16 @@ H5::Attribute OpenAttribute(const H5::Group& h5, const std::string& name, const 
 void Group::SetStringAttribute(const std::string& name, const std::string& value) const {
   Quiet();
   CheckStringAttributeName(impl_->file->path, impl_->path, name);
+  if (value.size() > kMaxStringAttributeBytes) {
+    Fail(impl_->file->path, AttrPath(impl_->path, name),
+         "cannot write the attribute: its value is " + std::to_string(value.size()) +
+             " bytes, more than the " + std::to_string(kMaxStringAttributeBytes) +
+             " a string attribute holds (HDF5 keeps it in the group's object header); store the text as a "
+             "text dataset (WriteString)");
+  }
   try {
-    H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
-    type.setCset(H5T_CSET_UTF8);
-    NewAttribute(impl_->group, name, type).write(type, value);
+    const H5::StrType type = FixedStringType(value.size());
+    NewAttribute(impl_->group, name, type).write(type, FixedStringBytes(value).data());
   } catch (const H5::Exception&) {
     FailHdf(impl_->file->path, AttrPath(impl_->path, name), "cannot write the attribute");
   }
@@ -949,9 +1036,7 @@ std::string Group::GetStringAttribute(const std::string& name) const {
     H5::Attribute a = OpenAttribute(impl_->group, name, file, impl_->path);
     if (a.getTypeClass() != H5T_STRING)
       Fail(file, AttrPath(impl_->path, name), "attribute is numeric, expected text");
-    std::string out;
-    a.read(a.getStrType(), out);
-    return out;
+    return ReadStoredString(*impl_->file, AttrPath(impl_->path, name), a, "attribute");
   } catch (const H5::Exception&) {
     FailHdf(file, AttrPath(impl_->path, name), "cannot read the attribute");
   }

@@ -30,6 +30,15 @@
 /// does not. Datasets without the attribute (written by other tools) are read unchecked. numpy:
 /// the digest of a.astype('<f4').tobytes() with FNV-1a 64.
 ///
+/// Strings (text datasets, string attributes, the checksums) are written as fixed-length, NUL-padded UTF-8
+/// (h5py: np.bytes_, dtype 'S'), which HDF5 stores in place. Reading accepts fixed-length strings (NUL-
+/// terminated, NUL- or space-padded) from any file, and variable-length ones (difftop before fixed-length
+/// strings; h5py's default for str) only from a file whose whole-file digest was checked (see File::Open):
+/// HDF5 1.10 keeps them in the file's global heap, whose readers crash or hang on a damaged file
+/// (fuzz/hdf5_findings/README.md). In any other file a variable-length string is a DataError naming the
+/// attribute or dataset and the fix (re-save the file with difftop, or write fixed-length strings); its
+/// type is checked first, which reads only the object header.
+///
 /// Types: element types are float32, float64, int32, int64 and uint8, stored in little-endian IEEE /
 /// two's complement. Reading is strict: a float64 dataset read as float is a DataError (no silent
 /// conversion); convert in the writer (numpy: a.astype(np.float32)).
@@ -39,6 +48,7 @@
 /// one global lock (Debian's library is built thread-safe), so handles may be used from several threads,
 /// but one handle must not be used concurrently with writes to the same object.
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -47,6 +57,9 @@
 namespace difftop::h5 {
 
 inline constexpr const char* kChecksumAttribute = "fnv1a64";
+/// The longest value SetStringAttribute stores: a fixed-length string attribute lives in its group's object
+/// header, whose messages HDF5 limits to 64 KiB. Longer text belongs in a text dataset (WriteString).
+inline constexpr std::size_t kMaxStringAttributeBytes = 60000;
 
 enum class DType { kFloat32, kFloat64, kInt32, kInt64, kUint8 };
 
@@ -173,13 +186,13 @@ class Group {
   template <class T>
   Array<T> ReadRows(const std::string& path, int64_t first, int64_t count) const;
 
-  /// A text dataset (UTF-8, variable length; h5py reads it as bytes or str), e.g. a resolved YAML config.
+  /// A text dataset (UTF-8, fixed length; h5py reads it as bytes), e.g. a resolved YAML config.
   void WriteString(const std::string& path, const std::string& text) const;
   std::string ReadString(const std::string& path) const;
 
   /// Attributes of this group (of the file, on the root group). Setting an existing attribute replaces it.
-  /// Strings are UTF-8, variable length; numbers are float64 or int64 scalars (what h5py writes for Python
-  /// floats and ints).
+  /// Strings are UTF-8, fixed length (at most kMaxStringAttributeBytes); numbers are float64 or int64
+  /// scalars (what h5py writes for Python floats and ints).
   void SetStringAttribute(const std::string& name, const std::string& value) const;
   void SetDoubleAttribute(const std::string& name, double value) const;
   void SetIntAttribute(const std::string& name, int64_t value) const;
@@ -218,8 +231,8 @@ class File : public Group {
   enum class Mode { kReadOnly, kReadWrite };
   /// Opens an existing file. DataError if it does not exist, is not an HDF5 file, or is truncated or
   /// corrupt. A file written through CloseToImage is checked against its whole-file digest before HDF5
-  /// reads it; opening it kReadWrite blanks the digest line (the file will no longer be the one it
-  /// describes).
+  /// reads it (a verified file: its variable-length strings are read, see "Strings" above); opening it
+  /// kReadWrite blanks the digest line (the file will no longer be the one it describes).
   static File Open(const std::string& path, Mode mode = Mode::kReadOnly);
 
   /// Writes buffered data to disk.

@@ -47,6 +47,11 @@ foreach(i RANGE 0 ${last} 2)
   endif()
 endforeach()
 
+# The HDF5 tests write files as other tools write them (h5py's variable-length strings) with HDF5's own API.
+if(TARGET difftop_core_tests)
+  target_link_libraries(difftop_core_tests PRIVATE HDF5::HDF5)
+endif()
+
 # The benchmark runner's tests (tests/apps/runner_test.cc) run suites end to end, which starts
 # `difftop bench-cell` worker processes: they need the difftop executable and its path.
 if(TARGET difftop_apps_tests)

@@ -1,5 +1,6 @@
 #include "core/h5.h"
 
+#include <H5Cpp.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -9,7 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "core/digest.h"
 #include "core/errors.h"
+#include "core/paths.h"
 #include "tests/core/scratch_dir_testing.h"
 
 namespace difftop::h5 {
@@ -129,6 +132,183 @@ TEST_F(H5Test, AttributesAndText) {
   EXPECT_THAT(ErrorOf([&] { f.GetStringAttribute("seed"); }),
               HasSubstr("/@seed: no such attribute; / it has: dt, env, episodes"));
   EXPECT_THAT(ErrorOf([&] { f.ReadString("data"); }), HasSubstr("/data: is a group, expected a dataset"));
+}
+
+// ---- Strings as other writers store them, written with HDF5's C API: h5py keeps a Python str as a
+// variable-length string (in the global heap) and np.bytes_ as a fixed-length NUL-padded one; other tools
+// write NUL-terminated or space-padded ones.
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+}
+
+// A scalar string type: variable-length, or fixed at `size` bytes with padding `pad`.
+hid_t StringType(bool variable, std::size_t size, H5T_str_t pad) {
+  const hid_t type = H5Tcopy(H5T_C_S1);
+  H5Tset_size(type, variable ? H5T_VARIABLE : size);
+  H5Tset_strpad(type, pad);
+  return type;
+}
+
+// Writes `text` to the attribute or dataset `id` (`is_attribute`) of string type `type`.
+void WriteText(hid_t id, bool is_attribute, hid_t type, const std::string& text) {
+  std::string fixed;
+  const void* buffer = nullptr;
+  const char* pointer = text.c_str();
+  if (H5Tis_variable_str(type) > 0) {
+    buffer = &pointer;
+  } else {
+    const char fill = H5Tget_strpad(type) == H5T_STR_SPACEPAD ? ' ' : '\0';
+    fixed = text;
+    fixed.resize(H5Tget_size(type), fill);
+    buffer = fixed.data();
+  }
+  ASSERT_GE(is_attribute ? H5Awrite(id, type, buffer) : H5Dwrite(id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer), 0);
+}
+
+// A file as another tool writes it, every string of the kind `variable` / `pad`: the root attribute "note"
+// and the text dataset "config" hold `text`; the float dataset "x" carries its (correct) checksum
+// attribute as such a string.
+void WriteForeignFile(const std::string& path, bool variable, H5T_str_t pad, const std::string& text) {
+  const hid_t file = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  ASSERT_GE(file, 0);
+  const hid_t scalar = H5Screate(H5S_SCALAR);
+  const hid_t type = StringType(variable, text.size() + 2, pad);
+  const hid_t note = H5Acreate2(file, "note", type, scalar, H5P_DEFAULT, H5P_DEFAULT);
+  WriteText(note, true, type, text);
+  const hid_t config = H5Dcreate2(file, "config", type, scalar, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  WriteText(config, false, type, text);
+  const std::vector<float> x = {1.0f, 2.0f};
+  const hsize_t dims[1] = {2};
+  const hid_t space = H5Screate_simple(1, dims, nullptr);
+  const hid_t ds = H5Dcreate2(file, "x", H5T_IEEE_F32LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  H5Dwrite(ds, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, x.data());
+  const std::string hex = Hex64(Fnv1a64(x.data(), x.size() * sizeof(float)));
+  const hid_t hex_type = StringType(variable, hex.size(), pad);
+  const hid_t checksum = H5Acreate2(ds, kChecksumAttribute, hex_type, scalar, H5P_DEFAULT, H5P_DEFAULT);
+  WriteText(checksum, true, hex_type, hex);
+  for (hid_t a : {note, checksum}) H5Aclose(a);
+  for (hid_t d : {config, ds}) H5Dclose(d);
+  for (hid_t t : {type, hex_type}) H5Tclose(t);
+  for (hid_t sp : {scalar, space}) H5Sclose(sp);
+  ASSERT_GE(H5Fclose(file), 0);
+}
+
+// Whether the string at `object` (a dataset, or "<object>@<attribute>") of the file at `path` is stored
+// variable-length, as HDF5 reports it.
+bool IsVariableString(const std::string& path, const std::string& object) {
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  EXPECT_GE(file, 0) << path;
+  const std::size_t at = object.find('@');
+  hid_t type = -1;
+  if (at == std::string::npos) {
+    const hid_t ds = H5Dopen2(file, object.c_str(), H5P_DEFAULT);
+    type = H5Dget_type(ds);
+    H5Dclose(ds);
+  } else {
+    const hid_t a = H5Aopen_by_name(file, object.substr(0, at).c_str(), object.substr(at + 1).c_str(), H5P_DEFAULT,
+                                    H5P_DEFAULT);
+    type = H5Aget_type(a);
+    H5Aclose(a);
+  }
+  EXPECT_EQ(H5Tget_class(type), H5T_STRING) << object;
+  const bool variable = H5Tis_variable_str(type) > 0;
+  H5Tclose(type);
+  H5Fclose(file);
+  return variable;
+}
+
+TEST_F(H5Test, StringsAreWrittenFixedLength) {
+  const std::string on_disk = Path("disk.h5"), in_memory = Path("memory.h5");
+  for (const std::string& path : {on_disk, in_memory}) {
+    File f = path == on_disk ? File::Create(path) : File::CreateInMemory(path);
+    f.SetStringAttribute("note", "ünïcode");
+    f.SetStringAttribute("empty", "");
+    f.SetStringAttribute("spaces", " a  ");
+    f.WriteString("config", "a: 1\n");
+    f.WriteString("blank", "");
+    f.Write<float>("x", std::vector<float>{1.0f}, {1});
+    if (path == in_memory) {
+      WriteBytes(path, f.CloseToImage());
+    } else {
+      f.Close();
+    }
+    for (const char* object : {"/@note", "/@empty", "/config", "/blank", "/x@fnv1a64", "/config@fnv1a64"}) {
+      EXPECT_FALSE(IsVariableString(path, object)) << path << " " << object;
+    }
+    const File in = File::Open(path);
+    EXPECT_EQ(in.GetStringAttribute("note"), "ünïcode");
+    EXPECT_EQ(in.GetStringAttribute("empty"), "");
+    EXPECT_EQ(in.GetStringAttribute("spaces"), " a  ");
+    EXPECT_EQ(in.ReadString("config"), "a: 1\n");
+    EXPECT_EQ(in.ReadString("blank"), "");
+    EXPECT_EQ(in.Read<float>("x").data, std::vector<float>{1.0f});
+  }
+}
+
+TEST_F(H5Test, FixedLengthStringsOfOtherWritersRead) {
+  for (const H5T_str_t pad : {H5T_STR_NULLTERM, H5T_STR_NULLPAD, H5T_STR_SPACEPAD}) {
+    const std::string path = Path("fixed" + std::to_string(static_cast<int>(pad)) + ".h5");
+    WriteForeignFile(path, false, pad, "name: lift_cube");
+    const File f = File::Open(path);
+    EXPECT_EQ(f.GetStringAttribute("note"), "name: lift_cube") << pad;
+    EXPECT_EQ(f.ReadString("config"), "name: lift_cube") << pad;
+    EXPECT_EQ(f.Read<float>("x").data, (std::vector<float>{1.0f, 2.0f})) << pad;
+  }
+}
+
+TEST_F(H5Test, VariableLengthStringsOfAFileWithoutDigestAreRefusedBeforeHdf5ReadsThem) {
+  // HDF5 1.10 reads variable-length strings from the global heap, whose readers crash or hang on damaged
+  // files (fuzz/hdf5_findings/README.md): without the whole-file digest nothing vouches for the heap.
+  const std::string path = Path("h5py.h5");
+  WriteForeignFile(path, true, H5T_STR_NULLTERM, "name: lift_cube");
+  const File f = File::Open(path);
+  const std::string attribute = ErrorOf([&] { f.GetStringAttribute("note"); });
+  EXPECT_THAT(attribute, StartsWith(path + ": /@note: attribute is a variable-length string and the file has no "
+                                           "difftop digest; HDF5 1.10 cannot read such strings safely"));
+  EXPECT_THAT(attribute, HasSubstr("Re-save it with difftop"));
+  EXPECT_THAT(attribute, HasSubstr("write fixed-length strings (h5py: np.bytes_ / dtype 'S')"));
+  EXPECT_THAT(ErrorOf([&] { f.ReadString("config"); }),
+              HasSubstr(path + ": /config: text dataset is a variable-length string and the file has no difftop digest"));
+  EXPECT_THAT(ErrorOf([&] { f.Read<float>("x"); }),
+              HasSubstr(path + ": /x@fnv1a64: attribute is a variable-length string"));
+  // What does not touch the strings still works: the type and shape, the names.
+  EXPECT_EQ(f.Info("x").shape, (Shape{2}));
+  EXPECT_THAT(f.ListAttributes(), ElementsAre("note"));
+}
+
+TEST_F(H5Test, VariableLengthStringsOfAVerifiedFileRead) {
+  // A file with a whole-file digest that matches (difftop's files before fixed-length strings): the
+  // digest vouches for every byte, so its variable-length strings are read, also once opened for writing.
+  const std::string foreign = Path("foreign.h5"), path = Path("verified.h5");
+  WriteForeignFile(foreign, true, H5T_STR_NULLTERM, "name: lift_cube");
+  const std::string image = ReadFile(foreign);
+  std::string block = "DIFFTOP-FILE-DIGEST fnv1a64 " + Hex64(Fnv1a64(image)) + " bytes " +
+                      std::to_string(image.size()) + "\n";
+  block.resize(512, '\0');
+  WriteBytes(path, block + image);
+  for (const File::Mode mode : {File::Mode::kReadOnly, File::Mode::kReadWrite}) {
+    const File f = File::Open(path, mode);
+    EXPECT_EQ(f.GetStringAttribute("note"), "name: lift_cube");
+    EXPECT_EQ(f.ReadString("config"), "name: lift_cube");
+    EXPECT_EQ(f.Read<float>("x").data, (std::vector<float>{1.0f, 2.0f}));
+  }
+  // Opening it for writing blanked the line: from now on it is an unverified file.
+  EXPECT_THAT(ErrorOf([&] { File::Open(path).GetStringAttribute("note"); }),
+              HasSubstr("/@note: attribute is a variable-length string and the file has no difftop digest"));
+}
+
+TEST_F(H5Test, StringAttributesHoldAtMostTheLimit) {
+  const std::string path = Path("long.h5");
+  const std::string longest(kMaxStringAttributeBytes, 'a');
+  {
+    const File f = File::Create(path);
+    f.SetStringAttribute("longest", longest);
+    EXPECT_THAT(ErrorOf([&] { f.SetStringAttribute("more", longest + "b"); }),
+                HasSubstr(path + ": /@more: cannot write the attribute: its value is 60001 bytes, more than the "
+                                 "60000 a string attribute holds"));
+  }
+  EXPECT_EQ(File::Open(path).GetStringAttribute("longest"), longest);
 }
 
 TEST_F(H5Test, MissingFileIsADataError) {
