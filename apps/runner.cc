@@ -319,9 +319,26 @@ void BenchRun::LoadEarlierResults() {
   }
 }
 
+namespace {
+
+// Whether the checkpoint at `path` exists and opens (its format and version; a file of an older difftop
+// with variable-length strings and no whole-file digest does not: core/h5.h).
+bool CheckpointOpens(const std::string& path) {
+  if (!FileExists(path)) return false;
+  try {
+    const CheckpointReader reader(path);
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+}  // namespace
+
 // A kept base cell whose checkpoint is gone (demonstrations and checkpoints are not committed, so a
-// fresh clone of a results directory has none) is redone when an unfinished cell needs it: training
-// is deterministic, so it gives the same result and the dependent finds its base.
+// fresh clone of a results directory has none) or can no longer be read (written by an older difftop)
+// is redone when an unfinished cell needs it: training is deterministic, so it gives the same result and
+// the dependent finds its base.
 void BenchRun::RedoBasesWithoutCheckpoints() {
   int rebuilt = 0;
   for (std::size_t i = 0; i < n_cells_; ++i) {
@@ -329,7 +346,7 @@ void BenchRun::RedoBasesWithoutCheckpoints() {
     if (results_[i] || c.base_cell.empty()) continue;
     const auto b = cell_index_.find(c.base_cell);
     if (b == cell_index_.end() || !results_[b->second]) continue;
-    if (FileExists(CheckpointPath(CellDir(out_, c.base_cell) + "/checkpoint"))) continue;
+    if (CheckpointOpens(CheckpointPath(CellDir(out_, c.base_cell) + "/checkpoint"))) continue;
     results_[b->second].reset();
     --reused_;
     ++rebuilt;
@@ -337,7 +354,7 @@ void BenchRun::RedoBasesWithoutCheckpoints() {
   if (options_.progress && rebuilt > 0) {
     std::cerr << "bench: " << Count(rebuilt, "finished base cell", "finished base cells")
               << " will run again: " << (rebuilt == 1 ? "its checkpoint is" : "their checkpoints are")
-              << " missing and unfinished cells build on " << (rebuilt == 1 ? "it" : "them") << "\n";
+              << " missing or unreadable and unfinished cells build on " << (rebuilt == 1 ? "it" : "them") << "\n";
   }
 }
 

@@ -1,9 +1,11 @@
 // No lost or corrupted outputs (README "Reliability"): two bench runs into one --out (the second fails at
 // once naming the holder, the first's demonstrations verify), a truncated cached demonstration file is
 // recorded again rather than reused, `demos --out existing.h5` that fails leaves the old file
-// byte-identical and no temporary, a worker killed by SIGKILL is retried once and the retry recorded,
-// --resume reruns cells failed by a signal, `bench` exits 3 with failed cells, and bad output paths and
-// options fail before any work. Tiny suites (lift_cube, state, a 40-step BC, 4 demonstrations).
+// byte-identical and no temporary, a cached demonstration file or a base checkpoint of an older difftop
+// (which this one no longer reads) is recorded or trained again, a worker killed by SIGKILL is retried
+// once and the retry recorded, --resume reruns cells failed by a signal, `bench` exits 3 with failed
+// cells, and bad output paths and options fail before any work. Tiny suites (lift_cube, state, a 40-step
+// BC, 4 demonstrations).
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -18,10 +20,12 @@
 #include "apps/commands.h"
 #include "apps/runner.h"
 #include "apps/suite.h"
+#include "core/checkpoint.h"
 #include "core/demo_file.h"
 #include "core/errors.h"
 #include "core/json_io.h"
 #include "core/paths.h"
+#include "learning/policy_checkpoint.h"
 #include "tests/apps/main_testing.h"
 
 #ifndef DIFFTOP_EXECUTABLE
@@ -170,6 +174,56 @@ TEST_F(ReliabilityTest, ATruncatedCachedDemoFileIsRecordedAgainNotReused) {
   ::testing::internal::CaptureStderr();
   RunBench(other, o);
   EXPECT_THAT(::testing::internal::GetCapturedStderr(), HasSubstr("is not 0000000000000000 (made from other inputs)"));
+}
+
+// A file written by an older difftop (tests/data/older_difftop/): variable-length strings and no whole-file
+// digest, which this one no longer reads (core/h5.h).
+std::string OlderFile(const std::string& name) { return RepoRoot() + "/tests/data/older_difftop/" + name; }
+
+TEST_F(ReliabilityTest, ACachedDemoFileOfAnOlderDifftopIsRecordedAgainNotReused) {
+  const SuitePlan plan = PlanSuite(LoadSuiteConfig(Suite("older", "[0, 1]")));
+  const std::string out = Root("out");
+  ASSERT_EQ(RunBench(plan, Options(out)).ok, 2);
+  const std::string demos = out + "/" + plan.demos[0].file;
+  fs::copy_file(OlderFile("lift_cube_state_1.h5"), demos, fs::copy_options::overwrite_existing);
+  fs::remove_all(CellDir(out, plan.cells[1].id));  // a cell to run, which needs the demonstrations
+  RunnerOptions o = Options(out);
+  o.resume = true;
+  o.progress = true;
+  ::testing::internal::CaptureStderr();
+  const BenchSummary s = RunBench(plan, o);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(s.reused, 1);
+  EXPECT_EQ(s.ok, 2);
+  EXPECT_EQ(s.failed, 0);
+  EXPECT_THAT(err, HasSubstr("demos lift_cube/state: the cached file is not reused: " + demos +
+                             ": /data@format: attribute is a variable-length string and the file has no difftop digest"));
+  const DemoFileInfo info = VerifyDemoFile(demos);  // recorded again, with this difftop's strings
+  EXPECT_EQ(info.num_demos, 4);
+  EXPECT_EQ(info.cache_key, plan.demos[0].cache_key);
+}
+
+TEST_F(ReliabilityTest, ABaseCheckpointOfAnOlderDifftopIsTrainedAgainOnResume) {
+  const std::string residual = RepoRoot() + "/tests/data/suites/residual_tiny.yaml";
+  const SuitePlan plan = PlanSuite(LoadSuiteConfig(
+      Suite("older_base", "[0]", "  - {name: residual+bc, policy: residual, base: bc, config: " + residual + "}\n")));
+  const std::string out = Root("out");
+  ASSERT_EQ(RunBench(plan, Options(out)).ok, 2);
+  const std::string base = CheckpointPath(CellDir(out, "lift_cube/state/bc/seed0") + "/checkpoint");
+  fs::copy_file(OlderFile("bc_tiny_checkpoint.h5"), base, fs::copy_options::overwrite_existing);
+  const std::string dependent = CellDir(out, "lift_cube/state/residual+bc/seed0");
+  fs::remove(dependent + "/result.json");
+  RunnerOptions o = Options(out);
+  o.resume = true;
+  o.progress = true;
+  ::testing::internal::CaptureStderr();
+  const BenchSummary s = RunBench(plan, o);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(s.reused, 0);  // the base ran again for a checkpoint that this difftop reads
+  EXPECT_EQ(s.ok, 2);
+  EXPECT_EQ(s.failed, 0);
+  EXPECT_THAT(err, HasSubstr("1 finished base cell will run again: its checkpoint is missing or unreadable"));
+  EXPECT_NO_THROW(CheckpointReader{base});
 }
 
 TEST_F(ReliabilityTest, DemosIntoAnExistingFileThatFailsLeaveItByteIdentical) {

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "core/checkpoint.h"
 #include "core/demo_file.h"
 #include "core/errors.h"
 #include "core/h5.h"
@@ -66,9 +67,52 @@ TEST_F(FuzzRegressionTest, AScalarObservationDatasetIsALocatedDataError) {
 TEST_F(FuzzRegressionTest, ADemoFileWhoseObjectHeaderClaimsPetabytesIsADataError) {
   // fuzz_demo_file: a size field of an object header changed to 2^56; HDF5 asks malloc for that much
   // while decoding it (under ASan: allocation-size-too-big unless allocator_may_return_null, see
-  // scripts/sanitize_config.sh) and fails cleanly when it gets none.
+  // scripts/sanitize_config.sh) and fails cleanly when it gets none. (The file has variable-length strings
+  // and no digest, so the reader now stops at /data@format before HDF5 reaches that header.)
   const std::string path = FuzzInput("demo_file", "hdf5_huge_header_alloc.h5");
   EXPECT_THAT(testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }), HasSubstr(path + ": "));
+}
+
+// ---- Inputs on which HDF5 1.10 itself broke (fuzz/hdf5_findings/README.md): reading a variable-length string
+// from a damaged global heap, it memcpy'd 2^54 bytes, crashed in H5C_protect or looped forever in
+// H5HG__protect. None of these files has a whole-file digest, so their variable-length strings are now
+// refused from their type (core/h5.h) before HDF5 reads the heap: a DataError in milliseconds.
+
+std::string VariableLengthRefusal(const std::string& path, const std::string& object) {
+  return path + ": " + object + ": attribute is a variable-length string and the file has no difftop digest";
+}
+
+TEST_F(FuzzRegressionTest, DemoFilesWithADamagedGlobalHeapAreRefusedBeforeHdf5ReadsIt) {
+  // fuzz_demo_file: /data@format of a file whose global heap object length is corrupt (ASan: memcpy-param-
+  // overlap of 0x7200000000000d bytes in H5HG_read), and one whose heap collection made H5HG__protect hang.
+  for (const char* name : {"vlen_attribute_global_heap.h5", "vlen_attribute_global_heap_hang.h5"}) {
+    const std::string path = FuzzInput("demo_file", name);
+    EXPECT_THAT(testing::ErrorOf<DataError>([&] { ReadDemoFileInfo(path); }),
+                HasSubstr(VariableLengthRefusal(path, "/data@format")));
+    EXPECT_THAT(testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }),
+                HasSubstr(VariableLengthRefusal(path, "/data@format")));
+  }
+}
+
+TEST_F(FuzzRegressionTest, CheckpointsWithADamagedGlobalHeapAreRefusedBeforeHdf5ReadsIt) {
+  // fuzz_checkpoint: the format attribute and a /metadata/<key> text dataset read from corrupt heaps
+  // (H5HG_read memcpy), a SEGV in H5C_protect loading a heap collection, a hang in H5HG__protect.
+  for (const char* name : {"vlen_attribute_global_heap.h5", "vlen_dataset_global_heap.h5", "global_heap_segv.h5",
+                           "global_heap_hang.h5"}) {
+    const std::string path = FuzzInput("checkpoint", name);
+    EXPECT_THAT(testing::ErrorOf<DataError>([&] { CheckpointReader{path}; }),
+                HasSubstr(VariableLengthRefusal(path, "/@format")))
+        << name;
+  }
+}
+
+TEST_F(FuzzRegressionTest, TheDemoFileOnWhichHdf5AllocatedOver2GibIsRefusedFirst) {
+  // fuzz/hdf5_findings/demo_header_alloc_over_2gib.h5 (kept there: the allocation is HDF5's and stays
+  // reachable, see its README): listing /data made HDF5 allocate over 2 GiB for a damaged object header.
+  // The reader now stops at /data@format, before it lists /data.
+  const std::string path = RepoRoot() + "/fuzz/hdf5_findings/demo_header_alloc_over_2gib.h5";
+  EXPECT_THAT(testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }),
+              HasSubstr(VariableLengthRefusal(path, "/data@format")));
 }
 
 }  // namespace
