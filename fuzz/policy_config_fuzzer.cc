@@ -1,5 +1,6 @@
 // libFuzzer harness: the YAML of one policy through the registry's config check (learning/registry.h,
-// PolicyEntry::check_config: what `difftop train` and a suite's complete check reject). The first line of
+// PolicyEntry::resolve_config, which loads and checks the whole config: what `difftop train` and a suite's
+// complete check reject). The first line of
 // the input names the policy kind ("bc", "difftop", ...); the rest is its config file.
 #include <cstddef>
 #include <cstdint>
@@ -17,6 +18,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string body = input.substr(eol + 1);
   const std::string path = difftop::fuzz::WriteScratchFile(
       "policy.yaml", reinterpret_cast<const uint8_t*>(body.data()), body.size());
-  difftop::fuzz::RunExpectingInputErrors([&] { entry->check_config(path); });
+  difftop::fuzz::RunExpectingInputErrors([&] { entry->resolve_config(difftop::Policies(), path, {}); });
   return 0;
 }
