@@ -354,7 +354,8 @@ void BenchRun::RedoBasesWithoutCheckpoints() {
   if (options_.progress && rebuilt > 0) {
     std::cerr << "bench: " << Count(rebuilt, "finished base cell", "finished base cells")
               << " will run again: " << (rebuilt == 1 ? "its checkpoint is" : "their checkpoints are")
-              << " missing or unreadable and unfinished cells build on " << (rebuilt == 1 ? "it" : "them") << "\n";
+              << " missing or unreadable and unfinished cells build on " << (rebuilt == 1 ? "it" : "them")
+              << "\n";
   }
 }
 

@@ -164,7 +164,8 @@ void WriteChecksum(const H5::DataSet& ds, uint64_t digest) {
 
 // Throws DataError naming the dataset when it carries a checksum that `digest` does not match. Datasets
 // without one (files written before checksums, or by other tools) are not checked.
-void VerifyChecksum(const FileState& file, const std::string& object, const H5::DataSet& ds, uint64_t digest) {
+void VerifyChecksum(const FileState& file, const std::string& object, const H5::DataSet& ds,
+                    uint64_t digest) {
   if (!ds.attrExists(kChecksumAttribute)) return;
   const H5::Attribute a = ds.openAttribute(kChecksumAttribute);
   const std::string where = object + "@" + kChecksumAttribute;
@@ -174,10 +175,11 @@ void VerifyChecksum(const FileState& file, const std::string& object, const H5::
   }
   const std::string stored = ReadStoredString(file, where, a, "attribute");
   if (stored != Hex64(digest)) {
-    Fail(file.path, object,
-         std::string("checksum mismatch (attribute ") + kChecksumAttribute + " is " + stored +
-             ", the data gives " + Hex64(digest) +
-             "): the dataset is corrupt (damaged on disk or in a copy); record, train or copy the file again");
+    Fail(
+        file.path, object,
+        std::string("checksum mismatch (attribute ") + kChecksumAttribute + " is " + stored +
+            ", the data gives " + Hex64(digest) +
+            "): the dataset is corrupt (damaged on disk or in a copy); record, train or copy the file again");
   }
 }
 

@@ -196,8 +196,10 @@ TEST_F(ReliabilityTest, ACachedDemoFileOfAnOlderDifftopIsRecordedAgainNotReused)
   EXPECT_EQ(s.reused, 1);
   EXPECT_EQ(s.ok, 2);
   EXPECT_EQ(s.failed, 0);
-  EXPECT_THAT(err, HasSubstr("demos lift_cube/state: the cached file is not reused: " + demos +
-                             ": /data@format: attribute is a variable-length string and the file has no difftop digest"));
+  EXPECT_THAT(
+      err,
+      HasSubstr("demos lift_cube/state: the cached file is not reused: " + demos +
+                ": /data@format: attribute is a variable-length string and the file has no difftop digest"));
   const DemoFileInfo info = VerifyDemoFile(demos);  // recorded again, with this difftop's strings
   EXPECT_EQ(info.num_demos, 4);
   EXPECT_EQ(info.cache_key, plan.demos[0].cache_key);
@@ -206,7 +208,8 @@ TEST_F(ReliabilityTest, ACachedDemoFileOfAnOlderDifftopIsRecordedAgainNotReused)
 TEST_F(ReliabilityTest, ABaseCheckpointOfAnOlderDifftopIsTrainedAgainOnResume) {
   const std::string residual = RepoRoot() + "/tests/data/suites/residual_tiny.yaml";
   const SuitePlan plan = PlanSuite(LoadSuiteConfig(
-      Suite("older_base", "[0]", "  - {name: residual+bc, policy: residual, base: bc, config: " + residual + "}\n")));
+      Suite("older_base", "[0]",
+            "  - {name: residual+bc, policy: residual, base: bc, config: " + residual + "}\n")));
   const std::string out = Root("out");
   ASSERT_EQ(RunBench(plan, Options(out)).ok, 2);
   const std::string base = CheckpointPath(CellDir(out, "lift_cube/state/bc/seed0") + "/checkpoint");

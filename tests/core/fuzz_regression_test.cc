@@ -73,8 +73,8 @@ TEST_F(FuzzRegressionTest, ADemoFileWhoseObjectHeaderClaimsPetabytesIsADataError
   EXPECT_THAT(testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }), HasSubstr(path + ": "));
 }
 
-// ---- Inputs on which HDF5 1.10 itself broke (fuzz/hdf5_findings/README.md): reading a variable-length string
-// from a damaged global heap, it memcpy'd 2^54 bytes, crashed in H5C_protect or looped forever in
+// ---- Inputs on which HDF5 1.10 itself broke (fuzz/hdf5_findings/README.md): reading a variable-length
+// string from a damaged global heap, it memcpy'd 2^54 bytes, crashed in H5C_protect or looped forever in
 // H5HG__protect. None of these files has a whole-file digest, so their variable-length strings are now
 // refused from their type (core/h5.h) before HDF5 reads the heap: a DataError in milliseconds.
 
@@ -97,8 +97,8 @@ TEST_F(FuzzRegressionTest, DemoFilesWithADamagedGlobalHeapAreRefusedBeforeHdf5Re
 TEST_F(FuzzRegressionTest, CheckpointsWithADamagedGlobalHeapAreRefusedBeforeHdf5ReadsIt) {
   // fuzz_checkpoint: the format attribute and a /metadata/<key> text dataset read from corrupt heaps
   // (H5HG_read memcpy), a SEGV in H5C_protect loading a heap collection, a hang in H5HG__protect.
-  for (const char* name : {"vlen_attribute_global_heap.h5", "vlen_dataset_global_heap.h5", "global_heap_segv.h5",
-                           "global_heap_hang.h5"}) {
+  for (const char* name : {"vlen_attribute_global_heap.h5", "vlen_dataset_global_heap.h5",
+                           "global_heap_segv.h5", "global_heap_hang.h5"}) {
     const std::string path = FuzzInput("checkpoint", name);
     EXPECT_THAT(testing::ErrorOf<DataError>([&] { CheckpointReader{path}; }),
                 HasSubstr(VariableLengthRefusal(path, "/@format")))

@@ -163,7 +163,9 @@ void WriteText(hid_t id, bool is_attribute, hid_t type, const std::string& text)
     fixed.resize(H5Tget_size(type), fill);
     buffer = fixed.data();
   }
-  ASSERT_GE(is_attribute ? H5Awrite(id, type, buffer) : H5Dwrite(id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer), 0);
+  ASSERT_GE(
+      is_attribute ? H5Awrite(id, type, buffer) : H5Dwrite(id, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer),
+      0);
 }
 
 // A file as another tool writes it, every string of the kind `variable` / `pad`: the root attribute "note"
@@ -206,8 +208,8 @@ bool IsVariableString(const std::string& path, const std::string& object) {
     type = H5Dget_type(ds);
     H5Dclose(ds);
   } else {
-    const hid_t a = H5Aopen_by_name(file, object.substr(0, at).c_str(), object.substr(at + 1).c_str(), H5P_DEFAULT,
-                                    H5P_DEFAULT);
+    const hid_t a = H5Aopen_by_name(file, object.substr(0, at).c_str(), object.substr(at + 1).c_str(),
+                                    H5P_DEFAULT, H5P_DEFAULT);
     type = H5Aget_type(a);
     H5Aclose(a);
   }
@@ -264,12 +266,15 @@ TEST_F(H5Test, VariableLengthStringsOfAFileWithoutDigestAreRefusedBeforeHdf5Read
   WriteForeignFile(path, true, H5T_STR_NULLTERM, "name: lift_cube");
   const File f = File::Open(path);
   const std::string attribute = ErrorOf([&] { f.GetStringAttribute("note"); });
-  EXPECT_THAT(attribute, StartsWith(path + ": /@note: attribute is a variable-length string and the file has no "
-                                           "difftop digest; HDF5 1.10 cannot read such strings safely"));
+  EXPECT_THAT(attribute,
+              StartsWith(path + ": /@note: attribute is a variable-length string and the file has no "
+                                "difftop digest; HDF5 1.10 cannot read such strings safely"));
   EXPECT_THAT(attribute, HasSubstr("Re-save it with difftop"));
   EXPECT_THAT(attribute, HasSubstr("write fixed-length strings (h5py: np.bytes_ / dtype 'S')"));
-  EXPECT_THAT(ErrorOf([&] { f.ReadString("config"); }),
-              HasSubstr(path + ": /config: text dataset is a variable-length string and the file has no difftop digest"));
+  EXPECT_THAT(
+      ErrorOf([&] { f.ReadString("config"); }),
+      HasSubstr(path +
+                ": /config: text dataset is a variable-length string and the file has no difftop digest"));
   EXPECT_THAT(ErrorOf([&] { f.Read<float>("x"); }),
               HasSubstr(path + ": /x@fnv1a64: attribute is a variable-length string"));
   // What does not touch the strings still works: the type and shape, the names.
@@ -304,9 +309,10 @@ TEST_F(H5Test, StringAttributesHoldAtMostTheLimit) {
   {
     const File f = File::Create(path);
     f.SetStringAttribute("longest", longest);
-    EXPECT_THAT(ErrorOf([&] { f.SetStringAttribute("more", longest + "b"); }),
-                HasSubstr(path + ": /@more: cannot write the attribute: its value is 60001 bytes, more than the "
-                                 "60000 a string attribute holds"));
+    EXPECT_THAT(
+        ErrorOf([&] { f.SetStringAttribute("more", longest + "b"); }),
+        HasSubstr(path + ": /@more: cannot write the attribute: its value is 60001 bytes, more than the "
+                         "60000 a string attribute holds"));
   }
   EXPECT_EQ(File::Open(path).GetStringAttribute("longest"), longest);
 }
