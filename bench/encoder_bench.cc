@@ -1,10 +1,12 @@
 // Encoder microbenchmarks (perception/encoders.h): forward + backward with parameter gradients at batch 64,
 // the training step of BC / Diffusion / DiffTOP's encoder, in samples per second. Windows of 2 frames
 // (n_obs = 2) for both: the image encoder stacks them on channels (6 x 84 x 84, random shift on), PointNet
-// runs its shared MLP on 2 x 1024 points per sample.
+// runs its shared MLP on 2 x 1024 points per sample. GFLOP/s: the encoder network's forward + backward
+// FLOPs (core/nn/flops.h) per second, to compare with the GEMM floor (bench/gemm_bench.cc).
 // Run: ./build/difftop_bench --benchmark_filter=encoder/
 #include <benchmark/benchmark.h>
 
+#include "core/nn/flops.h"
 #include "core/rng.h"
 #include "perception/encoders.h"
 
@@ -40,6 +42,10 @@ void FwdBwd(benchmark::State& state, const std::string& mode, const ObsDims& dim
   }
   state.counters["samples/s"] = benchmark::Counter(batch, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["parameters"] = static_cast<double>(enc->num_parameters());
+  // The network's input columns: one per sample, or one per point of every frame (PointNet).
+  const double flops = nn::TrainFlops(enc->network(), ws.input.cols());
+  state.counters["FLOP/step"] = flops;
+  state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
 ObsDims ImageDims() {

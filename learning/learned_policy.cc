@@ -59,6 +59,12 @@ void LearnedPolicy::OnReset(uint64_t seed) {
 }
 
 TrainSummary LearnedPolicy::Train(const DemoDataset& data, const TrainOptions& options) {
+  PrepareForTraining(data);
+  if (base_ && !options.out_dir.empty()) SaveBaseBeside(*base_.policy, base_.dir, options.out_dir);
+  return RunTraining(setup_.train, data, this, options);
+}
+
+void LearnedPolicy::PrepareForTraining(const DemoDataset& data) {
   const DemoDatasetOptions& want = setup_.dataset;
   if (data.options().obs_mode != observation_mode() || !(data.dims() == metadata_.obs_dims) ||
       data.action_dim() != action_dim() || data.n_obs() != want.n_obs || data.horizon() != want.horizon) {
@@ -72,8 +78,6 @@ TrainSummary LearnedPolicy::Train(const DemoDataset& data, const TrainOptions& o
   }
   set_normalizers(data.FitObsNormalizers(setup_.obs_normalizer));
   PrepareTraining(data);
-  if (base_ && !options.out_dir.empty()) SaveBaseBeside(*base_.policy, base_.dir, options.out_dir);
-  return RunTraining(setup_.train, data, this, options);
 }
 
 }  // namespace difftop

@@ -94,6 +94,10 @@ class LearnedPolicy : public ChunkedPolicy, public TrainableModel {
   /// options.out_dir, then RunTraining (learning/trainer.h). std::invalid_argument when the dataset does
   /// not fit (observation mode, sizes, action_dim, n_obs, horizon of Setup::dataset).
   TrainSummary Train(const DemoDataset& data, const TrainOptions& options);
+  /// What Train does before the loop: checks that the dataset fits, fits the normalizers on its train
+  /// split and runs PrepareTraining (e.g. caching a base's chunks). For driving the loop's steps directly
+  /// (TrainingSteps in learning/trainer.h: the training-step benchmarks).
+  void PrepareForTraining(const DemoDataset& data);
 
   const PolicyMetadata& metadata() const { return metadata_; }
   const ObsNormalizers& normalizers() const { return normalizers_; }

@@ -61,6 +61,64 @@ double EvaluateLoss(const DemoDataset& data, const std::vector<SampleIndex>& sam
   return sum / static_cast<double>(samples.size());
 }
 
+struct TrainingSteps::State {
+  State(const TrainConfig& c, const DemoDataset& d, TrainableModel* m)
+      : config(c),
+        data(d),
+        model(m),
+        root(c.seed),
+        sampler(d.train_samples(), root.Fork(1)),
+        aug(root.Fork(2)),
+        theta(m->GetParameters()),
+        adam(theta.size(), c.optimizer),
+        grad(theta.size()) {
+    if (c.use_ema) ema.emplace(theta, c.ema);
+  }
+  const TrainConfig& config;
+  const DemoDataset& data;
+  TrainableModel* model;
+  const Rng root;
+  EpochSampler sampler;
+  Rng aug;
+  nn::Vector<float> theta;
+  nn::Adam<float> adam;
+  std::optional<nn::Ema<float>> ema;
+  nn::Vector<float> grad;
+  DemoBatch batch;
+  std::vector<SampleIndex> indices;
+};
+
+TrainingSteps::TrainingSteps(const TrainConfig& config, const DemoDataset& data, TrainableModel* model)
+    : state_(std::make_unique<State>(config, data, model)) {}
+
+TrainingSteps::~TrainingSteps() = default;
+
+TrainingSteps::Result TrainingSteps::Step(int64_t step, const std::string& label) {
+  State& s = *state_;
+  s.sampler.Next(s.config.batch_size, &s.indices);
+  s.data.FillBatch(s.indices, &s.batch, s.model->needs_next_obs());
+  s.grad.setZero();
+  Result r;
+  r.lr = s.adam.current_lr();
+  r.loss = s.model->Loss(s.batch, {true, &s.aug}, &s.grad);
+  if (!std::isfinite(r.loss) || !nn::AllFinite(s.grad)) {
+    throw std::runtime_error(label + ": the loss or its gradient is not finite at step " + std::to_string(step) +
+                             " (loss " + Fmt(r.loss) + ", lr " + Fmt(r.lr) +
+                             "); lower optimizer.lr or set optimizer.grad_clip_norm");
+  }
+  r.grad_norm = s.adam.Step(s.grad, &s.theta).grad_norm;
+  s.model->SetParameters(s.theta);
+  if (s.ema) s.ema->Update(s.theta);
+  return r;
+}
+
+const nn::Vector<float>& TrainingSteps::theta() const { return state_->theta; }
+const nn::Adam<float>& TrainingSteps::adam() const { return state_->adam; }
+const nn::Ema<float>* TrainingSteps::ema() const { return state_->ema ? &*state_->ema : nullptr; }
+const nn::Vector<float>& TrainingSteps::inference_weights() const {
+  return state_->ema ? state_->ema->weights() : state_->theta;
+}
+
 namespace {
 
 // One run of the training loop (see trainer.h); RunTraining is its steps in order. The model holds the
@@ -74,16 +132,9 @@ class TrainingRun {
         model_(model),
         options_(options),
         write_(!options.out_dir.empty()),
-        root_(config.seed),
-        sampler_(data.train_samples(), root_.Fork(1)),
-        aug_(root_.Fork(2)),
-        theta_(model->GetParameters()),
+        steps_(config, data, model),
         tensors_(model->parameter_tensors()),
-        adam_(theta_.size(), config.optimizer),
-        grad_(theta_.size()),
-        bar_(options.label, config.steps) {
-    if (config.use_ema) ema_.emplace(theta_, config.ema);
-  }
+        bar_(options.label, config.steps) {}
 
   TrainSummary Run() {
     const auto start = std::chrono::steady_clock::now();
@@ -128,34 +179,23 @@ class TrainingRun {
 
   void WriteLog() const { WriteFileAtomic(options_.out_dir + "/train_log.jsonl", log_text_); }
 
-  // One optimizer step on the next batch; returns its loss.
+  // One optimizer step on the next batch (TrainingSteps); returns its loss.
   double Step(int64_t step) {
-    sampler_.Next(config_.batch_size, &indices_);
-    data_.FillBatch(indices_, &batch_, model_->needs_next_obs());
-    grad_.setZero();
-    lr_ = adam_.current_lr();
-    const double loss = model_->Loss(batch_, {true, &aug_}, &grad_);
-    if (!std::isfinite(loss) || !nn::AllFinite(grad_)) {
-      throw std::runtime_error(options_.label + ": the loss or its gradient is not finite at step " +
-                               std::to_string(step) + " (loss " + Fmt(loss) + ", lr " + Fmt(lr_) +
-                               "); lower optimizer.lr or set optimizer.grad_clip_norm");
-    }
-    const nn::AdamStepInfo info = adam_.Step(grad_, &theta_);
-    model_->SetParameters(theta_);
-    if (ema_) ema_->Update(theta_);
-    if (step == 1) summary_.first_loss = loss;
+    const TrainingSteps::Result r = steps_.Step(step, options_.label);
+    lr_ = r.lr;
+    if (step == 1) summary_.first_loss = r.loss;
     for (const auto& [name, value] : model_->LastLossTerms()) term_sums_[name] += value;
-    loss_sum_ += loss;
-    norm_sum_ += info.grad_norm;
+    loss_sum_ += r.loss;
+    norm_sum_ += r.grad_norm;
     ++interval_;
-    return loss;
+    return r.loss;
   }
 
   // The mean validation loss with the inference weights.
   double Validate() {
     model_->SetParameters(inference_weights());
     const double v = EvaluateLoss(data_, data_.val_samples(), config_.batch_size, model_);
-    model_->SetParameters(theta_);
+    model_->SetParameters(steps_.theta());
     return v;
   }
 
@@ -185,12 +225,12 @@ class TrainingRun {
     CheckpointWriter w(CheckpointPath(options_.out_dir));
     model_->SetParameters(inference_weights());
     model_->WriteCheckpoint(&w);
-    model_->SetParameters(theta_);
+    model_->SetParameters(steps_.theta());
     w.SetMetadata("train_step", std::to_string(step));
-    w.WriteAdam("train", tensors_, adam_);
-    if (ema_) {
-      w.WriteEma("train", tensors_, *ema_);
-      w.WriteParameters("train_weights", tensors_, theta_);
+    w.WriteAdam("train", tensors_, steps_.adam());
+    if (steps_.ema() != nullptr) {
+      w.WriteEma("train", tensors_, *steps_.ema());
+      w.WriteParameters("train_weights", tensors_, steps_.theta());
     }
     if (!saved_) {
       if (!options_.resolved_config_yaml.empty()) {
@@ -203,7 +243,7 @@ class TrainingRun {
     saved_ = true;
   }
 
-  const nn::Vector<float>& inference_weights() const { return ema_ ? ema_->weights() : theta_; }
+  const nn::Vector<float>& inference_weights() const { return steps_.inference_weights(); }
 
   std::string Status(double loss) const {
     std::string status = "loss " + Fmt(loss);
@@ -216,16 +256,8 @@ class TrainingRun {
   TrainableModel* model_;
   const TrainOptions& options_;
   const bool write_;
-  const Rng root_;
-  EpochSampler sampler_;
-  Rng aug_;
-  nn::Vector<float> theta_;
+  TrainingSteps steps_;
   const std::vector<nn::ParameterTensor> tensors_;
-  nn::Adam<float> adam_;
-  std::optional<nn::Ema<float>> ema_;
-  nn::Vector<float> grad_;
-  DemoBatch batch_;
-  std::vector<SampleIndex> indices_;
   std::string log_text_;  // train_log.jsonl so far
   bool saved_ = false;    // a checkpoint of this run is in out_dir
   ProgressBar bar_;

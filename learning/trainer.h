@@ -47,6 +47,7 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -141,6 +142,44 @@ struct TrainSummary {
   double final_train_loss = std::numeric_limits<double>::quiet_NaN();  // mean over the last log interval
   double final_val_loss = std::numeric_limits<double>::quiet_NaN();    // NaN without a validation split
   double seconds = 0.0;                                                // wall-clock (reported, never used)
+};
+
+/// The optimizer steps of RunTraining, one at a time: RunTraining is a TrainingSteps plus validation,
+/// the log and the checkpoints, so a benchmark that times Step() times exactly the loop's step.
+///
+///   TrainingSteps steps(config.train, data, &policy);   // theta = policy.GetParameters(), Adam, EMA
+///   for (int64_t i = 1; i <= n; ++i) steps.Step(i, "train bc");
+///
+/// Step(step): the next batch_size samples of the shuffled epochs, FillBatch (with next observations
+/// when the model asks), grad = 0, loss = model.Loss(batch, {training = true, rng}, &grad),
+/// Adam.Step(grad, theta), model.SetParameters(theta), EMA update (when use_ema). Sampling and
+/// augmentation draw from Rng(seed).Fork(1) and Fork(2) as the file comment says. A non-finite loss or
+/// gradient throws std::runtime_error starting with `label` and naming the step and the learning rate.
+/// The model must outlive this object.
+class TrainingSteps {
+ public:
+  struct Result {
+    double loss = 0.0;
+    double lr = 0.0;         // the learning rate the step used
+    double grad_norm = 0.0;  // before clipping
+  };
+  TrainingSteps(const TrainConfig& config, const DemoDataset& data, TrainableModel* model);
+  ~TrainingSteps();
+  TrainingSteps(const TrainingSteps&) = delete;
+  TrainingSteps& operator=(const TrainingSteps&) = delete;
+
+  Result Step(int64_t step, const std::string& label);
+
+  /// The training weights, the optimizer and the EMA (nullptr without use_ema).
+  const nn::Vector<float>& theta() const;
+  const nn::Adam<float>& adam() const;
+  const nn::Ema<float>* ema() const;
+  /// The EMA's weights when use_ema, else theta.
+  const nn::Vector<float>& inference_weights() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
 };
 
 /// Runs config.steps steps (see the file comment). The dataset's split must be the one the model's

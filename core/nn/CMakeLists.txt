@@ -1,6 +1,7 @@
 target_sources(difftop_core PRIVATE
   conv1d.cc
   conv2d.cc
+  flops.cc
   group_norm.cc
   gru.cc
   init.cc
