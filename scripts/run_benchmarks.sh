@@ -4,13 +4,14 @@
 # context), stamped with the commit. Run it on an otherwise idle machine: the figures are wall-clock.
 #   scripts/run_benchmarks.sh                 # every group
 #   scripts/run_benchmarks.sh theseus_problem # one group (a --benchmark_filter regex)
+# (train_step/ alone, with the PyTorch peer beside it: scripts/train_step_table.sh.)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 out="$root/results/bench"
 mkdir -p "$out"
 groups=("$@")
 if ((${#groups[@]} == 0)); then
-  groups=(physics_step control_step render/ pointcloud/ mlp/ encoder/ theseus_problem difftop_solver policy/)
+  groups=(physics_step control_step render/ pointcloud/ mlp/ gemm/ encoder/ theseus_problem difftop_solver policy/ train_step/)
 fi
 commit="$(git -C "$root" rev-parse --short HEAD)"
 for g in "${groups[@]}"; do
