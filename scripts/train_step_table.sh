@@ -13,7 +13,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rounds=2
 label=""
-only="."
+only=".*"
 min_time=1
 while (($#)); do
   case "$1" in
