@@ -12,12 +12,15 @@
 // FLOPs counted from the layer shapes (core/nn/flops.h; per policy in StepFlops below; docs/benchmarks.md).
 // Run: ./build/difftop_bench --benchmark_filter=train_step/   (scripts/train_step_table.sh: with the peer)
 #include <benchmark/benchmark.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <memory>
 #include <string>
-#include <unistd.h>
+#include <type_traits>
+#include <vector>
 
 #include "apps/policies.h"
 #include "baselines/bc.h"

@@ -124,6 +124,36 @@ TEST_F(TrainerTest, TheModelEndsWithTheInferenceWeights) {
   EXPECT_GT(averaged.theta_[0], 0.1);
 }
 
+TEST_F(TrainerTest, TrainingStepsAreTheLoopsSteps) {
+  // The steps a benchmark times (TrainingSteps) see the same batches and reach the same weights as
+  // RunTraining, EMA included.
+  const DemoDataset data = Data(0.34);
+  TrainOptions run;
+  run.progress = false;
+  TrainConfig c = Config(7, 4);
+  c.use_ema = true;
+  c.ema.warmup = false;
+  c.ema.max_decay = 0.9;
+  FakeModel looped, stepped;
+  RunTraining(c, data, &looped, run);
+  TrainingSteps steps(c, data, &stepped);
+  double first_loss = 0.0;
+  for (int64_t i = 1; i <= c.steps; ++i) {
+    const TrainingSteps::Result r = steps.Step(i, "steps");
+    if (i == 1) first_loss = r.loss;
+    EXPECT_GT(r.lr, 0.0);
+  }
+  EXPECT_EQ(stepped.seen_, looped.seen_);
+  EXPECT_GT(first_loss, 0.0);
+  EXPECT_EQ(stepped.theta_[0], steps.theta()[0]) << "the model holds the training weights between steps";
+  ASSERT_NE(steps.ema(), nullptr);
+  EXPECT_EQ(steps.inference_weights()[0], looped.theta_[0]) << "RunTraining ends with the EMA's weights";
+  EXPECT_NE(steps.inference_weights()[0], steps.theta()[0]);
+  stepped.nan_at_ = stepped.calls_ + 1;
+  EXPECT_THAT(ErrorOf<std::runtime_error>([&] { steps.Step(8, "my label"); }),
+              HasSubstr("my label: the loss or its gradient is not finite at step 8"));
+}
+
 TEST_F(TrainerTest, NonFiniteLossStopsWithTheStepAndKeepsEarlierCheckpoints) {
   const DemoDataset data = Data(0.0);
   FakeModel model;
