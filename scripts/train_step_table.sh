@@ -36,7 +36,7 @@ trap 'rm -rf "$work"' EXIT
 commit="$(git -C "$root" rev-parse --short HEAD)$(git -C "$root" diff --quiet HEAD -- . || echo '+uncommitted')"
 load_start="$(cut -d' ' -f1-3 /proc/loadavg)"
 started="$(date -u +%Y-%m-%dT%H:%MZ)"
-ours_cmd="$bench --benchmark_filter='^train_step/<policy>_<obs>/' --benchmark_min_time=$min_time --benchmark_format=json"
+ours_cmd="build/difftop_bench --benchmark_filter='^train_step/<policy>_<obs>/' --benchmark_min_time=$min_time --benchmark_format=json"
 peer_cmd="env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE LD_LIBRARY_PATH=$openblas $peer_python bench/peers/torch_train_step.py --policy <policy> --obs <obs> --threads <n> --warmup 1 --reps 2 --min-time $min_time"
 
 policies=(bc bc_rnn residual ibc diffusion difftop)
@@ -88,7 +88,7 @@ cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.start
 title = "# Training step: ours against the PyTorch peer" + (f" ({label})" if label else "")
 md = [title, "",
       f"Commit {commit}, {started}, {os.cpu_count()} x {cpu}. Load average at the start {load_start}, at the end "
-      f"{load_end}. Written by scripts/train_step_table.sh ({rounds} rounds, ours and the peer alternating row "
+      f"{load_end}. Written by scripts/train_step_table.sh (rounds: {rounds}; ours and the peer alternating row "
       "by row; each figure the minimum over the rounds).", "",
       f"- ours: `{ours_cmd}` (mean ms per step of each run; bench/train_step_bench.cc)",
       f"- peer: `{peer_cmd}` (fastest step of each run; bench/peers/torch_train_step.py)",
@@ -96,7 +96,10 @@ md = [title, "",
       "- peer/ours > 1: ours is faster. GFLOP/s: FLOP/step (docs/benchmarks.md) / our ms per step.",
       "- difftop: the peer is not Theseus (not in Debian) but the same networks in torch with the solve as 10 "
       "unrolled LM iterations (fixed damping, forward-mode Jacobian, backprop through the iterations); ours: "
-      "Ceres LM and the implicit backward. Its FLOP/step counts the solver's network products only.", "",
+      "Ceres LM and the implicit backward. Its FLOP/step counts the solver's network products only.",
+      "- The figures are wall clock: with other load on the machine, the 2-thread rows (the peer's above all: "
+      "libgomp's threads spin-wait for cores other processes hold) measure the contention more than the code.",
+      "",
       "| policy | obs | threads | ours ms | peer ms | peer / ours | our GFLOP/s | FLOP/step | batch |",
       "|---|---|---|---|---|---|---|---|---|"]
 def order(name):
