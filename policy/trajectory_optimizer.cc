@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <stdexcept>
 #include <thread>
 
@@ -91,8 +92,23 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
 
   std::vector<Eigen::VectorXd>& jacobian_points() const { return jacobian_points_; }
   std::vector<Eigen::VectorXi>& free_masks() const { return free_masks_; }
-  /// Forgets the cached forward pass (the context or the model changed).
-  void Invalidate() const { forward_only_valid_ = false; }
+  /// Forgets the cached forward pass and the last Jacobian point (the context or the model changed).
+  void Invalidate() const {
+    forward_only_valid_ = false;
+    last_point_.resize(0);
+  }
+  /// R at `x` through Evaluate's forward-only pass (remembered, so that Ceres' first Jacobian request at x
+  /// reuses it); null if R is not finite.
+  const Vec* ResidualAt(const Eigen::VectorXd& x) const {
+    const double* parameters[] = {x.data()};
+    residual_buffer_.resize(residual_->num_residuals());
+    if (!Evaluate(parameters, residual_buffer_.data(), nullptr)) return nullptr;
+    return &forward_only_r_;
+  }
+  /// R (finite) at `x` if that was the last Jacobian point, else null.
+  const Vec* LastResidualAt(const Eigen::VectorXd& x) const {
+    return last_point_.size() == x.size() && last_point_ == x ? &last_r_ : nullptr;
+  }
   /// R and J (before the active-set masking) at `x` if that was the last Jacobian point.
   bool LastJacobianAt(const Eigen::VectorXd& x, Vec* R, Mat* J) const {
     if (last_point_.size() != x.size() || last_point_ != x) return false;
@@ -115,6 +131,7 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
   mutable Mat last_j_;
   mutable Vec a_, r_;
   mutable Mat j_;
+  mutable Eigen::VectorXd residual_buffer_;
   mutable std::vector<Eigen::VectorXd> jacobian_points_;
   mutable double flops_ = 0.0;
 };
@@ -221,9 +238,9 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
   SolveSummary summary;
   const Eigen::VectorXd x_init = Clamp(A_init.template cast<double>());
   Eigen::VectorXd x = x_init;
-  Vec r;
-  const bool init_ok = A_init.allFinite() && residual_.Evaluate(x_init.template cast<T>(), &r, nullptr);
-  summary.initial_cost = init_ok ? 0.5 * static_cast<double>(r.squaredNorm()) : 0.0;
+  const Vec* r_init = A_init.allFinite() ? cost_->ResidualAt(x_init) : nullptr;
+  const bool init_ok = r_init != nullptr;
+  summary.initial_cost = init_ok ? 0.5 * static_cast<double>(r_init->squaredNorm()) : 0.0;
   bool ok = init_ok;
   if (!init_ok) {
     summary.numerical_failure = true;
@@ -253,17 +270,25 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
       if (!solver_.adaptive_damping) radius = 1.0 / solver_.damping;
     }
   }
-  if (ok && !residual_.Evaluate(x.template cast<T>(), &r, nullptr)) {
-    ok = false;
-    summary.numerical_failure = true;
-    summary.failure = "non-finite residual at the solution";
+  // The residual at the solution: that of Ceres' last Jacobian point when x is that point (the last
+  // accepted one), else a forward pass.
+  Vec r;
+  const Vec* r_final = ok ? cost_->LastResidualAt(x) : nullptr;
+  if (ok && r_final == nullptr) {
+    if (residual_.Evaluate(x.template cast<T>(), &r, nullptr)) {
+      r_final = &r;
+    } else {
+      ok = false;
+      summary.numerical_failure = true;
+      summary.failure = "non-finite residual at the solution";
+    }
   }
   if (!ok) {
     x = x_init;
     steps_.clear();
     summary.final_cost = summary.initial_cost;
   } else {
-    summary.final_cost = 0.5 * static_cast<double>(r.squaredNorm());
+    summary.final_cost = 0.5 * static_cast<double>(r_final->squaredNorm());
   }
   for (int i = 0; i < nA; ++i) {
     summary.active_bounds += (x[i] <= solver_.action_lower || x[i] >= solver_.action_upper) ? 1 : 0;
@@ -454,10 +479,70 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardUnrolled(const Vec& dL_dA, int m
 
 template <class T>
 BatchTrajectoryOptimizer<T>::BatchTrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver,
-                                                      const BackwardConfig& backward, int num_threads) {
-  for (int i = 0; i < std::max(1, num_threads); ++i) {
-    optimizers_.push_back(std::make_unique<TrajectoryOptimizer<T>>(model, solver, backward));
+                                                      const BackwardConfig& backward, int num_threads)
+    : model_(model), solver_(solver), backward_(backward), num_threads_(num_threads) {
+  if (num_threads < 0 || num_threads > 64) {
+    throw std::invalid_argument("BatchTrajectoryOptimizer: num_threads must be in [0, 64] (0: ComputeThreads()), got " +
+                                std::to_string(num_threads));
   }
+  // The first optimizer checks the configs now rather than on the first call.
+  optimizers_.push_back(std::make_unique<TrajectoryOptimizer<T>>(model, solver, backward));
+  free_.push_back(optimizers_.back().get());
+}
+
+template <class T>
+int BatchTrajectoryOptimizer<T>::num_threads() const {
+  return num_threads_ > 0 ? num_threads_ : ComputeThreads();
+}
+
+template <class T>
+TrajectoryOptimizer<T>* BatchTrajectoryOptimizer<T>::Acquire() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (free_.empty()) {
+    optimizers_.push_back(std::make_unique<TrajectoryOptimizer<T>>(model_, solver_, backward_));
+    return optimizers_.back().get();
+  }
+  TrajectoryOptimizer<T>* opt = free_.back();
+  free_.pop_back();
+  return opt;
+}
+
+template <class T>
+void BatchTrajectoryOptimizer<T>::Release(TrajectoryOptimizer<T>* opt) {
+  std::lock_guard<std::mutex> lock(mu_);
+  free_.push_back(opt);
+}
+
+// Runs task(t), t < num_tasks, on `threads` threads: the calling thread alone, the process's pool, or threads
+// started for this call (an explicit thread count other than the pool's).
+template <class T>
+void BatchTrajectoryOptimizer<T>::RunTasks(int64_t num_tasks, int threads, TaskRef task) {
+  if (threads <= 1 || num_tasks <= 1) {
+    for (int64_t t = 0; t < num_tasks; ++t) task(t);
+    return;
+  }
+  if (threads == ComputeThreads()) {
+    ParallelFor(num_tasks, task);
+    return;
+  }
+  std::atomic<int64_t> next{0};
+  std::mutex error_mu;
+  std::exception_ptr error;
+  auto work = [&] {
+    for (int64_t t = next++; t < num_tasks; t = next++) {
+      try {
+        task(t);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mu);
+        if (!error) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> started;
+  for (int64_t i = 1; i < std::min<int64_t>(threads, num_tasks); ++i) started.emplace_back(work);
+  work();
+  for (std::thread& t : started) t.join();
+  if (error) std::rethrow_exception(error);
 }
 
 template <class T>
@@ -466,52 +551,58 @@ void BatchTrajectoryOptimizer<T>::SolveAndBackward(const std::vector<Vec>& z0, c
                                                    std::vector<SolveSummary>* summaries,
                                                    const LossGradient& loss_gradient, std::vector<Vec>* grads,
                                                    std::vector<Vec>* dz0, std::vector<Vec>* dc,
-                                                   std::vector<BackwardSummary>* backward) {
+                                                   std::vector<BackwardSummary>* backward, Vec* grad_sum) {
   const int B = static_cast<int>(z0.size());
   if (static_cast<int>(c.size()) != B || static_cast<int>(A_init.size()) != B) {
     throw std::invalid_argument("BatchTrajectoryOptimizer: z0, c and A_init must have the same length");
   }
-  A_star->assign(B, Vec());
-  summaries->assign(B, SolveSummary());
+  A_star->resize(B);
+  summaries->resize(B);
   const bool with_backward = static_cast<bool>(loss_gradient);
+  const bool with_sum = with_backward && grad_sum != nullptr;
+  const Eigen::Index np = model_->num_parameters();
   if (with_backward) {
-    const Eigen::Index np = optimizers_[0]->model().num_parameters();
     if (grads) grads->assign(B, Vec::Zero(np));
-    if (dz0) dz0->assign(B, Vec());
-    if (dc) dc->assign(B, Vec());
+    if (dz0) dz0->resize(B);
+    if (dc) dc->resize(B);
     if (backward) backward->assign(B, BackwardSummary());
   }
+  const int64_t num_tasks = NumChunks(B, kProblemsPerTask);
+  if (with_sum && static_cast<int64_t>(partial_.size()) < num_tasks) partial_.resize(num_tasks);
   // Each problem is solved entirely by one optimizer; which one does not affect the result.
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::atomic<bool> failed{false};
-  auto work = [&](TrajectoryOptimizer<T>* opt) {
-    try {
-      for (int b = next++; b < B && !failed; b = next++) {
-        (*summaries)[b] = opt->Solve(z0[b], c[b], A_init[b], &(*A_star)[b]);
-        if (with_backward) {
-          Vec g = Vec::Zero(opt->model().num_parameters()), gz, gc;
-          const BackwardSummary bs = opt->Backward(loss_gradient(b, (*A_star)[b]), &g, &gz, &gc);
-          if (grads) (*grads)[b] = std::move(g);
-          if (dz0) (*dz0)[b] = std::move(gz);
-          if (dc) (*dc)[b] = std::move(gc);
-          if (backward) (*backward)[b] = bs;
-        }
-      }
-    } catch (...) {
-      failed = true;
-      error = std::current_exception();
+  auto task = [&](int64_t t) {
+    TrajectoryOptimizer<T>* opt = Acquire();
+    struct Releaser {
+      BatchTrajectoryOptimizer* self;
+      TrajectoryOptimizer<T>* opt;
+      ~Releaser() { self->Release(opt); }
+    } releaser{this, opt};
+    Vec* part = with_sum ? &partial_[t] : nullptr;
+    if (part) part->setZero(np);
+    for (int64_t i = ChunkBegin(t, kProblemsPerTask); i < ChunkEnd(t, B, kProblemsPerTask); ++i) {
+      const int b = static_cast<int>(i);
+      (*summaries)[b] = opt->Solve(z0[b], c[b], A_init[b], &(*A_star)[b]);
+      if (!with_backward) continue;
+      // Backward accumulates: straight into the task's sum unless the caller wants the problem's own.
+      Vec* g = grads ? &(*grads)[b] : part;
+      const BackwardSummary bs = opt->Backward(loss_gradient(b, (*A_star)[b]), g, dz0 ? &(*dz0)[b] : nullptr,
+                                               dc ? &(*dc)[b] : nullptr);
+      if (grads && part) *part += (*grads)[b];
+      if (backward) (*backward)[b] = bs;
     }
   };
-  if (optimizers_.size() == 1 || B <= 1) {
-    work(optimizers_[0].get());
-  } else {
-    std::vector<std::thread> threads;
-    for (std::size_t t = 1; t < optimizers_.size(); ++t) threads.emplace_back(work, optimizers_[t].get());
-    work(optimizers_[0].get());
-    for (std::thread& t : threads) t.join();
-  }
-  if (error) std::rethrow_exception(error);
+  const int threads = num_threads();
+  RunTasks(num_tasks, threads, task);
+  if (!with_sum) return;
+  // The tasks' sums in task order, element-wise (segments of the vector in parallel: the same order).
+  grad_sum->resize(np);
+  constexpr Eigen::Index kSegment = 16384;
+  RunTasks(NumChunks(np, kSegment), threads, [&](int64_t s) {
+    const Eigen::Index begin = ChunkBegin(s, kSegment), size = ChunkEnd(s, np, kSegment) - begin;
+    auto out = grad_sum->segment(begin, size);
+    out.setZero();
+    for (int64_t t = 0; t < num_tasks; ++t) out += partial_[t].segment(begin, size);
+  });
 }
 
 template class TrajectoryOptimizer<float>;
