@@ -1,10 +1,12 @@
 // The GEMM floor: Eigen's f32 matrix product C (M x N) = A (M x K) B (K x N) on one core, at the shapes
-// of the encoders' products, in GFLOP/s (2 M N K per product). An encoder's FLOPs (core/nn/flops.h)
-// divided by this rate is the time its forward + backward would take if it ran at GEMM speed.
-//   gemm/f32_conv1_1681x32x54    DrQ conv 1 (6 x 84 x 84 -> 32 x 41 x 41), one sample's im2col product
-//   gemm/f32_conv2_1521x32x288   conv 2-4 (32 channels, 3 x 3), one sample
-//   gemm/f32_pointnet_128x8192x64, _256x8192x128   PointNet's shared MLP over 8192 points (4 frames)
-//   gemm/f32_mlp_256x64x256      a 256-wide MLP layer at batch 64
+// of the encoders' products, in GFLOP/s (2 M N K per product, per CPU second as Google Benchmark's rate
+// counters are, like encoder/'s GFLOP/s). An encoder's FLOPs (core/nn/flops.h) divided by this rate is
+// the time its forward + backward would take if it ran at GEMM speed.
+//   gemm/f32_conv1/M:1681/N:32/K:54   DrQ conv 1 (6 x 84 x 84 -> 32 x 41 x 41), one sample's im2col product
+//   gemm/f32_conv2/M:1521/N:32/K:288  conv 2-4 (32 channels, 3 x 3), one sample
+//   gemm/f32_pointnet64, f32_pointnet128   PointNet's shared MLP layers 64 -> 128 and 128 -> 256 over
+//                                          8192 points (M = out, N = points, K = in)
+//   gemm/f32_mlp/M:256/N:64/K:256     a 256-wide MLP layer at batch 64
 // Run: ./build/difftop_bench --benchmark_filter=gemm/
 #include <benchmark/benchmark.h>
 
@@ -12,6 +14,8 @@
 
 namespace difftop {
 namespace {
+
+constexpr benchmark::TimeUnit kUs = benchmark::kMicrosecond;
 
 void Gemm(benchmark::State& state) {
   const Eigen::Index M = state.range(0), N = state.range(1), K = state.range(2);
@@ -26,11 +30,11 @@ void Gemm(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
-BENCHMARK(Gemm)->Name("gemm/f32_conv1_1681x32x54")->Args({1681, 32, 54})->Unit(benchmark::kMicrosecond);
-BENCHMARK(Gemm)->Name("gemm/f32_conv2_1521x32x288")->Args({1521, 32, 288})->Unit(benchmark::kMicrosecond);
-BENCHMARK(Gemm)->Name("gemm/f32_pointnet_128x8192x64")->Args({128, 8192, 64})->Unit(benchmark::kMicrosecond);
-BENCHMARK(Gemm)->Name("gemm/f32_pointnet_256x8192x128")->Args({256, 8192, 128})->Unit(benchmark::kMicrosecond);
-BENCHMARK(Gemm)->Name("gemm/f32_mlp_256x64x256")->Args({256, 64, 256})->Unit(benchmark::kMicrosecond);
+BENCHMARK(Gemm)->Name("gemm/f32_conv1")->Args({1681, 32, 54})->ArgNames({"M", "N", "K"})->Unit(kUs);
+BENCHMARK(Gemm)->Name("gemm/f32_conv2")->Args({1521, 32, 288})->ArgNames({"M", "N", "K"})->Unit(kUs);
+BENCHMARK(Gemm)->Name("gemm/f32_pointnet64")->Args({128, 8192, 64})->ArgNames({"M", "N", "K"})->Unit(kUs);
+BENCHMARK(Gemm)->Name("gemm/f32_pointnet128")->Args({256, 8192, 128})->ArgNames({"M", "N", "K"})->Unit(kUs);
+BENCHMARK(Gemm)->Name("gemm/f32_mlp")->Args({256, 64, 256})->ArgNames({"M", "N", "K"})->Unit(kUs);
 
 }  // namespace
 }  // namespace difftop
