@@ -8,7 +8,7 @@
 // observation mode (the real shapes: proprio 6, state, one 84 x 84 camera, 512 points). Residual and
 // DiffTOP train on an untrained default base (BC), as `difftop train --base` would on a trained one: the
 // base's chunks are cached before the first step and cost nothing per step.
-// Counters: ms/step (wall clock), samples/s (batch windows per second), FLOP/step and GFLOP/s, with the
+// Counters: ms/step (wall clock, the mean), ms/step_min (the fastest step), samples/s (batch windows per second), FLOP/step and GFLOP/s, with the
 // FLOPs counted from the layer shapes (core/nn/flops.h; per policy in StepFlops below; docs/benchmarks.md).
 // Run: ./build/difftop_bench --benchmark_filter=train_step/   (scripts/train_step_table.sh: with the peer)
 #include <benchmark/benchmark.h>
@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <string>
 #include <type_traits>
@@ -182,17 +183,19 @@ void TrainStep(benchmark::State& state, const std::string& obs_mode) {
   const std::string label = std::string("train_step ") + P::kKind;
   int64_t step = 0;
   steps.Step(++step, label);  // untimed: the first touch of every buffer
-  double seconds = 0.0;
+  double seconds = 0.0, fastest = std::numeric_limits<double>::infinity();
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
     steps.Step(++step, label);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     state.SetIterationTime(s);
     seconds += s;
+    fastest = std::min(fastest, s);
   }
   SetComputeThreads(1);
   const double n = static_cast<double>(state.iterations());
   state.counters["ms/step"] = 1e3 * seconds / n;
+  state.counters["ms/step_min"] = 1e3 * fastest;  // the fastest step (the peer reports its fastest too)
   state.counters["samples/s"] = batch * n / seconds;
   state.counters["FLOP/step"] = flops;
   state.counters["GFLOP/s"] = flops * n / seconds * 1e-9;

@@ -6,8 +6,8 @@
 #   scripts/train_step_table.sh                        # every row, 2 rounds, on an otherwise idle machine
 #   scripts/train_step_table.sh --rounds 3 --label "preliminary, loaded machine" --only 'bc|ibc'
 # Each round runs, row by row, ours (both thread counts, one process) then the peer at 1 and at 2 threads,
-# so ours and the peer alternate on the same machine state; each figure is the minimum over the rounds
-# (of our mean ms per step per round, and of the peer's fastest step). The peer runs with Debian's torch
+# so ours and the peer alternate on the same machine state; each figure is the fastest step over the rounds
+# (ours: the benchmark's ms/step_min; the peer: its fastest step). The peer runs with Debian's torch
 # on OpenBLAS (openmp build, OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE unset), see bench/peers/torch_train_step.py.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -70,7 +70,7 @@ for path in sorted(glob.glob(os.path.join(work, "ours_*.json"))):
     for b in doc["benchmarks"]:
         name = b["name"].replace("/manual_time", "")
         prev = ours.get(name)
-        if prev is None or b["ms/step"] < prev["ms/step"]:
+        if prev is None or b["ms/step_min"] < prev["ms/step_min"]:
             ours[name] = b
 peer, blas = {}, None
 with open(os.path.join(work, "peer.jsonl")) as f:
@@ -89,11 +89,11 @@ title = "# Training step: ours against the PyTorch peer" + (f" ({label})" if lab
 md = [title, "",
       f"Commit {commit}, {started}, {os.cpu_count()} x {cpu}. Load average at the start {load_start}, at the end "
       f"{load_end}. Written by scripts/train_step_table.sh (rounds: {rounds}; ours and the peer alternating row "
-      "by row; each figure the minimum over the rounds).", "",
-      f"- ours: `{ours_cmd}` (mean ms per step of each run; bench/train_step_bench.cc)",
+      "by row; each figure the fastest step over the rounds).", "",
+      f"- ours: `{ours_cmd}` (fastest step of each run, ms/step_min; bench/train_step_bench.cc)",
       f"- peer: `{peer_cmd}` (fastest step of each run; bench/peers/torch_train_step.py)",
       f"- peer BLAS: torch {blas['torch'] if blas else '?'}, loaded: {', '.join(blas['loaded']) if blas else '?'}",
-      "- peer/ours > 1: ours is faster. GFLOP/s: FLOP/step (docs/benchmarks.md) / our ms per step.",
+      "- peer/ours > 1: ours is faster. GFLOP/s: FLOP/step (docs/benchmarks.md) / our fastest step.",
       "- difftop: the peer is not Theseus (not in Debian) but the same networks in torch with the solve as 10 "
       "unrolled LM iterations (fixed damping, forward-mode Jacobian, backprop through the iterations); ours: "
       "Ceres LM and the implicit backward. Its FLOP/step counts the solver's network products only.",
@@ -112,8 +112,9 @@ for name in sorted(ours, key=order):
     threads = name.split("threads:")[1]
     p = peer.get(name)
     peer_ms = f"{p['ms_min']:.1f}" if p else "-"
-    ratio = f"{p['ms_min'] / b['ms/step']:.2f}" if p else "-"
-    md.append(f"| {policy} | {obs} | {threads} | {b['ms/step']:.1f} | {peer_ms} | {ratio} | {b['GFLOP/s']:.1f} | "
+    ratio = f"{p['ms_min'] / b['ms/step_min']:.2f}" if p else "-"
+    gflops = b["FLOP/step"] / b["ms/step_min"] * 1e-6
+    md.append(f"| {policy} | {obs} | {threads} | {b['ms/step_min']:.1f} | {peer_ms} | {ratio} | {gflops:.1f} | "
               f"{b['FLOP/step'] / 1e9:.3g} G | {int(b['batch'])} |")
 with open(os.path.join(out, "train_step.md"), "w") as f:
     f.write("\n".join(md) + "\n")
