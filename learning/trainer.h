@@ -155,7 +155,7 @@ struct TrainSummary {
 /// Adam.Step(grad, theta), model.SetParameters(theta), EMA update (when use_ema). Sampling and
 /// augmentation draw from Rng(seed).Fork(1) and Fork(2) as the file comment says. A non-finite loss or
 /// gradient throws std::runtime_error starting with `label` and naming the step and the learning rate.
-/// The model must outlive this object.
+/// config, data and model are held by reference: they must outlive this object.
 class TrainingSteps {
  public:
   struct Result {
