@@ -25,8 +25,11 @@ Command BenchCommand() {
   c.spec.description =
       "Runs every cell of a suite (tasks/suites/*.yaml; schema in apps/suite.h and tasks/suites/README.md):\n"
       "records the demonstrations of each task and observation mode (or reuses them), trains every policy\n"
-      "entry on them for every training seed, evaluates the last checkpoint on held-out seeds and writes\n"
-      "--out: episodes.jsonl (every episode), table.md and table.csv (success with 95% Wilson intervals,\n"
+      "entry on them for every training seed (the reference rows noop and expert are not trained), evaluates\n"
+      "the last checkpoint on the suite's eval_split (the test seeds by default; docs/protocol.md) and writes\n"
+      "--out: episodes.jsonl (every episode), table.md and table.csv (the mean over training seeds of each\n"
+      "seed's success rate with a 95% t-interval under both success definitions, pooled rates with 95% Wilson\n"
+      "intervals, paired differences for the suite's comparisons,\n"
       "the task metrics), timing.md, success.png, loss_<task>_<obs>.png, rollout videos, and the resolved\n"
       "config of the suite and of every cell. The suite file is checked completely before any work starts.\n"
       "Cells run in --workers child processes; the results do not depend on their number. Every finished\n"
@@ -49,14 +52,16 @@ Command BenchCommand() {
       {"quiet", "", "no progress lines", ""},
   };
   c.run = [](const ParsedArgs& args) {
+    const int workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
+    if (workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
+    const int threads = args.has("threads") ? ApplyThreads(args, 1) : std::max(1, AvailableCores() / workers);
     SuiteConfig suite = LoadSuiteConfig(args.has("suite") ? args.get("suite") : "quick");
     for (const std::string& s : SetValues(args, {"task", "policy"})) suite.set.push_back(s);
     const SuitePlan plan = PlanSuite(suite);
     RunnerOptions options;
     options.out_dir = args.has("out") ? args.get("out") : "out/" + plan.suite.name;
-    options.workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
-    if (options.workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
-    options.threads = args.has("threads") ? ApplyThreads(args, 1) : std::max(1, AvailableCores() / options.workers);
+    options.workers = workers;
+    options.threads = threads;
     options.resume = args.flag("resume");
     options.progress = !args.flag("quiet");
     const BenchSummary s = RunBench(plan, options);
