@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "core/nn/chunked.h"
+
 namespace difftop::nn {
 namespace {
 
@@ -13,7 +15,8 @@ struct GruCache : LayerCache {
   Matrix<T> h, r, z, n, ghn;  // per step, H x (B L); ghn = W_hn h_{t-1} + b_hn
   Matrix<T> gh;               // 3H x B scratch
   Matrix<T> zero;             // H x B zeros (h_{-1})
-  Matrix<T> dh, dh_next, dgh, dgi;
+  Matrix<T> dh, dh_next, dgh, dgi;  // dgh: 3H x B, the recurrent gates' gradients of one step
+  Matrix<T> dghn, h_prev;           // H x (B L): d(W_hn h + b_hn) and h_{t-1} of every step
   Matrix<T> gidot, ghdot, hdot, hdot_next, rdot, zdot, ndot;
   Matrix<T> dr, dz, dn, omz, hmn;  // per-step r', z', tanh', 1 - z, h_{t-1} - n (H x B)
 };
@@ -87,24 +90,37 @@ void Gru<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCach
   const Eigen::Map<const Matrix<T>> W_ih(theta, 3 * H, in), W_hh(theta + 3 * H * in, 3 * H, H);
   const Eigen::Map<const Vector<T>> b_ih(theta + 3 * H * (in + H), 3 * H),
       b_hh(theta + 3 * H * (in + H + 1), 3 * H);
+  // The input gates of every step at once.
   c->gi.resize(3 * H, cols);
-  c->gi.colwise() = b_ih;
-  c->gi.noalias() += W_ih * X;
+  ForColumnChunks(cols, 3 * H * in * cols, [&](Index c0, Index n) {
+    auto gi = c->gi.middleCols(c0, n);
+    gi.colwise() = b_ih;
+    gi.noalias() += W_ih * X.middleCols(c0, n);
+  });
   for (Matrix<T>* m : {&c->h, &c->r, &c->z, &c->n, &c->ghn}) m->resize(H, cols);
   c->gh.resize(3 * H, batch);
   c->zero.setZero(H, batch);
   for (Index t = 0; t < L; ++t) {
     const ConstStrided<T> h_prev = t == 0 ? AsStrided<T>(c->zero) : StepOf<T>(std::as_const(c->h), t - 1, L);
-    c->gh.colwise() = b_hh;
-    if (t > 0) c->gh.noalias() += W_hh * h_prev;
     const ConstStrided<T> gi = StepOf<T>(std::as_const(c->gi), t, L);
     Strided<T> r = StepOf<T>(c->r, t, L), z = StepOf<T>(c->z, t, L), n = StepOf<T>(c->n, t, L);
     Strided<T> ghn = StepOf<T>(c->ghn, t, L), h = StepOf<T>(c->h, t, L);
-    r.array() = (T(1) + (-(gi.topRows(H) + c->gh.topRows(H))).array().exp()).inverse();
-    z.array() = (T(1) + (-(gi.middleRows(H, H) + c->gh.middleRows(H, H))).array().exp()).inverse();
-    ghn = c->gh.bottomRows(H);
-    n.array() = (gi.bottomRows(H).array() + r.array() * ghn.array()).tanh();
-    h.array() = (T(1) - z.array()) * n.array() + z.array() * h_prev.array();
+    // Hidden units in tasks: units u0 .. u0 + m - 1 need rows u0 + g H of the recurrent gates (g = r, z, n).
+    ForRowChunks(H, 3 * H * H * batch, [&](Index u0, Index m) {
+      for (Index g = 0; g < 3; ++g) {
+        auto gh = c->gh.middleRows(g * H + u0, m);
+        gh.colwise() = b_hh.segment(g * H + u0, m);
+        if (t > 0) gh.noalias() += W_hh.middleRows(g * H + u0, m) * h_prev;
+      }
+      const auto gir = gi.middleRows(u0, m), giz = gi.middleRows(H + u0, m), gin = gi.middleRows(2 * H + u0, m);
+      auto ru = r.middleRows(u0, m), zu = z.middleRows(u0, m), nu = n.middleRows(u0, m);
+      ru.array() = (T(1) + (-(gir + c->gh.middleRows(u0, m))).array().exp()).inverse();
+      zu.array() = (T(1) + (-(giz + c->gh.middleRows(H + u0, m))).array().exp()).inverse();
+      ghn.middleRows(u0, m) = c->gh.middleRows(2 * H + u0, m);
+      nu.array() = (gin.array() + ru.array() * ghn.middleRows(u0, m).array()).tanh();
+      h.middleRows(u0, m).array() =
+          (T(1) - zu.array()) * nu.array() + zu.array() * h_prev.middleRows(u0, m).array();
+    });
   }
   if (s_.return_sequence) {
     *Y = c->h;
@@ -124,40 +140,84 @@ void Gru<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, cons
   c->dh_next.resize(H, batch);
   c->dgh.resize(3 * H, batch);
   c->dgi.resize(3 * H, cols);
+  c->dghn.resize(H, cols);
   for (Index t = L; t-- > 0;) {
     if (s_.return_sequence) {
       c->dh += StepOf<T>(dY, t, L);
     } else if (t == L - 1) {
       c->dh += dY;
     }
-    const ConstStrided<T> h_prev = t == 0 ? AsStrided<T>(c->zero) : StepOf<T>(std::as_const(c->h), t - 1, L);
-    const ConstStrided<T> r = StepOf<T>(std::as_const(c->r), t, L), z = StepOf<T>(std::as_const(c->z), t, L);
-    const ConstStrided<T> n = StepOf<T>(std::as_const(c->n), t, L),
-                          ghn = StepOf<T>(std::as_const(c->ghn), t, L);
-    Strided<T> dgi = StepOf<T>(c->dgi, t, L);
-    const auto dh = c->dh.array();
-    // d(pre-activation of n) = dh (1 - z) (1 - n^2); it reaches W_hn h + b_hn through r.
-    dgi.bottomRows(H).array() = dh * (T(1) - z.array()) * (T(1) - n.array().square());
-    c->dgh.bottomRows(H).array() = dgi.bottomRows(H).array() * r.array();
-    dgi.topRows(H).array() = dgi.bottomRows(H).array() * ghn.array() * r.array() * (T(1) - r.array());
-    dgi.middleRows(H, H).array() = dh * (h_prev.array() - n.array()) * z.array() * (T(1) - z.array());
-    c->dgh.topRows(2 * H) = dgi.topRows(2 * H);
-    if (grad != nullptr) {
-      Eigen::Map<Vector<T>>(grad + 3 * H * (in + H + 1), 3 * H) += c->dgh.rowwise().sum();
-      if (t > 0) Eigen::Map<Matrix<T>>(grad + 3 * H * in, 3 * H, H).noalias() += c->dgh * h_prev.transpose();
-    }
-    c->dh_next.noalias() = W_hh.transpose() * c->dgh;
-    c->dh_next.array() += dh * z.array();
-    c->dh.swap(c->dh_next);
+    BackwardStep(W_hh, t, c);
   }
-  if (grad != nullptr) {
-    Eigen::Map<Matrix<T>>(grad, 3 * H, in).noalias() += c->dgi * X.transpose();
-    Eigen::Map<Vector<T>>(grad + 3 * H * (in + H), 3 * H) += c->dgi.rowwise().sum();
-  }
+  if (grad != nullptr) AccumulateWeightGradients(X, c, grad);
   if (dX != nullptr) {
     dX->resize(in, cols);
-    dX->noalias() = W_ih.transpose() * c->dgi;
+    ForColumnChunks(cols, 3 * H * in * cols, [&](Index c0, Index n) {
+      dX->middleCols(c0, n).noalias() = W_ih.transpose() * c->dgi.middleCols(c0, n);
+    });
   }
+}
+
+template <class T>
+void Gru<T>::BackwardStep(const Eigen::Map<const Matrix<T>>& W_hh, Index t, LayerCache* cache) const {
+  auto* c = static_cast<GruCache<T>*>(cache);
+  const Index H = s_.hidden_dim, L = s_.seq_len, batch = c->dh.cols();
+  const ConstStrided<T> h_prev = t == 0 ? AsStrided<T>(c->zero) : StepOf<T>(std::as_const(c->h), t - 1, L);
+  const ConstStrided<T> r = StepOf<T>(std::as_const(c->r), t, L), z = StepOf<T>(std::as_const(c->z), t, L);
+  const ConstStrided<T> n = StepOf<T>(std::as_const(c->n), t, L), ghn = StepOf<T>(std::as_const(c->ghn), t, L);
+  Strided<T> dgi = StepOf<T>(c->dgi, t, L), dghn = StepOf<T>(c->dghn, t, L);
+  const Index work = 3 * H * H * batch;
+  // Gate gradients of units u0 .. u0 + m - 1 (rows u0 + g H of dgi and dgh).
+  ForRowChunks(H, work, [&](Index u0, Index m) {
+    const auto dh = c->dh.middleRows(u0, m).array();
+    const auto ru = r.middleRows(u0, m).array(), zu = z.middleRows(u0, m).array();
+    const auto nu = n.middleRows(u0, m).array();
+    auto dgn = dgi.middleRows(2 * H + u0, m);
+    // d(pre-activation of n) = dh (1 - z) (1 - n^2); it reaches W_hn h + b_hn through r.
+    dgn.array() = dh * (T(1) - zu) * (T(1) - nu.square());
+    dghn.middleRows(u0, m).array() = dgn.array() * ru;
+    dgi.middleRows(u0, m).array() = dgn.array() * ghn.middleRows(u0, m).array() * ru * (T(1) - ru);
+    dgi.middleRows(H + u0, m).array() = dh * (h_prev.middleRows(u0, m).array() - nu) * zu * (T(1) - zu);
+    for (Index g = 0; g < 2; ++g) c->dgh.middleRows(g * H + u0, m) = dgi.middleRows(g * H + u0, m);
+    c->dgh.middleRows(2 * H + u0, m) = dghn.middleRows(u0, m);
+  });
+  // dh_{t-1} = W_hh^T dgh + dh z, by units.
+  ForRowChunks(H, work, [&](Index u0, Index m) {
+    auto next = c->dh_next.middleRows(u0, m);
+    next.noalias() = W_hh.middleCols(u0, m).transpose() * c->dgh;
+    next.array() += c->dh.middleRows(u0, m).array() * z.middleRows(u0, m).array();
+  });
+  c->dh.swap(c->dh_next);
+}
+
+template <class T>
+void Gru<T>::AccumulateWeightGradients(const Matrix<T>& X, LayerCache* cache, T* grad) const {
+  auto* c = static_cast<GruCache<T>*>(cache);
+  const Index H = s_.hidden_dim, L = s_.seq_len, in = s_.input_dim, cols = X.cols();
+  // h_{t-1} of every column (0 at t = 0), so that dW_hh is one product over all steps.
+  c->h_prev.resize(H, cols);
+  for (Index j = 0; j < cols; ++j) {
+    if (j % L == 0) {
+      c->h_prev.col(j).setZero();
+    } else {
+      c->h_prev.col(j) = c->h.col(j - 1);
+    }
+  }
+  Eigen::Map<Matrix<T>> dW_ih(grad, 3 * H, in), dW_hh(grad + 3 * H * in, 3 * H, H);
+  Eigen::Map<Vector<T>> db_ih(grad + 3 * H * (in + H), 3 * H), db_hh(grad + 3 * H * (in + H + 1), 3 * H);
+  ForRowChunks(3 * H, 3 * H * in * cols, [&](Index r0, Index m) {
+    dW_ih.middleRows(r0, m).noalias() += c->dgi.middleRows(r0, m) * X.transpose();
+    db_ih.segment(r0, m) += c->dgi.middleRows(r0, m).rowwise().sum();
+  });
+  // The recurrent gates' gradients: rows r, z of dgi, and dghn for n (the two parts in separate tasks).
+  ForRowChunks(2 * H, 2 * H * H * cols, [&](Index r0, Index m) {
+    dW_hh.middleRows(r0, m).noalias() += c->dgi.middleRows(r0, m) * c->h_prev.transpose();
+    db_hh.segment(r0, m) += c->dgi.middleRows(r0, m).rowwise().sum();
+  });
+  ForRowChunks(H, H * H * cols, [&](Index r0, Index m) {
+    dW_hh.middleRows(2 * H + r0, m).noalias() += c->dghn.middleRows(r0, m) * c->h_prev.transpose();
+    db_hh.segment(2 * H + r0, m) += c->dghn.middleRows(r0, m).rowwise().sum();
+  });
 }
 
 template <class T>

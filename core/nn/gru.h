@@ -12,6 +12,9 @@
 /// (return_sequence), or the last one, hidden_dim x B.
 /// Parameters (torch names and shapes): "weight_ih" (3H, in), "weight_hh" (3H, H), "bias_ih" (3H),
 /// "bias_hh" (3H); initialized U(-1/sqrt(H), 1/sqrt(H)) as torch does.
+/// Threads (core/nn/chunked.h): the input gates of all steps in one product split by columns, each
+/// step's recurrent product split by hidden units (rows u, H + u, 2H + u together), the weight gradients
+/// of all steps in one product split by rows; bit-identical for any ComputeThreads().
 /// TangentBackward is not implemented (supports_tangent_backward() is false): the solver's networks are
 /// MLPs; a sequence model enters only through first-order training.
 
@@ -49,6 +52,11 @@ class Gru final : public Layer<T> {
                LayerCache* cache, Matrix<T>* Ydot) const override;
 
  private:
+  // Backward through step t: the gate gradients of step t (dgi, dghn) and dh <- dh_{t-1}.
+  void BackwardStep(const Eigen::Map<const Matrix<T>>& W_hh, Index t, LayerCache* cache) const;
+  // dW_ih, db_ih, dW_hh, db_hh from the gate gradients of every step, one product each.
+  void AccumulateWeightGradients(const Matrix<T>& X, LayerCache* cache, T* grad) const;
+
   GruShape s_;
 };
 

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "core/errors.h"
+#include "core/nn/chunked.h"
 #include "core/nn/init.h"
 
 namespace difftop::nn {
@@ -103,8 +104,11 @@ void Linear<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerC
   const ConstMap<T> W(theta, out_, in_);
   const ConstVecMap<T> b(theta + out_ * in_, out_);
   Y->resize(out_, X.cols());
-  Y->colwise() = b;
-  Y->noalias() += W * X;  // Eigen switches to GEMV at batch 1
+  ForColumnChunks(X.cols(), out_ * in_ * X.cols(), [&](Index c0, Index n) {
+    auto y = Y->middleCols(c0, n);
+    y.colwise() = b;
+    y.noalias() += W * X.middleCols(c0, n);  // Eigen switches to GEMV at batch 1
+  });
 }
 
 template <class T>
@@ -130,14 +134,19 @@ void Linear<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, c
       dW.noalias() += dY.col(0) * X.col(0).transpose();  // rank-1 update, not a depth-1 GEMM
       db += dY.col(0);
     } else {
-      dW.noalias() += dY * X.transpose();
-      db += dY.rowwise().sum();
+      // Rows of dW (and db) in tasks: each output row's gradient is its own dot products over the batch.
+      ForRowChunks(out_, out_ * in_ * X.cols(), [&](Index r0, Index n) {
+        dW.middleRows(r0, n).noalias() += dY.middleRows(r0, n) * X.transpose();
+        db.segment(r0, n) += dY.middleRows(r0, n).rowwise().sum();
+      });
     }
   }
   if (dX != nullptr) {
     const ConstMap<T> W(theta, out_, in_);
     dX->resize(in_, dY.cols());
-    dX->noalias() = W.transpose() * dY;
+    ForColumnChunks(dY.cols(), out_ * in_ * dY.cols(), [&](Index c0, Index n) {
+      dX->middleCols(c0, n).noalias() = W.transpose() * dY.middleCols(c0, n);
+    });
   }
 }
 

@@ -13,6 +13,9 @@ namespace difftop::nn {
 
 /// Y = W X + b. Parameters: "weight" (out, in), "bias" (out). Default initialization: `init` for the
 /// weight (fan_in = in), bias zero.
+/// Threads (core/nn/chunked.h): Forward and the input gradient of Backward split the batch into column
+/// chunks, the weight gradient splits the output rows; small products run inline. Results are
+/// bit-identical for any ComputeThreads().
 template <class T>
 class Linear final : public Layer<T> {
  public:

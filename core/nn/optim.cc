@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <vector>
+
+#include "core/parallel.h"
 
 namespace difftop::nn {
 
@@ -21,9 +24,35 @@ double LrMultiplier(const LrScheduleConfig& s, int64_t step) {
                               " (valid: constant, cosine)");
 }
 
+namespace {
+
+// Optimizer math runs over fixed blocks of the flat vector: each block's passes stay in cache, the blocks
+// are the tasks of ParallelFor (bit-identical for any thread count: every value is elementwise, and the
+// norm adds one partial per block in block order).
+constexpr Index kBlock = 16384;
+
+// The gradient's squared L2 norm in double: per-block partial sums, added in block order.
+template <class T>
+double SquaredNorm(const Vector<T>& v, std::vector<double>* partials) {
+  const Index n = v.size(), blocks = NumChunks(n, kBlock);
+  partials->assign(static_cast<std::size_t>(blocks), 0.0);
+  ParallelFor(blocks, [&](int64_t t) {
+    const Index b = ChunkBegin(t, kBlock), e = ChunkEnd(t, n, kBlock);
+    double s = 0.0;
+    for (Index i = b; i < e; ++i) s += static_cast<double>(v[i]) * static_cast<double>(v[i]);
+    (*partials)[static_cast<std::size_t>(t)] = s;
+  });
+  double total = 0.0;
+  for (double s : *partials) total += s;
+  return total;
+}
+
+}  // namespace
+
 template <class T>
 double ClipGradNorm(double max_norm, Vector<T>* grad) {
-  const double norm = static_cast<double>(grad->template cast<double>().norm());
+  std::vector<double> partials;
+  const double norm = std::sqrt(SquaredNorm(*grad, &partials));
   if (max_norm > 0.0 && norm > max_norm) *grad *= static_cast<T>(max_norm / (norm + 1e-6));
   return norm;
 }
@@ -46,28 +75,41 @@ AdamStepInfo Adam<T>::Step(const Vector<T>& grad, Vector<T>* params) {
   }
   AdamStepInfo info;
   info.lr = current_lr();
-  g_ = grad;
-  info.grad_norm = ClipGradNorm(config_.grad_clip_norm, &g_);
+  info.grad_norm = std::sqrt(SquaredNorm(grad, &partials_));
+  // The clipped gradient is grad * clip (ClipGradNorm's factor), formed block by block.
+  const bool clip = config_.grad_clip_norm > 0.0 && info.grad_norm > config_.grad_clip_norm;
+  const T clip_scale = static_cast<T>(clip ? config_.grad_clip_norm / (info.grad_norm + 1e-6) : 1.0);
   const T lr = static_cast<T>(info.lr);
   const T wd = static_cast<T>(config_.weight_decay);
-  if (config_.weight_decay > 0.0) {
-    if (config_.kind == OptimizerKind::kAdamW) {
-      *params *= T(1) - lr * wd;
-    } else {
-      g_ += wd * *params;
-    }
-  }
+  const bool decay = config_.weight_decay > 0.0, decoupled = config_.kind == OptimizerKind::kAdamW;
   ++step_;
   const T b1 = static_cast<T>(config_.beta1), b2 = static_cast<T>(config_.beta2);
-  m_ = b1 * m_ + (T(1) - b1) * g_;
-  v_ = b2 * v_ + (T(1) - b2) * g_.cwiseAbs2();
   const double bc1 = 1.0 - std::pow(config_.beta1, static_cast<double>(step_));
   const double bc2 = 1.0 - std::pow(config_.beta2, static_cast<double>(step_));
   // torch's form: theta -= (lr / bc1) * m / (sqrt(v) / sqrt(bc2) + eps)
   const T step_size = static_cast<T>(info.lr / bc1);
   const T inv_sqrt_bc2 = static_cast<T>(1.0 / std::sqrt(bc2));
   const T eps = static_cast<T>(config_.eps);
-  params->array() -= step_size * m_.array() / (v_.array().sqrt() * inv_sqrt_bc2 + eps);
+  const Index n = m_.size();
+  ParallelFor(NumChunks(n, kBlock), [&](int64_t t) {
+    const Index b = ChunkBegin(t, kBlock), len = ChunkEnd(t, n, kBlock) - b;
+    auto p = params->segment(b, len).array();
+    auto g = g_.segment(b, len).array();  // this block's own scratch
+    g = grad.segment(b, len).array();
+    if (clip) g *= clip_scale;
+    if (decay) {
+      if (decoupled) {
+        p *= T(1) - lr * wd;
+      } else {
+        g += wd * p;
+      }
+    }
+    auto m = m_.segment(b, len).array();
+    auto v = v_.segment(b, len).array();
+    m = b1 * m + (T(1) - b1) * g;
+    v = b2 * v + (T(1) - b2) * g.square();
+    p -= step_size * m / (v.sqrt() * inv_sqrt_bc2 + eps);
+  });
   return info;
 }
 
@@ -103,7 +145,11 @@ void Ema<T>::Update(const Vector<T>& params) {
                                 std::to_string(params.size()));
   }
   const T d = static_cast<T>(decay());
-  weights_ = d * weights_ + (T(1) - d) * params;
+  const Index n = params.size();
+  ParallelFor(NumChunks(n, kBlock), [&](int64_t t) {
+    const Index b = ChunkBegin(t, kBlock), len = ChunkEnd(t, n, kBlock) - b;
+    weights_.segment(b, len) = d * weights_.segment(b, len) + (T(1) - d) * params.segment(b, len);
+  });
   ++step_;
 }
 

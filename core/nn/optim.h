@@ -12,9 +12,13 @@
 ///   }
 ///
 /// Optimizer state (moments, step) is plain data for checkpoints (core/checkpoint.h).
+///
+/// Threads: Adam::Step and Ema::Update run over fixed blocks of the flat vector on ComputeThreads()
+/// threads (core/parallel.h); the results are bit-identical for any thread count.
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "core/limits.h"
 #include "core/nn/layer.h"
@@ -119,7 +123,8 @@ class Adam {
  private:
   AdamConfig config_;
   int64_t step_ = 0;
-  Vector<T> m_, v_, g_;
+  Vector<T> m_, v_, g_;           // g_: the clipped / decayed gradient, formed block by block
+  std::vector<double> partials_;  // the norm's per-block sums
 };
 
 /// EMA of weights as in Diffusion Policy's EMAModel:

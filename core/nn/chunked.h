@@ -1,0 +1,48 @@
+#pragma once
+/// How the dense layers (Linear, Gru) split their products into tasks for the compute threads
+/// (core/parallel.h). The split depends only on the shapes, never on the thread count, and every task
+/// writes only its own rows or columns of the result (no partial sums to add), so a layer's outputs and
+/// gradients are bit-identical for any number of threads. A product smaller than two chunks, or with less
+/// than kMinParallelWork multiply-adds, is one task run inline on the calling thread: the solver's 1-20
+/// column products pay a comparison, not a thread hand-off.
+
+#include <cstdint>
+
+#include "core/nn/layer.h"
+#include "core/parallel.h"
+
+namespace difftop::nn {
+
+inline constexpr Index kColumnChunk = 64;              // columns per task of a product over a batch
+inline constexpr Index kRowChunk = 48;                 // rows per task (Eigen's float GEMM kernel is 48 rows)
+inline constexpr Index kMinParallelWork = Index{1} << 20;  // multiply-adds below which a product runs inline
+
+/// f(c0, n) for the column chunks [c0, c0 + n) of [0, cols); one call f(0, cols) when cols < 2 kColumnChunk
+/// or work < kMinParallelWork.
+template <class F>
+void ForColumnChunks(Index cols, Index work, F&& f) {
+  if (cols < 2 * kColumnChunk || work < kMinParallelWork) {
+    f(Index{0}, cols);
+    return;
+  }
+  ParallelFor(NumChunks(cols, kColumnChunk), [&](int64_t t) {
+    const Index begin = ChunkBegin(t, kColumnChunk);
+    f(begin, ChunkEnd(t, cols, kColumnChunk) - begin);
+  });
+}
+
+/// f(r0, n) for the row chunks [r0, r0 + n) of [0, rows); one call f(0, rows) when rows < 2 kRowChunk or
+/// work < kMinParallelWork.
+template <class F>
+void ForRowChunks(Index rows, Index work, F&& f) {
+  if (rows < 2 * kRowChunk || work < kMinParallelWork) {
+    f(Index{0}, rows);
+    return;
+  }
+  ParallelFor(NumChunks(rows, kRowChunk), [&](int64_t t) {
+    const Index begin = ChunkBegin(t, kRowChunk);
+    f(begin, ChunkEnd(t, rows, kRowChunk) - begin);
+  });
+}
+
+}  // namespace difftop::nn
