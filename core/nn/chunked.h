@@ -13,11 +13,20 @@
 
 namespace difftop::nn {
 
-inline constexpr Index kColumnChunk = 64;              // columns per task of a product over a batch
-inline constexpr Index kRowChunk = 48;                 // rows per task (Eigen's float GEMM kernel is 48 rows)
+inline constexpr Index kColumnChunk = 64;  // least columns per task of a product over a batch
+inline constexpr Index kRowChunk = 48;     // least rows per task (Eigen's float GEMM kernel is 48 rows)
+inline constexpr Index kMaxTasks = 8;      // larger products get larger chunks, about this many
 inline constexpr Index kMinParallelWork = Index{1} << 20;  // multiply-adds below which a product runs inline
 
-/// f(c0, n) for the column chunks [c0, c0 + n) of [0, cols); one call f(0, cols) when cols < 2 kColumnChunk
+/// The chunk of n items: at least `least`, a multiple of `multiple`, about n / kMaxTasks (each task's
+/// product is then large enough to pay for packing its operands once).
+inline Index ChunkSize(Index n, Index least, Index multiple) {
+  const Index even = (n + kMaxTasks - 1) / kMaxTasks;
+  const Index rounded = (even + multiple - 1) / multiple * multiple;
+  return rounded > least ? rounded : least;
+}
+
+/// f(c0, n) for the column chunks [c0, c0 + n) of [0, cols) (ChunkSize(cols, kColumnChunk, 16) each); one call f(0, cols) when cols < 2 kColumnChunk
 /// or work < kMinParallelWork.
 template <class F>
 void ForColumnChunks(Index cols, Index work, F&& f) {
@@ -25,13 +34,14 @@ void ForColumnChunks(Index cols, Index work, F&& f) {
     f(Index{0}, cols);
     return;
   }
-  ParallelFor(NumChunks(cols, kColumnChunk), [&](int64_t t) {
-    const Index begin = ChunkBegin(t, kColumnChunk);
-    f(begin, ChunkEnd(t, cols, kColumnChunk) - begin);
+  const Index chunk = ChunkSize(cols, kColumnChunk, 16);
+  ParallelFor(NumChunks(cols, chunk), [&](int64_t t) {
+    const Index begin = ChunkBegin(t, chunk);
+    f(begin, ChunkEnd(t, cols, chunk) - begin);
   });
 }
 
-/// f(r0, n) for the row chunks [r0, r0 + n) of [0, rows); one call f(0, rows) when rows < 2 kRowChunk or
+/// f(r0, n) for the row chunks [r0, r0 + n) of [0, rows) (ChunkSize(rows, kRowChunk, kRowChunk) each); one call f(0, rows) when rows < 2 kRowChunk or
 /// work < kMinParallelWork.
 template <class F>
 void ForRowChunks(Index rows, Index work, F&& f) {
@@ -39,9 +49,10 @@ void ForRowChunks(Index rows, Index work, F&& f) {
     f(Index{0}, rows);
     return;
   }
-  ParallelFor(NumChunks(rows, kRowChunk), [&](int64_t t) {
-    const Index begin = ChunkBegin(t, kRowChunk);
-    f(begin, ChunkEnd(t, rows, kRowChunk) - begin);
+  const Index chunk = ChunkSize(rows, kRowChunk, kRowChunk);
+  ParallelFor(NumChunks(rows, chunk), [&](int64_t t) {
+    const Index begin = ChunkBegin(t, chunk);
+    f(begin, ChunkEnd(t, rows, chunk) - begin);
   });
 }
 

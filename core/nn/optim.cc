@@ -38,9 +38,7 @@ double SquaredNorm(const Vector<T>& v, std::vector<double>* partials) {
   partials->assign(static_cast<std::size_t>(blocks), 0.0);
   ParallelFor(blocks, [&](int64_t t) {
     const Index b = ChunkBegin(t, kBlock), e = ChunkEnd(t, n, kBlock);
-    double s = 0.0;
-    for (Index i = b; i < e; ++i) s += static_cast<double>(v[i]) * static_cast<double>(v[i]);
-    (*partials)[static_cast<std::size_t>(t)] = s;
+    (*partials)[static_cast<std::size_t>(t)] = v.segment(b, e - b).template cast<double>().squaredNorm();
   });
   double total = 0.0;
   for (double s : *partials) total += s;
