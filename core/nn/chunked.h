@@ -41,15 +41,21 @@ void ForColumnChunks(Index cols, Index work, F&& f) {
   });
 }
 
+/// The rows of each task of ForRowChunks(rows, work, ...) (rows when it runs inline), for a caller that
+/// keeps per-task state (task r0 / RowChunkSize).
+inline Index RowChunkSize(Index rows, Index work) {
+  return rows < 2 * kRowChunk || work < kMinParallelWork ? rows : ChunkSize(rows, kRowChunk, kRowChunk);
+}
+
 /// f(r0, n) for the row chunks [r0, r0 + n) of [0, rows) (ChunkSize(rows, kRowChunk, kRowChunk) each); one call f(0, rows) when rows < 2 kRowChunk or
 /// work < kMinParallelWork.
 template <class F>
 void ForRowChunks(Index rows, Index work, F&& f) {
-  if (rows < 2 * kRowChunk || work < kMinParallelWork) {
+  const Index chunk = RowChunkSize(rows, work);
+  if (chunk == rows) {
     f(Index{0}, rows);
     return;
   }
-  const Index chunk = ChunkSize(rows, kRowChunk, kRowChunk);
   ParallelFor(NumChunks(rows, chunk), [&](int64_t t) {
     const Index begin = ChunkBegin(t, chunk);
     f(begin, ChunkEnd(t, rows, chunk) - begin);

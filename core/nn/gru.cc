@@ -3,8 +3,10 @@
 #include <cmath>
 #include <stdexcept>
 #include <utility>
+#include <vector>
 
 #include "core/nn/chunked.h"
+#include "core/nn/packed_matrix.h"
 
 namespace difftop::nn {
 namespace {
@@ -17,6 +19,10 @@ struct GruCache : LayerCache {
   Matrix<T> zero;             // H x B zeros (h_{-1})
   Matrix<T> dh, dh_next, dgh, dgi;  // dgh: 3H x B, the recurrent gates' gradients of one step
   Matrix<T> dghn, h_prev;           // H x (B L): d(W_hn h + b_hn) and h_{t-1} of every step
+  // Per unit task u (RowChunkSize(H, ...) units each): rows u of W_hr, W_hz, W_hn (packed_hh[3u + g]),
+  // packed once per Forward for the L - 1 recurrent products, and columns u of W_hh, transposed
+  // (packed_hh_t[u]), packed once per Backward.
+  std::vector<PackedMatrix<T>> packed_hh, packed_hh_t;
   Matrix<T> gidot, ghdot, hdot, hdot_next, rdot, zdot, ndot;
   Matrix<T> dr, dz, dn, omz, hmn;  // per-step r', z', tanh', 1 - z, h_{t-1} - n (H x B)
 };
@@ -100,17 +106,22 @@ void Gru<T>::Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCach
   for (Matrix<T>* m : {&c->h, &c->r, &c->z, &c->n, &c->ghn}) m->resize(H, cols);
   c->gh.resize(3 * H, batch);
   c->zero.setZero(H, batch);
+  const Index work = 3 * H * H * batch, units = RowChunkSize(H, work);
+  c->packed_hh.resize(3 * NumChunks(H, units));
   for (Index t = 0; t < L; ++t) {
     const ConstStrided<T> h_prev = t == 0 ? AsStrided<T>(c->zero) : StepOf<T>(std::as_const(c->h), t - 1, L);
     const ConstStrided<T> gi = StepOf<T>(std::as_const(c->gi), t, L);
     Strided<T> r = StepOf<T>(c->r, t, L), z = StepOf<T>(c->z, t, L), n = StepOf<T>(c->n, t, L);
     Strided<T> ghn = StepOf<T>(c->ghn, t, L), h = StepOf<T>(c->h, t, L);
     // Hidden units in tasks: units u0 .. u0 + m - 1 need rows u0 + g H of the recurrent gates (g = r, z, n).
-    ForRowChunks(H, 3 * H * H * batch, [&](Index u0, Index m) {
+    ForRowChunks(H, work, [&](Index u0, Index m) {
       for (Index g = 0; g < 3; ++g) {
         auto gh = c->gh.middleRows(g * H + u0, m);
         gh.colwise() = b_hh.segment(g * H + u0, m);
-        if (t > 0) gh.noalias() += W_hh.middleRows(g * H + u0, m) * h_prev;
+        if (t == 0) continue;
+        PackedMatrix<T>& w = c->packed_hh[3 * (u0 / units) + g];
+        if (t == 1) w.Pack(W_hh.data() + g * H + u0, m, H, 3 * H);
+        w.MultiplyAdd(h_prev, gh.data(), gh.outerStride());
       }
       const auto gir = gi.middleRows(u0, m), giz = gi.middleRows(H + u0, m), gin = gi.middleRows(2 * H + u0, m);
       auto ru = r.middleRows(u0, m), zu = z.middleRows(u0, m), nu = n.middleRows(u0, m);
@@ -141,6 +152,7 @@ void Gru<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, cons
   c->dgh.resize(3 * H, batch);
   c->dgi.resize(3 * H, cols);
   c->dghn.resize(H, cols);
+  c->packed_hh_t.resize(NumChunks(H, RowChunkSize(H, 3 * H * H * batch)));
   for (Index t = L; t-- > 0;) {
     if (s_.return_sequence) {
       c->dh += StepOf<T>(dY, t, L);
@@ -182,10 +194,13 @@ void Gru<T>::BackwardStep(const Eigen::Map<const Matrix<T>>& W_hh, Index t, Laye
     c->dgh.middleRows(2 * H + u0, m) = dghn.middleRows(u0, m);
   });
   // dh_{t-1} = W_hh^T dgh + dh z, by units.
+  const Index units = RowChunkSize(H, work);
   ForRowChunks(H, work, [&](Index u0, Index m) {
     auto next = c->dh_next.middleRows(u0, m);
-    next.noalias() = W_hh.middleCols(u0, m).transpose() * c->dgh;
-    next.array() += c->dh.middleRows(u0, m).array() * z.middleRows(u0, m).array();
+    PackedMatrix<T>& w = c->packed_hh_t[u0 / units];
+    if (t == s_.seq_len - 1) w.PackTransposed(W_hh.data() + u0 * 3 * H, 3 * H, m, 3 * H);
+    next.array() = c->dh.middleRows(u0, m).array() * z.middleRows(u0, m).array();
+    w.MultiplyAdd(c->dgh, next.data(), next.outerStride());
   });
   c->dh.swap(c->dh_next);
 }

@@ -32,6 +32,10 @@ class PackedMatrix {
  public:
   /// Packs the rows x cols column-major matrix at `data` (copied; `data` may change afterwards).
   void Pack(const T* data, Index rows, Index cols);
+  /// Packs the rows x cols column-major block at `data` whose columns are `stride` apart (a block of a
+  /// larger matrix), or its transpose (then rows() = cols, cols() = rows).
+  void Pack(const T* data, Index rows, Index cols, Index stride);
+  void PackTransposed(const T* data, Index rows, Index cols, Index stride);
   bool empty() const { return rows_ == 0; }
   Index rows() const { return rows_; }
   Index cols() const { return depth_; }
@@ -39,6 +43,8 @@ class PackedMatrix {
   void Multiply(const Eigen::Ref<const Matrix<T>>& X, Matrix<T>* Y) const;
   /// Y += W X (the kernel's own form); Y must already be rows() x n.
   void MultiplyAdd(const Eigen::Ref<const Matrix<T>>& X, Matrix<T>* Y) const;
+  /// Y += W X into the rows() x X.cols() column-major block at `y` whose columns are `y_stride` apart.
+  void MultiplyAdd(const Eigen::Ref<const Matrix<T>>& X, T* y, Index y_stride) const;
 
  private:
   Index rows_ = 0, depth_ = 0;

@@ -49,6 +49,36 @@ TEST(PackedMatrix, EqualsEigensProductForEveryShape) {
   }
 }
 
+// Blocks of a larger matrix (the GRU's gate rows and transposed columns) into a block of a larger output.
+TEST(PackedMatrix, StridedBlocksAndTransposes) {
+  const Matrix<float> big = Matrix<float>::Random(150, 60), X = Matrix<float>::Random(20, 7);
+  const Matrix<float> Xt = Matrix<float>::Random(50, 7);
+  for (const auto& [r0, rows] : std::vector<std::pair<Index, Index>>{{0, 50}, {50, 48}, {101, 49}}) {
+    SCOPED_TRACE(std::to_string(r0) + " + " + std::to_string(rows));
+    PackedMatrix<float> packed;
+    packed.Pack(big.data() + r0, rows, 20, big.rows());  // rows r0 .. of the first 20 columns
+    Matrix<float> out = Matrix<float>::Constant(rows + 9, 7, 1.0f);
+    packed.MultiplyAdd(X, out.data() + 4, out.rows());
+    Matrix<float> expected = Matrix<float>::Constant(rows + 9, 7, 1.0f);
+    expected.middleRows(4, rows) += big.block(r0, 0, rows, 20) * X;
+    EXPECT_LE(MaxAbs<float>(out - expected), 1e-4f);
+    // Columns 5 .. 5 + 7 of big, rows r0 .. r0 + 50 (when they fit), transposed: 7 x 50.
+    if (r0 + 50 > big.rows()) continue;
+    PackedMatrix<float> transposed;
+    transposed.PackTransposed(big.data() + 5 * big.rows() + r0, 50, 7, big.rows());
+    EXPECT_EQ(transposed.rows(), 7);
+    EXPECT_EQ(transposed.cols(), 50);
+    Matrix<float> y;
+    transposed.Multiply(Xt, &y);
+    EXPECT_LE(MaxAbs<float>(y - big.block(r0, 5, 50, 7).transpose() * Xt), 1e-4f);
+  }
+  PackedMatrix<float> packed;
+  packed.Pack(big.data(), 10, 20, big.rows());
+  Matrix<float> out(10, 7);
+  EXPECT_THAT([&] { packed.MultiplyAdd(X, out.data(), 9); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("output stride of at least 10")));
+}
+
 TEST(PackedMatrix, PackCopiesAndBadShapesAreErrors) {
   Matrix<float> W = Matrix<float>::Random(8, 6);
   const Matrix<float> X = Matrix<float>::Random(6, 2), expected = W * X;
