@@ -31,14 +31,15 @@ namespace {
 // norm adds one partial per block in block order).
 constexpr Index kBlock = 16384;
 
-// The gradient's squared L2 norm in double: per-block partial sums, added in block order.
+// The gradient's squared L2 norm: per-block partial sums, added in block order in double.
 template <class T>
 double SquaredNorm(const Vector<T>& v, std::vector<double>* partials) {
   const Index n = v.size(), blocks = NumChunks(n, kBlock);
   partials->assign(static_cast<std::size_t>(blocks), 0.0);
   ParallelFor(blocks, [&](int64_t t) {
     const Index b = ChunkBegin(t, kBlock), e = ChunkEnd(t, n, kBlock);
-    (*partials)[static_cast<std::size_t>(t)] = v.segment(b, e - b).template cast<double>().squaredNorm();
+    // A block's sum in T (Eigen's vectorized tree reduction), the blocks' sums in double.
+    (*partials)[static_cast<std::size_t>(t)] = static_cast<double>(v.segment(b, e - b).squaredNorm());
   });
   double total = 0.0;
   for (double s : *partials) total += s;
