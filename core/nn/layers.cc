@@ -228,12 +228,12 @@ struct ActivationCache : LayerCache {
 
 // Mish pieces from e = exp(min(x, 20)): t = tanh(softplus(x)) = n / (n + 2) with n = e (e + 2) (exact
 // for x <= 20; above, t = 1 to working precision), s = sigmoid(x) = e / (1 + e).
-template <class T>
-void MishDerivative(const Matrix<T>& X, const Matrix<T>& e, Matrix<T>* d) {
+template <class T, class XType, class EType, class DType>
+void MishDerivative(const XType& X, const EType& e, DType&& d) {
   const auto n = e.array() * (e.array() + T(2));
   const auto t = n / (n + T(2));
   const auto s = e.array() / (e.array() + T(1));
-  d->array() = t + X.array() * (T(1) - t * t) * s;
+  d.array() = t + X.array() * (T(1) - t * t) * s;
 }
 
 template <class T>
@@ -257,33 +257,42 @@ std::unique_ptr<LayerCache> ActivationLayer<T>::NewCache() const {
   return std::make_unique<ActivationCache<T>>();
 }
 
+// Elementwise passes over a batch run in column tasks (core/nn/chunked.h), an element costing about this
+// many multiply-adds.
+constexpr Index kElementWork = 4;
+
 template <class T>
 void ActivationLayer<T>::Forward(const T*, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                                  const ForwardContext&) const {
   Y->resize(X.rows(), X.cols());
-  switch (kind_) {
-    case Activation::kIdentity:
-      *Y = X;
-      break;
-    case Activation::kReLU:
-      Y->array() = X.array().max(T(0));
-      break;
-    case Activation::kELU:
-      // max(x, 0) + exp(min(x, 0)) - 1: vectorized (Eigen's select and expm1 are not), exact for x > 0.
-      Y->array() = X.array().max(T(0)) + (X.array().min(T(0)).exp() - T(1));
-      break;
-    case Activation::kMish: {
-      Matrix<T>& e = static_cast<ActivationCache<T>*>(cache)->e;
-      e.resize(X.rows(), X.cols());
-      e.array() = X.array().min(T(20)).exp();
-      const auto n = e.array() * (e.array() + T(2));
-      Y->array() = X.array() * n / (n + T(2));
-      break;
+  Matrix<T>& e = static_cast<ActivationCache<T>*>(cache)->e;
+  if (kind_ == Activation::kMish) e.resize(X.rows(), X.cols());
+  ForColumnChunks(X.cols(), kElementWork * X.size(), [&](Index c0, Index cols) {
+    const auto x = X.middleCols(c0, cols).array();
+    auto y = Y->middleCols(c0, cols).array();
+    switch (kind_) {
+      case Activation::kIdentity:
+        y = x;
+        break;
+      case Activation::kReLU:
+        y = x.max(T(0));
+        break;
+      case Activation::kELU:
+        // max(x, 0) + exp(min(x, 0)) - 1: vectorized (Eigen's select and expm1 are not), exact for x > 0.
+        y = x.max(T(0)) + (x.min(T(0)).exp() - T(1));
+        break;
+      case Activation::kMish: {
+        auto ex = e.middleCols(c0, cols).array();
+        ex = x.min(T(20)).exp();
+        const auto n = ex * (ex + T(2));
+        y = x * n / (n + T(2));
+        break;
+      }
+      case Activation::kTanh:
+        y = x.tanh();
+        break;
     }
-    case Activation::kTanh:
-      Y->array() = X.array().tanh();
-      break;
-  }
+  });
 }
 
 template <class T>
@@ -291,24 +300,30 @@ void ActivationLayer<T>::Backward(const T*, const Matrix<T>& X, const Matrix<T>&
                                   LayerCache* cache, Matrix<T>* dX, T*) const {
   if (dX == nullptr) return;
   dX->resize(X.rows(), X.cols());
-  switch (kind_) {
-    case Activation::kIdentity:
-      *dX = dY;
-      break;
-    case Activation::kReLU:
-      dX->array() = (X.array() > T(0)).select(dY.array(), T(0));
-      break;
-    case Activation::kELU:
-      dX->array() = dY.array() * (Y.array().min(T(0)) + T(1));  // 1 for x > 0, exp(x) = y + 1 otherwise
-      break;
-    case Activation::kMish:
-      MishDerivative(X, static_cast<ActivationCache<T>*>(cache)->e, dX);
-      dX->array() *= dY.array();
-      break;
-    case Activation::kTanh:
-      dX->array() = dY.array() * (T(1) - Y.array().square());
-      break;
-  }
+  const Matrix<T>& e = static_cast<ActivationCache<T>*>(cache)->e;
+  ForColumnChunks(X.cols(), kElementWork * X.size(), [&](Index c0, Index cols) {
+    const auto dy = dY.middleCols(c0, cols).array();
+    auto dx = dX->middleCols(c0, cols);
+    switch (kind_) {
+      case Activation::kIdentity:
+        dx = dY.middleCols(c0, cols);
+        break;
+      case Activation::kReLU:
+        dx.array() = (X.middleCols(c0, cols).array() > T(0)).select(dy, T(0));
+        break;
+      case Activation::kELU:
+        // 1 for x > 0, exp(x) = y + 1 otherwise
+        dx.array() = dy * (Y.middleCols(c0, cols).array().min(T(0)) + T(1));
+        break;
+      case Activation::kMish:
+        MishDerivative<T>(X.middleCols(c0, cols), e.middleCols(c0, cols), dx);
+        dx.array() *= dy;
+        break;
+      case Activation::kTanh:
+        dx.array() = dy * (T(1) - Y.middleCols(c0, cols).array().square());
+        break;
+    }
+  });
 }
 
 template <class T>
@@ -328,7 +343,7 @@ void ActivationLayer<T>::Tangent(const T*, const Matrix<T>& X, const Matrix<T>& 
       d.array() = Y.array().min(T(0)) + T(1);
       break;
     case Activation::kMish:
-      MishDerivative(X, c->e, &d);
+      MishDerivative<T>(X, c->e, d);
       break;
     case Activation::kTanh:
       d.array() = T(1) - Y.array().square();

@@ -90,6 +90,20 @@ TEST_F(NnThreadsTest, LinearIsBitIdenticalAcrossThreadCounts) {
   ExpectBitIdentical(LinearNet(64, 7, &rng), 300, 4);    // few rows: the weight gradient runs inline
 }
 
+// Activations split the batch like Linear (Linear -> activation -> Linear, every activation).
+TEST_F(NnThreadsTest, ActivationsAreBitIdenticalAcrossThreadCounts) {
+  for (Activation a : {Activation::kIdentity, Activation::kReLU, Activation::kELU, Activation::kMish,
+                       Activation::kTanh}) {
+    SCOPED_TRACE(ActivationName(a));
+    Rng rng(21);
+    Sequential<float> net;
+    net.Add(std::make_unique<Linear<float>>(96, 200), &rng);
+    net.Add(std::make_unique<ActivationLayer<float>>(a, 200), &rng);
+    net.Add(std::make_unique<Linear<float>>(200, 5), &rng);
+    ExpectBitIdentical(net, 300, 22);
+  }
+}
+
 // The split products against the plain ones (float rounding apart).
 TEST_F(NnThreadsTest, SplitLinearMatchesTheUnsplitProducts) {
   Rng rng(5);
