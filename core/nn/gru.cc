@@ -223,16 +223,16 @@ void Gru<T>::AccumulateWeightGradients(const Matrix<T>& X, LayerCache* cache, T*
   ForRowChunks(3 * H, 3 * H * in * cols, [&](Index r0, Index m) {
     dW_ih.middleRows(r0, m).noalias() += c->dgi.middleRows(r0, m) * X.transpose();
     db_ih.segment(r0, m) += c->dgi.middleRows(r0, m).rowwise().sum();
-  });
+  }, kWeightGradientTasks);
   // The recurrent gates' gradients: rows r, z of dgi, and dghn for n (the two parts in separate tasks).
   ForRowChunks(2 * H, 2 * H * H * cols, [&](Index r0, Index m) {
     dW_hh.middleRows(r0, m).noalias() += c->dgi.middleRows(r0, m) * c->h_prev.transpose();
     db_hh.segment(r0, m) += c->dgi.middleRows(r0, m).rowwise().sum();
-  });
+  }, kWeightGradientTasks);
   ForRowChunks(H, H * H * cols, [&](Index r0, Index m) {
     dW_hh.middleRows(2 * H + r0, m).noalias() += c->dghn.middleRows(r0, m) * c->h_prev.transpose();
     db_hh.segment(2 * H + r0, m) += c->dghn.middleRows(r0, m).rowwise().sum();
-  });
+  }, kWeightGradientTasks);
 }
 
 template <class T>

@@ -138,7 +138,7 @@ void Linear<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, c
       ForRowChunks(out_, out_ * in_ * X.cols(), [&](Index r0, Index n) {
         dW.middleRows(r0, n).noalias() += dY.middleRows(r0, n) * X.transpose();
         db.segment(r0, n) += dY.middleRows(r0, n).rowwise().sum();
-      });
+      }, kWeightGradientTasks);
     }
   }
   if (dX != nullptr) {
