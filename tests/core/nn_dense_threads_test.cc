@@ -42,7 +42,7 @@ Pass RunPass(const Sequential<float>& net, const Matrix<float>& x, const Matrix<
   return p;
 }
 
-class NnThreadsTest : public ::testing::Test {
+class NnDenseThreadsTest : public ::testing::Test {
  protected:
   void TearDown() override { SetComputeThreads(1); }
 
@@ -83,7 +83,7 @@ Sequential<T> GruNet(Index in, Index hidden, Index seq_len, bool sequence, Rng* 
 }
 
 // 300 columns (5 column tasks), 200 output rows (5 row tasks): every product is split.
-TEST_F(NnThreadsTest, LinearIsBitIdenticalAcrossThreadCounts) {
+TEST_F(NnDenseThreadsTest, LinearIsBitIdenticalAcrossThreadCounts) {
   Rng rng(1);
   ExpectBitIdentical(LinearNet(96, 200, &rng), 300, 2);
   ExpectBitIdentical(LinearNet(96, 200, &rng), 129, 3);  // a last column task of one column
@@ -91,7 +91,7 @@ TEST_F(NnThreadsTest, LinearIsBitIdenticalAcrossThreadCounts) {
 }
 
 // Activations split the batch like Linear (Linear -> activation -> Linear, every activation).
-TEST_F(NnThreadsTest, ActivationsAreBitIdenticalAcrossThreadCounts) {
+TEST_F(NnDenseThreadsTest, ActivationsAreBitIdenticalAcrossThreadCounts) {
   for (Activation a : {Activation::kIdentity, Activation::kReLU, Activation::kELU, Activation::kMish,
                        Activation::kTanh}) {
     SCOPED_TRACE(ActivationName(a));
@@ -105,7 +105,7 @@ TEST_F(NnThreadsTest, ActivationsAreBitIdenticalAcrossThreadCounts) {
 }
 
 // The split products against the plain ones (float rounding apart).
-TEST_F(NnThreadsTest, SplitLinearMatchesTheUnsplitProducts) {
+TEST_F(NnDenseThreadsTest, SplitLinearMatchesTheUnsplitProducts) {
   Rng rng(5);
   const Sequential<float> net = LinearNet(96, 200, &rng);
   const Matrix<float> x = Random<float>(96, 300, &rng), dy = Random<float>(200, 300, &rng);
@@ -125,7 +125,7 @@ TEST_F(NnThreadsTest, SplitLinearMatchesTheUnsplitProducts) {
 
 // H = 100 (3 unit tasks per step), B = 48 windows of 5 steps (240 columns): the input gates, each step's
 // recurrent product and the weight gradients are split.
-TEST_F(NnThreadsTest, GruIsBitIdenticalAcrossThreadCounts) {
+TEST_F(NnDenseThreadsTest, GruIsBitIdenticalAcrossThreadCounts) {
   Rng rng(7);
   ExpectBitIdentical(GruNet<float>(40, 100, 5, true, &rng), 240, 8);
   ExpectBitIdentical(GruNet<float>(40, 100, 5, false, &rng), 240, 9);
@@ -133,7 +133,7 @@ TEST_F(NnThreadsTest, GruIsBitIdenticalAcrossThreadCounts) {
 
 // <R, F(x, theta)> along random directions of x and theta: central differences (double, the split
 // shapes) against the gradients' directional derivatives.
-TEST_F(NnThreadsTest, SplitGruMatchesDirectionalFiniteDifferences) {
+TEST_F(NnDenseThreadsTest, SplitGruMatchesDirectionalFiniteDifferences) {
   SetComputeThreads(2);
   for (bool sequence : {true, false}) {
     Rng rng(11);
@@ -162,7 +162,7 @@ TEST_F(NnThreadsTest, SplitGruMatchesDirectionalFiniteDifferences) {
 }
 
 // Adam (with clipping and both weight decays) and Ema over more than one block of the flat vector.
-TEST_F(NnThreadsTest, AdamAndEmaAreBitIdenticalAcrossThreadCounts) {
+TEST_F(NnDenseThreadsTest, AdamAndEmaAreBitIdenticalAcrossThreadCounts) {
   for (OptimizerKind kind : {OptimizerKind::kAdam, OptimizerKind::kAdamW}) {
     AdamConfig config;
     config.kind = kind;
