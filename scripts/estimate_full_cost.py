@@ -9,11 +9,34 @@ time plus k times what the encoder adds to a BC step in that mode (BC's measured
 number of observation frames the policy encodes per sample relative to BC's 2 (bc_rnn: 10 frames, k 5;
 DiffTOP also encodes its 3 latent-consistency targets, forward only: k 2; the others 1). Prints the
 inputs and the result.
-  scripts/estimate_full_cost.py [results/<suite> ...]"""
+With --speedup BEFORE.json AFTER.json (Google Benchmark JSON of the train_step/ group, e.g. the committed
+results/bench/train_step_before.json and train_step.json), every measured step time is first scaled by
+AFTER / BEFORE of its (policy kind, observation mode) at one thread (the suites ran one thread per
+worker): an estimate of what the suites' steps cost with the newer code, without rerunning them.
+  scripts/estimate_full_cost.py [--speedup BEFORE.json AFTER.json] [results/<suite> ...]"""
 import json, sys, os, statistics, yaml
 
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-dirs = sys.argv[1:] or [os.path.join(root, 'results', d) for d in ('baselines', 'observations')]
+args = sys.argv[1:]
+speedup = None
+if args[:1] == ['--speedup']:
+    def step_ms(path):
+        runs = json.load(open(path))
+        runs = runs if isinstance(runs, list) else [runs]
+        out = {}
+        for r in runs:
+            for b in r['benchmarks']:
+                parts = b['name'].split('/')  # train_step/<kind>_<obs>/threads:1[/manual_time]
+                if parts[0] != 'train_step' or parts[2] != 'threads:1' or b.get('run_type') == 'aggregate':
+                    continue
+                kind, obs = parts[1].rsplit('_', 1)
+                out[(kind, obs)] = min(out.get((kind, obs), float('inf')), b.get('ms/step_min', b['ms/step']))
+        return out
+    before, after = step_ms(args[1]), step_ms(args[2])
+    speedup = {k: after[k] / before[k] for k in before if k in after}
+    print('step time after / before at one thread:', {f'{k[0]}_{k[1]}': round(v, 3) for k, v in sorted(speedup.items())})
+    args = args[3:]
+dirs = args or [os.path.join(root, 'results', d) for d in ('baselines', 'observations')]
 steps_full = {'bc': 3000, 'bc_rnn': 3000, 'diffusion': 20000, 'ibc': 2000, 'ibc+diffusion': 2000,
               'residual+bc': 3000, 'residual+bc_rnn': 3000, 'residual+diffusion': 3000,
               'difftop+bc': 1000, 'difftop+bc_rnn': 1000, 'difftop+diffusion': 1000}
@@ -31,7 +54,11 @@ for d in dirs:
         if c['status'] != 'ok':
             continue
         key = (c['policy'], c['obs'])
-        train.setdefault(key, []).append(c['train_s'] / c['train_steps'])
+        scale = 1.0
+        if speedup is not None:
+            kind = c.get('policy_kind') or c['policy'].split('+')[0]
+            scale = speedup[(kind, c['obs'])]
+        train.setdefault(key, []).append(c['train_s'] / c['train_steps'] * scale)
         evals.setdefault((c['policy'], c['obs'], c['task']), []).append(c['eval_s'] / c['eval_episodes'])
 med = {k: statistics.median(v) for k, v in train.items()}
 ev = {k: statistics.median(v) for k, v in evals.items()}

@@ -41,7 +41,7 @@ def rows():
     out = []
     for name, b in means("physics_step").items():
         out.append((name, f"{time(b)} per 240 Hz step ({b['steps_per_s'] / 1000:.1f}k steps/s)",
-                    "toolchain.md: 11-25 us for 10 bodies"))
+                    "11-25 us for 10 bodies, measured earlier on this machine kind"))
     for name, b in means("control_step").items():
         out.append((name, f"{time(b)} per 10 Hz control step ({b['steps_per_s']:.0f} steps/s)", ""))
     for name, b in means("render").items():
@@ -50,7 +50,7 @@ def rows():
         out.append((name, time(b), "PCL FPS reference" if "pcl" in name else ""))
     for name, b in means("mlp").items():
         rate = b.get("GFLOP/s", b.get("GFLOPs"))
-        ref = "libtorch 45-84 us (toolchain.md)" if "fwd_bwd_batch1" in name else ""
+        ref = "libtorch 1.13: 45-84 us on this machine kind" if "fwd_bwd_batch1" in name else ""
         if "gemm_256x256/eigen" in name:
             ref = "Eigen's GEMM, repacks W per product"
         out.append((name, time(b) + (f" ({rate:.0f} GFLOP/s)" if rate else ""), ref))

@@ -1,0 +1,32 @@
+#!/usr/bin/env python3
+"""Prints the before / after table of the training-step benchmarks as markdown: ms per step of every
+train_step/<policy>_<obs>/threads:<n> row in two Google Benchmark JSON files (our runs of two commits)
+and their ratio. A row's figure is ms/step_min (the fastest step) where the file has it, else ms/step
+(the mean; older commits' benchmark had only that, which favours the after column slightly less).
+  scripts/train_step_before_after.py BEFORE.json AFTER.json"""
+import json, sys
+
+
+def rows(path):
+    runs = json.load(open(path))
+    runs = runs if isinstance(runs, list) else [runs]
+    out = {}
+    for r in runs:
+        for b in r['benchmarks']:
+            parts = b['name'].split('/')
+            if parts[0] != 'train_step' or b.get('run_type') == 'aggregate':
+                continue
+            key = (parts[1], parts[2].split(':')[1])
+            out[key] = min(out.get(key, float('inf')), b.get('ms/step_min', b['ms/step']))
+    return out, runs[0]['context']
+
+
+before, bctx = rows(sys.argv[1])
+after, actx = rows(sys.argv[2])
+print(f'before: {bctx["executable"]}, {bctx["date"]}, load {bctx["load_avg"]}')
+print(f'after: {actx["executable"]}, {actx["date"]}, load {actx["load_avg"]}\n')
+print('| row | threads | before ms | after ms | before / after |')
+print('|---|---|---|---|---|')
+for k in sorted(after):
+    if k in before:
+        print(f'| {k[0]} | {k[1]} | {before[k]:.1f} | {after[k]:.1f} | {before[k] / after[k]:.2f} |')
