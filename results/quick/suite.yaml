@@ -42,8 +42,24 @@ policies:
     base: bc
     steps: 300
     observations: []
+  - name: noop
+    policy: noop
+    config: ""
+    base: ""
+    observations: []
+  - name: expert
+    policy: expert
+    config: ""
+    base: ""
+    observations: []
 seeds: [0]
+eval_split: test
 eval_episodes: 20
+comparisons:
+  - a: difftop+bc
+    b: bc
+  - a: difftop+bc
+    b: residual+bc
 stop_after_success_steps: 0
 videos: 2
 checkpoint: last

@@ -11,10 +11,13 @@ train_seed: 0
 base: ""
 base_cell: ""
 demos: push_t/state
-demos_file: demos/push_t-state-n50-d275d98ceace9a24.h5
+demos_file: demos/push_t-state-n50-d8194c4f9957943f.h5
 demos_episodes: 50
+eval_split: test
 eval_seed_start: 100000
 eval_episodes: 20
+validation_seed_start: 50000
+validation_episodes: 50
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 80a37e5996861040
+fingerprint: e9d550381f573f00

@@ -11,10 +11,13 @@ train_seed: 0
 base: bc
 base_cell: push_t/state/bc/seed0
 demos: push_t/state
-demos_file: demos/push_t-state-n50-d275d98ceace9a24.h5
+demos_file: demos/push_t-state-n50-d8194c4f9957943f.h5
 demos_episodes: 50
+eval_split: test
 eval_seed_start: 100000
 eval_episodes: 20
+validation_seed_start: 50000
+validation_episodes: 50
 stop_after_success_steps: 0
 videos: 2
-fingerprint: f6766da50f7e96a0
+fingerprint: 06be3a337199dc3a
