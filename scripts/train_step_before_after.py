@@ -3,7 +3,9 @@
 train_step/<policy>_<obs>/threads:<n> row in two Google Benchmark JSON files (our runs of two commits)
 and their ratio. A row's figure is ms/step_min (the fastest step) where the file has it, else ms/step
 (the mean; older commits' benchmark had only that, which favours the after column slightly less).
-  scripts/train_step_before_after.py BEFORE.json AFTER.json"""
+With PEER.jsonl (scripts/train_step_table.sh's train_step_peer.jsonl) the table also has the peer's fastest
+step and peer / after (above 1: ours is faster).
+  scripts/train_step_before_after.py BEFORE.json AFTER.json [PEER.jsonl]"""
 import json, sys
 
 
@@ -23,10 +25,22 @@ def rows(path):
 
 before, bctx = rows(sys.argv[1])
 after, actx = rows(sys.argv[2])
+peer = {}
+if len(sys.argv) > 3:
+    for line in open(sys.argv[3]):
+        d = json.loads(line)
+        if 'name' in d:
+            parts = d['name'].split('/')
+            key = (parts[1], parts[2].split(':')[1])
+            peer[key] = min(peer.get(key, float('inf')), d['ms_min'])
 print(f'before: {bctx["executable"]}, {bctx["date"]}, load {bctx["load_avg"]}')
 print(f'after: {actx["executable"]}, {actx["date"]}, load {actx["load_avg"]}\n')
-print('| row | threads | before ms | after ms | before / after |')
-print('|---|---|---|---|---|')
+cols = '| row | threads | before ms | after ms | before / after |' + (' peer ms | peer / after |' if peer else '')
+print(cols)
+print('|---' * (cols.count('|') - 1) + '|')
 for k in sorted(after):
     if k in before:
-        print(f'| {k[0]} | {k[1]} | {before[k]:.1f} | {after[k]:.1f} | {before[k] / after[k]:.2f} |')
+        line = f'| {k[0]} | {k[1]} | {before[k]:.1f} | {after[k]:.1f} | {before[k] / after[k]:.2f} |'
+        if peer:
+            line += f' {peer[k]:.1f} | {peer[k] / after[k]:.2f} |' if k in peer else ' - | - |'
+        print(line)
