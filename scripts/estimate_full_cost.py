@@ -20,18 +20,11 @@ root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 args = sys.argv[1:]
 speedup = None
 if args[:1] == ['--speedup']:
-    def step_ms(path):
-        runs = json.load(open(path))
-        runs = runs if isinstance(runs, list) else [runs]
-        out = {}
-        for r in runs:
-            for b in r['benchmarks']:
-                parts = b['name'].split('/')  # train_step/<kind>_<obs>/threads:1[/manual_time]
-                if parts[0] != 'train_step' or parts[2] != 'threads:1' or b.get('run_type') == 'aggregate':
-                    continue
-                kind, obs = parts[1].rsplit('_', 1)
-                out[(kind, obs)] = min(out.get((kind, obs), float('inf')), b.get('ms/step_min', b['ms/step']))
-        return out
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from train_step_before_after import rows  # the same reading of the train_step/ JSON
+
+    def step_ms(path):  # {(policy kind, obs mode): ms} at one thread
+        return {tuple(row.rsplit('_', 1)): ms for (row, threads), ms in rows(path)[0].items() if threads == '1'}
     before, after = step_ms(args[1]), step_ms(args[2])
     speedup = {k: after[k] / before[k] for k in before if k in after}
     print('step time after / before at one thread:', {f'{k[0]}_{k[1]}': round(v, 3) for k, v in sorted(speedup.items())})

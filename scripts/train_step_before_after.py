@@ -10,12 +10,14 @@ import json, sys
 
 
 def rows(path):
+    """{(row, threads): ms per step} of a train_step/ Google Benchmark JSON file, and its context. row is
+    <policy>_<obs>, threads a string ("1"); ms is ms/step_min where present, else ms/step."""
     runs = json.load(open(path))
     runs = runs if isinstance(runs, list) else [runs]
     out = {}
     for r in runs:
         for b in r['benchmarks']:
-            parts = b['name'].split('/')
+            parts = b['name'].split('/')  # train_step/<policy>_<obs>/threads:<n>[/manual_time]
             if parts[0] != 'train_step' or b.get('run_type') == 'aggregate':
                 continue
             key = (parts[1], parts[2].split(':')[1])
@@ -23,24 +25,29 @@ def rows(path):
     return out, runs[0]['context']
 
 
-before, bctx = rows(sys.argv[1])
-after, actx = rows(sys.argv[2])
-peer = {}
-if len(sys.argv) > 3:
-    for line in open(sys.argv[3]):
-        d = json.loads(line)
-        if 'name' in d:
-            parts = d['name'].split('/')
-            key = (parts[1], parts[2].split(':')[1])
-            peer[key] = min(peer.get(key, float('inf')), d['ms_min'])
-print(f'before: {bctx["executable"]}, {bctx["date"]}, load {bctx["load_avg"]}')
-print(f'after: {actx["executable"]}, {actx["date"]}, load {actx["load_avg"]}\n')
-cols = '| row | threads | before ms | after ms | before / after |' + (' peer ms | peer / after |' if peer else '')
-print(cols)
-print('|---' * (cols.count('|') - 1) + '|')
-for k in sorted(after):
-    if k in before:
-        line = f'| {k[0]} | {k[1]} | {before[k]:.1f} | {after[k]:.1f} | {before[k] / after[k]:.2f} |'
-        if peer:
-            line += f' {peer[k]:.1f} | {peer[k] / after[k]:.2f} |' if k in peer else ' - | - |'
-        print(line)
+def main():
+    before, bctx = rows(sys.argv[1])
+    after, actx = rows(sys.argv[2])
+    peer = {}
+    if len(sys.argv) > 3:
+        for line in open(sys.argv[3]):
+            d = json.loads(line)
+            if 'name' in d:
+                parts = d['name'].split('/')
+                key = (parts[1], parts[2].split(':')[1])
+                peer[key] = min(peer.get(key, float('inf')), d['ms_min'])
+    print(f'before: {bctx["executable"]}, {bctx["date"]}, load {bctx["load_avg"]}')
+    print(f'after: {actx["executable"]}, {actx["date"]}, load {actx["load_avg"]}\n')
+    cols = '| row | threads | before ms | after ms | before / after |' + (' peer ms | peer / after |' if peer else '')
+    print(cols)
+    print('|---' * (cols.count('|') - 1) + '|')
+    for k in sorted(after):
+        if k in before:
+            line = f'| {k[0]} | {k[1]} | {before[k]:.1f} | {after[k]:.1f} | {before[k] / after[k]:.2f} |'
+            if peer:
+                line += f' {peer[k]:.1f} | {peer[k] / after[k]:.2f} |' if k in peer else ' - | - |'
+            print(line)
+
+
+if __name__ == '__main__':
+    main()
