@@ -90,6 +90,16 @@ class ReliabilityTest : public ::testing::Test {
     o.progress = false;
     return o;
   }
+  // RunBench on `out` with --resume and progress lines; *err gets what it wrote to stderr.
+  BenchSummary ResumeCapturingStderr(const SuitePlan& plan, const std::string& out, std::string* err) const {
+    RunnerOptions o = Options(out);
+    o.resume = true;
+    o.progress = true;
+    ::testing::internal::CaptureStderr();
+    const BenchSummary s = RunBench(plan, o);
+    *err = ::testing::internal::GetCapturedStderr();
+    return s;
+  }
   // A wrapper of difftop whose worker for seed 1 kills itself with SIGKILL: the first time only
   // (`once`), or every time.
   std::string KillingWrapper(bool once) const {
@@ -154,12 +164,8 @@ TEST_F(ReliabilityTest, ATruncatedCachedDemoFileIsRecordedAgainNotReused) {
   const std::string good = ReadFile(demos);
   fs::resize_file(demos, good.size() / 2);
   fs::remove_all(CellDir(out, plan.cells[1].id));  // a cell to run, which needs the demonstrations
-  RunnerOptions o = Options(out);
-  o.resume = true;
-  o.progress = true;
-  ::testing::internal::CaptureStderr();
-  const BenchSummary s = RunBench(plan, o);
-  const std::string err = ::testing::internal::GetCapturedStderr();
+  std::string err;
+  const BenchSummary s = ResumeCapturingStderr(plan, out, &err);
   EXPECT_EQ(s.reused, 1);
   EXPECT_EQ(s.ok, 2);
   EXPECT_THAT(err, HasSubstr("demos lift_cube/state: the cached file is not reused: " + demos));
@@ -171,9 +177,8 @@ TEST_F(ReliabilityTest, ATruncatedCachedDemoFileIsRecordedAgainNotReused) {
   SuitePlan other = plan;
   other.demos[0].cache_key = "0000000000000000";
   fs::remove_all(CellDir(out, plan.cells[1].id));
-  ::testing::internal::CaptureStderr();
-  RunBench(other, o);
-  EXPECT_THAT(::testing::internal::GetCapturedStderr(), HasSubstr("is not 0000000000000000 (made from other inputs)"));
+  ResumeCapturingStderr(other, out, &err);
+  EXPECT_THAT(err, HasSubstr("is not 0000000000000000 (made from other inputs)"));
 }
 
 // A file written by an older difftop (tests/data/older_difftop/): variable-length strings and no whole-file
@@ -187,12 +192,8 @@ TEST_F(ReliabilityTest, ACachedDemoFileOfAnOlderDifftopIsRecordedAgainNotReused)
   const std::string demos = out + "/" + plan.demos[0].file;
   fs::copy_file(OlderFile("lift_cube_state_1.h5"), demos, fs::copy_options::overwrite_existing);
   fs::remove_all(CellDir(out, plan.cells[1].id));  // a cell to run, which needs the demonstrations
-  RunnerOptions o = Options(out);
-  o.resume = true;
-  o.progress = true;
-  ::testing::internal::CaptureStderr();
-  const BenchSummary s = RunBench(plan, o);
-  const std::string err = ::testing::internal::GetCapturedStderr();
+  std::string err;
+  const BenchSummary s = ResumeCapturingStderr(plan, out, &err);
   EXPECT_EQ(s.reused, 1);
   EXPECT_EQ(s.ok, 2);
   EXPECT_EQ(s.failed, 0);
@@ -216,12 +217,8 @@ TEST_F(ReliabilityTest, ABaseCheckpointOfAnOlderDifftopIsTrainedAgainOnResume) {
   fs::copy_file(OlderFile("bc_tiny_checkpoint.h5"), base, fs::copy_options::overwrite_existing);
   const std::string dependent = CellDir(out, "lift_cube/state/residual+bc/seed0");
   fs::remove(dependent + "/result.json");
-  RunnerOptions o = Options(out);
-  o.resume = true;
-  o.progress = true;
-  ::testing::internal::CaptureStderr();
-  const BenchSummary s = RunBench(plan, o);
-  const std::string err = ::testing::internal::GetCapturedStderr();
+  std::string err;
+  const BenchSummary s = ResumeCapturingStderr(plan, out, &err);
   EXPECT_EQ(s.reused, 0);  // the base ran again for a checkpoint that this difftop reads
   EXPECT_EQ(s.ok, 2);
   EXPECT_EQ(s.failed, 0);
