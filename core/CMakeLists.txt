@@ -15,6 +15,7 @@ add_library(difftop_core
   paths.cc
   progress.cc
   rng.cc
+  sandbox.cc
   stats.cc
   yaml_checks.cc
   yaml_io.cc

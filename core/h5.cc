@@ -12,6 +12,7 @@
 
 #include "core/digest.h"
 #include "core/errors.h"
+#include "core/sandbox.h"
 
 namespace difftop::h5 {
 
@@ -487,6 +488,140 @@ bool CheckFileDigest(const std::string& path, bool forget) {
   return true;
 }
 
+
+// ---- The structure walk of a file without a digest (see File::Open). It touches, in a sandboxed child,
+// everything of the file's metadata the readers can reach: every object header (H5Ovisit with all info),
+// every attribute's message, type, shape and (unless it is variable-length: its bytes live in the global
+// heap, which the readers refuse to read from such a file anyway) its value, and every dataset's type,
+// shape, creation properties and chunk index. Dataset contents are not read here.
+//
+// What the walk looks for is what would take this process down: a crash, a hang, an allocation over the
+// limit. HDF5 reports the last as an error of class H5E_RESOURCE or H5E_CANTALLOC ("memory allocation
+// failed for on disk image buffer", from the header of fuzz/hdf5_findings/demo_header_alloc_4gib.h5); any other
+// error is HDF5 refusing damaged metadata cleanly, which it will do in this process too, where the
+// readers turn it into a DataError that names the object: the walk notes it, goes on with the next
+// object where it can, and counts the file as safe to open.
+
+struct WalkState {
+  std::string object;  // the object being visited, for the message
+  std::string out_of_memory;  // set when HDF5 failed to allocate: the object and HDF5's messages
+};
+
+herr_t FindResourceError(unsigned /*n*/, const H5E_error2_t* err, void* data) {
+  if (err->maj_num == H5E_RESOURCE || err->min_num == H5E_CANTALLOC || err->min_num == H5E_NOSPACE) {
+    *static_cast<bool*>(data) = true;
+  }
+  return 0;
+}
+
+// After a failed HDF5 call on the current object: records it if HDF5 ran out of memory. Returns 0 (go on
+// with the next object) unless it did.
+herr_t WalkFailed(WalkState* state, const std::string& what) {
+  bool resource = false;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, FindResourceError, &resource);
+  if (!resource) return 0;
+  state->out_of_memory = state->object + ": " + what + " (HDF5: " + ErrorStackText() + ")";
+  return -1;
+}
+
+// Closes an HDF5 identifier when it goes out of scope (the walk uses the C API).
+struct IdCloser {
+  hid_t id;
+  herr_t (*close)(hid_t);
+  ~IdCloser() {
+    if (id >= 0) close(id);
+  }
+};
+
+constexpr hsize_t kMaxWalkAttributeBytes = hsize_t{64} << 20;
+
+herr_t WalkAttribute(hid_t location, const char* name, const H5A_info_t* /*info*/, void* data) {
+  auto* state = static_cast<WalkState*>(data);
+  const std::string where = state->object;
+  state->object = where + "@" + name;
+  const herr_t status = [&]() -> herr_t {
+    const IdCloser attribute{H5Aopen(location, name, H5P_DEFAULT), H5Aclose};
+    if (attribute.id < 0) return WalkFailed(state, "cannot open the attribute");
+    const IdCloser type{H5Aget_type(attribute.id), H5Tclose};
+    const IdCloser space{H5Aget_space(attribute.id), H5Sclose};
+    if (type.id < 0 || space.id < 0) return WalkFailed(state, "cannot read the attribute's type or shape");
+    const hssize_t points = H5Sget_simple_extent_npoints(space.id);
+    const size_t element = H5Tget_size(type.id);
+    const htri_t variable = H5Tis_variable_str(type.id);
+    if (points <= 0 || element == 0 || variable != 0 || H5Tget_class(type.id) == H5T_VLEN) return 0;
+    const hsize_t bytes = static_cast<hsize_t>(points) * element;
+    if (bytes > kMaxWalkAttributeBytes) return 0;  // the readers check sizes before they read
+    std::vector<char> value(static_cast<std::size_t>(bytes));
+    if (H5Aread(attribute.id, type.id, value.data()) < 0) return WalkFailed(state, "cannot read the attribute");
+    return 0;
+  }();
+  state->object = where;
+  return status;
+}
+
+herr_t WalkDataset(hid_t dataset, WalkState* state) {
+  const IdCloser type{H5Dget_type(dataset), H5Tclose};
+  const IdCloser space{H5Dget_space(dataset), H5Sclose};
+  const IdCloser plist{H5Dget_create_plist(dataset), H5Pclose};
+  if (type.id < 0 || space.id < 0 || plist.id < 0) return WalkFailed(state, "cannot read the dataset's layout");
+  if (H5Sget_simple_extent_npoints(space.id) < 0) return WalkFailed(state, "cannot read the dataset's shape");
+  if (H5Pget_layout(plist.id) == H5D_CHUNKED) {
+    hsize_t chunks = 0;
+    if (H5Dget_num_chunks(dataset, space.id, &chunks) < 0) return WalkFailed(state, "cannot read the chunk index");
+  }
+  return 0;
+}
+
+herr_t WalkObject(hid_t root, const char* name, const H5O_info_t* /*info*/, void* data) {
+  auto* state = static_cast<WalkState*>(data);
+  state->object = std::string(name) == "." ? "/" : "/" + std::string(name);
+  const IdCloser object{H5Oopen(root, name, H5P_DEFAULT), H5Oclose};
+  if (object.id < 0) return WalkFailed(state, "cannot open the object");
+  hsize_t index = 0;
+  if (H5Aiterate2(object.id, H5_INDEX_NAME, H5_ITER_NATIVE, &index, WalkAttribute, state) < 0) {
+    if (!state->out_of_memory.empty() || WalkFailed(state, "cannot list the attributes") < 0) return -1;
+  }
+  if (H5Iget_type(object.id) == H5I_DATASET) return WalkDataset(object.id, state);
+  return 0;
+}
+
+// The walk itself (in the child): false, with `message` saying where, if HDF5 ran out of memory.
+bool WalkStructure(const std::string& path, std::string* message) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  WalkState state{"/", ""};
+  const IdCloser file{H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose};
+  if (file.id < 0) {
+    WalkFailed(&state, "cannot open the file");
+  } else if (H5Ovisit2(file.id, H5_INDEX_NAME, H5_ITER_NATIVE, WalkObject, &state, H5O_INFO_ALL) < 0 &&
+             state.out_of_memory.empty()) {
+    WalkFailed(&state, "cannot list the file's objects");
+  }
+  *message = state.out_of_memory;
+  return state.out_of_memory.empty();
+}
+
+// Reads the structure of a file that has no digest line in a sandboxed child (core/sandbox.h) before
+// this process lets HDF5 near it: HDF5 1.10's object-header and attribute-message decoders crash, read
+// out of bounds or allocate what a damaged size field claims (gigabytes) before any check of ours can run
+// (fuzz/hdf5_findings/). DataError if the child crashed, hung or needed more memory than the limit.
+constexpr SandboxLimits kWalkLimits{std::size_t{1} << 30, 120.0};
+
+void CheckStructureInSandbox(const std::string& path) {
+  const SandboxResult result = RunSandboxed([&](std::string* message) { return WalkStructure(path, message); },
+                                            kWalkLimits);
+  if (result.outcome == SandboxResult::kOk) return;
+  std::string why = result.Describe(kWalkLimits);
+  if (result.outcome == SandboxResult::kFailed) {
+    why = "ran out of its " + std::to_string(kWalkLimits.extra_memory_bytes >> 20) + " MiB at " + why +
+          ": a size in the file's headers asks for more";
+  }
+  Fail(path, "/",
+       "HDF5 cannot read this file's structure safely (read first in a separate process, since the file has no "
+       "difftop digest; HDF5 " + why +
+           "): the file is damaged; write or copy it again (files difftop writes carry a digest and are checked "
+           "by it instead)");
+}
+
 }  // namespace
 
 FileState::~FileState() {
@@ -574,6 +709,7 @@ File File::Open(const std::string& path, Mode mode) {
   if (is_hdf5 == 0) {
     Fail(path, "/", "not an HDF5 file (no HDF5 signature found): is this the right file?");
   }
+  if (!verified && is_hdf5 > 0) CheckStructureInSandbox(path);
   auto state = std::make_shared<FileState>();
   state->path = path;
   state->verified = verified;

@@ -233,6 +233,11 @@ class File : public Group {
   /// corrupt. A file written through CloseToImage is checked against its whole-file digest before HDF5
   /// reads it (a verified file: its variable-length strings are read, see "Strings" above); opening it
   /// kReadWrite blanks the digest line (the file will no longer be the one it describes).
+  /// A file without the digest line (h5py's, an older difftop's, one whose line was blanked) has its
+  /// structure read first in a sandboxed child process (core/sandbox.h: 1 GiB over this process, 120 s),
+  /// because HDF5 1.10's header decoders crash or allocate what a damaged size field claims before any
+  /// check of ours runs (fuzz/hdf5_findings/): DataError if that child crashes, hangs, runs out of memory
+  /// or cannot read the structure. The data itself is read here, checked by the readers.
   static File Open(const std::string& path, Mode mode = Mode::kReadOnly);
 
   /// Writes buffered data to disk.

@@ -106,6 +106,33 @@ TEST_F(FuzzRegressionTest, CheckpointsWithADamagedGlobalHeapAreRefusedBeforeHdf5
   }
 }
 
+// ---- Inputs on which HDF5 1.10's object-header readers misbehave in any file without a digest
+// (fuzz/hdf5_findings/README.md). File::Open now reads such a file's structure in a sandboxed child first
+// (core/sandbox.h), so what would take this process down takes down only the child.
+
+std::string FindingInput(const std::string& name) { return RepoRoot() + "/fuzz/hdf5_findings/" + name; }
+
+TEST_F(FuzzRegressionTest, ADemoFileWhoseObjectHeaderAsksForGigabytesIsRefusedBySandboxedReading) {
+  // A file as difftop writes it now (fixed-length strings) with its digest line blanked and one object
+  // header's size damaged: listing /data made HDF5 malloc 4,294,967,240 bytes (fuzz_demo_file). The child's
+  // memory limit makes that allocation fail there; the reader says so instead of HDF5 allocating it here.
+  const std::string path = FindingInput("demo_header_alloc_4gib.h5");
+  for (const std::string& error : {testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }),
+                                   testing::ErrorOf<DataError>([&] { ReadDemoFileInfo(path); })}) {
+    EXPECT_THAT(error, HasSubstr(path + ": /: HDF5 cannot read this file's structure safely"));
+    EXPECT_THAT(error, HasSubstr("ran out of its 1024 MiB"));
+    EXPECT_THAT(error, HasSubstr("memory allocation failed"));
+  }
+}
+
+TEST_F(FuzzRegressionTest, ADemoFileWithADamagedAttributeMessageIsALocatedDataError) {
+  // HDF5 read 8 bytes past a buffer decoding this attribute message (ASan, in H5Aexists from our
+  // HasAttribute). In a build without ASan the over-read is silent, so the sandboxed walk passes and the
+  // reader refuses the damaged attribute name itself; under ASan the child dies and the walk refuses it.
+  const std::string path = FindingInput("demo_attribute_message_overflow.h5");
+  EXPECT_THAT(testing::ErrorOf<DataError>([&] { VerifyDemoFile(path); }), HasSubstr(path + ": /"));
+}
+
 TEST_F(FuzzRegressionTest, TheDemoFileOnWhichHdf5AllocatedOver2GibIsRefusedFirst) {
   // fuzz/hdf5_findings/demo_header_alloc_over_2gib.h5 (kept there: the allocation is HDF5's and stays
   // reachable, see its README): listing /data made HDF5 allocate over 2 GiB for a damaged object header.
