@@ -26,6 +26,10 @@ void NormalizeBlocks(const nn::Normalizer& n, const char* what,
   const Eigen::Array<T, Eigen::Dynamic, 1> s = n.scale().cast<T>().array(), o = n.offset().cast<T>().array();
   frames.array().colwise() *= s;
   frames.array().colwise() += o;
+  if (n.kind() != nn::Normalizer::Kind::kIdentity) {
+    const T clip = static_cast<T>(ObsNormalizers::kClip);
+    frames = frames.cwiseMax(-clip).cwiseMin(clip);
+  }
 }
 
 }  // namespace

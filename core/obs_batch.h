@@ -105,7 +105,14 @@ void SelectWindows(const ObsBatch& in, const ObsDims& dims, const std::vector<in
 /// Normalization of the low-dimensional observations, per frame (the same statistics for every frame of
 /// a window): proprio always, state when the mode has it. Images (scaled by the image encoder) and points
 /// (metres in the task's frame) are not normalized here.
+///
+/// A fitted (mean/std or min/max) normalizer's output is clamped to [-kClip, kClip]. A dimension that
+/// hardly moves in the demonstrations (stack_cube's base orientation: std 5e-5) is scaled by ~1e4; a
+/// state the demonstrations never show (the policy knocked the base over) then reaches thousands, which
+/// drove Diffusion Policy's DDIM loop to NaN. Inside the demonstrations the clamp almost never acts
+/// (stack_cube's 100 demos: 10 of 83,120 values beyond 10 standard deviations, all in those dimensions).
 struct ObsNormalizers {
+  static constexpr double kClip = 10.0;
   nn::Normalizer proprio;
   nn::Normalizer state;  // dim 0 when the mode has no state
   /// Applies both in place; throws std::invalid_argument if the batch's rows do not match.

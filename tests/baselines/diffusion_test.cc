@@ -134,6 +134,27 @@ TEST_F(DiffusionTest, SamplingIsAPureFunctionOfTheResetSeed) {
   EXPECT_EQ(a[1], chunk.block(3, 0, 3, 1).cwiseMax(-1.0f).cwiseMin(1.0f));
 }
 
+TEST_F(DiffusionTest, AnObservationFarOutsideTheDemonstrationsStillGivesFiniteActions) {
+  // Regression (standard suite, stack_cube state, seeds 100017 / 100019 / 100041): a state dimension that
+  // hardly moves in the demonstrations (the base's orientation, std 5e-5) was scaled by 18000; when the
+  // policy knocked the base over it became 3672 standard deviations, the denoiser's epsilon grew with
+  // every DDIM step and the chunk became NaN ("non-finite action"). Normalized observations are now
+  // clamped to +-ObsNormalizers::kClip.
+  const std::string path = Path("toy.h5");
+  WriteToyDemos(path, ToyDemoOptions{.rgb = false, .points = false});
+  DiffusionConfig c = SmallConfig();
+  const DemoDataset data(path, DiffusionPolicy::DatasetOptions(c, "state"));
+  auto policy = MakePolicy(c, "state", data);
+  policy->set_normalizers(data.FitObsNormalizers(nn::Normalizer::Kind::kMeanStd));
+  TrainOptions run;
+  run.progress = false;
+  policy->Train(data, run);
+  std::vector<Observation> obs = EpisodeObservations(path, 1);
+  for (Observation& o : obs) o.state.array() += 1e30f;  // far outside, yet finite
+  policy->Reset(3);
+  for (const Observation& o : obs) EXPECT_TRUE(policy->Act(o).allFinite());
+}
+
 TEST_F(DiffusionTest, SaveLoadGivesIdenticalActionsInEveryMode) {
   const std::string path = Path("toy.h5");
   WriteToyDemos(path);

@@ -288,6 +288,21 @@ TEST_F(DemoDatasetTest, NormalizersAreFittedOnTheTrainSplitOnly) {
     const double x = batch.obs.proprio(f * kP + 1, 0);
     EXPECT_NEAR(normalized.proprio(f * kP + 1, 0), x * ms.proprio.scale()(1) + ms.proprio.offset()(1), 1e-4);
   }
+  // Far outside the statistics, a fitted normalizer's output is clamped to +-kClip (both kinds); the
+  // identity leaves values alone.
+  ObsBatch far = batch.obs;
+  far.proprio.row(1).setConstant(1e6f);
+  far.state.row(3).setConstant(-1e30f);
+  for (const ObsNormalizers& n : {ms, mm}) {
+    ObsBatch out = far;
+    n.Apply(&out);
+    EXPECT_FLOAT_EQ(out.proprio(1, 0), static_cast<float>(ObsNormalizers::kClip));
+    EXPECT_FLOAT_EQ(out.state(3, 0), static_cast<float>(-ObsNormalizers::kClip));
+    EXPECT_LE(out.proprio.cwiseAbs().maxCoeff(), ObsNormalizers::kClip);
+  }
+  ObsBatch same = far;
+  data.FitObsNormalizers(nn::Normalizer::Kind::kIdentity).Apply(&same);
+  EXPECT_EQ(same.proprio(1, 0), 1e6f);
 }
 
 TEST_F(DemoDatasetTest, MaxEpisodesLoadsTheFirstOnes) {
