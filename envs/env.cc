@@ -137,7 +137,8 @@ StepResult Env::Step(const Eigen::VectorXf& action) {
   if (task_->Failed(*scene_, &why)) {
     r.info.failure = why;
     r.info.end_reason = "failure";
-  } else if (options_.stop_after_success_steps > 0 && success_streak_ >= options_.stop_after_success_steps) {
+  } else if (EndsOnSuccess(options_.stop_after_success_steps) ||
+             EndsOnSuccess(task_->config().end_on_success_steps)) {
     r.info.end_reason = "success";
   } else if (steps_ >= task_->config().horizon_steps) {
     r.info.end_reason = "horizon";

@@ -12,7 +12,8 @@
 /// Determinism: Reset(seed) rebuilds the Bullet world from scratch and seeds every random choice from
 /// (task name, seed) alone, so the same seed and actions give bit-identical states and images, in any
 /// process, in any order. Episodes end after horizon_steps control steps, when the success condition
-/// has held for `stop_after_success_steps` consecutive steps (if > 0), or when the task reports a
+/// has held for `stop_after_success_steps` consecutive steps (if > 0) or for the task's own
+/// `end_on_success_steps` (if > 0; push_t ends on reaching its coverage), or when the task reports a
 /// failure (e.g. the object fell off the table) or the observation pipeline fails (an empty point
 /// cloud): then info.failure says why. Not thread-safe (one Env per thread: it owns an EGL context when
 /// it renders).
@@ -93,6 +94,8 @@ class Env {
 
  private:
   bool Wants(const std::string& mode) const;
+  // Whether success has now held for `steps` (> 0) consecutive steps.
+  bool EndsOnSuccess(int steps) const { return steps > 0 && success_streak_ >= steps; }
   SceneRenderer* renderer();
 
   std::unique_ptr<Task> task_;

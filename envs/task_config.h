@@ -137,6 +137,10 @@ struct TaskConfig {
   std::string task_class;     // YAML key "class": the C++ task class (default: name)
   std::string description;
   int horizon_steps = 100;    // control steps per episode (a step budget, never wall-clock)
+  // The task's own end on success: the episode ends once success has held this many consecutive control
+  // steps (0: it runs its horizon unless the evaluation asks otherwise). push_t sets 1, as Diffusion
+  // Policy's Push-T ends when coverage reaches the threshold.
+  int end_on_success_steps = 0;
   double control_hz = 10.0;
   PhysicsConfig physics;      // keys inline: physics_hz, solver_iterations, gravity_mps2
   RobotConfig robot;
@@ -164,6 +168,7 @@ struct TaskConfig {
     a->Visit("class", &task_class);
     a->Visit("description", &description);
     a->Visit("horizon_steps", &horizon_steps, Constraint::Range(1, limits::kMaxHorizonSteps));
+    a->Visit("end_on_success_steps", &end_on_success_steps, Constraint::Range(0, limits::kMaxHorizonSteps));
     a->Visit("control_hz", &control_hz, Constraint::Range(1.0, 1000.0));
     physics.Serialize(a);
     a->Visit("robot", &robot);

@@ -4,6 +4,7 @@
 name: push_t
 description: Push a T-shaped block with a round pusher until it covers the green target footprint (coverage >= 0.95).
 horizon_steps: 300
+end_on_success_steps: 1  # as Diffusion Policy's Push-T: the episode ends when coverage reaches the threshold
 control_hz: 10
 physics_hz: 240
 solver_iterations: 20

@@ -368,5 +368,37 @@ TEST(PushT, ModesAreDistinctStrategiesThatBothSucceed) {
   EXPECT_LT(t, std::min(left.size(), stem.size()));  // they part ways
 }
 
+TEST(PushT, TheEpisodeEndsWhenCoverageReachesTheThreshold) {
+  // end_on_success_steps: 1 in push_t.yaml (Diffusion Policy's Push-T): with no stop requested by the
+  // evaluation, the expert's episode ends at the first step of success, so success at the end is success
+  // once. With the key at 0 the same episode runs on to the horizon.
+  for (const int end_steps : {1, 0}) {
+    TaskConfig c = Config();
+    ASSERT_EQ(c.end_on_success_steps, 1);
+    c.end_on_success_steps = end_steps;
+    Env env(MakeTask(c), EnvOptions{});
+    env.Reset(2);
+    std::unique_ptr<Expert> expert = env.task().MakeExpert();
+    Rng rng(0);
+    expert->Reset(&rng);
+    StepResult r;
+    int first_success = -1;
+    do {
+      r = env.Step(expert->Act(env.scene()));
+      if (r.info.success && first_success < 0) first_success = r.info.step;
+    } while (!r.done);
+    ASSERT_GT(first_success, 0);
+    if (end_steps == 1) {
+      EXPECT_EQ(r.info.end_reason, "success");
+      EXPECT_EQ(r.info.step, first_success);
+      EXPECT_TRUE(r.info.success);
+      EXPECT_GE(r.info.metrics.at("coverage"), c.success.at("coverage"));
+    } else {
+      EXPECT_EQ(r.info.end_reason, "horizon");
+      EXPECT_EQ(r.info.step, c.horizon_steps);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace difftop
