@@ -1,6 +1,7 @@
 add_library(difftop_apps
   arg_checks.cc
   bench_command.cc
+  cell_job.cc
   cli.cc
   commands.cc
   config_command.cc
@@ -14,6 +15,7 @@ add_library(difftop_apps
   render_command.cc
   report.cc
   runner.cc
+  slurm_launcher.cc
   suite.cc
   train_command.cc
 )

@@ -1,9 +1,11 @@
 #include <algorithm>
 #include <iostream>
 
+#include "apps/cell_job.h"
 #include "apps/commands.h"
 #include "apps/report.h"
 #include "apps/runner.h"
+#include "apps/slurm_launcher.h"
 #include "apps/suite.h"
 #include "core/errors.h"
 #include "core/format.h"
@@ -14,6 +16,104 @@ namespace difftop {
 namespace {
 
 int DefaultWorkers() { return AvailableCores(); }
+
+// --suite, else (for the commands that work on an existing --out) <out>/suite.yaml, else quick.
+SuitePlan PlanFromArgs(const ParsedArgs& args) {
+  std::string name = "quick";
+  if (args.has("suite")) {
+    name = args.get("suite");
+  } else if (args.has("out") && FileExists(args.get("out") + "/suite.yaml")) {
+    name = args.get("out") + "/suite.yaml";
+  }
+  SuiteConfig suite = LoadSuiteConfig(name);
+  for (const std::string& s : SetValues(args, {"task", "policy"})) suite.set.push_back(s);
+  return PlanSuite(suite);
+}
+
+std::string OutOf(const ParsedArgs& args, const SuitePlan& plan) {
+  return args.has("out") ? args.get("out") : "out/" + plan.suite.name;
+}
+
+// The options that only one launcher takes: ConfigError at the first one given to the other.
+void CheckLauncherOptions(const ParsedArgs& args, bool slurm) {
+  const std::vector<std::string> slurm_only = {"partition", "time", "cpus-per-task", "mem", "array-parallelism",
+                                               "sbatch-arg"};
+  const std::vector<std::string> local_only = {"workers", "threads"};
+  for (const std::string& o : slurm ? local_only : slurm_only) {
+    if (!args.has(o)) continue;
+    throw ConfigError({"--" + o}, slurm ? "not with --launcher slurm (each array task runs one cell with "
+                                          "--cpus-per-task threads; --array-parallelism bounds how many run)"
+                                        : "only with --launcher slurm");
+  }
+}
+
+int ListCellsCommand(const ParsedArgs& args) {
+  const SuitePlan plan = PlanFromArgs(args);
+  const int level = args.has("level") ? args.GetInt("level") : -1;
+  if (args.has("level") && level < 0) throw ConfigError({"--level"}, "must be >= 0 (0: the cells without a base)");
+  for (const std::string& id : ListCells(plan, level)) std::cout << id << "\n";
+  return 0;
+}
+
+int CellJobCommand(const ParsedArgs& args) {
+  const SuitePlan plan = PlanFromArgs(args);
+  CellJobOptions options;
+  options.out_dir = OutOf(args, plan);
+  options.threads = ApplyThreads(args, 1);
+  options.progress = !args.flag("quiet");
+  if (args.has("demos")) {
+    std::size_t d = 0;
+    while (d < plan.demos.size() && plan.demos[d].id != args.get("demos")) ++d;
+    if (d == plan.demos.size()) {
+      throw ConfigError({"--demos"}, "no demonstration set '" + args.get("demos") + "' in suite " + plan.suite.name +
+                                         " (sets are <task>/<obs>)");
+    }
+    MakeDirs(options.out_dir + "/demos");
+    const std::string error = EnsureDemos(plan, d, options);
+    if (error.empty()) return 0;
+    std::cerr << "difftop bench: demos " << plan.demos[d].id << " failed: " << error << "\n";
+    return 1;
+  }
+  const CellResult r = RunCellJob(plan, args.get("cell"), options);
+  std::cout << r.id << ": " << EnumName(r.status) << (r.error.empty() ? "" : ": " + r.error) << "\n";
+  return r.ok() ? 0 : kExitCellsFailed;
+}
+
+int StatusCommand(const ParsedArgs& args) {
+  if (!args.has("out")) throw ConfigError({"--status"}, "needs --out <dir> (the results directory to report on)");
+  const std::string out = args.get("out");
+  if (!args.has("suite") && !FileExists(out + "/suite.yaml")) {
+    throw ConfigError({out}, "no suite.yaml: is this the output directory of `difftop bench`?");
+  }
+  const SuitePlan plan = PlanFromArgs(args);
+  std::string note;
+  const std::vector<EngineCellInfo> slurm = SlurmCellInfo(plan, out, "squeue", &note);
+  if (!note.empty()) std::cerr << "difftop bench: " << note << "\n";
+  std::cout << FormatStatus(plan, out, CellStates(plan, out, slurm));
+  return 0;
+}
+
+int SlurmCommand(const ParsedArgs& args) {
+  const SuitePlan plan = PlanFromArgs(args);
+  SlurmOptions o;
+  o.partition = args.get("partition");
+  o.time = args.get("time");
+  o.mem = args.get("mem");
+  if (args.has("cpus-per-task")) o.cpus_per_task = args.GetInt("cpus-per-task");
+  if (args.has("array-parallelism")) o.array_parallelism = args.GetInt("array-parallelism");
+  o.sbatch_args = args.GetAll("sbatch-arg");
+  o.resume = args.flag("resume");
+  o.progress = !args.flag("quiet");
+  const std::string out = OutOf(args, plan);
+  const SlurmSubmission s = SubmitToSlurm(plan, out, o);
+  std::cout << "bench " << plan.suite.name << ": " << s.cells << " cells, " << s.to_run << " submitted";
+  if (s.cells > s.to_run) std::cout << " (" << s.cells - s.to_run << " finished earlier)";
+  if (s.demos > 0) std::cout << ", after " << s.demos << " demonstration sets";
+  std::cout << (s.job_ids.empty() ? "" : " as Slurm jobs " + Join(s.job_ids, ", ")) << "\n"
+            << "follow: difftop bench --out " << out << " --status; tables: " << out
+            << "/table.md (rewritten as cells finish; difftop report " << out << ")\n";
+  return 0;
+}
 
 }  // namespace
 
@@ -50,8 +150,37 @@ Command BenchCommand() {
                 "applies to every cell it plans, after the suite's own set: list; recorded in suite.yaml and each "
                 "cell's cell.yaml, config.yaml and task.yaml, and part of every cell's fingerprint"),
       {"quiet", "", "no progress lines", ""},
+      {"launcher", "<local|slurm>",
+       "local: --workers processes on this machine; slurm: submit Slurm job arrays (README \"Running on a "
+       "cluster\"); --out must then be on a shared filesystem",
+       "local"},
+      {"partition", "<p>", "slurm: sbatch --partition", ""},
+      {"time", "<t>", "slurm: sbatch --time of each cell, e.g. 4:00:00", ""},
+      {"cpus-per-task", "<c>", "slurm: sbatch --cpus-per-task, and each cell's --threads", "1"},
+      {"mem", "<m>", "slurm: sbatch --mem of each cell, e.g. 4G", ""},
+      {"array-parallelism", "<k>", "slurm: at most k tasks of each array at once (--array=0-N%k); 0: no limit",
+       "0"},
+      {"sbatch-arg", "<arg>", "slurm: one more sbatch argument, e.g. --sbatch-arg=--account=robots", "", false,
+       true},
+      {"cell", "<id>",
+       "run this one cell (and its demonstrations when missing) into --out, as a local worker would, then "
+       "rewrite the tables: the job of any engine (GNU parallel, HTCondor, Kubernetes)",
+       ""},
+      {"demos", "<task>/<obs>", "record this demonstration set into --out unless it is cached", ""},
+      {"list-cells", "", "print the suite's cell ids, one a line: bases (level 0) before the cells on them", ""},
+      {"level", "<k>", "with --list-cells: only the cells of dependency level k (0: no base)", ""},
+      {"status", "", "print the done / running / pending / failed cells of --out (and Slurm's queue)", ""},
   };
   c.run = [](const ParsedArgs& args) {
+    if (args.flag("status")) return StatusCommand(args);
+    if (args.flag("list-cells")) return ListCellsCommand(args);
+    if (args.has("cell") || args.has("demos")) return CellJobCommand(args);
+    const std::string launcher = args.has("launcher") ? args.get("launcher") : "local";
+    if (launcher != "local" && launcher != "slurm") {
+      throw ConfigError({"--launcher"}, "must be local or slurm, not '" + launcher + "'");
+    }
+    CheckLauncherOptions(args, launcher == "slurm");
+    if (launcher == "slurm") return SlurmCommand(args);
     const int workers = args.has("workers") ? args.GetInt("workers") : DefaultWorkers();
     if (workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
     const int threads = args.has("threads") ? ApplyThreads(args, 1) : std::max(1, AvailableCores() / workers);

@@ -65,9 +65,7 @@ CellResult ResultOf(const CellSpec& c) {
   return r;
 }
 
-void WriteResult(const std::string& path, const CellResult& r) {
-  WriteFileAtomic(path, DumpJson(CellResultToJson(r)) + "\n");
-}
+void WriteResult(const std::string& path, const CellResult& r) { WriteCellResult(path, r); }
 
 std::string CellLine(const CellResult& r, SuccessMetric success) {
   if (!r.ok()) return "FAILED: " + FirstLine(r.error);
@@ -93,11 +91,6 @@ std::string DeterministicText(const EpisodeRecord& r) {
   Json j = EpisodeToJson(r);
   j.erase("ms_per_action");
   return DumpJson(j);
-}
-
-std::string DemosTimingPath(const std::string& out_dir, const DemosSpec& d) {
-  std::string p = out_dir + "/" + d.file;
-  return p.substr(0, p.size() - 3) + ".time.json";
 }
 
 // ---- The assembled files: episodes.jsonl, cells.jsonl, timing.json (then the report).
@@ -284,7 +277,7 @@ BenchSummary BenchRun::Run() {
                                   " cells: pass --resume to keep the finished ones (cells whose inputs "
                                   "changed are redone), or choose another --out");
   }
-  WriteFileAtomic(out_ + "/suite.yaml", "# The resolved suite (difftop bench)\n" + ToYaml(plan_.suite));
+  WriteFileAtomic(out_ + "/suite.yaml", ResolvedSuiteText(plan_));
   PlanDemos();
   PrintStart();
   launch_order_ = LaunchOrder();
@@ -323,22 +316,6 @@ void BenchRun::LoadEarlierResults() {
     }
   }
 }
-
-namespace {
-
-// Whether the checkpoint at `path` exists and opens (its format and version; a file of an older difftop
-// with variable-length strings and no whole-file digest does not: core/h5.h).
-bool CheckpointOpens(const std::string& path) {
-  if (!FileExists(path)) return false;
-  try {
-    const CheckpointReader reader(path);
-    return true;
-  } catch (const std::exception&) {
-    return false;
-  }
-}
-
-}  // namespace
 
 // A kept base cell whose checkpoint is gone (demonstrations and checkpoints are not committed, so a
 // fresh clone of a results directory has none) or can no longer be read (written by an older difftop)
@@ -392,24 +369,11 @@ void BenchRun::PlanDemos() {
 // its cache key is the one of the spec (the inputs that made it); otherwise it is recorded again, with a
 // line on stderr.
 bool BenchRun::DemosReusable(std::size_t d) const {
-  const DemosSpec& spec = plan_.demos[d];
-  const std::string path = out_ + "/" + spec.file;
-  if (!FileExists(path)) return false;
   std::string why;
-  try {
-    const DemoFileInfo info = VerifyDemoFile(path);
-    if (info.cache_key != spec.cache_key) {
-      why = info.cache_key.empty() ? "it has no cache key (written by an older difftop)"
-                                   : "its cache key " + info.cache_key + " is not " + spec.cache_key +
-                                         " (made from other inputs)";
-    }
-  } catch (const std::exception& e) {
-    why = e.what();
+  if (DemosFileUsable(out_, plan_.demos[d], &why)) return true;
+  if (options_.progress && !why.empty()) {
+    std::cerr << "demos " << plan_.demos[d].id << ": the cached file is not reused: " << why << "; recording it again\n";
   }
-  if (why.empty()) return true;
-  if (options_.progress) std::cerr << "demos " << spec.id << ": the cached file is not reused: " << why << "; recording it again\n";
-  std::error_code ec;
-  fs::remove(path, ec);
   return false;
 }
 
@@ -622,13 +586,8 @@ void BenchRun::Record(std::size_t i, CellResult r, double seconds, bool spawned)
 // A cell recorded as failed without running (its base or its demonstrations failed).
 void BenchRun::RecordUnrun(std::size_t i, const std::string& error) {
   const CellSpec& c = plan_.cells[i];
-  CellResult r = ResultOf(c);
-  r.error = error;
-  const std::string dir = CellDir(out_, c.id);
-  fs::remove_all(dir);
-  MakeDirs(dir);
-  WriteFileAtomic(dir + "/cell.yaml", ToYaml(c));
-  WriteResult(dir + "/result.json", r);
+  CellResult r = UnrunCellResult(c, error);
+  RecordUnrunCell(out_, c, r);
   started_[i] = true;
   Record(i, std::move(r), 0.0, false);
 }
@@ -853,6 +812,74 @@ CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progre
   r.total_s = SecondsSince(start);
   WriteResult(dir + "/result.json", r);
   return r;
+}
+
+
+std::string DemosTimingPath(const std::string& out_dir, const DemosSpec& d) {
+  std::string p = out_dir + "/" + d.file;
+  return p.substr(0, p.size() - 3) + ".time.json";
+}
+
+// A cached file of an older difftop (no cache key), of other inputs or damaged (a checksum, a truncated
+// dataset) is removed; the caller records it again.
+bool DemosFileUsable(const std::string& out_dir, const DemosSpec& spec, std::string* why) {
+  const std::string path = out_dir + "/" + spec.file;
+  why->clear();
+  if (!FileExists(path)) return false;
+  try {
+    const DemoFileInfo info = VerifyDemoFile(path);
+    if (info.cache_key != spec.cache_key) {
+      *why = info.cache_key.empty() ? "it has no cache key (written by an older difftop)"
+                                    : "its cache key " + info.cache_key + " is not " + spec.cache_key +
+                                          " (made from other inputs)";
+    }
+  } catch (const std::exception& e) {
+    *why = e.what();
+  }
+  if (why->empty()) return true;
+  std::error_code ec;
+  fs::remove(path, ec);
+  return false;
+}
+
+// A file of an older difftop with variable-length strings and no whole-file digest does not open
+// (core/h5.h).
+bool CheckpointOpens(const std::string& path) {
+  if (!FileExists(path)) return false;
+  try {
+    const CheckpointReader reader(path);
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+CellResult UnrunCellResult(const CellSpec& spec, const std::string& error) {
+  CellResult r = ResultOf(spec);
+  r.error = error;
+  return r;
+}
+
+void RecordUnrunCell(const std::string& out_dir, const CellSpec& spec, const CellResult& result) {
+  const std::string dir = CellDir(out_dir, spec.id);
+  fs::remove_all(dir);
+  MakeDirs(dir);
+  WriteFileAtomic(dir + "/cell.yaml", ToYaml(spec));
+  WriteCellResult(dir + "/result.json", result);
+}
+
+void WriteCellResult(const std::string& path, const CellResult& result) {
+  WriteFileAtomic(path, DumpJson(CellResultToJson(result)) + "\n");
+}
+
+void WriteBenchOutputs(const SuitePlan& plan, const std::string& out_dir,
+                       const std::vector<std::optional<CellResult>>& results, const std::vector<double>& demos_seconds,
+                       int workers, int threads, double wall_s) {
+  WriteOutputs(plan, out_dir, results, demos_seconds, workers, threads, wall_s);
+}
+
+std::string ResolvedSuiteText(const SuitePlan& plan) {
+  return "# The resolved suite (difftop bench)\n" + ToYaml(plan.suite);
 }
 
 BenchSummary RunBench(const SuitePlan& plan, const RunnerOptions& options) {

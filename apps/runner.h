@@ -84,6 +84,7 @@
 /// Thread-safety: RunBench forks; call it from a single-threaded process.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -168,5 +169,30 @@ void RunDemosJob(const std::string& out_dir, const DemosSpec& spec, bool progres
 
 /// <out>/<spec.file> with ".h5" replaced by ".yaml": where the runner writes a demos job's spec.
 std::string DemosSpecPath(const std::string& out_dir, const DemosSpec& spec);
+
+// ---- For launchers other than the local workers (apps/cell_job.h, apps/slurm_launcher.h): the same
+// steps, exposed.
+
+/// <out>/<spec.file> with ".h5" replaced by ".time.json": the recording time of a demonstration set.
+std::string DemosTimingPath(const std::string& out_dir, const DemosSpec& spec);
+/// Whether the cached demonstration file of `spec` in `out_dir` can be reused: it exists, verifies
+/// completely and carries the spec's cache key. When it exists but cannot be reused, it is removed and
+/// `*why` says why (empty when the file is simply missing or reusable).
+bool DemosFileUsable(const std::string& out_dir, const DemosSpec& spec, std::string* why);
+/// Whether the checkpoint at `path` exists and opens (format and version).
+bool CheckpointOpens(const std::string& path);
+/// The result of a cell that could not run (its base or its demonstrations failed): its labels, status
+/// failed with `error`. RecordUnrunCell writes it into a fresh cell directory (cell.yaml, result.json).
+CellResult UnrunCellResult(const CellSpec& spec, const std::string& error);
+void RecordUnrunCell(const std::string& out_dir, const CellSpec& spec, const CellResult& result);
+/// Writes <out>/result.json of a cell atomically.
+void WriteCellResult(const std::string& path, const CellResult& result);
+/// The files assembled from the per-cell results (nullopt: no result yet), as RunBench writes them:
+/// episodes.jsonl, cells.jsonl, timing.json, then the report (apps/report.h).
+void WriteBenchOutputs(const SuitePlan& plan, const std::string& out_dir,
+                       const std::vector<std::optional<CellResult>>& results, const std::vector<double>& demos_seconds,
+                       int workers, int threads, double wall_s);
+/// The text RunBench writes into <out>/suite.yaml.
+std::string ResolvedSuiteText(const SuitePlan& plan);
 
 }  // namespace difftop
