@@ -258,13 +258,22 @@ Command ReportCommand() {
       "Rebuilds table.md, table.csv, timing.md (from timing.json), success.png and the loss plots of a\n"
       "`difftop bench` output directory from its episodes.jsonl alone (plus, when present, cells.jsonl for\n"
       "failed cells, suite.yaml for the success definition and the checkpoint rule, and the cells' training\n"
-      "logs). Nothing is re-run.";
+      "logs). Nothing is re-run. The tables hold whatever cells have finished; it says how many have not.";
   c.spec.positionals = {"dir"};
   c.run = [](const ParsedArgs& args) {
     const std::string dir = args.positionals()[0];
     WriteReport(dir);
     std::cout << ReadFile(dir + "/table.md") << "\nwrote " << dir << "/table.md, " << dir
               << "/table.csv and the plots\n";
+    if (const std::string cells = dir + "/cells.jsonl"; FileExists(cells)) {
+      const std::vector<CellStatus> statuses = ReadCellStatuses(cells);
+      const auto missing = std::count_if(statuses.begin(), statuses.end(),
+                                         [](const CellStatus& s) { return s.status == CellState::kPending; });
+      if (missing > 0) {
+        std::cout << missing << " of " << statuses.size() << " cells have no result yet: the tables are partial "
+                  << "(difftop bench --out " << dir << " --status)\n";
+      }
+    }
     return 0;
   };
   return c;

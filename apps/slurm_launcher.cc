@@ -114,9 +114,8 @@ std::vector<SubmittedArray> ReadSubmitted(const std::string& out) {
   });
 }
 
-std::vector<std::string> ReadLines(const std::string& path) {
+std::vector<std::string> SplitLines(const std::string& text) {
   std::vector<std::string> lines;
-  const std::string text = ReadFile(path);
   std::size_t at = 0;
   while (at < text.size()) {
     const std::size_t nl = text.find('\n', at);
@@ -154,7 +153,7 @@ std::map<std::string, QueuedTask> QueryQueue(const std::string& squeue, const st
     *note = squeue + " failed: " + Trim(output);
     return tasks;
   }
-  for (const std::string& line : ReadLines(output)) {
+  for (const std::string& line : SplitLines(output)) {
     const std::size_t a = line.find('|');
     const std::size_t b = line.find('|', a == std::string::npos ? 0 : a + 1);
     if (a == std::string::npos || b == std::string::npos) continue;
@@ -359,7 +358,7 @@ std::vector<EngineCellInfo> SlurmCellInfo(const SuitePlan& plan, const std::stri
     if (a.kind != "cells") continue;
     const std::string list = out_dir + "/slurm/" + a.list;
     if (!FileExists(list)) continue;
-    const std::vector<std::string> items = ReadLines(list);
+    const std::vector<std::string> items = SplitLines(ReadFile(list));
     for (std::size_t k = 0; k < items.size(); ++k) {
       const auto cell = index.find(items[k]);
       if (cell == index.end()) continue;
