@@ -55,7 +55,8 @@ class FileLock {
   FileLock(const std::string& path, bool exclusive, double wait_s) : path_(path) {
     MakeDirs(DirName(path));
     fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd_ < 0) throw ConfigError({path}, std::string("cannot create the lock file: ") + std::strerror(errno));
+    if (fd_ < 0)
+      throw ConfigError({path}, std::string("cannot create the lock file: ") + std::strerror(errno));
     const int op = exclusive ? LOCK_EX : LOCK_SH;
     if (wait_s < 0) {
       if (::flock(fd_, op) != 0) Fail(errno);
@@ -123,8 +124,9 @@ std::size_t DemosIndex(const SuitePlan& plan, const std::string& id) {
 
 // A job of a child `bench-cell` with its log, retried once after a signal other than an interruption.
 // Returns the last exit; `*retries` gets why earlier attempts were retried (the runner's wording).
-ProcessPool::Exit RunWorker(const std::string& exe, const std::vector<std::string>& args, const std::string& log,
-                            const std::string& what, bool progress, std::vector<std::string>* retries) {
+ProcessPool::Exit RunWorker(const std::string& exe, const std::vector<std::string>& args,
+                            const std::string& log, const std::string& what, bool progress,
+                            std::vector<std::string>* retries) {
   while (true) {
     ProcessPool pool;
     pool.Start(exe, args, log);
@@ -178,9 +180,11 @@ std::string CheckBase(const SuitePlan& plan, const std::string& out_dir, const C
   if (c.base_cell.empty()) return "";
   const std::optional<CellResult>& base = results[CellIndex(plan, c.base_cell)];
   const std::string run_base =
-      ": run it first (`difftop bench --list-cells --level k` lists the cells of level k, whose bases are all "
+      ": run it first (`difftop bench --list-cells --level k` lists the cells of level k, whose bases are "
+      "all "
       "in lower levels)";
-  if (!base) throw std::runtime_error(c.id + ": its base cell " + c.base_cell + " has no result yet" + run_base);
+  if (!base)
+    throw std::runtime_error(c.id + ": its base cell " + c.base_cell + " has no result yet" + run_base);
   if (!base->ok()) return "base " + c.base + " failed: " + FirstLine(base->error);
   if (!CheckpointOpens(CheckpointPath(CellDir(out_dir, c.base_cell) + "/checkpoint"))) {
     throw std::runtime_error(c.id + ": the checkpoint of its base cell " + c.base_cell +
@@ -196,9 +200,10 @@ CellResult RunCellWorker(const CellSpec& c, const CellJobOptions& options, const
   MakeDirs(dir);
   WriteFileAtomic(dir + "/cell.yaml", ToYaml(c));
   std::vector<std::string> retries;
-  const ProcessPool::Exit exit =
-      RunWorker(exe, {"bench-cell", "--out", options.out_dir, "--cell", c.id, "--threads", std::to_string(options.threads)},
-                dir + "/log.txt", c.id, options.progress, &retries);
+  const ProcessPool::Exit exit = RunWorker(
+      exe,
+      {"bench-cell", "--out", options.out_dir, "--cell", c.id, "--threads", std::to_string(options.threads)},
+      dir + "/log.txt", c.id, options.progress, &retries);
   return ResultOfWorker(options.out_dir, c, exit, retries);
 }
 
@@ -244,7 +249,8 @@ std::vector<std::string> ListCells(const SuitePlan& plan, int level) {
   return ids;
 }
 
-std::vector<std::optional<CellResult>> ReadFinishedResults(const SuitePlan& plan, const std::string& out_dir) {
+std::vector<std::optional<CellResult>> ReadFinishedResults(const SuitePlan& plan,
+                                                           const std::string& out_dir) {
   std::vector<std::optional<CellResult>> results(plan.cells.size());
   for (std::size_t i = 0; i < plan.cells.size(); ++i) {
     const CellSpec& c = plan.cells[i];
@@ -288,9 +294,11 @@ void WriteOrCheckSuiteFile(const SuitePlan& plan, const std::string& out_dir) {
     return;
   }
   if (ReadFile(path) != text) {
-    throw ConfigError({path}, "the output directory holds another suite (or the same one with other --set "
-                              "values or configs) than suite " + plan.suite.name +
-                              ": choose another --out, or pass --suite " + path + " to continue its run");
+    throw ConfigError({path},
+                      "the output directory holds another suite (or the same one with other --set "
+                      "values or configs) than suite " +
+                          plan.suite.name + ": choose another --out, or pass --suite " + path +
+                          " to continue its run");
   }
 }
 
@@ -302,15 +310,16 @@ std::string EnsureDemos(const SuitePlan& plan, std::size_t d, const CellJobOptio
   std::string why;
   if (DemosFileUsable(out, spec, &why)) return "";
   if (options.progress && !why.empty()) {
-    std::cerr << "demos " << spec.id << ": the cached file is not reused: " << why << "; recording it again\n";
+    std::cerr << "demos " << spec.id << ": the cached file is not reused: " << why
+              << "; recording it again\n";
   }
   WriteFileAtomic(DemosSpecPath(out, spec), ToYaml(spec));
   const std::string log = path.substr(0, path.size() - 3) + ".log";
   const std::string exe = options.executable.empty() ? SelfExecutable() : options.executable;
   std::vector<std::string> retries;
   const ProcessPool::Exit exit = RunWorker(
-      exe, {"bench-cell", "--out", out, "--demos", spec.file, "--threads", std::to_string(options.threads)}, log,
-      "demos " + spec.id, options.progress, &retries);
+      exe, {"bench-cell", "--out", out, "--demos", spec.file, "--threads", std::to_string(options.threads)},
+      log, "demos " + spec.id, options.progress, &retries);
   std::string error;
   if (ExitedWithZero(exit.status) && FileExists(path)) {
     Json timing;
@@ -343,14 +352,15 @@ CellResult RunCellJob(const SuitePlan& plan, const std::string& cell_id, const C
   try {
     dir_lock.emplace(out + "/.lock", false, 60.0);
   } catch (const LockBusy&) {
-    throw ConfigError({out}, "a local `difftop bench` or a submission holds the output directory (lock " + out +
-                                 "/.lock) for more than a minute: wait for it to finish");
+    throw ConfigError({out}, "a local `difftop bench` or a submission holds the output directory (lock " +
+                                 out + "/.lock) for more than a minute: wait for it to finish");
   }
   std::optional<FileLock> cell_lock;
   try {
     cell_lock.emplace(CellLockPath(out, c.id), true, 2.0);  // a `--status` probe holds it for an instant
   } catch (const LockBusy&) {
-    throw ConfigError({"--cell"}, "cell " + c.id + " is being run by another job (lock " + CellLockPath(out, c.id) + ")");
+    throw ConfigError({"--cell"},
+                      "cell " + c.id + " is being run by another job (lock " + CellLockPath(out, c.id) + ")");
   }
   WriteOrCheckSuiteFile(plan, out);
   const std::vector<std::optional<CellResult>> results = ReadFinishedResults(plan, out);
@@ -380,8 +390,8 @@ CellResult RunCellJob(const SuitePlan& plan, const std::string& cell_id, const C
 }
 
 void CollectOutputs(const SuitePlan& plan, const std::string& out_dir, int threads, double wall_s) {
-  WriteBenchOutputs(plan, out_dir, ReadFinishedResults(plan, out_dir), DemosSeconds(plan, out_dir), 1, threads,
-                    wall_s);
+  WriteBenchOutputs(plan, out_dir, ReadFinishedResults(plan, out_dir), DemosSeconds(plan, out_dir), 1,
+                    threads, wall_s);
 }
 
 std::vector<CellStatusLine> CellStates(const SuitePlan& plan, const std::string& out_dir,
@@ -421,7 +431,8 @@ std::string FormatStatus(const SuitePlan& plan, const std::string& out_dir,
                      std::to_string(count[CellJobState::kPending]) + " pending, " +
                      std::to_string(count[CellJobState::kMissing]) + " missing (not queued, no result)\n";
   if (FileLock::HeldByOther(out_dir + "/.lock") && count[CellJobState::kRunning] == 0) {
-    text += "a local `difftop bench` (or a submission) holds " + out_dir + "/.lock: " + FirstLine(ReadFile(out_dir + "/.lock")) + "\n";
+    text += "a local `difftop bench` (or a submission) holds " + out_dir +
+            "/.lock: " + FirstLine(ReadFile(out_dir + "/.lock")) + "\n";
   }
   for (const CellStatusLine& s : states) {
     if (s.state == CellJobState::kDone) continue;

@@ -6,7 +6,8 @@
 ///   SlurmOptions options;
 ///   options.partition = "cpu";
 ///   options.array_parallelism = 64;
-///   const SlurmSubmission s = SubmitToSlurm(PlanSuite(LoadSuiteConfig("full")), "/shared/out/full", options);
+///   const SlurmSubmission s = SubmitToSlurm(PlanSuite(LoadSuiteConfig("full")), "/shared/out/full",
+///   options);
 ///
 /// What is submitted (the scripts stay in <out>/slurm/ and can be resubmitted by hand):
 ///   s<n>-demos.sh     an array over the demonstration sets that the cells to run need and that are not
@@ -56,9 +57,9 @@ struct SlurmOptions {
 };
 
 struct SlurmSubmission {
-  int cells = 0;    // planned
-  int to_run = 0;   // submitted
-  int demos = 0;    // demonstration sets submitted
+  int cells = 0;                     // planned
+  int to_run = 0;                    // submitted
+  int demos = 0;                     // demonstration sets submitted
   std::vector<std::string> job_ids;  // in submission order
 };
 

@@ -13,7 +13,11 @@ With --speedup BEFORE.json AFTER.json (Google Benchmark JSON of the train_step/ 
 results/bench/train_step_before.json and train_step.json), every measured step time is first scaled by
 AFTER / BEFORE of its (policy kind, observation mode) at one thread (the suites ran one thread per
 worker): an estimate of what the suites' steps cost with the newer code, without rerunning them.
-  scripts/estimate_full_cost.py [--speedup BEFORE.json AFTER.json] [results/<suite> ...]"""
+With --slurm NODES CORES (NODES a comma-separated list, e.g. 1,4,16), it also prints the wall time of
+the suite submitted with `difftop bench --launcher slurm --cpus-per-task 1` to NODES nodes of CORES
+cores (apps/slurm_launcher.h): the base cells' array (level 0), then, after all of it, the dependents'
+(level 1), each task taking the next free core in suite order; the demonstrations are left out.
+  scripts/estimate_full_cost.py [--speedup BEFORE.json AFTER.json] [--slurm NODES CORES] [results/<suite> ...]"""
 import json, sys, os, statistics, yaml
 
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -28,6 +32,10 @@ if args[:1] == ['--speedup']:
     before, after = step_ms(args[1]), step_ms(args[2])
     speedup = {k: after[k] / before[k] for k in before if k in after}
     print('step time after / before at one thread:', {f'{k[0]}_{k[1]}': round(v, 3) for k, v in sorted(speedup.items())})
+    args = args[3:]
+slurm = None
+if args[:1] == ['--slurm']:
+    slurm = ([int(n) for n in args[1].split(',')], int(args[2]))
     args = args[3:]
 dirs = args or [os.path.join(root, 'results', d) for d in ('baselines', 'observations')]
 steps_full = {'bc': 3000, 'bc_rnn': 3000, 'diffusion': 20000, 'ibc': 2000, 'ibc+diffusion': 2000,
@@ -64,6 +72,7 @@ print('encoder time a BC step adds over state (s):', {m: round(r, 3) for m, r in
 tasks = ['lift_cube', 'stack_cube', 'peg_insertion', 'open_drawer', 'push_t']
 total_train = total_eval = 0.0
 missing = set()
+cell_seconds = {}  # (policy, mode) -> seconds of one cell (training + 100 evaluation episodes)
 for p, n in steps_full.items():
     for m in ('state', 'rgb', 'pointcloud'):
         s = med.get((p, m))
@@ -75,6 +84,32 @@ for p, n in steps_full.items():
         # the other tasks, x 100 episodes (image and point-cloud rendering add ~1 ms per step: ignored).
         e = [ev[(p, 'state', t)] for t in ('lift_cube', 'push_t') if (p, 'state', t) in ev]
         total_eval += 3 * len(tasks) * 100 * statistics.mean(e)
+        cell_seconds[(p, m)] = n * s + 100 * statistics.mean(e)
 print(f'extrapolated from state: {len(missing)} of 33 (policy, mode) pairs')
 print(f'training: {total_train / 3600:.0f} h, evaluation: {total_eval / 3600:.1f} h of worker time '
       f'(measured on 2 shared cores with 2 workers) for {3 * len(tasks) * 3 * len(steps_full)} cells')
+
+if slurm is not None:
+    import heapq
+    base_of = {'ibc+diffusion': 'diffusion', 'residual+bc': 'bc', 'residual+bc_rnn': 'bc_rnn', 'difftop+bc': 'bc',
+               'residual+diffusion': 'diffusion', 'difftop+bc_rnn': 'bc_rnn', 'difftop+diffusion': 'diffusion'}
+    modes = ('state', 'rgb', 'pointcloud')
+    # Array order: suite order (task, mode, policy entry, seed) within each level.
+    levels = [[cell_seconds[(p, m)] for t in tasks for m in modes for p in steps_full for seed in range(3)
+               if (p in base_of) == (level == 1)] for level in (0, 1)]
+    chain = max(cell_seconds[(p, m)] + cell_seconds[(base_of[p], m)] for p in base_of for m in modes)
+    longest = max(cell_seconds.items(), key=lambda kv: kv[1])
+    print(f'longest cell: {longest[0][0]} ({longest[0][1]}) {longest[1] / 3600:.1f} h; longest base + dependent: '
+          f'{chain / 3600:.1f} h; cells per level: {len(levels[0])}, {len(levels[1])}')
+
+    def makespan(durations, slots):
+        free = [0.0] * slots
+        for d in durations:
+            heapq.heappush(free, heapq.heappop(free) + d)
+        return max(free)
+    nodes, cores = slurm
+    for n in nodes:
+        wall = sum(makespan(level, n * cores) for level in levels)
+        print(f'slurm, {n} node(s) x {cores} cores: wall {wall / 3600:.1f} h '
+              f'(level 0 {makespan(levels[0], n * cores) / 3600:.1f} h + level 1 {makespan(levels[1], n * cores) / 3600:.1f} h; '
+              f'{(total_train + total_eval) / 3600 / (n * cores):.1f} h if perfectly packed)')

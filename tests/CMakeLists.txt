@@ -58,3 +58,11 @@ if(TARGET difftop_apps_tests)
   add_dependencies(difftop_apps_tests difftop)
   target_compile_definitions(difftop_apps_tests PRIVATE DIFFTOP_EXECUTABLE="$<TARGET_FILE:difftop>")
 endif()
+
+# `difftop bench --launcher slurm` on a real single-node Slurm (scripts/slurm_test.sh: starts munged,
+# slurmctld and slurmd under a temporary directory and stops them on exit; about 1.5 minutes). Label
+# `slurm`; skipped (exit 77) where Slurm is missing and cannot be installed.
+if(TARGET difftop)
+  add_test(NAME slurm_launcher COMMAND ${PROJECT_SOURCE_DIR}/scripts/slurm_test.sh $<TARGET_FILE:difftop>)
+  set_tests_properties(slurm_launcher PROPERTIES LABELS slurm SKIP_RETURN_CODE 77 TIMEOUT 900)
+endif()
