@@ -81,6 +81,10 @@
 /// it writes the directory; a second run into it fails at once with a ConfigError naming the holder.
 /// Every file is written atomically (core/atomic_file.h).
 ///
+/// Other launchers: apps/cell_job.h runs one cell of a plan as the job of any engine (`difftop bench
+/// --cell`), through the same worker and the same files, and apps/slurm_launcher.h submits a suite as
+/// Slurm job arrays of those jobs; the functions after DemosSpecPath below are the steps they share.
+///
 /// Thread-safety: RunBench forks; call it from a single-threaded process.
 
 #include <cstdint>

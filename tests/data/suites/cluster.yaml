@@ -1,4 +1,4 @@
-# The launcher tests' suite (tests/apps/cell_job_test.cc, scripts/slurm_test.sh): lift_cube with state
+# The Slurm launcher's end-to-end test suite (scripts/slurm_test.sh): lift_cube with state
 # observations, a base and a dependent on it, a cell that fails on purpose, a longer cell (for killing a
 # running job) and a reference row. Seconds per cell; only registered policies.
 name: cluster
