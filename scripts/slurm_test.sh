@@ -2,8 +2,9 @@
 # `difftop bench --launcher slurm` on a real single-node Slurm (scripts/slurm_local.sh), end to end, on
 # tests/data/suites/cluster.yaml (a base, a dependent, a cell that fails on purpose, a longer cell, a
 # reference row; seconds each):
-#   1. the suite run locally (--workers 2) and through Slurm give byte-identical episodes.jsonl,
-#      cells.jsonl, table.md and table.csv; --status shows the failed cell with its error and log;
+#   1. the suite run locally (--workers 2) and through Slurm (with --partition, --time, --mem,
+#      --cpus-per-task and --sbatch-arg) give byte-identical episodes.jsonl, cells.jsonl, table.md and
+#      table.csv; --status shows the failed cell with its error and log;
 #   2. a second submission into the same --out without --resume is refused;
 #   3. a submission whose running array task (the longer cell) is cancelled: --status shows the cell
 #      missing with its Slurm log, `difftop report` says one cell has no result; --resume --launcher slurm
@@ -68,8 +69,9 @@ rc=$?
 set -e
 [ "$rc" -eq 3 ] || fail "the local run exited $rc, not 3 (one cell fails on purpose): $(cat "$work/local.txt")"
 
-step "Slurm run (--array-parallelism 2)"
-"$difftop" bench --suite "$suite" --out "$work/slurm" --launcher slurm --array-parallelism 2
+step "Slurm run (--array-parallelism 2, and every sbatch option of the launcher)"
+"$difftop" bench --suite "$suite" --out "$work/slurm" --launcher slurm --array-parallelism 2 \
+  --partition local --time 10:00 --mem 1G --cpus-per-task 1 --sbatch-arg=--nice=10
 squeue
 wait_queue_empty 300
 same_bytes "$work/local" "$work/slurm"

@@ -327,6 +327,28 @@ TEST_F(CellJobTest, SlurmArraysWithTheirDependenciesAndScriptsThatGiveTheLocalBy
   EXPECT_EQ(SubmitToSlurm(Plan(), out, o).to_run, 0);
 }
 
+TEST_F(CellJobTest, AWorkerKilledTwiceIsRecordedBySignalAndRunAgainLater) {
+  const std::string out = Root("killed");
+  // A difftop whose `bench-cell` of the noop cell dies by SIGKILL before running, every time.
+  const std::string wrapper =
+      WriteText(Root("kill_noop.sh"),
+                "#!/bin/sh\ncase \"$*\" in *noop*) kill -9 $$ ;; esac\nexec " + Difftop() + " \"$@\"\n");
+  fs::permissions(wrapper, fs::perms::owner_all);
+  CellJobOptions o = Options(out);
+  o.executable = wrapper;
+  const SuitePlan plan = Plan();
+  const CellResult r = RunCellJob(plan, "lift_cube/state/noop/seed0", o);
+  EXPECT_FALSE(r.ok());
+  EXPECT_EQ(r.signal, 9);
+  ASSERT_EQ(r.retries.size(), 1u);
+  EXPECT_THAT(r.retries[0], HasSubstr("worker killed by signal 9"));
+  EXPECT_TRUE(r.FailedBySignal());
+  const std::vector<bool> run = CellsToRun(plan, out, ReadFinishedResults(plan, out));
+  EXPECT_TRUE(run[3]);  // the noop cell: a signal is not a result
+  EXPECT_TRUE(RunCellJob(plan, "lift_cube/state/noop/seed0", Options(out)).ok());
+  EXPECT_FALSE(CellsToRun(plan, out, ReadFinishedResults(plan, out))[3]);
+}
+
 TEST_F(CellJobTest, ReportSaysHowManyCellsAreMissing) {
   const std::string out = Root("partial");
   RunCellJob(Plan(), "lift_cube/state/bc/seed0", Options(out));
