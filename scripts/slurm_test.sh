@@ -102,7 +102,7 @@ for i in $(seq 1 300); do
   sleep 0.5
 done
 [ "$state" = "RUNNING" ] || fail "the long cell's task ${job}_${task} never ran"
-sleep 2  # training
+sleep 1  # into training
 "$difftop" bench --out "$work/kill" --status | grep "running  lift_cube/state/bc_long/seed0" ||
   fail "--status does not show the long cell running"
 scancel "${job}_${task}"

@@ -60,7 +60,7 @@ if(TARGET difftop_apps_tests)
 endif()
 
 # `difftop bench --launcher slurm` on a real single-node Slurm (scripts/slurm_test.sh: starts munged,
-# slurmctld and slurmd under a temporary directory and stops them on exit; about 1.5 minutes). Label
+# slurmctld and slurmd under a temporary directory and stops them on exit; under 2 minutes). Label
 # `slurm`; skipped (exit 77) where Slurm is missing and cannot be installed.
 if(TARGET difftop)
   add_test(NAME slurm_launcher COMMAND ${PROJECT_SOURCE_DIR}/scripts/slurm_test.sh $<TARGET_FILE:difftop>)

@@ -14,5 +14,5 @@ policies:
   - {name: bc, config: bc_tiny.yaml}
   - {name: residual+bc, policy: residual, base: bc, config: residual_tiny.yaml}
   - {name: broken, policy: bc, base: bc, config: bc_tiny.yaml}  # fails on purpose: bc takes no base
-  - {name: bc_long, policy: bc, config: bc_tiny.yaml, steps: 200000}
+  - {name: bc_long, policy: bc, config: bc_tiny.yaml, steps: 400000}
   - {name: noop}
