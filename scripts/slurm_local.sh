@@ -14,7 +14,7 @@
 # and the next one (slurmd).
 #
 # start waits until the node is idle and fails (stopping what it started) otherwise; stop is safe to
-# call twice. `status` prints sinfo.
+# call twice. `status` prints sinfo; `install` only installs the packages when they are missing.
 set -euo pipefail
 
 dir="${DIFFTOP_SLURM_DIR:-${TMPDIR:-/tmp}/difftop-slurm-$(id -u)}"
@@ -31,7 +31,9 @@ install_packages() {
   local sudo=""
   [ "$(id -u)" -eq 0 ] || sudo="sudo"
   log "installing slurm-wlm and munge (Debian packages)"
-  $sudo apt-get install -y --no-install-recommends slurm-wlm munge >&2
+  export DEBIAN_FRONTEND=noninteractive
+  $sudo apt-get update -qq >&2
+  $sudo apt-get install -y -qq --no-install-recommends slurm-wlm munge >&2
 }
 
 write_conf() {
@@ -150,10 +152,11 @@ stop() {
 
 case "${1:-}" in
   start) start ;;
+  install) install_packages ;;
   stop) stop ;;
   status) SLURM_CONF="$conf" sinfo ;;
   *)
-    echo "usage: $0 start|stop|status" >&2
+    echo "usage: $0 start|stop|status|install" >&2
     exit 2
     ;;
 esac

@@ -14,7 +14,8 @@
 #
 #   scripts/slurm_test.sh [build/difftop]      # ctest runs it with the label `slurm`
 #
-# Exit status 0: passed; 77: skipped (no Slurm and it cannot be installed); else failed.
+# Exit status 0: passed; 77: skipped (no Slurm, and installing it failed: not root, no sudo, no network);
+# else failed.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 difftop="$(realpath "${1:-$root/build/difftop}")"
@@ -35,9 +36,11 @@ fail() {
   exit 1
 }
 
-if ! command -v slurmctld >/dev/null && ! { [ "$(id -u)" -eq 0 ] || sudo -n true 2>/dev/null; }; then
-  echo "SKIPPED: Slurm is not installed and cannot be (not root, no sudo)"
-  exit 77
+if ! command -v slurmctld >/dev/null; then
+  if ! { [ "$(id -u)" -eq 0 ] || sudo -n true 2>/dev/null; } || ! "$root/scripts/slurm_local.sh" install; then
+    echo "SKIPPED: Slurm is not installed and could not be installed (apt-get install slurm-wlm munge)"
+    exit 77
+  fi
 fi
 step "start Slurm"
 eval "$("$root/scripts/slurm_local.sh" start)"
