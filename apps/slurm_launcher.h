@@ -6,7 +6,7 @@
 ///   SlurmOptions options;
 ///   options.partition = "cpu";
 ///   options.array_parallelism = 64;
-///   const SlurmSubmission s = SubmitToSlurm(PlanSuite(LoadSuiteConfig("full")), "/shared/out/full",
+///   const SlurmSubmission s = SubmitToSlurm(PlanSuite(LoadSuiteConfig("full")), "/nfs/out/full",
 ///   options);
 ///
 /// What is submitted (the scripts stay in <out>/slurm/ and can be resubmitted by hand):
