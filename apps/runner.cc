@@ -814,7 +814,6 @@ CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progre
   return r;
 }
 
-
 std::string DemosTimingPath(const std::string& out_dir, const DemosSpec& d) {
   std::string p = out_dir + "/" + d.file;
   return p.substr(0, p.size() - 3) + ".time.json";
