@@ -255,6 +255,45 @@ void CheckTuningSeeds(const std::vector<uint64_t>& seeds, const TaskConfig& task
   }
 }
 
+std::vector<uint64_t> ValidationSeeds(const TaskConfig& task, const ValidationEvalConfig& config,
+                                      const SourceLocation& where) {
+  if (config.episodes > task.validation.episodes) {
+    throw ConfigError(where, "validation_eval.episodes (" + std::to_string(config.episodes) + ") exceeds " + task.name +
+                                 "'s validation range (" + std::to_string(task.validation.episodes) +
+                                 " seeds from " + std::to_string(task.validation.seed_start) +
+                                 "): evaluate on at most " + std::to_string(task.validation.episodes) +
+                                 " episodes, or enlarge the task's `validation` split");
+  }
+  const std::vector<uint64_t> seeds = EvalSeeds(task, EvalSplit::kValidation, std::nullopt, config.episodes);
+  CheckTuningSeeds(seeds, task, where);
+  return seeds;
+}
+
+InTrainingEval InTrainingEvalOf(const std::vector<EpisodeRecord>& records) {
+  const EvalSummary s = Summarize(records);
+  InTrainingEval e;
+  e.episodes = s.episodes;
+  e.success_once = s.success_rate();
+  e.success_at_end = s.success_at_end_rate();
+  for (const EpisodeRecord& r : records) {
+    for (const auto& [name, value] : r.metrics) e.metrics.emplace(name, kNaN);
+  }
+  for (const auto& [name, mean] : s.mean_metrics) e.metrics[name] = mean;
+  return e;
+}
+
+std::function<InTrainingEval(Policy*, int64_t)> ValidationEvaluator(const TaskConfig& task,
+                                                                    const ValidationEvalConfig& config,
+                                                                    EvalOptions options, const SourceLocation& where) {
+  const std::vector<uint64_t> seeds = ValidationSeeds(task, config, where);
+  options.video_episodes = 0;
+  return [task, seeds, options](Policy* policy, int64_t step) {
+    EvalOptions o = options;
+    o.label = options.label + " step " + std::to_string(step);
+    return InTrainingEvalOf(Evaluate(policy, task, seeds, o));
+  };
+}
+
 void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& task,
                         const std::vector<uint64_t>& train_seeds) {
   const std::set<uint64_t> used(train_seeds.begin(), train_seeds.end());

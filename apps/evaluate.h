@@ -27,6 +27,7 @@
 /// Metrics that were never measured (failure at reset) are null.
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -34,6 +35,7 @@
 
 #include "core/json_io.h"
 #include "learning/policy.h"
+#include "learning/trainer.h"
 #include "core/stats.h"
 #include "core/yaml_io.h"
 #include "envs/task_config.h"
@@ -127,8 +129,24 @@ std::vector<uint64_t> EvalSeeds(const TaskConfig& task, EvalSplit split, std::op
                                 std::optional<int> episodes);
 /// The gate of every evaluation made while training or to choose anything (a checkpoint, a learning
 /// rate, a budget): ConfigError at `where` unless every seed is outside the task's demonstration and test
-/// ranges (demos and eval). There is no evaluation during training yet; when it lands it calls this.
+/// ranges (demos and eval). The in-training evaluation (ValidationSeeds) and the planner call it.
 void CheckTuningSeeds(const std::vector<uint64_t>& seeds, const TaskConfig& task, const SourceLocation& where);
+
+/// The seeds of the in-training evaluation: the first config.episodes seeds of the task's validation
+/// range. ConfigError at `where` when that is more than the range holds, or (CheckTuningSeeds) when a
+/// seed reaches the demonstration or test seeds.
+std::vector<uint64_t> ValidationSeeds(const TaskConfig& task, const ValidationEvalConfig& config,
+                                      const SourceLocation& where);
+/// What the in-training evaluation logs of `records` (learning/trainer.h): the success rates and the
+/// mean of every task metric at the end of the episode (over the episodes where it was measured; NaN
+/// where none).
+InTrainingEval InTrainingEvalOf(const std::vector<EpisodeRecord>& records);
+/// TrainRequest::evaluate for the in-training evaluation of `difftop train` and the runner: the seeds are
+/// ValidationSeeds (checked here, before any training), each call runs Evaluate(policy, task, seeds,
+/// options) with the policy being trained (the same code as `difftop eval`) and returns InTrainingEvalOf.
+std::function<InTrainingEval(Policy*, int64_t)> ValidationEvaluator(const TaskConfig& task,
+                                                                    const ValidationEvalConfig& config,
+                                                                    EvalOptions options, const SourceLocation& where);
 /// ConfigError (at "--seed-start") if a seed is among the training seeds: the task's demonstration range
 /// demos.seed_start .. + demos.episodes or `train_seeds` (the seeds of the demonstrations used).
 void CheckSeedsDisjoint(const std::vector<uint64_t>& seeds, const TaskConfig& task,

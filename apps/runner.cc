@@ -665,6 +665,16 @@ TrainRequest CellTrainRequest(const std::string& out_dir, const CellSpec& spec, 
   request.seed = spec.train_seed;
   if (!spec.base_cell.empty()) request.base_dir = CellDir(out_dir, spec.base_cell) + "/checkpoint";
   request.progress = progress;
+  if (spec.validation_eval.enabled()) {
+    // The same evaluation code as the cell's evaluation, on the first validation seeds (docs/protocol.md).
+    EvalOptions eval;
+    eval.stop_after_success_steps = spec.stop_after_success_steps;
+    eval.progress = false;
+    eval.label = "validation " + spec.id;
+    request.validation_eval = spec.validation_eval;
+    request.evaluate =
+        ValidationEvaluator(task, spec.validation_eval, eval, {CellDir(out_dir, spec.id) + "/cell.yaml"});
+  }
   return request;
 }
 
@@ -783,13 +793,14 @@ void RunDemosJob(const std::string& out_dir, const DemosSpec& spec, bool progres
 }
 
 // The seed ranges of a cell spec (written by the planner, possibly edited since): the seeds training may
-// evaluate on (the validation range) never reach the demonstration or test seeds, and the evaluation
-// seeds are not the demonstrations'. ConfigError located in cell.yaml.
+// evaluate on (the validation range, and the in-training evaluation's seeds) never reach the demonstration
+// or test seeds, and the evaluation seeds are not the demonstrations'. ConfigError located in cell.yaml.
 void CheckCellSeedRanges(const std::string& out_dir, const CellSpec& spec, const TaskConfig& task) {
   const SourceLocation where{CellDir(out_dir, spec.id) + "/cell.yaml"};
   if (spec.validation_episodes > 0) {
     CheckTuningSeeds(EvalSeeds(task, spec.validation_seed_start, spec.validation_episodes), task, where);
   }
+  if (spec.validation_eval.enabled()) ValidationSeeds(task, spec.validation_eval, where);
   if (spec.eval_split == EvalSplit::kValidation) {
     CheckTuningSeeds(EvalSeeds(task, spec.eval_seed_start, spec.eval_episodes), task, where);
   }

@@ -92,6 +92,11 @@ class SuitePlanner {
   void CheckReferenceEntry(std::size_t i) const;
   void ResolvePolicy(std::size_t i);
   void CheckBase(std::size_t i) const;
+  std::vector<std::string> PolicyOverrides(std::size_t k) const;
+  ValidationEvalConfig ValidationEvalOf(std::size_t k) const;
+  std::optional<ChunkControl> ControlOfEntry(std::size_t k) const;
+  void CheckSameControl() const;
+  void CheckValidationEval(const TaskConfig& task, const std::string& what) const;
   ResolvedTask ResolveTask(std::size_t i);
   void CheckTaskModesAndSteps(const SuiteTaskConfig& t, const TaskConfig& task,
                               const std::string& what) const;
@@ -132,6 +137,7 @@ SuitePlan SuitePlanner::Plan() {
     config_texts_.push_back(p.config.empty() ? "" : ReadFile(p.config));
   CheckOverridesApply();
   CheckComparisons();
+  if (suite_.same_control) CheckSameControl();
   for (std::size_t i = 0; i < suite_.tasks.size(); ++i) {
     const ResolvedTask task = ResolveTask(i);
     for (const std::string& mode : suite_.tasks[i].observations) ExpandTaskMode(suite_.tasks[i], task, mode);
@@ -161,7 +167,7 @@ void SuitePlanner::CheckOverridesApply() const {
     const SuitePolicyConfig& p = suite_.policies[i];
     if (IsReferenceKind(p.policy)) continue;  // no config
     try {
-      Policies().ResolvedConfigYaml(p.policy, p.config, suite_.set);
+      Policies().ResolvedConfigYaml(p.policy, p.config, PolicyOverrides(i));
     } catch (const InputError& e) {
       throw ConfigError(e.where(), "policies[" + std::to_string(i) + "] (" + p.name + ", " + p.config +
                                        "): " + e.message());
@@ -205,6 +211,89 @@ void SuitePlanner::ResolvePolicy(std::size_t i) {
   const PolicyEntry& entry = Policies().Get(p.policy);
   entry.resolve_config(Policies(), p.config, {});  // loads and checks the whole config, before any work starts
   CheckNoRepeats(p.observations, p.where, what + ".observations");
+  for (const std::string& o : p.set) {
+    if (!o.starts_with("policy.")) {
+      throw ConfigError(p.where, what + " (" + p.name + ").set: '" + o +
+                                     "' is not a policy override (an entry's `set` takes policy.<path>=<value>; "
+                                     "task overrides go in the suite's `set`)");
+    }
+  }
+  try {
+    CheckOverrides(p.set, {"policy"});
+    entry.resolve_config(Policies(), p.config, p.set);
+  } catch (const InputError& e) {
+    throw ConfigError(p.where, what + " (" + p.name + ").set: " + e.message());
+  }
+}
+
+// The policy.* overrides of entry k: its own `set`, then the suite's (and --set), which win.
+std::vector<std::string> SuitePlanner::PolicyOverrides(std::size_t k) const {
+  std::vector<std::string> all = suite_.policies[k].set;
+  for (const std::string& o : OverridesOf(suite_.set, "policy")) all.push_back(o);
+  return all;
+}
+
+// The in-training evaluation of entry k's cells: its own, else the suite's; off for a reference row.
+ValidationEvalConfig SuitePlanner::ValidationEvalOf(std::size_t k) const {
+  const SuitePolicyConfig& p = suite_.policies[k];
+  if (IsReferenceKind(p.policy)) return {};
+  ValidationEvalConfig v = p.validation_eval.value_or(suite_.validation_eval);
+  if (v.where.file.empty()) v.where = p.validation_eval ? p.where : SourceLocation{file_, 1, 1};
+  return v;
+}
+
+// Entry k's receding-horizon control (a Residual's is its base's); nullopt for a reference row.
+std::optional<ChunkControl> SuitePlanner::ControlOfEntry(std::size_t k) const {
+  const SuitePolicyConfig& p = suite_.policies[k];
+  if (IsReferenceKind(p.policy)) return std::nullopt;
+  const std::optional<ChunkControl> own = Policies().Get(p.policy).control(Policies(), p.config, PolicyOverrides(k));
+  if (own || p.base.empty()) return own;
+  return ControlOfEntry(policy_index_.at(p.base));
+}
+
+std::string ControlText(const ChunkControl& c) {
+  return "horizon " + std::to_string(c.horizon) + ", n_action_steps " + std::to_string(c.n_action_steps);
+}
+
+// same_control (docs/protocol.md rule 5): every chunked entry that is not an ablation executes the same
+// chunk: one horizon and one number of actions per replan. The first such entry sets the control.
+void SuitePlanner::CheckSameControl() const {
+  std::optional<std::size_t> first;
+  ChunkControl want;
+  for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
+    const SuitePolicyConfig& p = suite_.policies[k];
+    const std::optional<ChunkControl> c = ControlOfEntry(k);
+    if (p.ablation || !c || !c->chunked()) continue;
+    if (!first) {
+      first = k;
+      want = *c;
+      continue;
+    }
+    if (*c == want) continue;
+    const SuitePolicyConfig& f = suite_.policies[*first];
+    throw ConfigError(p.where, "policies[" + std::to_string(k) + "] (" + p.name + ") executes " + ControlText(*c) +
+                                   " but policies[" + std::to_string(*first) + "] (" + f.name + ") executes " +
+                                   ControlText(want) +
+                                   ": with same_control: true every chunked headline entry must use the same "
+                                   "horizon and n_action_steps; give it the same values (e.g. set: "
+                                   "[policy.n_action_steps=" + std::to_string(want.n_action_steps) +
+                                   "]) or mark it `ablation: true`");
+  }
+}
+
+// The in-training evaluations of every entry on this task: no more episodes than its validation range
+// holds, and no seed in its demonstration or test range (ValidationSeeds).
+void SuitePlanner::CheckValidationEval(const TaskConfig& task, const std::string& what) const {
+  for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
+    const ValidationEvalConfig v = ValidationEvalOf(k);
+    if (!v.enabled()) continue;
+    try {
+      ValidationSeeds(task, v, v.where);
+    } catch (const ConfigError& e) {
+      throw ConfigError(e.where(), what + " (" + task.name + "), policies[" + std::to_string(k) + "] (" +
+                                       suite_.policies[k].name + ").validation_eval: " + e.message());
+    }
+  }
 }
 
 // A reference entry (noop, expert: apps/reference_policies.h) is neither trained nor configured: no
@@ -219,6 +308,8 @@ void SuitePlanner::CheckReferenceEntry(std::size_t i) const {
   if (!p.config.empty()) refuse("config");
   if (!p.base.empty()) refuse("base");
   if (p.steps) refuse("steps");
+  if (!p.set.empty()) refuse("set");
+  if (p.validation_eval) refuse("validation_eval");
   CheckNoRepeats(p.observations, p.where, what + ".observations");
 }
 
@@ -301,6 +392,7 @@ ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
   if (!t.eval_episodes) t.eval_episodes = suite_.eval_episodes.value_or(split.episodes);
   if (!t.eval_seed_start) t.eval_seed_start = suite_.eval_seed_start.value_or(split.seed_start);
   CheckSeedSplits(t, task, what);
+  CheckValidationEval(task, what);
   CheckBasesRunWhereDependentsDo(t, task);
   plan_.tasks.push_back(task);
   return {task, path, ToYaml(task)};
@@ -409,7 +501,8 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
       c.policy = p.name;
       c.policy_kind = p.policy;
       c.policy_config = p.config;
-      c.set = suite_.set;
+      c.set = p.set;  // the entry's policy overrides first: the suite's (and --set) win
+      c.set.insert(c.set.end(), suite_.set.begin(), suite_.set.end());
       c.steps = StepsOf(t, k);
       c.train_seed = seed;
       c.base = p.base;
@@ -424,6 +517,7 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
       c.eval_episodes = *t.eval_episodes;
       c.validation_seed_start = task.config.validation.seed_start;
       c.validation_episodes = task.config.validation.episodes;
+      c.validation_eval = ValidationEvalOf(k);
       c.stop_after_success_steps = suite_.stop_after_success_steps;
       c.videos = std::min(suite_.videos, *t.eval_episodes);
       c.fingerprint = CellFingerprint(t, task, mode, d, k, seed, &fingerprints);
@@ -450,7 +544,11 @@ std::string SuitePlanner::CellFingerprint(const SuiteTaskConfig& t, const Resolv
       "\ncheckpoint: " + EnumName(suite_.checkpoint);
   // The task.* overrides are in the task's YAML; the policy.* ones change the config (absent: no text, so
   // the fingerprints of runs without overrides stay what they were).
-  for (const std::string& o : OverridesOf(suite_.set, "policy")) text += "\nset: " + o;
+  for (const std::string& o : PolicyOverrides(k)) text += "\nset: " + o;
+  // The in-training evaluation changes train_log.jsonl, not the weights (absent when off, likewise).
+  if (const ValidationEvalConfig v = ValidationEvalOf(k); v.enabled()) {
+    text += "\nvalidation_eval: " + std::to_string(v.every_steps) + " " + std::to_string(v.episodes);
+  }
   if (suite_.eval_split != EvalSplit::kTest) text += "\neval_split: " + std::string(EnumName(suite_.eval_split));
   if (!p.base.empty()) {
     text += "\nbase: " + CellFingerprint(t, task, mode, demos, policy_index_.at(p.base), seed, memo);

@@ -24,6 +24,9 @@
 ///     - {name: noop}                     # reference rows: untrained (apps/reference_policies.h), one
 ///     - {name: expert}                   #   cell per (task, mode)
 ///   comparisons: [{a: residual+bc, b: bc}]   # paired differences in the report (apps/report.h)
+///   validation_eval: {every_steps: 250, episodes: 10}   # evaluation during training (validation seeds)
+///   validation_mean_last: 3              # the report's checkpoint-rule column
+///   same_control: true                   # chunked non-ablation entries: one horizon and replan rate
 ///
 /// Paths (task YAMLs, policy configs) are absolute, or relative to the suite file's directory, or
 /// relative to the repository root, tried in that order.
@@ -33,8 +36,11 @@
 /// modes a task does not offer, missing policy configs, bases that name no entry, dependency cycles,
 /// bases that do not run where their dependents do, duplicate names, reference rows given a config, base
 /// or steps (or used as a base), comparisons that name no entry, demonstration seeds that reach the
-/// task's validation or test seeds, and evaluation seeds that reach the demonstrations or the split that
-/// `eval_split` does not name (docs/protocol.md). Messages start with "<suite file>:<line>:<col>: ". A suite built in code
+/// task's validation or test seeds, evaluation seeds that reach the demonstrations or the split that
+/// `eval_split` does not name, in-training evaluations (`validation_eval`) with more episodes than the
+/// validation range holds or seeds that reach the demonstration or test seeds, entry `set` values that are
+/// not policy.* or do not fit the entry's config, and, with `same_control: true`, chunked non-ablation
+/// entries whose horizon or n_action_steps differ (docs/protocol.md). Messages start with "<suite file>:<line>:<col>: ". A suite built in code
 /// is first checked against the schema's constraints (CheckValid: std::invalid_argument naming the field).
 
 #include <cstdint>
@@ -48,6 +54,7 @@
 #include "core/limits.h"
 #include "core/yaml_io.h"
 #include "envs/task_config.h"
+#include "learning/trainer.h"
 
 namespace difftop {
 
@@ -100,6 +107,13 @@ struct SuitePolicyConfig {
   std::optional<int64_t> steps;
   /// Observation modes this policy runs on (a filter on each task's modes); empty: all of them.
   std::vector<std::string> observations;
+  /// Overrides of this entry's policy config, "policy.<path>=<value>" (core/yaml_merge.h), applied before
+  /// the suite's `set` (and `difftop bench --set`), e.g. [policy.n_action_steps=8].
+  std::vector<std::string> set;
+  /// The in-training evaluation of this entry's cells; empty: the suite's `validation_eval`.
+  std::optional<ValidationEvalConfig> validation_eval;
+  /// An ablation entry (e.g. another replan rate): not held to `same_control`.
+  bool ablation = false;
   SourceLocation where;
 
   template <class A>
@@ -111,6 +125,9 @@ struct SuitePolicyConfig {
     a->Visit("base", &base);
     a->Visit("steps", &steps, Constraint::Range(1, limits::kMaxTrainSteps));
     a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
+    a->Visit("set", &set);
+    a->Visit("validation_eval", &validation_eval);
+    a->Visit("ablation", &ablation);
     a->Require(!name.empty(), "missing key 'name' (the column label of the policy, e.g. name: bc)");
   }
 };
@@ -154,6 +171,17 @@ struct SuiteConfig {
   int videos = 2;
   /// The checkpoint that is evaluated.
   CheckpointRule checkpoint = CheckpointRule::kLast;
+  /// Evaluation during training (docs/protocol.md rule 2) of every trained cell, on the first `episodes`
+  /// seeds of the task's validation range every `every_steps` steps and at the last step (0: off);
+  /// an entry's `validation_eval` overrides it. Logged to the cell's train_log.jsonl; the report draws
+  /// the learning curves (curves/) and the validation column from it.
+  ValidationEvalConfig validation_eval;
+  /// The report's checkpoint-rule column: the mean of each seed's last this many in-training
+  /// evaluations, averaged over seeds (docs/protocol.md rule 3).
+  int validation_mean_last = 3;
+  /// Rule 5 (docs/protocol.md): every chunked (horizon > 1) entry that is not an `ablation` must have the
+  /// same horizon and n_action_steps (a Residual has its base's); the planner refuses the suite otherwise.
+  bool same_control = false;
   /// The success definition of the tables.
   SuccessMetric success = SuccessMetric::kSuccessOnce;
   /// Overrides applied to every cell (`difftop bench --set` appends to them): "task.<path>=<value>" to
@@ -177,6 +205,9 @@ struct SuiteConfig {
     a->Visit("stop_after_success_steps", &stop_after_success_steps, Constraint::Range(0, limits::kMaxHorizonSteps));
     a->Visit("videos", &videos, Constraint::Range(0, limits::kMaxEpisodes));
     a->Visit("checkpoint", &checkpoint);
+    a->Visit("validation_eval", &validation_eval);
+    a->Visit("validation_mean_last", &validation_mean_last, Constraint::Range(1, 1000));
+    a->Visit("same_control", &same_control);
     a->Visit("success", &success);
     a->Visit("set", &set);
     a->Require(!name.empty(), "missing key 'name' (every suite names itself: name: <suite>)");
@@ -252,11 +283,13 @@ struct CellSpec {
   EvalSplit eval_split = EvalSplit::kTest;  // the split the evaluation seeds belong to
   int64_t eval_seed_start = 0;
   int eval_episodes = 0;
-  /// The seeds any evaluation during training (or selection) may use: the task's validation split. Not
-  /// used yet (there is no evaluation during training); RunCell refuses a spec whose range reaches the
-  /// demonstration or test seeds (CheckTuningSeeds), so that it is enforced when it lands.
+  /// The seeds any evaluation during training (or selection) may use: the task's validation split.
+  /// RunCell refuses a spec whose range, or whose in-training evaluation seeds, reach the demonstration
+  /// or test seeds (CheckTuningSeeds).
   int64_t validation_seed_start = 0;
   int validation_episodes = 0;
+  /// The in-training evaluation (the entry's or the suite's validation_eval; off for a reference row).
+  ValidationEvalConfig validation_eval;
   int stop_after_success_steps = 0;
   int videos = 0;
   /// 16 hex digits hashing every input that determines the cell's results: the resolved task config,
@@ -287,6 +320,7 @@ struct CellSpec {
     a->Visit("eval_episodes", &eval_episodes);
     a->Visit("validation_seed_start", &validation_seed_start);
     a->Visit("validation_episodes", &validation_episodes);
+    a->Visit("validation_eval", &validation_eval);
     a->Visit("stop_after_success_steps", &stop_after_success_steps);
     a->Visit("videos", &videos);
     a->Visit("fingerprint", &fingerprint);

@@ -4,6 +4,7 @@
 
 #include "apps/commands.h"
 #include "apps/data_checks.h"
+#include "apps/evaluate.h"
 #include "apps/policies.h"
 #include "core/errors.h"
 #include "core/format.h"
@@ -23,7 +24,10 @@ Command TrainCommand() {
       "--out: checkpoint.h5 (networks, normalizers, optimizer state, and the resolved policy and task "
       "configs,\n"
       "so `difftop eval --checkpoint <dir>` needs nothing else), config.yaml (the resolved run config),\n"
-      "task.yaml and train_log.jsonl (one line per logged step: step, train_loss, val_loss, lr, grad_norm).\n"
+      "task.yaml and train_log.jsonl (one line per logged step: step, train_loss, val_loss, lr, grad_norm;\n"
+      "with --validation-every k, also one line per evaluation of the policy on the first\n"
+      "--validation-episodes seeds of the task's validation range every k steps and at the last step:\n"
+      "success rates, task metrics, training and wall time; learning/trainer.h).\n"
       "Training is deterministic for a seed. Registered policies: " +
       Join(Policies().names()) + ".";
   c.spec.options = {
@@ -36,6 +40,9 @@ Command TrainCommand() {
       {"config", "<file.yaml>", "policy config", "baselines/configs/<policy>.yaml"},
       {"steps", "<n>", "override train.steps (a cosine schedule follows)", "the config's"},
       {"seed", "<n>", "override train.seed (initialization, batches, augmentation, split)", "the config's"},
+      {"validation-every", "<k>", "evaluate on validation seeds every k steps and at the last step (0: off)", "0"},
+      {"validation-episodes", "<n>", "episodes of each evaluation during training (the first n validation seeds)",
+       "10"},
       {"base", "<checkpoint dir>", "trained base policy (residual, difftop, ibc seeded by another policy)",
        ""},
       SetOption("task.* (the task config) or policy.* (the policy config)",
@@ -69,6 +76,15 @@ Command TrainCommand() {
     }
     request.progress = !args.flag("quiet");
     request.base_dir = args.get("base");
+    if (args.has("validation-every")) request.validation_eval.every_steps = args.GetInt64("validation-every");
+    if (args.has("validation-episodes")) request.validation_eval.episodes = static_cast<int>(args.GetInt64("validation-episodes"));
+    if (request.validation_eval.every_steps < 0) throw ConfigError({"--validation-every"}, "must be >= 0");
+    if (request.validation_eval.episodes < 1) throw ConfigError({"--validation-episodes"}, "must be >= 1");
+    if (request.validation_eval.enabled()) {
+      EvalOptions eval;
+      eval.progress = false;
+      request.evaluate = ValidationEvaluator(task, request.validation_eval, eval, {"--validation-episodes"});
+    }
     const TrainedPolicy t = Policies().Train(args.get("policy"), request);
     std::cout << "trained " << t.policy->kind() << " on " << task.name << " (" << obs << ") for "
               << t.summary.steps << " steps in " << FormatDuration(t.summary.seconds) << ": train loss "

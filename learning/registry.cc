@@ -41,6 +41,10 @@ std::string RunConfigYaml(const std::string& policy_kind, const TrainRequest& re
     for (const std::string& o : request.overrides) set.push_back(o);
     node["set"] = set;
   }
+  if (request.validation_eval.enabled()) {
+    node["validation_eval"]["every_steps"] = request.validation_eval.every_steps;
+    node["validation_eval"]["episodes"] = request.validation_eval.episodes;
+  }
   node["config"] = YAML::Load(policy_config_yaml);
   return "# difftop train: the resolved run config (the task's is in task.yaml)\n" + EmitYaml(node) + "\n";
 }
@@ -193,6 +197,9 @@ PolicyMetadata TrainingMetadata(const std::string& kind, const TrainRequest& req
 }
 
 TrainOptions PrepareOutput(const std::string& kind, const TrainRequest& request, const std::string& config_yaml) {
+  if (request.validation_eval.enabled() && !request.evaluate) {
+    throw std::invalid_argument("TrainRequest: validation_eval.every_steps > 0 needs an evaluate callback");
+  }
   TrainOptions options;
   options.label = "train " + kind;
   options.out_dir = request.out_dir;

@@ -56,13 +56,20 @@ struct TrainRequest {
   /// is set up to use it; one that takes none rejects a non-empty one.
   std::string base_dir;
   bool progress = true;
+  /// In-training evaluation (learning/trainer.h): every validation_eval.every_steps steps and at the
+  /// last one, `evaluate` rolls out the policy being trained (holding its inference weights) and its
+  /// result is a line of train_log.jsonl; recorded under `validation_eval` in config.yaml. The caller
+  /// (apps/evaluate.h: ValidationEvaluator) chooses the seeds: the first validation_eval.episodes of the
+  /// task's validation range. Required when validation_eval.every_steps > 0.
+  ValidationEvalConfig validation_eval;
+  std::function<InTrainingEval(Policy* policy, int64_t step)> evaluate;
 };
 
 /// Applies the request's steps / seed overrides to a TrainConfig (see TrainRequest).
 void ApplyTrainOverrides(const TrainRequest& request, TrainConfig* train);
 
 /// The resolved run config for <dir>/config.yaml: policy, obs, task, demos, the --set values (`set`, when
-/// there are any) and the policy's resolved config (YAML text) under `config`.
+/// there are any), `validation_eval` (when on) and the policy's resolved config (YAML text) under `config`.
 std::string RunConfigYaml(const std::string& policy_kind, const TrainRequest& request,
                           const std::string& policy_config_yaml);
 
@@ -72,6 +79,16 @@ struct TrainedPolicy {
 };
 
 class PolicyRegistry;
+
+/// The receding-horizon control of a policy (learning/policy.h: ChunkedPolicy): actions per predicted
+/// chunk and actions executed before predicting again. A policy that predicts one action per step
+/// (BC-RNN, IBC's default) has {1, 1}; one with horizon > 1 is "chunked" (docs/protocol.md rule 5).
+struct ChunkControl {
+  int horizon = 1;
+  int n_action_steps = 1;
+  bool chunked() const { return horizon > 1; }
+  bool operator==(const ChunkControl&) const = default;
+};
 
 struct PolicyEntry {
   std::string name;     // Policy::kind()
@@ -95,6 +112,11 @@ struct PolicyEntry {
   std::function<std::string(const PolicyRegistry&, const std::string& config_path,
                             const std::vector<std::string>& overrides)>
       resolve_config;
+  /// The control of the YAML at `config_path` (empty: the default config) with the `policy.` overrides
+  /// applied; nullopt when it is the base's (Residual takes its base's horizon and n_action_steps).
+  std::function<std::optional<ChunkControl>(const PolicyRegistry&, const std::string& config_path,
+                                            const std::vector<std::string>& overrides)>
+      control;
 };
 
 class PolicyRegistry {
@@ -156,6 +178,21 @@ std::string BaseMismatch(const typename P::Config& config, const ChunkedPolicy& 
     return P::BaseMismatch(config, base);
   } else {
     return "";
+  }
+}
+
+/// The control a config states: model.horizon (DiffTOP) or horizon, with n_action_steps; none of them:
+/// its base's when it trains on one, else one action per step.
+template <class P>
+std::optional<ChunkControl> ControlOf(const typename P::Config& c) {
+  if constexpr (requires { c.model.horizon; c.n_action_steps; }) {
+    return ChunkControl{c.model.horizon, c.n_action_steps};
+  } else if constexpr (requires { c.horizon; c.n_action_steps; }) {
+    return ChunkControl{c.horizon, c.n_action_steps};
+  } else if (UsesBase<P>(c)) {
+    return std::nullopt;
+  } else {
+    return ChunkControl{};
   }
 }
 
@@ -230,7 +267,11 @@ TrainedPolicy TrainLearnedPolicy(const PolicyRegistry& registry, const TrainRequ
   PolicyMetadata metadata = ri::TrainingMetadata(P::kKind, request, data, base);
   TrainedPolicy trained;
   auto policy = std::make_unique<P>(config, std::move(metadata), std::move(base));
-  const TrainOptions options = ri::PrepareOutput(P::kKind, request, policy->metadata().policy_config_yaml);
+  TrainOptions options = ri::PrepareOutput(P::kKind, request, policy->metadata().policy_config_yaml);
+  if (request.validation_eval.enabled()) {
+    options.evaluate_every = request.validation_eval.every_steps;
+    options.evaluate = [&request, p = policy.get()](int64_t step) { return request.evaluate(p, step); };
+  }
   trained.summary = policy->Train(data, options);
   trained.policy = std::move(policy);
   return trained;
@@ -268,6 +309,12 @@ PolicyEntry Entry(EntryInfo info) {
                         const std::vector<std::string>& overrides) {
     const std::string path = config_path.empty() ? registry.DefaultConfigPath(P::kKind) : config_path;
     return ToYaml(LoadYamlFileWithOverrides<typename P::Config>(path, P::kKind, overrides, "policy"));
+  };
+  e.control = [](const PolicyRegistry& registry, const std::string& config_path,
+                 const std::vector<std::string>& overrides) {
+    const std::string path = config_path.empty() ? registry.DefaultConfigPath(P::kKind) : config_path;
+    return registry_internal::ControlOf<P>(
+        LoadYamlFileWithOverrides<typename P::Config>(path, P::kKind, overrides, "policy"));
   };
   return e;
 }

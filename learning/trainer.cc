@@ -137,7 +137,7 @@ class TrainingRun {
         bar_(options.label, config.steps) {}
 
   TrainSummary Run() {
-    const auto start = std::chrono::steady_clock::now();
+    start_ = std::chrono::steady_clock::now();
     OpenOutputs();
     try {
       Steps();
@@ -148,7 +148,8 @@ class TrainingRun {
     model_->SetParameters(inference_weights());
     summary_.steps = config_.steps;
     summary_.final_val_loss = last_val_;
-    summary_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    summary_.seconds = Elapsed();
+    summary_.eval_seconds = eval_seconds_;
     if (options_.progress) bar_.Finish(Status(summary_.final_train_loss));
     return summary_;
   }
@@ -163,6 +164,7 @@ class TrainingRun {
                           (last || (config_.val_every > 0 && step % config_.val_every == 0));
       if (do_val) last_val_ = Validate();
       if (last || step % config_.log_every == 0) LogInterval(step, do_val);
+      if (options_.evaluate_every > 0 && (last || step % options_.evaluate_every == 0)) EvaluatePolicy(step);
       if (!last && config_.checkpoint_every > 0 && step % config_.checkpoint_every == 0) Save(step);
       if (options_.progress) bar_.Update(step, Status(loss));
     }
@@ -197,6 +199,35 @@ class TrainingRun {
     const double v = EvaluateLoss(data_, data_.val_samples(), config_.batch_size, model_);
     model_->SetParameters(steps_.theta());
     return v;
+  }
+
+  double Elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+
+  // The in-training evaluation of `step` with the inference weights (options.evaluate) and its log line.
+  void EvaluatePolicy(int64_t step) {
+    const double wall_s = Elapsed();
+    model_->SetParameters(inference_weights());
+    const InTrainingEval e = options_.evaluate(step);
+    model_->SetParameters(steps_.theta());
+    const double eval_s = Elapsed() - wall_s;
+    summary_.evaluations.emplace_back(step, e);
+    if (write_) {
+      Json line;
+      line["step"] = step;
+      Json& v = line["validation_eval"];
+      v["episodes"] = e.episodes;
+      v["success_once"] = e.success_once;
+      v["success_at_end"] = e.success_at_end;
+      v["metrics"] = Json::object();
+      for (const auto& [name, value] : e.metrics) v["metrics"][name] = value;
+      line["train_s"] = wall_s - eval_seconds_;
+      line["wall_s"] = wall_s;
+      line["eval_s"] = eval_s;
+      log_text_ += DumpJson(line) + "\n";
+    }
+    eval_seconds_ += eval_s;
   }
 
   // One train_log.jsonl line: the means since the previous line.
@@ -264,6 +295,8 @@ class TrainingRun {
   TrainSummary summary_;
   double lr_ = 0.0, loss_sum_ = 0.0, norm_sum_ = 0.0;
   double last_val_ = std::numeric_limits<double>::quiet_NaN();
+  std::chrono::steady_clock::time_point start_;
+  double eval_seconds_ = 0.0;  // in-training evaluations so far
   std::map<std::string, double> term_sums_;
   int64_t interval_ = 0;
 };
@@ -273,6 +306,9 @@ class TrainingRun {
 TrainSummary RunTraining(const TrainConfig& config, const DemoDataset& data, TrainableModel* model,
                          const TrainOptions& options) {
   if (data.train_samples().empty()) throw std::invalid_argument("RunTraining: the train split has no samples");
+  if (options.evaluate_every < 0 || (options.evaluate_every > 0 && !options.evaluate)) {
+    throw std::invalid_argument("RunTraining: evaluate_every must be >= 0, and > 0 needs an evaluate callback");
+  }
   return TrainingRun(config, data, model, options).Run();
 }
 

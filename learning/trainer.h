@@ -29,7 +29,8 @@
 /// Files in options.out_dir (created; nothing is written when it is empty), see
 /// learning/policy_checkpoint.h: config.yaml (options.resolved_config_yaml) and options.files,
 /// train_log.jsonl (one line per logged step: {"step", "train_loss" (mean since the previous line),
-/// "val_loss" (when computed), "lr", "grad_norm" (mean before clipping)}), checkpoint.h5 every
+/// "val_loss" (when computed), "lr", "grad_norm" (mean before clipping)}, and one line per in-training
+/// evaluation, see below), checkpoint.h5 every
 /// checkpoint_every steps and at the end (one file: the checkpoint rule is "last"). Every file is
 /// replaced atomically (core/atomic_file.h), and nothing is written before the first checkpoint: the
 /// files beside it are written just before it is renamed into place (the log as far as it goes), so a
@@ -39,17 +40,32 @@
 /// training state: /metadata/train_step, /optimizers/train (Adam moments of theta, named like
 /// parameter_tensors()), and with EMA /ema/train and /networks/train_weights (theta).
 ///
+/// In-training evaluation (docs/protocol.md rule 2): with options.evaluate_every = k > 0, at every step
+/// s with s % k == 0 and at the last step, after that step's validation and log line, the loop calls
+/// options.evaluate(s) with the model holding its inference weights (so the evaluation at the last step
+/// evaluates exactly the final checkpoint's policy) and appends the line
+///   {"step": s, "validation_eval": {"episodes", "success_once", "success_at_end", "metrics": {<name>:
+///    mean}}, "train_s": training time so far excluding every in-training evaluation, "wall_s": time
+///    since the start including the earlier evaluations, "eval_s": this evaluation's time}
+/// The loop knows no environment: the caller's callback rolls the policy out (apps/evaluate.h:
+/// ValidationEvaluator). It cannot consume the loop's random streams (they live inside the loop), so a
+/// run with and without it gives bit-identical weights, provided the callback leaves the model's
+/// parameters as it found them (tests/apps/validation_eval_test.cc checks it for every chunked policy).
+/// The three time fields are the only non-deterministic ones of the file.
+///
 /// Failure: a non-finite loss or gradient stops training with std::runtime_error naming the step and the
 /// learning rate; checkpoints written before (checkpoint_every) stay on disk, and then the log holds every
 /// line up to the last interval.
 
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <map>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/checkpoint.h"
@@ -124,6 +140,31 @@ class TrainableModel {
 /// trainable policy's Save (a base policy, if any, is the policy's own business).
 void SaveModelCheckpoint(const TrainableModel& model, const std::string& dir);
 
+/// What an in-training evaluation measured (TrainOptions::evaluate): rates over `episodes` episodes and
+/// the mean of every task metric at the end of the episode.
+struct InTrainingEval {
+  int episodes = 0;
+  double success_once = 0.0;
+  double success_at_end = 0.0;
+  std::map<std::string, double> metrics;
+};
+
+/// `validation_eval` of a suite entry (apps/suite.h) or of `difftop train`: evaluate every `every_steps`
+/// steps and at the last step (0: never) on the first `episodes` seeds of the task's validation range.
+struct ValidationEvalConfig {
+  int64_t every_steps = 0;
+  int episodes = 10;
+  SourceLocation where;  // where it was written (not serialized)
+
+  bool enabled() const { return every_steps > 0; }
+  template <class A>
+  void Serialize(A* a) {
+    a->Location(&where);
+    a->Visit("every_steps", &every_steps, Constraint::Range(0, limits::kMaxTrainSteps));
+    a->Visit("episodes", &episodes, Constraint::Range(1, limits::kMaxEpisodes));
+  }
+};
+
 struct TrainOptions {
   /// Progress-bar label, e.g. "train bc".
   std::string label = "train";
@@ -134,6 +175,10 @@ struct TrainOptions {
   /// Other files written into out_dir with the first checkpoint: name -> contents (e.g. task.yaml).
   std::map<std::string, std::string> files;
   bool progress = true;
+  /// In-training evaluation (see the file comment): every this many steps and at the last one; 0: none.
+  int64_t evaluate_every = 0;
+  /// Called with the step; required when evaluate_every > 0 (std::invalid_argument otherwise).
+  std::function<InTrainingEval(int64_t step)> evaluate;
 };
 
 struct TrainSummary {
@@ -142,6 +187,9 @@ struct TrainSummary {
   double final_train_loss = std::numeric_limits<double>::quiet_NaN();  // mean over the last log interval
   double final_val_loss = std::numeric_limits<double>::quiet_NaN();    // NaN without a validation split
   double seconds = 0.0;                                                // wall-clock (reported, never used)
+  double eval_seconds = 0.0;  // of `seconds`, the in-training evaluations' (TrainOptions::evaluate)
+  /// The in-training evaluations, in step order (step, what it measured).
+  std::vector<std::pair<int64_t, InTrainingEval>> evaluations;
 };
 
 /// The optimizer steps of RunTraining, one at a time: RunTraining is a TrainingSteps plus validation,
