@@ -4,6 +4,7 @@ add_library(difftop_apps
   cli.cc
   commands.cc
   config_command.cc
+  curves.cc
   data_checks.cc
   demos_command.cc
   eval_command.cc

@@ -8,6 +8,7 @@
 
 #include <boost/math/distributions/students_t.hpp>
 
+#include "apps/curves.h"
 #include "apps/reference_policies.h"
 #include "core/atomic_file.h"
 #include "core/errors.h"
@@ -452,16 +453,65 @@ bool IsReferenceColumn(const ResultsTable& t, std::size_t c) {
   return it != t.column_kinds.end() && IsReferenceKind(it->second);
 }
 
+// The checkpoint rule in one line, above every table.
+std::string RuleLine(const ResultsTable& t) {
+  std::string line = "Checkpoint: the last (test seeds; nothing is selected on test seeds)";
+  if (!t.validation.empty()) {
+    line += "; `validation`: the mean over seeds of each seed's last " + std::to_string(t.validation_last) +
+            " in-training evaluations on validation seeds, reported beside it";
+  }
+  return line + ".\n\n";
+}
+
+// The validation column of an entry: "0.80 [0.55, 1.00] (3 seeds)"; "" without evaluations.
+std::string ValidationText(const ResultsTable& t, const std::string& task, std::size_t c) {
+  const auto it = t.validation.find({task, static_cast<int>(c)});
+  if (it == t.validation.end() || it->second.stats.n == 0) return "";
+  const SeedStats& st = it->second.stats;
+  std::string s = FormatFixed(st.mean, 2);
+  if (st.n >= 2) {
+    s += " [" + FormatFixed(std::max(0.0, st.ci.lo), 2) + ", " + FormatFixed(std::min(1.0, st.ci.hi), 2) + "] (" +
+         std::to_string(st.n) + " seeds)";
+  } else {
+    s += " (1 seed)";
+  }
+  return s;
+}
+
+// Whether column c has a validation column (some task has in-training evaluations for it).
+bool HasValidation(const ResultsTable& t, std::size_t c) {
+  for (const auto& [key, v] : t.validation) {
+    if (key.second == static_cast<int>(c)) return true;
+  }
+  return false;
+}
+
+// The headline's header: every column, each followed by its validation column when it has one.
+std::string HeadlineHeaderRow(const ResultsTable& t) {
+  std::string s = "| task |", rule = "|---|";
+  for (std::size_t c = 0; c < t.columns.size(); ++c) {
+    s += " " + ColumnLabel(t.columns[c]) + " |";
+    rule += "---|";
+    if (HasValidation(t, c)) {
+      s += " validation, last " + std::to_string(t.validation_last) + " |";
+      rule += "---|";
+    }
+  }
+  return s + "\n" + rule + "\n";
+}
+
 // "## Success (`<definition>`) ..." : the headline table of one success definition.
 std::string SeedMeanSection(const ResultsTable& t) {
   std::string md = "\n## Success (`" + std::string(EnumName(t.success)) +
                    "`), mean over training seeds\n\nMean of the per-seed success rates [95% Student-t interval over "
-                   "seeds, clipped to [0, 1]] (seeds x evaluation episodes each).\n\n" +
-                   HeaderRow(t, {"task"});
+                   "seeds, clipped to [0, 1]] (seeds x evaluation episodes each). " +
+                   RuleLine(t) + HeadlineHeaderRow(t);
   for (const std::string& task : t.tasks) {
     md += "| " + task + " |";
-    for (std::size_t c = 0; c < t.columns.size(); ++c)
+    for (std::size_t c = 0; c < t.columns.size(); ++c) {
       md += " " + SeedText(Find(t, task, static_cast<int>(c)), IsReferenceColumn(t, c)) + " |";
+      if (HasValidation(t, c)) md += " " + ValidationText(t, task, c) + " |";
+    }
     md += "\n";
   }
   return md;
@@ -499,7 +549,15 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h, co
   md += "- Success: " + DefinitionText(t.success) + " (the headline).";
   if (other != nullptr) md += " Also reported: " + DefinitionText(other->success) + ".";
   md += "\n- Checkpoint: `" + std::string(EnumName(h.checkpoint)) +
-        "` (the weights at the end of training; no checkpoint selection on evaluation episodes).\n";
+        "` (the weights at the end of training; no checkpoint selection on evaluation episodes).";
+  if (!t.validation.empty()) {
+    md += " Beside each headline entry, `validation, last " + std::to_string(t.validation_last) +
+          "`: the mean over training seeds of each seed's mean success over its last " +
+          std::to_string(t.validation_last) +
+          " evaluations during training on validation seeds (the last of them evaluates the same final "
+          "weights); reported, never used to select (learning curves: curves/).";
+  }
+  md += "\n";
   md += h.eval_split == EvalSplit::kTest
             ? "- Evaluation seeds: the tasks' test range (`eval` split), disjoint from the demonstration and "
               "validation seeds (docs/protocol.md).\n"
@@ -517,7 +575,8 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h, co
   if (other != nullptr) md += SeedMeanSection(*other);
   md += "\n## Pooled episodes (`" + std::string(EnumName(t.success)) +
         "`)\n\nSuccess rate over every evaluation episode of every training seed [95% Wilson interval over the "
-        "pooled episodes].\n\n" +
+        "pooled episodes]. " +
+        RuleLine(t) +
         HeaderRow(t, {"task"});
   for (const std::string& task : t.tasks) {
     md += "| " + task + " |";
@@ -530,7 +589,8 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h, co
     md +=
         "\n## Task metrics\n\nMean over episodes of each metric at the end of the episode (and of its "
         "maximum "
-        "over the episode).\n\n" +
+        "over the episode). " +
+        RuleLine(t) +
         HeaderRow(t, {"task", "metric"});
     for (const std::string& task : t.tasks) {
       const auto it = t.task_metrics.find(task);
@@ -575,6 +635,10 @@ std::string FormatTableCsv(const ResultsTable& t, const ResultsTable* other) {
     for (const char* f : {" success", " ci_lo", " ci_hi", " episodes", " failed_seeds", " seed_mean", " seed_t_lo",
                           " seed_t_hi", " seeds"})
       header.push_back(l + f);
+    if (!t.validation.empty()) {
+      for (const char* f : {" val_last_mean", " val_last_t_lo", " val_last_t_hi", " val_last_seeds"})
+        header.push_back(l + f);
+    }
     if (other != nullptr) {
       for (const char* f : {" seed_mean", " seed_t_lo", " seed_t_hi"})
         header.push_back(l + " " + EnumName(other->success) + f);
@@ -601,6 +665,14 @@ std::string FormatTableCsv(const ResultsTable& t, const ResultsTable* other) {
       };
       seed_fields(e);
       row.push_back(e != nullptr ? std::to_string(e->seed_rates.size()) : "");
+      if (!t.validation.empty()) {
+        const auto v = t.validation.find({task, static_cast<int>(c)});
+        const bool any = v != t.validation.end() && v->second.stats.n > 0;
+        row.push_back(any ? CsvNumber(v->second.stats.mean) : "");
+        row.push_back(any ? CsvNumber(v->second.stats.ci.lo) : "");
+        row.push_back(any ? CsvNumber(v->second.stats.ci.hi) : "");
+        row.push_back(any ? std::to_string(v->second.stats.n) : "");
+      }
       if (other != nullptr) seed_fields(Find(*other, task, static_cast<int>(c)));
       for (const std::string& m : all_metrics) {
         row.push_back(has && e->mean_metrics.count(m) ? CsvNumber(e->mean_metrics.at(m)) : "");
@@ -723,6 +795,42 @@ void WriteLossPlots(const std::string& dir, const ResultsTable& t, const std::ve
       WritePng(RenderLinePlot(plot, 960, 480), dir + "/loss_" + task + "_" + obs + ".png");
     }
   }
+}
+
+// The cells of cells.jsonl, or else those the episodes name (with a kind: reference rows are skipped).
+std::vector<CellStatus> CellsOrEpisodeCells(const std::vector<CellStatus>& cells,
+                                            const std::vector<BenchEpisode>& episodes) {
+  if (!cells.empty()) return cells;
+  std::vector<CellStatus> out;
+  std::set<std::string> seen;
+  for (const BenchEpisode& e : episodes) {
+    const std::string id = CellIdOf(e.record.task, e.record.obs, e.policy, e.train_seed);
+    if (!seen.insert(id).second) continue;
+    out.push_back({id, e.record.task, e.record.obs, e.policy, e.policy_kind, e.train_seed, CellState::kOk, ""});
+  }
+  return out;
+}
+
+// The validation column of every (task, column) with in-training evaluations (apps/curves.h).
+void AddValidationColumn(const std::vector<CellCurve>& curves, int last, ResultsTable* t) {
+  const std::map<EntryKey, ValidationColumn> v = ValidationLastMeans(curves, last, t->success);
+  t->validation_last = last;
+  for (const std::string& task : t->tasks) {
+    for (std::size_t c = 0; c < t->columns.size(); ++c) {
+      const auto it = v.find({task, t->columns[c].second, t->columns[c].first});
+      if (it != v.end()) t->validation[{task, static_cast<int>(c)}] = it->second;
+    }
+  }
+}
+
+// curves/curves.csv and the PNGs (apps/curves.h), when any cell evaluated during training.
+void WriteCurves(const std::string& dir, const std::vector<CellCurve>& curves, SuccessMetric success) {
+  bool any = false;
+  for (const CellCurve& c : curves) any = any || !c.points.empty();
+  if (!any) return;
+  MakeDirs(dir + "/curves");
+  WriteFileAtomic(dir + "/curves/curves.csv", FormatCurvesCsv(curves));
+  WriteCurvePlots(dir + "/curves", curves, success);
 }
 
 // The finished cells of timing.json summed per column (policy entry, obs) and per (task, column).
@@ -866,11 +974,16 @@ void WriteReport(const std::string& dir) {
     header.checkpoint = suite.checkpoint;
     header.eval_split = suite.eval_split;
     header.comparisons = suite.comparisons;
+    header.validation_mean_last = suite.validation_mean_last;
     success = suite.success;
   }
-  const ResultsTable table = BuildResultsTable(episodes, cells, success);
-  const ResultsTable other = BuildResultsTable(
-      episodes, cells, success == SuccessMetric::kSuccessOnce ? SuccessMetric::kSuccessAtEnd : SuccessMetric::kSuccessOnce);
+  const SuccessMetric other_success =
+      success == SuccessMetric::kSuccessOnce ? SuccessMetric::kSuccessAtEnd : SuccessMetric::kSuccessOnce;
+  const std::vector<CellCurve> curves = ReadCurves(dir, CellsOrEpisodeCells(cells, episodes));
+  ResultsTable table = BuildResultsTable(episodes, cells, success);
+  ResultsTable other = BuildResultsTable(episodes, cells, other_success);
+  AddValidationColumn(curves, header.validation_mean_last, &table);
+  AddValidationColumn(curves, header.validation_mean_last, &other);
   WriteFileAtomic(dir + "/table.md", FormatTableMarkdown(table, header, &other));
   WriteFileAtomic(dir + "/table.csv", FormatTableCsv(table, &other));
   if (const std::string timing_path = dir + "/timing.json"; FileExists(timing_path)) {
@@ -885,6 +998,7 @@ void WriteReport(const std::string& dir) {
   }
   if (!table.tasks.empty() && !table.columns.empty()) WriteSuccessPlot(table, dir + "/success.png");
   WriteLossPlots(dir, table, episodes, cells);
+  WriteCurves(dir, curves, success);
 }
 
 }  // namespace difftop

@@ -7,7 +7,8 @@
 /// Inputs in <dir>: episodes.jsonl (required), and when present: cells.jsonl (failed and unfinished
 /// cells), suite.yaml (name, description, success definition, checkpoint rule,
 /// eval split, comparisons), timing.json (timing.md),
-/// cells/<task>/<obs>/<policy>/seed<k>/checkpoint/train_log.jsonl (loss curves).
+/// cells/<task>/<obs>/<policy>/seed<k>/checkpoint/train_log.jsonl (loss curves; with in-training
+/// evaluations, the learning curves in curves/ and the validation column: apps/curves.h).
 ///
 /// The tables (docs/protocol.md). Rows are tasks, columns "<policy> (<obs>)", both in order of first
 /// appearance in episodes.jsonl / cells.jsonl (suite order), columns grouped by observation mode. The
@@ -21,14 +22,19 @@
 /// and "Paired differences" for the suite's comparisons (PairedDifferences). Cells that failed
 /// contribute no episodes; the entry says how many seeds failed ("2/3 seeds failed") or "failed", and a
 /// list under the tables gives each error. The checkpoint rule (default: last) and the success
-/// definition are stated above the tables.
+/// definition are stated above the tables, and the rule again in one line above each table. When the cells
+/// evaluated during training (suite key validation_eval), each headline column is followed by its
+/// validation column: the mean over training seeds of each seed's mean success over its last
+/// `validation_mean_last` in-training evaluations on validation seeds ("0.80 [0.55, 1.00] (3 seeds)"),
+/// reported beside the headline, never used to select anything.
 ///
 /// table.csv: one row per task; per column the fields "<col> success", "<col> ci_lo", "<col> ci_hi"
 /// (pooled, Wilson), "<col> episodes", "<col> failed_seeds", "<col> seed_mean", "<col> seed_t_lo",
 /// "<col> seed_t_hi" (the headline, interval not clipped), "<col> seeds", the same three for the other
 /// success definition ("<col> success_at_end seed_mean", ...), then "<col> <metric>" (mean at the end) and
 /// "<col> max_<metric>" (mean of the maximum) for every metric; numbers in shortest round-trip form,
-/// empty where there is no data.
+/// empty where there is no data; with a validation column also "<col> val_last_mean", "<col> val_last_t_lo",
+/// "<col> val_last_t_hi", "<col> val_last_seeds" after "<col> seeds".
 
 #include <cstdint>
 #include <map>
@@ -80,6 +86,25 @@ CellStatus CellStatusFromJson(const Json& json);
 /// DataError located at the line for a malformed file.
 std::vector<CellStatus> ReadCellStatuses(const std::string& path);
 
+/// Mean, sample standard deviation and 95% Student-t interval of the mean of `x` (the values of
+/// independent training seeds): mean +- t_{0.975, n-1} * sd / sqrt(n), t from Boost.Math's students_t.
+/// Not clipped. n = 0: all NaN; n = 1: the mean, NaN elsewhere (no interval from one seed).
+struct SeedStats {
+  int n = 0;
+  double mean = 0.0, sd = 0.0;
+  Interval ci;
+};
+SeedStats MeanAndTInterval(const std::vector<double>& x);
+
+/// The checkpoint-rule column of an entry (docs/protocol.md rule 3; apps/curves.h: ValidationLastMeans):
+/// for each training seed the mean success of its last few in-training evaluations on validation seeds,
+/// and the mean over seeds with its 95% t-interval.
+struct ValidationColumn {
+  std::vector<uint64_t> seeds;
+  std::vector<double> seed_means;  // parallel to seeds
+  SeedStats stats;
+};
+
 /// One (task, column) entry of the table.
 struct TableEntry {
   int episodes = 0;
@@ -110,17 +135,12 @@ struct ResultsTable {
   std::vector<CellStatus> failures;                              // failed cells, in order
   int planned_cells = 0;                                         // from cells.jsonl (0 when absent)
   int pending_cells = 0;
+  /// The validation column beside the headline, by (task, column index) (empty: no in-training
+  /// evaluations), and how many last evaluations of each seed it averages.
+  std::map<std::pair<std::string, int>, ValidationColumn> validation;
+  int validation_last = 0;
 };
 
-/// Mean, sample standard deviation and 95% Student-t interval of the mean of `x` (the values of
-/// independent training seeds): mean +- t_{0.975, n-1} * sd / sqrt(n), t from Boost.Math's students_t.
-/// Not clipped. n = 0: all NaN; n = 1: the mean, NaN elsewhere (no interval from one seed).
-struct SeedStats {
-  int n = 0;
-  double mean = 0.0, sd = 0.0;
-  Interval ci;
-};
-SeedStats MeanAndTInterval(const std::vector<double>& x);
 
 /// One paired comparison (SuiteConfig::comparisons) on one task, or averaged over the tasks (task ""):
 /// for every training seed k that both entries have, on the same evaluation seeds, d_k = rate_a(k) -
@@ -153,6 +173,7 @@ struct ReportHeader {
   CheckpointRule checkpoint = CheckpointRule::kLast;
   EvalSplit eval_split = EvalSplit::kTest;
   std::vector<SuiteComparison> comparisons;
+  int validation_mean_last = 3;
 };
 
 /// "<col> (<obs>)"
