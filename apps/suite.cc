@@ -275,9 +275,10 @@ void SuitePlanner::CheckSameControl() const {
                                    " but policies[" + std::to_string(*first) + "] (" + f.name + ") executes " +
                                    ControlText(want) +
                                    ": with same_control: true every chunked headline entry must use the same "
-                                   "horizon and n_action_steps; give it the same values (e.g. set: "
-                                   "[policy.n_action_steps=" + std::to_string(want.n_action_steps) +
-                                   "]) or mark it `ablation: true`");
+                                   "horizon and n_action_steps; give it " + ControlText(want) +
+                                   " (an entry's set: [policy.horizon=" + std::to_string(want.horizon) +
+                                   ", policy.n_action_steps=" + std::to_string(want.n_action_steps) +
+                                   "]; DiffTOP's horizon is policy.model.horizon) or mark it `ablation: true`");
   }
 }
 

@@ -15,6 +15,10 @@ seeds: [0]
 demos: 100
 eval_episodes: 20
 videos: 1
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
+# per replan (BC's, Diffusion Policy's and so Residual's defaults; DiffTOP's default of 8 / 4 is set to
+# 16 / 8 per entry below). The planner refuses a chunked non-ablation entry that differs.
+same_control: true
 policies:
   - {name: bc, steps: 2000}
   - {name: bc_rnn, steps: 1000}
@@ -25,9 +29,9 @@ policies:
   - {name: residual+diffusion, policy: residual, base: diffusion, steps: 500}
   - {name: ibc+diffusion, policy: ibc, config: tasks/suites/configs/ibc_diffusion_dfo2048.yaml, base: diffusion,
      steps: 500}
-  - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 300, set: [policy.model.horizon=16, policy.n_action_steps=8]}
   - {name: difftop+bc_rnn, policy: difftop, config: policy/configs/difftop_bc_rnn.yaml, base: bc_rnn, steps: 300}
-  - {name: difftop+diffusion, policy: difftop, base: diffusion, steps: 300}
+  - {name: difftop+diffusion, policy: difftop, base: diffusion, steps: 300, set: [policy.model.horizon=16, policy.n_action_steps=8]}
   # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
   - {name: noop}
   - {name: expert}

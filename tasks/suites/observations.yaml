@@ -15,13 +15,17 @@ seeds: [0]
 demos: 100
 eval_episodes: 20
 videos: 1
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
+# per replan (BC's, Diffusion Policy's and so Residual's defaults; DiffTOP's default of 8 / 4 is set to
+# 16 / 8 per entry below). The planner refuses a chunked non-ablation entry that differs.
+same_control: true
 policies:
   - {name: bc, steps: 600}
-  - {name: difftop+bc, policy: difftop, base: bc, steps: 200, observations: [rgb, pointcloud]}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 200, observations: [rgb, pointcloud], set: [policy.model.horizon=16, policy.n_action_steps=8]}
   - {name: difftop_zero_init, policy: difftop, config: policy/configs/difftop_zero_init.yaml, steps: 200,
-     observations: [rgb, pointcloud]}
+     observations: [rgb, pointcloud], set: [policy.model.horizon=16, policy.n_action_steps=8]}
   - {name: difftop_gaussian_init, policy: difftop, config: policy/configs/difftop_gaussian_init.yaml,
-     steps: 200, observations: [rgb, pointcloud]}
+     steps: 200, observations: [rgb, pointcloud], set: [policy.model.horizon=16, policy.n_action_steps=8]}
   # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
   - {name: noop}
   - {name: expert}

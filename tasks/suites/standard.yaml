@@ -24,11 +24,28 @@ seeds: [0, 1, 2]
 demos: 100
 eval_episodes: 50
 videos: 2
+# Evaluation during training (rule 2): the first 10 validation seeds every 250 steps (100 for the entries
+# with 1000 steps) and at the last step; the learning curves go to curves/, and the table reports the mean
+# of each seed's last 3 evaluations beside the headline (rule 3).
+validation_eval: {every_steps: 250, episodes: 10}
+validation_mean_last: 3
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
+# per replan (BC's, Diffusion Policy's and so Residual's defaults; DiffTOP's default of 8 / 4 is set to
+# 16 / 8 per entry below). The planner refuses a chunked non-ablation entry that differs.
+same_control: true
 policies:
   - {name: bc, steps: 3000}
   - {name: diffusion, steps: 3000}
-  - {name: residual+bc, policy: residual, base: bc, steps: 1000}
-  - {name: difftop+bc, policy: difftop, base: bc, steps: 1000}
+  - {name: residual+bc, policy: residual, base: bc, steps: 1000, validation_eval: {every_steps: 100, episodes: 10}}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 1000, set: [policy.model.horizon=16, policy.n_action_steps=8],
+     validation_eval: {every_steps: 100, episodes: 10}}
+  # Ablation of the replan rate (rule 5): BC and DiffTOP+BC executing 4 of their 16 actions per replan
+  # (DiffTOP's own default rate), state tasks only.
+  - {name: bc_replan4, policy: bc, steps: 3000, set: [policy.n_action_steps=4], ablation: true,
+     observations: [state]}
+  - {name: difftop+bc_replan4, policy: difftop, base: bc, steps: 1000,
+     set: [policy.model.horizon=16, policy.n_action_steps=4], ablation: true, observations: [state],
+     validation_eval: {every_steps: 100, episodes: 10}}
   # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
   - {name: noop}
   - {name: expert}

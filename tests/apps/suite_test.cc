@@ -322,6 +322,62 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
 
 // Every shipped suite plans completely (schema, tasks and modes, registered policies, configs, bases,
 // cycles) and the three of the issue have their stated shape.
+// Rule 5 (docs/protocol.md): with same_control every chunked non-ablation entry executes the same chunk;
+// a Residual's control is its base's; the entry's `set` changes it; an ablation is exempt.
+TEST(SuiteTest, SameControlRefusesChunkedHeadlineEntriesThatDiffer) {
+  const std::string head = "name: t\ntasks: [{task: lift_cube}]\ndemos: 4\neval_episodes: 3\nsame_control: true\n"
+                           "policies:\n  - {name: bc, config: bc_tiny.yaml}\n";  // horizon 8, 4 executed
+  EXPECT_NO_THROW(Plan(head + "  - {name: bc2, policy: bc, config: bc_tiny.yaml}\n"));
+  // bc_rnn acts one step at a time: not chunked, not held to it.
+  EXPECT_NO_THROW(Plan(head + "  - {name: bc_rnn}\n"));
+  const std::string difftop = "  - {name: difftop+bc, policy: difftop, base: bc}\n";  // shipped: 8, 4 executed
+  EXPECT_NO_THROW(Plan(head + difftop));
+  EXPECT_THAT(PlanError(head + "  - {name: bc16, policy: bc}\n"),
+              HasSubstr("inline.yaml:8:5: policies[1] (bc16) executes horizon 16, n_action_steps 8 but policies[0] "
+                        "(bc) executes horizon 8, n_action_steps 4: with same_control: true"));
+  EXPECT_NO_THROW(Plan(head + "  - {name: bc16, policy: bc, ablation: true}\n"));
+  EXPECT_NO_THROW(Plan(head + "  - {name: bc16, policy: bc, set: [policy.horizon=8, policy.n_action_steps=4]}\n"));
+  // The Residual inherits its base's 2 executed actions.
+  const std::string replan2 = "  - {name: bc2, policy: bc, config: bc_tiny.yaml, set: [policy.n_action_steps=2], "
+                              "ablation: true}\n";
+  EXPECT_NO_THROW(Plan(head + replan2));
+  EXPECT_THAT(PlanError(head + replan2 + "  - {name: res, policy: residual, base: bc2}\n"),
+              HasSubstr("policies[2] (res) executes horizon 8, n_action_steps 2 but policies[0] (bc)"));
+  // Off (the default): anything goes.
+  EXPECT_NO_THROW(Plan("name: t\ntasks: [{task: lift_cube}]\ndemos: 4\npolicies:\n  - {name: bc}\n  - {name: b, "
+                       "policy: bc, config: bc_tiny.yaml}\n"));
+  // An entry's set takes policy overrides only, and they must fit its config.
+  EXPECT_THAT(PlanError(head + "  - {name: b, policy: bc, set: [task.horizon_steps=10], ablation: true}\n"),
+              HasSubstr("policies[1] (b).set: 'task.horizon_steps=10' is not a policy override"));
+  EXPECT_THAT(PlanError(head + "  - {name: b, policy: bc, set: [policy.no_such_key=1], ablation: true}\n"),
+              HasSubstr("policies[1] (b).set: "));
+}
+
+// Rule 2: validation_eval (suite-wide, or per entry) goes into every trained cell and its fingerprint;
+// more episodes than the validation range holds are refused, located; reference rows take none.
+TEST(SuiteTest, ValidationEvalReachesTheCellsAndStaysOnValidationSeeds) {
+  const std::string head = "name: t\ntasks: [{task: lift_cube}]\ndemos: 4\neval_episodes: 3\n";
+  const std::string entries = "policies:\n  - {name: bc, config: bc_tiny.yaml}\n  - {name: b, policy: bc, config: "
+                              "bc_tiny.yaml, validation_eval: {every_steps: 5, episodes: 2}}\n  - {name: noop}\n";
+  const SuitePlan off = Plan(head + entries);
+  const SuitePlan on = Plan(head + "validation_eval: {every_steps: 10, episodes: 4}\n" + entries);
+  ASSERT_EQ(on.cells.size(), 3u);
+  EXPECT_EQ(on.cells[0].validation_eval.every_steps, 10);
+  EXPECT_EQ(on.cells[0].validation_eval.episodes, 4);
+  EXPECT_EQ(on.cells[1].validation_eval.every_steps, 5);  // the entry's own
+  EXPECT_FALSE(on.cells[2].validation_eval.enabled());    // noop is not trained
+  EXPECT_FALSE(off.cells[0].validation_eval.enabled());
+  EXPECT_NE(on.cells[0].fingerprint, off.cells[0].fingerprint);
+  EXPECT_EQ(on.cells[1].fingerprint, off.cells[1].fingerprint);  // the same (own) validation_eval
+  EXPECT_EQ(on.cells[2].fingerprint, off.cells[2].fingerprint);
+  // lift_cube's validation range holds 50 seeds.
+  EXPECT_THAT(PlanError(head + "validation_eval: {every_steps: 10, episodes: 51}\n" + entries),
+              HasSubstr("inline.yaml:5:18: tasks[0] (lift_cube), policies[0] (bc).validation_eval: "
+                        "validation_eval.episodes (51) exceeds lift_cube's validation range"));
+  EXPECT_THAT(PlanError(head + "policies:\n  - {name: noop, validation_eval: {every_steps: 1}}\n"),
+              HasSubstr("the reference policy 'noop' is not trained and takes no `validation_eval`"));
+}
+
 TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape) {
   for (const std::string& name : ShippedSuiteNames()) {
     EXPECT_NO_THROW(PlanSuite(LoadSuiteConfig(name))) << name;
@@ -331,6 +387,15 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
     for (const SuitePolicyConfig& p : plan.suite.policies) kinds.insert(p.policy);
     EXPECT_TRUE(kinds.count("noop") && kinds.count("expert")) << name;
     EXPECT_EQ(plan.suite.eval_split, EvalSplit::kTest) << name;
+    // Rule 5 holds for every shipped suite (the planner enforced it above).
+    EXPECT_TRUE(plan.suite.same_control) << name;
+  }
+  // Rule 2: the quick and standard suites evaluate during training, on validation seeds.
+  for (const char* name : {"quick", "standard"}) {
+    const SuitePlan plan = PlanSuite(LoadSuiteConfig(name));
+    for (const CellSpec& c : plan.cells) {
+      EXPECT_EQ(c.validation_eval.enabled(), c.policy != "noop" && c.policy != "expert") << c.id;
+    }
   }
   const SuitePlan quick = PlanSuite(LoadSuiteConfig("quick"));
   std::vector<std::string> quick_tasks;
@@ -343,7 +408,7 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   std::map<std::string, std::size_t> cells;
   for (const std::string& name : ShippedSuiteNames()) cells[name] = PlanSuite(LoadSuiteConfig(name)).cells.size();
   EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"faithful", 10}, {"full", 525},
-                                                       {"observations", 30}, {"quick", 12}, {"standard", 70}}));
+                                                       {"observations", 30}, {"quick", 12}, {"standard", 94}}));
 
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
   std::set<std::string> standard_tasks;
