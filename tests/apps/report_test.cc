@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 
 #include "core/errors.h"
@@ -211,6 +212,56 @@ TEST_F(ReportFilesTest, ReportRebuildsTheProtocolTablesFromEpisodesJsonl) {
   const std::string csv = ReadFile(Path("table.csv"));
   EXPECT_THAT(csv, HasSubstr("a (state) seed_mean,a (state) seed_t_lo,a (state) seed_t_hi,a (state) seeds,"
                              "a (state) success_at_end seed_mean,"));
+}
+
+// Rules 2 and 3: curves/ and the validation column from the cells' train_log.jsonl (written here), the
+// column's numbers by hand.
+TEST_F(ReportFilesTest, LearningCurvesAndTheValidationColumnFromTrainLogs) {
+  std::string text;
+  for (const BenchEpisode& e : HandEpisodes()) text += DumpJson(BenchEpisodeToJson(e)) + "\n";
+  std::ofstream(Path("episodes.jsonl")) << text;
+  std::ofstream(Path("suite.yaml")) << "name: hand\ntasks: [{task: lift_cube}, {task: push_t}]\nseeds: [0, 1, 2]\n"
+                                       "validation_mean_last: 2\n"
+                                       "policies: [{name: a, policy: bc}, {name: b, policy: bc}, {name: noop}]\n";
+  // lift_cube / a: success_once at steps 10, 20, 30 per seed; the last two average to 0.5, 0.7, 0.4.
+  const std::vector<std::vector<double>> success = {{0.2, 0.4, 0.6}, {0.0, 0.6, 0.8}, {0.4, 0.2, 0.6}};
+  for (int seed = 0; seed < 3; ++seed) {
+    const std::string dir = DirName(Path("episodes.jsonl")) + "/cells/lift_cube/state/a/seed" + std::to_string(seed) +
+                            "/checkpoint";
+    std::filesystem::create_directories(dir);
+    std::ofstream log(dir + "/train_log.jsonl");
+    for (int i = 0; i < 3; ++i) {
+      const int step = 10 * (i + 1);
+      log << "{\"step\":" << step << ",\"train_loss\":" << 1.0 / step << ",\"lr\":0.001,\"grad_norm\":1}\n";
+      log << "{\"step\":" << step << ",\"validation_eval\":{\"episodes\":5,\"success_once\":" << success[seed][i]
+          << ",\"success_at_end\":0,\"metrics\":{\"lift_height_m\":0.01}},\"train_s\":" << step / 10
+          << ",\"wall_s\":" << 1.5 * step / 10 << ",\"eval_s\":0.5}\n";
+    }
+  }
+  WriteReport(DirName(Path("episodes.jsonl")));
+  const std::string md = ReadFile(Path("table.md"));
+  // mean 1.6 / 3 = 0.53, sd 0.1528, 4.303 * 0.1528 / sqrt(3) = 0.38: [0.15, 0.91]. b has no logs: empty.
+  EXPECT_THAT(md, HasSubstr("| task | a (state) | validation, last 2 | b (state) | noop (state) |"));
+  EXPECT_THAT(md, HasSubstr("| lift_cube | 0.75 [0.13, 1.00] (3 seeds x 4) | 0.53 [0.15, 0.91] (3 seeds) | 0.42 "));
+  EXPECT_THAT(md, HasSubstr("`validation, last 2`: the mean over training seeds of each seed's mean success over its "
+                            "last 2 evaluations during training on validation seeds"));
+  EXPECT_THAT(md, HasSubstr("Checkpoint: the last (test seeds; nothing is selected on test seeds); `validation`"));
+  // success_at_end is 0 at every evaluation.
+  EXPECT_THAT(md, HasSubstr("| lift_cube | 0.75 [0.13, 1.00] (3 seeds x 4) | 0.00 [0.00, 0.00] (3 seeds) |"));
+  const std::string csv = ReadFile(Path("table.csv"));
+  EXPECT_THAT(csv, HasSubstr("a (state) seeds,a (state) val_last_mean,a (state) val_last_t_lo,"));
+  EXPECT_THAT(csv, HasSubstr(",3,0.5333333333333333,"));
+  const std::string curves = ReadFile(Path("curves/curves.csv"));
+  EXPECT_THAT(curves, StartsWith("task,obs,policy,train_seed,step,train_s,wall_s,episodes,success_once,success_at_end,"
+                                 "lift_height_m\nlift_cube,state,a,0,10,1,1.5,5,0.2,0,0.01\n"));
+  EXPECT_THAT(curves, HasSubstr("lift_cube,state,a,2,30,3,4.5,5,0.6,0,0.01\n"));
+  EXPECT_TRUE(FileExists(Path("curves/lift_cube_state_a.png")));
+  EXPECT_FALSE(FileExists(Path("curves/lift_cube_state_b.png")));
+  // A malformed evaluation line is located.
+  std::ofstream(DirName(Path("episodes.jsonl")) + "/cells/lift_cube/state/a/seed1/checkpoint/train_log.jsonl")
+      << "{\"step\":10,\"validation_eval\":{\"episodes\":5}}\n";
+  EXPECT_THAT(ErrorOf<DataError>([&] { WriteReport(DirName(Path("episodes.jsonl"))); }),
+              HasSubstr("seed1/checkpoint/train_log.jsonl:1: not a train_log.jsonl line"));
 }
 
 TEST_F(ReportFilesTest, ResultsFilesRoundTripAndBadLinesAreLocated) {

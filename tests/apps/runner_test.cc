@@ -14,6 +14,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 
 #include "apps/commands.h"
 #include "apps/policies.h"
@@ -153,6 +154,18 @@ TEST_F(RunnerTest, RunsEveryCellAndWritesEveryOutput) {
   EXPECT_THAT(table, HasSubstr("| lift_cube | lift_height_m |"));
   EXPECT_THAT(table, Not(HasSubstr("Partial")));
   EXPECT_THAT(ReadFile(out + "/timing.md"), HasSubstr("| bc (state) | 2 | 40 |"));
+  // Evaluation during training (validation_eval: every 20 steps, 2 episodes): the learning curves, the
+  // validation column, and the logs beside the checkpoints.
+  EXPECT_THAT(table, HasSubstr("| task | bc (state) | validation, last 3 | bc_short (state) | validation, last 3 |"));
+  const std::string curves = ReadFile(out + "/curves/curves.csv");
+  EXPECT_THAT(curves, HasSubstr("\nlift_cube,state,bc,0,20,"));
+  EXPECT_THAT(curves, HasSubstr("\nlift_cube,state,bc,1,40,"));
+  EXPECT_THAT(curves, HasSubstr("\nlift_cube,state,bc_short,1,20,"));
+  EXPECT_EQ(Lines(out + "/curves/curves.csv").size(), 1u + 2 * 2 + 2 * 1);
+  EXPECT_TRUE(FileExists(out + "/curves/lift_cube_state_bc.png"));
+  EXPECT_TRUE(FileExists(out + "/curves/lift_cube_state_bc_short.png"));
+  EXPECT_THAT(ReadFile(CellDir(out, plan.cells[0].id) + "/checkpoint/config.yaml"),
+              HasSubstr("validation_eval:\n  every_steps: 20\n  episodes: 2"));
 }
 
 TEST_F(RunnerTest, EvaluatesTheLastCheckpointAsDifftopEvalWould) {
@@ -196,7 +209,14 @@ TEST_F(RunnerTest, ReportRebuildsTheTablesFromTheResultsFiles) {
   }
   EXPECT_TRUE(FileExists(copy + "/success.png"));
   EXPECT_TRUE(FileExists(copy + "/loss_lift_cube_state.png"));
-  // From episodes.jsonl alone (no suite.yaml, cells.jsonl or logs): the same rows.
+  // The curves too (the copy's were rebuilt from the committed logs).
+  fs::remove_all(copy + "/curves");
+  ASSERT_EQ(Main(static_cast<int>(argv.size()), argv.data()), 0);
+  EXPECT_EQ(ReadFile(copy + "/curves/curves.csv"), ReadFile(Root("w2") + "/curves/curves.csv"));
+  EXPECT_TRUE(FileExists(copy + "/curves/lift_cube_state_bc.png"));
+  // From episodes.jsonl alone (no suite.yaml, cells.jsonl or logs): the same rows, without the
+  // validation columns (which need the logs).
+  const std::regex validation_cell(R"( [0-9.]+( \[[^\]]*\])? \((1 seed|[0-9]+ seeds)\) \|)");
   const std::string alone = Root("report_alone");
   fs::create_directories(alone);
   fs::copy_file(Root("w2") + "/episodes.jsonl", alone + "/episodes.jsonl");
@@ -207,7 +227,8 @@ TEST_F(RunnerTest, ReportRebuildsTheTablesFromTheResultsFiles) {
   for (const std::string& line : want) {
     if (line.rfind("| lift_cube |", 0) != 0) continue;
     ++rows;
-    EXPECT_NE(std::find(got.begin(), got.end(), line), got.end()) << line;
+    const std::string without = std::regex_replace(line, validation_cell, "");
+    EXPECT_NE(std::find(got.begin(), got.end(), without), got.end()) << without;
   }
   EXPECT_EQ(rows, 4);  // per-seed (success_once, success_at_end), pooled and metric rows
   EXPECT_TRUE(FileExists(alone + "/success.png"));

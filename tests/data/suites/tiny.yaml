@@ -13,3 +13,5 @@ videos: 1
 policies:
   - {name: bc, config: bc_tiny.yaml}
   - {name: bc_short, policy: bc, config: bc_tiny.yaml, steps: 20}
+# Evaluation during training on 2 validation seeds at steps 20 and 40 (bc) and 20 (bc_short): curves/.
+validation_eval: {every_steps: 20, episodes: 2}
