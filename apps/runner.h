@@ -13,7 +13,8 @@
 /// training, and is otherwise evaluated like any cell. Its work: the demonstrations
 /// of its (task, mode) (recorded once per suite output, reused by every cell and by later runs), training
 /// through the policy registry into <out>/cells/<id>/checkpoint (with the base cell's checkpoint as
-/// TrainRequest::base_dir when the entry names a base), evaluation of the LAST checkpoint (reloaded from
+/// TrainRequest::base_dir when the entry names a base; with the cell's validation_eval, evaluations on
+/// the first validation seeds during training: apps/evaluate.h ValidationEvaluator), evaluation of the LAST checkpoint (reloaded from
 /// disk, as `difftop eval` would) on the cell's evaluation seeds (its suite's eval_split; the worker first
 /// refuses a spec whose validation range or validation-split seeds reach the demonstration or test seeds), rollout videos of the first `videos`
 /// evaluation episodes, and <out>/cells/<id>/result.json, written atomically: status "ok" or "failed"
@@ -66,11 +67,15 @@
 ///                           checkpoint rule; refreshed after every finished cell (marked partial)
 ///   success.png             success per task and column with 95% Wilson intervals
 ///   loss_<task>_<obs>.png   training loss curves (mean over seeds) of every policy entry
+///   curves/                 with validation_eval: learning curves per (task, obs, entry) and curves.csv
+///                           (apps/curves.h)
 ///   demos/                  demonstration files (<task>-<obs>-n<count>-<hash>.h5), their specs and logs
 ///   cells/<task>/<obs>/<policy>/seed<k>/
 ///       cell.yaml           the resolved cell spec
 ///       checkpoint/         checkpoint.h5, config.yaml (resolved run and policy config), task.yaml
-///                           (resolved task config), train_log.jsonl
+///                           (resolved task config), train_log.jsonl (with the in-training
+///                           evaluations on validation seeds when the cell has validation_eval); under
+///                           results/ only the last three are committed (.gitignore)
 ///       result.json, log.txt, videos/seed_<seed>.mp4
 ///
 /// Progress (stderr): a line per finished cell, "[3/12] lift_cube/state/bc/seed0: success 0.92 [0.81,
