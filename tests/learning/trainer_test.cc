@@ -124,6 +124,58 @@ TEST_F(TrainerTest, TheModelEndsWithTheInferenceWeights) {
   EXPECT_GT(averaged.theta_[0], 0.1);
 }
 
+// The in-training evaluation (TrainOptions::evaluate): called at every k-th step and at the last, with the
+// model holding the inference weights (the EMA's); whatever the callback does to the parameters, training
+// goes on from its own weights and ends where it ends without it; each call is a log line.
+TEST_F(TrainerTest, InTrainingEvaluationSeesTheInferenceWeightsAndChangesNothing) {
+  const DemoDataset data = Data(0.0);
+  TrainConfig c = Config(10, 4);
+  c.use_ema = true;
+  c.ema.warmup = false;
+  c.ema.max_decay = 0.9;
+  TrainOptions plain_run;
+  plain_run.progress = false;
+  FakeModel plain, evaluated;
+  RunTraining(c, data, &plain, plain_run);
+  TrainOptions run;
+  run.progress = false;
+  run.out_dir = Path("run");
+  run.evaluate_every = 4;
+  std::vector<int64_t> steps;
+  std::vector<float> seen;
+  run.evaluate = [&](int64_t step) {
+    steps.push_back(step);
+    seen.push_back(evaluated.theta_[0]);
+    evaluated.theta_[0] = 123.0f;  // a careless callback: the loop restores the training weights
+    InTrainingEval e;
+    e.episodes = 2;
+    e.success_once = 0.5;
+    e.metrics["m"] = static_cast<double>(step);
+    return e;
+  };
+  const TrainSummary s = RunTraining(c, data, &evaluated, run);
+  EXPECT_EQ(steps, (std::vector<int64_t>{4, 8, 10}));
+  EXPECT_EQ(evaluated.theta_[0], plain.theta_[0]) << "bit-identical with and without the evaluation";
+  ASSERT_EQ(seen.size(), 3u);
+  EXPECT_EQ(seen.back(), plain.theta_[0]) << "the last evaluation sees the final (EMA) weights";
+  ASSERT_EQ(s.evaluations.size(), 3u);
+  EXPECT_EQ(s.evaluations[1].first, 8);
+  int lines = 0;
+  for (const Json& line : ReadJsonLines(Path("run/train_log.jsonl"))) {
+    if (!line.contains("validation_eval")) continue;
+    ++lines;
+    EXPECT_EQ(line.at("validation_eval").at("success_once").get<double>(), 0.5);
+    EXPECT_EQ(line.at("validation_eval").at("metrics").at("m").get<double>(), line.at("step").get<double>());
+    EXPECT_GE(line.at("wall_s").get<double>(), line.at("train_s").get<double>());
+  }
+  EXPECT_EQ(lines, 3);
+  TrainOptions missing;
+  missing.progress = false;
+  missing.evaluate_every = 2;
+  FakeModel m;
+  EXPECT_THROW(RunTraining(c, data, &m, missing), std::invalid_argument);
+}
+
 TEST_F(TrainerTest, TrainingStepsAreTheLoopsSteps) {
   // The steps a benchmark times (TrainingSteps) see the same batches and reach the same weights as
   // RunTraining, EMA included.
