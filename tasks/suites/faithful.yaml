@@ -15,13 +15,14 @@ seeds: [0]
 demos: 100
 eval_episodes: 20
 videos: 1
-# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
-# per replan (BC's, Diffusion Policy's and so Residual's defaults; DiffTOP's default of 8 / 4 is set to
-# 16 / 8 per entry below). The planner refuses a chunked non-ablation entry that differs.
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
+# per replan: DiffTOP's default (policy/configs/difftop.yaml); BC, Diffusion Policy are set to it per
+# entry below (their defaults are 16 / 8), and a Residual takes its base's. The planner refuses a chunked
+# non-ablation entry that differs. (DiffTOP with a 16-action chunk diverged at its default learning rate.)
 same_control: true
 policies:
-  - {name: bc, steps: 2000}
-  - {name: difftop+bc, policy: difftop, base: bc, steps: 300, set: [policy.model.horizon=16, policy.n_action_steps=8]}
+  - {name: bc, steps: 2000, set: [policy.horizon=8, policy.n_action_steps=4]}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 300}
   # The released code's form keeps its own control (horizon 4, 4 executed): a comparison of forms, marked
   # as an ablation so that same_control holds the headline entries only.
   - {name: difftop_faithful+bc, policy: difftop, config: policy/configs/difftop_faithful.yaml, base: bc, steps: 300,

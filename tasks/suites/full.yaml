@@ -17,22 +17,25 @@ seeds: [0, 1, 2]
 demos: 100
 eval_episodes: 100
 videos: 3
-# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
-# per replan (BC's, Diffusion Policy's and so Residual's and IBC+Diffusion's defaults; DiffTOP's default
-# of 8 / 4 is set to 16 / 8 per entry below; BC-RNN, IBC and DiffTOP+BC-RNN act one step at a time). The planner refuses a chunked non-ablation entry that differs.
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
+# per replan: DiffTOP's default (policy/configs/difftop.yaml); BC, Diffusion Policy and IBC+Diffusion are
+# set to it per entry below (their defaults are 16 / 8), and a Residual takes its base's. The planner
+# refuses a chunked non-ablation entry that differs. BC-RNN, IBC and DiffTOP+BC-RNN act one step at a
+# time. (DiffTOP with a 16-action chunk diverged at its default learning rate.)
 same_control: true
 policies:
-  - {name: bc}
+  - {name: bc, set: [policy.horizon=8, policy.n_action_steps=4]}
   - {name: bc_rnn}
-  - {name: diffusion}
+  - {name: diffusion, set: [policy.horizon=8, policy.n_action_steps=4]}
   - {name: ibc}
-  - {name: ibc+diffusion, policy: ibc, config: baselines/configs/ibc_diffusion.yaml, base: diffusion}
+  - {name: ibc+diffusion, policy: ibc, config: baselines/configs/ibc_diffusion.yaml, base: diffusion,
+     set: [policy.horizon=8, policy.n_action_steps=4]}
   - {name: residual+bc, policy: residual, base: bc}
   - {name: residual+bc_rnn, policy: residual, base: bc_rnn}
-  - {name: difftop+bc, policy: difftop, base: bc, set: [policy.model.horizon=16, policy.n_action_steps=8]}
+  - {name: difftop+bc, policy: difftop, base: bc}
   - {name: residual+diffusion, policy: residual, base: diffusion}
   - {name: difftop+bc_rnn, policy: difftop, config: policy/configs/difftop_bc_rnn.yaml, base: bc_rnn}
-  - {name: difftop+diffusion, policy: difftop, base: diffusion, set: [policy.model.horizon=16, policy.n_action_steps=8]}
+  - {name: difftop+diffusion, policy: difftop, base: diffusion}
   # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
   - {name: noop}
   - {name: expert}

@@ -15,17 +15,18 @@ seeds: [0]
 demos: 100
 eval_episodes: 20
 videos: 1
-# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
-# per replan (BC's, Diffusion Policy's and so Residual's defaults; DiffTOP's default of 8 / 4 is set to
-# 16 / 8 per entry below). The planner refuses a chunked non-ablation entry that differs.
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
+# per replan: DiffTOP's default (policy/configs/difftop.yaml); BC, Diffusion Policy are set to it per
+# entry below (their defaults are 16 / 8), and a Residual takes its base's. The planner refuses a chunked
+# non-ablation entry that differs. (DiffTOP with a 16-action chunk diverged at its default learning rate.)
 same_control: true
 policies:
-  - {name: bc, steps: 600}
-  - {name: difftop+bc, policy: difftop, base: bc, steps: 200, observations: [rgb, pointcloud], set: [policy.model.horizon=16, policy.n_action_steps=8]}
+  - {name: bc, steps: 600, set: [policy.horizon=8, policy.n_action_steps=4]}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 200, observations: [rgb, pointcloud]}
   - {name: difftop_zero_init, policy: difftop, config: policy/configs/difftop_zero_init.yaml, steps: 200,
-     observations: [rgb, pointcloud], set: [policy.model.horizon=16, policy.n_action_steps=8]}
+     observations: [rgb, pointcloud]}
   - {name: difftop_gaussian_init, policy: difftop, config: policy/configs/difftop_gaussian_init.yaml,
-     steps: 200, observations: [rgb, pointcloud], set: [policy.model.horizon=16, policy.n_action_steps=8]}
+     steps: 200, observations: [rgb, pointcloud]}
   # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
   - {name: noop}
   - {name: expert}

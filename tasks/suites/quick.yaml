@@ -16,16 +16,16 @@ videos: 2
 # Evaluation during training (rule 2), kept cheap: the first 5 validation seeds every 250 steps (100 for
 # DiffTOP) and at the last step; curves in curves/.
 validation_eval: {every_steps: 250, episodes: 5}
-# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
-# per replan (BC's, Diffusion Policy's and so Residual's defaults; DiffTOP's default of 8 / 4 is set to
-# 16 / 8 per entry below). The planner refuses a chunked non-ablation entry that differs.
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
+# per replan: DiffTOP's default (policy/configs/difftop.yaml); BC, Diffusion Policy are set to it per
+# entry below (their defaults are 16 / 8), and a Residual takes its base's. The planner refuses a chunked
+# non-ablation entry that differs. (DiffTOP with a 16-action chunk diverged at its default learning rate.)
 same_control: true
 policies:
-  - {name: bc, steps: 1000}
+  - {name: bc, steps: 1000, set: [policy.horizon=8, policy.n_action_steps=4]}
   - {name: bc_rnn, steps: 1000}
   - {name: residual+bc, policy: residual, base: bc, steps: 500}
-  - {name: difftop+bc, policy: difftop, base: bc, steps: 300, set: [policy.model.horizon=16, policy.n_action_steps=8],
-     validation_eval: {every_steps: 100, episodes: 5}}
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 300, validation_eval: {every_steps: 100, episodes: 5}}
   # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
   - {name: noop}
   - {name: expert}

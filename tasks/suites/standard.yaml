@@ -29,23 +29,22 @@ videos: 2
 # of each seed's last 3 evaluations beside the headline (rule 3).
 validation_eval: {every_steps: 250, episodes: 10}
 validation_mean_last: 3
-# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 16 actions and executes 8
-# per replan (BC's, Diffusion Policy's and so Residual's defaults; DiffTOP's default of 8 / 4 is set to
-# 16 / 8 per entry below). The planner refuses a chunked non-ablation entry that differs.
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
+# per replan: DiffTOP's default (policy/configs/difftop.yaml); BC, Diffusion Policy are set to it per
+# entry below (their defaults are 16 / 8), and a Residual takes its base's. The planner refuses a chunked
+# non-ablation entry that differs. (DiffTOP with a 16-action chunk diverged at its default learning rate.)
 same_control: true
 policies:
-  - {name: bc, steps: 3000}
-  - {name: diffusion, steps: 3000}
+  - {name: bc, steps: 3000, set: [policy.horizon=8, policy.n_action_steps=4]}
+  - {name: diffusion, steps: 3000, set: [policy.horizon=8, policy.n_action_steps=4]}
   - {name: residual+bc, policy: residual, base: bc, steps: 1000, validation_eval: {every_steps: 100, episodes: 10}}
-  - {name: difftop+bc, policy: difftop, base: bc, steps: 1000, set: [policy.model.horizon=16, policy.n_action_steps=8],
-     validation_eval: {every_steps: 100, episodes: 10}}
-  # Ablation of the replan rate (rule 5): BC and DiffTOP+BC executing 4 of their 16 actions per replan
-  # (DiffTOP's own default rate), state tasks only.
-  - {name: bc_replan4, policy: bc, steps: 3000, set: [policy.n_action_steps=4], ablation: true,
+  - {name: difftop+bc, policy: difftop, base: bc, steps: 1000, validation_eval: {every_steps: 100, episodes: 10}}
+  # Ablation of the replan rate (rule 5): BC and DiffTOP+BC executing all 8 actions of their chunk
+  # before replanning, state tasks only.
+  - {name: bc_replan8, policy: bc, steps: 3000, set: [policy.horizon=8, policy.n_action_steps=8], ablation: true,
      observations: [state]}
-  - {name: difftop+bc_replan4, policy: difftop, base: bc, steps: 1000,
-     set: [policy.model.horizon=16, policy.n_action_steps=4], ablation: true, observations: [state],
-     validation_eval: {every_steps: 100, episodes: 10}}
+  - {name: difftop+bc_replan8, policy: difftop, base: bc, steps: 1000, set: [policy.n_action_steps=8],
+     ablation: true, observations: [state], validation_eval: {every_steps: 100, episodes: 10}}
   # Reference rows (docs/protocol.md): the zero action and the scripted expert, untrained, on the test seeds.
   - {name: noop}
   - {name: expert}
