@@ -147,6 +147,7 @@ Json CellTiming(const CellSpec& c, const std::optional<CellResult>& r) {
   t["status"] = EnumName(r->status);
   t["train_steps"] = r->train.steps;
   t["train_s"] = r->train_s;
+  t["validation_eval_s"] = r->train.eval_seconds;  // of train_s: the evaluations during training
   t["eval_s"] = r->eval_s;
   t["video_s"] = r->video_s;
   t["total_s"] = r->total_s;
@@ -735,6 +736,7 @@ Json CellResultToJson(const CellResult& r) {
   train["final_val_loss"] = r.train.final_val_loss;
   Json& timing = j["timing"];
   timing["train_s"] = r.train_s;
+  timing["validation_eval_s"] = r.train.eval_seconds;
   timing["eval_s"] = r.eval_s;
   timing["video_s"] = r.video_s;
   timing["total_s"] = r.total_s;
@@ -770,6 +772,7 @@ CellResult CellResultFromJson(const Json& j) {
   r.train.final_val_loss = NumberOrNaN(train.at("final_val_loss"));
   const Json& timing = j.at("timing");
   r.train_s = timing.at("train_s").get<double>();
+  if (timing.contains("validation_eval_s")) r.train.eval_seconds = timing.at("validation_eval_s").get<double>();
   r.eval_s = timing.at("eval_s").get<double>();
   r.video_s = timing.at("video_s").get<double>();
   r.total_s = timing.at("total_s").get<double>();

@@ -62,7 +62,9 @@
 ///   suite.yaml              the resolved suite
 ///   episodes.jsonl          every evaluation episode, suite order (apps/report.h: BenchEpisodeToJson)
 ///   cells.jsonl             one line per planned cell: id, task, obs, policy, kind, seed, status, error
-///   timing.json, timing.md  training and evaluation time per cell, ms per action, demos time, wall time
+///   timing.json, timing.md  training and evaluation time per cell (timing.json: of train_s, the
+///                           evaluations during training as validation_eval_s), ms per action, demos
+///                           time, wall time
 ///   table.md, table.csv     the results table (apps/report.h), stating the success definition and the
 ///                           checkpoint rule; refreshed after every finished cell (marked partial)
 ///   success.png             success per task and column with 95% Wilson intervals
