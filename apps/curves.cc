@@ -44,8 +44,10 @@ std::vector<std::string> MetricNames(const std::vector<const CellCurve*>& curves
 
 // One panel: the value `y` of every seed's points against the step or the training time.
 RgbImage Panel(const std::vector<const CellCurve*>& seeds, const std::string& title, const std::string& y_label,
-               bool against_time, const std::function<double(const InTrainingEval&)>& y, int width, int height) {
+               bool against_time, const std::function<double(const InTrainingEval&)>& y, int width, int height,
+               std::vector<double> y_include = {}) {
   LinePlot plot;
+  plot.y_include = std::move(y_include);
   plot.title = title;
   plot.x_label = against_time ? "training time (s, evaluations excluded)" : "training step";
   plot.y_label = y_label;
@@ -202,18 +204,18 @@ void WriteCurvePlots(const std::string& dir, const std::vector<CellCurve>& curve
     const std::string entry = policy + ", " + task + " (" + obs + ")";
     const std::string name = EnumName(success);
     auto pair = [&](const std::string& what, const std::string& y_label,
-                    const std::function<double(const InTrainingEval&)>& y) {
-      return std::vector<RgbImage>{Panel(seeds, what + ", " + entry, y_label, false, y, kW, kH),
-                                   Panel(seeds, what + ", " + entry, y_label, true, y, kW, kH)};
+                    const std::function<double(const InTrainingEval&)>& y, const std::vector<double>& include) {
+      return std::vector<RgbImage>{Panel(seeds, what + ", " + entry, y_label, false, y, kW, kH, include),
+                                   Panel(seeds, what + ", " + entry, y_label, true, y, kW, kH, include)};
     };
     std::vector<std::vector<RgbImage>> rows;
     rows.push_back(pair("validation " + name, name + " rate",
-                        [&](const InTrainingEval& e) { return SuccessOf(e, success); }));
+                        [&](const InTrainingEval& e) { return SuccessOf(e, success); }, {0.0, 1.0}));
     for (const std::string& m : MetricNames(seeds)) {
       rows.push_back(pair("validation " + m, "mean " + m + " at the end", [m](const InTrainingEval& e) {
         const auto it = e.metrics.find(m);
         return it == e.metrics.end() ? kNaN : it->second;
-      }));
+      }, {}));
     }
     rows.push_back({LossPanel(seeds, "training loss, " + entry, 2 * kW, kH)});
     WritePng(Compose(rows, 2 * kW), dir + "/" + task + "_" + obs + "_" + policy + ".png");

@@ -323,6 +323,13 @@ RgbImage RenderLinePlot(const LinePlot& plot, int width, int height) {
     x_lo = 0.0, x_hi = 1.0;
     y_lo = plot.log_y ? -1.0 : 0.0, y_hi = plot.log_y ? 0.0 : 1.0;
   }
+  if (!plot.log_y) {
+    for (double v : plot.y_include) {
+      if (!std::isfinite(v)) continue;
+      y_lo = std::min(y_lo, v);
+      y_hi = std::max(y_hi, v);
+    }
+  }
   if (x_lo == x_hi) x_lo -= 0.5, x_hi += 0.5;
   // Axis ranges: nice bounds (linear) or whole decades (log).
   std::vector<double> y_ticks;

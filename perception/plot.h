@@ -63,6 +63,8 @@ struct LinePlot {
   std::string y_label;
   std::vector<LineSeries> series;
   bool log_y = false;  // log10 y axis with ticks at powers of ten
+  /// Values the linear y axis spans whatever the data (e.g. {0, 1} for a rate); ignored on a log axis.
+  std::vector<double> y_include;
 };
 
 /// The pixel rectangle of the data area (inside the axes): x in [left, right], y in [top, bottom].

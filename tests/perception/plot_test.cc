@@ -168,6 +168,30 @@ TEST(LinePlotTest, DrawsEverySeriesInItsColourAndSkipsGaps) {
   EXPECT_NO_THROW(RenderLinePlot(LinePlot{}, 640, 360));
 }
 
+// y_include widens the linear axis: a rate of 1.0 throughout is drawn at the top of a [0, 1] axis, not in
+// the middle of the [0.5, 1.5] axis its data alone would give.
+TEST(LinePlotTest, YIncludeSpansTheGivenValues) {
+  LinePlot p;
+  p.series = {{"seed 0", {0, 100, 200}, {1.0, 1.0, 1.0}}};
+  auto mean_row = [](const RgbImage& img) {
+    double sum = 0.0;
+    int n = 0;
+    for (int y = 0; y < img.height; ++y) {
+      for (int x = 0; x < img.width; ++x) {
+        if (img.at(x, y) == PlotColor(0)) sum += y, ++n;
+      }
+    }
+    return n ? sum / n : kNaN;
+  };
+  const double alone = mean_row(RenderLinePlot(p, 640, 360));
+  p.y_include = {0.0, 1.0};
+  const double spanned = mean_row(RenderLinePlot(p, 640, 360));
+  EXPECT_LT(spanned, alone - 40.0);
+  p.log_y = true;  // ignored on a log axis
+  p.y_include = {1e-9};
+  EXPECT_NO_THROW(RenderLinePlot(p, 640, 360));
+}
+
 TEST(LinePlotTest, RejectsSeriesOfDifferentLengths) {
   LinePlot p;
   p.series = {{"bc", {0, 1}, {1.0}}};
