@@ -453,10 +453,10 @@ bool IsReferenceColumn(const ResultsTable& t, std::size_t c) {
   return it != t.column_kinds.end() && IsReferenceKind(it->second);
 }
 
-// The checkpoint rule in one line, above every table.
-std::string RuleLine(const ResultsTable& t) {
+// The checkpoint rule in one line, above every table; the headline's names its validation column.
+std::string RuleLine(const ResultsTable& t, bool headline = false) {
   std::string line = "Checkpoint: the last (test seeds; nothing is selected on test seeds)";
-  if (!t.validation.empty()) {
+  if (headline && !t.validation.empty()) {
     line += "; `validation`: the mean over seeds of each seed's last " + std::to_string(t.validation_last) +
             " in-training evaluations on validation seeds, reported beside it";
   }
@@ -505,7 +505,7 @@ std::string SeedMeanSection(const ResultsTable& t) {
   std::string md = "\n## Success (`" + std::string(EnumName(t.success)) +
                    "`), mean over training seeds\n\nMean of the per-seed success rates [95% Student-t interval over "
                    "seeds, clipped to [0, 1]] (seeds x evaluation episodes each). " +
-                   RuleLine(t) + HeadlineHeaderRow(t);
+                   RuleLine(t, true) + HeadlineHeaderRow(t);
   for (const std::string& task : t.tasks) {
     md += "| " + task + " |";
     for (std::size_t c = 0; c < t.columns.size(); ++c) {
