@@ -15,8 +15,13 @@ seeds: [0]
 demos: 100
 eval_episodes: 20
 videos: 1
+# Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
+# per replan: DiffTOP's default (policy/configs/difftop.yaml); BC, Diffusion Policy are set to it per
+# entry below (their defaults are 16 / 8), and a Residual takes its base's. The planner refuses a chunked
+# non-ablation entry that differs. (DiffTOP with a 16-action chunk diverged at its default learning rate.)
+same_control: true
 policies:
-  - {name: bc, steps: 600}
+  - {name: bc, steps: 600, set: [policy.horizon=8, policy.n_action_steps=4]}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 200, observations: [rgb, pointcloud]}
   - {name: difftop_zero_init, policy: difftop, config: policy/configs/difftop_zero_init.yaml, steps: 200,
      observations: [rgb, pointcloud]}
