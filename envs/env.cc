@@ -52,7 +52,7 @@ Observation Env::Reset(uint64_t seed) {
   }
   // Let the scene settle for one control period with the robot holding its home pose.
   for (int s = 1; s <= task_->config().substeps(); ++s) {
-    scene_->robot().ApplySubstep(s, task_->config().substeps());
+    task_->ApplySubstep(scene_.get(), s, task_->config().substeps());
     scene_->world().Step();
   }
   return Observe();
@@ -117,11 +117,14 @@ Observation Env::Observe() {
 
 StepResult Env::Step(const Eigen::VectorXf& action) {
   if (done_) throw std::logic_error("Env::Step called after the episode ended (call Reset)");
-  Robot& robot = scene_->robot();
-  robot.SetAction(action);
+  if (action.size() != action_dim()) {
+    throw std::invalid_argument("Env::Step: expected an action of " + std::to_string(action_dim()) +
+                                " values, got " + std::to_string(action.size()));
+  }
+  task_->ApplyAction(scene_.get(), action);
   const int n = task_->config().substeps();
   for (int s = 1; s <= n; ++s) {
-    robot.ApplySubstep(s, n);
+    task_->ApplySubstep(scene_.get(), s, n);
     scene_->world().Step();
   }
   ++steps_;

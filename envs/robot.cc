@@ -37,8 +37,10 @@ Robot::Robot(const RobotConfig& config, World* world) : config_(config), world_(
   gripper_command_ = config.kind == "gripper" ? config.home_gripper : 0.0;
   if (config.kind == "gripper") {
     BuildGripper();
-  } else {
+  } else if (config.kind == "pusher") {
     BuildPusher();
+  } else {
+    return;  // kind none: no body, an inert controller (robot.h)
   }
   ApplySubstep(1, 1);
 }
@@ -191,6 +193,7 @@ void Robot::SetAction(const Eigen::VectorXf& action) {
     throw std::invalid_argument("Robot::SetAction: expected an action of " + std::to_string(config_.action_dim()) +
                                 " values, got " + std::to_string(action.size()));
   }
+  if (body_ == nullptr) return;  // kind none: the task applies its actions (Task::ApplyAction)
   prev_target_pos_ = target_pos_;
   prev_target_yaw_ = target_yaw_;
   Eigen::Vector3d delta = Eigen::Vector3d::Zero();
@@ -215,6 +218,7 @@ void Robot::SetAction(const Eigen::VectorXf& action) {
 }
 
 void Robot::ApplySubstep(int s, int n) {
+  if (weld_ == nullptr) return;  // kind none
   const double alpha = static_cast<double>(s) / n;
   const Eigen::Vector3d p = prev_target_pos_ + alpha * (target_pos_ - prev_target_pos_);
   const double yaw = prev_target_yaw_ + alpha * (target_yaw_ - prev_target_yaw_);
@@ -234,6 +238,7 @@ void Robot::ResetPose(const Eigen::Vector3d& p_WG, double yaw) {
   for (int i = 0; i < 3; ++i) p[i] = std::clamp(p[i], config_.workspace_min_m[i], config_.workspace_max_m[i]);
   target_pos_ = prev_target_pos_ = p;
   target_yaw_ = prev_target_yaw_ = yaw;
+  if (body_ == nullptr) return;  // kind none
   const btTransform X_WT(btQuaternion(btVector3(0, 0, 1), yaw), btVector3(p.x(), p.y(), p.z()));
   body_->setBaseWorldTransform(X_WT * btTransform(btQuaternion::getIdentity(), -tcp_in_base_));
   body_->setBaseVel(btVector3(0, 0, 0));
@@ -247,6 +252,12 @@ void Robot::ResetPose(const Eigen::Vector3d& p_WG, double yaw) {
 }
 
 Eigen::Isometry3d Robot::X_WG() const {
+  if (body_ == nullptr) {  // kind none: a fixed virtual TCP at the home pose
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.translation() = Eigen::Vector3d(config_.home_position_m[0], config_.home_position_m[1], config_.home_position_m[2]);
+    X.linear() = Eigen::AngleAxisd(config_.home_yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    return X;
+  }
   const btTransform X_WBase = body_->getBaseWorldTransform();
   return ToEigen(X_WBase * btTransform(btQuaternion::getIdentity(), tcp_in_base_));
 }

@@ -1,6 +1,7 @@
 #pragma once
 /// The robot: a floating parallel-jaw gripper or a pusher tool, and the controller that turns
-/// normalized actions into motion.
+/// normalized actions into motion; or none (kind `none`) for tasks that actuate their own bodies (the
+/// control tasks: a cart-pole's cart, a planar arm's joints; Task::ApplyAction).
 ///
 /// Frames. W: world (table top at z = 0, z up). G: the tool-centre point (TCP) frame: for the gripper
 /// the point midway between the fingertips, for the pusher the centre of the pusher's bottom face; z up,
@@ -23,6 +24,13 @@
 ///
 /// Proprioception (Observation::proprio), 6 values: p_WG (3, metres), sin(yaw), cos(yaw), finger
 /// opening (metres; 0 for the pusher).
+///
+/// Kind `none`: no body is built. `actions` then names the task's own action components (any non-empty,
+/// duplicate-free names, e.g. [force] or [shoulder, wrist]; the task class checks them), so
+/// action_dim() stays the one action dimension everything reads. The controller is inert: SetAction
+/// checks the size and changes nothing, the TCP is a fixed virtual frame at the home pose (so the
+/// proprioception is constant and point clouds in the `tcp` frame still have a frame), and nothing
+/// touches the robot.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -40,7 +48,7 @@ class btMultiBodyJointMotor;
 namespace difftop {
 
 struct RobotConfig {
-  std::string kind = "gripper";  // gripper | pusher
+  std::string kind = "gripper";  // gripper | pusher | none
   std::vector<std::string> actions = {"x", "y", "z", "yaw", "gripper"};
   double max_delta_pos_m = 0.02;
   double max_delta_yaw_rad = 0.2;
@@ -69,11 +77,15 @@ struct RobotConfig {
   double base_yaw_rad = 0.0;
   std::array<double, 4> rgba = {0.25, 0.27, 0.3, 1.0};
   std::array<double, 4> finger_rgba = {0.85, 0.55, 0.15, 1.0};
+  SourceLocation where;  // where the robot map was written (for the task classes' checks)
 
   template <class A>
   void Serialize(A* a) {
-    a->Visit("kind", &kind, Constraint::OneOf({"gripper", "pusher"}));
-    a->Visit("actions", &actions, Constraint::OneOf({"x", "y", "z", "yaw", "gripper"}));
+    a->Location(&where);
+    a->Visit("kind", &kind, Constraint::OneOf({"gripper", "pusher", "none"}));
+    // A robot of kind none names the task's own action components (checked by the task class).
+    a->Visit("actions", &actions,
+             kind == "none" ? Constraint::NonEmpty() : Constraint::OneOf({"x", "y", "z", "yaw", "gripper"}));
     a->Visit("max_delta_pos_m", &max_delta_pos_m, Constraint::Range(1e-06, limits::kMaxDeltaPos));
     a->Visit("max_delta_yaw_rad", &max_delta_yaw_rad, Constraint::Range(0.0, limits::kMaxDeltaYaw));
     a->Visit("max_target_lead_m", &max_target_lead_m, Constraint::Range(1e-06, limits::kMaxLength));
@@ -98,15 +110,25 @@ struct RobotConfig {
     a->Visit("base_yaw_rad", &base_yaw_rad, Constraint::Range(-limits::kMaxAngle, limits::kMaxAngle));
     a->Visit("rgba", &rgba, Constraint::Range(0.0, 1.0));
     a->Visit("finger_rgba", &finger_rgba, Constraint::Range(0.0, 1.0));
-    bool ordered = !actions.empty();
-    const std::vector<std::string> order = {"x", "y", "z", "yaw", "gripper"};
-    std::size_t k = 0;
-    for (const std::string& c : actions) {
-      while (k < order.size() && order[k] != c) ++k;
-      ordered = ordered && k < order.size();
-      ++k;
+    if (kind == "none") {
+      bool unique = !actions.empty();
+      for (std::size_t i = 0; i < actions.size(); ++i) {
+        for (std::size_t j = 0; j < i; ++j) unique = unique && actions[i] != actions[j];
+      }
+      a->Require(unique, "robot.actions of a robot of kind none must be a non-empty, duplicate-free list of the "
+                         "task's action names");
+    } else {
+      bool ordered = !actions.empty();
+      const std::vector<std::string> order = {"x", "y", "z", "yaw", "gripper"};
+      std::size_t k = 0;
+      for (const std::string& c : actions) {
+        while (k < order.size() && order[k] != c) ++k;
+        ordered = ordered && k < order.size();
+        ++k;
+      }
+      a->Require(ordered,
+                 "robot.actions must be a non-empty, duplicate-free subset of [x, y, z, yaw, gripper] in that order");
     }
-    a->Require(ordered, "robot.actions must be a non-empty, duplicate-free subset of [x, y, z, yaw, gripper] in that order");
     a->Require(kind == "gripper" || std::find(actions.begin(), actions.end(), "gripper") == actions.end(),
                "a pusher has no 'gripper' action");
     bool box_ok = true;
@@ -152,7 +174,9 @@ class Robot {
   Eigen::VectorXd ControllerState() const;
 
   const RobotConfig& config() const { return config_; }
-  btMultiBody* body() const { return body_; }
+  btMultiBody* body() const { return body_; }  // nullptr for kind none
+  /// Whether the robot has a body (false for kind none).
+  bool has_body() const { return body_ != nullptr; }
   /// Collision objects of the fingers (for contact queries by tasks and experts); empty for the pusher.
   const std::vector<btCollisionObject*>& finger_colliders() const { return finger_colliders_; }
 

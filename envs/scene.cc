@@ -1,5 +1,6 @@
 #include "envs/scene.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "core/paths.h"
@@ -105,6 +106,24 @@ bool Scene::RobotTouches(const std::string& name) const {
     if (link != nullptr && link->m_multiBody == robot_->body() && Touching(m, 0.002)) return true;
   }
   return false;
+}
+
+int Scene::FingersTouching(const std::string& name) const {
+  const btCollisionObject* target = body(name);
+  const std::vector<btCollisionObject*>& fingers = robot_->finger_colliders();
+  std::vector<bool> touching(fingers.size(), false);
+  const btCollisionDispatcher* dispatcher = static_cast<const btCollisionDispatcher*>(world_->dynamics()->getDispatcher());
+  for (int i = 0; i < dispatcher->getNumManifolds(); ++i) {
+    const btPersistentManifold* m = dispatcher->getManifoldByIndexInternal(i);
+    const btCollisionObject* a = m->getBody0();
+    const btCollisionObject* b = m->getBody1();
+    const btCollisionObject* other = a == target ? b : (b == target ? a : nullptr);
+    if (other == nullptr) continue;
+    for (std::size_t f = 0; f < fingers.size(); ++f) {
+      if (other == fingers[f] && Touching(m, 0.002)) touching[f] = true;
+    }
+  }
+  return static_cast<int>(std::count(touching.begin(), touching.end(), true));
 }
 
 bool Scene::InContact(const std::string& a_name, const std::string& b_name) const {

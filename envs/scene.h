@@ -38,6 +38,8 @@ class Scene {
   double JointPosition(const std::string& child) const;
   /// True when a robot finger (or the pusher) touches body `name`.
   bool RobotTouches(const std::string& name) const;
+  /// How many of the gripper's fingers touch body `name` (0, 1 or 2; 0 without fingers). Both: a grasp.
+  int FingersTouching(const std::string& name) const;
   /// True when bodies a and b are in contact.
   bool InContact(const std::string& a, const std::string& b) const;
 

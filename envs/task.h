@@ -14,7 +14,15 @@
 ///   };
 ///
 /// A Task instance belongs to one Env: BuildScene may store the episode's randomized quantities (a goal
-/// pose, a peg size) in members for Success/Metrics/experts to read. Everything else is const.
+/// pose, a peg size) in members for Success/Metrics/experts to read, and ApplyAction the last action (a
+/// reward that penalizes effort reads it). Everything else is const.
+///
+/// Tasks without the gripper (robot kind `none`, envs/robot.h: the control tasks) build their own
+/// actuated bodies in BuildScene and override ApplyAction / ApplySubstep; config.robot.actions names
+/// their action components, so Env::action_dim() is unchanged for everything that reads it.
+///
+/// Rewards: Reward() is what Env::Step returns. Its default follows the config's `reward:` choice:
+/// DenseReward() (the class's staged reward, default: the sparse one) or SparseReward() (1 on success).
 
 #include <Eigen/Core>
 #include <map>
@@ -72,8 +80,23 @@ class Task {
   virtual std::map<std::string, double> Metrics(const Scene& /*scene*/) const { return {}; }
   /// Privileged low-dimensional object state; the class documents the layout.
   virtual Eigen::VectorXf PrivilegedState(const Scene& scene) const = 0;
-  /// Per-step reward. Default: 1 on success, else 0.
-  virtual double Reward(const Scene& scene) const { return Success(scene) ? 1.0 : 0.0; }
+  /// Per-step reward (what Env::Step returns). Default: DenseReward or SparseReward, as the config's
+  /// `reward:` says (dense when absent).
+  virtual double Reward(const Scene& scene) const {
+    return config_.reward_kind() == "sparse" ? SparseReward(scene) : DenseReward(scene);
+  }
+  /// 1 on success, else 0.
+  double SparseReward(const Scene& scene) const { return Success(scene) ? 1.0 : 0.0; }
+  /// The class's shaped reward: in [0, 1] every step, exactly 1 on success, staged (reach, grasp, lift /
+  /// push / pull, place; docs/rewards.md). Default: SparseReward.
+  virtual double DenseReward(const Scene& scene) const { return SparseReward(scene); }
+  /// Applies one control step's action (Env::action_dim() values, unclipped: the receiver clips) before
+  /// the control period's physics substeps. Default: the robot's controller (Robot::SetAction).
+  virtual void ApplyAction(Scene* scene, const Eigen::VectorXf& action) { scene->robot().SetAction(action); }
+  /// Before physics substep s of n (1-based) of a control period, and of the settling period after
+  /// BuildScene. Default: Robot::ApplySubstep. A task that drives its bodies by forces applies them here
+  /// (Bullet clears applied forces after every physics step).
+  virtual void ApplySubstep(Scene* scene, int s, int n) { scene->robot().ApplySubstep(s, n); }
   /// Whether the episode should end early (default: never; episodes run their step budget unless the
   /// Env is told to stop on success).
   virtual bool Failed(const Scene& /*scene*/, std::string* /*why*/) const { return false; }

@@ -144,6 +144,11 @@ struct TaskConfig {
   std::map<std::string, RangeConfig> randomization;  // declared by the class (TaskSpec)
   std::map<std::string, double> success;             // declared by the class (TaskSpec)
   std::vector<std::string> metrics;                   // metrics to report; empty = all the class offers
+  /// The per-step reward (Env::Step): "dense" (the class's staged reward in [0, 1], 1 on success;
+  /// docs/rewards.md) or "sparse" (1 on success, else 0). Absent means dense; the key is written to the
+  /// resolved config only when a file or --set states it, so configs that predate it resolve to the same
+  /// text (and the same run fingerprints).
+  std::optional<std::string> reward;
   std::vector<CameraConfig> cameras;
   std::vector<std::string> observations = {"state", "rgb", "pointcloud"};  // modes this task supports
   PointCloudConfig pointcloud;
@@ -171,6 +176,7 @@ struct TaskConfig {
     a->Visit("randomization", &randomization);
     a->Visit("success", &success);
     a->Visit("metrics", &metrics);
+    a->Visit("reward", &reward, Constraint::OneOf({"dense", "sparse"}));
     a->Visit("cameras", &cameras, Constraint::NonEmpty());
     a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
     a->Visit("pointcloud", &pointcloud);
@@ -220,6 +226,11 @@ struct TaskConfig {
     return "";
   }
   int substeps() const { return static_cast<int>(std::lround(physics.physics_hz / control_hz)); }
+  /// The reward kind in force: `reward`, or "dense" when absent.
+  const std::string& reward_kind() const {
+    static const std::string kDense = "dense";
+    return reward ? *reward : kDense;
+  }
   const ObjectConfig* FindObject(const std::string& object_name) const {
     for (const ObjectConfig& o : objects) {
       if (o.name == object_name) return &o;

@@ -96,11 +96,12 @@ int World::FindRigidBody(const std::string& name) const {
 
 btMultiBody* World::AddMultiBody(std::unique_ptr<btMultiBody> body,
                                  std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders,
-                                 std::vector<std::unique_ptr<CollisionGeometry>> shapes) {
+                                 std::vector<std::unique_ptr<CollisionGeometry>> shapes, bool collision) {
   world_->addMultiBody(body.get());
   for (auto& c : colliders) {
-    const int filter_group = static_cast<int>(btBroadphaseProxy::DefaultFilter);
-    const int filter_mask = static_cast<int>(btBroadphaseProxy::AllFilter);
+    const int filter_group = collision ? static_cast<int>(btBroadphaseProxy::DefaultFilter) : 0;
+    const int filter_mask = collision ? static_cast<int>(btBroadphaseProxy::AllFilter) : 0;
+    if (!collision) c->setCollisionFlags(c->getCollisionFlags() | btCollisionObject::CF_NO_CONTACT_RESPONSE);
     world_->addCollisionObject(c.get(), filter_group, filter_mask);
     colliders_.push_back(std::move(c));
   }

@@ -84,9 +84,11 @@ class World {
   const std::string& rigid_body_name(int index) const { return body_names_[index]; }
 
   /// Takes ownership of a multibody (already set up, links finalized) and adds it with its colliders.
+  /// collision == false: its colliders (kept for the link poses that visuals read) join no broadphase
+  /// pair and no ray test, like a rigid body with BodyProperties::collision false.
   btMultiBody* AddMultiBody(std::unique_ptr<btMultiBody> body,
                             std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders,
-                            std::vector<std::unique_ptr<CollisionGeometry>> shapes);
+                            std::vector<std::unique_ptr<CollisionGeometry>> shapes, bool collision = true);
   /// Takes ownership of a constraint and adds it.
   btMultiBodyConstraint* AddMultiBodyConstraint(std::unique_ptr<btMultiBodyConstraint> c);
   btTypedConstraint* AddConstraint(std::unique_ptr<btTypedConstraint> c);

@@ -1,5 +1,8 @@
 add_library(difftop_tasks
+  articulation.cc
+  cartpole_swingup.cc
   common.cc
+  control_rewards.cc
   demos.cc
   lift_cube.cc
   open_drawer.cc
@@ -7,6 +10,7 @@ add_library(difftop_tasks
   push_t.cc
   push_t_expert.cc
   push_t_geometry.cc
+  reacher_easy.cc
   registry.cc
   stack_cube.cc
 )

@@ -39,6 +39,10 @@ double NearestSymmetricYaw(double yaw, double period, double reference) {
   return yaw + k * period;
 }
 
+double ReachReward(double distance_m, double scale) { return 1.0 - std::tanh(scale * std::max(distance_m, 0.0)); }
+
+bool Grasped(const Scene& scene, const std::string& name) { return scene.FingersTouching(name) == 2; }
+
 Eigen::VectorXf ActionTowards(const Robot& robot, const Eigen::Vector3d& p_WT, double yaw_T, double gripper,
                               double gain) {
   const RobotConfig& rc = robot.config();

@@ -27,6 +27,13 @@ double WrapAngle(double a);
 /// pi / 2).
 double NearestSymmetricYaw(double yaw, double period, double reference);
 
+/// ManiSkill's distance shaping for dense rewards: 1 at distance 0, falling smoothly towards 0,
+/// 1 - tanh(scale * distance_m) (0.24 at 20 cm for the default scale 5 per metre).
+double ReachReward(double distance_m, double scale = 5.0);
+
+/// Both gripper fingers touch body `name` (Scene::FingersTouching): the grasp stage of dense rewards.
+bool Grasped(const Scene& scene, const std::string& name);
+
 /// A proportional controller in the normalized action space: moves the TCP towards p_WT and yaw_T
 /// (components the robot does not actuate are ignored), with the given gripper command. `gain` scales
 /// the step (1: reach the target in one control step when it is within max_delta).

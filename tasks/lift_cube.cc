@@ -1,5 +1,6 @@
 #include "tasks/lift_cube.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "tasks/common.h"
@@ -82,6 +83,15 @@ void LiftCube::BuildScene(Scene* scene, Rng* rng) {
 bool LiftCube::Success(const Scene& scene) const {
   const double h = scene.X_WO("cube").translation().z() - z0_;
   return h >= success_param("lift_height_m") && scene.RobotTouches("cube");
+}
+
+double LiftCube::DenseReward(const Scene& scene) const {
+  if (Success(scene)) return 1.0;
+  const Eigen::Vector3d p_cube = scene.X_WO("cube").translation();
+  const double reach = ReachReward((p_cube - scene.robot().X_WG().translation()).norm());
+  const double grasp = Grasped(scene, "cube") ? 1.0 : 0.0;
+  const double lift = grasp * std::clamp((p_cube.z() - z0_) / success_param("lift_height_m"), 0.0, 1.0);
+  return 0.25 * reach + 0.25 * grasp + 0.5 * lift;
 }
 
 std::map<std::string, double> LiftCube::Metrics(const Scene& scene) const {

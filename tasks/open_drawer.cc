@@ -184,6 +184,15 @@ double OpenDrawer::success_position_m() const {
 
 bool OpenDrawer::Success(const Scene& scene) const { return JointPosition(scene) >= success_position_m(); }
 
+double OpenDrawer::DenseReward(const Scene& scene) const {
+  if (Success(scene)) return 1.0;
+  const double reach = ReachReward((GripCentre(scene) - scene.robot().X_WG().translation()).norm());
+  const double grasp = Grasped(scene, "drawer") ? 1.0 : 0.0;
+  const double target = success_position_m();
+  const double pull = target > 0.0 ? std::clamp(JointPosition(scene) / target, 0.0, 1.0) : 0.0;
+  return 0.25 * reach + 0.25 * grasp + 0.5 * pull;
+}
+
 std::map<std::string, double> OpenDrawer::Metrics(const Scene& scene) const {
   return {{"open_fraction", OpenFraction(scene)}};
 }

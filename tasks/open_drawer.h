@@ -13,6 +13,9 @@
 /// position 0, the nominal pose).
 /// Success: joint position q >= lower_m + success.open_fraction * (upper_m - lower_m).
 /// Metrics: open_fraction = (q - lower_m) / (upper_m - lower_m) (0 closed, 1 at the upper limit).
+/// Dense reward (docs/rewards.md): 1 on success; else 0.25 reach + 0.25 grasp + 0.5 pull, with reach =
+/// ReachReward(|p_WH - p_WG|), grasp = 1 while both fingers touch the drawer, pull = clamp(q /
+/// success_position_m(), 0, 1) (counted with or without a grasp: the joint's progress is the task).
 /// PrivilegedState (11): p_WH (3: centre of the grip H, metres), the joint axis in world (3, unit),
 /// q (1, metres), open fraction (1), p_WH - p_WG (3, metres).
 /// Expert: turn so that the fingers close along the joint axis (the bar lies across it), move above the
@@ -36,6 +39,7 @@ class OpenDrawer : public Task {
   bool Success(const Scene& scene) const override;
   std::map<std::string, double> Metrics(const Scene& scene) const override;
   Eigen::VectorXf PrivilegedState(const Scene& scene) const override;
+  double DenseReward(const Scene& scene) const override;
   std::unique_ptr<Expert> MakeExpert() const override;
 
   /// The drawer's joint as configured (its friction_n is replaced by joint_friction_n() in the scene).

@@ -400,6 +400,17 @@ bool PegInsertion::Success(const Scene& scene) const {
          PegTilt(scene) <= success_param("max_tilt_rad");
 }
 
+double PegInsertion::DenseReward(const Scene& scene) const {
+  if (Success(scene)) return 1.0;
+  const Eigen::Vector3d p_peg = scene.X_WO("peg").translation();
+  const double reach = ReachReward((p_peg - scene.robot().X_WG().translation()).norm());
+  const double grasp = Grasped(scene, "peg") ? 1.0 : 0.0;
+  const double above = std::max(PegBottom(scene).z() - X_WH(scene).translation().z(), 0.0);
+  const double align = ReachReward(std::hypot(XyMisalignment(scene), above), 10.0);
+  const double insert = std::clamp(InsertionDepth(scene) / success_param("insertion_depth_m"), 0.0, 1.0);
+  return 0.2 * reach + 0.2 * grasp + 0.3 * grasp * align + 0.3 * insert;
+}
+
 std::map<std::string, double> PegInsertion::Metrics(const Scene& scene) const {
   return {{"insertion_depth_m", InsertionDepth(scene)}, {"xy_misalignment_m", XyMisalignment(scene)}};
 }

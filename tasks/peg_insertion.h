@@ -24,6 +24,10 @@
 /// in H, it is capped at 0, so a peg standing beside the block does not count as inserted; negative
 /// while above the top), xy_misalignment_m (horizontal distance from the peg's bottom-face centre to the
 /// hole's axis, metres).
+/// Dense reward (docs/rewards.md): 1 on success; else 0.2 reach + 0.2 grasp + 0.3 grasp * align + 0.3
+/// insert, with reach = ReachReward(|p_WP - p_WG|), grasp = 1 while both fingers touch the peg, align =
+/// ReachReward(distance from the peg's bottom-face centre to the hole's opening, not counting depth below
+/// it, scale 10 per metre), insert = clamp(insertion_depth_m / success.insertion_depth_m, 0, 1).
 /// PrivilegedState (23): p_WP (3), peg quaternion (x, y, z, w; w >= 0) (4), p_WH (3), hole quaternion
 /// (4), peg width, peg height, hole side (3, metres), p_WP - p_WG (3), p_WH - (peg's bottom-face centre)
 /// (3).
@@ -55,6 +59,7 @@ class PegInsertion : public Task {
   bool Success(const Scene& scene) const override;
   std::map<std::string, double> Metrics(const Scene& scene) const override;
   Eigen::VectorXf PrivilegedState(const Scene& scene) const override;
+  double DenseReward(const Scene& scene) const override;
   std::unique_ptr<Expert> MakeExpert() const override;
 
   /// The episode's geometry (set by BuildScene), metres.

@@ -188,6 +188,18 @@ bool PushT::Failed(const Scene& scene, std::string* why) const {
   return false;
 }
 
+double PushT::DenseReward(const Scene& scene) const {
+  if (Success(scene)) return 1.0;
+  const Eigen::Isometry3d X_WB = scene.X_WO("block");
+  const Eigen::Isometry3d X_WT = X_WTarget();
+  const Vec2 p_BP = planar::PlanarOf(X_WB).ToBody(scene.robot().X_WG().translation().head<2>());
+  const double gap = planar::DistanceToPolygon(footprint_B_, p_BP) - config().robot.pusher_radius_m;
+  const double position_error = (X_WB.translation() - X_WT.translation()).head<2>().norm();
+  const double yaw_error = std::abs(WrapAngle(YawOf(X_WB) - YawOf(X_WT)));
+  const double cover = std::clamp(Coverage(X_WB) / success_param("coverage"), 0.0, 1.0);
+  return 0.1 * ReachReward(gap) + 0.3 * ReachReward(position_error + 0.05 * yaw_error) + 0.6 * cover;
+}
+
 std::map<std::string, double> PushT::Metrics(const Scene& scene) const {
   const Eigen::Isometry3d X_WB = scene.X_WO("block");
   const Eigen::Isometry3d X_WT = X_WTarget();

@@ -31,6 +31,9 @@
 /// fell off the table.
 /// Metrics: coverage, position_error_m (|p_WB - p_WTarget| in the plane), yaw_error_rad (|wrapped yaw
 /// difference|).
+/// Dense reward (docs/rewards.md): 1 on success; else 0.1 reach + 0.3 pose + 0.6 cover, with reach =
+/// ReachReward(gap between the pusher disc and the block's footprint), pose = ReachReward(position_error_m
+/// + 0.05 m/rad * yaw_error_rad), cover = clamp(coverage / success.coverage, 0, 1).
 /// PrivilegedState (9): p_WB (x, y), sin(yaw_B), cos(yaw_B), p_WB - p_WTarget (x, y), wrap(yaw_B -
 /// yaw_Target), the pusher's position in the block frame p_BP (x, y). Metres and radians.
 ///
@@ -78,6 +81,7 @@ class PushT : public Task {
   /// The episode ends early when the block tipped over (tilt > 0.5 rad) or fell off the table.
   bool Failed(const Scene& scene, std::string* why) const override;
   Eigen::VectorXf PrivilegedState(const Scene& scene) const override;
+  double DenseReward(const Scene& scene) const override;
   std::unique_ptr<Expert> MakeExpert() const override;
 
   /// Coverage of the target footprint by the block's footprint at pose X_WB (only x, y and the yaw

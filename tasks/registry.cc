@@ -7,10 +7,12 @@
 #include "core/yaml_io.h"
 #include "core/yaml_merge.h"
 #include "envs/render/mesh.h"
+#include "tasks/cartpole_swingup.h"
 #include "tasks/lift_cube.h"
 #include "tasks/open_drawer.h"
 #include "tasks/peg_insertion.h"
 #include "tasks/push_t.h"
+#include "tasks/reacher_easy.h"
 #include "tasks/stack_cube.h"
 
 namespace difftop {
@@ -303,6 +305,8 @@ const std::vector<TaskEntry>& TaskRegistry() {
       Entry<StackCube>("stack_cube"),
       Entry<PegInsertion>("peg_insertion"),
       Entry<OpenDrawer>("open_drawer"),
+      Entry<CartpoleSwingup>("cartpole_swingup"),
+      Entry<ReacherEasy>("reacher_easy"),
   };
   return registry;
 }

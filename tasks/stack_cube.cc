@@ -1,5 +1,6 @@
 #include "tasks/stack_cube.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/errors.h"
@@ -200,6 +201,22 @@ bool StackCube::Success(const Scene& scene) const {
   return std::abs(HeightError(scene)) <= success_param("height_tolerance_m") &&
          XyOffset(scene) <= success_param("xy_tolerance_m") && speed <= success_param("rest_speed_mps") &&
          !scene.RobotTouches("cube");
+}
+
+double StackCube::DenseReward(const Scene& scene) const {
+  if (Success(scene)) return 1.0;
+  const double speed = scene.body("cube")->getLinearVelocity().length();
+  const bool released = !scene.RobotTouches("cube");
+  if (std::abs(HeightError(scene)) <= success_param("height_tolerance_m") &&
+      XyOffset(scene) <= success_param("xy_tolerance_m")) {
+    return 0.8 + 0.1 * (released ? 1.0 : 0.0) + 0.1 * (1.0 - std::tanh(10.0 * speed));
+  }
+  const Eigen::Vector3d p_cube = scene.X_WO("cube").translation();
+  const Eigen::Vector3d p_goal =
+      scene.X_WO("base").translation() + Eigen::Vector3d(0, 0, base_half_height() + cube_half_height());
+  const double reach = ReachReward((p_cube - scene.robot().X_WG().translation()).norm());
+  const double grasp = Grasped(scene, "cube") ? 1.0 : 0.0;
+  return 0.2 * reach + 0.2 * grasp + 0.4 * grasp * ReachReward((p_cube - p_goal).norm());
 }
 
 std::map<std::string, double> StackCube::Metrics(const Scene& scene) const {

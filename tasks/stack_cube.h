@@ -18,6 +18,11 @@
 /// which is exact while the cubes stand upright.
 /// Metrics: xy_offset_m (the horizontal centre distance above), height_error_m (signed: cube bottom minus
 /// base top, metres; 0 when resting on it, negative when it has sunk below, e.g. beside the base).
+/// Dense reward (docs/rewards.md): 1 on success; once the cube sits on the base (height and xy within
+/// their tolerances, still held or moving): 0.8 + 0.1 released + 0.1 * (1 - tanh(10 * cube speed));
+/// before that: 0.2 reach + 0.2 grasp + 0.4 grasp * place, with reach = ReachReward(|p_WCube - p_WG|),
+/// grasp = 1 while both fingers touch the cube, place = ReachReward(|p_WCube - p_goal|) for p_goal the
+/// cube's resting centre on the base's top face.
 /// PrivilegedState (20): p_WCube (3), cube quaternion (x, y, z, w) (4), p_WBase (3), base quaternion (4),
 /// p_WCube - p_WG (3), p_WBase - p_WCube (3). Quaternions have w >= 0.
 /// Expert: choose, among the cube's quarter-turn-symmetric grasp yaws, the one whose finger axis points
@@ -39,6 +44,7 @@ class StackCube : public Task {
   bool Success(const Scene& scene) const override;
   std::map<std::string, double> Metrics(const Scene& scene) const override;
   Eigen::VectorXf PrivilegedState(const Scene& scene) const override;
+  double DenseReward(const Scene& scene) const override;
   std::unique_ptr<Expert> MakeExpert() const override;
 
   /// Half heights of the two boxes (size_m[2] / 2), metres.
