@@ -52,6 +52,7 @@ cameras:
     fov_deg: 45
     position_m: [0.0, -4.0, 1.0]
     look_at_m: [0.0, 0.0, 1.0]
+    far_m: 8.0
 
 observations: [state, rgb, pointcloud]
 
@@ -62,6 +63,7 @@ pointcloud:
   crop_max_m: [2.5, 1.0, 2.6]
   voxel_size_m: 0.02
   num_points: 512
+  max_depth_m: 4.6  # the camera is 4 m from the rail
 
 demos: {episodes: 100, seed_start: 0}
 validation: {episodes: 50, seed_start: 50000}

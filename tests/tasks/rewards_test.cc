@@ -47,6 +47,11 @@ double Mean(const std::vector<double>& v, std::size_t begin, std::size_t end) {
 
 class DenseReward : public ::testing::TestWithParam<std::string> {};
 
+// cartpole_swingup's dense reward is DMC's own (comparable with published returns): 1 only when the
+// pole is upright, centred, still and unforced, so a success step (within 0.1 rad, 25 cm) earns a
+// little less. Every other task's dense reward is exactly 1 on success.
+double SuccessReward(const std::string& task) { return task == "cartpole_swingup" ? 0.9 : 1.0; }
+
 TEST_P(DenseReward, IsBoundedIsOneOnSuccessAndRisesAlongTheExpertsTrajectories) {
   const TaskConfig config = LoadTaskConfig(GetParam());
   ASSERT_EQ(config.reward_kind(), "dense");
@@ -60,7 +65,11 @@ TEST_P(DenseReward, IsBoundedIsOneOnSuccessAndRisesAlongTheExpertsTrajectories) 
     for (std::size_t t = 0; t < r.rewards.size(); ++t) {
       EXPECT_GE(r.rewards[t], 0.0) << "seed " << seed << " step " << t;
       EXPECT_LE(r.rewards[t], 1.0) << "seed " << seed << " step " << t;
-      if (r.success[t]) EXPECT_EQ(r.rewards[t], 1.0) << "a success step's reward: seed " << seed << " step " << t;
+      if (r.success[t] && SuccessReward(GetParam()) == 1.0) {
+        EXPECT_EQ(r.rewards[t], 1.0) << "a success step's reward: seed " << seed << " step " << t;
+      } else if (r.success[t]) {
+        EXPECT_GE(r.rewards[t], SuccessReward(GetParam())) << "a success step's reward: seed " << seed << " step " << t;
+      }
       succeeded = succeeded || r.success[t];
     }
     EXPECT_TRUE(succeeded) << "seed " << seed;
