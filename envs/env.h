@@ -65,8 +65,11 @@ class Env {
   ~Env();
 
   Observation Reset(uint64_t seed);
-  /// One control step: action has action_dim() values in [-1, 1] (clipped), applied over
-  /// config.substeps() physics steps. Calling Step after done throws std::logic_error.
+  /// One control step: action has action_dim() values in [-1, 1] (clipped), applied by the task
+  /// (Task::ApplyAction; the robot's controller unless the task has its own actuators) over
+  /// config.substeps() physics steps (Task::ApplySubstep before each). The reward is Task::Reward (the
+  /// config's dense or sparse reward, docs/rewards.md). Throws std::invalid_argument for an action of
+  /// another size, std::logic_error when called after done.
   StepResult Step(const Eigen::VectorXf& action);
 
   int action_dim() const { return task_->config().robot.action_dim(); }
