@@ -100,13 +100,12 @@ TEST(ReacherEasy, FingertipIsTheRenderedFingerAndTorquesTurnTheJoints) {
   EXPECT_EQ(env.action_dim(), 2);
   env.Reset(2);
   const auto& task = dynamic_cast<const ReacherEasy&>(env.task());
-  const double q0 = task.joint_position(0), q1 = task.joint_position(1);
+  const double q0 = task.joint_position(0);
   for (int t = 0; t < 5; ++t) env.Step(Eigen::Vector2f(1.0f, 0.0f));
   EXPECT_GT(task.joint_position(0), q0 + 0.01);
   EXPECT_GT(task.joint_velocity(0), 0.0);
   EXPECT_NEAR(VisualPose(env.scene(), "finger").translation().x(), task.Fingertip(env.scene()).x(), 1e-9);
   EXPECT_NEAR(VisualPose(env.scene(), "finger").translation().y(), task.Fingertip(env.scene()).y(), 1e-9);
-  (void)q1;
   // The target lies where DMC puts it: 5 to 20 cm from the shoulder.
   const double r = task.TargetCentre(env.scene()).head<2>().norm();
   EXPECT_GE(r, 0.05);

@@ -4,6 +4,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numeric>
 
 #include "core/errors.h"
@@ -103,6 +104,21 @@ TEST(DenseRewardStages, StartBelowTheGraspStage) {
     const StepResult r = env.Step(Eigen::VectorXf::Zero(env.action_dim()));
     EXPECT_GT(r.reward, 0.0) << task;
     EXPECT_LT(r.reward, 0.25) << task << ": reach alone is worth at most 0.25";
+  }
+}
+
+// ... and the expert's trajectory passes through the grasp stage: some step before success is paid for
+// a grasp (reach + grasp weights, 0.4 or 0.5, and more), so Grasped() sees the fingers on the object.
+TEST(DenseRewardStages, TheExpertReachesTheGraspStageBeforeSuccess) {
+  for (const std::string task : {"lift_cube", "stack_cube", "open_drawer", "peg_insertion"}) {
+    const TaskConfig config = LoadTaskConfig(task);
+    const Rollout r = ExpertRollout(config, config.demos.seed_start);
+    double best = 0.0;
+    for (std::size_t t = 0; t < r.rewards.size(); ++t) {
+      if (!r.success[t]) best = std::max(best, r.rewards[t]);
+    }
+    EXPECT_GT(best, 0.45) << task << ": the best reward before success";
+    EXPECT_LT(best, 1.0) << task;
   }
 }
 
