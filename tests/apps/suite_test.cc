@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <map>
 #include <set>
+#include <string>
+#include <vector>
 
 #include "apps/policies.h"
 #include "core/errors.h"
@@ -322,6 +324,17 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
 
 // Every shipped suite plans completely (schema, tasks and modes, registered policies, configs, bases,
 // cycles) and the three of the issue have their stated shape.
+// The registered tasks that the imitation suites (standard, full) must cover: all but the control tasks
+// without a robot (robot kind none: cartpole_swingup, reacher_easy), which are reinforcement-learning
+// benchmarks (DMC's rewards, 1000-step episodes; docs/rewards.md).
+std::vector<std::string> ImitationTaskNames() {
+  std::vector<std::string> names;
+  for (const std::string& t : RegisteredTaskNames()) {
+    if (LoadTaskConfig(t).robot.kind != "none") names.push_back(t);
+  }
+  return names;
+}
+
 TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape) {
   for (const std::string& name : ShippedSuiteNames()) {
     EXPECT_NO_THROW(PlanSuite(LoadSuiteConfig(name))) << name;
@@ -348,7 +361,7 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
   std::set<std::string> standard_tasks;
   for (const TaskConfig& t : standard.tasks) standard_tasks.insert(t.name);
-  for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(standard_tasks.count(t)) << t;
+  for (const std::string& t : ImitationTaskNames()) EXPECT_TRUE(standard_tasks.count(t)) << t;
   EXPECT_EQ(standard.suite.seeds.size(), 3u);
   for (const SuiteTaskConfig& t : standard.suite.tasks) {
     EXPECT_EQ(t.observations.size(), 1u);
@@ -362,7 +375,7 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
     EXPECT_EQ(*t.eval_episodes, 100);
   }
   for (const TaskConfig& t : full.tasks) full_tasks.insert(t.name);
-  for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(full_tasks.count(t)) << t;
+  for (const std::string& t : ImitationTaskNames()) EXPECT_TRUE(full_tasks.count(t)) << t;
   EXPECT_EQ(full.suite.seeds.size(), 3u);
 }
 
