@@ -139,8 +139,12 @@ TEST(ControlTasks, ExpertsEarnHighReturnsOverDmcsThousandStepEpisodes) {
     EXPECT_TRUE(reacher_success) << "seed " << seed;
     EXPECT_GT(reacher, 900.0) << "seed " << seed;
     EXPECT_LE(reacher, 1000.0);
+    // The variant reacher_hard (DMC's 0.015 m target) by YAML alone.
+    const auto [hard, hard_success] = ExpertReturn("reacher_hard", seed);
+    EXPECT_TRUE(hard_success) << "seed " << seed;
+    EXPECT_GT(hard, 850.0) << "seed " << seed;
     std::cout << "seed " << seed << ": expert return cartpole_swingup " << cartpole << ", reacher_easy " << reacher
-              << "\n";
+              << ", reacher_hard " << hard << "\n";
   }
 }
 
