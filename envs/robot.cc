@@ -254,7 +254,8 @@ void Robot::ResetPose(const Eigen::Vector3d& p_WG, double yaw) {
 Eigen::Isometry3d Robot::X_WG() const {
   if (body_ == nullptr) {  // kind none: a fixed virtual TCP at the home pose
     Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-    X.translation() = Eigen::Vector3d(config_.home_position_m[0], config_.home_position_m[1], config_.home_position_m[2]);
+    const std::array<double, 3>& home = config_.home_position_m;
+    X.translation() = Eigen::Vector3d(home[0], home[1], home[2]);
     X.linear() = Eigen::AngleAxisd(config_.home_yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     return X;
   }

@@ -81,7 +81,8 @@ class CartpoleExpert : public Expert {
       // The pole's energy relative to upright at rest; pumping it to 0 with the cart's acceleration.
       const double energy = 0.5 * m.pivot_inertia * theta_dot * theta_dot +
                             m.pole_mass * m.gravity * m.com_m * (std::cos(theta) - 1.0);
-      const double accel = kEnergyGain * energy * theta_dot * std::cos(theta) - kCentreGain * x - kCentreDamping * x_dot;
+      const double accel =
+          kEnergyGain * energy * theta_dot * std::cos(theta) - kCentreGain * x - kCentreDamping * x_dot;
       force = (m.cart_mass + m.pole_mass) * accel;
     }
     Eigen::VectorXf a(1);
