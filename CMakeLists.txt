@@ -13,6 +13,8 @@ option(DIFFTOP_NATIVE "Build for this machine's CPU (-march=native); turn off fo
 option(DIFFTOP_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DIFFTOP_BUILD_BENCH "Build difftop_bench (Google Benchmark)" ON)
 option(DIFFTOP_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer (scripts/sanitize.sh)" OFF)
+option(DIFFTOP_PYTHON "Build the Python module difftop (pybind11) into build/python/ (python/README.md); needs \
+pybind11-dev, python3-dev and python3-numpy; turn off where they are missing" ON)
 option(DIFFTOP_FUZZ "DIFFTOP_SANITIZE, coverage instrumentation and the libFuzzer harnesses of fuzz/ (clang only; \
 scripts/fuzz.sh)" OFF)
 
@@ -67,6 +69,27 @@ find_package(assimp REQUIRED)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(Boost REQUIRED)
 
+# The Python module (python/) is a shared object linking the static libraries: not in sanitized builds (an
+# ASan runtime cannot be loaded into a Python interpreter that was not started with it).
+if(DIFFTOP_PYTHON AND (DIFFTOP_SANITIZE OR DIFFTOP_FUZZ))
+  message(STATUS "difftop: the Python module is not built in sanitized builds (DIFFTOP_PYTHON ignored)")
+  set(DIFFTOP_PYTHON OFF)
+endif()
+if(DIFFTOP_PYTHON)
+  # Debian's interpreter (with python3-numpy, python3-torch, python3-h5py), not the first python3 on PATH
+  # (e.g. a pyenv build): -DPython3_EXECUTABLE=<path> chooses another one, with numpy and pytest installed.
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Interpreter of the Python module and its tests")
+  endif()
+  find_package(Python3 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 2.10 CONFIG)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "DIFFTOP_PYTHON needs pybind11: apt-get install pybind11-dev (scripts/setup.sh installs it), "
+                        "or configure with -DDIFFTOP_PYTHON=OFF to build without the Python module")
+  endif()
+endif()
+
 # Includes are rooted at the repository: #include "policy/trajectory_optimizer.h".
 include_directories(${CMAKE_SOURCE_DIR})
 
@@ -78,6 +101,18 @@ add_subdirectory(learning)
 add_subdirectory(baselines)
 add_subdirectory(policy)
 add_subdirectory(apps)
+if(DIFFTOP_PYTHON)
+  # The libraries go into the module's shared object, so their objects are position-independent;
+  # -fno-semantic-interposition lets GCC inline and call their functions directly as in the PIE
+  # executables, which run the same code either way. The executables' own objects are unchanged.
+  foreach(module core perception envs tasks learning baselines policy apps)
+    set_target_properties(difftop_${module} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      target_compile_options(difftop_${module} PRIVATE -fno-semantic-interposition)
+    endif()
+  endforeach()
+  add_subdirectory(python)
+endif()
 if(DIFFTOP_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)

@@ -58,3 +58,17 @@ if(TARGET difftop_apps_tests)
   add_dependencies(difftop_apps_tests difftop)
   target_compile_definitions(difftop_apps_tests PRIVATE DIFFTOP_EXECUTABLE="$<TARGET_FILE:difftop>")
 endif()
+
+# The Python module's tests (tests/python/, pytest; label "python"): one ctest test per file, run by the
+# interpreter the module was built for, with the module and the difftop executable of this build.
+if(DIFFTOP_PYTHON)
+  file(GLOB python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/test_*.py)
+  foreach(test_file ${python_tests})
+    get_filename_component(name ${test_file} NAME_WE)
+    add_test(NAME python.${name}
+             COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${test_file}
+             WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/python)
+    set_tests_properties(python.${name} PROPERTIES LABELS python
+                         ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;PYTHONPATH=${CMAKE_BINARY_DIR}/python;DIFFTOP_EXECUTABLE=$<TARGET_FILE:difftop>")
+  endforeach()
+endif()
