@@ -33,7 +33,7 @@ def load_demos(path):
             demo = f["data"][name]
             xs.append(np.concatenate([demo["obs"][k][()] for k in KEYS], axis=1))
             ys.append(demo["actions"][()])
-        task = f["data"].attrs["task"]
+        task = f["data"].attrs["task"].decode()  # string attributes are bytes in h5py
     return task, np.concatenate(xs).astype(np.float32), np.concatenate(ys).astype(np.float32)
 
 

@@ -10,7 +10,9 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 packages=(cmake g++ ninja-build lld pkg-config libpcl-dev libopencv-dev libeigen3-dev libbullet-dev
   libbullet-extras-dev libceres-dev libassimp-dev libyaml-cpp-dev libgtest-dev libgmock-dev
   libbenchmark-dev libegl-dev libgl-dev libosmesa6-dev libpng-dev libhdf5-dev libgl1-mesa-dri
-  libegl-mesa0 libboost-dev nlohmann-json3-dev)
+  libegl-mesa0 libboost-dev nlohmann-json3-dev
+  # The Python module (docs/python.md), its tests and examples/torch_bc.py, for /usr/bin/python3.
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-h5py python3-torch)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -22,5 +22,6 @@ def test_torch_bc_example(tmp_path):
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert [rec["seed"] for rec in records] == [100000, 100001]
     assert list(records[0])[:6] == ["task", "policy", "obs", "seed", "success_once", "success_at_end"]
-    assert all(rec["policy"] == "torch_bc" and rec["obs"] == "state" for rec in records)
+    assert all(rec["policy"] == "torch_bc" and rec["obs"] == "state" and rec["task"] == "lift_cube" for rec in records)
+    assert "lift_cube: " in r.stdout and "success" in r.stdout
     assert "torch_bc (state)" in (results / "table.md").read_text()

@@ -7,17 +7,23 @@ import numpy as np
 import difftop
 
 
+def text(attr):
+    """String attributes are fixed-length ASCII: h5py gives numpy bytes."""
+    assert isinstance(attr, np.bytes_), type(attr)
+    return attr.decode()
+
+
 def test_demo_file_layout(demos_all_modes):
     info = difftop.task_info("lift_cube")
     with h5py.File(demos_all_modes, "r") as f:
         data = f["data"]
         a = data.attrs
-        assert a["format"] == "difftop-demos" and int(a["format_version"]) == 1
-        assert a["task"] == "lift_cube"
-        assert "name: lift_cube" in a["env_meta"]  # the resolved task YAML
+        assert text(a["format"]) == "difftop-demos" and int(a["format_version"]) == 1
+        assert text(a["task"]) == "lift_cube"
+        assert "name: lift_cube" in text(a["env_meta"])  # the resolved task YAML
         n = int(a["num_demos"])
         assert n >= 1 and int(a["attempted"]) == n + int(a["dropped"])
-        obs_keys = a["obs_keys"].split(",")
+        obs_keys = text(a["obs_keys"]).split(",")
         cams = [c[0] for c in info["cameras"]]
         assert {"agent_pos", "object", "points"} <= set(obs_keys)
         assert {"rgb_" + c for c in cams} <= set(obs_keys)
@@ -27,9 +33,12 @@ def test_demo_file_layout(demos_all_modes):
             demo = data[f"demo_{k}"]
             T = int(demo.attrs["num_samples"])
             total += T
-            assert int(demo.attrs["success"]) in (0, 1) and isinstance(demo.attrs["mode"], str)
-            int(demo.attrs["seed"])
+            assert int(demo.attrs["success"]) in (0, 1)
+            text(demo.attrs["mode"])
+            assert int(demo.attrs["seed"]) >= 0
             na = info["action_dim"]
+            for ds in ("actions", "states", "rewards", "dones"):
+                assert len(text(demo[ds].attrs["fnv1a64"])) == 16  # the checksum difftop verifies
             assert demo["actions"].dtype == np.float32 and demo["actions"].shape == (T, na)
             assert np.all(np.abs(demo["actions"][()]) <= 1.0)
             assert demo["states"].dtype == np.float64 and demo["states"].ndim == 2 and demo["states"].shape[0] == T
