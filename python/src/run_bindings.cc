@@ -320,23 +320,38 @@ void BindRuns(py::module_& m) {
       .def_property_readonly("numerical_failures",
                              [](const PyPolicy& p) { return p.policy->stats().numerical_failures; });
 
-  m.def("load_policy", [](const std::string& dir) { return PyPolicy{dir, Policies().Load(dir)}; }, py::arg("dir"));
+  m.def("load_policy", [](const std::string& dir) { return PyPolicy{dir, Policies().Load(dir)}; }, py::arg("dir"),
+        "The trained policy in checkpoint directory `dir` (any registered kind): reset(seed), act(obs) -> action.");
   m.def("policies", [] { return Policies().names(); }, "The registered policy kinds");
   m.def("evaluate", &Evaluate, py::arg("policy"), py::arg("task") = py::none(), py::arg("obs") = py::none(),
         py::arg("out") = py::none(), py::arg("episodes") = py::none(), py::arg("seed_start") = py::none(),
         py::arg("split") = "test", py::arg("name") = py::none(), py::arg("stop_after_success_steps") = 0,
-        py::arg("progress") = false, py::arg("set") = std::vector<std::string>{});
+        py::arg("progress") = false, py::arg("set") = std::vector<std::string>{},
+        "Evaluates a difftop.Policy (on its checkpoint's task unless `task` is given) or a callable obs -> action\n"
+        "(with an optional reset(seed); it needs `task`, `obs` and `name`) with difftop's evaluation code on\n"
+        "the task's test seeds (or split='validation'), as `difftop eval`: returns the episode records, and\n"
+        "writes them as JSON lines to `out` when given.");
   m.def("train", &Train, py::arg("task"), py::arg("policy"), py::arg("obs"), py::arg("demos"), py::arg("out"),
         py::arg("config") = "", py::arg("steps") = py::none(), py::arg("seed") = py::none(), py::arg("base") = "",
-        py::arg("set") = std::vector<std::string>{}, py::arg("progress") = false, py::arg("threads") = py::none());
+        py::arg("set") = std::vector<std::string>{}, py::arg("progress") = false, py::arg("threads") = py::none(),
+        "Trains a registered policy kind on a demonstration file into checkpoint directory `out`, as\n"
+        "`difftop train`; returns the training summary.");
   m.def("record_demos", &RecordDemos, py::arg("task"), py::arg("episodes"), py::arg("obs"), py::arg("out"),
-        py::arg("keep_failed") = false, py::arg("set") = std::vector<std::string>{}, py::arg("progress") = false);
+        py::arg("keep_failed") = false, py::arg("set") = std::vector<std::string>{}, py::arg("progress") = false,
+        "Records scripted-expert demonstrations (HDF5, docs/python.md) on the task's demonstration seeds, as\n"
+        "`difftop demos`.");
   m.def("bench", &Bench, py::arg("suite") = "quick", py::arg("out") = py::none(), py::arg("workers") = 1,
         py::arg("threads") = py::none(), py::arg("resume") = false, py::arg("set") = std::vector<std::string>{},
-        py::arg("progress") = true, py::arg("executable") = "");
-  m.def("report", [](const std::string& dir) { WriteReport(dir); return dir + "/table.md"; }, py::arg("dir"));
+        py::arg("progress") = true, py::arg("executable") = "",
+        "Runs a benchmark suite into `out` (default out/<suite>) with `workers` processes, as `difftop bench`;\n"
+        "returns the counts of cells (ok, failed, reused).");
+  m.def("report", [](const std::string& dir) { WriteReport(dir); return dir + "/table.md"; }, py::arg("dir"),
+        "Rebuilds a results directory's tables and plots from its files, as `difftop report`.");
   m.def("add_to_results", &AddToResults, py::arg("dir"), py::arg("records"), py::arg("entry"),
-        py::arg("train_seed") = 0);
+        py::arg("train_seed") = 0,
+        "Adds episode records (difftop.evaluate's) to results directory `dir` as the column `entry`, replacing\n"
+        "its earlier episodes of the same task, mode and training seed, and rebuilds the tables; returns the\n"
+        "path of table.md.");
 }
 
 }  // namespace difftop::python
