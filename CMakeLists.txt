@@ -13,7 +13,7 @@ option(DIFFTOP_NATIVE "Build for this machine's CPU (-march=native); turn off fo
 option(DIFFTOP_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DIFFTOP_BUILD_BENCH "Build difftop_bench (Google Benchmark)" ON)
 option(DIFFTOP_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer (scripts/sanitize.sh)" OFF)
-option(DIFFTOP_PYTHON "Build the Python module difftop (pybind11) into build/python/ (python/README.md); needs \
+option(DIFFTOP_PYTHON "Build the Python module difftop (pybind11) into build/python/ (docs/python.md); needs \
 pybind11-dev, python3-dev and python3-numpy; turn off where they are missing" ON)
 option(DIFFTOP_FUZZ "DIFFTOP_SANITIZE, coverage instrumentation and the libFuzzer harnesses of fuzz/ (clang only; \
 scripts/fuzz.sh)" OFF)
