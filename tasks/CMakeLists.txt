@@ -7,6 +7,7 @@ add_library(difftop_tasks
   push_t.cc
   push_t_expert.cc
   push_t_geometry.cc
+  reach.cc
   registry.cc
   stack_cube.cc
 )

@@ -11,6 +11,7 @@
 #include "tasks/open_drawer.h"
 #include "tasks/peg_insertion.h"
 #include "tasks/push_t.h"
+#include "tasks/reach.h"
 #include "tasks/stack_cube.h"
 
 namespace difftop {
@@ -303,6 +304,7 @@ const std::vector<TaskEntry>& TaskRegistry() {
       Entry<StackCube>("stack_cube"),
       Entry<PegInsertion>("peg_insertion"),
       Entry<OpenDrawer>("open_drawer"),
+      Entry<Reach>("reach"),
   };
   return registry;
 }
