@@ -12,13 +12,14 @@ add_library(difftop_apps
   process_pool.cc
   reference_policies.cc
   render_command.cc
+  rl_command.cc
   report.cc
   runner.cc
   suite.cc
   train_command.cc
 )
 add_library(difftop::apps ALIAS difftop_apps)
-target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines)
+target_link_libraries(difftop_apps PUBLIC difftop::tasks difftop::policy difftop::baselines difftop::rl)
 
 add_executable(difftop main.cc)
 target_link_libraries(difftop PRIVATE difftop::apps)

@@ -17,6 +17,7 @@ const std::vector<Command>& Commands() {
       ReplayCommand(),
       TrainCommand(),
       EvalCommand(),
+      RlCommand(),
       BenchCommand(),
       ReportCommand(),
       BenchCellCommand(),

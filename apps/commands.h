@@ -39,5 +39,6 @@ Command EvalCommand();
 Command BenchCommand();
 Command BenchCellCommand();
 Command ReportCommand();
+Command RlCommand();
 
 }  // namespace difftop

@@ -10,6 +10,7 @@ set(DIFFTOP_TEST_LIBS
   learning difftop::learning
   baselines difftop::baselines
   policy difftop::policy
+  rl difftop::rl
   apps difftop::apps
 )
 list(LENGTH DIFFTOP_TEST_LIBS n)

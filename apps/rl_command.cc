@@ -1,0 +1,173 @@
+// `difftop rl`: online reinforcement learning on a task (rl/): TD-MPC with MPPI planning.
+#include <algorithm>
+#include <iostream>
+
+#include "apps/commands.h"
+#include "core/errors.h"
+#include "core/format.h"
+#include "core/json_io.h"
+#include "core/parallel.h"
+#include "core/paths.h"
+#include "core/progress.h"
+#include "core/yaml_io.h"
+#include "envs/env.h"
+#include "perception/plot.h"
+#include "rl/rl_config.h"
+#include "tasks/registry.h"
+
+namespace difftop {
+namespace {
+
+/// envs/'s Env as the loop's RlEnv (the rl/ module never sees Bullet).
+class TaskRlEnv final : public RlEnv {
+ public:
+  TaskRlEnv(const TaskConfig& task, const std::string& obs_mode) : env_(MakeTask(task), Options(obs_mode)) {
+    const Observation o = env_.Reset(static_cast<uint64_t>(task.eval.seed_start));
+    dims_.proprio_dim = static_cast<int>(o.proprio.size());
+    if (obs_mode == "state") dims_.state_dim = static_cast<int>(o.state.size());
+    if (obs_mode == "rgb") {
+      for (const CameraImage& image : o.images) dims_.cameras.push_back({image.name, image.intrinsics.height, image.intrinsics.width});
+    }
+  }
+  Observation Reset(uint64_t seed) override { return env_.Reset(seed); }
+  RlStep Step(const Eigen::VectorXf& action) override {
+    StepResult r = env_.Step(action);
+    return RlStep{std::move(r.observation), r.reward, r.done, r.info.success};
+  }
+  int action_dim() const override { return env_.action_dim(); }
+  ObsDims dims() const override { return dims_; }
+
+ private:
+  static EnvOptions Options(const std::string& obs_mode) {
+    EnvOptions o;
+    o.observations = {obs_mode};
+    return o;
+  }
+  Env env_;
+  ObsDims dims_;
+};
+
+// Training episode i's seed: a hash of (task, "rl_train", i), never one of the validation or test seeds.
+uint64_t TrainSeed(const TaskConfig& task, int64_t i) {
+  for (uint64_t salt = 0;; ++salt) {
+    const uint64_t s = EpisodeSeed(task.name, "rl_train" + (salt ? std::to_string(salt) : ""), static_cast<uint64_t>(i));
+    auto in = [&](const SplitConfig& split) {
+      return s >= static_cast<uint64_t>(split.seed_start) && s < static_cast<uint64_t>(split.seed_start + split.episodes);
+    };
+    if (!in(task.validation) && !in(task.eval) && !in(task.demos)) return s;
+  }
+}
+
+std::string Status(const Json& line) {
+  std::string s = "ep " + std::to_string(line["episode"].get<int64_t>()) + " return " +
+                  FormatFixed(line["return"].get<double>(), 2) + " success " +
+                  std::to_string(line["success"].get<int>());
+  if (line.contains("eval_return")) {
+    s += " | eval return " + FormatFixed(line["eval_return"].get<double>(), 2) + " success " +
+         FormatFixed(line["eval_success"].get<double>(), 2);
+  }
+  return s;
+}
+
+// returns.png: episode return (training) and evaluation return against environment steps.
+void WriteReturnsPlot(const std::string& out_dir, const std::string& title) {
+  LineSeries train{"episode return", {}, {}}, eval{"eval return (validation seeds)", {}, {}};
+  for (const Json& line : ReadJsonLines(RlLogPath(out_dir))) {
+    const double step = line["env_step"].get<double>();
+    train.x.push_back(step);
+    train.y.push_back(line["return"].get<double>());
+    if (line.contains("eval_return")) {
+      eval.x.push_back(step);
+      eval.y.push_back(line["eval_return"].get<double>());
+    }
+  }
+  LinePlot plot{title, "environment steps", "return", {train, eval}};
+  WritePng(RenderLinePlot(plot), out_dir + "/returns.png");
+}
+
+RlConfig LoadRlConfig(const ParsedArgs& args) {
+  const std::string path = args.has("config") ? args.get("config") : RepoRoot() + "/rl/configs/tdmpc.yaml";
+  if (!FileExists(path)) throw ConfigError({"--config"}, "no such file: " + path);
+  return LoadYamlFile<RlConfig>(path, "rl");
+}
+
+void CheckArgs(const ParsedArgs& args, const TaskConfig& task) {
+  const std::string obs = args.get("obs");
+  if (obs != "state" && obs != "rgb") throw ConfigError({"--obs"}, "expected state or rgb, found '" + obs + "'");
+  if (std::find(task.observations.begin(), task.observations.end(), obs) == task.observations.end()) {
+    throw ConfigError({"--obs"}, "task '" + task.name + "' does not offer observation mode '" + obs + "'");
+  }
+  const std::vector<std::string> kinds = RlAgentKinds();
+  if (std::find(kinds.begin(), kinds.end(), args.get("agent")) == kinds.end()) {
+    throw ConfigError({"--agent"}, "unknown agent '" + args.get("agent") + "' (available: " + Join(kinds) + ")");
+  }
+  if (args.GetInt64("steps") < 1) throw ConfigError({"--steps"}, "must be >= 1");
+  if (args.GetInt64("seed") < 0) throw ConfigError({"--seed"}, "must be >= 0");
+}
+
+int RunRl(const ParsedArgs& args) {
+  ApplyThreads(args, 1);
+  const std::vector<std::string> sets = SetValues(args, {"task"});
+  const TaskConfig task = LoadTaskConfig(args.get("task"), sets);
+  CheckArgs(args, task);
+  const RlConfig config = LoadRlConfig(args);
+  const std::string out = args.get("out"), obs = args.get("obs");
+  const uint64_t seed = static_cast<uint64_t>(args.GetInt64("seed"));
+  MakeDirs(out);
+  WriteFileAtomic(out + "/config.yaml", ToYaml(config));
+  WriteFileAtomic(out + "/task.yaml", RecordedTaskYaml(task));
+  TaskRlEnv env(task, obs);
+  std::unique_ptr<RlAgent> agent = MakeRlAgent(args.get("agent"), config, obs, env.dims(), env.action_dim(), seed);
+  LoopOptions options;
+  options.total_steps = args.GetInt64("steps");
+  options.seed = seed;
+  options.out_dir = out;
+  options.resume = args.flag("resume");
+  options.train_seed = [&task](int64_t i) { return TrainSeed(task, i); };
+  options.eval_seed = [&task](int64_t j) { return static_cast<uint64_t>(task.validation.seed_start + j); };
+  ProgressBar bar("rl " + task.name + " " + agent->kind() + " (" + obs + ")", options.total_steps);
+  if (!args.flag("quiet")) options.on_episode = [&bar](const Json& l) { bar.Update(l["env_step"].get<int64_t>(), Status(l)); };
+  OnlineLoop loop(&env, agent.get(), config.loop, options);
+  const LoopSummary s = loop.Run();
+  if (!args.flag("quiet")) bar.Finish();
+  WriteReturnsPlot(out, task.name + " " + agent->kind() + " (" + obs + "), seed " + std::to_string(seed));
+  std::cout << "trained " << agent->kind() << " on " << task.name << " (" << obs << ") for " << s.env_steps
+            << " environment steps (" << s.episodes << " episodes, " << s.updates << " updates) in "
+            << FormatDuration(s.wall_s) << (s.resumed ? " (resumed at step " + std::to_string(s.resumed_from_step) + ")" : "");
+  if (s.final_eval_return) {
+    std::cout << "; validation return " << FormatFixed(*s.final_eval_return, 2) << ", success "
+              << FormatFixed(*s.final_eval_success, 2);
+  }
+  std::cout << "\nwrote " << RlLogPath(out) << ", " << RlCheckpointPath(out) << ", " << out << "/returns.png\n";
+  return 0;
+}
+
+}  // namespace
+
+Command RlCommand() {
+  Command c;
+  c.spec.name = "rl";
+  c.spec.summary = "train an agent online by reinforcement learning (TD-MPC)";
+  c.spec.description =
+      "Trains an RL agent (rl/: TD-MPC with MPPI planning) online on a task's dense reward and writes into --out:\n"
+      "train_log.jsonl (one line per episode: env_step, return, success, eval_return / eval_success on the\n"
+      "validation seeds, wall_s), checkpoint.h5 and buffer.h5 (the whole state: --resume continues a killed run\n"
+      "exactly), config.yaml, task.yaml and returns.png. Deterministic for a seed. docs/rl.md describes it.";
+  c.spec.options = {
+      {"task", "<name|file.yaml>", "registered task name or path of a task YAML file", "", true},
+      {"agent", "<kind>", "agent (" + Join(RlAgentKinds()) + ")", "tdmpc"},
+      {"obs", "<mode>", "observation mode: state or rgb", "state"},
+      {"steps", "<n>", "environment steps to train for (the run ends at the first episode end past it)", "", true},
+      {"seed", "<n>", "seed (initialization, exploration, batches)", "0"},
+      {"out", "<dir>", "output directory (created)", "", true},
+      {"config", "<file.yaml>", "RL config", "rl/configs/tdmpc.yaml"},
+      {"resume", "", "continue the run in --out from its last checkpoint", ""},
+      SetOption("task.* (the task config)"),
+      ThreadsOption("1"),
+      {"quiet", "", "no progress bar", ""},
+  };
+  c.run = RunRl;
+  return c;
+}
+
+}  // namespace difftop

@@ -1,0 +1,11 @@
+# Online reinforcement learning: the replay buffer, the planners (MPPI), TD-MPC and the online loop. It
+# never sees Bullet: the loop steps an RlEnv (rl/online_loop.h), which apps/ adapts from envs/'s Env.
+add_library(difftop_rl
+  mppi.cc
+  online_loop.cc
+  replay_buffer.cc
+  tdmpc_agent.cc
+  tdmpc_model.cc
+)
+add_library(difftop::rl ALIAS difftop_rl)
+target_link_libraries(difftop_rl PUBLIC difftop::core difftop::perception)

@@ -1,0 +1,45 @@
+#pragma once
+/// The interface the online loop (rl/online_loop.h) drives: an agent that acts on observations, learns
+/// from the replay buffer and saves / restores its whole state (networks, optimizers, targets, counters)
+/// in a checkpoint. Randomness comes from the Rng of each call (the loop derives one per environment step
+/// and per update from the run's seed), so an agent holds no random state to save.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+
+#include "core/checkpoint.h"
+#include "core/observation.h"
+#include "rl/replay_buffer.h"
+
+namespace difftop {
+
+/// What one update did (for the log).
+struct RlUpdateInfo {
+  double model_loss = 0.0;
+  double consistency_loss = 0.0;
+  double reward_loss = 0.0;
+  double value_loss = 0.0;
+  double pi_loss = 0.0;
+  double grad_norm = 0.0;
+};
+
+class RlAgent {
+ public:
+  virtual ~RlAgent() = default;
+  /// "tdmpc"
+  virtual std::string kind() const = 0;
+  /// The action (in [-1, 1]^A) for `obs` at environment step `env_step` (schedules follow it);
+  /// `first_step`: the episode's first action; `eval`: no exploration.
+  virtual Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval, Rng* rng) = 0;
+  /// One gradient update from `buffer` at environment step `env_step`.
+  virtual RlUpdateInfo Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) = 0;
+  /// Updates applied so far (saved with the agent).
+  virtual int64_t updates() const = 0;
+  /// The whole learning state; Load restores it exactly (DataError for a checkpoint of another agent
+  /// or other sizes).
+  virtual void Save(CheckpointWriter* writer) const = 0;
+  virtual void Load(const CheckpointReader& reader) = 0;
+};
+
+}  // namespace difftop

@@ -1,0 +1,42 @@
+#pragma once
+/// The YAML config of an RL run (rl/configs/tdmpc.yaml): the agent's model, its planner, its training
+/// and the online loop. In-class defaults are the reference TD-MPC's (GPU-sized: rl/configs/tdmpc_paper.yaml
+/// states them all); rl/configs/tdmpc.yaml is the CPU-sized default (docs/rl.md).
+
+#include <memory>
+#include <string>
+
+#include "rl/online_loop.h"
+#include "rl/tdmpc_agent.h"
+
+namespace difftop {
+
+struct RlConfig {
+  TdmpcConfig model;
+  MppiConfig planner;
+  TdmpcTrainConfig train;
+  LoopConfig loop;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("model", &model);
+    a->Visit("planner", &planner);
+    a->Visit("train", &train);
+    a->Visit("loop", &loop);
+  }
+};
+
+/// The agents `difftop rl --agent` offers.
+inline std::vector<std::string> RlAgentKinds() { return {"tdmpc"}; }
+
+/// The agent of kind `kind` (one of RlAgentKinds(); std::invalid_argument otherwise).
+inline std::unique_ptr<RlAgent> MakeRlAgent(const std::string& kind, const RlConfig& config,
+                                            const std::string& obs_mode, const ObsDims& dims, int action_dim,
+                                            uint64_t seed) {
+  if (kind == "tdmpc") {
+    return std::make_unique<TdmpcAgent>(config.model, config.planner, config.train, obs_mode, dims, action_dim, seed);
+  }
+  throw std::invalid_argument("MakeRlAgent: unknown agent '" + kind + "'");
+}
+
+}  // namespace difftop

@@ -1,0 +1,148 @@
+#include "rl/tdmpc_agent.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/errors.h"
+
+namespace difftop {
+namespace {
+
+TdmpcModel<float> MakeModel(const TdmpcConfig& config, const std::string& obs_mode, const ObsDims& dims,
+                            int action_dim, uint64_t seed) {
+  Rng rng(seed);
+  return TdmpcModel<float>(config, obs_mode, dims, action_dim, &rng);
+}
+
+nn::EmaConfig TargetEma(double tau) {
+  nn::EmaConfig c;
+  c.warmup = false;
+  c.max_decay = 1.0 - tau;
+  c.min_decay = 0.0;
+  return c;
+}
+
+}  // namespace
+
+double LinearSchedule::At(int64_t step) const {
+  if (steps <= 0) return end;
+  const double f = std::min(1.0, static_cast<double>(step) / static_cast<double>(steps));
+  return start + (end - start) * f;
+}
+
+TdmpcAgent::TdmpcAgent(const TdmpcConfig& model, const MppiConfig& planner, const TdmpcTrainConfig& train,
+                       const std::string& obs_mode, const ObsDims& dims, int action_dim, uint64_t seed)
+    : model_(MakeModel(model, obs_mode, dims, action_dim, seed)),
+      train_(train),
+      dims_(dims),
+      planner_(std::make_unique<Mppi>(planner)),
+      model_adam_(model_.model_parameters().size(), train.optimizer),
+      pi_adam_(model_.pi_parameters().size(), train.optimizer),
+      target_ema_(model_.target_parameters(), TargetEma(train.tau)) {
+  CheckValid(train_, "TdmpcAgent");
+}
+
+int TdmpcAgent::PlanHorizon(int64_t env_step) const {
+  const int h = static_cast<int>(std::lround(train_.horizon_schedule.At(env_step)));
+  return std::clamp(h, 1, model_.config().horizon);
+}
+
+Eigen::VectorXf TdmpcAgent::Act(const Observation& obs, int64_t env_step, bool first_step, bool eval, Rng* rng) {
+  obs_.Resize(dims_, 1, 1);
+  SetObsFrame(obs, dims_, 0, 0, &obs_);
+  Eigen::MatrixXf z;
+  model_.Encode(obs_, nn::ForwardContext{}, &z);
+  PlanRequest request;
+  request.horizon = PlanHorizon(env_step);
+  request.discount = model_.config().discount;
+  request.min_std = train_.std_schedule.At(env_step);
+  request.first_step = first_step;
+  request.eval = eval;
+  return planner_->Plan(this, z.col(0), request, rng);
+}
+
+void TdmpcAgent::Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next,
+                      Eigen::MatrixXf* R) {
+  model_.Next(Z, A, Z_next, R);
+}
+
+void TdmpcAgent::Value(const Eigen::MatrixXf& Z, Rng* rng, Eigen::MatrixXf* V) {
+  Eigen::MatrixXf a;
+  model_.Policy(Z, model_.DrawNoise(static_cast<int>(Z.cols()), model_.config().min_std, rng), &a);
+  model_.MinQ(Z, a, /*target=*/false, V);
+}
+
+void TdmpcAgent::Policy(const Eigen::MatrixXf& Z, double noise_std, Rng* rng, Eigen::MatrixXf* A) {
+  const Eigen::MatrixXf noise =
+      noise_std > 0 ? model_.DrawNoise(static_cast<int>(Z.cols()), noise_std, rng) : Eigen::MatrixXf();
+  model_.Policy(Z, noise, A);
+}
+
+RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t /*env_step*/, Rng* rng) {
+  const int H = model_.config().horizon, B = train_.batch_size;
+  buffer.Sample(B, H, rng, &batch_);
+  TdmpcModel<float>::Targets targets;
+  model_.ComputeTargets(batch_, rng, &targets);
+  Eigen::VectorXf grad = Eigen::VectorXf::Zero(model_adam_.first_moment().size());
+  std::vector<Eigen::MatrixXf> zs;
+  const TdmpcLosses losses = model_.ModelLoss(batch_, targets, rng, &grad, &zs);
+  Eigen::VectorXf theta = model_.model_parameters();
+  const nn::AdamStepInfo step = model_adam_.Step(grad, &theta);
+  model_.set_model_parameters(theta);
+  // The policy on the detached latents of the unroll, step t weighted by rho^t / B.
+  const int L = model_.latent_dim();
+  Eigen::MatrixXf Z(L, (H + 1) * B), weights(1, (H + 1) * B);
+  double rho_t = 1.0;
+  for (int t = 0; t <= H; ++t, rho_t *= model_.config().rho) {
+    Z.middleCols(t * B, B) = zs[t];
+    weights.middleCols(t * B, B).setConstant(static_cast<float>(rho_t / B));
+  }
+  Eigen::VectorXf pi_grad = Eigen::VectorXf::Zero(model_.pi_parameters().size());
+  const double pi_loss = model_.PiLoss(Z, weights, model_.DrawNoise((H + 1) * B, model_.config().min_std, rng), &pi_grad);
+  Eigen::VectorXf pi_theta = model_.pi_parameters();
+  pi_adam_.Step(pi_grad, &pi_theta);
+  model_.set_pi_parameters(pi_theta);
+  ++updates_;
+  if (updates_ % train_.target_update_every == 0) {
+    target_ema_.Update(model_.target_source_parameters());
+    model_.set_target_parameters(target_ema_.weights());
+  }
+  RlUpdateInfo info;
+  info.model_loss = losses.total;
+  info.consistency_loss = losses.consistency;
+  info.reward_loss = losses.reward;
+  info.value_loss = losses.value;
+  info.pi_loss = pi_loss;
+  info.grad_norm = step.grad_norm;
+  return info;
+}
+
+void TdmpcAgent::Save(CheckpointWriter* w) const {
+  w->SetMetadata("agent_kind", kind());
+  w->SetMetadata("agent_updates", std::to_string(updates_));
+  w->WriteParameters("model", model_.model_tensors(), model_.model_parameters());
+  w->WriteParameters("pi", model_.pi_tensors(), model_.pi_parameters());
+  w->WriteParameters("target", model_.target_tensors(), model_.target_parameters());
+  w->WriteAdam("model", model_.model_tensors(), model_adam_);
+  w->WriteAdam("pi", model_.pi_tensors(), pi_adam_);
+  w->WriteEma("target", model_.target_tensors(), target_ema_);
+}
+
+void TdmpcAgent::Load(const CheckpointReader& r) {
+  if (r.GetMetadata("agent_kind") != kind()) {
+    throw DataError({r.path()}, "holds a '" + r.GetMetadata("agent_kind") + "' agent, not " + kind());
+  }
+  Eigen::VectorXf v;
+  r.ReadParameters("model", model_.model_tensors(), &v);
+  model_.set_model_parameters(v);
+  r.ReadParameters("pi", model_.pi_tensors(), &v);
+  model_.set_pi_parameters(v);
+  r.ReadParameters("target", model_.target_tensors(), &v);
+  model_.set_target_parameters(v);
+  r.ReadAdam("model", model_.model_tensors(), &model_adam_);
+  r.ReadAdam("pi", model_.pi_tensors(), &pi_adam_);
+  r.ReadEma("target", model_.target_tensors(), &target_ema_);
+  updates_ = std::stoll(r.GetMetadata("agent_updates"));
+}
+
+}  // namespace difftop

@@ -1,0 +1,100 @@
+#pragma once
+/// TD-MPC as an RlAgent: TdmpcModel (rl/tdmpc_model.h) with its optimizers, the EMA target networks, the
+/// exploration and horizon schedules, and a Planner (MPPI, rl/mppi.h) that plans over the model as a
+/// LatentModel.
+///
+/// One update (the reference's TDMPC.update): sample B sequences of H steps; compute the TD targets and
+/// the target latents without gradient; one Adam step on the model loss (encoder, dynamics, reward, Q1,
+/// Q2; gradient norm clipped); one Adam step on the pi loss over the detached latents z_0..z_H; every
+/// target_update_every updates, target = (1 - tau) target + tau online (encoder, Q1, Q2).
+/// Acting: z = h(o), then the planner with horizon round(horizon_schedule(step)) (at most model.horizon)
+/// and sampling std floor std_schedule(step).
+
+#include <memory>
+
+#include "core/nn/optim.h"
+#include "rl/agent.h"
+#include "rl/mppi.h"
+#include "rl/planner.h"
+#include "rl/tdmpc_model.h"
+
+namespace difftop {
+
+/// start + (end - start) * min(1, step / steps) (steps 0: end).
+struct LinearSchedule {
+  double start = 0.0;
+  double end = 0.0;
+  int64_t steps = 0;
+  double At(int64_t step) const;
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("start", &start);
+    a->Visit("end", &end);
+    a->Visit("steps", &steps, Constraint::NonNegative());
+  }
+};
+
+struct TdmpcTrainConfig {
+  int batch_size = 512;
+  nn::AdamConfig optimizer = [] {
+    nn::AdamConfig c;
+    c.lr = 1e-3;
+    c.grad_clip_norm = 10.0;
+    return c;
+  }();
+  double tau = 0.01;
+  int target_update_every = 2;
+  /// Lower bound of MPPI's sampling std against environment steps.
+  LinearSchedule std_schedule{0.5, 0.05, 25000};
+  /// Planning horizon against environment steps (rounded, capped at model.horizon).
+  LinearSchedule horizon_schedule{1.0, 5.0, 25000};
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("batch_size", &batch_size, Constraint::Range(1, 100000));
+    a->Visit("optimizer", &optimizer);
+    a->Visit("tau", &tau, Constraint::Range(0.0, 1.0));
+    a->Visit("target_update_every", &target_update_every, Constraint::Range(1, 1000000));
+    a->Visit("std_schedule", &std_schedule);
+    a->Visit("horizon_schedule", &horizon_schedule);
+  }
+};
+
+class TdmpcAgent final : public RlAgent, public LatentModel {
+ public:
+  /// `seed` initializes the networks.
+  TdmpcAgent(const TdmpcConfig& model, const MppiConfig& planner, const TdmpcTrainConfig& train,
+             const std::string& obs_mode, const ObsDims& dims, int action_dim, uint64_t seed);
+
+  std::string kind() const override { return "tdmpc"; }
+  Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval, Rng* rng) override;
+  RlUpdateInfo Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) override;
+  int64_t updates() const override { return updates_; }
+  void Save(CheckpointWriter* writer) const override;
+  void Load(const CheckpointReader& reader) override;
+
+  // LatentModel (the planner's view).
+  int latent_dim() const override { return model_.latent_dim(); }
+  int action_dim() const override { return model_.action_dim(); }
+  void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next, Eigen::MatrixXf* R) override;
+  void Value(const Eigen::MatrixXf& Z, Rng* rng, Eigen::MatrixXf* V) override;
+  void Policy(const Eigen::MatrixXf& Z, double noise_std, Rng* rng, Eigen::MatrixXf* A) override;
+
+  TdmpcModel<float>& model() { return model_; }
+  const TdmpcModel<float>& model() const { return model_; }
+  /// The planning horizon at an environment step.
+  int PlanHorizon(int64_t env_step) const;
+
+ private:
+  TdmpcModel<float> model_;
+  TdmpcTrainConfig train_;
+  ObsDims dims_;
+  std::unique_ptr<Planner> planner_;
+  nn::Adam<float> model_adam_, pi_adam_;
+  nn::Ema<float> target_ema_;
+  int64_t updates_ = 0;
+  SequenceBatch batch_;
+  ObsBatch obs_;
+};
+
+}  // namespace difftop
