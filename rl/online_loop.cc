@@ -104,14 +104,18 @@ RlEpisode OnlineLoop::RunTrainingEpisode(Json* line) {
   Observation obs = env_->Reset(options_.train_seed(counters_.episode));
   AppendObservation(obs, dims, &frames);
   bool done = false, success = false, success_once = false;
-  double episode_return = 0.0;
+  double episode_return = 0.0, act_s = 0.0;
+  int planned = 0;
   while (!done) {
     Rng rng = StreamRng(options_.seed, "act", static_cast<uint64_t>(counters_.env_step));
     Eigen::VectorXf a(env_->action_dim());
     if (counters_.env_step < config_.seed_steps) {
       for (int i = 0; i < a.size(); ++i) a(i) = static_cast<float>(rng.Uniform(-1.0, 1.0));
     } else {
+      const auto t0 = std::chrono::steady_clock::now();
       a = agent_->Act(obs, counters_.env_step, actions.empty(), /*eval=*/false, &rng);
+      act_s += Seconds(t0);
+      ++planned;
     }
     double reward = 0.0;
     for (int k = 0; k < config_.action_repeat && !done; ++k) {
@@ -137,6 +141,7 @@ RlEpisode OnlineLoop::RunTrainingEpisode(Json* line) {
   (*line)["success"] = success ? 1 : 0;
   (*line)["success_once"] = success_once ? 1 : 0;
   (*line)["length"] = static_cast<int64_t>(actions.size());
+  if (planned > 0) (*line)["act_ms"] = 1e3 * act_s / planned;
   return episode;
 }
 
@@ -145,6 +150,7 @@ void OnlineLoop::UpdateAgent(int new_transitions, Json* line) {
   // Pretraining at the first update round: as many updates as the buffer holds transitions.
   const int64_t n = agent_->updates() == 0 ? buffer_.num_steps() : new_transitions;
   RlUpdateInfo info;
+  const auto t0 = std::chrono::steady_clock::now();
   for (int64_t i = 0; i < n; ++i) {
     Rng rng = StreamRng(options_.seed, "update", static_cast<uint64_t>(agent_->updates()));
     info = agent_->Update(buffer_, counters_.env_step, &rng);
@@ -153,6 +159,7 @@ void OnlineLoop::UpdateAgent(int new_transitions, Json* line) {
     (*line)["model_loss"] = info.model_loss;
     (*line)["pi_loss"] = info.pi_loss;
     (*line)["grad_norm"] = info.grad_norm;
+    (*line)["update_ms"] = 1e3 * Seconds(t0) / static_cast<double>(n);
   }
 }
 

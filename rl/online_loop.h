@@ -21,8 +21,10 @@
 /// state has to be saved and a resumed run continues exactly as the uninterrupted one (same weights,
 /// same log, except wall time and the evaluation the stopped run made at its end).
 /// Log: train_log.jsonl, one line per episode: {"env_step", "episode", "return", "success" (at the
-/// episode's end), "success_once", "length", "updates", "model_loss", "pi_loss", "wall_s"} and, after an
-/// evaluation, "eval_return", "eval_success", "eval_success_once".
+/// episode's end), "success_once", "length", "updates", "model_loss", "pi_loss", "grad_norm", "wall_s"},
+/// the compute "act_ms" (mean per planned action) and "update_ms" (mean per update) when there were any,
+/// and, after an evaluation, "eval_return", "eval_success", "eval_success_once". Times (wall_s, act_ms,
+/// update_ms) are measured on a steady clock and only reported: nothing depends on them.
 
 #include <Eigen/Core>
 #include <cstdint>

@@ -8,7 +8,7 @@
 
 #include "core/json_io.h"
 #include "rl/rl_config.h"
-#include "rl_testing.h"
+#include "tests/rl/rl_testing.h"
 
 namespace difftop {
 namespace {
@@ -58,11 +58,11 @@ LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, u
   return run;
 }
 
-// The log without wall time (the only field that may differ between identical runs).
+// The log without the times (the only fields that may differ between identical runs).
 std::vector<std::string> WithoutWallTime(std::vector<Json> log) {
   std::vector<std::string> out;
   for (Json& l : log) {
-    l.erase("wall_s");
+    for (const char* key : {"wall_s", "act_ms", "update_ms"}) l.erase(key);
     out.push_back(DumpJson(l));
   }
   return out;
@@ -132,6 +132,9 @@ TEST(OnlineLoop, LogsEveryEpisodeAndEvaluates) {
   EXPECT_FALSE(r.log[0].contains("model_loss"));  // seed steps: no updates yet
   EXPECT_TRUE(r.log[1].contains("eval_return"));
   EXPECT_TRUE(r.log[1].contains("model_loss"));
+  EXPECT_TRUE(r.log[1].contains("update_ms"));
+  EXPECT_FALSE(r.log[1].contains("act_ms"));  // the seed steps' random actions are not planned
+  EXPECT_TRUE(r.log[2].contains("act_ms"));
   EXPECT_TRUE(r.log[3].contains("eval_success"));
   EXPECT_TRUE(r.summary.final_eval_return.has_value());
 }

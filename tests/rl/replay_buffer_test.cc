@@ -6,7 +6,7 @@
 
 #include <map>
 
-#include "rl_testing.h"
+#include "tests/rl/rl_testing.h"
 
 namespace difftop {
 namespace {

@@ -1,4 +1,4 @@
-#include "rl_testing.h"
+#include "tests/rl/rl_testing.h"
 
 #include <cmath>
 #include <random>

@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "core/numdiff.h"
-#include "rl_testing.h"
+#include "tests/rl/rl_testing.h"
 
 namespace difftop {
 namespace {

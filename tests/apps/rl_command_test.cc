@@ -1,0 +1,73 @@
+// `difftop rl`: a tiny run on reach writes its log, checkpoint, config and plot; --resume continues it;
+// bad flags are located errors.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "tests/apps/main_testing.h"
+#include "core/json_io.h"
+
+namespace difftop {
+namespace {
+
+class RlCommand : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() / ("difftop_rl_command_" + std::to_string(getpid()));
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+    std::ofstream(Path("tiny.yaml")) << "model: {encoder: {latent_dim: 8, state: {hidden_dims: [16], activation: elu}}, "
+                                        "mlp_dim: 16, horizon: 3}\n"
+                                        "planner: {iterations: 2, num_samples: 16, num_elites: 4}\n"
+                                        "train: {batch_size: 8}\n"
+                                        "loop: {seed_steps: 40, eval_every: 80, eval_episodes: 1, checkpoint_every: 40}\n";
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  int Rl(std::vector<std::string> more, std::string* err) {
+    std::vector<std::string> args = {"rl", "--task", "reach", "--config", Path("tiny.yaml"), "--out", Path("run"),
+                                     "--quiet"};
+    args.insert(args.end(), more.begin(), more.end());
+    return testing::RunMain(args, err);
+  }
+  std::filesystem::path dir_;
+};
+
+TEST_F(RlCommand, TrainsWritesItsFilesAndResumes) {
+  std::string err;
+  ASSERT_EQ(Rl({"--steps", "80"}, &err), 0) << err;
+  for (const char* f : {"train_log.jsonl", "checkpoint.h5", "buffer.h5", "config.yaml", "task.yaml", "returns.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(Path("run/") + f)) << f;
+  }
+  std::vector<Json> log = ReadJsonLines(Path("run/train_log.jsonl"));
+  ASSERT_EQ(log.size(), 2u);  // reach: 40-step episodes
+  EXPECT_EQ(log[1]["env_step"], 80);
+  EXPECT_TRUE(log[1].contains("eval_success"));
+  ASSERT_EQ(Rl({"--steps", "120", "--resume"}, &err), 0) << err;
+  log = ReadJsonLines(Path("run/train_log.jsonl"));
+  ASSERT_EQ(log.size(), 3u);
+  EXPECT_EQ(log[2]["env_step"], 120);
+}
+
+TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
+  std::string err;
+  EXPECT_EQ(Rl({"--steps", "80", "--obs", "pointcloud"}, &err), 2);
+  EXPECT_NE(err.find("--obs: expected state or rgb"), std::string::npos) << err;
+  EXPECT_EQ(Rl({"--steps", "80", "--agent", "ppo"}, &err), 2);
+  EXPECT_NE(err.find("--agent: unknown agent 'ppo' (available: tdmpc)"), std::string::npos) << err;
+  EXPECT_EQ(Rl({"--steps", "0"}, &err), 2);
+  EXPECT_NE(err.find("--steps: 0 is out of range"), std::string::npos) << err;
+  EXPECT_EQ(Rl({"--steps", "80", "--resume"}, &err), 2);
+  EXPECT_NE(err.find("--resume: no checkpoint to resume from"), std::string::npos) << err;
+  std::ofstream(Path("bad.yaml")) << "planner: {num_sampels: 3}\n";
+  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--config", Path("bad.yaml"), "--out", Path("run"), "--steps",
+                              "10"},
+                             &err),
+            2);
+  EXPECT_NE(err.find("bad.yaml:1:11: unknown key 'num_sampels'"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace difftop
