@@ -105,6 +105,21 @@ void CheckArgs(const ParsedArgs& args, const TaskConfig& task) {
   if (args.GetInt64("seed") < 0) throw ConfigError({"--seed"}, "must be >= 0");
 }
 
+// A resumed run must continue with the config and task it started with.
+void CheckResumedRunMatches(const ParsedArgs& args, const std::string& out, const std::string& config_yaml,
+                            const std::string& task_yaml) {
+  if (!args.flag("resume")) return;
+  const std::string config_path = out + "/config.yaml", task_path = out + "/task.yaml";
+  if (FileExists(config_path) && ReadFile(config_path) != config_yaml) {
+    throw ConfigError({"--config"}, "differs from the config of the run being resumed (" + config_path +
+                                        "); resume with that config");
+  }
+  if (FileExists(task_path) && ReadFile(task_path) != task_yaml) {
+    throw ConfigError({"--task"}, "differs from the task of the run being resumed (" + task_path +
+                                      "); resume with the same --task and --set values");
+  }
+}
+
 int RunRl(const ParsedArgs& args) {
   ApplyThreads(args, 1);
   const std::vector<std::string> sets = SetValues(args, {"task"});
@@ -114,6 +129,7 @@ int RunRl(const ParsedArgs& args) {
   const std::string out = args.get("out"), obs = args.get("obs");
   const uint64_t seed = static_cast<uint64_t>(args.GetInt64("seed"));
   MakeDirs(out);
+  CheckResumedRunMatches(args, out, ToYaml(config), RecordedTaskYaml(task));
   WriteFileAtomic(out + "/config.yaml", ToYaml(config));
   WriteFileAtomic(out + "/task.yaml", RecordedTaskYaml(task));
   TaskRlEnv env(task, obs);

@@ -1,7 +1,8 @@
 #pragma once
 /// The YAML config of an RL run (rl/configs/tdmpc.yaml): the agent's model, its planner, its training
-/// and the online loop. In-class defaults are the reference TD-MPC's (GPU-sized: rl/configs/tdmpc_paper.yaml
-/// states them all); rl/configs/tdmpc.yaml is the CPU-sized default (docs/rl.md).
+/// and the online loop. In-class defaults are the reference TD-MPC's (GPU-sized), except the encoder's,
+/// which are perception/'s; rl/configs/tdmpc_paper.yaml states the reference's in full and
+/// rl/configs/tdmpc.yaml is the CPU-sized default (docs/rl.md).
 
 #include <memory>
 #include <string>

@@ -49,6 +49,11 @@ TEST_F(RlCommand, TrainsWritesItsFilesAndResumes) {
   log = ReadJsonLines(Path("run/train_log.jsonl"));
   ASSERT_EQ(log.size(), 3u);
   EXPECT_EQ(log[2]["env_step"], 120);
+  // Resuming with another config or task is an error, and leaves the run as it was.
+  std::ofstream(Path("tiny.yaml")) << "planner: {iterations: 3, num_samples: 16, num_elites: 4}\n";
+  EXPECT_EQ(Rl({"--steps", "160", "--resume"}, &err), 2);
+  EXPECT_NE(err.find("--config: differs from the config of the run being resumed"), std::string::npos) << err;
+  EXPECT_EQ(ReadJsonLines(Path("run/train_log.jsonl")).size(), 3u);
 }
 
 TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
