@@ -26,7 +26,8 @@ class TaskRlEnv final : public RlEnv {
     dims_.proprio_dim = static_cast<int>(o.proprio.size());
     if (obs_mode == "state") dims_.state_dim = static_cast<int>(o.state.size());
     if (obs_mode == "rgb") {
-      for (const CameraImage& image : o.images) dims_.cameras.push_back({image.name, image.intrinsics.height, image.intrinsics.width});
+      for (const CameraImage& image : o.images)
+        dims_.cameras.push_back({image.name, image.intrinsics.height, image.intrinsics.width});
     }
   }
   Observation Reset(uint64_t seed) override { return env_.Reset(seed); }
@@ -50,9 +51,11 @@ class TaskRlEnv final : public RlEnv {
 // Training episode i's seed: a hash of (task, "rl_train", i), never one of the validation or test seeds.
 uint64_t TrainSeed(const TaskConfig& task, int64_t i) {
   for (uint64_t salt = 0;; ++salt) {
-    const uint64_t s = EpisodeSeed(task.name, "rl_train" + (salt ? std::to_string(salt) : ""), static_cast<uint64_t>(i));
+    const uint64_t s =
+        EpisodeSeed(task.name, "rl_train" + (salt ? std::to_string(salt) : ""), static_cast<uint64_t>(i));
     auto in = [&](const SplitConfig& split) {
-      return s >= static_cast<uint64_t>(split.seed_start) && s < static_cast<uint64_t>(split.seed_start + split.episodes);
+      return s >= static_cast<uint64_t>(split.seed_start) &&
+             s < static_cast<uint64_t>(split.seed_start + split.episodes);
     };
     if (!in(task.validation) && !in(task.eval) && !in(task.demos)) return s;
   }
@@ -93,13 +96,15 @@ RlConfig LoadRlConfig(const ParsedArgs& args) {
 
 void CheckArgs(const ParsedArgs& args, const TaskConfig& task) {
   const std::string obs = args.get("obs");
-  if (obs != "state" && obs != "rgb") throw ConfigError({"--obs"}, "expected state or rgb, found '" + obs + "'");
+  if (obs != "state" && obs != "rgb")
+    throw ConfigError({"--obs"}, "expected state or rgb, found '" + obs + "'");
   if (std::find(task.observations.begin(), task.observations.end(), obs) == task.observations.end()) {
     throw ConfigError({"--obs"}, "task '" + task.name + "' does not offer observation mode '" + obs + "'");
   }
   const std::vector<std::string> kinds = RlAgentKinds();
   if (std::find(kinds.begin(), kinds.end(), args.get("agent")) == kinds.end()) {
-    throw ConfigError({"--agent"}, "unknown agent '" + args.get("agent") + "' (available: " + Join(kinds) + ")");
+    throw ConfigError({"--agent"},
+                      "unknown agent '" + args.get("agent") + "' (available: " + Join(kinds) + ")");
   }
   if (args.GetInt64("steps") < 1) throw ConfigError({"--steps"}, "must be >= 1");
   if (args.GetInt64("seed") < 0) throw ConfigError({"--seed"}, "must be >= 0");
@@ -133,7 +138,8 @@ int RunRl(const ParsedArgs& args) {
   WriteFileAtomic(out + "/config.yaml", ToYaml(config));
   WriteFileAtomic(out + "/task.yaml", RecordedTaskYaml(task));
   TaskRlEnv env(task, obs);
-  std::unique_ptr<RlAgent> agent = MakeRlAgent(args.get("agent"), config, obs, env.dims(), env.action_dim(), seed);
+  std::unique_ptr<RlAgent> agent =
+      MakeRlAgent(args.get("agent"), config, obs, env.dims(), env.action_dim(), seed);
   LoopOptions options;
   options.total_steps = args.GetInt64("steps");
   options.seed = seed;
@@ -142,19 +148,22 @@ int RunRl(const ParsedArgs& args) {
   options.train_seed = [&task](int64_t i) { return TrainSeed(task, i); };
   options.eval_seed = [&task](int64_t j) { return static_cast<uint64_t>(task.validation.seed_start + j); };
   ProgressBar bar("rl " + task.name + " " + agent->kind() + " (" + obs + ")", options.total_steps);
-  if (!args.flag("quiet")) options.on_episode = [&bar](const Json& l) { bar.Update(l["env_step"].get<int64_t>(), Status(l)); };
+  if (!args.flag("quiet"))
+    options.on_episode = [&bar](const Json& l) { bar.Update(l["env_step"].get<int64_t>(), Status(l)); };
   OnlineLoop loop(&env, agent.get(), config.loop, options);
   const LoopSummary s = loop.Run();
   if (!args.flag("quiet")) bar.Finish();
   WriteReturnsPlot(out, task.name + " " + agent->kind() + " (" + obs + "), seed " + std::to_string(seed));
   std::cout << "trained " << agent->kind() << " on " << task.name << " (" << obs << ") for " << s.env_steps
             << " environment steps (" << s.episodes << " episodes, " << s.updates << " updates) in "
-            << FormatDuration(s.wall_s) << (s.resumed ? " (resumed at step " + std::to_string(s.resumed_from_step) + ")" : "");
+            << FormatDuration(s.wall_s)
+            << (s.resumed ? " (resumed at step " + std::to_string(s.resumed_from_step) + ")" : "");
   if (s.final_eval_return) {
     std::cout << "; validation return " << FormatFixed(*s.final_eval_return, 2) << ", success "
               << FormatFixed(*s.final_eval_success, 2);
   }
-  std::cout << "\nwrote " << RlLogPath(out) << ", " << RlCheckpointPath(out) << ", " << out << "/returns.png\n";
+  std::cout << "\nwrote " << RlLogPath(out) << ", " << RlCheckpointPath(out) << ", " << out
+            << "/returns.png\n";
   return 0;
 }
 
@@ -165,15 +174,18 @@ Command RlCommand() {
   c.spec.name = "rl";
   c.spec.summary = "train an agent online by reinforcement learning (TD-MPC)";
   c.spec.description =
-      "Trains an RL agent (rl/: TD-MPC with MPPI planning) online on a task's dense reward and writes into --out:\n"
+      "Trains an RL agent (rl/: TD-MPC with MPPI planning) online on a task's dense reward and writes into "
+      "--out:\n"
       "train_log.jsonl (one line per episode: env_step, return, success, eval_return / eval_success on the\n"
-      "validation seeds, wall_s), checkpoint.h5 and buffer.h5 (the whole state: --resume continues a killed run\n"
+      "validation seeds, wall_s), checkpoint.h5 and buffer.h5 (the whole state: --resume continues a killed "
+      "run\n"
       "exactly), config.yaml, task.yaml and returns.png. Deterministic for a seed. docs/rl.md describes it.";
   c.spec.options = {
       {"task", "<name|file.yaml>", "registered task name or path of a task YAML file", "", true},
       {"agent", "<kind>", "agent (" + Join(RlAgentKinds()) + ")", "tdmpc"},
       {"obs", "<mode>", "observation mode: state or rgb", "state"},
-      {"steps", "<n>", "environment steps to train for (the run ends at the first episode end past it)", "", true},
+      {"steps", "<n>", "environment steps to train for (the run ends at the first episode end past it)", "",
+       true},
       {"seed", "<n>", "seed (initialization, exploration, batches)", "0"},
       {"out", "<dir>", "output directory (created)", "", true},
       {"config", "<file.yaml>", "RL config", "rl/configs/tdmpc.yaml"},

@@ -31,7 +31,8 @@ class RlAgent {
   virtual std::string kind() const = 0;
   /// The action (in [-1, 1]^A) for `obs` at environment step `env_step` (schedules follow it);
   /// `first_step`: the episode's first action; `eval`: no exploration.
-  virtual Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval, Rng* rng) = 0;
+  virtual Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval,
+                              Rng* rng) = 0;
   /// One gradient update from `buffer` at environment step `env_step`.
   virtual RlUpdateInfo Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) = 0;
   /// Updates applied so far (saved with the agent).

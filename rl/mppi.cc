@@ -38,7 +38,8 @@ void Mppi::InitialMean(int horizon, int action_dim, bool first_step) {
   mean_ = std::move(mean);
 }
 
-void Mppi::PolicyTrajectories(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request, Rng* rng) {
+void Mppi::PolicyTrajectories(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+                              Rng* rng) {
   const int num_pi = static_cast<int>(config_.mixture_coef * config_.num_samples);
   pi_actions_.assign(request.horizon, Eigen::MatrixXf(model->action_dim(), num_pi));
   if (num_pi == 0) return;
@@ -68,34 +69,42 @@ void Mppi::SampleActions(const Eigen::MatrixXf& std, Rng* rng) {
   }
 }
 
-Eigen::VectorXf Mppi::FitElites(const Eigen::RowVectorXf& value, const PlanRequest& request, Eigen::MatrixXf* std) {
+Eigen::VectorXf Mppi::FitElites(const Eigen::RowVectorXf& value, const PlanRequest& request,
+                                Eigen::MatrixXf* std) {
   const int total = static_cast<int>(value.size());
   const int K = std::min(config_.num_elites, total);
   std::vector<int> order(total);
   std::iota(order.begin(), order.end(), 0);
-  std::partial_sort(order.begin(), order.begin() + K, order.end(), [&](int a, int b) {
-    return value(a) > value(b) || (value(a) == value(b) && a < b);
-  });
+  std::partial_sort(order.begin(), order.begin() + K, order.end(),
+                    [&](int a, int b) { return value(a) > value(b) || (value(a) == value(b) && a < b); });
   elites_.assign(order.begin(), order.begin() + K);
   const double max_value = value(elites_[0]);
   Eigen::VectorXf w(K);
-  for (int k = 0; k < K; ++k) w(k) = static_cast<float>(std::exp(config_.temperature * (value(elites_[k]) - max_value)));
+  for (int k = 0; k < K; ++k)
+    w(k) = static_cast<float>(std::exp(config_.temperature * (value(elites_[k]) - max_value)));
   w /= w.sum();
   const int H = static_cast<int>(mean_.cols());
   const int A = static_cast<int>(mean_.rows());
   Eigen::MatrixXf fit_mean = Eigen::MatrixXf::Zero(A, H), fit_var = Eigen::MatrixXf::Zero(A, H);
   for (int t = 0; t < H; ++t) {
     for (int k = 0; k < K; ++k) fit_mean.col(t) += w(k) * actions_[t].col(elites_[k]);
-    for (int k = 0; k < K; ++k) fit_var.col(t) += w(k) * (actions_[t].col(elites_[k]) - fit_mean.col(t)).array().square().matrix();
+    for (int k = 0; k < K; ++k)
+      fit_var.col(t) += w(k) * (actions_[t].col(elites_[k]) - fit_mean.col(t)).array().square().matrix();
   }
-  *std = fit_var.array().sqrt().cwiseMax(static_cast<float>(request.min_std)).cwiseMin(static_cast<float>(config_.max_std));
-  mean_ = static_cast<float>(config_.momentum) * mean_ + static_cast<float>(1.0 - config_.momentum) * fit_mean;
+  *std = fit_var.array()
+             .sqrt()
+             .cwiseMax(static_cast<float>(request.min_std))
+             .cwiseMin(static_cast<float>(config_.max_std));
+  mean_ =
+      static_cast<float>(config_.momentum) * mean_ + static_cast<float>(1.0 - config_.momentum) * fit_mean;
   return w;
 }
 
-Eigen::VectorXf Mppi::Plan(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request, Rng* rng) {
+Eigen::VectorXf Mppi::Plan(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+                           Rng* rng) {
   if (request.horizon < 1) throw std::invalid_argument("Mppi::Plan: horizon must be >= 1");
-  if (z0.size() != model->latent_dim()) throw std::invalid_argument("Mppi::Plan: z0 does not match the model");
+  if (z0.size() != model->latent_dim())
+    throw std::invalid_argument("Mppi::Plan: z0 does not match the model");
   const int A = model->action_dim();
   InitialMean(request.horizon, A, request.first_step);
   PolicyTrajectories(model, z0, request, rng);

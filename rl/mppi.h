@@ -58,10 +58,12 @@ class Mppi final : public Planner {
 
  private:
   void InitialMean(int horizon, int action_dim, bool first_step);
-  void PolicyTrajectories(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request, Rng* rng);
+  void PolicyTrajectories(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+                          Rng* rng);
   void SampleActions(const Eigen::MatrixXf& std, Rng* rng);
   // Refits mean and std to the elites; returns the elites' weights and fills elites_.
-  Eigen::VectorXf FitElites(const Eigen::RowVectorXf& value, const PlanRequest& request, Eigen::MatrixXf* std);
+  Eigen::VectorXf FitElites(const Eigen::RowVectorXf& value, const PlanRequest& request,
+                            Eigen::MatrixXf* std);
 
   MppiConfig config_;
   Eigen::MatrixXf mean_;                  // A x H

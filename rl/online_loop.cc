@@ -26,7 +26,8 @@ void AppendObservation(const Observation& obs, const ObsDims& dims, std::vector<
 ObsBatch StackFrames(const std::vector<Observation>& frames, const ObsDims& dims) {
   ObsBatch batch;
   batch.Resize(dims, static_cast<int>(frames.size()), 1);
-  for (std::size_t i = 0; i < frames.size(); ++i) SetObsFrame(frames[i], dims, static_cast<int>(i), 0, &batch);
+  for (std::size_t i = 0; i < frames.size(); ++i)
+    SetObsFrame(frames[i], dims, static_cast<int>(i), 0, &batch);
   return batch;
 }
 
@@ -38,8 +39,8 @@ std::string JoinLines(const std::vector<std::string>& lines) {
 
 }  // namespace
 
-EvalResult EvaluateAgent(RlEnv* env, RlAgent* agent, const std::function<uint64_t(int64_t)>& eval_seed, int episodes,
-                         int action_repeat, int64_t env_step, uint64_t seed) {
+EvalResult EvaluateAgent(RlEnv* env, RlAgent* agent, const std::function<uint64_t(int64_t)>& eval_seed,
+                         int episodes, int action_repeat, int64_t env_step, uint64_t seed) {
   EvalResult result;
   result.episodes = episodes;
   if (episodes <= 0) return result;
@@ -84,11 +85,13 @@ OnlineLoop::OnlineLoop(RlEnv* env, RlAgent* agent, const LoopConfig& config, Loo
       agent_(agent),
       config_(config),
       options_(std::move(options)),
-      buffer_(env->dims(), env->action_dim(),
-              config.buffer_capacity > 0 ? config.buffer_capacity : std::max<int64_t>(1, options_.total_steps)) {
+      buffer_(
+          env->dims(), env->action_dim(),
+          config.buffer_capacity > 0 ? config.buffer_capacity : std::max<int64_t>(1, options_.total_steps)) {
   CheckValid(config_, "OnlineLoop");
   if (options_.total_steps < 1) throw std::invalid_argument("OnlineLoop: total_steps must be >= 1");
-  if (!options_.train_seed || !options_.eval_seed) throw std::invalid_argument("OnlineLoop: seed functions missing");
+  if (!options_.train_seed || !options_.eval_seed)
+    throw std::invalid_argument("OnlineLoop: seed functions missing");
   if (options_.out_dir.empty()) throw std::invalid_argument("OnlineLoop: out_dir is empty");
 }
 
@@ -135,8 +138,10 @@ RlEpisode OnlineLoop::RunTrainingEpisode(Json* line) {
   RlEpisode episode;
   episode.obs = StackFrames(frames, dims);
   episode.actions.resize(env_->action_dim(), static_cast<Eigen::Index>(actions.size()));
-  for (std::size_t t = 0; t < actions.size(); ++t) episode.actions.col(static_cast<Eigen::Index>(t)) = actions[t];
-  episode.rewards = Eigen::Map<const Eigen::VectorXf>(rewards.data(), static_cast<Eigen::Index>(rewards.size()));
+  for (std::size_t t = 0; t < actions.size(); ++t)
+    episode.actions.col(static_cast<Eigen::Index>(t)) = actions[t];
+  episode.rewards =
+      Eigen::Map<const Eigen::VectorXf>(rewards.data(), static_cast<Eigen::Index>(rewards.size()));
   (*line)["return"] = episode_return;
   (*line)["success"] = success ? 1 : 0;
   (*line)["success_once"] = success_once ? 1 : 0;
@@ -165,8 +170,8 @@ void OnlineLoop::UpdateAgent(int new_transitions, Json* line) {
 
 void OnlineLoop::Evaluate(Json* line) {
   if (config_.eval_episodes == 0) return;
-  const EvalResult r = EvaluateAgent(env_, agent_, options_.eval_seed, config_.eval_episodes, config_.action_repeat,
-                                     counters_.env_step, options_.seed);
+  const EvalResult r = EvaluateAgent(env_, agent_, options_.eval_seed, config_.eval_episodes,
+                                     config_.action_repeat, counters_.env_step, options_.seed);
   last_eval_return_ = r.mean_return;
   last_eval_success_ = r.success;
   (*line)["eval_return"] = r.mean_return;
@@ -194,7 +199,8 @@ void OnlineLoop::SaveCheckpoint(double wall_s) const {
 void OnlineLoop::Resume() {
   const std::string path = RlCheckpointPath(options_.out_dir);
   if (!FileExists(path)) {
-    throw ConfigError({"--resume"}, "no checkpoint to resume from: " + path + " does not exist (run without --resume)");
+    throw ConfigError({"--resume"},
+                      "no checkpoint to resume from: " + path + " does not exist (run without --resume)");
   }
   CheckpointReader r(path);
   if (std::stoull(r.GetMetadata("loop_seed")) != options_.seed) {
@@ -208,9 +214,10 @@ void OnlineLoop::Resume() {
   const h5::File file = h5::File::Open(RlBufferPath(options_.out_dir));
   buffer_.Load(file.OpenGroup("buffer"));
   if (std::to_string(buffer_.num_steps()) != r.GetMetadata("buffer_steps")) {
-    throw DataError({RlBufferPath(options_.out_dir)}, "holds " + std::to_string(buffer_.num_steps()) +
-                    " transitions, the checkpoint expects " + r.GetMetadata("buffer_steps") +
-                    " (the two files are from different moments of the run)");
+    throw DataError({RlBufferPath(options_.out_dir)},
+                    "holds " + std::to_string(buffer_.num_steps()) + " transitions, the checkpoint expects " +
+                        r.GetMetadata("buffer_steps") +
+                        " (the two files are from different moments of the run)");
   }
   log_lines_.clear();
   const std::string log = r.GetMetadata("train_log");
@@ -249,7 +256,8 @@ LoopSummary OnlineLoop::Run() {
     log_lines_.push_back(DumpJson(line));
     log << log_lines_.back() << "\n" << std::flush;
     if (options_.on_episode) options_.on_episode(line);
-    if (Passed(config_.checkpoint_every, before) || last) SaveCheckpoint(counters_.wall_offset_s + Seconds(start));
+    if (Passed(config_.checkpoint_every, before) || last)
+      SaveCheckpoint(counters_.wall_offset_s + Seconds(start));
   }
   summary.env_steps = counters_.env_step;
   summary.episodes = counters_.episode;

@@ -17,14 +17,14 @@
 /// out_dir/checkpoint.h5 (agent, loop counters, the log so far) and out_dir/buffer.h5 (the replay buffer),
 /// both written atomically, the buffer first.
 /// Determinism: randomness is drawn from streams derived from (seed, purpose, index): the actions of
-/// environment step k, update number u and evaluation step (k, episode, t) each get their own Rng, so no generator
-/// state has to be saved and a resumed run continues exactly as the uninterrupted one (same weights,
-/// same log, except wall time and the evaluation the stopped run made at its end).
-/// Log: train_log.jsonl, one line per episode: {"env_step", "episode", "return", "success" (at the
-/// episode's end), "success_once", "length", "updates", "model_loss", "pi_loss", "grad_norm", "wall_s"},
-/// the compute "act_ms" (mean per planned action) and "update_ms" (mean per update) when there were any,
-/// and, after an evaluation, "eval_return", "eval_success", "eval_success_once". Times (wall_s, act_ms,
-/// update_ms) are measured on a steady clock and only reported: nothing depends on them.
+/// environment step k, update number u and evaluation step (k, episode, t) each get their own Rng, so no
+/// generator state has to be saved and a resumed run continues exactly as the uninterrupted one (same
+/// weights, same log, except wall time and the evaluation the stopped run made at its end). Log:
+/// train_log.jsonl, one line per episode: {"env_step", "episode", "return", "success" (at the episode's end),
+/// "success_once", "length", "updates", "model_loss", "pi_loss", "grad_norm", "wall_s"}, the compute "act_ms"
+/// (mean per planned action) and "update_ms" (mean per update) when there were any, and, after an evaluation,
+/// "eval_return", "eval_success", "eval_success_once". Times (wall_s, act_ms, update_ms) are measured on a
+/// steady clock and only reported: nothing depends on them.
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -111,8 +111,8 @@ struct EvalResult {
   double success_once = 0.0;  // at some step
   int episodes = 0;
 };
-EvalResult EvaluateAgent(RlEnv* env, RlAgent* agent, const std::function<uint64_t(int64_t)>& eval_seed, int episodes,
-                         int action_repeat, int64_t env_step, uint64_t seed);
+EvalResult EvaluateAgent(RlEnv* env, RlAgent* agent, const std::function<uint64_t(int64_t)>& eval_seed,
+                         int episodes, int action_repeat, int64_t env_step, uint64_t seed);
 
 /// Paths inside a run directory.
 std::string RlCheckpointPath(const std::string& out_dir);

@@ -15,12 +15,14 @@ int64_t ImageBytes(const CameraDims& c) { return static_cast<int64_t>(c.height) 
 void CheckEpisode(const RlEpisode& e, const ObsDims& dims, int action_dim) {
   const int T = e.length();
   auto fail = [&](const std::string& what) { throw std::invalid_argument("ReplayBuffer::Add: " + what); };
-  if (e.actions.rows() != action_dim) fail("actions have " + std::to_string(e.actions.rows()) + " rows, expected " +
-                                           std::to_string(action_dim));
-  if (e.rewards.size() != T) fail("rewards: " + std::to_string(e.rewards.size()) + " for " + std::to_string(T) +
-                                  " actions");
+  if (e.actions.rows() != action_dim)
+    fail("actions have " + std::to_string(e.actions.rows()) + " rows, expected " +
+         std::to_string(action_dim));
+  if (e.rewards.size() != T)
+    fail("rewards: " + std::to_string(e.rewards.size()) + " for " + std::to_string(T) + " actions");
   if (e.obs.batch_size != T + 1 || e.obs.n_obs != 1) {
-    fail("obs: " + std::to_string(e.obs.batch_size) + " frames for " + std::to_string(T) + " actions (expected T + 1)");
+    fail("obs: " + std::to_string(e.obs.batch_size) + " frames for " + std::to_string(T) +
+         " actions (expected T + 1)");
   }
   if (e.obs.proprio.rows() != dims.proprio_dim || e.obs.proprio.cols() != T + 1) fail("obs.proprio shape");
   if (dims.state_dim > 0 && (e.obs.state.rows() != dims.state_dim || e.obs.state.cols() != T + 1)) {
@@ -28,7 +30,8 @@ void CheckEpisode(const RlEpisode& e, const ObsDims& dims, int action_dim) {
   }
   if (e.obs.rgb.size() != dims.cameras.size()) fail("obs.rgb: wrong number of cameras");
   for (std::size_t c = 0; c < dims.cameras.size(); ++c) {
-    if (static_cast<int64_t>(e.obs.rgb[c].size()) != ImageBytes(dims.cameras[c]) * (T + 1)) fail("obs.rgb size");
+    if (static_cast<int64_t>(e.obs.rgb[c].size()) != ImageBytes(dims.cameras[c]) * (T + 1))
+      fail("obs.rgb size");
   }
   if (!e.rewards.allFinite() || !e.actions.allFinite()) fail("non-finite reward or action");
 }
@@ -48,7 +51,8 @@ ReplayBuffer::ReplayBuffer(ObsDims dims, int action_dim, int64_t capacity_steps)
     : dims_(std::move(dims)), action_dim_(action_dim), capacity_steps_(capacity_steps) {
   if (action_dim < 1) throw std::invalid_argument("ReplayBuffer: action_dim must be >= 1");
   if (capacity_steps < 1) throw std::invalid_argument("ReplayBuffer: capacity_steps must be >= 1");
-  if (dims_.point_rows > 0) throw std::invalid_argument("ReplayBuffer: point clouds are not supported (state, rgb)");
+  if (dims_.point_rows > 0)
+    throw std::invalid_argument("ReplayBuffer: point clouds are not supported (state, rgb)");
 }
 
 void ReplayBuffer::Add(RlEpisode episode) {
@@ -81,14 +85,16 @@ std::pair<int, int> ReplayBuffer::Locate(int64_t k, int horizon) const {
 }
 
 void ReplayBuffer::Sample(int batch_size, int horizon, Rng* rng, SequenceBatch* out) const {
-  if (horizon < 1 || batch_size < 1) throw std::invalid_argument("ReplayBuffer::Sample: batch and horizon >= 1");
+  if (horizon < 1 || batch_size < 1)
+    throw std::invalid_argument("ReplayBuffer::Sample: batch and horizon >= 1");
   // Prefix sums of the starts per episode, then one binary search per draw.
   std::vector<int64_t> cumulative(episodes_.size() + 1, 0);
   for (std::size_t e = 0; e < episodes_.size(); ++e) {
     cumulative[e + 1] = cumulative[e] + std::max(0, episodes_[e].length() - horizon + 1);
   }
   const int64_t total = cumulative.back();
-  if (total == 0) throw std::logic_error("ReplayBuffer::Sample: no episode holds " + std::to_string(horizon) + " steps");
+  if (total == 0)
+    throw std::logic_error("ReplayBuffer::Sample: no episode holds " + std::to_string(horizon) + " steps");
   out->obs.resize(horizon + 1);
   out->actions.resize(horizon);
   out->rewards.resize(horizon);
@@ -99,7 +105,9 @@ void ReplayBuffer::Sample(int batch_size, int horizon, Rng* rng, SequenceBatch* 
   }
   for (int b = 0; b < batch_size; ++b) {
     const int64_t draw = static_cast<int64_t>(rng->UniformInt(static_cast<uint64_t>(total)));
-    const int e = static_cast<int>(std::upper_bound(cumulative.begin(), cumulative.end(), draw) - cumulative.begin()) - 1;
+    const int e =
+        static_cast<int>(std::upper_bound(cumulative.begin(), cumulative.end(), draw) - cumulative.begin()) -
+        1;
     const int t = static_cast<int>(draw - cumulative[e]);
     const RlEpisode& ep = episodes_[e];
     for (int k = 0; k <= horizon; ++k) CopyObsSample(ep.obs, t + k, dims_, b, &out->obs[k]);
@@ -119,7 +127,8 @@ void ReplayBuffer::Save(const h5::Group& group) const {
   }
   const int64_t E = num_episodes();
   group.Write("lengths", lengths, {E});
-  Eigen::MatrixXf actions(action_dim_, num_steps_), proprio(dims_.proprio_dim, frames), state(dims_.state_dim, frames);
+  Eigen::MatrixXf actions(action_dim_, num_steps_), proprio(dims_.proprio_dim, frames),
+      state(dims_.state_dim, frames);
   Eigen::VectorXf rewards(num_steps_);
   std::vector<std::vector<uint8_t>> rgb(dims_.cameras.size());
   int64_t s = 0, f = 0;
@@ -128,7 +137,8 @@ void ReplayBuffer::Save(const h5::Group& group) const {
     rewards.segment(s, e.length()) = e.rewards;
     proprio.middleCols(f, e.length() + 1) = e.obs.proprio;
     if (dims_.state_dim > 0) state.middleCols(f, e.length() + 1) = e.obs.state;
-    for (std::size_t c = 0; c < rgb.size(); ++c) rgb[c].insert(rgb[c].end(), e.obs.rgb[c].begin(), e.obs.rgb[c].end());
+    for (std::size_t c = 0; c < rgb.size(); ++c)
+      rgb[c].insert(rgb[c].end(), e.obs.rgb[c].begin(), e.obs.rgb[c].end());
     s += e.length();
     f += e.length() + 1;
   }
@@ -168,9 +178,11 @@ void ReplayBuffer::Load(const h5::Group& group) {
     e.actions = Eigen::Map<const Eigen::MatrixXf>(actions.data.data() + s * action_dim_, action_dim_, n);
     e.rewards = Eigen::Map<const Eigen::VectorXf>(rewards.data.data() + s, n);
     e.obs.Resize(dims_, n + 1, 1);
-    e.obs.proprio = Eigen::Map<const Eigen::MatrixXf>(proprio.data.data() + f * dims_.proprio_dim, dims_.proprio_dim, n + 1);
+    e.obs.proprio = Eigen::Map<const Eigen::MatrixXf>(proprio.data.data() + f * dims_.proprio_dim,
+                                                      dims_.proprio_dim, n + 1);
     if (dims_.state_dim > 0) {
-      e.obs.state = Eigen::Map<const Eigen::MatrixXf>(state.data.data() + f * dims_.state_dim, dims_.state_dim, n + 1);
+      e.obs.state =
+          Eigen::Map<const Eigen::MatrixXf>(state.data.data() + f * dims_.state_dim, dims_.state_dim, n + 1);
     }
     for (std::size_t c = 0; c < rgb.size(); ++c) {
       const int64_t bytes = ImageBytes(dims_.cameras[c]);

@@ -35,7 +35,8 @@ inline std::unique_ptr<RlAgent> MakeRlAgent(const std::string& kind, const RlCon
                                             const std::string& obs_mode, const ObsDims& dims, int action_dim,
                                             uint64_t seed) {
   if (kind == "tdmpc") {
-    return std::make_unique<TdmpcAgent>(config.model, config.planner, config.train, obs_mode, dims, action_dim, seed);
+    return std::make_unique<TdmpcAgent>(config.model, config.planner, config.train, obs_mode, dims,
+                                        action_dim, seed);
   }
   throw std::invalid_argument("MakeRlAgent: unknown agent '" + kind + "'");
 }

@@ -47,7 +47,8 @@ int TdmpcAgent::PlanHorizon(int64_t env_step) const {
   return std::clamp(h, 1, model_.config().horizon);
 }
 
-Eigen::VectorXf TdmpcAgent::Act(const Observation& obs, int64_t env_step, bool first_step, bool eval, Rng* rng) {
+Eigen::VectorXf TdmpcAgent::Act(const Observation& obs, int64_t env_step, bool first_step, bool eval,
+                                Rng* rng) {
   obs_.Resize(dims_, 1, 1);
   SetObsFrame(obs, dims_, 0, 0, &obs_);
   Eigen::MatrixXf z;
@@ -98,7 +99,8 @@ RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t /*env_step*/
     weights.middleCols(t * B, B).setConstant(static_cast<float>(rho_t / B));
   }
   Eigen::VectorXf pi_grad = Eigen::VectorXf::Zero(model_.pi_parameters().size());
-  const double pi_loss = model_.PiLoss(Z, weights, model_.DrawNoise((H + 1) * B, model_.config().min_std, rng), &pi_grad);
+  const double pi_loss =
+      model_.PiLoss(Z, weights, model_.DrawNoise((H + 1) * B, model_.config().min_std, rng), &pi_grad);
   Eigen::VectorXf pi_theta = model_.pi_parameters();
   pi_adam_.Step(pi_grad, &pi_theta);
   model_.set_pi_parameters(pi_theta);

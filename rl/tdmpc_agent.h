@@ -67,7 +67,8 @@ class TdmpcAgent final : public RlAgent, public LatentModel {
              const std::string& obs_mode, const ObsDims& dims, int action_dim, uint64_t seed);
 
   std::string kind() const override { return "tdmpc"; }
-  Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval, Rng* rng) override;
+  Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval,
+                      Rng* rng) override;
   RlUpdateInfo Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) override;
   int64_t updates() const override { return updates_; }
   void Save(CheckpointWriter* writer) const override;
@@ -76,7 +77,8 @@ class TdmpcAgent final : public RlAgent, public LatentModel {
   // LatentModel (the planner's view).
   int latent_dim() const override { return model_.latent_dim(); }
   int action_dim() const override { return model_.action_dim(); }
-  void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next, Eigen::MatrixXf* R) override;
+  void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next,
+            Eigen::MatrixXf* R) override;
   void Value(const Eigen::MatrixXf& Z, Rng* rng, Eigen::MatrixXf* V) override;
   void Policy(const Eigen::MatrixXf& Z, double noise_std, Rng* rng, Eigen::MatrixXf* A) override;
 

@@ -10,11 +10,13 @@ template <class T>
 nn::Sequential<T> MakeCritic(int in, int mlp, Rng* rng) {
   using nn::Activation;
   nn::Sequential<T> q;
-  q.Add(std::make_unique<nn::Linear<T>>(in, mlp, nn::InitSpec{nn::InitScheme::kKaimingUniform, nn::InitGain(Activation::kTanh)}),
+  q.Add(std::make_unique<nn::Linear<T>>(
+            in, mlp, nn::InitSpec{nn::InitScheme::kKaimingUniform, nn::InitGain(Activation::kTanh)}),
         rng);
   q.Add(std::make_unique<nn::LayerNorm<T>>(mlp), rng);
   q.Add(std::make_unique<nn::ActivationLayer<T>>(Activation::kTanh, mlp), rng);
-  q.Add(std::make_unique<nn::Linear<T>>(mlp, mlp, nn::InitSpec{nn::InitScheme::kKaimingUniform, nn::InitGain(Activation::kELU)}),
+  q.Add(std::make_unique<nn::Linear<T>>(
+            mlp, mlp, nn::InitSpec{nn::InitScheme::kKaimingUniform, nn::InitGain(Activation::kELU)}),
         rng);
   q.Add(std::make_unique<nn::ActivationLayer<T>>(Activation::kELU, mlp), rng);
   q.Add(std::make_unique<nn::Linear<T>>(mlp, 1, nn::InitSpec{nn::InitScheme::kZero, 1.0}), rng);
@@ -63,9 +65,19 @@ TdmpcModel<T>::TdmpcModel(const TdmpcConfig& config, const std::string& obs_mode
 
 template <class T>
 TdmpcModel<T>::TdmpcModel(const TdmpcModel& o)
-    : config_(o.config_), obs_mode_(o.obs_mode_), dims_(o.dims_), action_dim_(o.action_dim_),
-      latent_dim_(o.latent_dim_), encoder_(o.encoder_->Clone()), target_encoder_(o.target_encoder_->Clone()),
-      dynamics_(o.dynamics_), reward_(o.reward_), q1_(o.q1_), q2_(o.q2_), pi_(o.pi_), target_q1_(o.target_q1_),
+    : config_(o.config_),
+      obs_mode_(o.obs_mode_),
+      dims_(o.dims_),
+      action_dim_(o.action_dim_),
+      latent_dim_(o.latent_dim_),
+      encoder_(o.encoder_->Clone()),
+      target_encoder_(o.target_encoder_->Clone()),
+      dynamics_(o.dynamics_),
+      reward_(o.reward_),
+      q1_(o.q1_),
+      q2_(o.q2_),
+      pi_(o.pi_),
+      target_q1_(o.target_q1_),
       target_q2_(o.target_q2_) {}
 
 template <class T>
@@ -85,8 +97,8 @@ typename TdmpcModel<T>::Vector TdmpcModel<T>::model_parameters() const {
   Vector v(encoder_->num_parameters() + dynamics_.num_parameters() + reward_.num_parameters() +
            q1_.num_parameters() + q2_.num_parameters());
   nn::Index o = 0;
-  for (const Vector* p : {&encoder_->parameters(), &dynamics_.parameters(), &reward_.parameters(), &q1_.parameters(),
-                          &q2_.parameters()}) {
+  for (const Vector* p : {&encoder_->parameters(), &dynamics_.parameters(), &reward_.parameters(),
+                          &q1_.parameters(), &q2_.parameters()}) {
     Put(*p, &v, &o);
   }
   return v;
@@ -94,10 +106,12 @@ typename TdmpcModel<T>::Vector TdmpcModel<T>::model_parameters() const {
 
 template <class T>
 void TdmpcModel<T>::set_model_parameters(const Vector& theta) {
-  if (theta.size() != model_parameters().size()) throw std::invalid_argument("TdmpcModel: model parameter size");
+  if (theta.size() != model_parameters().size())
+    throw std::invalid_argument("TdmpcModel: model parameter size");
   nn::Index o = 0;
   encoder_->set_parameters(Take(theta, encoder_->num_parameters(), &o));
-  for (nn::Sequential<T>* net : {&dynamics_, &reward_, &q1_, &q2_}) net->set_parameters(Take(theta, net->num_parameters(), &o));
+  for (nn::Sequential<T>* net : {&dynamics_, &reward_, &q1_, &q2_})
+    net->set_parameters(Take(theta, net->num_parameters(), &o));
 }
 
 template <class T>
@@ -129,7 +143,8 @@ template <class T>
 typename TdmpcModel<T>::Vector TdmpcModel<T>::target_parameters() const {
   Vector v(encoder_->num_parameters() + q1_.num_parameters() + q2_.num_parameters());
   nn::Index o = 0;
-  for (const Vector* p : {&target_encoder_->parameters(), &target_q1_.parameters(), &target_q2_.parameters()}) {
+  for (const Vector* p :
+       {&target_encoder_->parameters(), &target_q1_.parameters(), &target_q2_.parameters()}) {
     Put(*p, &v, &o);
   }
   return v;
@@ -137,7 +152,8 @@ typename TdmpcModel<T>::Vector TdmpcModel<T>::target_parameters() const {
 
 template <class T>
 void TdmpcModel<T>::set_target_parameters(const Vector& theta) {
-  if (theta.size() != target_parameters().size()) throw std::invalid_argument("TdmpcModel: target parameter size");
+  if (theta.size() != target_parameters().size())
+    throw std::invalid_argument("TdmpcModel: target parameter size");
   nn::Index o = 0;
   target_encoder_->set_parameters(Take(theta, target_encoder_->num_parameters(), &o));
   target_q1_.set_parameters(Take(theta, target_q1_.num_parameters(), &o));
@@ -218,7 +234,8 @@ template <class T>
 TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets, Rng* rng, Vector* grad,
                                      std::vector<Matrix>* zs) {
   const int H = batch.horizon(), B = batch.batch_size(), L = latent_dim_;
-  if (H < 1 || B < 1 || static_cast<int>(targets.td.size()) != H) throw std::invalid_argument("ModelLoss: batch / targets");
+  if (H < 1 || B < 1 || static_cast<int>(targets.td.size()) != H)
+    throw std::invalid_argument("ModelLoss: batch / targets");
   z_.resize(H + 1);
   x_.resize(H);
   dyn_ws_.resize(H);
@@ -254,7 +271,8 @@ TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets,
 
 template <class T>
 void TdmpcModel<T>::UnrollBackward(const Batch& batch, std::vector<Matrix>* dz, const std::vector<Matrix>& dr,
-                                   const std::vector<Matrix>& dq1, const std::vector<Matrix>& dq2, Vector* grad) {
+                                   const std::vector<Matrix>& dq1, const std::vector<Matrix>& dq2,
+                                   Vector* grad) {
   const int H = batch.horizon(), L = latent_dim_;
   if (grad->size() != model_parameters().size()) throw std::invalid_argument("ModelLoss: gradient size");
   Vector g_enc = Vector::Zero(encoder_->num_parameters()), g_dyn = Vector::Zero(dynamics_.num_parameters()),

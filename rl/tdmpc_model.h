@@ -91,7 +91,8 @@ class TdmpcModel {
   };
 
   /// `obs_mode`: "state" or "rgb". Initializes every network (and the targets as copies) from `rng`.
-  TdmpcModel(const TdmpcConfig& config, const std::string& obs_mode, const ObsDims& dims, int action_dim, Rng* rng);
+  TdmpcModel(const TdmpcConfig& config, const std::string& obs_mode, const ObsDims& dims, int action_dim,
+             Rng* rng);
   TdmpcModel(const TdmpcModel& other);
   TdmpcModel& operator=(const TdmpcModel&) = delete;
 

@@ -42,11 +42,15 @@ void Reach::BuildScene(Scene* scene, Rng* rng) {
   AddObjects(config(), {{"target", PlanarPose(xyz[0], xyz[1], xyz[2], 0.0)}}, scene);
 }
 
-double Reach::Distance(const Scene& scene) const { return (target_ - scene.robot().X_WG().translation()).norm(); }
+double Reach::Distance(const Scene& scene) const {
+  return (target_ - scene.robot().X_WG().translation()).norm();
+}
 
 bool Reach::Success(const Scene& scene) const { return Distance(scene) < success_param("distance_m"); }
 
-std::map<std::string, double> Reach::Metrics(const Scene& scene) const { return {{"distance_m", Distance(scene)}}; }
+std::map<std::string, double> Reach::Metrics(const Scene& scene) const {
+  return {{"distance_m", Distance(scene)}};
+}
 
 double Reach::Reward(const Scene& scene) const {
   return 1.0 - std::tanh(success_param("reward_scale_per_m") * Distance(scene));

@@ -1,13 +1,13 @@
 // `difftop rl`: a tiny run on reach writes its log, checkpoint, config and plot; --resume continues it;
 // bad flags are located errors.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
-#include "tests/apps/main_testing.h"
 #include "core/json_io.h"
+#include "tests/apps/main_testing.h"
 
 namespace difftop {
 namespace {
@@ -18,17 +18,18 @@ class RlCommand : public ::testing::Test {
     dir_ = std::filesystem::temp_directory_path() / ("difftop_rl_command_" + std::to_string(getpid()));
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
-    std::ofstream(Path("tiny.yaml")) << "model: {encoder: {latent_dim: 8, state: {hidden_dims: [16], activation: elu}}, "
-                                        "mlp_dim: 16, horizon: 3}\n"
-                                        "planner: {iterations: 2, num_samples: 16, num_elites: 4}\n"
-                                        "train: {batch_size: 8}\n"
-                                        "loop: {seed_steps: 40, eval_every: 80, eval_episodes: 1, checkpoint_every: 40}\n";
+    std::ofstream(Path("tiny.yaml"))
+        << "model: {encoder: {latent_dim: 8, state: {hidden_dims: [16], activation: elu}}, "
+           "mlp_dim: 16, horizon: 3}\n"
+           "planner: {iterations: 2, num_samples: 16, num_elites: 4}\n"
+           "train: {batch_size: 8}\n"
+           "loop: {seed_steps: 40, eval_every: 80, eval_episodes: 1, checkpoint_every: 40}\n";
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
   std::string Path(const std::string& name) const { return (dir_ / name).string(); }
   int Rl(std::vector<std::string> more, std::string* err) {
-    std::vector<std::string> args = {"rl", "--task", "reach", "--config", Path("tiny.yaml"), "--out", Path("run"),
-                                     "--quiet"};
+    std::vector<std::string> args = {"rl",    "--task",    "reach",  "--config", Path("tiny.yaml"),
+                                     "--out", Path("run"), "--quiet"};
     args.insert(args.end(), more.begin(), more.end());
     return testing::RunMain(args, err);
   }
@@ -38,7 +39,8 @@ class RlCommand : public ::testing::Test {
 TEST_F(RlCommand, TrainsWritesItsFilesAndResumes) {
   std::string err;
   ASSERT_EQ(Rl({"--steps", "80"}, &err), 0) << err;
-  for (const char* f : {"train_log.jsonl", "checkpoint.h5", "buffer.h5", "config.yaml", "task.yaml", "returns.png"}) {
+  for (const char* f :
+       {"train_log.jsonl", "checkpoint.h5", "buffer.h5", "config.yaml", "task.yaml", "returns.png"}) {
     EXPECT_TRUE(std::filesystem::exists(Path("run/") + f)) << f;
   }
   std::vector<Json> log = ReadJsonLines(Path("run/train_log.jsonl"));
@@ -67,8 +69,8 @@ TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
   EXPECT_EQ(Rl({"--steps", "80", "--resume"}, &err), 2);
   EXPECT_NE(err.find("--resume: no checkpoint to resume from"), std::string::npos) << err;
   std::ofstream(Path("bad.yaml")) << "planner: {num_sampels: 3}\n";
-  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--config", Path("bad.yaml"), "--out", Path("run"), "--steps",
-                              "10"},
+  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--config", Path("bad.yaml"), "--out", Path("run"),
+                              "--steps", "10"},
                              &err),
             2);
   EXPECT_NE(err.find("bad.yaml:1:11: unknown key 'num_sampels'"), std::string::npos) << err;

@@ -348,7 +348,11 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
   std::set<std::string> standard_tasks;
   for (const TaskConfig& t : standard.tasks) standard_tasks.insert(t.name);
-  for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(standard_tasks.count(t)) << t;
+  // Every imitation task; reach is for online RL (docs/rl.md) and is in no imitation suite.
+  const std::set<std::string> rl_only = {"reach"};
+  for (const std::string& t : RegisteredTaskNames()) {
+    if (!rl_only.count(t)) EXPECT_TRUE(standard_tasks.count(t)) << t;
+  }
   EXPECT_EQ(standard.suite.seeds.size(), 3u);
   for (const SuiteTaskConfig& t : standard.suite.tasks) {
     EXPECT_EQ(t.observations.size(), 1u);
@@ -362,7 +366,9 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
     EXPECT_EQ(*t.eval_episodes, 100);
   }
   for (const TaskConfig& t : full.tasks) full_tasks.insert(t.name);
-  for (const std::string& t : RegisteredTaskNames()) EXPECT_TRUE(full_tasks.count(t)) << t;
+  for (const std::string& t : RegisteredTaskNames()) {
+    if (!rl_only.count(t)) EXPECT_TRUE(full_tasks.count(t)) << t;
+  }
   EXPECT_EQ(full.suite.seeds.size(), 3u);
 }
 

@@ -14,11 +14,14 @@ class QuadraticModel final : public LatentModel {
       : goal_(goal), policy_action_(policy_action) {}
   int latent_dim() const override { return 2; }
   int action_dim() const override { return 2; }
-  void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next, Eigen::MatrixXf* R) override {
+  void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next,
+            Eigen::MatrixXf* R) override {
     *Z_next = Z + A;
     *R = -(Z_next->colwise() - goal_).colwise().squaredNorm();
   }
-  void Value(const Eigen::MatrixXf& Z, Rng*, Eigen::MatrixXf* V) override { *V = Eigen::MatrixXf::Zero(1, Z.cols()); }
+  void Value(const Eigen::MatrixXf& Z, Rng*, Eigen::MatrixXf* V) override {
+    *V = Eigen::MatrixXf::Zero(1, Z.cols());
+  }
   void Policy(const Eigen::MatrixXf& Z, double, Rng*, Eigen::MatrixXf* A) override {
     *A = policy_action_.replicate(1, Z.cols());
   }
@@ -51,11 +54,14 @@ class SeparableModel final : public LatentModel {
   explicit SeparableModel(Eigen::Vector2f c) : c_(c) {}
   int latent_dim() const override { return 2; }
   int action_dim() const override { return 2; }
-  void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next, Eigen::MatrixXf* R) override {
+  void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next,
+            Eigen::MatrixXf* R) override {
     *Z_next = Z;
     *R = -(A.colwise() - c_).colwise().squaredNorm();
   }
-  void Value(const Eigen::MatrixXf& Z, Rng*, Eigen::MatrixXf* V) override { *V = Eigen::MatrixXf::Zero(1, Z.cols()); }
+  void Value(const Eigen::MatrixXf& Z, Rng*, Eigen::MatrixXf* V) override {
+    *V = Eigen::MatrixXf::Zero(1, Z.cols());
+  }
   void Policy(const Eigen::MatrixXf& Z, double, Rng*, Eigen::MatrixXf* A) override {
     *A = Eigen::MatrixXf::Zero(2, Z.cols());
   }

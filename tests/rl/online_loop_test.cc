@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "core/json_io.h"
+#include "core/parallel.h"
 #include "rl/rl_config.h"
 #include "tests/rl/rl_testing.h"
 
@@ -41,10 +42,12 @@ struct LoopRun {
   std::vector<Json> log;
 };
 
-LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, uint64_t seed, bool resume = false) {
+LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, uint64_t seed,
+                bool resume = false) {
   testing::PointEnv env;
   LoopRun run;
-  run.agent = std::make_unique<TdmpcAgent>(config.model, config.planner, config.train, "state", env.dims(), 2, seed);
+  run.agent =
+      std::make_unique<TdmpcAgent>(config.model, config.planner, config.train, "state", env.dims(), 2, seed);
   LoopOptions options;
   options.total_steps = steps;
   options.seed = seed;
@@ -81,6 +84,22 @@ TEST(OnlineLoop, IsDeterministicForASeed) {
   EXPECT_EQ(r1.agent->model().pi_parameters(), r2.agent->model().pi_parameters());
   EXPECT_EQ(WithoutWallTime(r1.log), WithoutWallTime(r2.log));
   EXPECT_NE(r1.agent->model().model_parameters(), r3.agent->model().model_parameters());
+}
+
+TEST(OnlineLoop, ResultsDoNotDependOnTheThreadCount) {
+  testing::ScratchDir a, b;
+  RlConfig config = TinyConfig();
+  config.model.mlp_dim = 64;  // wide enough for the layers to split their work
+  config.train.batch_size = 64;
+  const int before = ComputeThreads();
+  SetComputeThreads(1);
+  const LoopRun one = RunLoop(config, a.path(), 40, 7);
+  SetComputeThreads(2);
+  const LoopRun two = RunLoop(config, b.path(), 40, 7);
+  SetComputeThreads(before);
+  EXPECT_EQ(one.agent->model().model_parameters(), two.agent->model().model_parameters());
+  EXPECT_EQ(one.agent->model().pi_parameters(), two.agent->model().pi_parameters());
+  EXPECT_EQ(WithoutWallTime(one.log), WithoutWallTime(two.log));
 }
 
 TEST(OnlineLoop, AStoppedRunResumedEqualsTheUninterruptedRun) {

@@ -1,14 +1,16 @@
 #include "tests/rl/rl_testing.h"
 
+#include <unistd.h>
+
 #include <cmath>
 #include <random>
-#include <unistd.h>
 
 namespace difftop::testing {
 
 Observation PointEnv::Reset(uint64_t seed) {
   Rng rng(seed);
-  target_ = Eigen::Vector2f(static_cast<float>(rng.Uniform(-0.5, 0.5)), static_cast<float>(rng.Uniform(-0.5, 0.5)));
+  target_ =
+      Eigen::Vector2f(static_cast<float>(rng.Uniform(-0.5, 0.5)), static_cast<float>(rng.Uniform(-0.5, 0.5)));
   position_.setZero();
   t_ = 0;
   return Observe();

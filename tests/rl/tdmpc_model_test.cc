@@ -107,7 +107,8 @@ TEST(TdmpcModel, EachLossTermHasItsGradient) {
           return model.ModelLoss(batch, targets, nullptr, nullptr, nullptr).total;
         },
         theta);
-    EXPECT_LT(numdiff::Compare(grad, fd).error, 1e-6) << "term " << term << ": " << numdiff::Compare(grad, fd);
+    EXPECT_LT(numdiff::Compare(grad, fd).error, 1e-6)
+        << "term " << term << ": " << numdiff::Compare(grad, fd);
   }
 }
 
