@@ -177,7 +177,8 @@ Command RlCommand() {
       "Trains an RL agent (rl/: TD-MPC with MPPI planning) online on a task's dense reward and writes into "
       "--out:\n"
       "train_log.jsonl (one line per episode: env_step, return, success, eval_return / eval_success on the\n"
-      "validation seeds, wall_s), checkpoint.h5 and buffer.h5 (the whole state: --resume continues a killed "
+      "validation seeds, wall_s), checkpoint.h5 and buffer_<step>.h5 (the whole state: --resume continues a "
+      "killed "
       "run\n"
       "exactly), config.yaml, task.yaml and returns.png. Deterministic for a seed. docs/rl.md describes it.";
   c.spec.options = {

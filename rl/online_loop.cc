@@ -1,6 +1,7 @@
 #include "rl/online_loop.h"
 
 #include <chrono>
+#include <filesystem>
 #include <fstream>
 #include <stdexcept>
 
@@ -29,6 +30,17 @@ ObsBatch StackFrames(const std::vector<Observation>& frames, const ObsDims& dims
   for (std::size_t i = 0; i < frames.size(); ++i)
     SetObsFrame(frames[i], dims, static_cast<int>(i), 0, &batch);
   return batch;
+}
+
+// Removes the buffer_<step>.h5 files of `out_dir` other than `keep`.
+void RemoveOtherBuffers(const std::string& out_dir, const std::string& keep) {
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(out_dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.starts_with("buffer_") && name.ends_with(".h5") && entry.path().string() != keep) {
+      std::filesystem::remove(entry.path(), ec);
+    }
+  }
 }
 
 std::string JoinLines(const std::vector<std::string>& lines) {
@@ -73,7 +85,9 @@ EvalResult EvaluateAgent(RlEnv* env, RlAgent* agent, const std::function<uint64_
 }
 
 std::string RlCheckpointPath(const std::string& out_dir) { return out_dir + "/checkpoint.h5"; }
-std::string RlBufferPath(const std::string& out_dir) { return out_dir + "/buffer.h5"; }
+std::string RlBufferPath(const std::string& out_dir, int64_t env_step) {
+  return out_dir + "/buffer_" + std::to_string(env_step) + ".h5";
+}
 std::string RlLogPath(const std::string& out_dir) { return out_dir + "/train_log.jsonl"; }
 
 Rng StreamRng(uint64_t seed, const std::string& purpose, uint64_t index) {
@@ -180,10 +194,13 @@ void OnlineLoop::Evaluate(Json* line) {
 }
 
 void OnlineLoop::SaveCheckpoint(double wall_s) const {
+  // The buffer goes to a file of its own step, which the checkpoint names; the previous buffer file is
+  // removed only once the new checkpoint is in place, so a run killed at any moment resumes.
+  const std::string buffer_path = RlBufferPath(options_.out_dir, counters_.env_step);
   {
-    h5::File file = h5::File::CreateInMemory(RlBufferPath(options_.out_dir));
+    h5::File file = h5::File::CreateInMemory(buffer_path);
     buffer_.Save(file.CreateGroup("buffer"));
-    WriteFileAtomic(RlBufferPath(options_.out_dir), file.CloseToImage());
+    WriteFileAtomic(buffer_path, file.CloseToImage());
   }
   CheckpointWriter w(RlCheckpointPath(options_.out_dir));
   agent_->Save(&w);
@@ -192,8 +209,10 @@ void OnlineLoop::SaveCheckpoint(double wall_s) const {
   w.SetMetadata("loop_wall_s", FormatShortest(wall_s));
   w.SetMetadata("loop_seed", std::to_string(options_.seed));
   w.SetMetadata("buffer_steps", std::to_string(buffer_.num_steps()));
+  w.SetMetadata("buffer_file", buffer_path.substr(buffer_path.find_last_of('/') + 1));
   w.SetMetadata("train_log", JoinLines(log_lines_));
   w.Commit();
+  RemoveOtherBuffers(options_.out_dir, buffer_path);
 }
 
 void OnlineLoop::Resume() {
@@ -211,13 +230,14 @@ void OnlineLoop::Resume() {
   counters_.env_step = std::stoll(r.GetMetadata("loop_env_step"));
   counters_.episode = std::stoll(r.GetMetadata("loop_episode"));
   counters_.wall_offset_s = std::stod(r.GetMetadata("loop_wall_s"));
-  const h5::File file = h5::File::Open(RlBufferPath(options_.out_dir));
+  const std::string buffer_path = options_.out_dir + "/" + r.GetMetadata("buffer_file");
+  const h5::File file = h5::File::Open(buffer_path);
   buffer_.Load(file.OpenGroup("buffer"));
   if (std::to_string(buffer_.num_steps()) != r.GetMetadata("buffer_steps")) {
-    throw DataError({RlBufferPath(options_.out_dir)},
-                    "holds " + std::to_string(buffer_.num_steps()) + " transitions, the checkpoint expects " +
-                        r.GetMetadata("buffer_steps") +
-                        " (the two files are from different moments of the run)");
+    throw DataError({buffer_path}, "holds " + std::to_string(buffer_.num_steps()) +
+                                       " transitions, the checkpoint expects " +
+                                       r.GetMetadata("buffer_steps") +
+                                       " (the two files are from different moments of the run)");
   }
   log_lines_.clear();
   const std::string log = r.GetMetadata("train_log");

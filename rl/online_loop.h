@@ -14,8 +14,9 @@
 /// Evaluation: when env_step passes a multiple of eval_every, eval_episodes episodes on the seeds
 /// options.eval_seed(0..eval_episodes-1) without exploration; return and success are averaged.
 /// Checkpoints (at episode ends, when env_step passes a multiple of checkpoint_every, and at the end):
-/// out_dir/checkpoint.h5 (agent, loop counters, the log so far) and out_dir/buffer.h5 (the replay buffer),
-/// both written atomically, the buffer first.
+/// out_dir/checkpoint.h5 (agent, loop counters, the log so far) and out_dir/buffer_<env_step>.h5 (the
+/// replay buffer), both written atomically: the buffer first, then the checkpoint that names it, then the
+/// previous buffer file is removed, so a run killed at any moment resumes from its last checkpoint.
 /// Determinism: randomness is drawn from streams derived from (seed, purpose, index): the actions of
 /// environment step k, update number u and evaluation step (k, episode, t) each get their own Rng, so no
 /// generator state has to be saved and a resumed run continues exactly as the uninterrupted one (same
@@ -116,7 +117,8 @@ EvalResult EvaluateAgent(RlEnv* env, RlAgent* agent, const std::function<uint64_
 
 /// Paths inside a run directory.
 std::string RlCheckpointPath(const std::string& out_dir);
-std::string RlBufferPath(const std::string& out_dir);
+/// The replay buffer saved at environment step `env_step` (the checkpoint names the one it goes with).
+std::string RlBufferPath(const std::string& out_dir, int64_t env_step);
 std::string RlLogPath(const std::string& out_dir);
 
 /// The Rng of (seed, purpose, index): the loop's streams (see the file comment).

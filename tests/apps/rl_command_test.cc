@@ -1,12 +1,16 @@
 // `difftop rl`: a tiny run on reach writes its log, checkpoint, config and plot; --resume continues it;
 // bad flags are located errors.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 
+#include "core/h5.h"
 #include "core/json_io.h"
+#include "core/paths.h"
 #include "tests/apps/main_testing.h"
 
 namespace difftop {
@@ -40,7 +44,7 @@ TEST_F(RlCommand, TrainsWritesItsFilesAndResumes) {
   std::string err;
   ASSERT_EQ(Rl({"--steps", "80"}, &err), 0) << err;
   for (const char* f :
-       {"train_log.jsonl", "checkpoint.h5", "buffer.h5", "config.yaml", "task.yaml", "returns.png"}) {
+       {"train_log.jsonl", "checkpoint.h5", "buffer_80.h5", "config.yaml", "task.yaml", "returns.png"}) {
     EXPECT_TRUE(std::filesystem::exists(Path("run/") + f)) << f;
   }
   std::vector<Json> log = ReadJsonLines(Path("run/train_log.jsonl"));
@@ -56,6 +60,63 @@ TEST_F(RlCommand, TrainsWritesItsFilesAndResumes) {
   EXPECT_EQ(Rl({"--steps", "160", "--resume"}, &err), 2);
   EXPECT_NE(err.find("--config: differs from the config of the run being resumed"), std::string::npos) << err;
   EXPECT_EQ(ReadJsonLines(Path("run/train_log.jsonl")).size(), 3u);
+}
+
+// The log without its times, and every network tensor of the checkpoint.
+std::vector<std::string> LogWithoutTimes(const std::string& dir) {
+  std::vector<std::string> out;
+  for (Json l : ReadJsonLines(dir + "/train_log.jsonl")) {
+    for (const char* key : {"wall_s", "act_ms", "update_ms"}) l.erase(key);
+    out.push_back(DumpJson(l));
+  }
+  return out;
+}
+std::vector<std::vector<float>> Networks(const std::string& dir) {
+  const h5::File f = h5::File::Open(dir + "/checkpoint.h5");
+  std::vector<std::vector<float>> out;
+  for (const char* net : {"model", "pi", "target"}) {
+    const h5::Group g = f.OpenGroup(std::string("networks/") + net);
+    for (const std::string& d : g.ListDatasets()) out.push_back(g.Read<float>(d).data);
+  }
+  return out;
+}
+
+TEST_F(RlCommand, AKilledRunResumesToTheUninterruptedResult) {
+  std::string err;
+  const std::vector<std::string> common = {"rl",      "--task", "reach",  "--config", Path("tiny.yaml"),
+                                           "--steps", "400",    "--seed", "2",        "--quiet"};
+  std::vector<std::string> full = common;
+  full.insert(full.end(), {"--out", Path("full")});
+  ASSERT_EQ(testing::RunMain(full, &err), 0) << err;
+  // The same run in a child process, killed (SIGKILL) once it has logged 5 episodes (checkpoints at 80
+  // and 160 steps; the kill lands wherever the run is).
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    std::vector<std::string> args = common;
+    args.insert(args.end(), {"--out", Path("killed")});
+    std::vector<char*> argv = {const_cast<char*>(DIFFTOP_EXECUTABLE)};
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(DIFFTOP_EXECUTABLE, argv.data());
+    ::_exit(127);
+  }
+  const std::string log = Path("killed/train_log.jsonl");
+  for (int i = 0; i < 60000; ++i) {
+    if (FileExists(log) && ReadJsonLines(log).size() >= 5) break;
+    ::usleep(1000);
+  }
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the run ended before it was killed (status " << status << ")";
+  std::vector<std::string> resume = common;
+  resume.insert(resume.end(), {"--out", Path("killed"), "--resume"});
+  ASSERT_EQ(testing::RunMain(resume, &err), 0) << err;
+  EXPECT_EQ(LogWithoutTimes(Path("killed")), LogWithoutTimes(Path("full")));
+  EXPECT_EQ(Networks(Path("killed")), Networks(Path("full")));
+  EXPECT_TRUE(FileExists(Path("killed/buffer_400.h5")));
+  EXPECT_FALSE(FileExists(Path("killed/buffer_160.h5")));  // superseded buffers are removed
 }
 
 TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
