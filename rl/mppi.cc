@@ -45,7 +45,7 @@ void Mppi::PolicyTrajectories(LatentModel* model, const Eigen::VectorXf& z0, con
   if (num_pi == 0) return;
   Eigen::MatrixXf z = z0.replicate(1, num_pi), z_next, r;
   for (int t = 0; t < request.horizon; ++t) {
-    model->Policy(z, request.min_std, rng, &pi_actions_[t]);
+    model->Policy(z, request.policy_noise_std, rng, &pi_actions_[t]);
     model->Next(z, pi_actions_[t], &z_next, &r);
     z.swap(z_next);
   }

@@ -2,8 +2,8 @@
 /// MPPI over a latent model (TD-MPC's planner, Hansen et al. 2022, as its reference implementation plans):
 ///
 ///   mean = 0, std = max_std (A x H); with a warm start, mean[0..H-2] = the previous plan's mean[1..H-1]
-///   pi trajectories: mixture_coef * num_samples rollouts of the latent policy (noise min_std), fixed
-///   for all iterations
+///   pi trajectories: mixture_coef * num_samples rollouts of the latent policy (noise
+///   request.policy_noise_std), fixed for all iterations
 ///   repeat `iterations` times:
 ///     samples = clamp(mean + std * N(0, 1), -1, 1) (num_samples) + the pi trajectories
 ///     G = EstimateValue(samples) (rl/planner.h); elites = the num_elites best

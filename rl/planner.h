@@ -35,6 +35,7 @@ struct PlanRequest {
   int horizon = 5;         // planning horizon H (may follow a schedule)
   double discount = 0.99;  // gamma
   double min_std = 0.05;   // lower bound of the sampling std (may follow a schedule)
+  double policy_noise_std = 0.05;  // std of the noise on the policy's trajectories (TD-MPC: model.min_std)
   bool first_step = true;  // the first step of an episode: no warm start
   bool eval = false;       // evaluation: no exploration noise on the returned action
 };

@@ -57,6 +57,7 @@ Eigen::VectorXf TdmpcAgent::Act(const Observation& obs, int64_t env_step, bool f
   request.horizon = PlanHorizon(env_step);
   request.discount = model_.config().discount;
   request.min_std = train_.std_schedule.At(env_step);
+  request.policy_noise_std = model_.config().min_std;  // the reference's pi(z, cfg.min_std)
   request.first_step = first_step;
   request.eval = eval;
   return planner_->Plan(this, z.col(0), request, rng);
