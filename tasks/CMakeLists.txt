@@ -11,6 +11,7 @@ add_library(difftop_tasks
   push_t_expert.cc
   push_t_geometry.cc
   reacher_easy.cc
+  reach.cc
   registry.cc
   stack_cube.cc
 )

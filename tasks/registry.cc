@@ -13,6 +13,7 @@
 #include "tasks/peg_insertion.h"
 #include "tasks/push_t.h"
 #include "tasks/reacher_easy.h"
+#include "tasks/reach.h"
 #include "tasks/stack_cube.h"
 
 namespace difftop {
@@ -307,6 +308,7 @@ const std::vector<TaskEntry>& TaskRegistry() {
       Entry<OpenDrawer>("open_drawer"),
       Entry<CartpoleSwingup>("cartpole_swingup"),
       Entry<ReacherEasy>("reacher_easy"),
+      Entry<Reach>("reach"),
   };
   return registry;
 }

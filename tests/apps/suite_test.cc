@@ -380,11 +380,12 @@ TEST(SuiteTest, ValidationEvalReachesTheCellsAndStaysOnValidationSeeds) {
 
 // The registered tasks that the imitation suites (standard, full) must cover: all but the control tasks
 // without a robot (robot kind none: cartpole_swingup, reacher_easy), which are reinforcement-learning
-// benchmarks (DMC's rewards, 1000-step episodes; docs/rewards.md).
+// benchmarks (DMC's rewards, 1000-step episodes; docs/rewards.md), and reach, a task for online RL
+// (docs/rl.md).
 std::vector<std::string> ImitationTaskNames() {
   std::vector<std::string> names;
   for (const std::string& t : RegisteredTaskNames()) {
-    if (LoadTaskConfig(t).robot.kind != "none") names.push_back(t);
+    if (LoadTaskConfig(t).robot.kind != "none" && t != "reach") names.push_back(t);
   }
   return names;
 }
