@@ -52,7 +52,7 @@ std::map<std::string, double> Reach::Metrics(const Scene& scene) const {
   return {{"distance_m", Distance(scene)}};
 }
 
-double Reach::Reward(const Scene& scene) const {
+double Reach::DenseReward(const Scene& scene) const {
   return 1.0 - std::tanh(success_param("reward_scale_per_m") * Distance(scene));
 }
 

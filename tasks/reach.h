@@ -25,7 +25,7 @@ class Reach : public Task {
   bool Success(const Scene& scene) const override;
   std::map<std::string, double> Metrics(const Scene& scene) const override;
   Eigen::VectorXf PrivilegedState(const Scene& scene) const override;
-  double Reward(const Scene& scene) const override;
+  double DenseReward(const Scene& scene) const override;
   std::unique_ptr<Expert> MakeExpert() const override;
   const Eigen::Vector3d& target() const { return target_; }
   /// |p_target - p_TCP|, metres.

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 
 #include "core/errors.h"
@@ -50,8 +51,14 @@ class DenseReward : public ::testing::TestWithParam<std::string> {};
 
 // cartpole_swingup's dense reward is DMC's own (comparable with published returns): 1 only when the
 // pole is upright, centred, still and unforced, so a success step (within 0.1 rad, 25 cm) earns a
-// little less. Every other task's dense reward is exactly 1 on success.
-double SuccessReward(const std::string& task) { return task == "cartpole_swingup" ? 0.9 : 1.0; }
+// little less. reach's is 1 - tanh(5 d), TD-MPC's shaping of a reaching task: 1 only at d = 0, at
+// least 1 - tanh(5 * 0.02) = 0.90 inside the 2 cm of success. Every other task's dense reward is exactly
+// 1 on success.
+double SuccessReward(const std::string& task) {
+  if (task == "cartpole_swingup") return 0.9;
+  if (task == "reach") return 1.0 - std::tanh(5.0 * 0.02);
+  return 1.0;
+}
 
 TEST_P(DenseReward, IsBoundedIsOneOnSuccessAndRisesAlongTheExpertsTrajectories) {
   const TaskConfig config = LoadTaskConfig(GetParam());
