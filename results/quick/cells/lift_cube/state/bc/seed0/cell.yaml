@@ -5,19 +5,22 @@ obs: state
 policy: bc
 policy_kind: bc
 policy_config: /work/main/baselines/configs/bc.yaml
-set: []
+set: [policy.horizon=8, policy.n_action_steps=4]
 steps: 1000
 train_seed: 0
 base: ""
 base_cell: ""
 demos: lift_cube/state
-demos_file: demos/lift_cube-state-n50-29855ec33c13462f.h5
+demos_file: demos/lift_cube-state-n50-9d3e8f70669f49cc.h5
 demos_episodes: 50
 eval_split: test
 eval_seed_start: 100000
 eval_episodes: 20
 validation_seed_start: 50000
 validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 5
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 2c55cf7d09aa7478
+fingerprint: e6342a6c2436abf9

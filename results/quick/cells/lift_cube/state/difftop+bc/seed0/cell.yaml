@@ -11,13 +11,16 @@ train_seed: 0
 base: bc
 base_cell: lift_cube/state/bc/seed0
 demos: lift_cube/state
-demos_file: demos/lift_cube-state-n50-29855ec33c13462f.h5
+demos_file: demos/lift_cube-state-n50-9d3e8f70669f49cc.h5
 demos_episodes: 50
 eval_split: test
 eval_seed_start: 100000
 eval_episodes: 20
 validation_seed_start: 50000
 validation_episodes: 50
+validation_eval:
+  every_steps: 100
+  episodes: 5
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 0ffc8d1fd3433a6c
+fingerprint: d299ac3b6df5e5ee

@@ -17,6 +17,9 @@ eval_seed_start: 100000
 eval_episodes: 20
 validation_seed_start: 50000
 validation_episodes: 50
+validation_eval:
+  every_steps: 0
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: e6cf56ef83be4411
+fingerprint: 8089ec7f36043b10

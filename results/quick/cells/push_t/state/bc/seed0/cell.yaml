@@ -5,19 +5,22 @@ obs: state
 policy: bc
 policy_kind: bc
 policy_config: /work/main/baselines/configs/bc.yaml
-set: []
+set: [policy.horizon=8, policy.n_action_steps=4]
 steps: 2000
 train_seed: 0
 base: ""
 base_cell: ""
 demos: push_t/state
-demos_file: demos/push_t-state-n50-d8194c4f9957943f.h5
+demos_file: demos/push_t-state-n50-53978cf544719a11.h5
 demos_episodes: 50
 eval_split: test
 eval_seed_start: 100000
 eval_episodes: 20
 validation_seed_start: 50000
 validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 5
 stop_after_success_steps: 0
 videos: 2
-fingerprint: e9d550381f573f00
+fingerprint: 17114ac0bf338db5

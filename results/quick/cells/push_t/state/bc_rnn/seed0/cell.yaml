@@ -11,13 +11,16 @@ train_seed: 0
 base: ""
 base_cell: ""
 demos: push_t/state
-demos_file: demos/push_t-state-n50-d8194c4f9957943f.h5
+demos_file: demos/push_t-state-n50-53978cf544719a11.h5
 demos_episodes: 50
 eval_split: test
 eval_seed_start: 100000
 eval_episodes: 20
 validation_seed_start: 50000
 validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 5
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 8953a4511f86dafa
+fingerprint: 147cdf16e4ebbf43

@@ -17,6 +17,9 @@ eval_seed_start: 100000
 eval_episodes: 20
 validation_seed_start: 50000
 validation_episodes: 50
+validation_eval:
+  every_steps: 0
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: cffc186464b78bb1
+fingerprint: dafa43c290a1d727

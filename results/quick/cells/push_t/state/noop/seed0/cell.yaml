@@ -17,6 +17,9 @@ eval_seed_start: 100000
 eval_episodes: 20
 validation_seed_start: 50000
 validation_episodes: 50
+validation_eval:
+  every_steps: 0
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 71f5a956ba699a9d
+fingerprint: 4636cc5cb29f01db
