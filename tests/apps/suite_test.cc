@@ -313,12 +313,14 @@ TEST(SuiteTest, ChoicesAreEnumsAndASuiteBuiltInCodeIsChecked) {
 TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
-  EXPECT_EQ(names, (std::vector<std::string>{"baselines", "faithful", "full", "observations", "quick", "standard"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"baselines", "budgets", "faithful", "full", "observations", "quick",
+                                             "standard"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, faithful, full, observations, quick, standard"));
+    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, budgets, faithful, full, "
+                                    "observations, quick, standard"));
   }
 }
 
@@ -395,12 +397,13 @@ std::vector<std::string> ImitationTaskNames() {
 TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape) {
   for (const std::string& name : ShippedSuiteNames()) {
     EXPECT_NO_THROW(PlanSuite(LoadSuiteConfig(name))) << name;
-    // Every shipped suite has both reference rows, evaluated on the test seeds.
+    // Every shipped suite has both reference rows, evaluated on the test seeds; budgets (the tuning suite
+    // of rule 4) evaluates on the validation seeds only.
     const SuitePlan plan = PlanSuite(LoadSuiteConfig(name));
     std::set<std::string> kinds;
     for (const SuitePolicyConfig& p : plan.suite.policies) kinds.insert(p.policy);
     EXPECT_TRUE(kinds.count("noop") && kinds.count("expert")) << name;
-    EXPECT_EQ(plan.suite.eval_split, EvalSplit::kTest) << name;
+    EXPECT_EQ(plan.suite.eval_split, name == "budgets" ? EvalSplit::kValidation : EvalSplit::kTest) << name;
     // Rule 5 holds for every shipped suite (the planner enforced it above).
     EXPECT_TRUE(plan.suite.same_control) << name;
   }
@@ -421,7 +424,8 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   // The cell counts of tasks/suites/README.md (reference rows: one cell per task and mode).
   std::map<std::string, std::size_t> cells;
   for (const std::string& name : ShippedSuiteNames()) cells[name] = PlanSuite(LoadSuiteConfig(name)).cells.size();
-  EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"faithful", 10}, {"full", 525},
+  EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"faithful", 10},
+                                                       {"full", 525},
                                                        {"observations", 30}, {"quick", 12}, {"standard", 94}}));
 
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
