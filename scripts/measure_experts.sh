@@ -17,7 +17,7 @@ trap 'rm -rf "$tmp"' EXIT
   echo "| task | expert success (100 seeds) | episode length (min / mean / max steps) | expert modes |"
   echo "|---|---|---|---|"
 } >"$out/experts.md"
-for task in lift_cube push_t stack_cube peg_insertion open_drawer cartpole_swingup reacher_easy; do
+for task in lift_cube push_t stack_cube peg_insertion open_drawer cartpole_swingup reacher_easy reacher_hard reach; do
   log="$("$root/build/difftop" demos --task "$task" --episodes 100 --out "$tmp/$task.h5" 2>/dev/null)"
   rate="$(sed -n 's/.*expert succeeded on \([0-9]*\/[0-9]*\) seeds.*/\1/p' <<<"$log")"
   info="$("$root/build/difftop" inspect "$tmp/$task.h5")"

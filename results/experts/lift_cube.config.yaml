@@ -3,6 +3,7 @@ name: lift_cube
 class: lift_cube
 description: Grasp a cube at a random pose on the table and lift it 10 cm.
 horizon_steps: 60
+end_on_success_steps: 0
 control_hz: 10.0
 physics_hz: 240.0
 solver_iterations: 50
@@ -112,6 +113,9 @@ pointcloud:
 demos:
   episodes: 100
   seed_start: 0
+validation:
+  episodes: 50
+  seed_start: 50000
 eval:
   episodes: 50
   seed_start: 100000

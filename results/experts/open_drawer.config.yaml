@@ -3,6 +3,7 @@ name: open_drawer
 class: open_drawer
 description: Grasp the handle of a drawer (a prismatic joint with friction) and pull it 90% open.
 horizon_steps: 50
+end_on_success_steps: 0
 control_hz: 10.0
 physics_hz: 240.0
 solver_iterations: 50
@@ -219,6 +220,9 @@ pointcloud:
 demos:
   episodes: 100
   seed_start: 0
+validation:
+  episodes: 50
+  seed_start: 50000
 eval:
   episodes: 50
   seed_start: 100000

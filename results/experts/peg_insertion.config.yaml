@@ -3,6 +3,7 @@ name: peg_insertion
 class: peg_insertion
 description: Grasp the peg and insert it at least 2.5 cm into the hole of the block.
 horizon_steps: 80
+end_on_success_steps: 0
 control_hz: 10.0
 physics_hz: 240.0
 solver_iterations: 50
@@ -147,6 +148,9 @@ pointcloud:
 demos:
   episodes: 100
   seed_start: 0
+validation:
+  episodes: 50
+  seed_start: 50000
 eval:
   episodes: 50
   seed_start: 100000

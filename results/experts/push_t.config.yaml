@@ -3,6 +3,7 @@ name: push_t
 class: push_t
 description: Push a T-shaped block with a round pusher until it covers the green target footprint (coverage >= 0.95).
 horizon_steps: 300
+end_on_success_steps: 1
 control_hz: 10.0
 physics_hz: 240.0
 solver_iterations: 20
@@ -164,6 +165,9 @@ pointcloud:
 demos:
   episodes: 100
   seed_start: 0
+validation:
+  episodes: 50
+  seed_start: 50000
 eval:
   episodes: 50
   seed_start: 100000

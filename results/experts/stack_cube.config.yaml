@@ -3,6 +3,7 @@ name: stack_cube
 class: stack_cube
 description: Pick the red cube and stack it on the green cube, then let go.
 horizon_steps: 60
+end_on_success_steps: 0
 control_hz: 10.0
 physics_hz: 240.0
 solver_iterations: 50
@@ -141,6 +142,9 @@ pointcloud:
 demos:
   episodes: 100
   seed_start: 0
+validation:
+  episodes: 50
+  seed_start: 50000
 eval:
   episodes: 50
   seed_start: 100000
