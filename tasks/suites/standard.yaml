@@ -1,7 +1,7 @@
 # The standard table: every task, the main policies, the observation mode that suits each task on a
-# 2-core machine, 3 training seeds, 50 evaluation episodes per cell. Sized for about 3 hours on 2 cores
-# (`difftop bench --suite standard --workers 2`); see tasks/suites/README.md for how the sizes follow
-# from measured per-step costs.
+# 2-core machine, 5 training seeds (docs/protocol.md rule 8), 50 evaluation episodes per cell. Sized at 3
+# seeds for about 3 hours on 2 cores (`difftop bench --suite standard --workers 2`), so about 5 hours
+# with 5; see tasks/suites/README.md for how the sizes follow from measured per-step costs.
 #
 # Modes: the grasping, stacking and drawer tasks and Push-T use state observations (Diffusion Policy's
 # low-dimensional Push-T setting); peg insertion uses point clouds, where the clearance of the hole is a
@@ -9,7 +9,7 @@
 # so its cells train for fewer steps (the per-task `steps`).
 name: standard
 description: >-
-  Every task, the main policies (BC, Diffusion Policy, Residual-on-BC, DiffTOP-on-BC), 3 training seeds,
+  Every task, the main policies (BC, Diffusion Policy, Residual-on-BC, DiffTOP-on-BC), 5 training seeds,
   50 evaluation episodes per cell; state observations except peg insertion (point clouds).
 tasks:
   - {task: lift_cube}
@@ -20,7 +20,7 @@ tasks:
     steps: {bc: 600, diffusion: 600, residual+bc: 300, difftop+bc: 200}
   - {task: push_t}
 observations: [state]
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 demos: 100
 eval_episodes: 50
 videos: 2

@@ -426,13 +426,13 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   for (const std::string& name : ShippedSuiteNames()) cells[name] = PlanSuite(LoadSuiteConfig(name)).cells.size();
   EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"faithful", 10},
                                                        {"full", 525},
-                                                       {"observations", 30}, {"quick", 12}, {"standard", 94}}));
+                                                       {"observations", 30}, {"quick", 12}, {"standard", 150}}));
 
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
   std::set<std::string> standard_tasks;
   for (const TaskConfig& t : standard.tasks) standard_tasks.insert(t.name);
   for (const std::string& t : ImitationTaskNames()) EXPECT_TRUE(standard_tasks.count(t)) << t;
-  EXPECT_EQ(standard.suite.seeds.size(), 3u);
+  EXPECT_EQ(standard.suite.seeds.size(), 5u);  // rule 8: at least 5 training seeds
   for (const SuiteTaskConfig& t : standard.suite.tasks) {
     EXPECT_EQ(t.observations.size(), 1u);
     EXPECT_EQ(*t.eval_episodes, 50);
