@@ -455,7 +455,9 @@ bool IsReferenceColumn(const ResultsTable& t, std::size_t c) {
 
 // The checkpoint rule in one line, above every table; the headline's names its validation column.
 std::string RuleLine(const ResultsTable& t, bool headline = false) {
-  std::string line = "Checkpoint: the last (test seeds; nothing is selected on test seeds)";
+  std::string line = t.eval_split == EvalSplit::kTest
+                         ? "Checkpoint: the last (test seeds; nothing is selected on test seeds)"
+                         : "Checkpoint: the last (validation seeds: a tuning run, which never evaluates test seeds)";
   if (headline && !t.validation.empty()) {
     line += "; `validation`: the mean over seeds of each seed's last " + std::to_string(t.validation_last) +
             " in-training evaluations on validation seeds, reported beside it";
@@ -984,6 +986,7 @@ void WriteReport(const std::string& dir) {
   ResultsTable other = BuildResultsTable(episodes, cells, other_success);
   AddValidationColumn(curves, header.validation_mean_last, &table);
   AddValidationColumn(curves, header.validation_mean_last, &other);
+  table.eval_split = other.eval_split = header.eval_split;
   WriteFileAtomic(dir + "/table.md", FormatTableMarkdown(table, header, &other));
   WriteFileAtomic(dir + "/table.csv", FormatTableCsv(table, &other));
   if (const std::string timing_path = dir + "/timing.json"; FileExists(timing_path)) {

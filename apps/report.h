@@ -139,6 +139,7 @@ struct ResultsTable {
   /// evaluations), and how many last evaluations of each seed it averages.
   std::map<std::pair<std::string, int>, ValidationColumn> validation;
   int validation_last = 0;
+  EvalSplit eval_split = EvalSplit::kTest;  // the seeds the entries were evaluated on (the suite's split)
 };
 
 

@@ -22,6 +22,7 @@ namespace {
 
 using testing::ErrorOf;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using ::testing::StartsWith;
 
 BenchEpisode Episode(const std::string& policy, uint64_t train_seed, bool once, bool at_end,
@@ -180,6 +181,14 @@ TEST(Report, MarkdownAndCsvStateTheRulesAndTheFailedCells) {
   EXPECT_THAT(md, HasSubstr("| push_t | 0.50 [0.00, 1.00] (2 seeds x 2) | pending |"));
   EXPECT_THAT(md, HasSubstr("| push_t | coverage | 0.333 (max 0.833) | - |"));
   EXPECT_THAT(md, HasSubstr("- `push_t/state/r/seed0`: training: diverged / at step 3"));
+  EXPECT_THAT(md, HasSubstr("Checkpoint: the last (test seeds; nothing is selected on test seeds)"));
+  // A tuning run (eval_split: validation) says so in the header and in every table's rule line.
+  ResultsTable tuning = t;
+  tuning.eval_split = h.eval_split = EvalSplit::kValidation;
+  const std::string tuned = FormatTableMarkdown(tuning, h);
+  EXPECT_THAT(tuned, HasSubstr("- Evaluation seeds: the tasks' **validation** range"));
+  EXPECT_THAT(tuned, HasSubstr("Checkpoint: the last (validation seeds: a tuning run, which never evaluates test"));
+  EXPECT_THAT(tuned, Not(HasSubstr("(test seeds;")));
   const std::string csv = FormatTableCsv(t);
   EXPECT_THAT(csv, StartsWith("task,bc (state) success,bc (state) ci_lo,"));
   EXPECT_THAT(csv, HasSubstr("push_t,0.5,"));
