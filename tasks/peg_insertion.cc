@@ -107,7 +107,7 @@ class PegInsertionExpert : public Expert {
   // Above the grasp point, at the grasp yaw (chosen once, on the first step), gripper open.
   Eigen::VectorXf Approach(const View& v) {
     if (!grasp_yaw_set_) {
-      grasp_yaw_ = GraspYaw(v.peg_yaw, v.robot.yaw(), (v.p_hole - v.X_WP.translation()).head<2>());
+      grasp_yaw_ = GraspYaw(v.peg_yaw, v.robot.yaw());
       grasp_yaw_set_ = true;
     }
     const double yaw = NearestSymmetricYaw(v.peg_yaw, kQuarterTurn, grasp_yaw_);
@@ -230,18 +230,13 @@ class PegInsertionExpert : public Expert {
   Eigen::Vector3d GraspPoint(const Eigen::Isometry3d& X_WP) const {
     return X_WP * Eigen::Vector3d(0, 0, 0.5 * task_->peg_height() - kGraspBelowTopM);
   }
-  // Of the two finger axes a square peg offers, prefer the one more perpendicular to the direction from
-  // the peg to the block; returns a yaw near the current one with that finger axis (the fingers close
-  // along the TCP's y axis).
-  static double GraspYaw(double peg_yaw, double current_yaw, const Eigen::Vector2d& to_block) {
-    const double a = NearestSymmetricYaw(peg_yaw, kQuarterTurn, current_yaw);
-    const double b = a + (WrapAngle(current_yaw - a) >= 0 ? kQuarterTurn : -kQuarterTurn);
-    const Eigen::Vector2d dir =
-        to_block.norm() > 1e-9 ? Eigen::Vector2d(to_block.normalized()) : Eigen::Vector2d::UnitX();
-    const auto finger_alignment = [&](double yaw) {
-      return std::abs(-std::sin(yaw) * dir.x() + std::cos(yaw) * dir.y());
-    };
-    return finger_alignment(b) + 0.2 < finger_alignment(a) ? b : a;
+  // The finger axis nearest the current yaw (of the four a square peg offers; the fingers close along the
+  // TCP's y axis). The fingertips stay 25 mm below the peg's top, above the block at any depth, so the axis
+  // does not depend on where the block is: choosing it by the block's direction made the grasp yaw jump
+  // by a quarter turn across that direction, which MSE-trained policies average
+  // (docs/peg_insertion_findings.md).
+  static double GraspYaw(double peg_yaw, double current_yaw) {
+    return NearestSymmetricYaw(peg_yaw, kQuarterTurn, current_yaw);
   }
 
   const PegInsertion* task_;

@@ -32,7 +32,8 @@
 /// (4), peg width, peg height, hole side (3, metres), p_WP - p_WG (3), p_WH - (peg's bottom-face centre)
 /// (3).
 /// Expert: grasp the peg 13 mm below its top (the fingertips end 25 mm below it, so they stay clear of
-/// the block at full depth) with the finger axis that points away from the block; lift the peg's bottom
+/// the block at full depth) with the finger axis nearest the gripper's yaw at the start (a function of the
+/// peg's yaw alone, so a policy can regress it); lift the peg's bottom
 /// 3 cm above the hole; servo its bottom-face centre (not the TCP: the grasp may be off-centre or tilted)
 /// to 1.5 cm above the hole's axis, within 1 mm, with its faces turned parallel to the hole's (within
 /// 0.02 rad); then descend in small steps, each target 4 mm below the TCP's actual height (so a blocked

@@ -300,5 +300,33 @@ TEST(PegInsertionExpert, InsertsAPegThatTiltedInTheGrasp) {
   }
 }
 
+
+// The grasp yaw is a function of the peg's yaw alone: the finger axis nearest the home yaw, whatever the
+// direction of the block (an MSE-trained policy cannot regress a quarter-turn jump at that direction;
+// docs/peg_insertion_findings.md). Checked when the expert first closes, on seeds whose blocks lie all
+// around the peg.
+TEST(PegInsertionExpert, GraspsAlongTheFingerAxisNearestTheHomeYaw) {
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    Env env(MakeTask(LoadTaskConfig("peg_insertion")), EnvOptions{});
+    env.Reset(seed);
+    const auto& task = dynamic_cast<const PegInsertion&>(env.task());
+    const double home_yaw = env.scene().robot().yaw();
+    const double expected = NearestSymmetricYaw(YawOf(env.scene().X_WO("peg")), M_PI / 2, home_yaw);
+    std::unique_ptr<Expert> expert = task.MakeExpert();
+    Rng rng(seed);
+    expert->Reset(&rng);
+    bool closed = false;
+    for (int t = 0; t < 40 && !closed; ++t) {
+      const Eigen::VectorXf action = expert->Act(env.scene());
+      closed = action[4] > 0;
+      if (closed) {
+        EXPECT_NEAR(WrapAngle(env.scene().robot().yaw() - expected), 0.0, 0.05) << "seed " << seed;
+      }
+      env.Step(action);
+    }
+    EXPECT_TRUE(closed) << "seed " << seed;
+  }
+}
+
 }  // namespace
 }  // namespace difftop
