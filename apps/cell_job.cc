@@ -31,18 +31,6 @@ using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-std::string FirstLine(const std::string& s) {
-  const std::size_t n = s.find('\n');
-  return n == std::string::npos ? s : s.substr(0, n) + " ...";
-}
-
-std::string SelfExecutable() {
-  std::error_code ec;
-  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  if (ec) throw ConfigError({"/proc/self/exe"}, "cannot find this program's executable: " + ec.message());
-  return p.string();
-}
-
 // A lock that another process holds (FileLock did not get it in time).
 struct LockBusy : std::runtime_error {
   explicit LockBusy(const std::string& path) : std::runtime_error(path) {}

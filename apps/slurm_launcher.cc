@@ -23,13 +23,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string SelfExecutable() {
-  std::error_code ec;
-  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
-  if (ec) throw ConfigError({"/proc/self/exe"}, "cannot find this program's executable: " + ec.message());
-  return p.string();
-}
-
 // 'text' for a POSIX shell.
 std::string ShellQuote(const std::string& text) {
   std::string q = "'";

@@ -66,4 +66,9 @@ std::string Join(const std::vector<std::string>& items, const std::string& separ
   return s;
 }
 
+std::string FirstLine(const std::string& s) {
+  const std::size_t n = s.find('\n');
+  return n == std::string::npos ? s : s.substr(0, n) + " ...";
+}
+
 }  // namespace difftop

@@ -49,5 +49,7 @@ std::string FormatSuccess(int64_t successes, int64_t trials);
 
 /// The items separated by `separator`: Join({"a", "b"}) is "a, b"; Join({}) is "".
 std::string Join(const std::vector<std::string>& items, const std::string& separator = ", ");
+/// The first line of `s`, with " ..." when more lines follow (one-line summaries of multi-line errors).
+std::string FirstLine(const std::string& s);
 
 }  // namespace difftop

@@ -63,4 +63,11 @@ std::string ReadFile(const std::string& path) {
   return ss.str();
 }
 
+std::string SelfExecutable() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) throw ConfigError({"/proc/self/exe"}, "cannot find this program's executable: " + ec.message());
+  return p.string();
+}
+
 }  // namespace difftop

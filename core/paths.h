@@ -28,5 +28,8 @@ void MakeDirs(const std::string& path);
 
 /// Reads a whole file; throws DataError if it cannot be opened.
 std::string ReadFile(const std::string& path);
+/// The path of this process's executable (/proc/self/exe); ConfigError if it cannot be read. The runner
+/// and the cell jobs start their workers with it.
+std::string SelfExecutable();
 
 }  // namespace difftop
