@@ -196,8 +196,9 @@ std::string FormatCurvesCsv(const std::vector<CellCurve>& curves) {
 
 void WriteCurvePlots(const std::string& dir, const std::vector<CellCurve>& curves, SuccessMetric success) {
   constexpr int kW = 640, kH = 360;
-  for (const auto& [key, seeds] : ByEntry(curves)) {
-    const auto& [task, obs, policy] = key;
+  for (const auto& by_entry : ByEntry(curves)) {
+    const auto& [task, obs, policy] = by_entry.first;
+    const auto& seeds = by_entry.second;  // not a structured binding: lambdas capture it (clang 14)
     bool any = false;
     for (const CellCurve* c : seeds) any = any || !c->points.empty();
     if (!any) continue;
