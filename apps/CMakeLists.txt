@@ -14,7 +14,9 @@ add_library(difftop_apps
   process_pool.cc
   reference_policies.cc
   render_command.cc
+  rl_cell.cc
   rl_command.cc
+  rl_report.cc
   report.cc
   runner.cc
   slurm_launcher.cc

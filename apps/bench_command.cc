@@ -26,7 +26,7 @@ SuitePlan PlanFromArgs(const ParsedArgs& args) {
     name = args.get("out") + "/suite.yaml";
   }
   SuiteConfig suite = LoadSuiteConfig(name);
-  for (const std::string& s : SetValues(args, {"task", "policy"})) suite.set.push_back(s);
+  for (const std::string& s : SetValues(args, {"task", "policy", "rl"})) suite.set.push_back(s);
   return PlanSuite(suite);
 }
 
@@ -146,7 +146,8 @@ Command BenchCommand() {
        std::to_string(DefaultWorkers()) + " (the CPU cores)"},
       ThreadsOption("the CPU cores / --workers (at least 1)"),
       {"resume", "", "keep the finished cells of an earlier run in --out and run the rest", ""},
-      SetOption("task.* (every task of the suite) or policy.* (every policy entry's config)",
+      SetOption("task.* (every task of the suite), policy.* (every policy entry's config) or, in an RL suite, rl.* "
+                "(every agent's RL config)",
                 "applies to every cell it plans, after the suite's own set: list; recorded in suite.yaml and each "
                 "cell's cell.yaml, config.yaml and task.yaml, and part of every cell's fingerprint"),
       {"quiet", "", "no progress lines", ""},
@@ -185,7 +186,7 @@ Command BenchCommand() {
     if (workers < 1) throw ConfigError({"--workers"}, "must be >= 1 (worker processes)");
     const int threads = args.has("threads") ? ApplyThreads(args, 1) : std::max(1, AvailableCores() / workers);
     SuiteConfig suite = LoadSuiteConfig(args.has("suite") ? args.get("suite") : "quick");
-    for (const std::string& s : SetValues(args, {"task", "policy"})) suite.set.push_back(s);
+    for (const std::string& s : SetValues(args, {"task", "policy", "rl"})) suite.set.push_back(s);
     const SuitePlan plan = PlanSuite(suite);
     RunnerOptions options;
     options.out_dir = args.has("out") ? args.get("out") : "out/" + plan.suite.name;

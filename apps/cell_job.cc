@@ -184,9 +184,10 @@ std::string CheckBase(const SuitePlan& plan, const std::string& out_dir, const C
 // Steps 5: the cell in a child worker; its result.
 CellResult RunCellWorker(const CellSpec& c, const CellJobOptions& options, const std::string& exe) {
   const std::string dir = CellDir(options.out_dir, c.id);
-  fs::remove_all(dir);
-  MakeDirs(dir);
-  WriteFileAtomic(dir + "/cell.yaml", ToYaml(c));
+  // An RL cell's unfinished run (a job killed mid-run) is resumed: the cell's lock excludes another job.
+  if (PrepareCellDir(options.out_dir, c, true) && options.progress) {
+    std::cerr << c.id << ": resuming its unfinished RL run\n";
+  }
   std::vector<std::string> retries;
   const ProcessPool::Exit exit = RunWorker(
       exe,

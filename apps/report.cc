@@ -10,6 +10,7 @@
 
 #include "apps/curves.h"
 #include "apps/reference_policies.h"
+#include "apps/rl_report.h"
 #include "core/atomic_file.h"
 #include "core/errors.h"
 #include "core/format.h"
@@ -955,6 +956,20 @@ std::string FormatTimingMarkdown(const Json& timing, const ReportHeader& h) {
          FormatSeconds(tally.total_video) + "), demonstrations " + FormatSeconds(demos_total) + ".\n";
 }
 
+// timing.md from timing.json, when there is one.
+void WriteTimingReport(const std::string& dir, const ReportHeader& header) {
+  const std::string timing_path = dir + "/timing.json";
+  if (!FileExists(timing_path)) return;
+  const Json timing = ReadJsonFile(timing_path);
+  std::string md;
+  try {
+    md = FormatTimingMarkdown(timing, header);
+  } catch (const nlohmann::json::exception& e) {
+    throw DataError({timing_path}, "not a timing file: " + JsonErrorMessage(e));
+  }
+  WriteFileAtomic(dir + "/timing.md", md);
+}
+
 }  // namespace
 
 void WriteReport(const std::string& dir) {
@@ -978,6 +993,11 @@ void WriteReport(const std::string& dir) {
     header.comparisons = suite.comparisons;
     header.validation_mean_last = suite.validation_mean_last;
     success = suite.success;
+    if (suite.is_rl()) {  // an RL suite: its own tables and curves (apps/rl_report.h)
+      WriteRlReport(dir, suite);
+      WriteTimingReport(dir, header);
+      return;
+    }
   }
   const SuccessMetric other_success =
       success == SuccessMetric::kSuccessOnce ? SuccessMetric::kSuccessAtEnd : SuccessMetric::kSuccessOnce;
@@ -989,16 +1009,7 @@ void WriteReport(const std::string& dir) {
   table.eval_split = other.eval_split = header.eval_split;
   WriteFileAtomic(dir + "/table.md", FormatTableMarkdown(table, header, &other));
   WriteFileAtomic(dir + "/table.csv", FormatTableCsv(table, &other));
-  if (const std::string timing_path = dir + "/timing.json"; FileExists(timing_path)) {
-    const Json timing = ReadJsonFile(timing_path);
-    std::string md;
-    try {
-      md = FormatTimingMarkdown(timing, header);
-    } catch (const nlohmann::json::exception& e) {
-      throw DataError({timing_path}, "not a timing file: " + JsonErrorMessage(e));
-    }
-    WriteFileAtomic(dir + "/timing.md", md);
-  }
+  WriteTimingReport(dir, header);
   if (!table.tasks.empty() && !table.columns.empty()) WriteSuccessPlot(table, dir + "/success.png");
   WriteLossPlots(dir, table, episodes, cells);
   WriteCurves(dir, curves, success);

@@ -1,15 +1,19 @@
 // `difftop rl`: online reinforcement learning on a task (rl/): TD-MPC with MPPI planning.
 #include <algorithm>
+#include <chrono>
 #include <iostream>
 
 #include "apps/commands.h"
+#include "apps/rl_cell.h"
 #include "core/errors.h"
 #include "core/format.h"
 #include "core/json_io.h"
 #include "core/parallel.h"
 #include "core/paths.h"
 #include "core/progress.h"
+#include "core/atomic_file.h"
 #include "core/yaml_io.h"
+#include "core/yaml_merge.h"
 #include "envs/env.h"
 #include "perception/plot.h"
 #include "rl/rl_config.h"
@@ -32,11 +36,14 @@ class TaskRlEnv final : public RlEnv {
   }
   Observation Reset(uint64_t seed) override { return env_.Reset(seed); }
   RlStep Step(const Eigen::VectorXf& action) override {
+    ++steps_;
     StepResult r = env_.Step(action);
     return RlStep{std::move(r.observation), r.reward, r.done, r.info.success};
   }
   int action_dim() const override { return env_.action_dim(); }
   ObsDims dims() const override { return dims_; }
+  /// Environment steps taken so far (the final evaluation's episode lengths).
+  int64_t steps() const { return steps_; }
 
  private:
   static EnvOptions Options(const std::string& obs_mode) {
@@ -46,6 +53,7 @@ class TaskRlEnv final : public RlEnv {
   }
   Env env_;
   ObsDims dims_;
+  int64_t steps_ = 0;
 };
 
 // Training episode i's seed: a hash of (task, "rl_train", i), never one of the validation or test seeds.
@@ -88,10 +96,49 @@ void WriteReturnsPlot(const std::string& out_dir, const std::string& title) {
   WritePng(RenderLinePlot(plot), out_dir + "/returns.png");
 }
 
-RlConfig LoadRlConfig(const ParsedArgs& args) {
+// --config with the rl.* --set values applied (e.g. --set rl.loop.action_repeat=8).
+RlConfig LoadRlConfig(const ParsedArgs& args, const std::vector<std::string>& sets) {
   const std::string path = args.has("config") ? args.get("config") : RepoRoot() + "/rl/configs/tdmpc.yaml";
   if (!FileExists(path)) throw ConfigError({"--config"}, "no such file: " + path);
-  return LoadYamlFile<RlConfig>(path, "rl");
+  return LoadYamlFileWithOverrides<RlConfig>(path, "rl", sets, "rl");
+}
+
+// --final-eval-episodes N: the final agent on the first N seeds of the task's test split (its `eval`
+// split: docs/protocol.md rule 1, the seeds a table may report), without exploration, one EvaluateAgent
+// episode per seed (its streams keyed by the run's seed and the episode), written to <out>/eval.json:
+// {"split": "test", "env_step", "seed_start", "episodes": [{"seed", "return", "success_at_end",
+// "success_once", "length"}], "mean_return", "success_at_end", "success_once", "eval_s", "ms_per_action"}.
+void WriteFinalEvaluation(TaskRlEnv* env, RlAgent* agent, const TaskConfig& task, const RlConfig& config,
+                          int64_t env_step, uint64_t seed, int episodes, const std::string& out) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int64_t steps_before = env->steps();
+  Json eval = {{"split", "test"}, {"env_step", env_step}, {"seed_start", task.eval.seed_start}};
+  Json list = Json::array();
+  double sum_return = 0.0, at_end = 0.0, once = 0.0;
+  for (int j = 0; j < episodes; ++j) {
+    const uint64_t episode_seed = static_cast<uint64_t>(task.eval.seed_start + j);
+    const int64_t before = env->steps();
+    const EvalResult r = EvaluateAgent(
+        env, agent, [episode_seed](int64_t) { return episode_seed; }, 1, config.loop.action_repeat, env_step,
+        Mix64(seed ^ HashString("final_test_eval") ^ Mix64(static_cast<uint64_t>(j) + 1)));
+    list.push_back({{"seed", episode_seed},
+                    {"return", r.mean_return},
+                    {"success_at_end", r.success > 0.5},
+                    {"success_once", r.success_once > 0.5},
+                    {"length", env->steps() - before}});
+    sum_return += r.mean_return;
+    at_end += r.success;
+    once += r.success_once;
+  }
+  const double eval_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double actions = static_cast<double>(env->steps() - steps_before) / config.loop.action_repeat;
+  eval["episodes"] = std::move(list);
+  eval["mean_return"] = sum_return / episodes;
+  eval["success_at_end"] = at_end / episodes;
+  eval["success_once"] = once / episodes;
+  eval["eval_s"] = eval_s;
+  eval["ms_per_action"] = actions > 0 ? 1000.0 * eval_s / actions : 0.0;
+  WriteFileAtomic(RlEvalPath(out), DumpJson(eval) + "\n");
 }
 
 void CheckArgs(const ParsedArgs& args, const TaskConfig& task) {
@@ -108,6 +155,11 @@ void CheckArgs(const ParsedArgs& args, const TaskConfig& task) {
   }
   if (args.GetInt64("steps") < 1) throw ConfigError({"--steps"}, "must be >= 1");
   if (args.GetInt64("seed") < 0) throw ConfigError({"--seed"}, "must be >= 0");
+  const int64_t final_eval = args.GetInt64("final-eval-episodes");
+  if (final_eval < 0 || final_eval > task.eval.episodes) {
+    throw ConfigError({"--final-eval-episodes"}, "must be in [0, " + std::to_string(task.eval.episodes) +
+                                                     "] (the test seeds of task '" + task.name + "')");
+  }
 }
 
 // A resumed run must continue with the config and task it started with.
@@ -127,10 +179,10 @@ void CheckResumedRunMatches(const ParsedArgs& args, const std::string& out, cons
 
 int RunRl(const ParsedArgs& args) {
   ApplyThreads(args, 1);
-  const std::vector<std::string> sets = SetValues(args, {"task"});
+  const std::vector<std::string> sets = SetValues(args, {"task", "rl"});
   const TaskConfig task = LoadTaskConfig(args.get("task"), sets);
   CheckArgs(args, task);
-  const RlConfig config = LoadRlConfig(args);
+  const RlConfig config = LoadRlConfig(args, sets);
   const std::string out = args.get("out"), obs = args.get("obs");
   const uint64_t seed = static_cast<uint64_t>(args.GetInt64("seed"));
   MakeDirs(out);
@@ -162,8 +214,14 @@ int RunRl(const ParsedArgs& args) {
     std::cout << "; validation return " << FormatFixed(*s.final_eval_return, 2) << ", success "
               << FormatFixed(*s.final_eval_success, 2);
   }
+  if (const int n = args.GetInt("final-eval-episodes"); n > 0) {
+    WriteFinalEvaluation(&env, agent.get(), task, config, s.env_steps, seed, n, out);
+    const Json eval = ReadJsonFile(RlEvalPath(out));
+    std::cout << "; test return " << FormatFixed(eval["mean_return"].get<double>(), 2) << ", success "
+              << FormatFixed(eval["success_at_end"].get<double>(), 2) << " (" << n << " test seeds)";
+  }
   std::cout << "\nwrote " << RlLogPath(out) << ", " << RlCheckpointPath(out) << ", " << out
-            << "/returns.png\n";
+            << "/returns.png" << (args.GetInt("final-eval-episodes") > 0 ? ", " + RlEvalPath(out) : "") << "\n";
   return 0;
 }
 
@@ -191,7 +249,11 @@ Command RlCommand() {
       {"out", "<dir>", "output directory (created)", "", true},
       {"config", "<file.yaml>", "RL config", "rl/configs/tdmpc.yaml"},
       {"resume", "", "continue the run in --out from its last checkpoint", ""},
-      SetOption("task.* (the task config)"),
+      {"final-eval-episodes", "<n>",
+       "after training, evaluate the final agent on the first n test seeds of the task (its eval split) into "
+       "eval.json",
+       "0"},
+      SetOption("task.* (the task config) or rl.* (the RL config, e.g. rl.loop.action_repeat=8)"),
       ThreadsOption("1"),
       {"quiet", "", "no progress bar", ""},
   };

@@ -15,8 +15,10 @@
 #include "apps/policies.h"
 #include "apps/process_pool.h"
 #include "apps/reference_policies.h"
+#include "apps/rl_cell.h"
 #include "core/atomic_file.h"
 #include "learning/policy_checkpoint.h"
+#include "rl/online_loop.h"
 #include "core/demo_file.h"
 #include "core/errors.h"
 #include "core/format.h"
@@ -445,12 +447,13 @@ bool BenchRun::StartCellOrRecordUnrun(std::size_t i) {
   return true;
 }
 
+// With --resume (or on the retry after a signal) an RL cell's unfinished run is kept and resumed.
 void BenchRun::StartCell(std::size_t i) {
   const CellSpec& c = plan_.cells[i];
   const std::string dir = CellDir(out_, c.id);
-  fs::remove_all(dir);
-  MakeDirs(dir);
-  WriteFileAtomic(dir + "/cell.yaml", ToYaml(c));
+  if (PrepareCellDir(out_, c, options_.resume || !cell_retries_[i].empty()) && options_.progress) {
+    std::cerr << c.id << ": resuming its unfinished RL run\n";
+  }
   const pid_t pid = pool_.Start(exe_, {"bench-cell", "--out", out_, "--cell", c.id, "--threads", std::to_string(options_.threads)}, dir + "/log.txt");
   jobs_[pid] = {true, i, dir + "/log.txt"};
   started_[i] = true;
@@ -780,6 +783,7 @@ std::unique_ptr<Policy> TrainOrMakePolicy(const std::string& out_dir, const Cell
 // reference row), evaluation of the last checkpoint as reloaded from disk, videos. A step that throws
 // makes the cell failed with "<step>: <what>".
 CellResult RunCell(const std::string& out_dir, const CellSpec& spec, bool progress) {
+  if (spec.is_rl()) return RunRlCell(out_dir, spec, progress);
   const Clock::time_point start = Clock::now();
   CellResult r = ResultOf(spec);
   const std::string dir = CellDir(out_dir, spec.id);
@@ -859,6 +863,22 @@ CellResult UnrunCellResult(const CellSpec& spec, const std::string& error) {
   CellResult r = ResultOf(spec);
   r.error = error;
   return r;
+}
+
+bool PrepareCellDir(const std::string& out_dir, const CellSpec& spec, bool keep_unfinished_rl_run) {
+  const std::string dir = CellDir(out_dir, spec.id), spec_path = dir + "/cell.yaml";
+  const std::string text = ToYaml(spec);
+  const bool keep = keep_unfinished_rl_run && spec.is_rl() && FileExists(spec_path) && ReadFile(spec_path) == text &&
+                    FileExists(RlCheckpointPath(RlRunDir(out_dir, spec.id)));
+  if (keep) {
+    std::error_code ec;
+    fs::remove(dir + "/result.json", ec);
+    return true;
+  }
+  fs::remove_all(dir);
+  MakeDirs(dir);
+  WriteFileAtomic(spec_path, text);
+  return false;
 }
 
 void RecordUnrunCell(const std::string& out_dir, const CellSpec& spec, const CellResult& result) {

@@ -196,6 +196,12 @@ bool CheckpointOpens(const std::string& path);
 /// failed with `error`. RecordUnrunCell writes it into a fresh cell directory (cell.yaml, result.json).
 CellResult UnrunCellResult(const CellSpec& spec, const std::string& error);
 void RecordUnrunCell(const std::string& out_dir, const CellSpec& spec, const CellResult& result);
+/// Before a cell runs: clears <out>/cells/<id> and writes its cell.yaml; except, when
+/// `keep_unfinished_rl_run`, for an RL cell whose directory holds a run checkpoint under the same
+/// cell.yaml (the same spec, so the same fingerprint): then only a stale result.json is removed and true
+/// is returned, and the worker resumes the run (apps/rl_cell.h). RunBench keeps such runs with --resume and
+/// on the retry after a signal; a cell job (apps/cell_job.h) always.
+bool PrepareCellDir(const std::string& out_dir, const CellSpec& spec, bool keep_unfinished_rl_run);
 /// Writes <out>/result.json of a cell atomically.
 void WriteCellResult(const std::string& path, const CellResult& result);
 /// The files assembled from the per-cell results (nullopt: no result yet), as RunBench writes them:

@@ -13,6 +13,7 @@
 #include "core/format.h"
 #include "core/paths.h"
 #include "core/yaml_merge.h"
+#include "rl/rl_config.h"
 #include "tasks/registry.h"
 
 namespace difftop {
@@ -65,6 +66,20 @@ void CheckNoRepeats(const std::vector<std::string>& names, const SourceLocation&
   std::set<std::string> seen;
   for (const std::string& m : names) {
     if (!seen.insert(m).second) throw ConfigError(where, what + " lists '" + m + "' twice");
+  }
+}
+
+// The suite's name names a directory; no training seed twice.
+void CheckSuiteNameAndSeeds(const SuiteConfig& suite, const std::string& file) {
+  const SourceLocation top{file, 1, 1};
+  if (!IsSafeName(suite.name)) {
+    throw ConfigError(top, "suite name '" + suite.name +
+                               "' must use only letters, digits and _ . + - (it names the output directory)");
+  }
+  std::set<uint64_t> seen;
+  for (uint64_t s : suite.seeds) {
+    if (!seen.insert(s).second)
+      throw ConfigError(top, "seeds lists training seed " + std::to_string(s) + " twice");
   }
 }
 
@@ -145,18 +160,7 @@ SuitePlan SuitePlanner::Plan() {
   return std::move(plan_);
 }
 
-void SuitePlanner::CheckNameAndSeeds() const {
-  const SourceLocation top{file_, 1, 1};
-  if (!IsSafeName(suite_.name)) {
-    throw ConfigError(top, "suite name '" + suite_.name +
-                               "' must use only letters, digits and _ . + - (it names the output directory)");
-  }
-  std::set<uint64_t> seen;
-  for (uint64_t s : suite_.seeds) {
-    if (!seen.insert(s).second)
-      throw ConfigError(top, "seeds lists training seed " + std::to_string(s) + " twice");
-  }
-}
+void SuitePlanner::CheckNameAndSeeds() const { CheckSuiteNameAndSeeds(suite_, file_); }
 
 // The suite's --set values are well formed, and the policy.* ones apply to every entry's config (the
 // task.* ones are checked as each task loads). Errors name the flag and the entry.
@@ -361,6 +365,10 @@ void SuitePlanner::CheckBase(std::size_t i) const {
 ResolvedTask SuitePlanner::ResolveTask(std::size_t i) {
   SuiteTaskConfig& t = suite_.tasks[i];
   const std::string what = "tasks[" + std::to_string(i) + "]";
+  if (t.set) {
+    throw ConfigError(t.where, what + ".set: a task's own overrides are a key of RL suites (with an `rl:` "
+                                      "section); in an imitation suite put task.* overrides in the suite's `set`");
+  }
   std::string path;
   if (NamesYamlFile(t.task)) {
     path = ResolveSuiteRelative(t.task, suite_dir_, t.where, what + ".task");
@@ -569,6 +577,307 @@ std::string SuitePlanner::EntryNames() const {
   return Join(names);
 }
 
+
+// ---- RL suites (a suite with an `rl:` section): cells are `difftop rl` runs (apps/rl_cell.h).
+
+// Validates an RL suite and expands it (PlanSuite). The steps, in order: the suite's name and seeds, the
+// imitation-only keys it must not use, its overrides; every agent entry (name, kind from RlAgentKinds(),
+// RL config); then task by task: the task config (with its own and the suite's task.* overrides), its
+// modes, steps and test seeds, and for every entry on every mode the resolved RL config (the entry's,
+// the task's, then the suite's rl.* overrides), its validation episodes and the report steps; then the
+// cells. Every step throws a ConfigError located in the suite file (or at a --set flag).
+class RlSuitePlanner {
+ public:
+  explicit RlSuitePlanner(const SuiteConfig& suite);
+  SuitePlan Plan();
+
+ private:
+  void RefuseImitationKeys() const;
+  void CheckReportSteps() const;
+  void ResolveAgent(std::size_t k);
+  std::string ResolveTaskPath(std::size_t i);
+  void CheckTaskModesAndSteps(std::size_t i, const TaskConfig& task) const;
+  std::vector<std::string> CellOverrides(std::size_t i, std::size_t k) const;
+  RlConfig ResolveRlConfig(std::size_t i, std::size_t k, const TaskConfig& task) const;
+  void CheckCellConfig(std::size_t i, std::size_t k, const TaskConfig& task, const RlConfig& config,
+                       int64_t steps) const;
+  void ExpandTask(std::size_t i, const std::string& path, const TaskConfig& task);
+  std::string What(std::size_t i, std::size_t k) const;
+
+  SuitePlan plan_;
+  SuiteConfig& suite_;
+  std::string file_;
+  std::string suite_dir_;
+  std::map<std::string, std::size_t> agent_index_;
+  std::map<std::string, std::size_t> task_index_;
+};
+
+RlSuitePlanner::RlSuitePlanner(const SuiteConfig& suite)
+    : plan_{suite, {}, {}, {}},
+      suite_(plan_.suite),
+      file_(suite.source_file.empty() ? "<suite>" : suite.source_file),
+      suite_dir_(suite.source_file.empty() ? "." : DirName(suite.source_file)) {}
+
+SuitePlan RlSuitePlanner::Plan() {
+  CheckSuiteNameAndSeeds(suite_, file_);
+  RefuseImitationKeys();
+  CheckReportSteps();
+  CheckOverrides(suite_.set, {"task", "rl"});
+  for (std::size_t k = 0; k < suite_.policies.size(); ++k) ResolveAgent(k);
+  for (std::size_t i = 0; i < suite_.tasks.size(); ++i) {
+    const std::string path = ResolveTaskPath(i);
+    SuiteTaskConfig& t = suite_.tasks[i];
+    TaskConfig task;
+    std::vector<std::string> task_sets = t.set.value_or(std::vector<std::string>{});
+    try {
+      CheckOverrides(task_sets, {"task", "rl"});
+    } catch (const InputError& e) {
+      throw ConfigError(t.where, "tasks[" + std::to_string(i) + "].set: " + e.message());
+    }
+    task_sets.insert(task_sets.end(), suite_.set.begin(), suite_.set.end());
+    try {
+      task = LoadTaskConfig(path, task_sets);
+    } catch (const InputError& e) {
+      if (e.where().file.starts_with("--set ")) {
+        throw ConfigError(e.where(), "tasks[" + std::to_string(i) + "] (" + t.task + "): " + e.message());
+      }
+      throw ConfigError(t.where, "tasks[" + std::to_string(i) + "].task: task '" + t.task +
+                                     "' does not load: " + e.what());
+    }
+    if (!task_index_.emplace(task.name, i).second) {
+      throw ConfigError(t.where, "tasks[" + std::to_string(i) + "]: task '" + task.name +
+                                     "' is listed twice (also tasks[" + std::to_string(task_index_[task.name]) + "])");
+    }
+    CheckTaskModesAndSteps(i, task);
+    plan_.tasks.push_back(task);
+    ExpandTask(i, path, task);
+  }
+  return std::move(plan_);
+}
+
+// The keys of imitation suites that mean nothing for online RL: refused rather than ignored.
+void RlSuitePlanner::RefuseImitationKeys() const {
+  const SourceLocation top{file_, 1, 1};
+  auto refuse = [](const SourceLocation& where, const std::string& key, const std::string& why) {
+    throw ConfigError(where, key + ": not a key of an RL suite (it has an `rl:` section): " + why + "; remove it");
+  };
+  if (suite_.demos) refuse(top, "demos", "RL cells record no demonstrations");
+  if (!suite_.comparisons.empty()) refuse(top, "comparisons", "paired differences are an imitation-table section");
+  if (suite_.validation_eval.enabled()) {
+    refuse(top, "validation_eval", "the RL loop evaluates on validation seeds every loop.eval_every steps of its config");
+  }
+  if (suite_.same_control) refuse(top, "same_control", "RL agents plan every action_repeat steps");
+  if (suite_.eval_split != EvalSplit::kTest) {
+    refuse(top, "eval_split", "an RL cell's final evaluation is on test seeds (the loop's own are validation seeds)");
+  }
+  if (suite_.eval_seed_start) refuse(top, "eval_seed_start", "the final evaluation uses the first test seeds");
+  if (suite_.stop_after_success_steps != 0) refuse(top, "stop_after_success_steps", "RL episodes run to their end");
+  for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
+    const SuitePolicyConfig& p = suite_.policies[k];
+    const std::string what = "policies[" + std::to_string(k) + "] (" + p.name + ").";
+    if (!p.base.empty()) refuse(p.where, what + "base", "an RL agent trains from scratch");
+    if (p.validation_eval) refuse(p.where, what + "validation_eval", "set rl.loop.eval_every in the entry's `set`");
+    if (p.ablation) refuse(p.where, what + "ablation", "it belongs to same_control");
+  }
+  for (std::size_t i = 0; i < suite_.tasks.size(); ++i) {
+    const SuiteTaskConfig& t = suite_.tasks[i];
+    const std::string what = "tasks[" + std::to_string(i) + "] (" + t.task + ").";
+    if (t.demos) refuse(t.where, what + "demos", "RL cells record no demonstrations");
+    if (t.eval_seed_start) refuse(t.where, what + "eval_seed_start", "the final evaluation uses the first test seeds");
+  }
+}
+
+void RlSuitePlanner::CheckReportSteps() const {
+  const std::vector<int64_t>& steps = suite_.rl->report_steps;
+  for (std::size_t j = 1; j < steps.size(); ++j) {
+    if (steps[j] <= steps[j - 1]) {
+      throw ConfigError(suite_.rl->where, "rl.report_steps must be ascending without repeats (" +
+                                              std::to_string(steps[j - 1]) + " then " + std::to_string(steps[j]) + ")");
+    }
+  }
+}
+
+// Entry k: a safe, unique name; an agent of RlAgentKinds() (default: the name); its RL config (default:
+// rl/configs/<kind>.yaml); its `set` of rl.* overrides only.
+void RlSuitePlanner::ResolveAgent(std::size_t k) {
+  SuitePolicyConfig& p = suite_.policies[k];
+  const std::string what = "policies[" + std::to_string(k) + "]";
+  if (!IsSafeName(p.name)) {
+    throw ConfigError(p.where, what + ".name '" + p.name +
+                                   "' must use only letters, digits and _ . + - (it names columns and directories)");
+  }
+  if (!agent_index_.emplace(p.name, k).second) {
+    throw ConfigError(p.where, what + ".name: agent entry '" + p.name + "' is listed twice (also policies[" +
+                                   std::to_string(agent_index_[p.name]) + "])");
+  }
+  if (p.policy.empty()) p.policy = p.name;
+  if (!Contains(RlAgentKinds(), p.policy)) {
+    throw ConfigError(p.where, what + " (" + p.name + "): unknown RL agent '" + p.policy +
+                                   "' (agents: " + Join(RlAgentKinds()) +
+                                   "; set `policy:` to one of them when `name` is a column label)");
+  }
+  if (p.config.empty()) {
+    p.config = RepoRoot() + "/rl/configs/" + p.policy + ".yaml";
+    if (!FileExists(p.config)) {
+      throw ConfigError(p.where, what + " (" + p.name + "): agent '" + p.policy + "' has no default config at " +
+                                     p.config + "; set `config:`");
+    }
+  } else {
+    p.config = ResolveSuiteRelative(p.config, suite_dir_, p.where, what + ".config");
+  }
+  for (const std::string& o : p.set) {
+    if (!o.starts_with("rl.")) {
+      throw ConfigError(p.where, what + " (" + p.name + ").set: '" + o +
+                                     "' is not an RL-config override (an agent entry's `set` takes "
+                                     "rl.<path>=<value>; task overrides go in the task's or the suite's `set`)");
+    }
+  }
+  for (const std::string& m : p.observations) {
+    if (m != "state" && m != "rgb") {
+      throw ConfigError(p.where, what + " (" + p.name + ").observations: '" + m +
+                                     "' is not an RL observation mode (state or rgb: the replay buffer stores no "
+                                     "point clouds)");
+    }
+  }
+  CheckNoRepeats(p.observations, p.where, what + ".observations");
+}
+
+std::string RlSuitePlanner::ResolveTaskPath(std::size_t i) {
+  SuiteTaskConfig& t = suite_.tasks[i];
+  const std::string what = "tasks[" + std::to_string(i) + "]";
+  if (NamesYamlFile(t.task)) {
+    t.task = ResolveSuiteRelative(t.task, suite_dir_, t.where, what + ".task");
+    return t.task;
+  }
+  try {
+    return difftop::ResolveTaskPath(t.task);
+  } catch (const InputError& e) {
+    throw ConfigError(t.where, what + ".task: " + e.message());
+  }
+}
+
+// The task's modes (state or rgb, offered by the task), its per-entry steps (naming entries) and its
+// final evaluation's episodes (default 10, at most the task's test seeds).
+void RlSuitePlanner::CheckTaskModesAndSteps(std::size_t i, const TaskConfig& task) const {
+  SuiteTaskConfig& t = suite_.tasks[i];
+  const std::string what = "tasks[" + std::to_string(i) + "] (" + task.name + ")";
+  if (t.observations.empty()) t.observations = suite_.observations;
+  CheckNoRepeats(t.observations, t.where, what + ".observations");
+  for (const std::string& m : t.observations) {
+    if (m != "state" && m != "rgb") {
+      throw ConfigError(t.where, what + ": observation mode '" + m +
+                                     "' is not an RL mode (state or rgb: the replay buffer stores no point clouds)");
+    }
+    if (!Contains(task.observations, m)) {
+      throw ConfigError(t.where, what + ": task '" + task.name + "' does not offer observation mode '" + m +
+                                     "' (it offers: " + Join(task.observations) + ")");
+    }
+  }
+  for (const auto& [entry, n] : t.steps) {
+    if (!agent_index_.count(entry)) {
+      std::vector<std::string> names;
+      for (const SuitePolicyConfig& q : suite_.policies) names.push_back(q.name);
+      throw ConfigError(t.where, what + ".steps: '" + entry + "' names no agent entry of the suite (entries: " +
+                                     Join(names) + ")");
+    }
+  }
+  if (!t.eval_episodes) t.eval_episodes = suite_.eval_episodes.value_or(std::min<int>(10, task.eval.episodes));
+  if (*t.eval_episodes > task.eval.episodes) {
+    throw ConfigError(t.where, what + ": eval_episodes " + std::to_string(*t.eval_episodes) +
+                                   " is more than the task's " + std::to_string(task.eval.episodes) +
+                                   " test seeds (its `eval` split; the final evaluation uses the first ones)");
+  }
+}
+
+// The overrides of cell (task i, entry k): the entry's, the task's, then the suite's (and --set), which win.
+std::vector<std::string> RlSuitePlanner::CellOverrides(std::size_t i, std::size_t k) const {
+  std::vector<std::string> all = suite_.policies[k].set;
+  const std::vector<std::string> task_sets = suite_.tasks[i].set.value_or(std::vector<std::string>{});
+  all.insert(all.end(), task_sets.begin(), task_sets.end());
+  all.insert(all.end(), suite_.set.begin(), suite_.set.end());
+  return all;
+}
+
+std::string RlSuitePlanner::What(std::size_t i, std::size_t k) const {
+  return "tasks[" + std::to_string(i) + "] (" + suite_.tasks[i].task + "), policies[" + std::to_string(k) + "] (" +
+         suite_.policies[k].name + ")";
+}
+
+// The RL config of cell (task i, entry k), loaded completely (before any work starts).
+RlConfig RlSuitePlanner::ResolveRlConfig(std::size_t i, std::size_t k, const TaskConfig& task) const {
+  try {
+    return LoadYamlFileWithOverrides<RlConfig>(suite_.policies[k].config, "rl", CellOverrides(i, k), "rl");
+  } catch (const InputError& e) {
+    throw ConfigError(e.where().file.starts_with("--set ") ? e.where() : suite_.policies[k].where,
+                      What(i, k) + " on " + task.name + ": the RL config does not load: " + e.what());
+  }
+}
+
+// The loop's validation evaluations fit the task's validation seeds, and every report step the cell
+// reaches falls on one of its evaluations (a multiple of loop.eval_every).
+void RlSuitePlanner::CheckCellConfig(std::size_t i, std::size_t k, const TaskConfig& task, const RlConfig& config,
+                                     int64_t steps) const {
+  const SuitePolicyConfig& p = suite_.policies[k];
+  if (config.loop.eval_episodes > task.validation.episodes) {
+    throw ConfigError(p.where, What(i, k) + ": loop.eval_episodes " + std::to_string(config.loop.eval_episodes) +
+                                   " is more than the " + std::to_string(task.validation.episodes) +
+                                   " validation seeds of task '" + task.name + "' (set rl.loop.eval_episodes)");
+  }
+  for (const int64_t s : suite_.rl->report_steps) {
+    if (s > steps) continue;
+    if (config.loop.eval_every <= 0 || s % config.loop.eval_every != 0) {
+      throw ConfigError(suite_.rl->where,
+                        "rl.report_steps: " + std::to_string(s) + " is not a multiple of loop.eval_every (" +
+                            std::to_string(config.loop.eval_every) + ") of " + What(i, k) +
+                            ", so no validation evaluation falls on it; change the step or rl.loop.eval_every");
+    }
+  }
+}
+
+// The cells of task i: every mode, every entry that runs on it, every seed.
+void RlSuitePlanner::ExpandTask(std::size_t i, const std::string& path, const TaskConfig& task) {
+  const SuiteTaskConfig& t = suite_.tasks[i];
+  const std::string task_yaml = ToYaml(task);
+  for (const std::string& mode : t.observations) {
+    for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
+      const SuitePolicyConfig& p = suite_.policies[k];
+      if (!RunsOn(p, mode)) continue;
+      const auto it = t.steps.find(p.name);
+      const std::optional<int64_t> steps = it != t.steps.end() ? std::optional<int64_t>(it->second) : p.steps;
+      if (!steps) {
+        throw ConfigError(p.where, What(i, k) + ": no environment steps: give the entry `steps: N` (or the task "
+                                                "`steps: {" + p.name + ": N}`)");
+      }
+      const RlConfig config = ResolveRlConfig(i, k, task);
+      CheckCellConfig(i, k, task, config, *steps);
+      for (const uint64_t seed : suite_.seeds) {
+        CellSpec c;
+        c.id = task.name + "/" + mode + "/" + p.name + "/seed" + std::to_string(seed);
+        c.task_path = path;
+        c.task = task.name;
+        c.obs = mode;
+        c.policy = p.name;
+        c.policy_kind = p.policy;
+        c.policy_config = p.config;
+        c.set = CellOverrides(i, k);
+        c.steps = steps;
+        c.train_seed = seed;
+        c.eval_split = EvalSplit::kTest;
+        c.eval_seed_start = task.eval.seed_start;
+        c.eval_episodes = *t.eval_episodes;
+        c.validation_seed_start = task.validation.seed_start;
+        c.validation_episodes = task.validation.episodes;
+        c.videos = 0;
+        c.rl = true;
+        c.fingerprint = Fingerprint("rl cell\ntask:\n" + task_yaml + "\nobs: " + mode + "\nagent: " + p.policy +
+                                    "\nconfig:\n" + ToYaml(config) + "\nsteps: " + std::to_string(*steps) +
+                                    "\nseed: " + std::to_string(seed) + "\nfinal_eval: test " +
+                                    std::to_string(c.eval_seed_start) + " " + std::to_string(c.eval_episodes));
+        plan_.cells.push_back(std::move(c));
+      }
+    }
+  }
+}
 }  // namespace
 
 std::string Fingerprint(const std::string& text) {
@@ -616,6 +925,7 @@ SuiteConfig LoadSuiteConfigFromString(const std::string& yaml, const std::string
 
 SuitePlan PlanSuite(const SuiteConfig& suite) {
   CheckValid(suite, "PlanSuite");
+  if (suite.is_rl()) return RlSuitePlanner(suite).Plan();
   return SuitePlanner(suite).Plan();
 }
 

@@ -76,6 +76,10 @@ struct SuiteTaskConfig {
   /// Per policy entry (by name): train.steps on this task, overriding the entry's `steps` (e.g. fewer
   /// steps where an image or point-cloud encoder makes each step costly).
   std::map<std::string, int64_t> steps;
+  /// RL suites only: overrides of this task's cells, "task.<path>=<value>" (its task config) and
+  /// "rl.<path>=<value>" (every agent's RL config on it, e.g. rl.loop.action_repeat=8), applied after the
+  /// entry's `set` and before the suite's.
+  std::optional<std::vector<std::string>> set;
   SourceLocation where;  // where the entry was written (not serialized)
 
   template <class A>
@@ -87,6 +91,7 @@ struct SuiteTaskConfig {
     a->Visit("eval_episodes", &eval_episodes, Constraint::Range(1, limits::kMaxEpisodes));
     a->Visit("eval_seed_start", &eval_seed_start, Constraint::NonNegative());
     a->Visit("steps", &steps, Constraint::Range(1, limits::kMaxTrainSteps));
+    a->Visit("set", &set);
     a->Require(!task.empty(), "missing key 'task' (a registered task name or the path of a task YAML)");
   }
 };
@@ -145,6 +150,20 @@ struct SuiteComparison {
   }
 };
 
+/// The `rl:` section of a suite: its presence makes the suite an RL suite (see the file comment).
+struct RlSuiteConfig {
+  /// Environment steps at which the report tabulates the in-training evaluations (validation seeds):
+  /// ascending; each must be a multiple of loop.eval_every of every cell that trains that long.
+  std::vector<int64_t> report_steps;
+  SourceLocation where;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Location(&where);
+    a->Visit("report_steps", &report_steps, Constraint::Range(1, limits::kMaxTrainSteps));
+  }
+};
+
 struct SuiteConfig {
   std::string name;
   std::string description;
@@ -187,7 +206,10 @@ struct SuiteConfig {
   /// Overrides applied to every cell (`difftop bench --set` appends to them): "task.<path>=<value>" to
   /// every task config, "policy.<path>=<value>" to every entry's policy config (core/yaml_merge.h).
   std::vector<std::string> set;
+  /// Present: an RL suite (cells are `difftop rl` runs; see the file comment).
+  std::optional<RlSuiteConfig> rl;
   std::string source_file;  // the file it came from (not serialized)
+  bool is_rl() const { return rl.has_value(); }
 
   template <class A>
   void Serialize(A* a) {
@@ -210,6 +232,7 @@ struct SuiteConfig {
     a->Visit("same_control", &same_control);
     a->Visit("success", &success);
     a->Visit("set", &set);
+    a->Visit("rl", &rl);
     a->Require(!name.empty(), "missing key 'name' (every suite names itself: name: <suite>)");
     a->Require(!tasks.empty(), "missing key 'tasks' (e.g. tasks: [{task: lift_cube}])");
     a->Require(!policies.empty(), "missing key 'policies' (e.g. policies: [{name: bc}])");
@@ -297,6 +320,11 @@ struct CellSpec {
   /// evaluation seeds and rule, and the base cell's fingerprint. --resume reuses a finished cell only
   /// when its stored fingerprint is this one.
   std::string fingerprint;
+  /// Present and true: a cell of an RL suite, a `difftop rl` run (apps/rl_cell.h): policy_kind is the
+  /// agent, policy_config the RL config, steps the environment steps, set its task.* and rl.* overrides,
+  /// eval_seed_start / eval_episodes the final evaluation's test seeds. Absent for imitation cells.
+  std::optional<bool> rl;
+  bool is_rl() const { return rl.value_or(false); }
 
   template <class A>
   void Serialize(A* a) {
@@ -324,6 +352,7 @@ struct CellSpec {
     a->Visit("stop_after_success_steps", &stop_after_success_steps);
     a->Visit("videos", &videos);
     a->Visit("fingerprint", &fingerprint);
+    a->Visit("rl", &rl);
   }
 };
 
