@@ -200,7 +200,8 @@ Command BenchCommand() {
               << " failed";
     if (s.reused > 0) std::cout << " (" << s.reused << " kept from an earlier run)";
     std::cout << ", in " << FormatDuration(s.wall_s) << "\nwrote " << options.out_dir
-              << "/{table.md, table.csv, timing.md, episodes.jsonl, success.png, loss_*.png, cells/}\n";
+              << (plan.suite.is_rl() ? "/{table.md, table.csv, timing.md, episodes.jsonl, curves/, cells/}\n"
+                                     : "/{table.md, table.csv, timing.md, episodes.jsonl, success.png, loss_*.png, cells/}\n");
     if (s.failed == 0) return 0;
     std::cerr << "difftop bench: " << s.failed << " of " << s.cells << " cells failed (their errors: the "
               << "\"Failed cells\" of " << options.out_dir << "/table.md and cells/<id>/result.json)\n";

@@ -102,16 +102,16 @@ std::string ComputeSection(const RlTable& t) {
   std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> per_agent;
   std::vector<std::string> agents;
   for (const RlRow& r : t.rows) {
-    s += "| " + r.task + " | " + r.obs + " | " + r.agent + " | " + StatsText(r.act_ms, 1) + " | " +
-         StatsText(r.update_ms, 1) + " |\n";
+    s += "| " + r.task + " | " + r.obs + " | " + r.agent + " | " + StatsText(r.act_ms, 2) + " | " +
+         StatsText(r.update_ms, 2) + " |\n";
     if (!per_agent.count(r.agent)) agents.push_back(r.agent);
     auto& [act, upd] = per_agent[r.agent];
     if (r.act_ms.n > 0) act.push_back(r.act_ms.mean);
     if (r.update_ms.n > 0) upd.push_back(r.update_ms.mean);
   }
   for (const std::string& a : agents) {
-    s += "| all tasks (mean of the rows) | | " + a + " | " + FormatFixed(MeanOrNaN(per_agent[a].first), 1) + " | " +
-         FormatFixed(MeanOrNaN(per_agent[a].second), 1) + " |\n";
+    s += "| all tasks (mean of the rows) | | " + a + " | " + FormatFixed(MeanOrNaN(per_agent[a].first), 2) + " | " +
+         FormatFixed(MeanOrNaN(per_agent[a].second), 2) + " |\n";
   }
   return s;
 }

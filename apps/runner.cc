@@ -60,8 +60,18 @@ void WriteResult(const std::string& path, const CellResult& r) { WriteCellResult
 std::string CellLine(const CellResult& r, SuccessMetric success) {
   if (!r.ok()) return "FAILED: " + FirstLine(r.error);
   int k = 0;
-  for (const EpisodeRecord& e : r.episodes) k += IsSuccess(e, success) ? 1 : 0;
-  return "success " + FormatSuccess(k, static_cast<int64_t>(r.episodes.size()));
+  double ret = 0.0;
+  bool has_return = !r.episodes.empty();
+  for (const EpisodeRecord& e : r.episodes) {
+    k += IsSuccess(e, success) ? 1 : 0;
+    const auto it = e.metrics.find("return");
+    has_return = has_return && it != e.metrics.end();
+    if (it != e.metrics.end()) ret += it->second;
+  }
+  const std::string rate = "success " + FormatSuccess(k, static_cast<int64_t>(r.episodes.size()));
+  // An RL cell's episodes carry their return (apps/rl_cell.h).
+  if (!has_return) return rate;
+  return "test return " + FormatFixed(ret / static_cast<double>(r.episodes.size()), 2) + ", " + rate;
 }
 
 double MeanMsPerAction(const CellResult& r) {

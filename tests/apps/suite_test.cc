@@ -314,13 +314,13 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
   EXPECT_EQ(names, (std::vector<std::string>{"baselines", "budgets", "faithful", "full", "observations", "quick",
-                                             "standard"}));
+                                             "rl", "rl_quick", "standard"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
     EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, budgets, faithful, full, "
-                                    "observations, quick, standard"));
+                                    "observations, quick, rl, rl_quick, standard"));
   }
 }
 
@@ -396,6 +396,7 @@ std::vector<std::string> ImitationTaskNames() {
 // cycles) and the three of the issue have their stated shape.
 TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape) {
   for (const std::string& name : ShippedSuiteNames()) {
+    if (LoadSuiteConfig(name).is_rl()) continue;  // the RL suites: tests/apps/rl_suite_test.cc
     EXPECT_NO_THROW(PlanSuite(LoadSuiteConfig(name))) << name;
     // Every shipped suite has both reference rows, evaluated on the test seeds; budgets (the tuning suite
     // of rule 4) evaluates on the validation seeds only.
@@ -423,7 +424,9 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   EXPECT_EQ(quick.suite.seeds.size(), 1u);
   // The cell counts of tasks/suites/README.md (reference rows: one cell per task and mode).
   std::map<std::string, std::size_t> cells;
-  for (const std::string& name : ShippedSuiteNames()) cells[name] = PlanSuite(LoadSuiteConfig(name)).cells.size();
+  for (const std::string& name : ShippedSuiteNames()) {
+    if (!LoadSuiteConfig(name).is_rl()) cells[name] = PlanSuite(LoadSuiteConfig(name)).cells.size();
+  }
   EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"faithful", 10},
                                                        {"full", 525},
                                                        {"observations", 30}, {"quick", 12}, {"standard", 150}}));
