@@ -16,10 +16,12 @@
 #include <fstream>
 #include <thread>
 
+#include "apps/cell_job.h"
 #include "apps/report.h"
 #include "apps/rl_cell.h"
 #include "apps/rl_report.h"
 #include "apps/runner.h"
+#include "apps/slurm_launcher.h"
 #include "apps/suite.h"
 #include "core/errors.h"
 #include "core/format.h"
@@ -312,6 +314,72 @@ TEST_F(RlSuiteDirs, ABenchKilledInsideAnRlCellResumesThatRun) {
   EXPECT_EQ(EpisodesWithoutTimes(RlEvalPath(RlRunDir(killed, id))),
             EpisodesWithoutTimes(RlEvalPath(RlRunDir(straight, id))));
   EXPECT_EQ(ReadFile(killed + "/episodes.jsonl"), ReadFile(straight + "/episodes.jsonl"));
+}
+
+// Runs a shell command: its exit status, stdout and stderr together in *output.
+int Shell(const std::string& command, const std::string& log, std::string* output) {
+  const int status = std::system((command + " > " + log + " 2>&1").c_str());
+  *output = ReadFile(log);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// The shipped rl_quick suite, shrunk: its TD-MPC entry (and difftop_rl once RlAgentKinds() offers it)
+// with tiny networks, 80 steps and 2 test episodes; run by the local runner, as cell jobs, and as
+// Slurm array tasks (a fake sbatch; the tasks run by hand as Slurm would), all giving the same files.
+TEST_F(RlSuiteDirs, RlQuickRunsLocallyAsCellJobsAndAsSlurmArrays) {
+  SuiteConfig suite = LoadSuiteConfig("rl_quick");
+  const std::vector<std::string> kinds = RlAgentKinds();
+  std::erase_if(suite.policies, [&](const SuitePolicyConfig& p) {
+    return std::find(kinds.begin(), kinds.end(), p.name) == kinds.end();
+  });
+  for (SuitePolicyConfig& p : suite.policies) p.steps = 80;
+  suite.rl->report_steps = {40, 80};
+  suite.eval_episodes = 2;
+  const SuiteConfig tiny = LoadSuiteConfigFromString(TinySuite("[0]", 80), SuiteFile());
+  suite.set = tiny.set;
+  const SuitePlan plan = PlanSuite(suite);
+  ASSERT_EQ(plan.cells.size(), 2 * suite.policies.size());
+  const std::string local = Root("local");
+  ASSERT_EQ(RunBench(plan, Options(local, 2)).ok, static_cast<int>(plan.cells.size()));
+  EXPECT_THAT(ReadFile(local + "/table.md"), HasSubstr("# Results of RL suite `rl_quick`"));
+
+  // Cell jobs (`difftop bench --cell`), one after the other.
+  CellJobOptions jobs;
+  jobs.out_dir = Root("jobs");
+  jobs.executable = DIFFTOP_EXECUTABLE;
+  jobs.progress = false;
+  for (const std::string& id : ListCells(plan)) EXPECT_TRUE(RunCellJob(plan, id, jobs).ok()) << id;
+  for (const char* f : {"episodes.jsonl", "cells.jsonl"}) {
+    EXPECT_EQ(ReadFile(jobs.out_dir + "/" + f), ReadFile(local + "/" + f)) << f;
+  }
+  EXPECT_THAT(FormatStatus(plan, jobs.out_dir, CellStates(plan, jobs.out_dir)),
+              HasSubstr(std::to_string(plan.cells.size()) + " cells: " + std::to_string(plan.cells.size()) + " done"));
+
+  // Slurm: one array of the cells (no demonstrations, no levels above 0), re-planned from suite.yaml.
+  const std::string fake = Root("fake"), out = Root("slurm");
+  fs::create_directories(fake);
+  std::ofstream(fake + "/sbatch") << "#!/bin/sh\necho \"$*\" >> " + fake + "/args\necho 101\n";
+  std::ofstream(fake + "/squeue") << "#!/bin/sh\nexit 0\n";
+  fs::permissions(fake + "/sbatch", fs::perms::owner_all);
+  fs::permissions(fake + "/squeue", fs::perms::owner_all);
+  SlurmOptions o;
+  o.sbatch = fake + "/sbatch";
+  o.squeue = fake + "/squeue";
+  o.executable = DIFFTOP_EXECUTABLE;
+  o.progress = false;
+  const SlurmSubmission s = SubmitToSlurm(plan, out, o);
+  EXPECT_EQ(s.to_run, static_cast<int>(plan.cells.size()));
+  EXPECT_EQ(s.demos, 0);
+  ASSERT_EQ(s.job_ids.size(), 1u);
+  for (std::size_t k = 0; k < plan.cells.size(); ++k) {
+    std::string output;
+    const int rc = Shell("SLURM_ARRAY_TASK_ID=" + std::to_string(k) + " bash " + out + "/slurm/s1-level0.sh",
+                         Root("shell.log"), &output);
+    EXPECT_EQ(rc, 0) << output;
+  }
+  for (const char* f : {"episodes.jsonl", "cells.jsonl"}) {
+    EXPECT_EQ(ReadFile(out + "/" + f), ReadFile(local + "/" + f)) << f;
+  }
 }
 
 // ---- The report against values computed by hand.
