@@ -28,6 +28,12 @@
 /// (which must reproduce the same records; a mismatch or a video error is a warning in result.json,
 /// never a failure).
 ///
+/// RL cells (a suite with an `rl:` section, apps/suite.h) need no demonstrations and no base: the worker
+/// runs `difftop rl` and its final test-seed evaluation (apps/rl_cell.h: RunRlCell, which RunCell calls)
+/// and writes the same result.json; everything below holds for them too. With `resume` (and on the retry
+/// after a signal) an RL cell's unfinished run directory is kept when its cell.yaml is unchanged
+/// (PrepareCellDir) and the run continues from its last checkpoint rather than from scratch.
+///
 /// Workers. Every job (a demonstration set or a cell) runs in a child process: fork + exec of the
 /// difftop executable with the hidden `bench-cell` command, which reads the job's spec from the output
 /// directory (<out>/cells/<id>/cell.yaml, <out>/demos/<name>.yaml) and writes the job's files; its stdout

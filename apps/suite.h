@@ -28,6 +28,18 @@
 ///   validation_mean_last: 3              # the report's checkpoint-rule column
 ///   same_control: true                   # chunked non-ablation entries: one horizon and replan rate
 ///
+/// RL suites: a suite with an `rl:` section (RlSuiteConfig) plans RL cells instead (apps/rl_cell.h: each a
+/// `difftop rl` run; docs/rl.md "RL suites"): the entries of `policies` are agents of RlAgentKinds() (kind
+/// `policy`, default the name; `config` default rl/configs/<kind>.yaml; `steps` the environment steps,
+/// required here or in a task's `steps`; `set` rl.* overrides), a task may carry `set` (task.* and rl.*, for
+/// its cells only; refused in imitation suites), the suite's `set` takes task.* and rl.*, `eval_episodes`
+/// is the final evaluation's count of test seeds (default 10), and rl.report_steps the report's columns.
+/// The planner also validates these completely before any work (RlSuitePlanner in suite.cc: agents,
+/// configs loaded with their overrides, modes state / rgb offered by the task, steps, seed counts, report
+/// steps on the loop's evaluation steps) and refuses the imitation-only keys (demos, base, comparisons,
+/// validation_eval, same_control, eval_split other than test, eval_seed_start, stop_after_success_steps,
+/// ablation). Cells: "<task>/<obs>/<agent>/seed<k>", CellSpec::rl set, no demonstrations.
+///
 /// Paths (task YAMLs, policy configs) are absolute, or relative to the suite file's directory, or
 /// relative to the repository root, tried in that order.
 ///
