@@ -57,18 +57,27 @@ std::string RlRunDir(const std::string& out_dir, const std::string& cell_id) {
   return CellDir(out_dir, cell_id) + "/checkpoint";
 }
 
-std::vector<std::string> RlCellArgs(const std::string& out_dir, const CellSpec& spec, int threads, bool resume,
-                                    bool progress) {
+std::vector<std::string> RlCellArgs(const std::string& out_dir, const CellSpec& spec, int threads,
+                                    bool resume, bool progress) {
   DIFFTOP_CHECK_MSG(spec.is_rl() && spec.steps.has_value(), "RlCellArgs: " + spec.id + " is not an RL cell");
-  std::vector<std::string> args = {"--task",   spec.task_path,
-                                   "--agent",  spec.policy_kind,
-                                   "--obs",    spec.obs,
-                                   "--steps",  std::to_string(*spec.steps),
-                                   "--seed",   std::to_string(spec.train_seed),
-                                   "--config", spec.policy_config,
-                                   "--out",    RlRunDir(out_dir, spec.id),
-                                   "--threads", std::to_string(threads),
-                                   "--final-eval-episodes", std::to_string(spec.eval_episodes)};
+  std::vector<std::string> args = {"--task",
+                                   spec.task_path,
+                                   "--agent",
+                                   spec.policy_kind,
+                                   "--obs",
+                                   spec.obs,
+                                   "--steps",
+                                   std::to_string(*spec.steps),
+                                   "--seed",
+                                   std::to_string(spec.train_seed),
+                                   "--config",
+                                   spec.policy_config,
+                                   "--out",
+                                   RlRunDir(out_dir, spec.id),
+                                   "--threads",
+                                   std::to_string(threads),
+                                   "--final-eval-episodes",
+                                   std::to_string(spec.eval_episodes)};
   for (const std::string& o : spec.set) {
     args.push_back("--set");
     args.push_back(o);

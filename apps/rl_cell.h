@@ -36,8 +36,8 @@ std::string RlEvalPath(const std::string& run_dir);
 std::string RlRunDir(const std::string& out_dir, const std::string& cell_id);
 
 /// The arguments after `rl` of the cell's run (see the file comment); `resume` adds --resume.
-std::vector<std::string> RlCellArgs(const std::string& out_dir, const CellSpec& spec, int threads, bool resume,
-                                    bool progress);
+std::vector<std::string> RlCellArgs(const std::string& out_dir, const CellSpec& spec, int threads,
+                                    bool resume, bool progress);
 
 /// Runs the RL cell and writes its result.json (failures are recorded there and returned, as RunCell's).
 CellResult RunRlCell(const std::string& out_dir, const CellSpec& spec, bool progress);

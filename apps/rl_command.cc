@@ -1,17 +1,18 @@
 // `difftop rl`: online reinforcement learning on a task (rl/): TD-MPC with MPPI planning.
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <iostream>
 
 #include "apps/commands.h"
 #include "apps/rl_cell.h"
+#include "core/atomic_file.h"
 #include "core/errors.h"
 #include "core/format.h"
 #include "core/json_io.h"
 #include "core/parallel.h"
 #include "core/paths.h"
 #include "core/progress.h"
-#include "core/atomic_file.h"
 #include "core/yaml_io.h"
 #include "core/yaml_merge.h"
 #include "envs/env.h"
@@ -107,7 +108,8 @@ RlConfig LoadRlConfig(const ParsedArgs& args, const std::vector<std::string>& se
 // split: docs/protocol.md rule 1, the seeds a table may report), without exploration, one EvaluateAgent
 // episode per seed (its streams keyed by the run's seed and the episode), written to <out>/eval.json:
 // {"split": "test", "env_step", "seed_start", "episodes": [{"seed", "return", "success_at_end",
-// "success_once", "length"}], "mean_return", "success_at_end", "success_once", "eval_s", "ms_per_action"}.
+// "success_once", "length"}], "mean_return", "success_at_end", "success_once", "eval_s", "ms_per_action"
+// (the evaluation's wall time per agent action, the environment's steps included)}.
 void WriteFinalEvaluation(TaskRlEnv* env, RlAgent* agent, const TaskConfig& task, const RlConfig& config,
                           int64_t env_step, uint64_t seed, int episodes, const std::string& out) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -187,6 +189,7 @@ int RunRl(const ParsedArgs& args) {
   const uint64_t seed = static_cast<uint64_t>(args.GetInt64("seed"));
   MakeDirs(out);
   CheckResumedRunMatches(args, out, ToYaml(config), RecordedTaskYaml(task));
+  std::filesystem::remove(RlEvalPath(out));  // an earlier final evaluation is not this run's
   WriteFileAtomic(out + "/config.yaml", ToYaml(config));
   WriteFileAtomic(out + "/task.yaml", RecordedTaskYaml(task));
   TaskRlEnv env(task, obs);

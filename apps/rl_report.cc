@@ -56,7 +56,8 @@ std::map<std::string, std::pair<double, double>> TestMeans(const std::vector<Ben
                                                            SuccessMetric success, int* most_episodes) {
   std::map<std::string, std::vector<const BenchEpisode*>> by_cell;
   for (const BenchEpisode& e : episodes) {
-    by_cell[e.record.task + "/" + e.record.obs + "/" + e.policy + "/seed" + std::to_string(e.train_seed)].push_back(&e);
+    by_cell[e.record.task + "/" + e.record.obs + "/" + e.policy + "/seed" + std::to_string(e.train_seed)]
+        .push_back(&e);
   }
   std::map<std::string, std::pair<double, double>> out;
   *most_episodes = 0;
@@ -90,15 +91,19 @@ std::string SectionTable(const RlTable& t, bool success) {
     const std::vector<SeedStats>& at = success ? r.success_at : r.return_at;
     for (const SeedStats& st : at) s += " " + StatsText(st, digits) + " |";
     std::string final_text = StatsText(success ? r.test_success : r.test_return, digits);
-    if (r.failed > 0) final_text += ", " + std::to_string(r.failed) + "/" + std::to_string(r.cells) + " failed";
-    if (r.pending > 0) final_text += ", " + std::to_string(r.pending) + "/" + std::to_string(r.cells) + " pending";
+    if (r.failed > 0)
+      final_text += ", " + std::to_string(r.failed) + "/" + std::to_string(r.cells) + " failed";
+    if (r.pending > 0)
+      final_text += ", " + std::to_string(r.pending) + "/" + std::to_string(r.cells) + " pending";
     s += " " + final_text + " |\n";
   }
   return s;
 }
 
 std::string ComputeSection(const RlTable& t) {
-  std::string s = "| task | obs | agent | act_ms (per planned action) | update_ms (per update) |\n|---|---|---|---|---|\n";
+  std::string s =
+      "| task | obs | agent | act_ms (per planned action) | update_ms (per update) "
+      "|\n|---|---|---|---|---|\n";
   std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> per_agent;
   std::vector<std::string> agents;
   for (const RlRow& r : t.rows) {
@@ -110,8 +115,8 @@ std::string ComputeSection(const RlTable& t) {
     if (r.update_ms.n > 0) upd.push_back(r.update_ms.mean);
   }
   for (const std::string& a : agents) {
-    s += "| all tasks (mean of the rows) | | " + a + " | " + FormatFixed(MeanOrNaN(per_agent[a].first), 2) + " | " +
-         FormatFixed(MeanOrNaN(per_agent[a].second), 2) + " |\n";
+    s += "| all tasks (mean of the rows) | | " + a + " | " + FormatFixed(MeanOrNaN(per_agent[a].first), 2) +
+         " | " + FormatFixed(MeanOrNaN(per_agent[a].second), 2) + " |\n";
   }
   return s;
 }
@@ -125,7 +130,8 @@ RgbImage CurvePanel(const std::vector<const RlCurve*>& curves, bool success, boo
   plot.y_label = success ? "success rate (validation)" : "return (validation)";
   if (success) plot.y_include = {0.0, 1.0};
   for (const RlCurve* c : curves) {
-    LineSeries mean{c->agent + " mean", {}, {}}, lo{c->agent + " 95% t lo", {}, {}}, hi{c->agent + " 95% t hi", {}, {}};
+    LineSeries mean{c->agent + " mean", {}, {}}, lo{c->agent + " 95% t lo", {}, {}},
+        hi{c->agent + " 95% t hi", {}, {}};
     for (const RlCurvePoint& p : c->points) {
       const SeedStats& st = success ? p.success : p.ret;
       const double x = against_wall ? p.wall_s : p.env_step;
@@ -170,9 +176,11 @@ void WriteRlCurvePlots(const std::string& dir, const std::vector<RlCurve>& curve
     }
     if (in.empty()) continue;
     const std::string name = task + " (" + obs + ")";
-    WritePng(Grid({CurvePanel(in, false, false, "return, " + name), CurvePanel(in, false, true, "return, " + name),
-                   CurvePanel(in, true, false, "success, " + name), CurvePanel(in, true, true, "success, " + name)}),
-             dir + "/rl_" + task + "_" + obs + ".png");
+    WritePng(
+        Grid({CurvePanel(in, false, false, "return, " + name), CurvePanel(in, false, true, "return, " + name),
+              CurvePanel(in, true, false, "success, " + name),
+              CurvePanel(in, true, true, "success, " + name)}),
+        dir + "/rl_" + task + "_" + obs + ".png");
   }
 }
 
@@ -184,7 +192,8 @@ RlCellLog ReadRlCellLog(const std::string& path) {
   ForEachJsonLine(path, "a train_log.jsonl line of `difftop rl`", [&](const Json& line, int) {
     log.env_steps = line.at("env_step").get<int64_t>();
     log.wall_s = NumberOrNaN(line.at("wall_s"));
-    if (line.contains("act_ms") && !line.at("act_ms").is_null()) act.push_back(NumberOrNaN(line.at("act_ms")));
+    if (line.contains("act_ms") && !line.at("act_ms").is_null())
+      act.push_back(NumberOrNaN(line.at("act_ms")));
     if (line.contains("update_ms") && !line.at("update_ms").is_null())
       upd.push_back(NumberOrNaN(line.at("update_ms")));
     if (!line.contains("eval_return")) return;
@@ -207,9 +216,11 @@ RlTable BuildRlTable(const std::vector<CellStatus>& cells, const std::vector<RlC
   RlTable t;
   t.report_steps = report_steps;
   t.success = success;
-  const std::map<std::string, std::pair<double, double>> tests = TestMeans(episodes, success, &t.test_episodes);
+  const std::map<std::string, std::pair<double, double>> tests =
+      TestMeans(episodes, success, &t.test_episodes);
   std::map<std::string, const RlCellLog*> log_of;
-  for (const RlCellLog& l : logs) log_of[l.task + "/" + l.obs + "/" + l.agent + "/seed" + std::to_string(l.seed)] = &l;
+  for (const RlCellLog& l : logs)
+    log_of[l.task + "/" + l.obs + "/" + l.agent + "/seed" + std::to_string(l.seed)] = &l;
   // Per row, the per-seed values in cell order.
   struct Values {
     std::vector<std::vector<double>> ret_at, succ_at;
@@ -276,18 +287,20 @@ std::string FormatRlTableMarkdown(const RlTable& t, const SuiteConfig& suite) {
   std::string md = "# Results of RL suite `" + suite.name + "`\n\n";
   if (!suite.description.empty()) md += suite.description + "\n\n";
   if (pending > 0) {
-    md += "**Partial**: " + std::to_string(pending) + " of " + std::to_string(cells) + " cells have no result yet.\n\n";
+    md += "**Partial**: " + std::to_string(pending) + " of " + std::to_string(cells) +
+          " cells have no result yet.\n\n";
   }
-  md += "Rule: every entry is the mean over training seeds with its 95% Student-t interval over seeds "
-        "[lo, hi] (n seeds; one seed: no interval). `@ S (validation)`: the RL loop's in-training evaluation "
-        "on the task's validation seeds (loop.eval_episodes episodes without exploration), each seed's first "
-        "at or after S environment steps: learning-curve points, not results. `final (test)`: the final "
-        "agent (after the last training step, nothing selected) evaluated once on the first " +
-        std::to_string(t.test_episodes) +
-        " test seeds of the task (its eval split; `difftop rl --final-eval-episodes`, eval.json): the only "
-        "test-seed numbers (docs/protocol.md rule 1). Return: the sum of the task's reward over the episode's "
-        "control steps. Success: `" +
-        std::string(EnumName(t.success)) + "`.\n\n";
+  md +=
+      "Rule: every entry is the mean over training seeds with its 95% Student-t interval over seeds "
+      "[lo, hi] (n seeds; one seed: no interval). `@ S (validation)`: the RL loop's in-training evaluation "
+      "on the task's validation seeds (loop.eval_episodes episodes without exploration), each seed's first "
+      "at or after S environment steps: learning-curve points, not results. `final (test)`: the final "
+      "agent (after the last training step, nothing selected) evaluated once on the first " +
+      std::to_string(t.test_episodes) +
+      " test seeds of the task (its eval split; `difftop rl --final-eval-episodes`, eval.json): the only "
+      "test-seed numbers (docs/protocol.md rule 1). Return: the sum of the task's reward over the episode's "
+      "control steps. Success: `" +
+      std::string(EnumName(t.success)) + "`.\n\n";
   md += "## Return\n\n" + SectionTable(t, false) + "\n";
   md += "## Success (" + std::string(EnumName(t.success)) + ")\n\n" + SectionTable(t, true) + "\n";
   md += "## Compute (wall-clock ms, measured while training; mean over cells with its t-interval)\n\n" +
@@ -312,8 +325,8 @@ std::string FormatRlTableCsv(const RlTable& t) {
     for (const SeedStats& s : r.return_at) stats.push_back(&s);
     for (const SeedStats& s : r.success_at) stats.push_back(&s);
     for (const SeedStats* s : {&r.test_return, &r.test_success, &r.act_ms, &r.update_ms}) stats.push_back(s);
-    csv += r.task + "," + r.obs + "," + r.agent + "," + std::to_string(r.cells) + "," + std::to_string(r.failed) +
-           "," + std::to_string(r.pending);
+    csv += r.task + "," + r.obs + "," + r.agent + "," + std::to_string(r.cells) + "," +
+           std::to_string(r.failed) + "," + std::to_string(r.pending);
     for (const SeedStats* s : stats) {
       csv += "," + CsvNumber(s->mean) + "," + CsvNumber(s->ci.lo) + "," + CsvNumber(s->ci.hi) + "," +
              std::to_string(s->n);
@@ -357,10 +370,11 @@ std::string FormatRlCurvesCsv(const std::vector<RlCurve>& curves) {
       "success_t_lo,success_t_hi\n";
   for (const RlCurve& c : curves) {
     for (const RlCurvePoint& p : c.points) {
-      csv += c.task + "," + c.obs + "," + c.agent + "," + std::to_string(p.index) + "," + std::to_string(p.ret.n) +
-             "," + CsvNumber(p.env_step) + "," + CsvNumber(p.wall_s) + "," + CsvNumber(p.ret.mean) + "," +
-             CsvNumber(p.ret.ci.lo) + "," + CsvNumber(p.ret.ci.hi) + "," + CsvNumber(p.success.mean) + "," +
-             CsvNumber(p.success.ci.lo) + "," + CsvNumber(p.success.ci.hi) + "\n";
+      csv += c.task + "," + c.obs + "," + c.agent + "," + std::to_string(p.index) + "," +
+             std::to_string(p.ret.n) + "," + CsvNumber(p.env_step) + "," + CsvNumber(p.wall_s) + "," +
+             CsvNumber(p.ret.mean) + "," + CsvNumber(p.ret.ci.lo) + "," + CsvNumber(p.ret.ci.hi) + "," +
+             CsvNumber(p.success.mean) + "," + CsvNumber(p.success.ci.lo) + "," + CsvNumber(p.success.ci.hi) +
+             "\n";
     }
   }
   return csv;
@@ -368,7 +382,8 @@ std::string FormatRlCurvesCsv(const std::vector<RlCurve>& curves) {
 
 void WriteRlReport(const std::string& dir, const SuiteConfig& suite) {
   const std::string cells_path = dir + "/cells.jsonl";
-  const std::vector<CellStatus> cells = FileExists(cells_path) ? ReadCellStatuses(cells_path) : std::vector<CellStatus>{};
+  const std::vector<CellStatus> cells =
+      FileExists(cells_path) ? ReadCellStatuses(cells_path) : std::vector<CellStatus>{};
   const std::vector<BenchEpisode> episodes = ReadBenchEpisodes(dir + "/episodes.jsonl");
   std::vector<RlCellLog> logs;
   for (const CellStatus& c : cells) {

@@ -53,7 +53,7 @@ struct RlEvalPoint {
 struct RlCellLog {
   std::string task, obs, agent;
   uint64_t seed = 0;
-  std::vector<RlEvalPoint> evals;  // in log order
+  std::vector<RlEvalPoint> evals;        // in log order
   double act_ms = 0.0, update_ms = 0.0;  // means over the lines with them (NaN: none)
   int64_t env_steps = 0;
   double wall_s = 0.0;

@@ -28,6 +28,8 @@
 #include "core/json_io.h"
 #include "core/paths.h"
 #include "rl/rl_config.h"
+#include "tasks/registry.h"
+#include "tests/apps/main_testing.h"
 
 #ifndef DIFFTOP_EXECUTABLE
 #error "tests/CMakeLists.txt defines DIFFTOP_EXECUTABLE (the difftop binary) for the apps tests"
@@ -59,7 +61,8 @@ const char kTinySet[] =
 
 std::string TinySuite(const std::string& seeds, int steps) {
   return "name: tiny_rl\nrl: {report_steps: [40, 80]}\ntasks:\n  - {task: reach}\nseeds: " + seeds +
-         "\neval_episodes: 2\n" + kTinySet + "policies:\n  - {name: tdmpc, steps: " + std::to_string(steps) + "}\n";
+         "\neval_episodes: 2\n" + kTinySet + "policies:\n  - {name: tdmpc, steps: " + std::to_string(steps) +
+         "}\n";
 }
 
 RunnerOptions Options(const std::string& out, int workers) {
@@ -97,7 +100,7 @@ TEST(RlSuiteTest, ExpandsIntoDifftopRlCellsOnTestSeeds) {
   EXPECT_TRUE(c.is_rl());
   EXPECT_EQ(c.policy_kind, "tdmpc");
   EXPECT_EQ(c.policy_config, RepoRoot() + "/rl/configs/tdmpc.yaml");  // the agent's default config
-  EXPECT_EQ(*c.steps, 120);                                          // the task's steps win
+  EXPECT_EQ(*c.steps, 120);                                           // the task's steps win
   EXPECT_EQ(*plan.cells[2].steps, 80);
   // Overrides: the entry's, the task's, then the suite's.
   ASSERT_GE(c.set.size(), 3u);
@@ -113,7 +116,9 @@ TEST(RlSuiteTest, ExpandsIntoDifftopRlCellsOnTestSeeds) {
   const std::vector<std::string> args = RlCellArgs("/o", c, 2, true, false);
   const std::string joined = Join(args, " ");
   EXPECT_THAT(joined, HasSubstr("--agent tdmpc --obs state --steps 120 --seed 0"));
-  EXPECT_THAT(joined, HasSubstr("--out /o/cells/reach/state/tdmpc/seed0/checkpoint --threads 2 --final-eval-episodes 10"));
+  EXPECT_THAT(
+      joined,
+      HasSubstr("--out /o/cells/reach/state/tdmpc/seed0/checkpoint --threads 2 --final-eval-episodes 10"));
   EXPECT_THAT(joined, HasSubstr("--set rl.loop.action_repeat=4"));
   EXPECT_EQ(args.back(), "--quiet");
   EXPECT_EQ(args[args.size() - 2], "--resume");
@@ -142,8 +147,9 @@ TEST(RlSuiteTest, MistakesAreLocatedBeforeAnyWork) {
   EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: sac, steps: 80}\n"),
               HasSubstr("inline_rl.yaml:5:5: policies[0] (sac): unknown RL agent 'sac' (agents: " +
                         Join(RlAgentKinds())));
-  EXPECT_THAT(error("tasks: [{task: reach}]\nobservations: [pointcloud]\npolicies:\n  - {name: tdmpc, steps: 80}\n"),
-              HasSubstr("observation mode 'pointcloud' is not an RL mode"));
+  EXPECT_THAT(
+      error("tasks: [{task: reach}]\nobservations: [pointcloud]\npolicies:\n  - {name: tdmpc, steps: 80}\n"),
+      HasSubstr("observation mode 'pointcloud' is not an RL mode"));
   EXPECT_THAT(error("tasks:\n  - task: reach\n    set: ['task.observations=[state]']\nobservations: [rgb]\n"
                     "policies:\n  - {name: tdmpc, steps: 80}\n"),
               HasSubstr("task 'reach' does not offer observation mode 'rgb' (it offers: state)"));
@@ -153,35 +159,79 @@ TEST(RlSuiteTest, MistakesAreLocatedBeforeAnyWork) {
               HasSubstr("policies[0] (tdmpc): no environment steps"));
   EXPECT_THAT(error("tasks: [{task: reach}]\ndemos: 10\npolicies:\n  - {name: tdmpc, steps: 80}\n"),
               HasSubstr("demos: not a key of an RL suite"));
-  EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80}\n  - {name: t2, policy: tdmpc, "
-                    "base: tdmpc, steps: 80}\n"),
-              HasSubstr("policies[1] (t2).base: not a key of an RL suite"));
-  EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: [task.horizon_steps=8]}\n"),
-              HasSubstr("is not an RL-config override"));
-  EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: [rl.loop.nope=1]}\n"),
-              HasSubstr("the RL config does not load"));
-  EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, config: missing.yaml}\n"),
-              HasSubstr("policies[0].config: file 'missing.yaml' not found"));
+  EXPECT_THAT(
+      error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80}\n  - {name: t2, policy: tdmpc, "
+            "base: tdmpc, steps: 80}\n"),
+      HasSubstr("policies[1] (t2).base: not a key of an RL suite"));
+  EXPECT_THAT(
+      error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: [task.horizon_steps=8]}\n"),
+      HasSubstr("is not an RL-config override"));
+  EXPECT_THAT(
+      error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: [rl.loop.nope=1]}\n"),
+      HasSubstr("the RL config does not load"));
+  EXPECT_THAT(
+      error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, config: missing.yaml}\n"),
+      HasSubstr("policies[0].config: file 'missing.yaml' not found"));
   EXPECT_THAT(error("tasks: [{task: reach, steps: {sac: 10}}]\npolicies:\n  - {name: tdmpc, steps: 80}\n"),
               HasSubstr("tasks[0] (reach).steps: 'sac' names no agent entry"));
-  EXPECT_THAT(error("tasks: [{task: reach}]\neval_episodes: 100000\npolicies:\n  - {name: tdmpc, steps: 80}\n"),
-              HasSubstr("test seeds (its `eval` split"));
-  EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: [rl.loop.eval_episodes=100000]}\n"),
+  EXPECT_THAT(
+      error("tasks: [{task: reach}]\neval_episodes: 100000\npolicies:\n  - {name: tdmpc, steps: 80}\n"),
+      HasSubstr("test seeds (its `eval` split"));
+  EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: "
+                    "[rl.loop.eval_episodes=100000]}\n"),
               HasSubstr("validation seeds of task 'reach' (set rl.loop.eval_episodes)"));
   // A report step that no evaluation falls on (the default config evaluates every 2000 steps).
-  EXPECT_THAT(PlanError("name: r\nrl: {report_steps: [3000]}\ntasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, "
-                        "steps: 4000}\n"),
-              HasSubstr("inline_rl.yaml:2:5: rl.report_steps: 3000 is not a multiple of loop.eval_every (2000)"));
+  EXPECT_THAT(
+      PlanError("name: r\nrl: {report_steps: [3000]}\ntasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, "
+                "steps: 4000}\n"),
+      HasSubstr("inline_rl.yaml:2:5: rl.report_steps: 3000 is not a multiple of loop.eval_every (2000)"));
   EXPECT_THAT(PlanError("name: r\nrl: {report_steps: [40, 40]}\ntasks: [{task: reach}]\n" + tiny +
                         "policies:\n  - {name: tdmpc, steps: 80}\n"),
               HasSubstr("ascending without repeats"));
   // --set rl.* of an imitation suite, and a task's own `set` there, are refused too.
-  EXPECT_THAT(PlanError("name: i\ntasks: [{task: lift_cube, set: [task.horizon_steps=8]}]\npolicies: [{name: noop}]\n"),
-              HasSubstr("a task's own overrides are a key of RL suites"));
-  EXPECT_THAT(PlanError("name: i\ntasks: [{task: lift_cube}]\nset: [rl.loop.seed_steps=1]\npolicies: [{name: noop}]\n"),
-              HasSubstr("rl.loop.seed_steps=1"));
+  EXPECT_THAT(
+      PlanError(
+          "name: i\ntasks: [{task: lift_cube, set: [task.horizon_steps=8]}]\npolicies: [{name: noop}]\n"),
+      HasSubstr("a task's own overrides are a key of RL suites"));
+  EXPECT_THAT(
+      PlanError(
+          "name: i\ntasks: [{task: lift_cube}]\nset: [rl.loop.seed_steps=1]\npolicies: [{name: noop}]\n"),
+      HasSubstr("rl.loop.seed_steps=1"));
   EXPECT_THAT(error("tasks: [{task: reach}]\nset: [policy.x=1]\npolicies:\n  - {name: tdmpc, steps: 80}\n"),
               HasSubstr("policy.x=1"));
+}
+
+// The options `difftop rl` gained for the suites: --set rl.* changes the RL config (recorded in
+// config.yaml), --final-eval-episodes evaluates on test seeds; bad values are errors at their flag.
+TEST_F(RlSuiteDirs, DifftopRlTakesRlOverridesAndAFinalTestEvaluation) {
+  const std::string out = Root("run");
+  std::vector<std::string> args = {
+      "rl", "--task", "reach", "--steps", "40", "--out", out, "--quiet", "--final-eval-episodes", "3"};
+  for (const char* o : {"rl.model.encoder.latent_dim=8", "rl.model.mlp_dim=16", "rl.model.horizon=3",
+                        "rl.planner.iterations=2", "rl.planner.num_samples=16", "rl.planner.num_elites=4",
+                        "rl.train.batch_size=8", "rl.loop.seed_steps=40", "rl.loop.eval_episodes=1"}) {
+    args.push_back("--set");
+    args.push_back(o);
+  }
+  std::string err;
+  ASSERT_EQ(testing::RunMain(args, &err), 0) << err;
+  EXPECT_THAT(ReadFile(out + "/config.yaml"), HasSubstr("mlp_dim: 16"));
+  const Json eval = ReadJsonFile(RlEvalPath(out));
+  ASSERT_EQ(eval.at("episodes").size(), 3u);
+  EXPECT_EQ(eval.at("episodes")[2].at("seed"), LoadTaskConfig("reach").eval.seed_start + 2);
+  double sum = 0.0;
+  for (const Json& e : eval.at("episodes")) sum += e.at("return").get<double>();
+  EXPECT_NEAR(eval.at("mean_return").get<double>(), sum / 3.0, 1e-12);
+  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--steps", "40", "--out", Root("bad"), "--quiet",
+                              "--final-eval-episodes", "100000000"},
+                             &err),
+            2);
+  EXPECT_THAT(err, HasSubstr("--final-eval-episodes: must be in [0, "));
+  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--steps", "40", "--out", Root("bad"), "--quiet",
+                              "--set", "rl.loop.nope=1"},
+                             &err),
+            2);
+  EXPECT_THAT(err, HasSubstr("--set rl.loop.nope=1"));
 }
 
 // The shipped RL suites plan with every agent they name that RlAgentKinds() offers; difftop_rl (issue
@@ -353,7 +403,8 @@ TEST_F(RlSuiteDirs, RlQuickRunsLocallyAsCellJobsAndAsSlurmArrays) {
     EXPECT_EQ(ReadFile(jobs.out_dir + "/" + f), ReadFile(local + "/" + f)) << f;
   }
   EXPECT_THAT(FormatStatus(plan, jobs.out_dir, CellStates(plan, jobs.out_dir)),
-              HasSubstr(std::to_string(plan.cells.size()) + " cells: " + std::to_string(plan.cells.size()) + " done"));
+              HasSubstr(std::to_string(plan.cells.size()) + " cells: " + std::to_string(plan.cells.size()) +
+                        " done"));
 
   // Slurm: one array of the cells (no demonstrations, no levels above 0), re-planned from suite.yaml.
   const std::string fake = Root("fake"), out = Root("slurm");
@@ -424,7 +475,8 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
   for (uint64_t s = 0; s < 4; ++s) {
     const std::string id = "reach/state/tdmpc/seed" + std::to_string(s);
     cells += DumpJson(CellStatusToJson({id, "reach", "state", "tdmpc", "tdmpc", s,
-                                        s < 3 ? CellState::kOk : CellState::kFailed, s < 3 ? "" : "training: boom"})) +
+                                        s < 3 ? CellState::kOk : CellState::kFailed,
+                                        s < 3 ? "" : "training: boom"})) +
              "\n";
     if (s == 3) continue;
     fs::create_directories(dir + "/cells/" + id + "/checkpoint");
@@ -435,9 +487,9 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
   std::ofstream(dir + "/cells.jsonl") << cells;
   // Test returns per seed: (1 + 3) / 2 = 2, (4 + 6) / 2 = 5, (7 + 9) / 2 = 8; success_once 0.5, 1, 0.
   std::string episodes;
-  for (const BenchEpisode& e : {TestEpisode(0, 7, 1.0, true), TestEpisode(0, 8, 3.0, false),
-                                TestEpisode(1, 7, 4.0, true), TestEpisode(1, 8, 6.0, true),
-                                TestEpisode(2, 7, 7.0, false), TestEpisode(2, 8, 9.0, false)}) {
+  for (const BenchEpisode& e :
+       {TestEpisode(0, 7, 1.0, true), TestEpisode(0, 8, 3.0, false), TestEpisode(1, 7, 4.0, true),
+        TestEpisode(1, 8, 6.0, true), TestEpisode(2, 7, 7.0, false), TestEpisode(2, 8, 9.0, false)}) {
     episodes += DumpJson(BenchEpisodeToJson(e)) + "\n";
   }
   std::ofstream(dir + "/episodes.jsonl") << episodes;
@@ -448,7 +500,8 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
   const double t2 = 4.302652729749464, t1 = 12.706204736174698;  // t_{0.975} with 2 and 1 degrees of freedom
   std::vector<RlCellLog> read;
   for (uint64_t s = 0; s < 3; ++s) {
-    RlCellLog l = ReadRlCellLog(dir + "/cells/reach/state/tdmpc/seed" + std::to_string(s) + "/checkpoint/train_log.jsonl");
+    RlCellLog l = ReadRlCellLog(dir + "/cells/reach/state/tdmpc/seed" + std::to_string(s) +
+                                "/checkpoint/train_log.jsonl");
     l.task = "reach";
     l.obs = "state";
     l.agent = "tdmpc";
@@ -458,8 +511,9 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
   EXPECT_DOUBLE_EQ(read[0].act_ms, 3.0);
   EXPECT_DOUBLE_EQ(read[0].update_ms, 15.0);
   EXPECT_TRUE(std::isnan(read[2].act_ms));
-  const RlTable t = BuildRlTable(ReadCellStatuses(dir + "/cells.jsonl"), read, ReadBenchEpisodes(dir + "/episodes.jsonl"),
-                                 {100, 200}, SuccessMetric::kSuccessOnce);
+  const RlTable t =
+      BuildRlTable(ReadCellStatuses(dir + "/cells.jsonl"), read, ReadBenchEpisodes(dir + "/episodes.jsonl"),
+                   {100, 200}, SuccessMetric::kSuccessOnce);
   ASSERT_EQ(t.rows.size(), 1u);
   const RlRow& r = t.rows[0];
   EXPECT_EQ(r.cells, 4);
@@ -487,8 +541,9 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
 
   // The files say the same.
   const std::string md = ReadFile(dir + "/table.md");
-  EXPECT_THAT(md, HasSubstr("| reach | state | tdmpc | 12.0 [" + FormatFixed(12.0 - t2 * 2.0 / std::sqrt(3.0), 1) + ", " +
-                            FormatFixed(12.0 + t2 * 2.0 / std::sqrt(3.0), 1) + "] (3 seeds) | 25.0 ["));
+  EXPECT_THAT(
+      md, HasSubstr("| reach | state | tdmpc | 12.0 [" + FormatFixed(12.0 - t2 * 2.0 / std::sqrt(3.0), 1) +
+                    ", " + FormatFixed(12.0 + t2 * 2.0 / std::sqrt(3.0), 1) + "] (3 seeds) | 25.0 ["));
   EXPECT_THAT(md, HasSubstr("5.0 [" + FormatFixed(5.0 - t2 * std::sqrt(3.0), 1) + ", " +
                             FormatFixed(5.0 + t2 * std::sqrt(3.0), 1) + "] (3 seeds), 1/4 failed |"));
   EXPECT_THAT(md, HasSubstr("- reach/state/tdmpc/seed3: training: boom"));
