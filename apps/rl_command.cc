@@ -35,16 +35,25 @@ class TaskRlEnv final : public RlEnv {
         dims_.cameras.push_back({image.name, image.intrinsics.height, image.intrinsics.width});
     }
   }
-  Observation Reset(uint64_t seed) override { return env_.Reset(seed); }
+  Observation Reset(uint64_t seed) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    Observation o = env_.Reset(seed);
+    env_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return o;
+  }
   RlStep Step(const Eigen::VectorXf& action) override {
+    const auto t0 = std::chrono::steady_clock::now();
     ++steps_;
     StepResult r = env_.Step(action);
+    env_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return RlStep{std::move(r.observation), r.reward, r.done, r.info.success};
   }
   int action_dim() const override { return env_.action_dim(); }
   ObsDims dims() const override { return dims_; }
-  /// Environment steps taken so far (the final evaluation's episode lengths).
+  /// Environment steps taken so far and the wall time spent in Reset and Step (the final evaluation's
+  /// episode lengths and its agent time per action).
   int64_t steps() const { return steps_; }
+  double env_s() const { return env_s_; }
 
  private:
   static EnvOptions Options(const std::string& obs_mode) {
@@ -55,6 +64,7 @@ class TaskRlEnv final : public RlEnv {
   Env env_;
   ObsDims dims_;
   int64_t steps_ = 0;
+  double env_s_ = 0.0;
 };
 
 // Training episode i's seed: a hash of (task, "rl_train", i), never one of the validation or test seeds.
@@ -109,11 +119,12 @@ RlConfig LoadRlConfig(const ParsedArgs& args, const std::vector<std::string>& se
 // episode per seed (its streams keyed by the run's seed and the episode), written to <out>/eval.json:
 // {"split": "test", "env_step", "seed_start", "episodes": [{"seed", "return", "success_at_end",
 // "success_once", "length"}], "mean_return", "success_at_end", "success_once", "eval_s", "ms_per_action"
-// (the evaluation's wall time per agent action, the environment's steps included)}.
+// (the evaluation's wall time outside the environment's Reset and Step, per agent action)}.
 void WriteFinalEvaluation(TaskRlEnv* env, RlAgent* agent, const TaskConfig& task, const RlConfig& config,
                           int64_t env_step, uint64_t seed, int episodes, const std::string& out) {
   const auto t0 = std::chrono::steady_clock::now();
   const int64_t steps_before = env->steps();
+  const double env_s_before = env->env_s();
   Json eval = {{"split", "test"}, {"env_step", env_step}, {"seed_start", task.eval.seed_start}};
   Json list = Json::array();
   double sum_return = 0.0, at_end = 0.0, once = 0.0;
@@ -139,7 +150,7 @@ void WriteFinalEvaluation(TaskRlEnv* env, RlAgent* agent, const TaskConfig& task
   eval["success_at_end"] = at_end / episodes;
   eval["success_once"] = once / episodes;
   eval["eval_s"] = eval_s;
-  eval["ms_per_action"] = actions > 0 ? 1000.0 * eval_s / actions : 0.0;
+  eval["ms_per_action"] = actions > 0 ? 1000.0 * (eval_s - (env->env_s() - env_s_before)) / actions : 0.0;
   WriteFileAtomic(RlEvalPath(out), DumpJson(eval) + "\n");
 }
 

@@ -314,8 +314,8 @@ std::string FormatRlTableMarkdown(const RlTable& t, const SuiteConfig& suite) {
 
 std::string FormatRlTableCsv(const RlTable& t) {
   std::vector<std::string> whats;
-  for (const int64_t s : t.report_steps) whats.push_back("return@" + std::to_string(s));
-  for (const int64_t s : t.report_steps) whats.push_back("success@" + std::to_string(s));
+  for (const int64_t s : t.report_steps) whats.push_back("val_return@" + std::to_string(s));
+  for (const int64_t s : t.report_steps) whats.push_back("val_success@" + std::to_string(s));
   for (const char* w : {"test_return", "test_success", "act_ms", "update_ms"}) whats.push_back(w);
   std::string csv = "task,obs,agent,cells,failed,pending";
   for (const std::string& w : whats) csv += "," + w + " mean," + w + " t_lo," + w + " t_hi," + w + " seeds";

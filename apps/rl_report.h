@@ -27,7 +27,7 @@
 /// Outputs: table.md (return and success at the report steps and final, compute, failed cells, the rule
 /// line saying which numbers are on validation and which on test seeds), table.csv (one row per
 /// (task, obs, agent): "<what> mean", "<what> t_lo", "<what> t_hi", "<what> seeds" for every
-/// "return@<S>", "success@<S>", "test_return", "test_success", then "act_ms", "update_ms"), curves/
+/// "val_return@<S>", "val_success@<S>" (validation seeds), "test_return", "test_success", then "act_ms", "update_ms"), curves/
 /// rl_curves.csv (task, obs, agent, eval_index, seeds, env_step, wall_s, return_mean, return_t_lo,
 /// return_t_hi, success_mean, success_t_lo, success_t_hi) and curves/rl_<task>_<obs>.png (return and
 /// success against environment steps and against wall time, one mean line per agent and its interval's

@@ -548,7 +548,7 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
                             FormatFixed(5.0 + t2 * std::sqrt(3.0), 1) + "] (3 seeds), 1/4 failed |"));
   EXPECT_THAT(md, HasSubstr("- reach/state/tdmpc/seed3: training: boom"));
   const std::string csv = ReadFile(dir + "/table.csv");
-  EXPECT_THAT(csv, HasSubstr("task,obs,agent,cells,failed,pending,return@100 mean,return@100 t_lo"));
+  EXPECT_THAT(csv, HasSubstr("task,obs,agent,cells,failed,pending,val_return@100 mean,val_return@100 t_lo"));
   EXPECT_THAT(csv, HasSubstr("reach,state,tdmpc,4,1,0,12,"));
   // Curves: evaluation k of every seed; the second point has seeds 0, 1 and 2 (its log has no second eval).
   const std::vector<RlCurve> curves = BuildRlCurves(read, SuccessMetric::kSuccessOnce);
