@@ -1,10 +1,12 @@
 # The RL smoke suite (apps/suite.h "RL suites", docs/rl.md): TD-MPC and DiffTOP-RL on reach from states,
-# 2 seeds, 4000 environment steps each (1000 random seed steps, then 1500 updates), the final agent on 10
-# test seeds. Measured cost of a TD-MPC reach cell (results/rl: 11.8 s per 1000 environment steps, two runs
-# side by side on the 2 shared cores): ~50 s; a DiffTOP-RL cell at up to 5x that: ~4 min; the suite with
-# `--workers 2`: ~5 min. A smoke test of the RL runner and report, not a result to quote (at 4000 steps
-# TD-MPC is just past the ~0.9 success it reaches on reach: docs/rl.md). tests/apps/rl_suite_test.cc runs
-# its TD-MPC entry with tiny networks and steps.
+# 2 seeds, 4000 environment steps each (1000 random seed steps; 2000 updates at action repeat 2), the final
+# agent on 10 test seeds. Cost: a TD-MPC reach cell takes ~50 s at results/rl's 11.8 s per 1000 environment
+# steps (two runs side by side on the 2 shared cores); a DiffTOP-RL cell at k times that; the suite with
+# `--workers 2` about 50 (1 + k) s, under 10 minutes while k <= 10. Measured here: the TD-MPC entry alone
+# (its 2 cells, --workers 2) 2m03s of wall time at a load average of ~10 (update_ms 41 against the 15 of the
+# quieter results/rl runs). A smoke test of the RL runner and report, not a result to quote (TD-MPC reaches
+# ~0.9 success on reach by 4000 steps: docs/rl.md). tests/apps/rl_suite_test.cc runs its TD-MPC entry with
+# tiny networks and steps.
 name: rl_quick
 description: >-
   RL smoke suite: TD-MPC and DiffTOP-RL on reach (state), 2 seeds, 4000 environment steps, the final agent
