@@ -28,6 +28,12 @@
 /// (which must reproduce the same records; a mismatch or a video error is a warning in result.json,
 /// never a failure).
 ///
+/// RL cells (a suite with an `rl:` section, apps/suite.h) need no demonstrations and no base: the worker
+/// runs `difftop rl` and its final test-seed evaluation (apps/rl_cell.h: RunRlCell, which RunCell calls)
+/// and writes the same result.json; everything below holds for them too. With `resume` (and on the retry
+/// after a signal) an RL cell's unfinished run directory is kept when its cell.yaml is unchanged
+/// (PrepareCellDir) and the run continues from its last checkpoint rather than from scratch.
+///
 /// Workers. Every job (a demonstration set or a cell) runs in a child process: fork + exec of the
 /// difftop executable with the hidden `bench-cell` command, which reads the job's spec from the output
 /// directory (<out>/cells/<id>/cell.yaml, <out>/demos/<name>.yaml) and writes the job's files; its stdout
@@ -196,6 +202,12 @@ bool CheckpointOpens(const std::string& path);
 /// failed with `error`. RecordUnrunCell writes it into a fresh cell directory (cell.yaml, result.json).
 CellResult UnrunCellResult(const CellSpec& spec, const std::string& error);
 void RecordUnrunCell(const std::string& out_dir, const CellSpec& spec, const CellResult& result);
+/// Before a cell runs: clears <out>/cells/<id> and writes its cell.yaml; except, when
+/// `keep_unfinished_rl_run`, for an RL cell whose directory holds a run checkpoint under the same
+/// cell.yaml (the same spec, so the same fingerprint): then only a stale result.json is removed and true
+/// is returned, and the worker resumes the run (apps/rl_cell.h). RunBench keeps such runs with --resume and
+/// on the retry after a signal; a cell job (apps/cell_job.h) always.
+bool PrepareCellDir(const std::string& out_dir, const CellSpec& spec, bool keep_unfinished_rl_run);
 /// Writes <out>/result.json of a cell atomically.
 void WriteCellResult(const std::string& path, const CellResult& result);
 /// The files assembled from the per-cell results (nullopt: no result yet), as RunBench writes them:
