@@ -1,12 +1,20 @@
 # The standard table: every task, the main policies, the observation mode that suits each task on a
-# 2-core machine, 5 training seeds (docs/protocol.md rule 8), 50 evaluation episodes per cell. Sized at 3
-# seeds for about 3 hours on 2 cores (`difftop bench --suite standard --workers 2`), so about 5 hours
-# with 5; see tasks/suites/README.md for how the sizes follow from measured per-step costs.
+# 2-core machine, 5 training seeds (docs/protocol.md rule 8), 50 evaluation episodes per cell.
+#
+# Budgets (docs/protocol.md rule 4): the state tasks' training lengths are where each policy's validation
+# success plateaus in results/budgets (the learning curves of tasks/suites/budgets.yaml), by the rule of
+# scripts/choose_budgets.py (results/budgets/budgets.md): bc 19000, diffusion 25000, residual+bc 3000,
+# difftop+bc 1000 (the last two on top of the 19000-step BC). Diffusion Policy's learning rate is the one
+# chosen on validation seeds by tasks/suites/tune_diffusion_lr.yaml (results/tune_diffusion_lr). At the
+# per-step costs of results/budgets/timing.md this is about 5-6 hours on 2 cores
+# (`difftop bench --suite standard --workers 2`); see tasks/suites/README.md.
 #
 # Modes: the grasping, stacking and drawer tasks and Push-T use state observations (Diffusion Policy's
 # low-dimensional Push-T setting); peg insertion uses point clouds, where the clearance of the hole is a
 # geometric property the policy must see. A point-cloud training step costs far more than a state one,
-# so its cells train for fewer steps (the per-task `steps`).
+# so its cells train for fewer steps (the per-task `steps`; not chosen from curves: a point-cloud budgets
+# run is ~70x the cost of the state one, and docs/peg_insertion_findings.md shows the task needs about 10x
+# the demonstrations before training length matters).
 name: standard
 description: >-
   Every task, the main policies (BC, Diffusion Policy, Residual-on-BC, DiffTOP-on-BC), 5 training seeds,
@@ -24,10 +32,11 @@ seeds: [0, 1, 2, 3, 4]
 demos: 100
 eval_episodes: 50
 videos: 2
-# Evaluation during training (rule 2): the first 10 validation seeds every 250 steps (100 for the entries
-# with 1000 steps) and at the last step; the learning curves go to curves/, and the table reports the mean
-# of each seed's last 3 evaluations beside the headline (rule 3).
-validation_eval: {every_steps: 250, episodes: 10}
+# Evaluation during training (rule 2): the first 10 validation seeds every 1000 steps (250 for
+# residual+bc, 100 for the DiffTOP entries; peg_insertion's 600-step BC and Diffusion runs only at their
+# end) and at the last step; the learning curves go to curves/, and the table reports the mean of each
+# seed's last 3 evaluations beside the headline (rule 3).
+validation_eval: {every_steps: 1000, episodes: 10}
 validation_mean_last: 3
 # Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
 # per replan: DiffTOP's default (policy/configs/difftop.yaml); BC, Diffusion Policy are set to it per
@@ -35,13 +44,13 @@ validation_mean_last: 3
 # non-ablation entry that differs. (DiffTOP with a 16-action chunk diverged at its default learning rate.)
 same_control: true
 policies:
-  - {name: bc, steps: 3000, set: [policy.horizon=8, policy.n_action_steps=4]}
-  - {name: diffusion, steps: 3000, set: [policy.horizon=8, policy.n_action_steps=4]}
-  - {name: residual+bc, policy: residual, base: bc, steps: 1000, validation_eval: {every_steps: 100, episodes: 10}}
+  - {name: bc, steps: 19000, set: [policy.horizon=8, policy.n_action_steps=4]}
+  - {name: diffusion, steps: 25000, set: [policy.horizon=8, policy.n_action_steps=4]}
+  - {name: residual+bc, policy: residual, base: bc, steps: 3000, validation_eval: {every_steps: 250, episodes: 10}}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 1000, validation_eval: {every_steps: 100, episodes: 10}}
   # Ablation of the replan rate (rule 5): BC and DiffTOP+BC executing all 8 actions of their chunk
   # before replanning, state tasks only.
-  - {name: bc_replan8, policy: bc, steps: 3000, set: [policy.horizon=8, policy.n_action_steps=8], ablation: true,
+  - {name: bc_replan8, policy: bc, steps: 19000, set: [policy.horizon=8, policy.n_action_steps=8], ablation: true,
      observations: [state]}
   - {name: difftop+bc_replan8, policy: difftop, base: bc, steps: 1000, set: [policy.n_action_steps=8],
      ablation: true, observations: [state], validation_eval: {every_steps: 100, episodes: 10}}

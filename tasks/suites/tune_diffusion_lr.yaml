@@ -35,3 +35,6 @@ policies:
      set: [policy.horizon=8, policy.n_action_steps=4, policy.train.optimizer.lr=3.0e-3]}
   - {name: diffusion_lr1e-2, policy: diffusion, steps: 12000,
      set: [policy.horizon=8, policy.n_action_steps=4, policy.train.optimizer.lr=1.0e-2]}
+  # Reference rows (docs/protocol.md), on the validation seeds like everything else in this suite.
+  - {name: noop}
+  - {name: expert}

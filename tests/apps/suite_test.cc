@@ -314,13 +314,13 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
   EXPECT_EQ(names, (std::vector<std::string>{"baselines", "budgets", "faithful", "full", "observations", "quick",
-                                             "rl", "rl_quick", "standard"}));
+                                             "rl", "rl_quick", "standard", "tune_diffusion_lr"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
     EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, budgets, faithful, full, "
-                                    "observations, quick, rl, rl_quick, standard"));
+                                    "observations, quick, rl, rl_quick, standard, tune_diffusion_lr"));
   }
 }
 
@@ -398,13 +398,13 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   for (const std::string& name : ShippedSuiteNames()) {
     if (LoadSuiteConfig(name).is_rl()) continue;  // the RL suites: tests/apps/rl_suite_test.cc
     EXPECT_NO_THROW(PlanSuite(LoadSuiteConfig(name))) << name;
-    // Every shipped suite has both reference rows, evaluated on the test seeds; budgets (the tuning suite
-    // of rule 4) evaluates on the validation seeds only.
+    // Every shipped suite has both reference rows, evaluated on the test seeds; the tuning suites (budgets:
+    // rule 4; tune_diffusion_lr: rule 1) evaluate on the validation seeds only.
     const SuitePlan plan = PlanSuite(LoadSuiteConfig(name));
     std::set<std::string> kinds;
     for (const SuitePolicyConfig& p : plan.suite.policies) kinds.insert(p.policy);
     EXPECT_TRUE(kinds.count("noop") && kinds.count("expert")) << name;
-    EXPECT_EQ(plan.suite.eval_split, name == "budgets" ? EvalSplit::kValidation : EvalSplit::kTest) << name;
+    EXPECT_EQ(plan.suite.eval_split, (name == "budgets" || name == "tune_diffusion_lr") ? EvalSplit::kValidation : EvalSplit::kTest) << name;
     // Rule 5 holds for every shipped suite (the planner enforced it above).
     EXPECT_TRUE(plan.suite.same_control) << name;
   }
@@ -429,7 +429,8 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   }
   EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"faithful", 10},
                                                        {"full", 525},
-                                                       {"observations", 30}, {"quick", 12}, {"standard", 150}}));
+                                                       {"observations", 30}, {"quick", 12}, {"standard", 150},
+                                                       {"tune_diffusion_lr", 24}}));
 
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
   std::set<std::string> standard_tasks;
