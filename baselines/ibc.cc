@@ -96,7 +96,7 @@ void IbcPolicy::Encode(const ObsBatch& obs, const nn::ForwardContext& ctx) {
 
 double IbcPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn::Vector<float>* grad) {
   const int batch_size = batch.size();
-  const int rows = config_.horizon * action_dim(), latent = encoder_->latent_dim();
+  const int rows = config_.horizon * action_dim();
   if (batch.actions.rows() != rows || batch.actions.cols() != batch_size) {
     throw std::invalid_argument("IbcPolicy::Loss: the batch's action chunks are " +
                                 std::to_string(batch.actions.rows()) + " x " +
@@ -105,22 +105,19 @@ double IbcPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn
   }
   Encode(batch.obs, ctx);
   const int k = config_.num_counter_examples, m = k + 1;
-  // Column b m + j: sample b with its positive (j = 0) or counter-example j.
-  input_.resize(latent + rows, static_cast<nn::Index>(batch_size) * m);
+  // Column b m + j: sample b's positive (j = 0) or counter-example j. The energy's input is [z_b; chunk]; its
+  // first layer takes z_b's product once per sample (ForwardShared), so input_ holds only the chunks.
+  input_.resize(rows, static_cast<nn::Index>(batch_size) * m);
   for (int b = 0; b < batch_size; ++b) {
     Rng sample_rng = ctx.rng == nullptr ? ValidationRng(batch.samples[b]) : Rng();
     Rng& r = ctx.rng == nullptr ? sample_rng : *ctx.rng;
-    for (int j = 0; j < m; ++j) {
-      const nn::Index c = static_cast<nn::Index>(b) * m + j;
-      input_.col(c).head(latent) = z_.col(b);
-      if (j == 0) {
-        input_.col(c).tail(rows) = batch.actions.col(b);
-      } else {
-        for (int i = 0; i < rows; ++i) input_(latent + i, c) = static_cast<float>(r.Uniform(-1.0, 1.0));
-      }
+    const nn::Index c0 = static_cast<nn::Index>(b) * m;
+    input_.col(c0) = batch.actions.col(b);
+    for (int j = 1; j < m; ++j) {
+      for (int i = 0; i < rows; ++i) input_(i, c0 + j) = static_cast<float>(r.Uniform(-1.0, 1.0));
     }
   }
-  const Eigen::MatrixXf& e = energy_.Forward(input_, &energy_ws_, ctx);
+  const Eigen::MatrixXf& e = energy_.ForwardShared(z_, input_, m, &energy_ws_, ctx);
   const double inv_t = 1.0 / config_.temperature;
   dy_.resize(1, e.cols());
   double loss = 0.0;
@@ -143,11 +140,9 @@ double IbcPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn
   if (grad->size() != ne + nh) throw std::invalid_argument("IbcPolicy::Loss: grad has the wrong size");
   grad_energy_.setZero(nh);
   grad_encoder_.setZero(ne);
-  energy_.Backward(dy_, &energy_ws_, &dinput_, &grad_energy_);
-  dz_.setZero(latent, batch_size);
-  for (int b = 0; b < batch_size; ++b) {
-    dz_.col(b) = dinput_.block(0, static_cast<nn::Index>(b) * m, latent, m).rowwise().sum();
-  }
+  // dz_b: the sum over sample b's m columns of dE/dz (BackwardShared's shared-row gradient); the chunks'
+  // gradients are not needed.
+  energy_.BackwardShared(dy_, &energy_ws_, &dz_, nullptr, &grad_energy_);
   encoder_->Backward(dz_, &enc_ws_, &grad_encoder_);
   grad->head(ne) += grad_encoder_;
   grad->tail(nh) += grad_energy_;
@@ -155,11 +150,8 @@ double IbcPolicy::Loss(const DemoBatch& batch, const nn::ForwardContext& ctx, nn
 }
 
 const Eigen::MatrixXf& IbcPolicy::CandidateEnergies(const Eigen::MatrixXf& actions) {
-  const int latent = encoder_->latent_dim();
-  input_.resize(latent + actions.rows(), actions.cols());
-  input_.topRows(latent) = z_.col(0).replicate(1, actions.cols());
-  input_.bottomRows(actions.rows()) = actions;
-  return energy_.Forward(input_, &energy_ws_);
+  // One group of actions.cols() candidates sharing z_.col(0) (ForwardShared).
+  return energy_.ForwardShared(z_.col(0), actions, actions.cols(), &energy_ws_);
 }
 
 Eigen::VectorXf IbcPolicy::Energies(const ObsBatch& obs, const Eigen::MatrixXf& actions) {
@@ -176,8 +168,8 @@ Eigen::MatrixXf IbcPolicy::ActionGradients(const ObsBatch& obs, const Eigen::Mat
   }
   Encode(obs, {});
   CandidateEnergies(actions);
-  energy_.Backward(Eigen::MatrixXf::Ones(1, actions.cols()), &energy_ws_, &dinput_, nullptr);
-  return dinput_.bottomRows(actions.rows());
+  energy_.BackwardShared(Eigen::MatrixXf::Ones(1, actions.cols()), &energy_ws_, nullptr, &dinput_, nullptr);
+  return dinput_;
 }
 
 Eigen::MatrixXf IbcPolicy::InitialPopulation(int n, Rng* rng, const Eigen::VectorXf* center) const {
@@ -233,11 +225,11 @@ Eigen::VectorXf IbcPolicy::Langevin(Rng* rng, const Eigen::VectorXf* center) {
     const double step =
         (l.step_size_init - l.step_size_final) * std::pow(frac, l.step_size_power) + l.step_size_final;
     CandidateEnergies(pop);
-    energy_.Backward(ones, &energy_ws_, &dinput_, nullptr);
+    energy_.BackwardShared(ones, &energy_ws_, nullptr, &dinput_, nullptr);
     for (int c = 0; c < l.samples; ++c) {
       for (int i = 0; i < rows; ++i) {
         const double delta =
-            std::clamp(step * (0.5 * dinput_(input_.rows() - rows + i, c) + l.noise_scale * rng->Normal()),
+            std::clamp(step * (0.5 * dinput_(i, c) + l.noise_scale * rng->Normal()),
                        -l.delta_clip, l.delta_clip);
         pop(i, c) = std::clamp(static_cast<float>(pop(i, c) - delta), -1.0f, 1.0f);
       }

@@ -184,7 +184,7 @@ class IbcPolicy final : public LearnedPolicy {
  private:
   // z_ = encoder(normalize(obs)) for a window batch.
   void Encode(const ObsBatch& obs, const nn::ForwardContext& ctx);
-  // Energies of candidates for column 0 of z_ (in energy_ws_; also fills input_).
+  // Energies of candidates for column 0 of z_ (in energy_ws_; the first layer shares z_ over them).
   const Eigen::MatrixXf& CandidateEnergies(const Eigen::MatrixXf& actions);
   Eigen::MatrixXf InitialPopulation(int n, Rng* rng, const Eigen::VectorXf* center) const;
   Eigen::VectorXf Dfo(Rng* rng, const Eigen::VectorXf* center);

@@ -148,7 +148,9 @@ double StepFlops(LearnedPolicy* policy, const DemoDataset& data, int batch_size)
            nn::TrainFlops(p->head(), frames);
   }
   if (const auto* p = dynamic_cast<const IbcPolicy*>(policy)) {
-    return EncoderTrainFlops(p->encoder(), B) + nn::TrainFlops(p->energy(), B * (p->config().num_counter_examples + 1));
+    // The energy's first layer takes the features' product once per sample (Sequential::ForwardShared).
+    return EncoderTrainFlops(p->encoder(), B) +
+           nn::SharedInputTrainFlops(p->energy(), p->encoder().latent_dim(), B, p->config().num_counter_examples + 1);
   }
   if (const auto* p = dynamic_cast<const DiffusionPolicy*>(policy)) {
     return EncoderTrainFlops(p->encoder(), B) + DenoiserTrainFlops(p->denoiser(), B);

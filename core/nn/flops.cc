@@ -76,12 +76,28 @@ double TrainFlops(const Sequential<T>& net, Index in_cols) {
   return ForwardFlops(net, in_cols) + BackwardFlops(net, in_cols);
 }
 
+template <class T>
+double SharedInputTrainFlops(const Sequential<T>& net, Index shared_rows, Index groups, Index group) {
+  const double out = static_cast<double>(net.layer(0).out_rows());
+  const double s = static_cast<double>(shared_rows), own = static_cast<double>(net.layer(0).in_rows()) - s;
+  const double g = static_cast<double>(groups), cols = g * static_cast<double>(group);
+  double sum = 2.0 * out * own * cols + 2.0 * out * s * g;  // forward
+  sum += 2.0 * out * own * cols + out * cols + 4.0 * out * s * g;  // backward
+  Index c = net.layer(0).OutputCols(groups * group);
+  for (Index i = 1; i < net.num_layers(); ++i) {
+    sum += ForwardFlops(net.layer(i), c) + BackwardFlops(net.layer(i), c);
+    c = net.layer(i).OutputCols(c);
+  }
+  return sum;
+}
+
 #define DIFFTOP_INSTANTIATE_FLOPS(T)                             \
   template double ForwardFlops<T>(const Layer<T>&, Index);       \
   template double BackwardFlops<T>(const Layer<T>&, Index);      \
   template double ForwardFlops<T>(const Sequential<T>&, Index);  \
   template double BackwardFlops<T>(const Sequential<T>&, Index); \
-  template double TrainFlops<T>(const Sequential<T>&, Index);
+  template double TrainFlops<T>(const Sequential<T>&, Index);    \
+  template double SharedInputTrainFlops<T>(const Sequential<T>&, Index, Index, Index);
 DIFFTOP_INSTANTIATE_FLOPS(float)
 DIFFTOP_INSTANTIATE_FLOPS(double)
 #undef DIFFTOP_INSTANTIATE_FLOPS

@@ -37,5 +37,13 @@ double BackwardFlops(const Sequential<T>& net, Index in_cols);
 /// ForwardFlops + BackwardFlops: one training pass of `net` at `in_cols` columns.
 template <class T>
 double TrainFlops(const Sequential<T>& net, Index in_cols);
+/// One training pass of `net` by ForwardShared / BackwardShared (core/nn/sequential.h) on `groups` groups
+/// of `group` columns whose top `shared_rows` input rows are shared, without the own rows' input gradient
+/// (IBC's energy in training). The first Linear (in -> out) counts 2 out (in - s) per column plus 2 out s
+/// per group forward; backward 2 out (in - s) per column (weight gradient), 1 out per column (the group
+/// sums) and 4 out s per group (the shared weight and input gradients). The other layers as in TrainFlops
+/// at groups x group columns.
+template <class T>
+double SharedInputTrainFlops(const Sequential<T>& net, Index shared_rows, Index groups, Index group);
 
 }  // namespace difftop::nn

@@ -1,5 +1,6 @@
 #include "core/nn/layers.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -122,6 +123,62 @@ void Linear<T>::ForwardPacked(const T* theta, const PackedMatrix<T>& packed, con
   Y->resize(out_, X.cols());
   Y->colwise() = ConstVecMap<T>(theta + out_ * in_, out_);
   packed.MultiplyAdd(X, Y);
+}
+
+template <class T>
+void Linear<T>::ForwardShared(const T* theta, const Matrix<T>& S, const Matrix<T>& O, Index group,
+                              Matrix<T>* Y, Matrix<T>* shared) const {
+  const Index s = S.rows(), groups = S.cols(), cols = O.cols();
+  if (s < 0 || s > in_ || O.rows() != in_ - s || group < 1 || cols != groups * group) {
+    throw std::invalid_argument("Linear::ForwardShared: expected S (s x G) and O ((" + std::to_string(in_) +
+                                " - s) x (G group)) with group >= 1, got S " + std::to_string(S.rows()) + " x " +
+                                std::to_string(S.cols()) + ", O " + std::to_string(O.rows()) + " x " +
+                                std::to_string(O.cols()) + ", group " + std::to_string(group));
+  }
+  const ConstMap<T> W(theta, out_, in_);
+  const ConstVecMap<T> b(theta + out_ * in_, out_);
+  shared->resize(out_, groups);
+  ForColumnChunks(groups, out_ * s * groups, [&](Index g0, Index n) {
+    auto h = shared->middleCols(g0, n);
+    h.colwise() = b;
+    h.noalias() += W.leftCols(s) * S.middleCols(g0, n);
+  });
+  // Each column chunk: the shared part broadcast over its columns, then the own rows' product added.
+  Y->resize(out_, cols);
+  ForColumnChunks(cols, out_ * (in_ - s) * cols, [&](Index c0, Index n) {
+    for (Index c = c0; c < c0 + n; ++c) Y->col(c) = shared->col(c / group);
+    Y->middleCols(c0, n).noalias() += W.rightCols(in_ - s) * O.middleCols(c0, n);
+  });
+}
+
+template <class T>
+void Linear<T>::BackwardShared(const T* theta, const Matrix<T>& S, const Matrix<T>& O, Index group,
+                               const Matrix<T>& dY, Matrix<T>* dS, Matrix<T>* dO, T* grad,
+                               Matrix<T>* dy_sum) const {
+  const Index s = S.rows(), groups = S.cols(), cols = O.cols();
+  if (dY.rows() != out_ || dY.cols() != cols || cols != groups * group || O.rows() != in_ - s) {
+    throw std::invalid_argument("Linear::BackwardShared: dY must be " + std::to_string(out_) + " x " +
+                                std::to_string(cols) + " and the inputs those of ForwardShared");
+  }
+  const ConstMap<T> W(theta, out_, in_);
+  dy_sum->resize(out_, groups);
+  // Rows in tasks (each row's sums and dot products are its own): the group sums, then the weight gradient.
+  ForRowChunks(out_, out_ * in_ * cols, [&](Index r0, Index n) {
+    auto sum = dy_sum->middleRows(r0, n);
+    for (Index g = 0; g < groups; ++g) sum.col(g) = dY.block(r0, g * group, n, group).rowwise().sum();
+    if (grad == nullptr) return;
+    MatMap<T> dW(grad, out_, in_);
+    dW.block(r0, 0, n, s).noalias() += sum * S.transpose();
+    dW.block(r0, s, n, in_ - s).noalias() += dY.middleRows(r0, n) * O.transpose();
+    VecMap<T>(grad + out_ * in_, out_).segment(r0, n) += sum.rowwise().sum();
+  }, kWeightGradientTasks);
+  if (dS != nullptr) dS->noalias() = W.leftCols(s).transpose() * *dy_sum;
+  if (dO != nullptr) {
+    dO->resize(in_ - s, cols);
+    ForColumnChunks(cols, out_ * (in_ - s) * cols, [&](Index c0, Index n) {
+      dO->middleCols(c0, n).noalias() = W.rightCols(in_ - s).transpose() * dY.middleCols(c0, n);
+    });
+  }
 }
 
 template <class T>

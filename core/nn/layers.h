@@ -42,6 +42,19 @@ class Linear final : public Layer<T> {
   /// product taken from those panels (Tangent is then packed.Multiply(Xdot)).
   void PackWeight(const T* theta, PackedMatrix<T>* packed) const;
   void ForwardPacked(const T* theta, const PackedMatrix<T>& packed, const Matrix<T>& X, Matrix<T>* Y) const;
+  /// Forward on inputs whose top rows are shared by groups of `group` columns: column c's input is
+  /// [S(:, c / group); O(:, c)], S (s x G) holding the shared rows once per group, O ((in - s) x (G group))
+  /// the own rows. Y = (W_S S + b) broadcast over each group + W_O O, W = [W_S W_O]: the shared product is
+  /// computed once per group instead of once per column (the same maths as Forward on the stacked input,
+  /// up to float rounding). `shared` is the caller's out x G buffer for W_S S + b. Throws
+  /// std::invalid_argument on inconsistent shapes.
+  void ForwardShared(const T* theta, const Matrix<T>& S, const Matrix<T>& O, Index group, Matrix<T>* Y,
+                     Matrix<T>* shared) const;
+  /// The reverse of ForwardShared for dY (out x (G group)): dS = W_S^T (dY summed over each group) if dS is
+  /// not null, dO = W_O^T dY if dO is not null, and ACCUMULATES dW_S += dY_sum S^T, dW_O += dY O^T, db +=
+  /// dY 1 into grad if not null. `dy_sum` is the caller's out x G buffer for the group sums of dY.
+  void BackwardShared(const T* theta, const Matrix<T>& S, const Matrix<T>& O, Index group, const Matrix<T>& dY,
+                      Matrix<T>* dS, Matrix<T>* dO, T* grad, Matrix<T>* dy_sum) const;
 
  private:
   Index in_, out_;

@@ -211,6 +211,7 @@ void Sequential<T>::Prepare(Workspace* ws) const {
   ws->dotbar_.assign(layers_.size() + 1, Matrix<T>());
   ws->forward_cols_ = -1;
   ws->tangent_k_ = 0;
+  ws->group_ = 0;
 }
 
 template <class T>
@@ -278,8 +279,18 @@ const Matrix<T>& Sequential<T>::ForwardImpl(const Eigen::Ref<const Matrix<T>>& X
                     "the parameter vector was resized through mutable_parameters()");
   Prepare(ws);
   ws->y_[0] = X;
+  RunLayersFrom(0, ws, ctx, packed);
+  ws->forward_cols_ = X.cols();
+  ws->tangent_k_ = 0;
+  ws->group_ = 0;
+  return ws->y_.back();
+}
+
+template <class T>
+void Sequential<T>::RunLayersFrom(std::size_t first, Workspace* ws, const ForwardContext& ctx,
+                                  const PackedWeights<T>* packed) const {
   const T* theta = params_.data();
-  for (std::size_t i = 0; i < layers_.size(); ++i) {
+  for (std::size_t i = first; i < layers_.size(); ++i) {
     if (packed != nullptr && !packed->layers[i].empty()) {
       // Only Linear layers have panels (Pack).
       static_cast<const Linear<T>&>(*layers_[i])
@@ -288,8 +299,32 @@ const Matrix<T>& Sequential<T>::ForwardImpl(const Eigen::Ref<const Matrix<T>>& X
       layers_[i]->Forward(theta + offsets_[i], ws->y_[i], &ws->y_[i + 1], ws->caches_[i].get(), ctx);
     }
   }
-  ws->forward_cols_ = X.cols();
+}
+
+template <class T>
+const Matrix<T>& Sequential<T>::ForwardShared(const Eigen::Ref<const Matrix<T>>& S,
+                                              const Eigen::Ref<const Matrix<T>>& O, Index group, Workspace* ws,
+                                              const ForwardContext& ctx) const {
+  const auto* first = layers_.empty() ? nullptr : dynamic_cast<const Linear<T>*>(layers_[0].get());
+  if (first == nullptr) throw std::invalid_argument("Sequential::ForwardShared: the first layer must be Linear");
+  if (group < 1 || S.rows() > in_rows() || O.rows() != in_rows() - S.rows() || O.cols() != S.cols() * group ||
+      O.cols() == 0) {
+    throw std::invalid_argument("Sequential::ForwardShared: expected S (s x G) and O ((" +
+                                std::to_string(in_rows()) + " - s) x (G group)) with G, group >= 1, got S " +
+                                Dims(S.rows(), S.cols()) + ", O " + Dims(O.rows(), O.cols()) + ", group " +
+                                std::to_string(group));
+  }
+  OutputCols(O.cols());  // validates column grouping (throws)
+  DIFFTOP_CHECK_MSG(params_.size() == num_parameters_,
+                    "the parameter vector was resized through mutable_parameters()");
+  Prepare(ws);
+  ws->shared_ = S;
+  ws->y_[0] = O;
+  first->ForwardShared(params_.data(), ws->shared_, ws->y_[0], group, &ws->y_[1], &ws->shared_pre_);
+  RunLayersFrom(1, ws, ctx, nullptr);
+  ws->forward_cols_ = O.cols();
   ws->tangent_k_ = 0;
+  ws->group_ = group;
   return ws->y_.back();
 }
 
@@ -303,13 +338,46 @@ void Sequential<T>::Backward(const Eigen::Ref<const Matrix<T>>& dY, Workspace* w
                                 " (the output), got " + Dims(dY.rows(), dY.cols()));
   }
   CheckGradient(grad, "Backward");
-  const T* theta = params_.data();
-  T* g = grad != nullptr ? grad->data() : nullptr;
+  RequireUnshared(*ws, "Backward");
   ws->dy_.back() = dY;
-  for (std::size_t i = layers_.size(); i-- > 0;) {
+  BackwardLayersTo(0, grad != nullptr ? grad->data() : nullptr, ws, dX);
+}
+
+template <class T>
+void Sequential<T>::BackwardLayersTo(std::size_t last, T* g, Workspace* ws, Matrix<T>* dX) const {
+  const T* theta = params_.data();
+  for (std::size_t i = layers_.size(); i-- > last;) {
     Matrix<T>* out = i == 0 ? dX : &ws->dy_[i];
     layers_[i]->Backward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->dy_[i + 1], ws->caches_[i].get(),
                          out, g != nullptr ? g + offsets_[i] : nullptr);
+  }
+}
+
+template <class T>
+void Sequential<T>::BackwardShared(const Eigen::Ref<const Matrix<T>>& dY, Workspace* ws, Matrix<T>* dS,
+                                   Matrix<T>* dO, Vector<T>* grad) const {
+  RequireForward(*ws, "BackwardShared");
+  if (ws->group_ == 0) {
+    throw std::logic_error("Sequential::BackwardShared: call ForwardShared with this workspace first");
+  }
+  const Matrix<T>& y = ws->y_.back();
+  if (dY.rows() != y.rows() || dY.cols() != y.cols()) {
+    throw std::invalid_argument("Sequential::BackwardShared: dY must be " + Dims(y.rows(), y.cols()) +
+                                " (the output), got " + Dims(dY.rows(), dY.cols()));
+  }
+  CheckGradient(grad, "BackwardShared");
+  T* g = grad != nullptr ? grad->data() : nullptr;
+  ws->dy_.back() = dY;
+  BackwardLayersTo(1, g, ws, nullptr);
+  static_cast<const Linear<T>&>(*layers_[0])
+      .BackwardShared(params_.data(), ws->shared_, ws->y_[0], ws->group_, ws->dy_[1], dS, dO, g, &ws->dy_sum_);
+}
+
+template <class T>
+void Sequential<T>::RequireUnshared(const Workspace& ws, const char* method) const {
+  if (ws.group_ != 0) {
+    throw std::logic_error(std::string("Sequential::") + method +
+                           ": the last forward was ForwardShared; use BackwardShared, or call Forward first");
   }
 }
 
@@ -329,6 +397,7 @@ template <class T>
 const Matrix<T>& Sequential<T>::TangentImpl(const Eigen::Ref<const Matrix<T>>& Xdot, Workspace* ws,
                                             const PackedWeights<T>* packed) const {
   RequireForward(*ws, "Tangent");
+  RequireUnshared(*ws, "Tangent");
   const Index cols = ws->forward_cols_;
   if (Xdot.rows() != in_rows() || cols == 0 || Xdot.cols() % cols != 0 || Xdot.cols() == 0) {
     throw std::invalid_argument("Sequential::Tangent: Xdot must have " + std::to_string(in_rows()) +
@@ -373,6 +442,7 @@ const Matrix<T>& Sequential<T>::ForwardTangent(const Eigen::Ref<const Matrix<T>>
   }
   ws->forward_cols_ = X.cols();
   ws->tangent_k_ = Xdot.cols() / X.cols();
+  ws->group_ = 0;
   return ws->y_.back();
 }
 

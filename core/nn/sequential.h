@@ -65,6 +65,10 @@ class SequentialWorkspace {
   std::vector<Matrix<T>> dy_, bar_, dotbar_;
   Index forward_cols_ = -1;  // columns of the last Forward's input; -1: none yet
   Index tangent_k_ = 0;      // K of the last Tangent; 0: none since the last Forward
+  // ForwardShared: the shared rows S (y_[0] holds the own rows O), the first layer's W_S S + b, the group
+  // sums of its output adjoint, and the group size (0 after any other forward).
+  Matrix<T> shared_, shared_pre_, dy_sum_;
+  Index group_ = 0;
 };
 
 template <class T>
@@ -140,6 +144,18 @@ class Sequential {
   void EnsurePacked(PackedWeights<T>* packed) const {
     if (!PackedCurrent(*packed)) Pack(packed);
   }
+  /// Forward on inputs whose top rows are shared by groups of `group` consecutive columns (IBC's energy on
+  /// [observation features; candidate action]): column c's input is [S(:, c / group); O(:, c)], with S
+  /// (s x G) and O ((in_rows() - s) x (G group)). The first layer must be Linear; it computes its product
+  /// with S once per group (Linear::ForwardShared), the other layers run as in Forward. Returns the output
+  /// (G group columns); equal to Forward on the stacked input up to float rounding. After it only
+  /// BackwardShared may follow (Backward, Tangent and TangentBackward throw std::logic_error).
+  const Matrix<T>& ForwardShared(const Eigen::Ref<const Matrix<T>>& S, const Eigen::Ref<const Matrix<T>>& O,
+                                 Index group, Workspace* ws, const ForwardContext& ctx = {}) const;
+  /// Backward after ForwardShared: writes dS = dL/dS (s x G: each group's columns summed) and dO = dL/dO
+  /// (each if not null), and ACCUMULATES dL/dtheta into *grad (if not null).
+  void BackwardShared(const Eigen::Ref<const Matrix<T>>& dY, Workspace* ws, Matrix<T>* dS, Matrix<T>* dO,
+                      Vector<T>* grad) const;
   /// Forward and Tangent with the Linear products taken from `packed` (same results up to float
   /// rounding, same workspace state). Throw std::logic_error if `packed` is not current.
   const Matrix<T>& Forward(const Eigen::Ref<const Matrix<T>>& X, Workspace* ws, const PackedWeights<T>& packed,
@@ -176,6 +192,13 @@ class Sequential {
   void RequireCurrent(const PackedWeights<T>& packed, const char* method) const;
   // Throw std::logic_error / std::invalid_argument naming `method`.
   void RequireForward(const Workspace& ws, const char* method) const;
+  // Throws std::logic_error naming `method` after ForwardShared (only BackwardShared may follow it).
+  void RequireUnshared(const Workspace& ws, const char* method) const;
+  // Forward of layers [first, num_layers()) from ws->y_[first].
+  void RunLayersFrom(std::size_t first, Workspace* ws, const ForwardContext& ctx,
+                     const PackedWeights<T>* packed) const;
+  // Backward of layers [last, num_layers()) from ws->dy_.back(); layer 0 writes its input gradient to dX.
+  void BackwardLayersTo(std::size_t last, T* g, Workspace* ws, Matrix<T>* dX) const;
   void CheckGradient(const Vector<T>* grad, const char* method) const;
   void NewId();
 

@@ -104,6 +104,39 @@ TEST_F(NnDenseThreadsTest, ActivationsAreBitIdenticalAcrossThreadCounts) {
   }
 }
 
+// IBC's energy (Sequential::ForwardShared): 12 groups of 65 columns (780 columns: 7 column tasks of 112, whose
+// boundaries cut groups), a 200-wide first layer (2 row tasks for the weight gradient).
+TEST_F(NnDenseThreadsTest, SharedInputForwardIsBitIdenticalAcrossThreadCounts) {
+  Rng rng(41);
+  const Sequential<float> net = MakeMlp<float>({76, 200, 64, 1}, Activation::kReLU, false, Activation::kIdentity,
+                                               &rng);
+  const Index groups = 12, group = 65;
+  const Matrix<float> S = Random<float>(69, groups, &rng), O = Random<float>(7, groups * group, &rng);
+  const Matrix<float> dy = Random<float>(1, groups * group, &rng);
+  struct SharedPass {
+    Matrix<float> y, dS, dO;
+    Vector<float> grad;
+  };
+  auto run = [&] {
+    SharedPass p;
+    Sequential<float>::Workspace ws;
+    p.y = net.ForwardShared(S, O, group, &ws);
+    p.grad.setZero(net.num_parameters());
+    net.BackwardShared(dy, &ws, &p.dS, &p.dO, &p.grad);
+    return p;
+  };
+  SetComputeThreads(1);
+  const SharedPass one = run();
+  for (int threads : {2, 3}) {
+    SetComputeThreads(threads);
+    const SharedPass many = run();
+    EXPECT_TRUE(many.y == one.y) << threads << " threads: outputs differ";
+    EXPECT_TRUE(many.dS == one.dS) << threads << " threads: shared-row gradients differ";
+    EXPECT_TRUE(many.dO == one.dO) << threads << " threads: own-row gradients differ";
+    EXPECT_TRUE(many.grad == one.grad) << threads << " threads: parameter gradients differ";
+  }
+}
+
 // The split products against the plain ones (float rounding apart).
 TEST_F(NnDenseThreadsTest, SplitLinearMatchesTheUnsplitProducts) {
   Rng rng(5);

@@ -60,6 +60,17 @@ TEST(NnFlopsTest, MlpIsTheSumOfItsLayers) {
   EXPECT_DOUBLE_EQ(TrainFlops(mlp, 7), 3.0 * linears + 2.0 * relu);
 }
 
+TEST(NnFlopsTest, SharedInputCountsTheSharedProductOncePerGroup) {
+  // IBC's energy: [10 shared; 2 own] -> 20 -> ReLU -> 1, 3 groups of 5 columns.
+  Rng rng(2);
+  const Sequential<float> mlp = MakeMlp<float>({12, 20, 1}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  const double first = 2.0 * 20 * 2 * 15 + 2.0 * 20 * 10 * 3;                  // own rows per column, shared per group
+  const double first_backward = 2.0 * 20 * 2 * 15 + 20.0 * 15 + 4.0 * 20 * 10 * 3;  // dW_O, group sums, dW_S and dS
+  const double rest = 2.0 * 20.0 * 15 + 3.0 * 2.0 * 20 * 1 * 15;              // ReLU fwd + bwd, last Linear
+  EXPECT_DOUBLE_EQ(SharedInputTrainFlops(mlp, 10, 3, 5), first + first_backward + rest);
+  EXPECT_LT(SharedInputTrainFlops(mlp, 10, 3, 5), TrainFlops(mlp, 15));
+}
+
 TEST(NnFlopsTest, ColumnsShrinkThroughPooling) {
   // PointNet's shape: a per-point Linear on 4 samples x 5 points, max-pooled to 4 columns, then a Linear.
   Sequential<float> net;

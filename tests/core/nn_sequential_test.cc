@@ -271,5 +271,119 @@ TEST(SequentialForwardTangent, EqualsForwardThenTangent) {
   }
 }
 
+// Shared-input forward (IBC's energy on [features; action]): the stacked input of group g's columns.
+Matrix<float> StackShared(const Matrix<float>& S, const Matrix<float>& O, Index group) {
+  Matrix<float> x(S.rows() + O.rows(), O.cols());
+  for (Index c = 0; c < O.cols(); ++c) x.col(c) << S.col(c / group), O.col(c);
+  return x;
+}
+
+float MaxAbs(const Matrix<float>& m) { return m.cwiseAbs().maxCoeff(); }
+
+TEST(SequentialForwardShared, EqualsForwardAndBackwardOnTheStackedInput) {
+  Rng rng(31);
+  Sequential<float> net = MakeMlp<float>({40, 64, 32, 1}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  const Index groups = 5, group = 33, s = 36;
+  const Matrix<float> S = RandomMatrix(s, groups, &rng).cast<float>();
+  const Matrix<float> O = RandomMatrix(4, groups * group, &rng).cast<float>();
+  const Matrix<float> dy = RandomMatrix(1, groups * group, &rng).cast<float>();
+  Sequential<float>::Workspace a, b;
+  const Matrix<float> y_ref = net.Forward(StackShared(S, O, group), &a);
+  Matrix<float> dx_ref;
+  Vector<float> grad_ref = Vector<float>::Zero(net.num_parameters());
+  net.Backward(dy, &a, &dx_ref, &grad_ref);
+  const Matrix<float> y = net.ForwardShared(S, O, group, &b);
+  Matrix<float> dS, dO;
+  Vector<float> grad = Vector<float>::Zero(net.num_parameters());
+  net.BackwardShared(dy, &b, &dS, &dO, &grad);
+  EXPECT_LE(MaxAbs(y - y_ref), 1e-5f * MaxAbs(y_ref));
+  EXPECT_LE((grad - grad_ref).cwiseAbs().maxCoeff(), 1e-5f * grad_ref.cwiseAbs().maxCoeff());
+  // dS: each group's columns of the shared rows' gradient summed; dO: the own rows' gradient.
+  Matrix<float> dS_ref(s, groups);
+  for (Index g = 0; g < groups; ++g) dS_ref.col(g) = dx_ref.block(0, g * group, s, group).rowwise().sum();
+  EXPECT_LE(MaxAbs(dS - dS_ref), 1e-5f * MaxAbs(dS_ref));
+  EXPECT_LE(MaxAbs(dO - dx_ref.bottomRows(4)), 1e-5f * MaxAbs(dx_ref));
+  EXPECT_GT(MaxAbs(dS), 1e-3f);
+  EXPECT_GT(MaxAbs(dO), 1e-3f);
+  // Without outputs requested, the parameter gradient is the same.
+  Vector<float> grad_only = Vector<float>::Zero(net.num_parameters());
+  net.BackwardShared(dy, &b, nullptr, nullptr, &grad_only);
+  EXPECT_TRUE(grad_only == grad);
+}
+
+TEST(SequentialForwardShared, MatchesFiniteDifferencesInDouble) {
+  Rng rng(32);
+  Sequential<double> net = MakeMlp<double>({7, 9, 1}, Activation::kMish, true, Activation::kIdentity, &rng);
+  const Index groups = 2, group = 3;
+  const Matrix<double> S = RandomMatrix(5, groups, &rng), O = RandomMatrix(2, groups * group, &rng);
+  const Matrix<double> u = RandomMatrix(1, groups * group, &rng);
+  Sequential<double>::Workspace ws;
+  // L(S, O, theta) = <u, f(S, O)>.
+  auto loss = [&](const Matrix<double>& s_in, const Matrix<double>& o_in) {
+    return (u.array() * net.ForwardShared(s_in, o_in, group, &ws).array()).sum();
+  };
+  loss(S, O);
+  Matrix<double> dS, dO;
+  Vector<double> grad = Vector<double>::Zero(net.num_parameters());
+  net.BackwardShared(u, &ws, &dS, &dO, &grad);
+  const double h = 1e-6;
+  for (Index i = 0; i < S.size(); ++i) {
+    Matrix<double> sp = S, sm = S;
+    sp.data()[i] += h;
+    sm.data()[i] -= h;
+    EXPECT_NEAR(dS.data()[i], (loss(sp, O) - loss(sm, O)) / (2 * h), 1e-7) << "S entry " << i;
+  }
+  for (Index i = 0; i < O.size(); ++i) {
+    Matrix<double> op = O, om = O;
+    op.data()[i] += h;
+    om.data()[i] -= h;
+    EXPECT_NEAR(dO.data()[i], (loss(S, op) - loss(S, om)) / (2 * h), 1e-7) << "O entry " << i;
+  }
+  const Vector<double> theta = net.parameters();
+  for (Index j = 0; j < theta.size(); ++j) {
+    Vector<double> tp = theta, tm = theta;
+    tp(j) += h;
+    tm(j) -= h;
+    net.set_parameters(tp);
+    const double lp = loss(S, O);
+    net.set_parameters(tm);
+    const double lm = loss(S, O);
+    EXPECT_NEAR(grad(j), (lp - lm) / (2 * h), 1e-7) << "parameter " << j;
+  }
+}
+
+TEST(SequentialForwardShared, ErrorsNameTheShapesAndTheOrder) {
+  Rng rng(33);
+  Sequential<float> net = MakeMlp<float>({6, 8, 1}, Activation::kReLU, false, Activation::kIdentity, &rng);
+  Sequential<float>::Workspace ws;
+  const Matrix<float> S = Matrix<float>::Zero(4, 2), O = Matrix<float>::Zero(2, 6);
+  try {
+    net.ForwardShared(S, Matrix<float>::Zero(3, 6), 3, &ws);
+    ADD_FAILURE() << "no exception for O with the wrong rows";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("O 3 x 6"));
+  }
+  EXPECT_THROW(net.ForwardShared(S, O, 4, &ws), std::invalid_argument);  // 6 columns are not 2 groups of 4
+  net.ForwardShared(S, O, 3, &ws);
+  Matrix<float> dx;
+  try {
+    net.Backward(Matrix<float>::Zero(1, 6), &ws, &dx, nullptr);
+    ADD_FAILURE() << "Backward after ForwardShared did not throw";
+  } catch (const std::logic_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("BackwardShared"));
+  }
+  EXPECT_THROW(net.Tangent(Matrix<float>::Zero(6, 6), &ws), std::logic_error);
+  net.Forward(Matrix<float>::Zero(6, 6), &ws);
+  EXPECT_THROW(net.BackwardShared(Matrix<float>::Zero(1, 6), &ws, nullptr, nullptr, nullptr), std::logic_error);
+  Sequential<float> relu_first;
+  relu_first.Add(std::make_unique<ActivationLayer<float>>(Activation::kReLU, 6));
+  try {
+    relu_first.ForwardShared(S, O, 3, &ws);
+    ADD_FAILURE() << "ForwardShared on a network without a first Linear did not throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), HasSubstr("first layer must be Linear"));
+  }
+}
+
 }  // namespace
 }  // namespace difftop::nn
