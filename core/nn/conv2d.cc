@@ -31,12 +31,14 @@ struct Conv2dCache : LayerCache {
   // One set per task (buffers are reused; sized on the first call at a batch size).
   std::vector<Matrix<T>> cols;   // (Ho Wo) x (C k k) patches of one sample
   std::vector<Matrix<T>> dcols;  // adjoint of cols
+  std::vector<Matrix<T>> wide;   // stride 1, no padding: a block's output (or its adjoint) in wide rows
   std::vector<Matrix<T>> dw;     // Cout x (C k k) partial weight gradient of the task's samples
   std::vector<Vector<T>> db;     // Cout partial bias gradient
   void Reserve(Index tasks) {
     if (static_cast<Index>(cols.size()) >= tasks) return;
     cols.resize(tasks);
     dcols.resize(tasks);
+    wide.resize(tasks);
     dw.resize(tasks);
     db.resize(tasks);
   }
@@ -143,6 +145,74 @@ void Col2Im(const Conv2dShape& s, const T* dcols, Index oy0, Index oy1, T* dx) {
   }
 }
 
+// Stride 1 without padding (every image encoder layer after the first): a block's patches are taken "wide",
+// one per input position (oy, ox) with ox < W rather than ox < Wo, so that patch column j = (c, ky, kx) is
+// one contiguous run of the input plane: cols(q, j) = x[c, oy0 + ky, kx + q] (row-major over the plane)
+// for the wide rows q = (oy - oy0) W + ox < WideRows. Rows with ox >= Wo are not output pixels: their
+// products are computed and dropped (W / Wo - 1, about 5%, more multiply-adds at W = 41), and their adjoints
+// are zero. This replaces C k k (oy1 - oy0) copies of Wo values by C k k copies of ~(oy1 - oy0) W values.
+inline bool UsesWideRows(const Conv2dShape& s) { return s.stride == 1 && s.padding == 0; }
+
+// The last wide row of a block is its last output pixel, so no run reads past the end of a plane.
+inline Index WideRows(const Conv2dShape& s, Index oy0, Index oy1) {
+  return (oy1 - oy0 - 1) * s.in_width + s.out_width();
+}
+
+template <class T>
+void Im2ColWide(const Conv2dShape& s, const T* x, Index oy0, Index oy1, T* cols) {
+  const Index k = s.kernel, c_in = s.in_channels, w = s.in_width, plane = s.in_height * w;
+  const Index rows = WideRows(s, oy0, oy1);
+  for (Index kx = 0; kx < k; ++kx) {
+    for (Index ky = 0; ky < k; ++ky) {
+      for (Index c = 0; c < c_in; ++c) {
+        std::copy_n(x + c * plane + (oy0 + ky) * w + kx, rows, cols + (c + c_in * (ky + k * kx)) * rows);
+      }
+    }
+  }
+}
+
+// The adjoint of Im2ColWide: dx[c, oy0 + ky, kx + q] += dcols(q, j).
+template <class T>
+void Col2ImWide(const Conv2dShape& s, const T* dcols, Index oy0, Index oy1, T* dx) {
+  const Index k = s.kernel, c_in = s.in_channels, w = s.in_width, plane = s.in_height * w;
+  const Index rows = WideRows(s, oy0, oy1);
+  for (Index kx = 0; kx < k; ++kx) {
+    for (Index ky = 0; ky < k; ++ky) {
+      for (Index c = 0; c < c_in; ++c) {
+        Eigen::Map<Vector<T>>(dx + c * plane + (oy0 + ky) * w + kx, rows) +=
+            Eigen::Map<const Vector<T>>(dcols + (c + c_in * (ky + k * kx)) * rows, rows);
+      }
+    }
+  }
+}
+
+// Output pixels of wide rows: y(p, o) = wide(q, o) + bias(o) for p = oy Wo + ox, q = (oy - oy0) W + ox, ox < Wo
+// (`bias` null: none). y is the sample's (Ho Wo) x Cout output, wide the block's WideRows x Cout.
+template <class T>
+void WideToOutput(const Conv2dShape& s, const T* wide, const T* bias, Index oy0, Index oy1, T* y) {
+  const Index w = s.in_width, wo = s.out_width(), hw = s.out_height() * wo, rows = WideRows(s, oy0, oy1);
+  for (Index o = 0; o < s.out_channels; ++o) {
+    const T b = bias != nullptr ? bias[o] : T(0);
+    for (Index oy = oy0; oy < oy1; ++oy) {
+      Eigen::Map<Vector<T>>(y + o * hw + oy * wo, wo) =
+          Eigen::Map<const Vector<T>>(wide + o * rows + (oy - oy0) * w, wo).array() + b;
+    }
+  }
+}
+
+// The adjoint's wide rows: wide(q, o) = dy(p, o) for output pixels, 0 for the rows with ox >= Wo.
+template <class T>
+void OutputToWide(const Conv2dShape& s, const T* dy, Index oy0, Index oy1, T* wide) {
+  const Index w = s.in_width, wo = s.out_width(), hw = s.out_height() * wo, rows = WideRows(s, oy0, oy1);
+  for (Index o = 0; o < s.out_channels; ++o) {
+    for (Index oy = oy0; oy < oy1; ++oy) {
+      T* dst = wide + o * rows + (oy - oy0) * w;
+      std::copy_n(dy + o * hw + oy * wo, wo, dst);
+      if (oy + 1 < oy1) std::fill(dst + wo, dst + w, T(0));
+    }
+  }
+}
+
 // Output rows per im2col block: about 384 output pixels, so a block of patches (384 x C k k, 440 KB at
 // C k k = 288) and its packed copy stay in L2 between im2col and the GEMM that reads them.
 inline Index RowsPerBlock(const Conv2dShape& s) {
@@ -195,13 +265,24 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
   const Index ho = s_.out_height(), wo = s_.out_width(), block = RowsPerBlock(s_);
   Y->resize(out_rows(), batch);
   c->Reserve(tasks);
+  const bool wide = UsesWideRows(s_);
+  const Index block_rows = wide ? WideRows(s_, 0, block) : block * wo;
   ParallelFor(tasks, [&](int64_t t) {
-    c->cols[t].resize(block * wo, ckk);  // the largest block; a shorter last block uses its front
+    c->cols[t].resize(block_rows, ckk);  // the largest block; a shorter last block uses its front
+    if (wide) c->wide[t].resize(block_rows, s_.out_channels);
     for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
       // Output column b viewed as (Ho Wo) x Cout: channel-major (c * Ho + y) * Wo + x.
       Eigen::Map<Matrix<T>> yb(Y->col(b).data(), hw, s_.out_channels);
       for (Index oy0 = 0; oy0 < ho; oy0 += block) {
         const Index oy1 = std::min(ho, oy0 + block);
+        if (wide) {
+          const Index rows = WideRows(s_, oy0, oy1);
+          Eigen::Map<Matrix<T>> cols(c->cols[t].data(), rows, ckk), out(c->wide[t].data(), rows, s_.out_channels);
+          Im2ColWide(s_, X.col(b).data(), oy0, oy1, cols.data());
+          out.noalias() = cols * W.transpose();
+          WideToOutput(s_, out.data(), with_bias ? bias.data() : nullptr, oy0, oy1, yb.data());
+          continue;
+        }
         Eigen::Map<Matrix<T>> cols(c->cols[t].data(), (oy1 - oy0) * wo, ckk);
         Im2Col(s_, X.col(b).data(), oy0, oy1, cols.data());
         auto y = yb.middleRows(oy0 * wo, (oy1 - oy0) * wo);
@@ -226,10 +307,13 @@ void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY,
   const Eigen::Map<const Matrix<T>> W(theta, cout, ckk);
   if (dX != nullptr) dX->resize(in_rows(), batch);
   c->Reserve(tasks);
+  const bool wide = UsesWideRows(s_);
+  const Index block_rows = wide ? WideRows(s_, 0, block) : block * wo;
   ParallelFor(tasks, [&](int64_t t) {
     if (dW != nullptr) c->dw[t].setZero(cout, ckk);
-    if (dW != nullptr) c->cols[t].resize(block * wo, ckk);  // the largest block (see Apply)
-    if (dX != nullptr) c->dcols[t].resize(block * wo, ckk);
+    if (dW != nullptr) c->cols[t].resize(block_rows, ckk);  // the largest block (see Apply)
+    if (dX != nullptr) c->dcols[t].resize(block_rows, ckk);
+    if (wide) c->wide[t].resize(block_rows, cout);
     if (db != nullptr) c->db[t].setZero(cout);
     for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
       const Eigen::Map<const Matrix<T>> dyb(dY.col(b).data(), hw, cout);
@@ -237,6 +321,22 @@ void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY,
       if (dX != nullptr) dX->col(b).setZero();
       for (Index oy0 = 0; oy0 < ho; oy0 += block) {
         const Index oy1 = std::min(ho, oy0 + block);
+        if (wide) {
+          const Index rows = WideRows(s_, oy0, oy1);
+          Eigen::Map<Matrix<T>> dy(c->wide[t].data(), rows, cout);
+          OutputToWide(s_, dyb.data(), oy0, oy1, dy.data());
+          if (dW != nullptr) {
+            Eigen::Map<Matrix<T>> cols(c->cols[t].data(), rows, ckk);
+            Im2ColWide(s_, X.col(b).data(), oy0, oy1, cols.data());
+            c->dw[t].noalias() += dy.transpose() * cols;
+          }
+          if (dX != nullptr) {
+            Eigen::Map<Matrix<T>> dcols(c->dcols[t].data(), rows, ckk);
+            dcols.noalias() = dy * W;
+            Col2ImWide(s_, dcols.data(), oy0, oy1, dX->col(b).data());
+          }
+          continue;
+        }
         const auto dy = dyb.middleRows(oy0 * wo, (oy1 - oy0) * wo);
         if (dW != nullptr) {
           Eigen::Map<Matrix<T>> cols(c->cols[t].data(), (oy1 - oy0) * wo, ckk);

@@ -12,6 +12,9 @@
 /// two (at M = 384 rows the product runs at Eigen's full rate; stacking samples would not give the
 /// output's layout). The bias is written first and the product accumulated onto it. Backward recomputes
 /// the im2col blocks (no per-batch storage of patches): dW += dY_block^T cols, dX += col2im(dY_block W).
+/// At stride 1 without padding the patches are taken in "wide" rows (one per input column position of the
+/// block's output rows), so that each patch column is one contiguous run of an input plane; the products of
+/// the W - Wo extra positions per row are dropped (conv2d.cc).
 /// Threads: the batch is split into fixed tasks of 8 samples run by ParallelFor (core/parallel.h); each task
 /// has its own buffers and partial weight / bias gradients, added in task order, so every output is
 /// bit-identical for any ComputeThreads().

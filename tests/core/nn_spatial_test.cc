@@ -50,7 +50,9 @@ double ConvAt(const Conv2dShape& s, const Eigen::VectorXd& theta, const Eigen::V
 
 TEST(NnConv2d, MatchesTheDirectDefinition) {
   for (const Conv2dShape& s :
-       {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 7, 5, 4, 3, 3, 2)}) {
+       {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 7, 5, 4, 3, 3, 2),
+        // Stride 1, no padding (wide rows): blocks of 384 / 27 = 14 output rows, 27 of them (14 + 13).
+        Shape(2, 29, 30, 3, 3, 1, 0), Shape(3, 5, 7, 2, 3, 1, 0)}) {
     Rng rng(s.kernel * 10 + s.stride);
     Sequential<double> net;
     net.Add(std::make_unique<Conv2d<double>>(s), &rng);
@@ -74,7 +76,8 @@ TEST(NnConv2d, MatchesTheDirectDefinition) {
 }
 
 TEST(NnConv2d, MatchesFiniteDifferencesWithStrideAndPadding) {
-  for (const Conv2dShape& s : {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0)}) {
+  // The last one: stride 1, no padding, in wide-row blocks of 6, 6 and 1 output rows (Wo = 59).
+  for (const Conv2dShape& s : {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 14, 60, 2, 2, 1, 0)}) {
     Rng rng(61);
     Sequential<double> net;
     net.Add(std::make_unique<Conv2d<double>>(s));
