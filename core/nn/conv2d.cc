@@ -31,7 +31,8 @@ struct Conv2dCache : LayerCache {
   // One set per task (buffers are reused; sized on the first call at a batch size).
   std::vector<Matrix<T>> cols;   // (Ho Wo) x (C k k) patches of one sample
   std::vector<Matrix<T>> dcols;  // adjoint of cols
-  std::vector<Matrix<T>> wide;   // stride 1, no padding: a block's output (or its adjoint) in wide rows
+  std::vector<Matrix<T>> wide;   // stride 1, no padding: a sample's output (or its adjoint) in wide rows
+  std::vector<Vector<T>> masked;  // BackwardRelu: a sample's output adjoint masked by the ReLU
   std::vector<Matrix<T>> dw;     // Cout x (C k k) partial weight gradient of the task's samples
   std::vector<Vector<T>> db;     // Cout partial bias gradient
   void Reserve(Index tasks) {
@@ -39,6 +40,7 @@ struct Conv2dCache : LayerCache {
     cols.resize(tasks);
     dcols.resize(tasks);
     wide.resize(tasks);
+    masked.resize(tasks);
     dw.resize(tasks);
     db.resize(tasks);
   }
@@ -145,45 +147,72 @@ void Col2Im(const Conv2dShape& s, const T* dcols, Index oy0, Index oy1, T* dx) {
   }
 }
 
-// Stride 1 without padding (every image encoder layer after the first): a block's patches are taken "wide",
-// one per input position (oy, ox) with ox < W rather than ox < Wo, so that patch column j = (c, ky, kx) is
-// one contiguous run of the input plane: cols(q, j) = x[c, oy0 + ky, kx + q] (row-major over the plane)
-// for the wide rows q = (oy - oy0) W + ox < WideRows. Rows with ox >= Wo are not output pixels: their
-// products are computed and dropped (W / Wo - 1, about 5%, more multiply-adds at W = 41), and their adjoints
-// are zero. This replaces C k k (oy1 - oy0) copies of Wo values by C k k copies of ~(oy1 - oy0) W values.
+// Stride 1 without padding (every image encoder layer after the first): the convolution is computed in "wide"
+// rows, one per input position (oy, ox) with ox < W rather than ox < Wo, q = (oy - oy0) W + ox < WideRows.
+// Then the input of kernel tap (ky, kx) for all wide rows and channels is a strided view of the sample's
+// planes, X_(ky,kx)(q, c) = x[c, oy0 + ky, kx + q] (row-major over the plane; outer stride H W), and
+//   out = sum over the k^2 taps of X_(ky,kx) W_(ky,kx)^T          (W_(ky,kx): the Cout x C slice of the tap)
+//   dW_(ky,kx) += dy^T X_(ky,kx),   dX_(ky,kx) += dy W_(ky,kx)      (dX_(ky,kx): the same view of dx)
+// are k^2 GEMMs each that Eigen packs straight from the input: no im2col / col2im copy. Rows with ox >= Wo
+// are not output pixels: their products are computed and dropped (W / Wo - 1, about 5%, more multiply-adds at
+// W = 41), and their adjoints are zero.
 inline bool UsesWideRows(const Conv2dShape& s) { return s.stride == 1 && s.padding == 0; }
 
-// The last wide row of a block is its last output pixel, so no run reads past the end of a plane.
+// The last wide row of a block is its last output pixel, so no view reads past the end of a plane.
 inline Index WideRows(const Conv2dShape& s, Index oy0, Index oy1) {
   return (oy1 - oy0 - 1) * s.in_width + s.out_width();
 }
 
 template <class T>
-void Im2ColWide(const Conv2dShape& s, const T* x, Index oy0, Index oy1, T* cols) {
-  const Index k = s.kernel, c_in = s.in_channels, w = s.in_width, plane = s.in_height * w;
-  const Index rows = WideRows(s, oy0, oy1);
-  for (Index kx = 0; kx < k; ++kx) {
-    for (Index ky = 0; ky < k; ++ky) {
-      for (Index c = 0; c < c_in; ++c) {
-        std::copy_n(x + c * plane + (oy0 + ky) * w + kx, rows, cols + (c + c_in * (ky + k * kx)) * rows);
-      }
-    }
+using StridedMap = Eigen::Map<Matrix<T>, 0, Eigen::OuterStride<>>;
+template <class T>
+using ConstStridedMap = Eigen::Map<const Matrix<T>, 0, Eigen::OuterStride<>>;
+
+// f(tap view offset, weight column of the tap) for the k^2 taps, in the order of the weight's columns.
+template <class F>
+void ForEachTap(const Conv2dShape& s, Index oy0, F&& f) {
+  for (Index kx = 0; kx < s.kernel; ++kx) {
+    for (Index ky = 0; ky < s.kernel; ++ky) f((oy0 + ky) * s.in_width + kx, s.in_channels * (ky + s.kernel * kx));
   }
 }
 
-// The adjoint of Im2ColWide: dx[c, oy0 + ky, kx + q] += dcols(q, j).
+// out (WideRows x Cout) = the block's wide-row outputs, without bias.
 template <class T>
-void Col2ImWide(const Conv2dShape& s, const T* dcols, Index oy0, Index oy1, T* dx) {
-  const Index k = s.kernel, c_in = s.in_channels, w = s.in_width, plane = s.in_height * w;
-  const Index rows = WideRows(s, oy0, oy1);
-  for (Index kx = 0; kx < k; ++kx) {
-    for (Index ky = 0; ky < k; ++ky) {
-      for (Index c = 0; c < c_in; ++c) {
-        Eigen::Map<Vector<T>>(dx + c * plane + (oy0 + ky) * w + kx, rows) +=
-            Eigen::Map<const Vector<T>>(dcols + (c + c_in * (ky + k * kx)) * rows, rows);
-      }
+void ShiftedForward(const Conv2dShape& s, const Eigen::Map<const Matrix<T>>& W, const T* x, Index oy0, Index oy1,
+                    Eigen::Map<Matrix<T>>* out) {
+  const Index rows = WideRows(s, oy0, oy1), c_in = s.in_channels, plane = s.in_height * s.in_width;
+  bool first = true;
+  ForEachTap(s, oy0, [&](Index offset, Index col) {
+    const ConstStridedMap<T> xs(x + offset, rows, c_in, Eigen::OuterStride<>(plane));
+    if (first) {
+      out->noalias() = xs * W.middleCols(col, c_in).transpose();
+    } else {
+      out->noalias() += xs * W.middleCols(col, c_in).transpose();
     }
-  }
+    first = false;
+  });
+}
+
+// dw += the block's weight gradient for wide-row adjoints dy (WideRows x Cout, zero at the dropped rows).
+template <class T>
+void ShiftedWeightGradient(const Conv2dShape& s, const Eigen::Map<Matrix<T>>& dy, const T* x, Index oy0, Index oy1,
+                           Matrix<T>* dw) {
+  const Index rows = WideRows(s, oy0, oy1), c_in = s.in_channels, plane = s.in_height * s.in_width;
+  ForEachTap(s, oy0, [&](Index offset, Index col) {
+    const ConstStridedMap<T> xs(x + offset, rows, c_in, Eigen::OuterStride<>(plane));
+    dw->middleCols(col, c_in).noalias() += dy.transpose() * xs;
+  });
+}
+
+// dx += the block's input gradient for wide-row adjoints dy.
+template <class T>
+void ShiftedInputGradient(const Conv2dShape& s, const Eigen::Map<const Matrix<T>>& W, const Eigen::Map<Matrix<T>>& dy,
+                          Index oy0, Index oy1, T* dx) {
+  const Index rows = WideRows(s, oy0, oy1), c_in = s.in_channels, plane = s.in_height * s.in_width;
+  ForEachTap(s, oy0, [&](Index offset, Index col) {
+    StridedMap<T> dxs(dx + offset, rows, c_in, Eigen::OuterStride<>(plane));
+    dxs.noalias() += dy * W.middleCols(col, c_in);
+  });
 }
 
 // Output pixels of wide rows: y(p, o) = wide(q, o) + bias(o) for p = oy Wo + ox, q = (oy - oy0) W + ox, ox < Wo
@@ -215,7 +244,10 @@ void OutputToWide(const Conv2dShape& s, const T* dy, Index oy0, Index oy1, T* wi
 
 // Output rows per im2col block: about 384 output pixels, so a block of patches (384 x C k k, 440 KB at
 // C k k = 288) and its packed copy stay in L2 between im2col and the GEMM that reads them.
+// In wide rows (no patches stored) the block is the whole sample: its wide output (Ho W x Cout, 200 KB at
+// Cout = 32, W = 41) stays in L2.
 inline Index RowsPerBlock(const Conv2dShape& s) {
+  if (UsesWideRows(s)) return s.out_height();
   return std::min(s.out_height(), std::max<Index>(1, 384 / s.out_width()));
 }
 
@@ -255,8 +287,8 @@ std::unique_ptr<LayerCache> Conv2d<T>::NewCache() const {
 }
 
 template <class T>
-void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache,
-                      Matrix<T>* Y) const {
+void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache, Matrix<T>* Y,
+                      Matrix<T>* Yrelu) const {
   auto* c = static_cast<Conv2dCache<T>*>(cache);
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
   const Eigen::Map<const Matrix<T>> W(theta, s_.out_channels, ckk);
@@ -264,12 +296,15 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
   const Index batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
   const Index ho = s_.out_height(), wo = s_.out_width(), block = RowsPerBlock(s_);
   Y->resize(out_rows(), batch);
+  if (Yrelu != nullptr) Yrelu->resize(out_rows(), batch);
   c->Reserve(tasks);
   const bool wide = UsesWideRows(s_);
-  const Index block_rows = wide ? WideRows(s_, 0, block) : block * wo;
   ParallelFor(tasks, [&](int64_t t) {
-    c->cols[t].resize(block_rows, ckk);  // the largest block; a shorter last block uses its front
-    if (wide) c->wide[t].resize(block_rows, s_.out_channels);
+    if (wide) {
+      c->wide[t].resize(WideRows(s_, 0, block), s_.out_channels);
+    } else {
+      c->cols[t].resize(block * wo, ckk);  // the largest block; a shorter last block uses its front
+    }
     for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
       // Output column b viewed as (Ho Wo) x Cout: channel-major (c * Ho + y) * Wo + x.
       Eigen::Map<Matrix<T>> yb(Y->col(b).data(), hw, s_.out_channels);
@@ -277,9 +312,8 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
         const Index oy1 = std::min(ho, oy0 + block);
         if (wide) {
           const Index rows = WideRows(s_, oy0, oy1);
-          Eigen::Map<Matrix<T>> cols(c->cols[t].data(), rows, ckk), out(c->wide[t].data(), rows, s_.out_channels);
-          Im2ColWide(s_, X.col(b).data(), oy0, oy1, cols.data());
-          out.noalias() = cols * W.transpose();
+          Eigen::Map<Matrix<T>> out(c->wide[t].data(), rows, s_.out_channels);
+          ShiftedForward(s_, W, X.col(b).data(), oy0, oy1, &out);
           WideToOutput(s_, out.data(), with_bias ? bias.data() : nullptr, oy0, oy1, yb.data());
           continue;
         }
@@ -293,13 +327,14 @@ void Conv2d<T>::Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerC
           y.noalias() = cols * W.transpose();
         }
       }
+      if (Yrelu != nullptr) Yrelu->col(b) = Y->col(b).cwiseMax(T(0));
     }
   });
 }
 
 template <class T>
 void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache,
-                        Matrix<T>* dX, T* dW, T* db) const {
+                        Matrix<T>* dX, T* dW, T* db, const Matrix<T>* relu_out) const {
   auto* c = static_cast<Conv2dCache<T>*>(cache);
   const Index ckk = s_.in_channels * s_.kernel * s_.kernel, hw = s_.out_height() * s_.out_width();
   const Index cout = s_.out_channels, batch = X.cols(), tasks = NumChunks(batch, kSamplesPerTask);
@@ -308,15 +343,22 @@ void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY,
   if (dX != nullptr) dX->resize(in_rows(), batch);
   c->Reserve(tasks);
   const bool wide = UsesWideRows(s_);
-  const Index block_rows = wide ? WideRows(s_, 0, block) : block * wo;
   ParallelFor(tasks, [&](int64_t t) {
     if (dW != nullptr) c->dw[t].setZero(cout, ckk);
-    if (dW != nullptr) c->cols[t].resize(block_rows, ckk);  // the largest block (see Apply)
-    if (dX != nullptr) c->dcols[t].resize(block_rows, ckk);
-    if (wide) c->wide[t].resize(block_rows, cout);
+    if (wide) {
+      c->wide[t].resize(WideRows(s_, 0, block), cout);
+    } else {
+      if (dW != nullptr) c->cols[t].resize(block * wo, ckk);  // the largest block (see Apply)
+      if (dX != nullptr) c->dcols[t].resize(block * wo, ckk);
+    }
     if (db != nullptr) c->db[t].setZero(cout);
     for (Index b = ChunkBegin(t, kSamplesPerTask); b < ChunkEnd(t, batch, kSamplesPerTask); ++b) {
-      const Eigen::Map<const Matrix<T>> dyb(dY.col(b).data(), hw, cout);
+      const T* dy_data = dY.col(b).data();
+      if (relu_out != nullptr) {
+        c->masked[t] = (relu_out->col(b).array() > T(0)).select(dY.col(b), T(0));
+        dy_data = c->masked[t].data();
+      }
+      const Eigen::Map<const Matrix<T>> dyb(dy_data, hw, cout);
       if (db != nullptr) c->db[t] += dyb.colwise().sum().transpose();
       if (dX != nullptr) dX->col(b).setZero();
       for (Index oy0 = 0; oy0 < ho; oy0 += block) {
@@ -325,16 +367,8 @@ void Conv2d<T>::Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY,
           const Index rows = WideRows(s_, oy0, oy1);
           Eigen::Map<Matrix<T>> dy(c->wide[t].data(), rows, cout);
           OutputToWide(s_, dyb.data(), oy0, oy1, dy.data());
-          if (dW != nullptr) {
-            Eigen::Map<Matrix<T>> cols(c->cols[t].data(), rows, ckk);
-            Im2ColWide(s_, X.col(b).data(), oy0, oy1, cols.data());
-            c->dw[t].noalias() += dy.transpose() * cols;
-          }
-          if (dX != nullptr) {
-            Eigen::Map<Matrix<T>> dcols(c->dcols[t].data(), rows, ckk);
-            dcols.noalias() = dy * W;
-            Col2ImWide(s_, dcols.data(), oy0, oy1, dX->col(b).data());
-          }
+          if (dW != nullptr) ShiftedWeightGradient(s_, dy, X.col(b).data(), oy0, oy1, &c->dw[t]);
+          if (dX != nullptr) ShiftedInputGradient(s_, W, dy, oy0, oy1, dX->col(b).data());
           continue;
         }
         const auto dy = dyb.middleRows(oy0 * wo, (oy1 - oy0) * wo);
@@ -369,6 +403,19 @@ void Conv2d<T>::Backward(const T* theta, const Matrix<T>& X, const Matrix<T>&, c
                          LayerCache* cache, Matrix<T>* dX, T* grad) const {
   const Index nw = s_.out_channels * s_.in_channels * s_.kernel * s_.kernel;
   Adjoint(theta, X, dY, cache, dX, grad, grad != nullptr ? grad + nw : nullptr);
+}
+
+template <class T>
+void Conv2d<T>::ForwardRelu(const T* theta, const Matrix<T>& X, Matrix<T>* Y, Matrix<T>* Yrelu,
+                            LayerCache* cache) const {
+  Apply(theta, X, true, cache, Y, Yrelu);
+}
+
+template <class T>
+void Conv2d<T>::BackwardRelu(const T* theta, const Matrix<T>& X, const Matrix<T>& Yrelu, const Matrix<T>& dYrelu,
+                             LayerCache* cache, Matrix<T>* dX, T* grad) const {
+  const Index nw = s_.out_channels * s_.in_channels * s_.kernel * s_.kernel;
+  Adjoint(theta, X, dYrelu, cache, dX, grad, grad != nullptr ? grad + nw : nullptr, &Yrelu);
 }
 
 template <class T>

@@ -12,9 +12,9 @@
 /// two (at M = 384 rows the product runs at Eigen's full rate; stacking samples would not give the
 /// output's layout). The bias is written first and the product accumulated onto it. Backward recomputes
 /// the im2col blocks (no per-batch storage of patches): dW += dY_block^T cols, dX += col2im(dY_block W).
-/// At stride 1 without padding the patches are taken in "wide" rows (one per input column position of the
-/// block's output rows), so that each patch column is one contiguous run of an input plane; the products of
-/// the W - Wo extra positions per row are dropped (conv2d.cc).
+/// At stride 1 without padding there is no im2col: per sample, k^2 GEMMs (one per kernel tap) read strided
+/// views of the input planes directly, over "wide" rows (every input column position of the output rows);
+/// the products of the W - Wo extra positions per row are dropped (conv2d.cc).
 /// Threads: the batch is split into fixed tasks of 8 samples run by ParallelFor (core/parallel.h); each task
 /// has its own buffers and partial weight / bias gradients, added in task order, so every output is
 /// bit-identical for any ComputeThreads().
@@ -50,6 +50,14 @@ class Conv2d final : public Layer<T> {
   std::unique_ptr<LayerCache> NewCache() const override;
   bool supports_tangent_backward() const override { return true; }
   const Conv2dShape& shape() const { return s_; }
+  /// Forward followed by a ReLU layer (Sequential fuses the pair): Y = conv(X) + b and Yrelu = max(Y, 0), each
+  /// sample's ReLU taken while its output is in cache. The same values as Forward then the ReLU's Forward.
+  void ForwardRelu(const T* theta, const Matrix<T>& X, Matrix<T>* Y, Matrix<T>* Yrelu, LayerCache* cache) const;
+  /// Backward of that pair from dYrelu = dL/dYrelu: Backward at dY = dYrelu where Yrelu > 0 and 0 elsewhere
+  /// (ReLU's derivative at 0 is 0), masked per sample in cache. The same values as the ReLU's Backward then
+  /// Backward.
+  void BackwardRelu(const T* theta, const Matrix<T>& X, const Matrix<T>& Yrelu, const Matrix<T>& dYrelu,
+                    LayerCache* cache, Matrix<T>* dX, T* grad) const;
 
   void Forward(const T* theta, const Matrix<T>& X, Matrix<T>* Y, LayerCache* cache,
                const ForwardContext& ctx) const override;
@@ -63,11 +71,13 @@ class Conv2d final : public Layer<T> {
                        LayerCache* cache, Matrix<T>* Xbar, Matrix<T>* Xdotbar, T* grad) const override;
 
  private:
-  // Applies the convolution (without bias when !with_bias) to every column of X.
-  void Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache, Matrix<T>* Y) const;
-  // For every column b: dW += dY_b^T cols(X_b), db += column sums (if db), dX_b = col2im(dY_b W) (if dX).
+  // Applies the convolution (without bias when !with_bias) to every column of X; Yrelu = max(Y, 0) if not null.
+  void Apply(const T* theta, const Matrix<T>& X, bool with_bias, LayerCache* cache, Matrix<T>* Y,
+             Matrix<T>* Yrelu = nullptr) const;
+  // For every column b: dW += dY_b^T cols(X_b), db += column sums (if db), dX_b = col2im(dY_b W) (if dX). With
+  // relu_out, dY is first masked by relu_out > 0 (BackwardRelu).
   void Adjoint(const T* theta, const Matrix<T>& X, const Matrix<T>& dY, LayerCache* cache, Matrix<T>* dX,
-               T* dW, T* db) const;
+               T* dW, T* db, const Matrix<T>* relu_out = nullptr) const;
 
   Conv2dShape s_;
   InitSpec init_;

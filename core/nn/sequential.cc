@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "core/errors.h"
+#include "core/nn/conv2d.h"
 #include "core/nn/init.h"
 
 namespace difftop::nn {
@@ -15,6 +16,17 @@ uint64_t NextNetworkId() {
 }
 
 std::string Dims(Index rows, Index cols) { return std::to_string(rows) + " x " + std::to_string(cols); }
+
+// Layer i when it is a Conv2d followed by a ReLU layer, else null. Forward and Backward run such a pair fused
+// (Conv2d::ForwardRelu / BackwardRelu: the same values as the two layers one after the other, with one pass
+// less over the activations); Tangent and TangentBackward run the layers one by one.
+template <class T>
+const Conv2d<T>* ConvBeforeRelu(const std::vector<std::unique_ptr<Layer<T>>>& layers, std::size_t i) {
+  if (i + 1 >= layers.size()) return nullptr;
+  const auto* relu = dynamic_cast<const ActivationLayer<T>*>(layers[i + 1].get());
+  if (relu == nullptr || relu->kind() != Activation::kReLU) return nullptr;
+  return dynamic_cast<const Conv2d<T>*>(layers[i].get());
+}
 
 }  // namespace
 
@@ -291,6 +303,11 @@ void Sequential<T>::RunLayersFrom(std::size_t first, Workspace* ws, const Forwar
                                   const PackedWeights<T>* packed) const {
   const T* theta = params_.data();
   for (std::size_t i = first; i < layers_.size(); ++i) {
+    if (const Conv2d<T>* conv = ConvBeforeRelu(layers_, i)) {
+      conv->ForwardRelu(theta + offsets_[i], ws->y_[i], &ws->y_[i + 1], &ws->y_[i + 2], ws->caches_[i].get());
+      ++i;  // the ReLU's output is written
+      continue;
+    }
     if (packed != nullptr && !packed->layers[i].empty()) {
       // Only Linear layers have panels (Pack).
       static_cast<const Linear<T>&>(*layers_[i])
@@ -347,6 +364,14 @@ template <class T>
 void Sequential<T>::BackwardLayersTo(std::size_t last, T* g, Workspace* ws, Matrix<T>* dX) const {
   const T* theta = params_.data();
   for (std::size_t i = layers_.size(); i-- > last;) {
+    if (i > last) {
+      if (const Conv2d<T>* conv = ConvBeforeRelu(layers_, i - 1)) {  // layer i is the ReLU after conv i - 1
+        --i;
+        conv->BackwardRelu(theta + offsets_[i], ws->y_[i], ws->y_[i + 2], ws->dy_[i + 2], ws->caches_[i].get(),
+                           i == 0 ? dX : &ws->dy_[i], g != nullptr ? g + offsets_[i] : nullptr);
+        continue;
+      }
+    }
     Matrix<T>* out = i == 0 ? dX : &ws->dy_[i];
     layers_[i]->Backward(theta + offsets_[i], ws->y_[i], ws->y_[i + 1], ws->dy_[i + 1], ws->caches_[i].get(),
                          out, g != nullptr ? g + offsets_[i] : nullptr);

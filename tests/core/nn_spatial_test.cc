@@ -100,6 +100,51 @@ TEST(NnConv2d, StackedWithActivationAndLinear) {
   ExpectDerivativesMatch(&net, RandomMatrix(net.in_rows(), 2, &rng), 63);
 }
 
+// Sequential runs Conv2d + ReLU fused (Conv2d::ForwardRelu / BackwardRelu): the same values as the layers run one
+// by one (bit for bit but for the bias gradients' rounding), for the stride-2 im2col path and the stride-1
+// wide-row path, with ReLU outputs at 0.
+TEST(NnConv2d, FusedReluEqualsTheLayersOneByOne) {
+  Rng rng(64);
+  const Conv2dShape s1 = Shape(3, 17, 17, 4, 3, 2, 1), s2 = Shape(4, 9, 9, 5, 3, 1, 0);
+  Sequential<float> net;
+  net.Add(std::make_unique<Conv2d<float>>(s1), &rng)
+      .Add(std::make_unique<ActivationLayer<float>>(Activation::kReLU, 4 * 81))
+      .Add(std::make_unique<Conv2d<float>>(s2), &rng)
+      .Add(std::make_unique<ActivationLayer<float>>(Activation::kReLU, 5 * 49))
+      .Add(std::make_unique<Linear<float>>(5 * 49, 3), &rng);
+  const Matrix<float> x = RandomMatrix(net.in_rows(), 3, &rng).cast<float>();
+  const Matrix<float> dy = RandomMatrix(3, 3, &rng).cast<float>();
+  Sequential<float>::Workspace ws;
+  const Matrix<float> y = net.Forward(x, &ws);
+  Matrix<float> dx;
+  Vector<float> grad = Vector<float>::Zero(net.num_parameters());
+  net.Backward(dy, &ws, &dx, &grad);
+  // The same layers by hand.
+  std::vector<Matrix<float>> a(6), d(6);
+  std::vector<std::unique_ptr<LayerCache>> caches;
+  a[0] = x;
+  for (Index i = 0; i < 5; ++i) {
+    caches.push_back(net.layer(i).NewCache());
+    net.layer(i).Forward(net.parameters().data() + net.parameter_offset(i), a[i], &a[i + 1], caches[i].get(), {});
+  }
+  EXPECT_TRUE(a[5] == y);
+  EXPECT_TRUE(ws.output(1) == a[2]);  // the ReLU outputs the fused pass wrote
+  EXPECT_TRUE(ws.output(0) == a[1]);  // and the convolution's
+  EXPECT_GT((a[2].array() == 0.0f).count(), 10);
+  Vector<float> g = Vector<float>::Zero(net.num_parameters());
+  d[5] = dy;
+  for (Index i = 5; i-- > 0;) {
+    net.layer(i).Backward(net.parameters().data() + net.parameter_offset(i), a[i], a[i + 1], d[i + 1],
+                          caches[i].get(), &d[i], g.data() + net.parameter_offset(i));
+  }
+  EXPECT_TRUE(d[0] == dx);
+  // The bias gradient sums the masked adjoint from the fused pass's own buffer: Eigen's reduction order
+  // follows the buffer's alignment, so it may differ in the last bit.
+  EXPECT_LE((g - grad).cwiseAbs().maxCoeff(), 1e-6f * g.cwiseAbs().maxCoeff());
+  EXPECT_TRUE(g.head(108) == grad.head(108));  // the first convolution's weight gradient
+  EXPECT_GT(dx.cwiseAbs().maxCoeff(), 0.0f);
+}
+
 TEST(NnConv2d, RejectsAKernelLargerThanTheInput) {
   try {
     Conv2d<float> c(Shape(1, 2, 2, 1, 5, 1, 1));
