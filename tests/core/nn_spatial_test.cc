@@ -50,7 +50,9 @@ double ConvAt(const Conv2dShape& s, const Eigen::VectorXd& theta, const Eigen::V
 
 TEST(NnConv2d, MatchesTheDirectDefinition) {
   for (const Conv2dShape& s :
-       {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 7, 5, 4, 3, 3, 2)}) {
+       {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 7, 5, 4, 3, 3, 2),
+        // Stride 1, no padding (wide rows): blocks of 384 / 27 = 14 output rows, 27 of them (14 + 13).
+        Shape(2, 29, 30, 3, 3, 1, 0), Shape(3, 5, 7, 2, 3, 1, 0)}) {
     Rng rng(s.kernel * 10 + s.stride);
     Sequential<double> net;
     net.Add(std::make_unique<Conv2d<double>>(s), &rng);
@@ -74,7 +76,8 @@ TEST(NnConv2d, MatchesTheDirectDefinition) {
 }
 
 TEST(NnConv2d, MatchesFiniteDifferencesWithStrideAndPadding) {
-  for (const Conv2dShape& s : {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0)}) {
+  // The last one: stride 1, no padding, in wide-row blocks of 6, 6 and 1 output rows (Wo = 59).
+  for (const Conv2dShape& s : {Shape(2, 5, 6, 3, 3, 2, 1), Shape(3, 4, 4, 2, 2, 1, 0), Shape(1, 14, 60, 2, 2, 1, 0)}) {
     Rng rng(61);
     Sequential<double> net;
     net.Add(std::make_unique<Conv2d<double>>(s));
@@ -95,6 +98,51 @@ TEST(NnConv2d, StackedWithActivationAndLinear) {
       .Add(std::make_unique<Conv2d<double>>(s2))
       .Add(std::make_unique<Linear<double>>(2 * 4, 3));
   ExpectDerivativesMatch(&net, RandomMatrix(net.in_rows(), 2, &rng), 63);
+}
+
+// Sequential runs Conv2d + ReLU fused (Conv2d::ForwardRelu / BackwardRelu): the same values as the layers run one
+// by one (bit for bit but for the bias gradients' rounding), for the stride-2 im2col path and the stride-1
+// wide-row path, with ReLU outputs at 0.
+TEST(NnConv2d, FusedReluEqualsTheLayersOneByOne) {
+  Rng rng(64);
+  const Conv2dShape s1 = Shape(3, 17, 17, 4, 3, 2, 1), s2 = Shape(4, 9, 9, 5, 3, 1, 0);
+  Sequential<float> net;
+  net.Add(std::make_unique<Conv2d<float>>(s1), &rng)
+      .Add(std::make_unique<ActivationLayer<float>>(Activation::kReLU, 4 * 81))
+      .Add(std::make_unique<Conv2d<float>>(s2), &rng)
+      .Add(std::make_unique<ActivationLayer<float>>(Activation::kReLU, 5 * 49))
+      .Add(std::make_unique<Linear<float>>(5 * 49, 3), &rng);
+  const Matrix<float> x = RandomMatrix(net.in_rows(), 3, &rng).cast<float>();
+  const Matrix<float> dy = RandomMatrix(3, 3, &rng).cast<float>();
+  Sequential<float>::Workspace ws;
+  const Matrix<float> y = net.Forward(x, &ws);
+  Matrix<float> dx;
+  Vector<float> grad = Vector<float>::Zero(net.num_parameters());
+  net.Backward(dy, &ws, &dx, &grad);
+  // The same layers by hand.
+  std::vector<Matrix<float>> a(6), d(6);
+  std::vector<std::unique_ptr<LayerCache>> caches;
+  a[0] = x;
+  for (Index i = 0; i < 5; ++i) {
+    caches.push_back(net.layer(i).NewCache());
+    net.layer(i).Forward(net.parameters().data() + net.parameter_offset(i), a[i], &a[i + 1], caches[i].get(), {});
+  }
+  EXPECT_TRUE(a[5] == y);
+  EXPECT_TRUE(ws.output(1) == a[2]);  // the ReLU outputs the fused pass wrote
+  EXPECT_TRUE(ws.output(0) == a[1]);  // and the convolution's
+  EXPECT_GT((a[2].array() == 0.0f).count(), 10);
+  Vector<float> g = Vector<float>::Zero(net.num_parameters());
+  d[5] = dy;
+  for (Index i = 5; i-- > 0;) {
+    net.layer(i).Backward(net.parameters().data() + net.parameter_offset(i), a[i], a[i + 1], d[i + 1],
+                          caches[i].get(), &d[i], g.data() + net.parameter_offset(i));
+  }
+  EXPECT_TRUE(d[0] == dx);
+  // The bias gradient sums the masked adjoint from the fused pass's own buffer: Eigen's reduction order
+  // follows the buffer's alignment, so it may differ in the last bit.
+  EXPECT_LE((g - grad).cwiseAbs().maxCoeff(), 1e-6f * g.cwiseAbs().maxCoeff());
+  EXPECT_TRUE(g.head(108) == grad.head(108));  // the first convolution's weight gradient
+  EXPECT_GT(dx.cwiseAbs().maxCoeff(), 0.0f);
 }
 
 TEST(NnConv2d, RejectsAKernelLargerThanTheInput) {
