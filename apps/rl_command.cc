@@ -88,10 +88,15 @@ void WriteReturnsPlot(const std::string& out_dir, const std::string& title) {
   WritePng(RenderLinePlot(plot), out_dir + "/returns.png");
 }
 
+// --config, or the agent's default config (rl/configs/<agent>.yaml). DiffTOP-RL without a `difftop`
+// section takes its defaults, written into the resolved config.
 RlConfig LoadRlConfig(const ParsedArgs& args) {
-  const std::string path = args.has("config") ? args.get("config") : RepoRoot() + "/rl/configs/tdmpc.yaml";
+  const std::string agent = args.get("agent");
+  const std::string path = args.has("config") ? args.get("config") : RepoRoot() + "/rl/configs/" + agent + ".yaml";
   if (!FileExists(path)) throw ConfigError({"--config"}, "no such file: " + path);
-  return LoadYamlFile<RlConfig>(path, "rl");
+  RlConfig config = LoadYamlFile<RlConfig>(path, "rl");
+  if (agent == "difftop_rl" && !config.difftop) config.difftop = DifftopRlConfig{};
+  return config;
 }
 
 void CheckArgs(const ParsedArgs& args, const TaskConfig& task) {
@@ -172,9 +177,10 @@ int RunRl(const ParsedArgs& args) {
 Command RlCommand() {
   Command c;
   c.spec.name = "rl";
-  c.spec.summary = "train an agent online by reinforcement learning (TD-MPC)";
+  c.spec.summary = "train an agent online by reinforcement learning (TD-MPC, DiffTOP-RL)";
   c.spec.description =
-      "Trains an RL agent (rl/: TD-MPC with MPPI planning) online on a task's dense reward and writes into "
+      "Trains an RL agent (rl/: TD-MPC with MPPI planning, or DiffTOP-RL: LM planning and the policy-gradient "
+      "loss through the solver) online on a task's dense reward and writes into "
       "--out:\n"
       "train_log.jsonl (one line per episode: env_step, return, success, eval_return / eval_success on the\n"
       "validation seeds, wall_s), checkpoint.h5 and buffer_<step>.h5 (the whole state: --resume continues a "
@@ -189,7 +195,7 @@ Command RlCommand() {
        true},
       {"seed", "<n>", "seed (initialization, exploration, batches)", "0"},
       {"out", "<dir>", "output directory (created)", "", true},
-      {"config", "<file.yaml>", "RL config", "rl/configs/tdmpc.yaml"},
+      {"config", "<file.yaml>", "RL config", "rl/configs/<agent>.yaml"},
       {"resume", "", "continue the run in --out from its last checkpoint", ""},
       SetOption("task.* (the task config)"),
       ThreadsOption("1"),

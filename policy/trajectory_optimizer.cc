@@ -39,7 +39,7 @@ ceres::LinearSolverType CeresLinearSolver(LinearSolver solver) {
 template <class T>
 class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
  public:
-  CeresCost(TrajectoryResidual<T>* residual, double lower, double upper)
+  CeresCost(ResidualProblem<T>* residual, double lower, double upper)
       : residual_(residual), lower_(lower), upper_(upper) {
     set_num_residuals(residual->num_residuals());
     mutable_parameter_block_sizes()->push_back(residual->num_actions());
@@ -119,7 +119,7 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
   double& flops() const { return flops_; }
 
  private:
-  TrajectoryResidual<T>* residual_;
+  ResidualProblem<T>* residual_;
   double lower_, upper_;
   mutable std::vector<Eigen::VectorXi> free_masks_;
   mutable Eigen::VectorXd last_point_;
@@ -139,10 +139,30 @@ class TrajectoryOptimizer<T>::CeresCost final : public ceres::CostFunction {
 template <class T>
 TrajectoryOptimizer<T>::TrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver,
                                             const BackwardConfig& backward)
-    : model_(model), solver_(solver), backward_(backward), residual_(model) {
+    : model_(model),
+      solver_(solver),
+      backward_(backward),
+      owned_residual_(std::make_unique<TrajectoryResidual<T>>(model)),
+      residual_(owned_residual_.get()) {
   CheckValid(solver_, "TrajectoryOptimizer (solver)");
   CheckValid(backward_, "TrajectoryOptimizer (backward)");
-  cost_ = std::make_unique<CeresCost>(&residual_, solver.action_lower, solver.action_upper);
+  cost_ = std::make_unique<CeresCost>(residual_, solver.action_lower, solver.action_upper);
+}
+
+template <class T>
+TrajectoryOptimizer<T>::TrajectoryOptimizer(ResidualProblem<T>* problem, const SolverConfig& solver,
+                                            const BackwardConfig& backward)
+    : solver_(solver), backward_(backward), residual_(problem) {
+  if (problem == nullptr) throw std::invalid_argument("TrajectoryOptimizer: null residual problem");
+  CheckValid(solver_, "TrajectoryOptimizer (solver)");
+  CheckValid(backward_, "TrajectoryOptimizer (backward)");
+  cost_ = std::make_unique<CeresCost>(residual_, solver.action_lower, solver.action_upper);
+}
+
+template <class T>
+const LatentModel<T>& TrajectoryOptimizer<T>::model() const {
+  if (model_ == nullptr) throw std::logic_error("TrajectoryOptimizer::model: built from a residual problem");
+  return *model_;
 }
 
 template <class T>
@@ -156,7 +176,7 @@ Eigen::VectorXd TrajectoryOptimizer<T>::Clamp(const Eigen::VectorXd& x) const {
 template <class T>
 bool TrajectoryOptimizer<T>::RunCeres(Eigen::VectorXd* x, double radius, int iterations, SolveSummary* summary,
                                       double* final_radius) {
-  const int nA = residual_.num_actions();
+  const int nA = residual_->num_actions();
   ceres::Problem::Options problem_options;
   problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.enable_fast_removal = false;
@@ -223,13 +243,13 @@ bool TrajectoryOptimizer<T>::RunCeres(Eigen::VectorXd* x, double radius, int ite
 
 template <class T>
 SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Vec& A_init, Vec* A_star) {
-  const int nA = residual_.num_actions();
+  const int nA = residual_->num_actions();
   if (A_init.size() != nA) {
     throw std::invalid_argument("TrajectoryOptimizer::Solve: expected " + std::to_string(nA) +
                                 " initial actions, got " + std::to_string(A_init.size()));
   }
-  residual_.SetContext(z0, c);
-  residual_.SetAnchor(A_init);
+  residual_->SetContext(z0, c);
+  residual_->SetAnchor(A_init);
   cost_->Invalidate();
   steps_.clear();
   cost_->jacobian_points().clear();
@@ -275,7 +295,7 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
   Vec r;
   const Vec* r_final = ok ? cost_->LastResidualAt(x) : nullptr;
   if (ok && r_final == nullptr) {
-    if (residual_.Evaluate(x.template cast<T>(), &r, nullptr)) {
+    if (residual_->Evaluate(x.template cast<T>(), &r, nullptr)) {
       r_final = &r;
     } else {
       ok = false;
@@ -305,16 +325,15 @@ SolveSummary TrajectoryOptimizer<T>::Solve(const Vec& z0, const Vec& c, const Ve
 template <class T>
 BackwardSummary TrajectoryOptimizer<T>::Backward(const Vec& dL_dA, Vec* grad, Vec* dL_dz0, Vec* dL_dc, Vec* dL_dinit) {
   if (!solved_) throw std::logic_error("TrajectoryOptimizer::Backward before Solve");
-  const int nA = residual_.num_actions();
+  const int nA = residual_->num_actions();
   if (dL_dA.size() != nA) {
     throw std::invalid_argument("TrajectoryOptimizer::Backward: expected dL/dA* of " + std::to_string(nA) +
                                 " values, got " + std::to_string(dL_dA.size()));
   }
-  const LatentModelConfig& cfg = model_->config();
   // Gradients are built in members (no allocation) and added to the caller's only when finite.
   Vec& g_theta = g_theta_;
-  g_theta.setZero(model_->num_parameters());
-  Vec g_z0 = Vec::Zero(cfg.latent_dim), g_c = Vec::Zero(cfg.cvae_dim);
+  g_theta.setZero(residual_->num_parameters());
+  Vec g_z0 = Vec::Zero(residual_->context_dim()), g_c = Vec::Zero(residual_->cvae_dim());
   Vec g_init = Vec::Zero(nA);
   BackwardSummary b;
   if (failed_) {
@@ -354,15 +373,15 @@ BackwardSummary TrajectoryOptimizer<T>::Backward(const Vec& dL_dA, Vec* grad, Ve
 template <class T>
 BackwardSummary TrajectoryOptimizer<T>::BackwardImplicit(const Vec& dL_dA, Vec* grad, Vec* dL_dz0, Vec* dL_dc) {
   BackwardSummary b;
-  const int nA = residual_.num_actions();
+  const int nA = residual_->num_actions();
   Vec R;
   Mat J;
-  if (!cost_->LastJacobianAt(x_star_, &R, &J)) residual_.Evaluate(a_star_, &R, &J);
+  if (!cost_->LastJacobianAt(x_star_, &R, &J)) residual_->Evaluate(a_star_, &R, &J);
   Mat H;
   if (backward_.mode == BackwardMode::kImplicitExact) {
     // Column j: grad_A [R^T (J e_j)] = (J^T J + sum_i R_i d2R_i/dA2) e_j.
     const Mat E = Mat::Identity(nA, nA);
-    residual_.TangentBackward(a_star_, E, J, R.replicate(1, nA), &H, nullptr, nullptr, nullptr);
+    residual_->TangentBackward(a_star_, E, J, R.replicate(1, nA), &H, nullptr, nullptr, nullptr);
     H = (0.5 * (H + H.transpose())).eval();
   } else {
     H.noalias() = J.transpose() * J;
@@ -403,7 +422,7 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardImplicit(const Vec& dL_dA, Vec* 
   const Mat Rbar = -(J * v);
   const Mat Rdotbar = -R;
   Mat Abar, z0bar, cbar;
-  residual_.TangentBackward(a_star_, v, Rbar, Rdotbar, &Abar, &z0bar, &cbar, grad);
+  residual_->TangentBackward(a_star_, v, Rbar, Rdotbar, &Abar, &z0bar, &cbar, grad);
   *dL_dz0 = z0bar.col(0);
   *dL_dc = cbar.col(0);
   return b;
@@ -413,8 +432,7 @@ template <class T>
 BackwardSummary TrajectoryOptimizer<T>::BackwardUnrolled(const Vec& dL_dA, int max_steps, Vec* grad, Vec* dL_dz0,
                                                          Vec* dL_dc, Vec* dL_dinit) {
   BackwardSummary b;
-  const int nA = residual_.num_actions(), nR = residual_.num_residuals();
-  const LatentModelConfig& cfg = model_->config();
+  const int nA = residual_->num_actions(), nR = residual_->num_residuals();
   Vec xbar = dL_dA;
   Vec R;
   Mat J, Abar, z0bar, cbar;
@@ -423,7 +441,7 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardUnrolled(const Vec& dL_dA, int m
   for (int j = static_cast<int>(steps_.size()) - 1; j >= first; --j) {
     const Step& st = steps_[j];
     const Vec x = st.x.template cast<T>();
-    residual_.Evaluate(x, &R, &J);
+    residual_->Evaluate(x, &R, &J);
     // With P = diag(free): delta = -(P J^T J P + mu I)^{-1} P J^T R, u = x + delta,
     // x+ = (1 - s) x + s clamp(u). The active set is held fixed (it is piecewise constant).
     Mat Jf = J;
@@ -461,10 +479,10 @@ BackwardSummary TrajectoryOptimizer<T>::BackwardUnrolled(const Vec& dL_dA, int m
     Rbar.col(1) = -q;
     Rdotbar.col(0) = -p;
     Rdotbar.col(1) = -q;
-    residual_.TangentBackward(x, V, Rbar, Rdotbar, &Abar, &z0bar, &cbar, grad);
+    residual_->TangentBackward(x, V, Rbar, Rdotbar, &Abar, &z0bar, &cbar, grad);
     xbar_prev += Abar.col(0) + Abar.col(1);
     *dL_dz0 += z0bar.rowwise().sum();
-    if (cfg.cvae_dim > 0) *dL_dc += cbar.rowwise().sum();
+    if (residual_->cvae_dim() > 0) *dL_dc += cbar.rowwise().sum();
     xbar = xbar_prev;
     ++b.steps;
   }

@@ -129,7 +129,11 @@ class TrajectoryOptimizer {
   using Vec = nn::Vector<T>;
   using Mat = nn::Matrix<T>;
 
+  /// DiffTOP's imitation-learning problem over `model` (a TrajectoryResidual owned by the optimizer).
   TrajectoryOptimizer(const LatentModel<T>* model, const SolverConfig& solver, const BackwardConfig& backward);
+  /// Any residual problem (policy/residual_problem.h), not owned: it must outlive the optimizer and is used
+  /// by it alone while it solves (e.g. rl/'s ReturnResidual, DiffTOP-RL's planning problem).
+  TrajectoryOptimizer(ResidualProblem<T>* problem, const SolverConfig& solver, const BackwardConfig& backward);
   ~TrajectoryOptimizer();
   TrajectoryOptimizer(const TrajectoryOptimizer&) = delete;
   TrajectoryOptimizer& operator=(const TrajectoryOptimizer&) = delete;
@@ -139,13 +143,15 @@ class TrajectoryOptimizer {
   SolveSummary Solve(const Vec& z0, const Vec& c, const Vec& A_init, Vec* A_star);
 
   /// Gradients of a loss L(A*) of the last Solve: given dL/dA*, ACCUMULATES dL/dtheta into *grad
-  /// (model().num_parameters()) and writes dL/dz0 and dL/dc (each may be null). dL/dA_init (unrolled
+  /// (problem().num_parameters()) and writes dL/dz0 and dL/dc (each may be null). dL/dA_init (unrolled
   /// modes only; zero otherwise) goes to *dL_dinit if not null.
   BackwardSummary Backward(const Vec& dL_dA, Vec* grad, Vec* dL_dz0, Vec* dL_dc, Vec* dL_dinit = nullptr);
 
   const SolverConfig& solver_config() const { return solver_; }
   const BackwardConfig& backward_config() const { return backward_; }
-  const LatentModel<T>& model() const { return *model_; }
+  /// The IL model (first constructor only; std::logic_error otherwise).
+  const LatentModel<T>& model() const;
+  const ResidualProblem<T>& problem() const { return *residual_; }
   /// FLOPs of the network products in the last Solve (primal and tangent passes).
   double last_solve_flops() const { return solve_flops_; }
 
@@ -167,10 +173,11 @@ class TrajectoryOptimizer {
                                    Vec* dL_dinit);
   Eigen::VectorXd Clamp(const Eigen::VectorXd& x) const;
 
-  const LatentModel<T>* model_;
+  const LatentModel<T>* model_ = nullptr;  // the IL model, or null for a problem given directly
   SolverConfig solver_;
   BackwardConfig backward_;
-  TrajectoryResidual<T> residual_;
+  std::unique_ptr<TrajectoryResidual<T>> owned_residual_;  // the IL problem (first constructor)
+  ResidualProblem<T>* residual_;
   std::unique_ptr<CeresCost> cost_;
   std::vector<Step> steps_;
   Vec a_star_;

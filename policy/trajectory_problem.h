@@ -39,6 +39,7 @@
 #include "core/nn/sequential.h"
 #include "core/rng.h"
 #include "core/yaml_io.h"
+#include "policy/residual_problem.h"
 
 namespace difftop {
 
@@ -131,35 +132,39 @@ class LatentModel {
   nn::Sequential<T> cost_;      // the scorer G in the scalar_chunk form
 };
 
-/// R(A) and its derivatives for one problem instance (z_0, c). Not thread-safe: one per thread.
+/// R(A) and its derivatives for one problem instance (z_0, c): the ResidualProblem
+/// (policy/residual_problem.h) of DiffTOP's imitation learning. Not thread-safe: one per thread.
 template <class T>
-class TrajectoryResidual {
+class TrajectoryResidual final : public ResidualProblem<T> {
  public:
   explicit TrajectoryResidual(const LatentModel<T>* model);
 
-  int num_actions() const { return model_->config().num_actions(); }
-  int num_residuals() const { return model_->config().num_residuals(); }
+  int num_actions() const override { return model_->config().num_actions(); }
+  int num_residuals() const override { return model_->config().num_residuals(); }
+  nn::Index num_parameters() const override { return model_->num_parameters(); }
+  int context_dim() const override { return model_->config().latent_dim; }
+  int cvae_dim() const override { return model_->config().cvae_dim; }
   const LatentModel<T>& model() const { return *model_; }
 
   /// Sets the problem instance: z0 (latent_dim), c (cvae_dim; empty when cvae_dim = 0).
-  void SetContext(const nn::Vector<T>& z0, const nn::Vector<T>& c);
+  void SetContext(const nn::Vector<T>& z0, const nn::Vector<T>& c) override;
   const nn::Vector<T>& z0() const { return z0_; }
   const nn::Vector<T>& c() const { return c_; }
   /// The reference chunk a_ref of the magnitude residuals when magnitude_reference is "init"
   /// (num_actions values; TrajectoryOptimizer::Solve sets it to its initial actions).
-  void SetAnchor(const nn::Vector<T>& a_ref);
+  void SetAnchor(const nn::Vector<T>& a_ref) override;
 
   /// R (num_residuals) and, if J is not null, J = dR/dA (num_residuals x num_actions, column-major).
   /// A has num_actions values, a_k = A[k * na : (k + 1) * na]. Returns false (and leaves R, J
   /// unspecified) if anything is not finite.
-  bool Evaluate(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J);
+  bool Evaluate(const nn::Vector<T>& A, nn::Vector<T>* R, nn::Matrix<T>* J) override;
 
   /// J at the point of the immediately preceding Evaluate (which may have skipped J): reuses that call's
   /// forward pass. Only valid if nothing (no other Evaluate, SetContext or parameter change) happened in
   /// between; returns false if J is not finite.
-  bool JacobianAtLastPoint(nn::Matrix<T>* J);
+  bool JacobianAtLastPoint(nn::Matrix<T>* J) override;
   /// Counts Evaluate / SetContext calls (so a caller can tell whether the last point is still current).
-  uint64_t generation() const { return generation_; }
+  uint64_t generation() const override { return generation_; }
 
   /// For B directions V (num_actions x B) and adjoints Rbar, Rdotbar (num_residuals x B; an empty Rbar
   /// means zero), with S_b = <Rbar_b, R(A)> + <Rdotbar_b, J(A) V_b>: writes Abar (num_actions x B,
@@ -167,11 +172,11 @@ class TrajectoryResidual {
   /// ACCUMULATES sum_b dS_b/dtheta into *grad (model().num_parameters()).
   void TangentBackward(const nn::Vector<T>& A, const nn::Matrix<T>& V, const nn::Matrix<T>& Rbar,
                        const nn::Matrix<T>& Rdotbar, nn::Matrix<T>* Abar, nn::Matrix<T>* z0bar,
-                       nn::Matrix<T>* cbar, nn::Vector<T>* grad);
+                       nn::Matrix<T>* cbar, nn::Vector<T>* grad) override;
 
   /// Floating-point operations of the last Evaluate (for GFLOP/s figures): 2 * MACs of the network
   /// products, primal and tangent.
-  double last_evaluate_flops() const { return flops_; }
+  double last_evaluate_flops() const override { return flops_; }
 
  private:
   using Ws = typename nn::Sequential<T>::Workspace;

@@ -22,12 +22,17 @@ struct RlUpdateInfo {
   double value_loss = 0.0;
   double pi_loss = 0.0;
   double grad_norm = 0.0;
+  /// DiffTOP-RL's policy-gradient loss (has_pg: computed in this update) and its solves or backward
+  /// passes that gave no gradient.
+  bool has_pg = false;
+  double pg_loss = 0.0;
+  int pg_solver_failures = 0;
 };
 
 class RlAgent {
  public:
   virtual ~RlAgent() = default;
-  /// "tdmpc"
+  /// "tdmpc" or "difftop_rl"
   virtual std::string kind() const = 0;
   /// The action (in [-1, 1]^A) for `obs` at environment step `env_step` (schedules follow it);
   /// `first_step`: the episode's first action; `eval`: no exploration.

@@ -7,7 +7,7 @@
 
 namespace difftop {
 
-Eigen::RowVectorXf EstimateValue(LatentModel* model, const Eigen::MatrixXf& Z0,
+Eigen::RowVectorXf EstimateValue(PlanningModel* model, const Eigen::MatrixXf& Z0,
                                  const std::vector<Eigen::MatrixXf>& actions, double discount, Rng* rng) {
   Eigen::MatrixXf z = Z0, z_next, r, v;
   Eigen::RowVectorXf G = Eigen::RowVectorXf::Zero(Z0.cols());
@@ -38,7 +38,7 @@ void Mppi::InitialMean(int horizon, int action_dim, bool first_step) {
   mean_ = std::move(mean);
 }
 
-void Mppi::PolicyTrajectories(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+void Mppi::PolicyTrajectories(PlanningModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
                               Rng* rng) {
   const int num_pi = static_cast<int>(config_.mixture_coef * config_.num_samples);
   pi_actions_.assign(request.horizon, Eigen::MatrixXf(model->action_dim(), num_pi));
@@ -100,7 +100,7 @@ Eigen::VectorXf Mppi::FitElites(const Eigen::RowVectorXf& value, const PlanReque
   return w;
 }
 
-Eigen::VectorXf Mppi::Plan(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+Eigen::VectorXf Mppi::Plan(PlanningModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
                            Rng* rng) {
   if (request.horizon < 1) throw std::invalid_argument("Mppi::Plan: horizon must be >= 1");
   if (z0.size() != model->latent_dim())

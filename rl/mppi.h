@@ -50,7 +50,7 @@ class Mppi final : public Planner {
  public:
   /// Throws std::invalid_argument ("Mppi: invalid config: ...") for a config that breaks its constraints.
   explicit Mppi(const MppiConfig& config);
-  Eigen::VectorXf Plan(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+  Eigen::VectorXf Plan(PlanningModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
                        Rng* rng) override;
   /// The mean of the last plan (A x H: one column per step), for the warm start and for tests.
   const Eigen::MatrixXf& mean() const { return mean_; }
@@ -58,7 +58,7 @@ class Mppi final : public Planner {
 
  private:
   void InitialMean(int horizon, int action_dim, bool first_step);
-  void PolicyTrajectories(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+  void PolicyTrajectories(PlanningModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
                           Rng* rng);
   void SampleActions(const Eigen::MatrixXf& std, Rng* rng);
   // Refits mean and std to the elites; returns the elites' weights and fills elites_.

@@ -178,6 +178,10 @@ void OnlineLoop::UpdateAgent(int new_transitions, Json* line) {
     (*line)["model_loss"] = info.model_loss;
     (*line)["pi_loss"] = info.pi_loss;
     (*line)["grad_norm"] = info.grad_norm;
+    if (info.has_pg) {
+      (*line)["pg_loss"] = info.pg_loss;
+      (*line)["pg_failures"] = info.pg_solver_failures;
+    }
     (*line)["update_ms"] = 1e3 * Seconds(t0) / static_cast<double>(n);
   }
 }

@@ -1,5 +1,5 @@
 #pragma once
-/// Planning over a learned latent model: the model interface a planner sees (LatentModel) and the
+/// Planning over a learned latent model: the model interface a planner sees (PlanningModel) and the
 /// planner interface (Planner) that MPPI implements (rl/mppi.h) and a trajectory optimizer can implement
 /// too (issue 16's DiffTOP-RL: Levenberg-Marquardt over the same objective), so agents take either.
 ///
@@ -15,9 +15,9 @@
 namespace difftop {
 
 /// A learned latent model as planners use it. Implementations keep their own scratch (not thread-safe).
-class LatentModel {
+class PlanningModel {
  public:
-  virtual ~LatentModel() = default;
+  virtual ~PlanningModel() = default;
   virtual int latent_dim() const = 0;
   virtual int action_dim() const = 0;
   /// Z_next = d(Z, A) and R = R(Z, A) (1 x N).
@@ -44,13 +44,13 @@ class Planner {
  public:
   virtual ~Planner() = default;
   /// The action (action_dim values in [-1, 1]) to take at latent z0.
-  virtual Eigen::VectorXf Plan(LatentModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+  virtual Eigen::VectorXf Plan(PlanningModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
                                Rng* rng) = 0;
 };
 
 /// G for each column of the action sequence `actions` (H matrices, A x N) from latent columns Z0
 /// (latent_dim x N): the objective in the file comment. NaN values are returned as 0 (as the reference).
-Eigen::RowVectorXf EstimateValue(LatentModel* model, const Eigen::MatrixXf& Z0,
+Eigen::RowVectorXf EstimateValue(PlanningModel* model, const Eigen::MatrixXf& Z0,
                                  const std::vector<Eigen::MatrixXf>& actions, double discount, Rng* rng);
 
 }  // namespace difftop

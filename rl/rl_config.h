@@ -5,6 +5,7 @@
 /// rl/configs/tdmpc.yaml is the CPU-sized default (docs/rl.md).
 
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "rl/online_loop.h"
@@ -17,6 +18,9 @@ struct RlConfig {
   MppiConfig planner;
   TdmpcTrainConfig train;
   LoopConfig loop;
+  /// DiffTOP-RL's planner and policy-gradient loss (rl/difftop_rl.h; rl/configs/difftop_rl.yaml). Absent
+  /// from TD-MPC configs; --agent difftop_rl without it takes the defaults.
+  std::optional<DifftopRlConfig> difftop;
 
   template <class A>
   void Serialize(A* a) {
@@ -24,11 +28,12 @@ struct RlConfig {
     a->Visit("planner", &planner);
     a->Visit("train", &train);
     a->Visit("loop", &loop);
+    a->Visit("difftop", &difftop);
   }
 };
 
 /// The agents `difftop rl --agent` offers.
-inline std::vector<std::string> RlAgentKinds() { return {"tdmpc"}; }
+inline std::vector<std::string> RlAgentKinds() { return {"tdmpc", "difftop_rl"}; }
 
 /// The agent of kind `kind` (one of RlAgentKinds(); std::invalid_argument otherwise).
 inline std::unique_ptr<RlAgent> MakeRlAgent(const std::string& kind, const RlConfig& config,
@@ -37,6 +42,11 @@ inline std::unique_ptr<RlAgent> MakeRlAgent(const std::string& kind, const RlCon
   if (kind == "tdmpc") {
     return std::make_unique<TdmpcAgent>(config.model, config.planner, config.train, obs_mode, dims,
                                         action_dim, seed);
+  }
+  if (kind == "difftop_rl") {
+    return std::make_unique<TdmpcAgent>(config.model, config.planner, config.train,
+                                        config.difftop.value_or(DifftopRlConfig{}), obs_mode, dims, action_dim,
+                                        seed);
   }
   throw std::invalid_argument("MakeRlAgent: unknown agent '" + kind + "'");
 }

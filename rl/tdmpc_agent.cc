@@ -42,6 +42,20 @@ TdmpcAgent::TdmpcAgent(const TdmpcConfig& model, const MppiConfig& planner, cons
   CheckValid(train_, "TdmpcAgent");
 }
 
+TdmpcAgent::TdmpcAgent(const TdmpcConfig& model, const MppiConfig& planner, const TdmpcTrainConfig& train,
+                       const DifftopRlConfig& difftop, const std::string& obs_mode, const ObsDims& dims,
+                       int action_dim, uint64_t seed)
+    : TdmpcAgent(model, planner, train, obs_mode, dims, action_dim, seed) {
+  CheckValid(difftop, "TdmpcAgent (difftop)");
+  difftop_ = difftop;
+  if (difftop.planner == RlPlannerKind::kLm) {
+    auto lm = std::make_unique<LmPlanner>(difftop, ReturnNetworksOf(model_));
+    lm_planner_ = lm.get();
+    planner_ = std::move(lm);
+  }
+  if (difftop.pg_loss) pg_ = std::make_unique<PolicyGradientLoss<float>>(difftop, &model_);
+}
+
 int TdmpcAgent::PlanHorizon(int64_t env_step) const {
   const int h = static_cast<int>(std::lround(train_.horizon_schedule.At(env_step)));
   return std::clamp(h, 1, model_.config().horizon);
@@ -80,14 +94,36 @@ void TdmpcAgent::Policy(const Eigen::MatrixXf& Z, double noise_std, Rng* rng, Ei
   model_.Policy(Z, noise, A);
 }
 
-RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t /*env_step*/, Rng* rng) {
+void TdmpcAgent::PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::MatrixXf* dz0, RlUpdateInfo* info) {
+  const int n = std::min<int>(difftop_->pg_batch_size, static_cast<int>(z0.cols()));
+  pg_grad_.setZero(pg_->num_parameters());
+  Eigen::MatrixXf dz;
+  PgStats stats;
+  info->pg_loss = pg_->Compute(z0.leftCols(n), PlanHorizon(env_step), difftop_->pg_coef, &dz, &pg_grad_, &stats);
+  info->has_pg = true;
+  info->pg_solver_failures = stats.solver_failures + stats.backward_failures;
+  dz0->setZero(z0.rows(), z0.cols());
+  dz0->leftCols(n) = dz;
+}
+
+RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) {
   const int H = model_.config().horizon, B = train_.batch_size;
   buffer.Sample(B, H, rng, &batch_);
   TdmpcModel<float>::Targets targets;
   model_.ComputeTargets(batch_, rng, &targets);
   Eigen::VectorXf grad = Eigen::VectorXf::Zero(model_adam_.first_moment().size());
   std::vector<Eigen::MatrixXf> zs;
-  const TdmpcLosses losses = model_.ModelLoss(batch_, targets, rng, &grad, &zs);
+  RlUpdateInfo info;
+  TdmpcModel<float>::Z0Adjoint pg_adjoint;
+  if (pg_) {
+    pg_adjoint = [&](const Eigen::MatrixXf& z0, Eigen::MatrixXf* dz0) { PgAdjoint(z0, env_step, dz0, &info); };
+  }
+  const TdmpcLosses losses = model_.ModelLoss(batch_, targets, rng, &grad, &zs, pg_adjoint);
+  if (pg_) {
+    // The problem's [dynamics, reward, q1, q2] follow the encoder in the model's parameters.
+    const Eigen::Index enc = model_.encoder_num_parameters(), pi_n = model_.pi_parameters().size();
+    grad.segment(enc, pg_grad_.size() - pi_n) += pg_grad_.head(pg_grad_.size() - pi_n);
+  }
   Eigen::VectorXf theta = model_.model_parameters();
   const nn::AdamStepInfo step = model_adam_.Step(grad, &theta);
   model_.set_model_parameters(theta);
@@ -102,6 +138,7 @@ RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t /*env_step*/
   Eigen::VectorXf pi_grad = Eigen::VectorXf::Zero(model_.pi_parameters().size());
   const double pi_loss =
       model_.PiLoss(Z, weights, model_.DrawNoise((H + 1) * B, model_.config().min_std, rng), &pi_grad);
+  if (pg_) pi_grad += pg_grad_.tail(pi_grad.size());
   Eigen::VectorXf pi_theta = model_.pi_parameters();
   pi_adam_.Step(pi_grad, &pi_theta);
   model_.set_pi_parameters(pi_theta);
@@ -110,7 +147,6 @@ RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t /*env_step*/
     target_ema_.Update(model_.target_source_parameters());
     model_.set_target_parameters(target_ema_.weights());
   }
-  RlUpdateInfo info;
   info.model_loss = losses.total;
   info.consistency_loss = losses.consistency;
   info.reward_loss = losses.reward;

@@ -1,7 +1,7 @@
 #pragma once
 /// TD-MPC as an RlAgent: TdmpcModel (rl/tdmpc_model.h) with its optimizers, the EMA target networks, the
 /// exploration and horizon schedules, and a Planner (MPPI, rl/mppi.h) that plans over the model as a
-/// LatentModel.
+/// PlanningModel.
 ///
 /// One update (the reference's TDMPC.update): sample B sequences of H steps; compute the TD targets and
 /// the target latents without gradient; one Adam step on the model loss (encoder, dynamics, reward, Q1,
@@ -9,11 +9,18 @@
 /// target_update_every updates, target = (1 - tau) target + tau online (encoder, Q1, Q2).
 /// Acting: z = h(o), then the planner with horizon round(horizon_schedule(step)) (at most model.horizon)
 /// and sampling std floor std_schedule(step).
+///
+/// DiffTOP-RL (rl/difftop_rl.h) is the same agent built with a DifftopRlConfig: kind "difftop_rl", the LM
+/// planner (or MPPI, difftop.planner), and with difftop.pg_loss the policy-gradient loss through the
+/// solver added to the model loss's gradient (dynamics, reward, critics, encoder through z_0) and to pi's,
+/// before the two Adam steps, on the latents z_0 of the same batch.
 
 #include <memory>
+#include <optional>
 
 #include "core/nn/optim.h"
 #include "rl/agent.h"
+#include "rl/difftop_rl.h"
 #include "rl/mppi.h"
 #include "rl/planner.h"
 #include "rl/tdmpc_model.h"
@@ -60,13 +67,17 @@ struct TdmpcTrainConfig {
   }
 };
 
-class TdmpcAgent final : public RlAgent, public LatentModel {
+class TdmpcAgent final : public RlAgent, public PlanningModel {
  public:
   /// `seed` initializes the networks.
   TdmpcAgent(const TdmpcConfig& model, const MppiConfig& planner, const TdmpcTrainConfig& train,
              const std::string& obs_mode, const ObsDims& dims, int action_dim, uint64_t seed);
+  /// DiffTOP-RL: the same, with `difftop`'s planner and policy-gradient loss.
+  TdmpcAgent(const TdmpcConfig& model, const MppiConfig& planner, const TdmpcTrainConfig& train,
+             const DifftopRlConfig& difftop, const std::string& obs_mode, const ObsDims& dims, int action_dim,
+             uint64_t seed);
 
-  std::string kind() const override { return "tdmpc"; }
+  std::string kind() const override { return difftop_ ? "difftop_rl" : "tdmpc"; }
   Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval,
                       Rng* rng) override;
   RlUpdateInfo Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) override;
@@ -74,7 +85,7 @@ class TdmpcAgent final : public RlAgent, public LatentModel {
   void Save(CheckpointWriter* writer) const override;
   void Load(const CheckpointReader& reader) override;
 
-  // LatentModel (the planner's view).
+  // PlanningModel (the planner's view).
   int latent_dim() const override { return model_.latent_dim(); }
   int action_dim() const override { return model_.action_dim(); }
   void Next(const Eigen::MatrixXf& Z, const Eigen::MatrixXf& A, Eigen::MatrixXf* Z_next,
@@ -86,12 +97,22 @@ class TdmpcAgent final : public RlAgent, public LatentModel {
   const TdmpcModel<float>& model() const { return model_; }
   /// The planning horizon at an environment step.
   int PlanHorizon(int64_t env_step) const;
+  /// The LM planner (DiffTOP-RL with planner: lm), else null.
+  const LmPlanner* lm_planner() const { return lm_planner_; }
 
  private:
+  // DiffTOP-RL's PG loss on the first columns of z_0: dL/dz_0 (L x B) for ModelLoss, the problem's
+  // parameter gradient into pg_grad_.
+  void PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::MatrixXf* dz0, RlUpdateInfo* info);
+
   TdmpcModel<float> model_;
   TdmpcTrainConfig train_;
   ObsDims dims_;
+  std::optional<DifftopRlConfig> difftop_;
   std::unique_ptr<Planner> planner_;
+  const LmPlanner* lm_planner_ = nullptr;
+  std::unique_ptr<PolicyGradientLoss<float>> pg_;
+  Eigen::VectorXf pg_grad_;  // [dynamics, reward, q1, q2, pi] of the last PG loss
   nn::Adam<float> model_adam_, pi_adam_;
   nn::Ema<float> target_ema_;
   int64_t updates_ = 0;

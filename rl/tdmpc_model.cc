@@ -205,6 +205,25 @@ void TdmpcModel<T>::MinQ(const Matrix& Z, const Matrix& A, bool target, Matrix* 
 }
 
 template <class T>
+void TdmpcModel<T>::MinQActionGradient(const Matrix& Z, const Matrix& A, Matrix* q, Matrix* dq_da) {
+  const int N = static_cast<int>(Z.cols());
+  const Matrix X = Concat(Z, A);
+  const Matrix& q1 = q1_.Forward(X, &piq_ws_[0]);
+  const Matrix& q2 = q2_.Forward(X, &piq_ws_[1]);
+  Matrix d1 = Matrix::Zero(1, N), d2 = Matrix::Zero(1, N);
+  q->resize(1, N);
+  for (int n = 0; n < N; ++n) {
+    const bool first = q1(0, n) <= q2(0, n);
+    (*q)(0, n) = first ? q1(0, n) : q2(0, n);
+    (first ? d1 : d2)(0, n) = T(1);
+  }
+  Matrix dx1, dx2;
+  q1_.Backward(d1, &piq_ws_[0], &dx1, nullptr);
+  q2_.Backward(d2, &piq_ws_[1], &dx2, nullptr);
+  *dq_da = dx1.bottomRows(action_dim_) + dx2.bottomRows(action_dim_);
+}
+
+template <class T>
 typename TdmpcModel<T>::Matrix TdmpcModel<T>::DrawNoise(int n, double std, Rng* rng) const {
   Matrix noise(action_dim_, n);
   const double clip = config_.noise_clip;
@@ -232,7 +251,7 @@ void TdmpcModel<T>::ComputeTargets(const Batch& batch, Rng* rng, Targets* out) {
 
 template <class T>
 TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets, Rng* rng, Vector* grad,
-                                     std::vector<Matrix>* zs) {
+                                     std::vector<Matrix>* zs, const Z0Adjoint& z0_adjoint) {
   const int H = batch.horizon(), B = batch.batch_size(), L = latent_dim_;
   if (H < 1 || B < 1 || static_cast<int>(targets.td.size()) != H)
     throw std::invalid_argument("ModelLoss: batch / targets");
@@ -265,14 +284,21 @@ TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets,
   }
   loss.total = loss.consistency + loss.reward + loss.value;
   if (zs != nullptr) *zs = z_;
-  if (grad != nullptr) UnrollBackward(batch, &dz, dr, dq1, dq2, grad);
+  if (grad == nullptr) return loss;
+  Matrix dz0_extra;
+  if (z0_adjoint) {
+    z0_adjoint(z_[0], &dz0_extra);
+    if (dz0_extra.rows() != L || dz0_extra.cols() != B)
+      throw std::invalid_argument("ModelLoss: the z0 adjoint must be latent_dim x batch");
+  }
+  UnrollBackward(batch, &dz, dr, dq1, dq2, z0_adjoint ? &dz0_extra : nullptr, grad);
   return loss;
 }
 
 template <class T>
 void TdmpcModel<T>::UnrollBackward(const Batch& batch, std::vector<Matrix>* dz, const std::vector<Matrix>& dr,
                                    const std::vector<Matrix>& dq1, const std::vector<Matrix>& dq2,
-                                   Vector* grad) {
+                                   const Matrix* dz0_extra, Vector* grad) {
   const int H = batch.horizon(), L = latent_dim_;
   if (grad->size() != model_parameters().size()) throw std::invalid_argument("ModelLoss: gradient size");
   Vector g_enc = Vector::Zero(encoder_->num_parameters()), g_dyn = Vector::Zero(dynamics_.num_parameters()),
@@ -290,6 +316,7 @@ void TdmpcModel<T>::UnrollBackward(const Batch& batch, std::vector<Matrix>* dz, 
     dx_sum += dx;
     carry = dx_sum.topRows(L);
   }
+  if (dz0_extra != nullptr) carry += *dz0_extra;
   encoder_->Backward(carry, &enc_ws_, &g_enc);
   nn::Index o = 0;
   for (const Vector* g : {&g_enc, &g_dyn, &g_rew, &g_q1, &g_q2}) {

@@ -30,6 +30,7 @@
 ///
 /// T = float for training, double for the finite-difference tests of ModelLoss and PiLoss.
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -112,6 +113,16 @@ class TdmpcModel {
   void set_target_parameters(const Vector& theta);
   std::vector<nn::ParameterTensor> target_tensors() const;
 
+  /// The online networks (DiffTOP-RL's return problem reads them: rl/return_residual.h).
+  const nn::Sequential<T>& dynamics() const { return dynamics_; }
+  const nn::Sequential<T>& reward() const { return reward_; }
+  const nn::Sequential<T>& q1() const { return q1_; }
+  const nn::Sequential<T>& q2() const { return q2_; }
+  const nn::Sequential<T>& pi() const { return pi_; }
+  /// Sizes of the encoder's parameters (the first entries of model_parameters()) and of the heads
+  /// [dynamics, reward, q1, q2] that follow it.
+  nn::Index encoder_num_parameters() const { return encoder_->num_parameters(); }
+
   /// z = h(obs) (L x B), online encoder; `ctx.training` augments images.
   void Encode(const ObsBatchT<T>& obs, const nn::ForwardContext& ctx, Matrix* z);
   /// Z_next = d(Z, A), R = R(Z, A).
@@ -120,16 +131,24 @@ class TdmpcModel {
   void Policy(const Matrix& Z, const Matrix& noise, Matrix* A);
   /// min(Q1, Q2)(Z, A) of the online (target = false) or target critics.
   void MinQ(const Matrix& Z, const Matrix& A, bool target, Matrix* q);
+  /// min(Q1, Q2)(Z, A) of the online critics (1 x N) and its gradient with respect to A (A x N; the
+  /// smaller critic's, per column), without parameter gradients.
+  void MinQActionGradient(const Matrix& Z, const Matrix& A, Matrix* q, Matrix* dq_da);
   /// std * clip(N(0, 1), -noise_clip, noise_clip), A x N (std: config().min_std in the losses).
   Matrix DrawNoise(int n, double std, Rng* rng) const;
 
   /// The targets of `batch` (pi noise and image augmentation from `rng`).
   void ComputeTargets(const Batch& batch, Rng* rng, Targets* out);
+  /// An extra loss on z_0 = h(o_0): called with z_0 (L x B) after the forward pass, it writes dL_extra/dz_0
+  /// (L x B), which the backward pass adds into the encoder's gradient (DiffTOP-RL's policy-gradient
+  /// loss through the solver starts from the same z_0).
+  using Z0Adjoint = std::function<void(const Matrix& z0, Matrix* dz0)>;
   /// L (see the file comment) for fixed targets; accumulates dL/d(model parameters) into *grad (if not
   /// null; size model_parameters().size()). `zs` (if not null) receives z_0..z_H (L x B each).
-  /// `rng` augments images (nullptr: no augmentation).
+  /// `rng` augments images (nullptr: no augmentation). `z0_adjoint` (if set, and grad is not null) adds
+  /// its dL/dz_0 to the encoder's backward pass.
   TdmpcLosses ModelLoss(const Batch& batch, const Targets& targets, Rng* rng, Vector* grad,
-                        std::vector<Matrix>* zs);
+                        std::vector<Matrix>* zs, const Z0Adjoint& z0_adjoint = nullptr);
   /// L_pi = -sum_n weight_n min(Q1, Q2)(z_n, pi(z_n) + noise_n) for latent columns Z (L x N), weights
   /// (1 x N) and noise (A x N); accumulates dL_pi/d(pi parameters) into *grad (if not null).
   double PiLoss(const Matrix& Z, const Matrix& weights, const Matrix& noise, Vector* grad);
@@ -139,7 +158,8 @@ class TdmpcModel {
   Matrix Concat(const Matrix& Z, const Matrix& A) const;
   // Backward of ModelLoss's unrolled forward; writes the per-network gradients.
   void UnrollBackward(const Batch& batch, std::vector<Matrix>* dz_cons, const std::vector<Matrix>& dr,
-                      const std::vector<Matrix>& dq1, const std::vector<Matrix>& dq2, Vector* grad);
+                      const std::vector<Matrix>& dq1, const std::vector<Matrix>& dq2, const Matrix* dz0_extra,
+                      Vector* grad);
 
   TdmpcConfig config_;
   std::string obs_mode_;

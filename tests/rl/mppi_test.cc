@@ -8,7 +8,7 @@ namespace difftop {
 namespace {
 
 // z' = z + a, R = -|z + a - goal|^2, V = 0, pi = `policy_action` everywhere.
-class QuadraticModel final : public LatentModel {
+class QuadraticModel final : public PlanningModel {
  public:
   explicit QuadraticModel(Eigen::Vector2f goal, Eigen::Vector2f policy_action = Eigen::Vector2f::Zero())
       : goal_(goal), policy_action_(policy_action) {}
@@ -49,7 +49,7 @@ PlanRequest Request(int horizon) {
 }
 
 // R = -|a - c|^2 whatever the latent, V = 0: every step's optimum is c.
-class SeparableModel final : public LatentModel {
+class SeparableModel final : public PlanningModel {
  public:
   explicit SeparableModel(Eigen::Vector2f c) : c_(c) {}
   int latent_dim() const override { return 2; }

@@ -1,0 +1,148 @@
+#pragma once
+/// DiffTOP-RL (Wan et al., the RL half of DiffTOP / DiffTORI, on TD-MPC): the same TOLD model and losses
+/// as TD-MPC (rl/tdmpc_model.h), plus
+///   planning:  the action sequence is the Levenberg-Marquardt solution of max_A G(A) over the learned
+///              latent model (rl/return_residual.h: the return as square-root residuals), in the box
+///              [-1, 1], started from pi's rollout a_k = pi(z_k) along the model; the first action is
+///              executed (plus N(0, std_schedule(step)^2) exploration noise when training);
+///   loss:      L_pg = -pg_coef mean_n min(Q1, Q2)(z_n, a*_0(theta, z_n)) over the first pg_batch_size
+///              latents z_n = h(o_0) of the update's batch, differentiated through the solver (policy/'s
+///              backward modes) into the dynamics, reward, Q1, Q2 and pi parameters of the problem and,
+///              through z_n, into the encoder. The outer critic that scores a*_0 is held fixed (its
+///              parameters and its z input get no gradient, as in TD-MPC's pi loss): the loss trains the
+///              model to produce solutions the critic values, not the critic to value them higher.
+/// Ablations (config switches): pg_loss: false (LM planning only: TD-MPC's losses) and planner: mppi
+/// (act with MPPI, rl/mppi.h, while training with the PG loss).
+///
+/// The dynamics, reward and critics have a parameter gradient from both the model loss and L_pg; pi from
+/// its own loss and L_pg (through the terminal value and, in the unrolled modes, the initializer; the
+/// implicit modes give no initializer gradient: the optimum does not depend on where the solve starts).
+
+#include <memory>
+#include <vector>
+
+#include "core/yaml_io.h"
+#include "policy/trajectory_optimizer.h"
+#include "rl/planner.h"
+#include "rl/return_residual.h"
+#include "rl/tdmpc_model.h"
+
+namespace difftop {
+
+enum class RlPlannerKind { kLm, kMppi };
+DIFFTOP_ENUM_NAMES(RlPlannerKind, {RlPlannerKind::kLm, "lm"}, {RlPlannerKind::kMppi, "mppi"})
+
+struct DifftopRlConfig {
+  /// How the agent acts: lm (the paper) or mppi (the ablation; the PG loss still solves with LM).
+  RlPlannerKind planner = RlPlannerKind::kLm;
+  /// The policy-gradient loss through the solver (false: the ablation "planning by LM only").
+  bool pg_loss = true;
+  double pg_coef = 1.0;
+  /// Latents of each update's batch that get a PG solve (the first ones: the batch is random).
+  int pg_batch_size = 32;
+  SolverConfig solver = [] {
+    SolverConfig c;
+    c.max_iterations = 10;
+    c.damping = 1.0;
+    return c;
+  }();
+  BackwardConfig backward = [] {
+    BackwardConfig c;
+    c.mode = BackwardMode::kImplicitGn;
+    c.implicit_damping = 0.05;
+    return c;
+  }();
+  ReturnResidualConfig residual;
+
+  template <class A>
+  void Serialize(A* a) {
+    a->Visit("planner", &planner);
+    a->Visit("pg_loss", &pg_loss);
+    a->Visit("pg_coef", &pg_coef, Constraint::NonNegative());
+    a->Visit("pg_batch_size", &pg_batch_size, Constraint::Range(1, 100000));
+    a->Visit("solver", &solver);
+    a->Visit("backward", &backward);
+    a->Visit("residual", &residual);
+    a->Require(solver.action_lower == -1.0 && solver.action_upper == 1.0,
+               "the actions are normalized: keep solver.action_lower = -1 and action_upper = 1");
+  }
+};
+
+/// One ReturnResidual and its TrajectoryOptimizer per planning horizon (the horizon follows a
+/// schedule), made on first use, over fixed networks.
+template <class T>
+class ReturnSolvers {
+ public:
+  ReturnSolvers(const DifftopRlConfig& config, const ReturnNetworks<T>& nets) : config_(config), nets_(nets) {}
+  struct Entry {
+    std::unique_ptr<ReturnResidual<T>> residual;
+    std::unique_ptr<TrajectoryOptimizer<T>> optimizer;
+  };
+  /// The solver of horizon H and discount gamma (a different gamma rebuilds it).
+  Entry& At(int horizon, double discount);
+  const ReturnNetworks<T>& networks() const { return nets_; }
+
+ private:
+  DifftopRlConfig config_;
+  ReturnNetworks<T> nets_;
+  std::vector<Entry> entries_;  // index: horizon
+  std::vector<double> discounts_;
+};
+
+/// The LM planner over a TD-MPC model's networks: Plan ignores the PlanningModel's functions (it reads
+/// the networks given here) but keeps the Planner interface, so agents take MPPI or LM alike.
+class LmPlanner final : public Planner {
+ public:
+  LmPlanner(const DifftopRlConfig& config, const ReturnNetworks<float>& nets);
+  Eigen::VectorXf Plan(PlanningModel* model, const Eigen::VectorXf& z0, const PlanRequest& request,
+                       Rng* rng) override;
+  /// The last solve and its start (pi's rollout), for tests and logs.
+  const SolveSummary& last_summary() const { return summary_; }
+  const Eigen::VectorXf& last_solution() const { return a_star_; }
+  const Eigen::VectorXf& last_init() const { return a_init_; }
+  int64_t solver_failures() const { return failures_; }
+
+ private:
+  ReturnSolvers<float> solvers_;
+  SolveSummary summary_;
+  Eigen::VectorXf a_star_, a_init_;
+  int64_t failures_ = 0;
+};
+
+/// What one PG loss computed.
+struct PgStats {
+  int problems = 0;
+  int solver_failures = 0;    // solves that fell back to pi's rollout (no gradient)
+  int backward_failures = 0;  // backward passes that gave no gradient
+  double mean_iterations = 0.0;
+};
+
+/// L_pg through the solver on a TD-MPC model (the file comment). T = float for training, double for the
+/// finite-difference tests.
+template <class T>
+class PolicyGradientLoss {
+ public:
+  using Matrix = nn::Matrix<T>;
+  using Vector = nn::Vector<T>;
+  /// `model` must outlive this object (its networks are read at every call).
+  PolicyGradientLoss(const DifftopRlConfig& config, TdmpcModel<T>* model);
+  /// L_pg for the latent columns Z0 (L x N) with planning horizon `horizon`: returns
+  /// -coef / N sum_n min(Q1, Q2)(z_n, a*_0(z_n)); writes dL/dZ0 (L x N) to *dZ0 and ACCUMULATES dL/dtheta
+  /// into *grad in the layout [dynamics, reward, q1, q2, pi] (num_parameters()); either may be null.
+  double Compute(const Matrix& Z0, int horizon, double coef, Matrix* dZ0, Vector* grad, PgStats* stats = nullptr);
+  nn::Index num_parameters() const;
+
+ private:
+  // dL/dA* for a solution A* from z (the fixed outer critic at a*_0); returns the loss term.
+  double OuterCritic(const Vector& z, const Vector& a_star, T weight, Vector* dL_dA);
+  DifftopRlConfig config_;
+  TdmpcModel<T>* model_;
+  ReturnSolvers<T> solvers_;
+};
+
+extern template class ReturnSolvers<float>;
+extern template class ReturnSolvers<double>;
+extern template class PolicyGradientLoss<float>;
+extern template class PolicyGradientLoss<double>;
+
+}  // namespace difftop
