@@ -62,6 +62,39 @@ TEST_F(RlCommand, TrainsWritesItsFilesAndResumes) {
   EXPECT_EQ(ReadJsonLines(Path("run/train_log.jsonl")).size(), 3u);
 }
 
+TEST_F(RlCommand, DifftopRlTrainsWithThePgLossAndResumes) {
+  // The tiny config has no `difftop` section: the agent's defaults, written into the resolved config.
+  std::string err;
+  ASSERT_EQ(Rl({"--agent", "difftop_rl", "--steps", "80"}, &err), 0) << err;
+  const std::string config = ReadFile(Path("run/config.yaml"));
+  EXPECT_NE(config.find("difftop:"), std::string::npos) << config;
+  EXPECT_NE(config.find("pg_loss: true"), std::string::npos) << config;
+  std::vector<Json> log = ReadJsonLines(Path("run/train_log.jsonl"));
+  ASSERT_EQ(log.size(), 2u);
+  EXPECT_TRUE(log[1].contains("pg_loss"));
+  EXPECT_TRUE(log[1].contains("act_ms"));     // LM planning time per action
+  EXPECT_TRUE(log[1].contains("update_ms"));  // model + PG update time
+  ASSERT_EQ(Rl({"--agent", "difftop_rl", "--steps", "120", "--resume"}, &err), 0) << err;
+  EXPECT_EQ(ReadJsonLines(Path("run/train_log.jsonl")).size(), 3u);
+  // Resuming a DiffTOP-RL run as TD-MPC is an error (the checkpoint holds another agent).
+  EXPECT_NE(Rl({"--agent", "tdmpc", "--steps", "160", "--resume"}, &err), 0);
+}
+
+TEST_F(RlCommand, DifftopRlAblationsAreConfigSwitches) {
+  std::ofstream(Path("tiny.yaml"), std::ios::app) << "difftop: {planner: mppi, pg_loss: true, pg_batch_size: 4}\n";
+  std::string err;
+  ASSERT_EQ(Rl({"--agent", "difftop_rl", "--steps", "80"}, &err), 0) << err;
+  EXPECT_NE(ReadFile(Path("run/config.yaml")).find("planner: mppi"), std::string::npos);
+  EXPECT_TRUE(ReadJsonLines(Path("run/train_log.jsonl"))[1].contains("pg_loss"));
+  std::ofstream(Path("bad.yaml")) << "difftop: {planner: cem}\n";
+  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--agent", "difftop_rl", "--config", Path("bad.yaml"), "--out",
+                              Path("run2"), "--steps", "10"},
+                             &err),
+            2);
+  EXPECT_NE(err.find("bad.yaml:1:11: 'planner' in rl.difftop = 'cem': expected planner to be one of: lm, mppi"), std::string::npos)
+      << err;
+}
+
 // The log without its times, and every network tensor of the checkpoint.
 std::vector<std::string> LogWithoutTimes(const std::string& dir) {
   std::vector<std::string> out;
@@ -124,7 +157,7 @@ TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
   EXPECT_EQ(Rl({"--steps", "80", "--obs", "pointcloud"}, &err), 2);
   EXPECT_NE(err.find("--obs: expected state or rgb"), std::string::npos) << err;
   EXPECT_EQ(Rl({"--steps", "80", "--agent", "ppo"}, &err), 2);
-  EXPECT_NE(err.find("--agent: unknown agent 'ppo' (available: tdmpc)"), std::string::npos) << err;
+  EXPECT_NE(err.find("--agent: unknown agent 'ppo' (available: tdmpc, difftop_rl)"), std::string::npos) << err;
   EXPECT_EQ(Rl({"--steps", "0"}, &err), 2);
   EXPECT_NE(err.find("--steps: 0 is out of range"), std::string::npos) << err;
   EXPECT_EQ(Rl({"--steps", "80", "--resume"}, &err), 2);
