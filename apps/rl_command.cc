@@ -92,7 +92,8 @@ void WriteReturnsPlot(const std::string& out_dir, const std::string& title) {
 // section takes its defaults, written into the resolved config.
 RlConfig LoadRlConfig(const ParsedArgs& args) {
   const std::string agent = args.get("agent");
-  const std::string path = args.has("config") ? args.get("config") : RepoRoot() + "/rl/configs/" + agent + ".yaml";
+  const std::string path =
+      args.has("config") ? args.get("config") : RepoRoot() + "/rl/configs/" + agent + ".yaml";
   if (!FileExists(path)) throw ConfigError({"--config"}, "no such file: " + path);
   RlConfig config = LoadYamlFile<RlConfig>(path, "rl");
   if (agent == "difftop_rl" && !config.difftop) config.difftop = DifftopRlConfig{};
@@ -179,7 +180,8 @@ Command RlCommand() {
   c.spec.name = "rl";
   c.spec.summary = "train an agent online by reinforcement learning (TD-MPC, DiffTOP-RL)";
   c.spec.description =
-      "Trains an RL agent (rl/: TD-MPC with MPPI planning, or DiffTOP-RL: LM planning and the policy-gradient "
+      "Trains an RL agent (rl/: TD-MPC with MPPI planning, or DiffTOP-RL: LM planning and the "
+      "policy-gradient "
       "loss through the solver) online on a task's dense reward and writes into "
       "--out:\n"
       "train_log.jsonl (one line per episode: env_step, return, success, eval_return / eval_success on the\n"

@@ -16,21 +16,24 @@ typename ReturnSolvers<T>::Entry& ReturnSolvers<T>::At(int horizon, double disco
   if (!e.residual || discounts_[horizon] != discount) {
     e.optimizer.reset();
     e.residual = std::make_unique<ReturnResidual<T>>(nets_, horizon, discount, config_.residual);
-    e.optimizer = std::make_unique<TrajectoryOptimizer<T>>(e.residual.get(), config_.solver, config_.backward);
+    e.optimizer =
+        std::make_unique<TrajectoryOptimizer<T>>(e.residual.get(), config_.solver, config_.backward);
     discounts_[horizon] = discount;
   }
   return e;
 }
 
-LmPlanner::LmPlanner(const DifftopRlConfig& config, const ReturnNetworks<float>& nets) : solvers_(config, nets) {
+LmPlanner::LmPlanner(const DifftopRlConfig& config, const ReturnNetworks<float>& nets)
+    : solvers_(config, nets) {
   CheckValid(config, "LmPlanner");
 }
 
-Eigen::VectorXf LmPlanner::Plan(PlanningModel* /*model*/, const Eigen::VectorXf& z0, const PlanRequest& request,
-                                Rng* rng) {
+Eigen::VectorXf LmPlanner::Plan(PlanningModel* /*model*/, const Eigen::VectorXf& z0,
+                                const PlanRequest& request, Rng* rng) {
   const ReturnNetworks<float>& nets = solvers_.networks();
   if (request.horizon < 1) throw std::invalid_argument("LmPlanner::Plan: horizon must be >= 1");
-  if (z0.size() != nets.latent_dim) throw std::invalid_argument("LmPlanner::Plan: z0 does not match the model");
+  if (z0.size() != nets.latent_dim)
+    throw std::invalid_argument("LmPlanner::Plan: z0 does not match the model");
   ReturnSolvers<float>::Entry& e = solvers_.At(request.horizon, request.discount);
   e.residual->SetContext(z0, Eigen::VectorXf());
   a_init_ = e.residual->PolicyRollout();
@@ -52,8 +55,8 @@ PolicyGradientLoss<T>::PolicyGradientLoss(const DifftopRlConfig& config, TdmpcMo
 
 template <class T>
 nn::Index PolicyGradientLoss<T>::num_parameters() const {
-  return model_->dynamics().num_parameters() + model_->reward().num_parameters() + model_->q1().num_parameters() +
-         model_->q2().num_parameters() + model_->pi().num_parameters();
+  return model_->dynamics().num_parameters() + model_->reward().num_parameters() +
+         model_->q1().num_parameters() + model_->q2().num_parameters() + model_->pi().num_parameters();
 }
 
 template <class T>
@@ -70,7 +73,8 @@ template <class T>
 double PolicyGradientLoss<T>::Compute(const Matrix& Z0, int horizon, double coef, Matrix* dZ0, Vector* grad,
                                       PgStats* stats) {
   const int N = static_cast<int>(Z0.cols()), L = model_->latent_dim();
-  if (Z0.rows() != L || N < 1) throw std::invalid_argument("PolicyGradientLoss: Z0 must be latent_dim x N, N >= 1");
+  if (Z0.rows() != L || N < 1)
+    throw std::invalid_argument("PolicyGradientLoss: Z0 must be latent_dim x N, N >= 1");
   if (grad != nullptr && grad->size() != num_parameters())
     throw std::invalid_argument("PolicyGradientLoss: grad must have num_parameters() entries");
   typename ReturnSolvers<T>::Entry& e = solvers_.At(horizon, model_->config().discount);

@@ -73,7 +73,8 @@ struct DifftopRlConfig {
 template <class T>
 class ReturnSolvers {
  public:
-  ReturnSolvers(const DifftopRlConfig& config, const ReturnNetworks<T>& nets) : config_(config), nets_(nets) {}
+  ReturnSolvers(const DifftopRlConfig& config, const ReturnNetworks<T>& nets)
+      : config_(config), nets_(nets) {}
   struct Entry {
     std::unique_ptr<ReturnResidual<T>> residual;
     std::unique_ptr<TrajectoryOptimizer<T>> optimizer;
@@ -129,7 +130,8 @@ class PolicyGradientLoss {
   /// L_pg for the latent columns Z0 (L x N) with planning horizon `horizon`: returns
   /// -coef / N sum_n min(Q1, Q2)(z_n, a*_0(z_n)); writes dL/dZ0 (L x N) to *dZ0 and ACCUMULATES dL/dtheta
   /// into *grad in the layout [dynamics, reward, q1, q2, pi] (num_parameters()); either may be null.
-  double Compute(const Matrix& Z0, int horizon, double coef, Matrix* dZ0, Vector* grad, PgStats* stats = nullptr);
+  double Compute(const Matrix& Z0, int horizon, double coef, Matrix* dZ0, Vector* grad,
+                 PgStats* stats = nullptr);
   nn::Index num_parameters() const;
 
  private:

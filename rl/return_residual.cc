@@ -10,7 +10,12 @@ namespace difftop {
 template <class T>
 ReturnResidual<T>::ReturnResidual(const ReturnNetworks<T>& nets, int horizon, double discount,
                                   const ReturnResidualConfig& config)
-    : nets_(nets), horizon_(horizon), nz_(nets.latent_dim), na_(nets.action_dim), discount_(discount), config_(config) {
+    : nets_(nets),
+      horizon_(horizon),
+      nz_(nets.latent_dim),
+      na_(nets.action_dim),
+      discount_(discount),
+      config_(config) {
   if (!nets.dynamics || !nets.reward || !nets.q1 || !nets.q2 || !nets.pi) {
     throw std::invalid_argument("ReturnResidual: every network (dynamics, reward, q1, q2, pi) is needed");
   }
@@ -73,7 +78,8 @@ void ReturnResidual<T>::SetAnchor(const Vec& A_init) {
   c_r_ = config_.reward_offset;
   c_v_ = config_.value_offset;
   if (Forward(A_init)) {
-    for (int k = 0; k < horizon_; ++k) c_r_ = std::max(c_r_, static_cast<double>(y_[k]) + config_.offset_margin);
+    for (int k = 0; k < horizon_; ++k)
+      c_r_ = std::max(c_r_, static_cast<double>(y_[k]) + config_.offset_margin);
     c_v_ = std::max(c_v_, static_cast<double>(y_[horizon_]) + config_.offset_margin);
   }
   forward_valid_ = false;
@@ -91,8 +97,8 @@ void ReturnResidual<T>::SetOffsets(double reward_offset, double value_offset) {
 template <class T>
 bool ReturnResidual<T>::Forward(const Vec& A) {
   if (A.size() != num_actions()) {
-    throw std::invalid_argument("ReturnResidual: expected " + std::to_string(num_actions()) + " actions, got " +
-                                std::to_string(A.size()));
+    throw std::invalid_argument("ReturnResidual: expected " + std::to_string(num_actions()) +
+                                " actions, got " + std::to_string(A.size()));
   }
   z_[0] = z0_;
   x_.resize(nz_ + na_, 1);
@@ -149,7 +155,8 @@ void ReturnResidual<T>::Tangent(Mat* J) {
     xdot_.setZero(nz_ + na_, K);
     xdot_.topLeftCorner(nz_, zdot_[k].cols()) = zdot_[k];
     xdot_.block(nz_, na_ * k, na_, na_).setIdentity();
-    const T u = static_cast<T>(std::sqrt(2.0 * (static_cast<double>(Offset(k)) - static_cast<double>(y_[k]))));
+    const T u =
+        static_cast<T>(std::sqrt(2.0 * (static_cast<double>(Offset(k)) - static_cast<double>(y_[k]))));
     J->block(k, 0, 1, K) = (-Scale(k) / u) * nets_.reward->Tangent(xdot_, &rew_ws_[k]);
     zdot_[k + 1] = nets_.dynamics->Tangent(xdot_, &dyn_ws_[k]);
   }
@@ -190,12 +197,14 @@ void ReturnResidual<T>::DualForward(const Vec& A, const Mat& V) {
 // ybar = s phi'(y) rbar + s phi''(y) ydot rdotbar and ydotbar = s phi'(y) rdotbar, with phi' = -1 / phi and
 // phi'' = -1 / phi^3.
 template <class T>
-void ReturnResidual<T>::DualReverse(const Mat& Rbar, const Mat& Rdotbar, bool with_grad, Mat* Abar, Mat* z0bar) {
+void ReturnResidual<T>::DualReverse(const Mat& Rbar, const Mat& Rdotbar, bool with_grad, Mat* Abar,
+                                    Mat* z0bar) {
   const nn::Index B = Rdotbar.cols();
   const bool has_rbar = Rbar.size() > 0;
   Mat ybar(1, B), ydbar(1, B);
   auto adjoints = [&](int k) {
-    const T phi = static_cast<T>(std::sqrt(2.0 * (static_cast<double>(Offset(k)) - static_cast<double>(y_[k]))));
+    const T phi =
+        static_cast<T>(std::sqrt(2.0 * (static_cast<double>(Offset(k)) - static_cast<double>(y_[k]))));
     const T d1 = -Scale(k) / phi, d2 = -Scale(k) / (phi * phi * phi);
     ydbar = d1 * Rdotbar.row(k);
     ybar = d2 * ydot_[k].cwiseProduct(Rdotbar.row(k));
@@ -227,15 +236,15 @@ void ReturnResidual<T>::DualReverse(const Mat& Rbar, const Mat& Rdotbar, bool wi
 }
 
 template <class T>
-void ReturnResidual<T>::TangentBackward(const Vec& A, const Mat& V, const Mat& Rbar, const Mat& Rdotbar, Mat* Abar,
-                                        Mat* z0bar, Mat* cbar, Vec* grad) {
+void ReturnResidual<T>::TangentBackward(const Vec& A, const Mat& V, const Mat& Rbar, const Mat& Rdotbar,
+                                        Mat* Abar, Mat* z0bar, Mat* cbar, Vec* grad) {
   const int nA = num_actions(), nR = num_residuals();
   const nn::Index B = V.cols();
   if (A.size() != nA || V.rows() != nA || Rdotbar.rows() != nR || Rdotbar.cols() != B ||
       (Rbar.size() > 0 && (Rbar.rows() != nR || Rbar.cols() != B))) {
-    throw std::invalid_argument("ReturnResidual::TangentBackward: expected A (" + std::to_string(nA) + "), V (" +
-                                std::to_string(nA) + " x B), Rbar (empty or " + std::to_string(nR) +
-                                " x B) and Rdotbar (" + std::to_string(nR) + " x B)");
+    throw std::invalid_argument("ReturnResidual::TangentBackward: expected A (" + std::to_string(nA) +
+                                "), V (" + std::to_string(nA) + " x B), Rbar (empty or " +
+                                std::to_string(nR) + " x B) and Rdotbar (" + std::to_string(nR) + " x B)");
   }
   if (grad != nullptr && grad->size() != num_parameters()) {
     throw std::invalid_argument("ReturnResidual::TangentBackward: grad must have " +

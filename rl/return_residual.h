@@ -15,7 +15,8 @@
 /// docs/rl.md compares this with the linear form gamma^(k/2) (c - R_k), whose optimum moves with c.
 ///
 /// Offsets: each solve (SetAnchor, called by the optimizer with the initial actions) sets
-///   c_R = max(reward_offset, max_k R_k(A_init) + offset_margin),  c_V = max(value_offset, V(A_init) + offset_margin)
+///   c_R = max(reward_offset, max_k R_k(A_init) + offset_margin),  c_V = max(value_offset, V(A_init) +
+///   offset_margin)
 /// so they are above the rewards of the start. They are constants of A and of every gradient (in the
 /// implicit backward modes the gradient does not depend on them: R^T J v = -dG/dA v). A point where a
 /// reward or the value reaches its offset has no real residual: Evaluate returns false (Ceres rejects
@@ -47,8 +48,8 @@ struct ReturnNetworks {
 /// The online networks of a TD-MPC model.
 template <class T>
 ReturnNetworks<T> ReturnNetworksOf(const TdmpcModel<T>& model) {
-  return {&model.dynamics(), &model.reward(), &model.q1(), &model.q2(), &model.pi(), model.latent_dim(),
-          model.action_dim()};
+  return {&model.dynamics(), &model.reward(),    &model.q1(),       &model.q2(),
+          &model.pi(),       model.latent_dim(), model.action_dim()};
 }
 
 struct ReturnResidualConfig {
@@ -72,7 +73,8 @@ class ReturnResidual final : public ResidualProblem<T> {
   using Mat = nn::Matrix<T>;
 
   /// Throws std::invalid_argument for missing networks, mismatched sizes or horizon < 1.
-  ReturnResidual(const ReturnNetworks<T>& nets, int horizon, double discount, const ReturnResidualConfig& config);
+  ReturnResidual(const ReturnNetworks<T>& nets, int horizon, double discount,
+                 const ReturnResidualConfig& config);
 
   int num_actions() const override { return horizon_ * na_; }
   int num_residuals() const override { return horizon_ + 1; }
@@ -123,7 +125,7 @@ class ReturnResidual final : public ResidualProblem<T> {
   std::vector<Ws> dyn_ws_, rew_ws_;
   Ws pi_ws_, q_ws_[2];
   std::vector<Mat> z_, zdot_;
-  Vec y_;           // R_0 .. R_{H-1}, V
+  Vec y_;  // R_0 .. R_{H-1}, V
   bool use_q1_ = true;
   Mat x_, xdot_, p_, xq_;
   // Dual pass (B columns).

@@ -94,12 +94,14 @@ void TdmpcAgent::Policy(const Eigen::MatrixXf& Z, double noise_std, Rng* rng, Ei
   model_.Policy(Z, noise, A);
 }
 
-void TdmpcAgent::PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::MatrixXf* dz0, RlUpdateInfo* info) {
+void TdmpcAgent::PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::MatrixXf* dz0,
+                           RlUpdateInfo* info) {
   const int n = std::min<int>(difftop_->pg_batch_size, static_cast<int>(z0.cols()));
   pg_grad_.setZero(pg_->num_parameters());
   Eigen::MatrixXf dz;
   PgStats stats;
-  info->pg_loss = pg_->Compute(z0.leftCols(n), PlanHorizon(env_step), difftop_->pg_coef, &dz, &pg_grad_, &stats);
+  info->pg_loss =
+      pg_->Compute(z0.leftCols(n), PlanHorizon(env_step), difftop_->pg_coef, &dz, &pg_grad_, &stats);
   info->has_pg = true;
   info->pg_solver_failures = stats.solver_failures + stats.backward_failures;
   dz0->setZero(z0.rows(), z0.cols());
@@ -116,7 +118,9 @@ RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t env_step, Rn
   RlUpdateInfo info;
   TdmpcModel<float>::Z0Adjoint pg_adjoint;
   if (pg_) {
-    pg_adjoint = [&](const Eigen::MatrixXf& z0, Eigen::MatrixXf* dz0) { PgAdjoint(z0, env_step, dz0, &info); };
+    pg_adjoint = [&](const Eigen::MatrixXf& z0, Eigen::MatrixXf* dz0) {
+      PgAdjoint(z0, env_step, dz0, &info);
+    };
   }
   const TdmpcLosses losses = model_.ModelLoss(batch_, targets, rng, &grad, &zs, pg_adjoint);
   if (pg_) {

@@ -81,17 +81,20 @@ TEST_F(RlCommand, DifftopRlTrainsWithThePgLossAndResumes) {
 }
 
 TEST_F(RlCommand, DifftopRlAblationsAreConfigSwitches) {
-  std::ofstream(Path("tiny.yaml"), std::ios::app) << "difftop: {planner: mppi, pg_loss: true, pg_batch_size: 4}\n";
+  std::ofstream(Path("tiny.yaml"), std::ios::app)
+      << "difftop: {planner: mppi, pg_loss: true, pg_batch_size: 4}\n";
   std::string err;
   ASSERT_EQ(Rl({"--agent", "difftop_rl", "--steps", "80"}, &err), 0) << err;
   EXPECT_NE(ReadFile(Path("run/config.yaml")).find("planner: mppi"), std::string::npos);
   EXPECT_TRUE(ReadJsonLines(Path("run/train_log.jsonl"))[1].contains("pg_loss"));
   std::ofstream(Path("bad.yaml")) << "difftop: {planner: cem}\n";
-  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--agent", "difftop_rl", "--config", Path("bad.yaml"), "--out",
-                              Path("run2"), "--steps", "10"},
+  EXPECT_EQ(testing::RunMain({"rl", "--task", "reach", "--agent", "difftop_rl", "--config", Path("bad.yaml"),
+                              "--out", Path("run2"), "--steps", "10"},
                              &err),
             2);
-  EXPECT_NE(err.find("bad.yaml:1:11: 'planner' in rl.difftop = 'cem': expected planner to be one of: lm, mppi"), std::string::npos)
+  EXPECT_NE(
+      err.find("bad.yaml:1:11: 'planner' in rl.difftop = 'cem': expected planner to be one of: lm, mppi"),
+      std::string::npos)
       << err;
 }
 
@@ -157,7 +160,8 @@ TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
   EXPECT_EQ(Rl({"--steps", "80", "--obs", "pointcloud"}, &err), 2);
   EXPECT_NE(err.find("--obs: expected state or rgb"), std::string::npos) << err;
   EXPECT_EQ(Rl({"--steps", "80", "--agent", "ppo"}, &err), 2);
-  EXPECT_NE(err.find("--agent: unknown agent 'ppo' (available: tdmpc, difftop_rl)"), std::string::npos) << err;
+  EXPECT_NE(err.find("--agent: unknown agent 'ppo' (available: tdmpc, difftop_rl)"), std::string::npos)
+      << err;
   EXPECT_EQ(Rl({"--steps", "0"}, &err), 2);
   EXPECT_NE(err.find("--steps: 0 is out of range"), std::string::npos) << err;
   EXPECT_EQ(Rl({"--steps", "80", "--resume"}, &err), 2);

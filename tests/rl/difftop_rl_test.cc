@@ -76,7 +76,9 @@ class ToyPlanningModel final : public PlanningModel {
     *Z_next = toy_.dynamics.Forward(X, &ws_).cast<float>();
     *R = toy_.reward.Forward(X, &ws_).cast<float>();
   }
-  void Value(const Eigen::MatrixXf& Z, Rng*, Eigen::MatrixXf* V) override { *V = Eigen::MatrixXf::Zero(1, Z.cols()); }
+  void Value(const Eigen::MatrixXf& Z, Rng*, Eigen::MatrixXf* V) override {
+    *V = Eigen::MatrixXf::Zero(1, Z.cols());
+  }
   void Policy(const Eigen::MatrixXf& Z, double, Rng*, Eigen::MatrixXf* A) override {
     *A = Eigen::MatrixXf::Zero(2, Z.cols());
   }
@@ -142,7 +144,8 @@ TEST(LmPlanner, FindsTheOptimumOfAKnownReturnAndAgreesWithMppi) {
   Rng rng(3);
   const Eigen::VectorXf a_mppi = mppi.Plan(&model, Eigen::VectorXf::Constant(1, z0), request, &rng);
   // MPPI's mean (its executed action is one elite, drawn by weight, on a return that is flat near the top).
-  EXPECT_LT((mppi.mean().col(0).cast<double>() - A_star.head(2)).norm(), 0.05) << mppi.mean().col(0).transpose();
+  EXPECT_LT((mppi.mean().col(0).cast<double>() - A_star.head(2)).norm(), 0.05)
+      << mppi.mean().col(0).transpose();
   EXPECT_LT((a_mppi.cast<double>() - A_star.head(2)).norm(), 0.2) << a_mppi.transpose();
   // The float planner (as the agent uses it) on the same networks.
   nn::Sequential<float> d, r, q1, q2, p;
@@ -151,7 +154,8 @@ TEST(LmPlanner, FindsTheOptimumOfAKnownReturnAndAgreesWithMppi) {
       if (net.layer(i).type_name() == "Linear") {
         out->Add(std::make_unique<nn::Linear<float>>(net.layer(i).in_rows(), net.layer(i).out_rows()));
       } else {
-        out->Add(std::make_unique<nn::ActivationLayer<float>>(nn::Activation::kTanh, net.layer(i).out_rows()));
+        out->Add(
+            std::make_unique<nn::ActivationLayer<float>>(nn::Activation::kTanh, net.layer(i).out_rows()));
       }
     }
     out->set_parameters(net.parameters().cast<float>());
@@ -534,7 +538,8 @@ struct LoopRun {
   std::vector<Json> log;
 };
 
-LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, uint64_t seed, bool resume = false) {
+LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, uint64_t seed,
+                bool resume = false) {
   testing::PointEnv env;
   LoopRun run;
   run.agent = MakeRlAgent("difftop_rl", config, "state", env.dims(), 2, seed);
@@ -551,7 +556,9 @@ LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, u
   return run;
 }
 
-const TdmpcModel<float>& ModelOf(const LoopRun& r) { return dynamic_cast<const TdmpcAgent&>(*r.agent).model(); }
+const TdmpcModel<float>& ModelOf(const LoopRun& r) {
+  return dynamic_cast<const TdmpcAgent&>(*r.agent).model();
+}
 
 std::vector<std::string> WithoutWallTime(std::vector<Json> log) {
   std::vector<std::string> out;
