@@ -37,7 +37,7 @@ struct DifftopRlConfig {
   RlPlannerKind planner = RlPlannerKind::kLm;
   /// The policy-gradient loss through the solver (false: the ablation "planning by LM only").
   bool pg_loss = true;
-  double pg_coef = 1.0;
+  double pg_coef = 0.1;
   /// Latents of each update's batch that get a PG solve (the first ones: the batch is random).
   int pg_batch_size = 32;
   SolverConfig solver = [] {
@@ -49,7 +49,7 @@ struct DifftopRlConfig {
   BackwardConfig backward = [] {
     BackwardConfig c;
     c.mode = BackwardMode::kImplicitGn;
-    c.implicit_damping = 0.05;
+    c.implicit_damping = 1.0;
     return c;
   }();
   ReturnResidualConfig residual;

@@ -43,7 +43,7 @@ loop:
 difftop:
   planner: lm
   pg_loss: true
-  pg_coef: 1.0
+  pg_coef: 0.1
   pg_batch_size: 32
   solver:
     max_iterations: 5
@@ -56,5 +56,5 @@ difftop:
     linear_solver: dense_normal_cholesky
     action_lower: -1.0
     action_upper: 1.0
-  backward: {mode: implicit_gn, truncated_steps: 5, implicit_damping: 0.05}
+  backward: {mode: implicit_gn, truncated_steps: 5, implicit_damping: 1.0}
   residual: {reward_offset: 2.0, value_offset: 200.0, offset_margin: 0.5}

@@ -8,6 +8,7 @@
 
 #include "core/json_io.h"
 #include "core/numdiff.h"
+#include "core/paths.h"
 #include "rl/mppi.h"
 #include "rl/rl_config.h"
 #include "tests/rl/rl_testing.h"
@@ -626,6 +627,20 @@ TEST(DifftopRlAgent, AStoppedRunResumedEqualsTheUninterruptedRun) {
     }
   }
   EXPECT_EQ(WithoutWallTime(stopped_log), WithoutWallTime(uninterrupted.log));
+}
+
+TEST(DifftopRlAgent, ShippedConfigsAreTdmpcsPlusTheDifftopSection) {
+  // A fair comparison: DiffTOP-RL's configs have exactly TD-MPC's model, MPPI, training and loop.
+  for (const auto& [difftop, tdmpc] :
+       {std::pair{"difftop_rl", "tdmpc"}, {"difftop_rl_dmc_cartpole", "tdmpc_dmc_cartpole"}}) {
+    const std::string dir = RepoRoot() + "/rl/configs/";
+    const RlConfig d = LoadYamlFile<RlConfig>(dir + difftop + ".yaml", "rl");
+    RlConfig t = LoadYamlFile<RlConfig>(dir + tdmpc + ".yaml", "rl");
+    ASSERT_TRUE(d.difftop.has_value()) << difftop;
+    EXPECT_FALSE(t.difftop.has_value()) << tdmpc;
+    t.difftop = d.difftop;
+    EXPECT_EQ(ToYaml(d), ToYaml(t)) << difftop;
+  }
 }
 
 TEST(DifftopRlAgent, ATdmpcCheckpointIsNotADifftopRlOne) {
