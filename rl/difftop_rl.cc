@@ -70,6 +70,51 @@ double PolicyGradientLoss<T>::OuterCritic(const Vector& z, const Vector& a_star,
 }
 
 template <class T>
+typename PolicyGradientLoss<T>::Vector PolicyGradientLoss<T>::Rollout(const Vector& z0, int horizon) {
+  const int L = model_->latent_dim(), A = model_->action_dim();
+  roll_pi_ws_.resize(horizon);
+  roll_dyn_ws_.resize(horizon);
+  Vector init(horizon * A);
+  Matrix z = z0, x(L + A, 1);
+  for (int k = 0; k < horizon; ++k) {
+    const Matrix& a = model_->pi().Forward(z, &roll_pi_ws_[k]);
+    init.segment(k * A, A) = a.col(0);
+    if (k + 1 == horizon) break;
+    x.topRows(L) = z;
+    x.bottomRows(A) = a;
+    z = model_->dynamics().Forward(x, &roll_dyn_ws_[k]);
+  }
+  return init;
+}
+
+// a_k = pi(z_k), z_{k+1} = d([z_k; a_k]): from the last action back to z_0.
+template <class T>
+void PolicyGradientLoss<T>::RolloutBackward(const Vector& dL_dinit, Vector* grad, Vector* dz) {
+  const int L = model_->latent_dim(), A = model_->action_dim();
+  const int H = static_cast<int>(dL_dinit.size()) / A;
+  roll_g_dyn_.setZero(model_->dynamics().num_parameters());
+  roll_g_pi_.setZero(model_->pi().num_parameters());
+  Matrix zbar = Matrix::Zero(L, 1), abar, xbar, pbar;
+  for (int k = H - 1; k >= 0; --k) {
+    abar = dL_dinit.segment(k * A, A);
+    if (k + 1 < H) {  // zbar: the adjoint of z_{k+1} = d([z_k; a_k])
+      model_->dynamics().Backward(zbar, &roll_dyn_ws_[k], &xbar, &roll_g_dyn_);
+      zbar = xbar.topRows(L);
+      abar += xbar.bottomRows(A);
+    } else {
+      zbar.setZero();
+    }
+    model_->pi().Backward(abar, &roll_pi_ws_[k], &pbar, &roll_g_pi_);
+    zbar += pbar;
+  }
+  if (grad != nullptr) {
+    grad->head(roll_g_dyn_.size()) += roll_g_dyn_;
+    grad->tail(roll_g_pi_.size()) += roll_g_pi_;
+  }
+  *dz += zbar.col(0);
+}
+
+template <class T>
 double PolicyGradientLoss<T>::Compute(const Matrix& Z0, int horizon, double coef, Matrix* dZ0, Vector* grad,
                                       PgStats* stats) {
   const int N = static_cast<int>(Z0.cols()), L = model_->latent_dim();
@@ -83,18 +128,22 @@ double PolicyGradientLoss<T>::Compute(const Matrix& Z0, int horizon, double coef
   double loss = 0.0;
   PgStats s;
   s.problems = N;
-  Vector z, a_init, a_star, dL_dA, dz;
+  const bool unrolled =
+      config_.backward.mode == BackwardMode::kUnroll || config_.backward.mode == BackwardMode::kTruncated;
+  Vector z, a_init, a_star, dL_dA, dz, dinit;
   for (int n = 0; n < N; ++n) {
     z = Z0.col(n);
-    e.residual->SetContext(z, Vector());
-    a_init = e.residual->PolicyRollout();
+    a_init = Rollout(z, horizon);
     const SolveSummary summary = e.optimizer->Solve(z, Vector(), a_init, &a_star);
     s.mean_iterations += summary.iterations;
     if (summary.numerical_failure) ++s.solver_failures;
     loss += OuterCritic(z, a_star, weight, &dL_dA);
     if (grad == nullptr && dZ0 == nullptr) continue;
-    const BackwardSummary b = e.optimizer->Backward(dL_dA, grad, &dz, nullptr);
+    const BackwardSummary b = e.optimizer->Backward(dL_dA, grad, &dz, nullptr, unrolled ? &dinit : nullptr);
     if (!b.ok && !summary.numerical_failure) ++s.backward_failures;
+    // The initializer's path (nonzero only when the unrolled backward reached the first step).
+    if (unrolled && b.ok && dinit.size() > 0 && dinit.cwiseAbs().maxCoeff() > T(0))
+      RolloutBackward(dinit, grad, &dz);
     if (dZ0 != nullptr) dZ0->col(n) = dz;
   }
   s.mean_iterations /= N;

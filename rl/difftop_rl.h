@@ -15,8 +15,9 @@
 /// (act with MPPI, rl/mppi.h, while training with the PG loss).
 ///
 /// The dynamics, reward and critics have a parameter gradient from both the model loss and L_pg; pi from
-/// its own loss and L_pg (through the terminal value and, in the unrolled modes, the initializer; the
-/// implicit modes give no initializer gradient: the optimum does not depend on where the solve starts).
+/// its own loss and L_pg (through the terminal value and, in the unrolled modes, the initializer: dL/dA_init
+/// goes back through pi's rollout into pi, the dynamics and z_0; the implicit modes give no initializer
+/// gradient: the optimum does not depend on where the solve starts).
 
 #include <memory>
 #include <vector>
@@ -137,9 +138,15 @@ class PolicyGradientLoss {
  private:
   // dL/dA* for a solution A* from z (the fixed outer critic at a*_0); returns the loss term.
   double OuterCritic(const Vector& z, const Vector& a_star, T weight, Vector* dL_dA);
+  // pi's rollout from z (the solve's initializer) with its own workspaces, and the reverse pass of
+  // dL/dA_init through it (the unrolled modes): accumulates into *grad (pi, dynamics) and *dz.
+  Vector Rollout(const Vector& z, int horizon);
+  void RolloutBackward(const Vector& dL_dinit, Vector* grad, Vector* dz);
   DifftopRlConfig config_;
   TdmpcModel<T>* model_;
   ReturnSolvers<T> solvers_;
+  std::vector<typename nn::Sequential<T>::Workspace> roll_pi_ws_, roll_dyn_ws_;
+  Vector roll_g_dyn_, roll_g_pi_;
 };
 
 extern template class ReturnSolvers<float>;

@@ -505,6 +505,56 @@ TEST(PolicyGradientLoss, TheFullGradientThroughSolverAndEncoderMatchesFiniteDiff
   EXPECT_GT(full.head(enc).norm(), 1e-4) << "the encoder gets a gradient through z_0";
 }
 
+TEST(PolicyGradientLoss, TheUnrolledGradientReachesPiAndTheDynamicsThroughTheInitializer) {
+  // backward unroll with fixed damping is the exact derivative of the solve that ran, which depends on
+  // where it starts: pi's rollout along the dynamics. L_pg's gradient (outer critic frozen) against finite
+  // differences of the unpolished solve, w.r.t. every problem parameter and the latents.
+  DifftopRlConfig config = TightSolve(BackwardMode::kUnroll);
+  config.solver.max_iterations = 4;
+  config.solver.adaptive_damping = false;
+  TdmpcModel<double> model = RandomModel(2, 2, 41, 0.3);
+  const TdmpcModel<double> frozen(model);
+  TdmpcModel<double> critic(frozen);
+  PolicyGradientLoss<double> pg(config, &model);
+  Rng rng(8);
+  Mat Z0(model.latent_dim(), 2);
+  for (int n = 0; n < 2; ++n) Z0.col(n) = RandomVector(model.latent_dim(), &rng);
+  const Mat Z0_orig = Z0;
+  const double coef = 0.7;
+  Mat dZ0;
+  Vec grad = Vec::Zero(pg.num_parameters());
+  PgStats stats;
+  pg.Compute(Z0, 2, coef, &dZ0, &grad, &stats);
+  EXPECT_EQ(stats.solver_failures + stats.backward_failures, 0);
+  ReturnSolvers<double> solvers(config, ReturnNetworksOf(model));
+  auto loss = [&] {
+    ReturnSolvers<double>::Entry& e = solvers.At(2, 0.9);
+    double total = 0.0;
+    for (int n = 0; n < 2; ++n) {
+      const Vec z = Z0.col(n);
+      e.residual->SetContext(z, Vec());
+      Vec A;
+      e.optimizer->Solve(z, Vec(), e.residual->PolicyRollout(), &A);
+      Mat q;
+      critic.MinQ(Z0_orig.col(n), A.head(2), false, &q);
+      total -= coef / 2 * q(0, 0);
+    }
+    return total;
+  };
+  const numdiff::Comparison cz = numdiff::Compare(dZ0, numdiff::Gradient(&Z0, loss));
+  EXPECT_LT(cz.error, 1e-6) << cz;
+  Vec theta = ProblemParameters(model);
+  const Vec fd = numdiff::Gradient(&theta, [&] {
+    SetProblemParameters(theta, &model);
+    return loss();
+  });
+  SetProblemParameters(theta, &model);
+  const numdiff::Comparison c = numdiff::Compare(grad, fd);
+  EXPECT_LT(c.error, 1e-6) << c;
+  const nn::Index pi_n = model.pi_parameters().size();
+  EXPECT_GT(grad.tail(pi_n).norm(), 1e-4) << "pi gets a gradient (terminal value and initializer)";
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // The agent in the online loop (PointEnv).
 RlConfig TinyConfig() {
