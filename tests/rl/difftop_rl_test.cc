@@ -681,8 +681,10 @@ TEST(DifftopRlAgent, AStoppedRunResumedEqualsTheUninterruptedRun) {
 
 TEST(DifftopRlAgent, ShippedConfigsAreTdmpcsPlusTheDifftopSection) {
   // A fair comparison: DiffTOP-RL's configs have exactly TD-MPC's model, MPPI, training and loop.
-  for (const auto& [difftop, tdmpc] :
-       {std::pair{"difftop_rl", "tdmpc"}, {"difftop_rl_dmc_cartpole", "tdmpc_dmc_cartpole"}}) {
+  for (const auto& [difftop, tdmpc] : {std::pair{"difftop_rl", "tdmpc"},
+                                       {"difftop_rl_dmc_cartpole", "tdmpc_dmc_cartpole"},
+                                       {"difftop_rl_no_pg", "tdmpc"},
+                                       {"difftop_rl_mppi", "tdmpc"}}) {
     const std::string dir = RepoRoot() + "/rl/configs/";
     const RlConfig d = LoadYamlFile<RlConfig>(dir + difftop + ".yaml", "rl");
     RlConfig t = LoadYamlFile<RlConfig>(dir + tdmpc + ".yaml", "rl");

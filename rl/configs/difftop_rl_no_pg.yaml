@@ -1,0 +1,61 @@
+# Ablation of DiffTOP-RL (docs/rl.md): rl/configs/difftop_rl.yaml without the policy-gradient loss (LM planning only).
+# DiffTOP-RL, CPU-sized (docs/rl.md): rl/configs/tdmpc.yaml's model, losses, training and loop exactly (so the
+# comparison with TD-MPC is fair), plus the `difftop` section: Levenberg-Marquardt planning over the return
+# (rl/return_residual.h) and the policy-gradient loss -min(Q1, Q2)(z_0, a*_0) through the solver
+# (rl/difftop_rl.h). The `planner` section (MPPI) is used only with difftop.planner: mppi (the ablation).
+# Residual offsets: reach's reward is 1 - tanh(5 d) per control step, at most 2 per transition at action
+# repeat 2, so c_R starts at 2 and the value's at 2 / (1 - 0.99) = 200; other tasks need their own.
+model:
+  encoder:
+    kind: auto
+    latent_dim: 32
+    state: {hidden_dims: [128], activation: elu}
+  mlp_dim: 128
+  horizon: 5
+  rho: 0.5
+  discount: 0.99
+  consistency_coef: 2.0
+  reward_coef: 0.5
+  value_coef: 0.1
+  min_std: 0.05
+  noise_clip: 0.3
+planner:
+  iterations: 4
+  num_samples: 128
+  num_elites: 16
+  mixture_coef: 0.05
+  temperature: 0.5
+  momentum: 0.1
+  max_std: 2.0
+train:
+  batch_size: 128
+  optimizer: {kind: adam, lr: 0.001, grad_clip_norm: 10.0}
+  tau: 0.01
+  target_update_every: 2
+  std_schedule: {start: 0.5, end: 0.05, steps: 10000}
+  horizon_schedule: {start: 1, end: 5, steps: 10000}
+loop:
+  seed_steps: 1000
+  action_repeat: 2
+  eval_every: 2000
+  eval_episodes: 10
+  checkpoint_every: 2000
+  buffer_capacity: 0
+difftop:
+  planner: lm
+  pg_loss: false
+  pg_coef: 0.1
+  pg_batch_size: 32
+  solver:
+    max_iterations: 5
+    damping: 1.0
+    adaptive_damping: true
+    step_size: 1.0
+    function_tolerance: 0.0
+    gradient_tolerance: 0.0
+    parameter_tolerance: 0.0
+    linear_solver: dense_normal_cholesky
+    action_lower: -1.0
+    action_upper: 1.0
+  backward: {mode: implicit_gn, truncated_steps: 5, implicit_damping: 1.0}
+  residual: {reward_offset: 2.0, value_offset: 200.0, offset_margin: 0.5}
