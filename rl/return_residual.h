@@ -84,7 +84,8 @@ class ReturnResidual final : public ResidualProblem<T> {
   int horizon() const { return horizon_; }
 
   void SetContext(const Vec& z0, const Vec& c) override;
-  /// Sets the offsets from the return at A_init (file comment); false if it is not finite there.
+  /// Sets the offsets from the rewards and value at A_init (file comment; the floors where those are not
+  /// finite).
   void SetAnchor(const Vec& A_init) override;
   /// Sets the offsets directly (tests).
   void SetOffsets(double reward_offset, double value_offset);
