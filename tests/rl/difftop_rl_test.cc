@@ -8,6 +8,7 @@
 
 #include "core/json_io.h"
 #include "core/numdiff.h"
+#include "core/parallel.h"
 #include "core/paths.h"
 #include "rl/mppi.h"
 #include "rl/rl_config.h"
@@ -640,6 +641,23 @@ TEST(DifftopRlAgent, IsDeterministicForASeedAndLogsThePgLoss) {
   }
   EXPECT_GT(logged, 0);
   EXPECT_GT(timed, 0);
+}
+
+TEST(DifftopRlAgent, ResultsDoNotDependOnTheThreadCount) {
+  testing::ScratchDir a, b;
+  RlConfig config = TinyConfig();
+  config.model.mlp_dim = 64;  // wide enough for the layers to split their work
+  config.train.batch_size = 64;
+  config.difftop->pg_batch_size = 16;
+  const int before = ComputeThreads();
+  SetComputeThreads(1);
+  const LoopRun one = RunLoop(config, a.path(), 40, 7);
+  SetComputeThreads(2);
+  const LoopRun two = RunLoop(config, b.path(), 40, 7);
+  SetComputeThreads(before);
+  EXPECT_EQ(ModelOf(one).model_parameters(), ModelOf(two).model_parameters());
+  EXPECT_EQ(ModelOf(one).pi_parameters(), ModelOf(two).pi_parameters());
+  EXPECT_EQ(WithoutWallTime(one.log), WithoutWallTime(two.log));
 }
 
 TEST(DifftopRlAgent, ThePgLossChangesTheTrainingAndTheAblationsRun) {
