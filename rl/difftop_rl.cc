@@ -1,6 +1,7 @@
 #include "rl/difftop_rl.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace difftop {
@@ -124,7 +125,15 @@ double PolicyGradientLoss<T>::Compute(const Matrix& Z0, int horizon, double coef
     throw std::invalid_argument("PolicyGradientLoss: grad must have num_parameters() entries");
   typename ReturnSolvers<T>::Entry& e = solvers_.At(horizon, model_->config().discount);
   if (dZ0 != nullptr) dZ0->setZero(L, N);
-  const T weight = static_cast<T>(coef / N);
+  // The q scale: the critic at pi's actions (the initializers' first actions), detached.
+  double scale = 0.0;
+  if (config_.pg_scale == PgScale::kQ) {
+    Matrix a, q;
+    model_->Policy(Z0, Matrix(), &a);
+    model_->MinQ(Z0, a, /*target=*/false, &q);
+    scale = q.cwiseAbs().sum() / N;
+  }
+  const T weight = static_cast<T>(coef / (N * std::max(1.0, scale)));
   double loss = 0.0;
   PgStats s;
   s.problems = N;

@@ -33,6 +33,12 @@ namespace difftop {
 enum class RlPlannerKind { kLm, kMppi };
 DIFFTOP_ENUM_NAMES(RlPlannerKind, {RlPlannerKind::kLm, "lm"}, {RlPlannerKind::kMppi, "mppi"})
 
+/// How L_pg is scaled: none (pg_coef alone), or q: divided by max(1, mean_n |min(Q1, Q2)(z_n, pi(z_n))|)
+/// over the problems of the update (a constant of the gradient), so that its size does not grow with
+/// the task's returns (TD-MPC2 scales its policy loss by a running scale of Q for the same reason).
+enum class PgScale { kNone, kQ };
+DIFFTOP_ENUM_NAMES(PgScale, {PgScale::kNone, "none"}, {PgScale::kQ, "q"})
+
 struct DifftopRlConfig {
   /// How the agent acts: lm (the paper) or mppi (the ablation; the PG loss still solves with LM).
   RlPlannerKind planner = RlPlannerKind::kLm;
@@ -41,6 +47,7 @@ struct DifftopRlConfig {
   double pg_coef = 0.1;
   /// Latents of each update's batch that get a PG solve (the first ones: the batch is random).
   int pg_batch_size = 32;
+  PgScale pg_scale = PgScale::kNone;
   SolverConfig solver = [] {
     SolverConfig c;
     c.max_iterations = 10;
@@ -61,6 +68,7 @@ struct DifftopRlConfig {
     a->Visit("pg_loss", &pg_loss);
     a->Visit("pg_coef", &pg_coef, Constraint::NonNegative());
     a->Visit("pg_batch_size", &pg_batch_size, Constraint::Range(1, 100000));
+    a->Visit("pg_scale", &pg_scale);
     a->Visit("solver", &solver);
     a->Visit("backward", &backward);
     a->Visit("residual", &residual);
@@ -129,8 +137,9 @@ class PolicyGradientLoss {
   /// `model` must outlive this object (its networks are read at every call).
   PolicyGradientLoss(const DifftopRlConfig& config, TdmpcModel<T>* model);
   /// L_pg for the latent columns Z0 (L x N) with planning horizon `horizon`: returns
-  /// -coef / N sum_n min(Q1, Q2)(z_n, a*_0(z_n)); writes dL/dZ0 (L x N) to *dZ0 and ACCUMULATES dL/dtheta
-  /// into *grad in the layout [dynamics, reward, q1, q2, pi] (num_parameters()); either may be null.
+  /// -coef / (N scale) sum_n min(Q1, Q2)(z_n, a*_0(z_n)) (scale: 1, or the pg_scale q of the config); writes
+  /// dL/dZ0 (L x N) to *dZ0 and ACCUMULATES dL/dtheta into *grad in the layout [dynamics, reward, q1, q2, pi]
+  /// (num_parameters()); either may be null.
   double Compute(const Matrix& Z0, int horizon, double coef, Matrix* dZ0, Vector* grad,
                  PgStats* stats = nullptr);
   nn::Index num_parameters() const;

@@ -556,6 +556,35 @@ TEST(PolicyGradientLoss, TheUnrolledGradientReachesPiAndTheDynamicsThroughTheIni
   EXPECT_GT(grad.tail(pi_n).norm(), 1e-4) << "pi gets a gradient (terminal value and initializer)";
 }
 
+TEST(PolicyGradientLoss, TheQScaleDividesLossAndGradientsByTheCriticsMeanMagnitude) {
+  TdmpcModel<double> model = RandomModel(2, 2, 51, 0.3);
+  Vec theta = model.model_parameters();
+  for (const nn::ParameterTensor& t : model.model_tensors()) {
+    if (t.name == "q1.5.bias") theta(t.offset) += 5.0;  // critics of magnitude ~5: a scale above 1
+  }
+  model.set_model_parameters(theta);
+  DifftopRlConfig plain = TightSolve(BackwardMode::kImplicitGn);
+  plain.backward.implicit_damping = 1.0;
+  DifftopRlConfig scaled = plain;
+  scaled.pg_scale = PgScale::kQ;
+  Rng rng(9);
+  Mat Z0(model.latent_dim(), 3);
+  for (int n = 0; n < 3; ++n) Z0.col(n) = RandomVector(model.latent_dim(), &rng);
+  Mat a, q;
+  model.Policy(Z0, Mat(), &a);
+  model.MinQ(Z0, a, false, &q);
+  const double scale = std::max(1.0, q.cwiseAbs().mean());
+  ASSERT_GT(scale, 1.0) << "the test needs critics above 1 in magnitude";
+  PolicyGradientLoss<double> pg_plain(plain, &model), pg_scaled(scaled, &model);
+  Mat dz_plain, dz_scaled;
+  Vec g_plain = Vec::Zero(pg_plain.num_parameters()), g_scaled = g_plain;
+  const double l_plain = pg_plain.Compute(Z0, 2, 0.5, &dz_plain, &g_plain);
+  const double l_scaled = pg_scaled.Compute(Z0, 2, 0.5, &dz_scaled, &g_scaled);
+  EXPECT_NEAR(l_scaled, l_plain / scale, 1e-12 * std::abs(l_plain));
+  EXPECT_LT((g_scaled - g_plain / scale).norm(), 1e-10 * g_plain.norm());
+  EXPECT_LT((dz_scaled - dz_plain / scale).norm(), 1e-10 * dz_plain.norm());
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // The agent in the online loop (PointEnv).
 RlConfig TinyConfig() {
@@ -702,7 +731,8 @@ TEST(DifftopRlAgent, ShippedConfigsAreTdmpcsPlusTheDifftopSection) {
   for (const auto& [difftop, tdmpc] : {std::pair{"difftop_rl", "tdmpc"},
                                        {"difftop_rl_dmc_cartpole", "tdmpc_dmc_cartpole"},
                                        {"difftop_rl_no_pg", "tdmpc"},
-                                       {"difftop_rl_mppi", "tdmpc"}}) {
+                                       {"difftop_rl_mppi", "tdmpc"},
+                                       {"difftop_rl_dmc_cartpole_pg_scale_q", "tdmpc_dmc_cartpole"}}) {
     const std::string dir = RepoRoot() + "/rl/configs/";
     const RlConfig d = LoadYamlFile<RlConfig>(dir + difftop + ".yaml", "rl");
     RlConfig t = LoadYamlFile<RlConfig>(dir + tdmpc + ".yaml", "rl");
