@@ -76,8 +76,7 @@ BenchEpisode BenchEpisodeFromJson(const Json& j) {
   // The rest is an evaluation record (EpisodeToJson) whose policy is the kind, without the wall clock.
   Json record = j;
   record["policy"] = e.policy_kind;
-  record.erase("policy_kind");
-  record.erase("train_seed");
+  EraseKeys(&record, {"policy_kind", "train_seed"});
   record["ms_per_action"] = 0.0;
   e.record = EpisodeFromJson(record);
   return e;

@@ -89,7 +89,7 @@ double MeanMsPerAction(const CellResult& r) {
 // Episode JSON without its wall-clock field, for comparing two evaluations of the same episodes.
 std::string DeterministicText(const EpisodeRecord& r) {
   Json j = EpisodeToJson(r);
-  j.erase("ms_per_action");
+  EraseKeys(&j, {"ms_per_action"});
   return DumpJson(j);
 }
 

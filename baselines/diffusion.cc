@@ -21,7 +21,7 @@ TrainConfig DiffusionTrainDefaults() {
   t.steps = 20000;
   t.batch_size = 64;
   t.optimizer.kind = nn::OptimizerKind::kAdamW;
-  t.optimizer.lr = 1e-3;
+  t.optimizer.lr = 3e-3;  // chosen on validation seeds (tasks/suites/tune_diffusion_lr.yaml)
   t.optimizer.beta1 = 0.95;
   t.optimizer.beta2 = 0.999;
   t.optimizer.weight_decay = 1e-6;

@@ -59,7 +59,8 @@ namespace difftop {
 /// Diffusion Policy's optimizer and EMA: AdamW (betas 0.95 / 0.999, weight decay 1e-6), cosine schedule
 /// with 500 warm-up steps, EMA on; 20000 steps of batch 64 (minutes on one core) with lr 1e-3, ten times
 /// the reference's 1e-4, which trains for far more epochs (lift_cube state, 100 demos: lr 1e-4 and 3000
-/// steps gave 0/50 successes, lr 1e-3 and 6000 steps 5/50, lr 1e-3 and 20000 steps 44/50).
+/// steps gave 0/50 successes, lr 1e-3 and 6000 steps 5/50, lr 1e-3 and 20000 steps 44/50). The default
+/// is now 3e-3, chosen on validation seeds (docs/protocol.md rule 1; tasks/suites/tune_diffusion_lr.yaml).
 TrainConfig DiffusionTrainDefaults();
 
 struct DiffusionConfig {

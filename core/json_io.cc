@@ -105,6 +105,16 @@ void ForEachJsonLine(const std::string& path, const std::string& what,
   }
 }
 
+void EraseKeys(Json* j, std::initializer_list<const char*> keys) {
+  Json kept = Json::object();
+  for (auto it = j->begin(); it != j->end(); ++it) {
+    bool drop = false;
+    for (const char* k : keys) drop = drop || it.key() == k;
+    if (!drop) kept[it.key()] = it.value();
+  }
+  *j = std::move(kept);
+}
+
 double NumberOrNaN(const Json& value) {
   return value.is_null() ? std::numeric_limits<double>::quiet_NaN() : value.get<double>();
 }

@@ -30,6 +30,7 @@
 /// truncates it: our files write counts as integers.
 
 #include <functional>
+#include <initializer_list>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -70,6 +71,12 @@ double NumberOrNaN(const Json& value);
 /// An empty string as null, else the string; StringOrEmpty reads it back.
 Json StringOrNull(const std::string& s);
 std::string StringOrEmpty(const Json& value);
+
+/// Removes `keys` from the object `*j` (absent keys are ignored) by rebuilding it. Use this, not
+/// Json::erase: nlohmann 3.11.2's ordered_map::erase moves the later members without updating the
+/// parent pointers that JSON_DIAGNOSTICS keeps, so a later copy of the object fails its invariant
+/// assertion (seen under the sanitizer build, which keeps assertions on).
+void EraseKeys(Json* j, std::initializer_list<const char*> keys);
 
 /// The message of `e` without nlohmann's "[json.exception.<kind>.<id>] " prefix (other exceptions:
 /// what()).

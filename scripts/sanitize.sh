@@ -62,7 +62,18 @@ pipeline() {
 echo "sanitize: pipeline done at $((SECONDS - start)) s (log: $build/pipeline.log)"
 
 # A report (ASan / LSan "ERROR:", UBSan "runtime error:"); allocator_may_return_null's warnings are not.
-found="$(grep -lE 'ERROR: |runtime error:' "$reports"/* 2> /dev/null || true)"
+# Reports from inside a sandboxed child (core/sandbox.h: RunSandboxed on the stack) are the sandbox doing
+# its job: HDF5's own reads of a hostile file (fuzz/hdf5_findings/) and the sandbox tests' deliberate
+# crashes die in the child and the parent refuses the file; they are listed as contained, not failures.
+all="$(grep -lE 'ERROR: |runtime error:' "$reports"/* 2> /dev/null || true)"
+found=""
+for f in $all; do
+  if grep -q 'RunSandboxed' "$f"; then
+    echo "sanitize: contained in a sandboxed child: $f: $(grep -m1 -E 'ERROR: |runtime error:' "$f")"
+  else
+    found="$found $f"
+  fi
+done
 if [[ -n "$found" ]]; then
   status=1
   echo "sanitize: sanitizer reports:"

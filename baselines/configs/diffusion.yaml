@@ -33,7 +33,7 @@ train:
   batch_size: 64
   optimizer:
     kind: adamw
-    lr: 1.0e-3                       # the reference's 1e-4 is far undertrained in a CPU budget (diffusion.h)
+    lr: 3.0e-3                       # chosen on validation seeds: tasks/suites/tune_diffusion_lr.yaml (docs/protocol.md rule 1)
     beta1: 0.95
     beta2: 0.999
     weight_decay: 1.0e-6

@@ -86,7 +86,7 @@ class EvaluateTest : public ::testing::Test {
     for (const EpisodeRecord& r : records) {
       Json j = EpisodeToJson(r);
       EXPECT_TRUE(j.contains("ms_per_action"));
-      j.erase("ms_per_action");
+      EraseKeys(&j, {"ms_per_action"});
       out += DumpJson(j) + "\n";
     }
     return out;

@@ -102,7 +102,7 @@ TEST_F(RlCommand, DifftopRlAblationsAreConfigSwitches) {
 std::vector<std::string> LogWithoutTimes(const std::string& dir) {
   std::vector<std::string> out;
   for (Json l : ReadJsonLines(dir + "/train_log.jsonl")) {
-    for (const char* key : {"wall_s", "act_ms", "update_ms"}) l.erase(key);
+    EraseKeys(&l, {"wall_s", "act_ms", "update_ms"});
     out.push_back(DumpJson(l));
   }
   return out;

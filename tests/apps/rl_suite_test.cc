@@ -269,7 +269,7 @@ TEST(RlSuiteTest, ShippedRlSuitesPlan) {
 std::vector<std::string> LogWithoutTimes(const std::string& path) {
   std::vector<std::string> out;
   for (Json l : ReadJsonLines(path)) {
-    for (const char* key : {"wall_s", "act_ms", "update_ms"}) l.erase(key);
+    EraseKeys(&l, {"wall_s", "act_ms", "update_ms"});
     out.push_back(DumpJson(l));
   }
   return out;

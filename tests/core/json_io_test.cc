@@ -160,5 +160,19 @@ TEST_F(JsonLinesTest, ReadsAWholeFile) {
   EXPECT_THAT(ErrorOf<DataError>([&] { ReadJsonFile(Path("none.json")); }), HasSubstr("none.json"));
 }
 
+// EraseKeys removes the named members (absent ones ignored), keeps the others in order, and leaves an
+// object that copies cleanly (Json::erase of a middle member does not, with JSON_DIAGNOSTICS and
+// assertions on: the sanitizer build aborted in the copy).
+TEST(JsonIo, EraseKeysKeepsTheOtherMembersInOrder) {
+  Json j = ParseJson(R"({"a": 1, "b": {"x": [1, 2]}, "c": [3], "d": {"y": 4}})");
+  EraseKeys(&j, {"b", "missing"});
+  EXPECT_EQ(DumpJson(j), DumpJson(ParseJson(R"({"a": 1, "c": [3], "d": {"y": 4}})")));
+  std::vector<Json> copies(3, j);
+  EXPECT_EQ(copies[2]["d"]["y"], 4);
+  EraseKeys(&j, {"a", "c", "d"});
+  EXPECT_TRUE(j.is_object());
+  EXPECT_TRUE(j.empty());
+}
+
 }  // namespace
 }  // namespace difftop

@@ -39,7 +39,25 @@ TEST(SandboxTest, ReportsFailureAndExceptionsWithTheirMessage) {
   EXPECT_EQ(threw.message, "bad header");
 }
 
+// Under AddressSanitizer the child's SIGSEGV is caught by ASan's own handler (which reports it and exits
+// with status 1) and ASan's allocator aborts instead of throwing std::bad_alloc under RLIMIT_AS, so the
+// two tests of those outcomes describe the plain build only (scripts/sanitize.sh lists the reports such
+// children write as contained).
+#if defined(__SANITIZE_ADDRESS__)
+#define DIFFTOP_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define DIFFTOP_ASAN 1
+#endif
+#endif
+#ifdef DIFFTOP_ASAN
+#define SKIP_UNDER_ASAN() GTEST_SKIP() << "ASan handles SIGSEGV and out-of-memory itself"
+#else
+#define SKIP_UNDER_ASAN() (void)0
+#endif
+
 TEST(SandboxTest, AChildThatCrashesIsReportedWithItsSignal) {
+  SKIP_UNDER_ASAN();
   const SandboxResult r = RunSandboxed([](std::string*) -> bool {
     std::raise(SIGSEGV);
     return true;
@@ -69,6 +87,7 @@ TEST(SandboxTest, AChildThatHangsIsKilledAtTheTimeout) {
 }
 
 TEST(SandboxTest, AnAllocationOverTheMemoryLimitFailsInTheChild) {
+  SKIP_UNDER_ASAN();
   SandboxLimits limits;
   limits.extra_memory_bytes = std::size_t{256} << 20;
   const SandboxResult r = RunSandboxed(

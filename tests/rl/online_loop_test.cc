@@ -65,7 +65,7 @@ LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, u
 std::vector<std::string> WithoutWallTime(std::vector<Json> log) {
   std::vector<std::string> out;
   for (Json& l : log) {
-    for (const char* key : {"wall_s", "act_ms", "update_ms"}) l.erase(key);
+    EraseKeys(&l, {"wall_s", "act_ms", "update_ms"});
     out.push_back(DumpJson(l));
   }
   return out;
@@ -122,7 +122,7 @@ TEST(OnlineLoop, AStoppedRunResumedEqualsTheUninterruptedRun) {
   ASSERT_EQ(stopped_log.size(), uninterrupted.log.size());
   for (Json& l : stopped_log) {
     if (l["env_step"] == 40) {
-      for (const char* key : {"eval_return", "eval_success", "eval_success_once"}) l.erase(key);
+      EraseKeys(&l, {"eval_return", "eval_success", "eval_success_once"});
     }
   }
   EXPECT_EQ(WithoutWallTime(stopped_log), WithoutWallTime(uninterrupted.log));
