@@ -276,7 +276,8 @@ std::vector<std::string> LogWithoutTimes(const std::string& path) {
 }
 std::vector<std::string> EpisodesWithoutTimes(const std::string& eval_json) {
   std::vector<std::string> out;
-  for (const Json& e : ReadJsonFile(eval_json).at("episodes")) out.push_back(DumpJson(e));
+  const Json eval = ReadJsonFile(eval_json);  // a named object: a range-for over a temporary's member
+  for (const Json& e : eval.at("episodes")) out.push_back(DumpJson(e));  // reads freed memory (ASan)
   return out;
 }
 
