@@ -84,27 +84,6 @@ RgbImage LossPanel(const std::vector<const CellCurve*>& seeds, const std::string
   return RenderLinePlot(plot, width, height);
 }
 
-// Images stacked as rows of panels (each row's panels side by side, every row as wide as `width`).
-RgbImage Compose(const std::vector<std::vector<RgbImage>>& rows, int width) {
-  RgbImage out;
-  out.width = width;
-  for (const auto& row : rows) out.height += row.front().height;
-  out.rgb.assign(static_cast<std::size_t>(out.width) * out.height * 3, 255);
-  int y0 = 0;
-  for (const auto& row : rows) {
-    int x0 = 0;
-    for (const RgbImage& img : row) {
-      for (int y = 0; y < img.height; ++y) {
-        std::copy_n(img.rgb.begin() + static_cast<std::ptrdiff_t>(y) * img.width * 3, img.width * 3,
-                    out.rgb.begin() + (static_cast<std::ptrdiff_t>(y0 + y) * out.width + x0) * 3);
-      }
-      x0 += img.width;
-    }
-    y0 += row.front().height;
-  }
-  return out;
-}
-
 // The curves grouped by entry (task, obs, policy), in order of first appearance.
 std::vector<std::pair<EntryKey, std::vector<const CellCurve*>>> ByEntry(const std::vector<CellCurve>& curves) {
   std::vector<std::pair<EntryKey, std::vector<const CellCurve*>>> groups;
@@ -219,7 +198,7 @@ void WriteCurvePlots(const std::string& dir, const std::vector<CellCurve>& curve
       }, {}));
     }
     rows.push_back({LossPanel(seeds, "training loss, " + entry, 2 * kW, kH)});
-    WritePng(Compose(rows, 2 * kW), dir + "/" + task + "_" + obs + "_" + policy + ".png");
+    WritePng(ComposePanels(rows, 2 * kW), dir + "/" + task + "_" + obs + "_" + policy + ".png");
   }
 }
 

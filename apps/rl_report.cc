@@ -121,6 +121,8 @@ std::string ComputeSection(const RlTable& t) {
   return s;
 }
 
+constexpr int kPanelWidth = 640, kPanelHeight = 360;
+
 // Learning-curve panel: mean and interval ends of every agent's curve.
 RgbImage CurvePanel(const std::vector<const RlCurve*>& curves, bool success, bool against_wall,
                     const std::string& title) {
@@ -144,23 +146,7 @@ RgbImage CurvePanel(const std::vector<const RlCurve*>& curves, bool success, boo
     plot.series.push_back(std::move(lo));
     plot.series.push_back(std::move(hi));
   }
-  return RenderLinePlot(plot, 640, 360);
-}
-
-RgbImage Grid(const std::vector<RgbImage>& panels) {  // 2 x 2
-  RgbImage out;
-  out.width = panels[0].width * 2;
-  out.height = panels[0].height * 2;
-  out.rgb.assign(static_cast<std::size_t>(out.width) * out.height * 3, 255);
-  for (std::size_t k = 0; k < panels.size(); ++k) {
-    const RgbImage& img = panels[k];
-    const int x0 = static_cast<int>(k % 2) * img.width, y0 = static_cast<int>(k / 2) * img.height;
-    for (int y = 0; y < img.height; ++y) {
-      std::copy_n(img.rgb.begin() + static_cast<std::ptrdiff_t>(y) * img.width * 3, img.width * 3,
-                  out.rgb.begin() + (static_cast<std::ptrdiff_t>(y0 + y) * out.width + x0) * 3);
-    }
-  }
-  return out;
+  return RenderLinePlot(plot, kPanelWidth, kPanelHeight);
 }
 
 void WriteRlCurvePlots(const std::string& dir, const std::vector<RlCurve>& curves) {
@@ -176,11 +162,10 @@ void WriteRlCurvePlots(const std::string& dir, const std::vector<RlCurve>& curve
     }
     if (in.empty()) continue;
     const std::string name = task + " (" + obs + ")";
-    WritePng(
-        Grid({CurvePanel(in, false, false, "return, " + name), CurvePanel(in, false, true, "return, " + name),
-              CurvePanel(in, true, false, "success, " + name),
-              CurvePanel(in, true, true, "success, " + name)}),
-        dir + "/rl_" + task + "_" + obs + ".png");
+    const std::vector<std::vector<RgbImage>> rows = {
+        {CurvePanel(in, false, false, "return, " + name), CurvePanel(in, false, true, "return, " + name)},
+        {CurvePanel(in, true, false, "success, " + name), CurvePanel(in, true, true, "success, " + name)}};
+    WritePng(ComposePanels(rows, 2 * kPanelWidth), dir + "/rl_" + task + "_" + obs + ".png");
   }
 }
 

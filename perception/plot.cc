@@ -420,6 +420,40 @@ RgbImage RenderLinePlot(const LinePlot& plot, int width, int height) {
   return ToRgbImage(img);
 }
 
+RgbImage ComposePanels(const std::vector<std::vector<RgbImage>>& rows, int width) {
+  RgbImage out;
+  out.width = width;
+  for (const auto& row : rows) {
+    if (row.empty()) throw std::invalid_argument("ComposePanels: an empty row");
+    int row_width = 0;
+    for (const RgbImage& img : row) {
+      if (img.height > row.front().height) {
+        throw std::invalid_argument("ComposePanels: an image taller than its row's first");
+      }
+      row_width += img.width;
+    }
+    if (row_width > width) {
+      throw std::invalid_argument("ComposePanels: a row " + std::to_string(row_width) + " wide in an image " +
+                                  std::to_string(width) + " wide");
+    }
+    out.height += row.front().height;
+  }
+  out.rgb.assign(static_cast<std::size_t>(out.width) * out.height * 3, 255);
+  int y0 = 0;
+  for (const auto& row : rows) {
+    int x0 = 0;
+    for (const RgbImage& img : row) {
+      for (int y = 0; y < img.height; ++y) {
+        std::copy_n(img.rgb.begin() + static_cast<std::ptrdiff_t>(y) * img.width * 3, img.width * 3,
+                    out.rgb.begin() + (static_cast<std::ptrdiff_t>(y0 + y) * out.width + x0) * 3);
+      }
+      x0 += img.width;
+    }
+    y0 += row.front().height;
+  }
+  return out;
+}
+
 void WritePng(const RgbImage& image, const std::string& path) {
   if (image.width <= 0 || image.height <= 0 ||
       image.rgb.size() != static_cast<std::size_t>(image.width) * image.height * 3) {

@@ -100,6 +100,11 @@ RgbImage RenderBarChart(const BarChart& chart, int width = 960, int height = 480
 /// series' x and y differ in length.
 RgbImage RenderLinePlot(const LinePlot& plot, int width = 960, int height = 480);
 
+/// The panels laid out as rows (each row's images side by side from the left, rows top to bottom) on a
+/// white image `width` wide and as tall as the rows' first images together. Throws std::invalid_argument
+/// when a row is empty or wider than `width`, or when an image in a row is taller than the row's first.
+RgbImage ComposePanels(const std::vector<std::vector<RgbImage>>& rows, int width);
+
 /// Writes the image as PNG (directories must exist). Throws DataError if it cannot be written.
 void WritePng(const RgbImage& image, const std::string& path);
 

@@ -22,6 +22,7 @@
 #include "apps/slurm_launcher.h"
 #include "core/errors.h"
 #include "core/paths.h"
+#include "tests/apps/apps_testing.h"
 
 #ifndef DIFFTOP_EXECUTABLE
 #error "tests/CMakeLists.txt defines DIFFTOP_EXECUTABLE (the difftop binary) for the apps tests"
@@ -34,23 +35,10 @@ namespace fs = std::filesystem;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using ::testing::Not;
+using testing::Shell;
+using testing::WriteText;
 
 const char* const kAssembled[] = {"episodes.jsonl", "cells.jsonl", "table.md", "table.csv"};
-
-std::string WriteText(const std::string& path, const std::string& text) {
-  std::ofstream(path) << text;
-  return path;
-}
-
-// Runs a shell command: its exit status, stdout and stderr together in *output.
-int Shell(const std::string& command, std::string* output) {
-  const std::string log =
-      (fs::temp_directory_path() / ("difftop_cj_" + std::to_string(::getpid()) + ".log")).string();
-  const int status = std::system((command + " > " + log + " 2>&1").c_str());
-  *output = ReadFile(log);
-  fs::remove(log);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
 
 // The launcher suite without its long cell: a base (bc), a dependent (residual+bc), a cell that fails
 // on purpose (broken: bc takes no base) and a reference row.
@@ -76,12 +64,7 @@ class CellJobTest : public ::testing::Test {
     fs::remove_all(*root_);
     fs::create_directories(*root_);
     suite_ = new std::string(WriteText(Root("cells.yaml"), SuiteYaml()));
-    RunnerOptions o;
-    o.out_dir = Root("local");
-    o.workers = 2;
-    o.executable = DIFFTOP_EXECUTABLE;
-    o.progress = false;
-    RunBench(Plan(), o);
+    RunBench(Plan(), testing::QuietBenchOptions(Root("local"), 2));
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);

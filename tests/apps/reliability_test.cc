@@ -26,6 +26,8 @@
 #include "core/json_io.h"
 #include "core/paths.h"
 #include "learning/policy_checkpoint.h"
+#include "tests/apps/apps_testing.h"
+#include "tests/baselines/baselines_testing.h"
 #include "tests/apps/main_testing.h"
 
 #ifndef DIFFTOP_EXECUTABLE
@@ -37,22 +39,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
-
-std::string WriteText(const std::string& path, const std::string& text) {
-  std::ofstream(path) << text;
-  return path;
-}
-
-// Runs a shell command; returns its exit status (128 + signal when killed) with stdout and stderr in
-// *output.
-int Shell(const std::string& command, std::string* output) {
-  const std::string log = (fs::temp_directory_path() / ("difftop_rel_" + std::to_string(::getpid()) + ".log")).string();
-  const int status = std::system((command + " > " + log + " 2>&1").c_str());
-  *output = ReadFile(log);
-  fs::remove(log);
-  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
-  return WEXITSTATUS(status);
-}
+using testing::Shell;
+using testing::WriteText;
 
 using testing::RunMain;
 
@@ -64,16 +52,9 @@ std::vector<std::string> TempFiles(const std::string& dir) {
   return out;
 }
 
-class ReliabilityTest : public ::testing::Test {
+class ReliabilityTest : public testing::ScratchDirTest {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("difftop_reliability_" + std::to_string(::getpid()) + "_" +
-                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-  std::string Root(const std::string& name) const { return (root_ / name).string(); }
+  std::string Root(const std::string& name) const { return Path(name); }
 
   // A suite of one lift_cube/state BC entry (plus `extra` policy lines) over `seeds`.
   std::string Suite(const std::string& name, const std::string& seeds, const std::string& extra = "") const {
@@ -82,14 +63,7 @@ class ReliabilityTest : public ::testing::Test {
                                            "seeds: " + seeds + "\ndemos: 4\neval_episodes: 2\nvideos: 0\n"
                                            "policies:\n  - {name: bc, config: " + bc + "}\n" + extra);
   }
-  RunnerOptions Options(const std::string& out) const {
-    RunnerOptions o;
-    o.out_dir = out;
-    o.workers = 1;
-    o.executable = DIFFTOP_EXECUTABLE;
-    o.progress = false;
-    return o;
-  }
+  RunnerOptions Options(const std::string& out) const { return testing::QuietBenchOptions(out, 1); }
   // RunBench on `out` with --resume and progress lines; *err gets what it wrote to stderr.
   BenchSummary ResumeCapturingStderr(const SuitePlan& plan, const std::string& out, std::string* err) const {
     RunnerOptions o = Options(out);
@@ -113,7 +87,6 @@ class ReliabilityTest : public ::testing::Test {
     return path;
   }
 
-  fs::path root_;
 };
 
 TEST_F(ReliabilityTest, ASecondBenchIntoTheSameOutFailsAtOnceNamingTheHolder) {
@@ -241,7 +214,7 @@ TEST_F(ReliabilityTest, DemosIntoAnExistingFileThatFailsLeaveItByteIdentical) {
   const std::string task = WriteText(Root("lift_cube_all_points.yaml"), variant);
   EXPECT_NE(RunMain({"demos", "--task", task, "--episodes", "2", "--obs", "state,pointcloud", "--out", out}, &err), 0);
   EXPECT_EQ(ReadFile(out), before);
-  EXPECT_TRUE(TempFiles(root_.string()).empty());
+  EXPECT_TRUE(TempFiles(Path("")).empty());
 }
 
 TEST_F(ReliabilityTest, AWorkerKilledBySigkillIsRetriedOnceAndTheRetryRecorded) {

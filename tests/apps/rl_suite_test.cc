@@ -29,6 +29,8 @@
 #include "core/paths.h"
 #include "rl/rl_config.h"
 #include "tasks/registry.h"
+#include "tests/apps/apps_testing.h"
+#include "tests/baselines/baselines_testing.h"
 #include "tests/apps/main_testing.h"
 
 #ifndef DIFFTOP_EXECUTABLE
@@ -40,17 +42,12 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using testing::QuietBenchOptions;
+using testing::Shell;
 
 std::string SuiteFile() { return RepoRoot() + "/tests/data/suites/inline_rl.yaml"; }
-SuitePlan Plan(const std::string& yaml) { return PlanSuite(LoadSuiteConfigFromString(yaml, SuiteFile())); }
-std::string PlanError(const std::string& yaml) {
-  try {
-    Plan(yaml);
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "";
-}
+SuitePlan Plan(const std::string& yaml) { return testing::PlanSuiteText(yaml, SuiteFile()); }
+std::string PlanError(const std::string& yaml) { return testing::PlanSuiteError(yaml, SuiteFile()); }
 
 // Tiny networks and loop (the sizes of tests/apps/rl_command_test.cc): reach's 40-step episodes.
 const char kTinySet[] =
@@ -65,25 +62,9 @@ std::string TinySuite(const std::string& seeds, int steps) {
          "}\n";
 }
 
-RunnerOptions Options(const std::string& out, int workers) {
-  RunnerOptions o;
-  o.out_dir = out;
-  o.workers = workers;
-  o.executable = DIFFTOP_EXECUTABLE;
-  o.progress = false;
-  return o;
-}
-
-class RlSuiteDirs : public ::testing::Test {
+class RlSuiteDirs : public testing::ScratchDirTest {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("difftop_rl_suite_test_" + std::to_string(::getpid()));
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-  std::string Root(const std::string& name) const { return (root_ / name).string(); }
-  fs::path root_;
+  std::string Root(const std::string& name) const { return Path(name); }
 };
 
 TEST(RlSuiteTest, ExpandsIntoDifftopRlCellsOnTestSeeds) {
@@ -284,7 +265,7 @@ std::vector<std::string> EpisodesWithoutTimes(const std::string& eval_json) {
 TEST_F(RlSuiteDirs, ATinyRlBenchRunsEndToEnd) {
   const SuitePlan plan = Plan(TinySuite("[0, 1]", 80));
   const std::string out = Root("bench");
-  const BenchSummary s = RunBench(plan, Options(out, 2));
+  const BenchSummary s = RunBench(plan, QuietBenchOptions(out, 2));
   EXPECT_EQ(s.ok, 2);
   for (const char* f : {"suite.yaml", "episodes.jsonl", "cells.jsonl", "timing.json", "timing.md", "table.md",
                         "table.csv", "curves/rl_curves.csv", "curves/rl_reach_state.png"}) {
@@ -320,7 +301,7 @@ TEST_F(RlSuiteDirs, ATinyRlBenchRunsEndToEnd) {
   EXPECT_THAT(md, HasSubstr(FormatFixed(want.mean, 1) + " [" + FormatFixed(want.ci.lo, 1) + ", " +
                             FormatFixed(want.ci.hi, 1) + "] (2 seeds)"));
   // 1 and 2 workers, like the imitation runner: the same episodes.
-  const BenchSummary one = RunBench(plan, Options(Root("bench1"), 1));
+  const BenchSummary one = RunBench(plan, QuietBenchOptions(Root("bench1"), 1));
   EXPECT_EQ(one.ok, 2);
   EXPECT_EQ(ReadFile(Root("bench1") + "/episodes.jsonl"), ReadFile(out + "/episodes.jsonl"));
   // --cell and --status work on RL cells.
@@ -332,12 +313,12 @@ TEST_F(RlSuiteDirs, ABenchKilledInsideAnRlCellResumesThatRun) {
   const SuitePlan plan = Plan(TinySuite("[0]", 400));
   const std::string& id = plan.cells[0].id;
   const std::string straight = Root("straight"), killed = Root("killed");
-  ASSERT_EQ(RunBench(plan, Options(straight, 1)).ok, 1);
+  ASSERT_EQ(RunBench(plan, QuietBenchOptions(straight, 1)).ok, 1);
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
     try {
-      RunBench(plan, Options(killed, 1));
+      RunBench(plan, QuietBenchOptions(killed, 1));
     } catch (...) {
     }
     ::_exit(0);
@@ -356,7 +337,7 @@ TEST_F(RlSuiteDirs, ABenchKilledInsideAnRlCellResumesThatRun) {
   const int64_t at_kill = ReadJsonLines(RlRunDir(killed, id) + "/train_log.jsonl").size();
   EXPECT_LT(at_kill, 10);  // 400 steps are 10 episodes of reach
   // Without --resume the runner would start the cell afresh; with it the run continues.
-  RunnerOptions o = Options(killed, 1);
+  RunnerOptions o = QuietBenchOptions(killed, 1);
   o.resume = true;
   ASSERT_EQ(RunBench(plan, o).ok, 1);
   EXPECT_THAT(ReadFile(CellDir(killed, id) + "/log.txt"), HasSubstr("(resumed at step "));
@@ -365,13 +346,6 @@ TEST_F(RlSuiteDirs, ABenchKilledInsideAnRlCellResumesThatRun) {
   EXPECT_EQ(EpisodesWithoutTimes(RlEvalPath(RlRunDir(killed, id))),
             EpisodesWithoutTimes(RlEvalPath(RlRunDir(straight, id))));
   EXPECT_EQ(ReadFile(killed + "/episodes.jsonl"), ReadFile(straight + "/episodes.jsonl"));
-}
-
-// Runs a shell command: its exit status, stdout and stderr together in *output.
-int Shell(const std::string& command, const std::string& log, std::string* output) {
-  const int status = std::system((command + " > " + log + " 2>&1").c_str());
-  *output = ReadFile(log);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
 // The shipped rl_quick suite, shrunk: its TD-MPC entry (and difftop_rl once RlAgentKinds() offers it)
@@ -391,7 +365,7 @@ TEST_F(RlSuiteDirs, RlQuickRunsLocallyAsCellJobsAndAsSlurmArrays) {
   const SuitePlan plan = PlanSuite(suite);
   ASSERT_EQ(plan.cells.size(), 2 * suite.policies.size());
   const std::string local = Root("local");
-  ASSERT_EQ(RunBench(plan, Options(local, 2)).ok, static_cast<int>(plan.cells.size()));
+  ASSERT_EQ(RunBench(plan, QuietBenchOptions(local, 2)).ok, static_cast<int>(plan.cells.size()));
   EXPECT_THAT(ReadFile(local + "/table.md"), HasSubstr("# Results of RL suite `rl_quick`"));
 
   // Cell jobs (`difftop bench --cell`), one after the other.
@@ -425,8 +399,7 @@ TEST_F(RlSuiteDirs, RlQuickRunsLocallyAsCellJobsAndAsSlurmArrays) {
   ASSERT_EQ(s.job_ids.size(), 1u);
   for (std::size_t k = 0; k < plan.cells.size(); ++k) {
     std::string output;
-    const int rc = Shell("SLURM_ARRAY_TASK_ID=" + std::to_string(k) + " bash " + out + "/slurm/s1-level0.sh",
-                         Root("shell.log"), &output);
+    const int rc = Shell("SLURM_ARRAY_TASK_ID=" + std::to_string(k) + " bash " + out + "/slurm/s1-level0.sh", &output);
     EXPECT_EQ(rc, 0) << output;
   }
   for (const char* f : {"episodes.jsonl", "cells.jsonl"}) {

@@ -24,6 +24,7 @@
 #include "core/json_io.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
+#include "tests/apps/apps_testing.h"
 
 #ifndef DIFFTOP_EXECUTABLE
 #error "tests/CMakeLists.txt defines DIFFTOP_EXECUTABLE (the difftop binary) for the apps tests"
@@ -39,14 +40,7 @@ using ::testing::Not;
 std::string TinySuitePath() { return RepoRoot() + "/tests/data/suites/tiny.yaml"; }
 std::string TinyBcConfig() { return RepoRoot() + "/tests/data/suites/bc_tiny.yaml"; }
 
-RunnerOptions Options(const std::string& out, int workers) {
-  RunnerOptions o;
-  o.out_dir = out;
-  o.workers = workers;
-  o.executable = DIFFTOP_EXECUTABLE;
-  o.progress = false;
-  return o;
-}
+RunnerOptions Options(const std::string& out, int workers) { return testing::QuietBenchOptions(out, workers); }
 
 std::vector<std::string> Lines(const std::string& path) {
   std::vector<std::string> lines;
@@ -60,11 +54,6 @@ int CountResults(const std::string& out) {
   for (const auto& e : fs::recursive_directory_iterator(out + "/cells"))
     n += e.path().filename() == "result.json";
   return n;
-}
-
-std::string WriteFile(const std::string& path, const std::string& text) {
-  std::ofstream(path) << text;
-  return path;
 }
 
 // Two tiny runs shared by the tests: 2 workers (w2) and 1 worker (w1).
@@ -90,7 +79,7 @@ class RunnerTest : public ::testing::Test {
   static SuitePlan TinyPlan() { return PlanSuite(LoadSuiteConfig(TinySuitePath())); }
   // A suite file in the scratch directory.
   static SuitePlan PlanOf(const std::string& name, const std::string& yaml) {
-    return PlanSuite(LoadSuiteConfig(WriteFile(Root(name + ".yaml"), yaml)));
+    return PlanSuite(LoadSuiteConfig(testing::WriteText(Root(name + ".yaml"), yaml)));
   }
 
   static fs::path* root_;
@@ -408,7 +397,7 @@ policies:
 
 // A wrapper around difftop whose worker for seed 1 dies by `signal` before running.
 std::string WrapperScript(const std::string& path, const std::string& signal) {
-  WriteFile(path, "#!/bin/sh\nulimit -c 0\ncase \"$*\" in *seed1*) kill -" + signal + " $$ ;; esac\nexec " +
+  testing::WriteText(path, "#!/bin/sh\nulimit -c 0\ncase \"$*\" in *seed1*) kill -" + signal + " $$ ;; esac\nexec " +
                       std::string(DIFFTOP_EXECUTABLE) + " \"$@\"\n");
   fs::permissions(path, fs::perms::owner_all);
   return path;
@@ -451,7 +440,7 @@ policies: [{name: bc, config: )" +
 }
 
 TEST_F(RunnerTest, ABadSuiteFailsBeforeAnyWorkWithALocatedMessage) {
-  const std::string suite = WriteFile(Root("bad.yaml"),
+  const std::string suite = testing::WriteText(Root("bad.yaml"),
                                       "name: bad\ntasks: [{task: lift_cube}]\npolicies:\n"
                                       "  - {name: bc}\n  - {name: nope}\n");
   const std::string out = Root("bad_out");

@@ -16,6 +16,7 @@
 #include "core/errors.h"
 #include "core/paths.h"
 #include "tasks/registry.h"
+#include "tests/apps/apps_testing.h"
 
 namespace difftop {
 namespace {
@@ -26,16 +27,8 @@ using ::testing::StartsWith;
 // A suite file "in" tests/data/suites/, so relative paths resolve there (bc_tiny.yaml).
 std::string SuiteFile() { return RepoRoot() + "/tests/data/suites/inline.yaml"; }
 
-SuitePlan Plan(const std::string& yaml) { return PlanSuite(LoadSuiteConfigFromString(yaml, SuiteFile())); }
-
-std::string PlanError(const std::string& yaml) {
-  try {
-    Plan(yaml);
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "";
-}
+SuitePlan Plan(const std::string& yaml) { return testing::PlanSuiteText(yaml, SuiteFile()); }
+std::string PlanError(const std::string& yaml) { return testing::PlanSuiteError(yaml, SuiteFile()); }
 
 const char kTwoEntries[] = R"(name: t
 tasks:

@@ -1,5 +1,6 @@
 // Plots: tick selection, the bar layout (heights proportional to the values, error bars at the interval
-// ends, gaps for missing values), the pixels drawn where the layout says, line plots and PNG output.
+// ends, gaps for missing values), the pixels drawn where the layout says, line plots, panels composed into
+// one image and PNG output.
 #include "perception/plot.h"
 
 #include <gmock/gmock.h>
@@ -196,6 +197,46 @@ TEST(LinePlotTest, RejectsSeriesOfDifferentLengths) {
   LinePlot p;
   p.series = {{"bc", {0, 1}, {1.0}}};
   EXPECT_THAT(InvalidArgumentOf([&] { RenderLinePlot(p); }), HasSubstr("'bc' has 2 x values but 1 y values"));
+}
+
+// A solid image of one colour.
+RgbImage Solid(int width, int height, uint8_t value) {
+  RgbImage img;
+  img.width = width;
+  img.height = height;
+  img.rgb.assign(static_cast<std::size_t>(width) * height * 3, value);
+  return img;
+}
+
+uint8_t PixelAt(const RgbImage& img, int x, int y) {
+  return img.rgb[(static_cast<std::size_t>(y) * img.width + x) * 3];
+}
+
+TEST(ComposePanelsTest, LaysRowsOutLeftToRightAndTopToBottomOnWhite) {
+  // Row 1: a 3x2 image of 10 and a 2x2 image of 20; row 2: a 4x3 image of 30 (one column left white).
+  const RgbImage out = ComposePanels({{Solid(3, 2, 10), Solid(2, 2, 20)}, {Solid(4, 3, 30)}}, 5);
+  ASSERT_EQ(out.width, 5);
+  ASSERT_EQ(out.height, 5);
+  EXPECT_EQ(PixelAt(out, 0, 0), 10);
+  EXPECT_EQ(PixelAt(out, 2, 1), 10);
+  EXPECT_EQ(PixelAt(out, 3, 0), 20);
+  EXPECT_EQ(PixelAt(out, 4, 1), 20);
+  EXPECT_EQ(PixelAt(out, 0, 2), 30);
+  EXPECT_EQ(PixelAt(out, 3, 4), 30);
+  EXPECT_EQ(PixelAt(out, 4, 2), 255);
+  EXPECT_EQ(PixelAt(out, 4, 4), 255);
+}
+
+TEST(ComposePanelsTest, RejectsEmptyRowsRowsTooWideAndImagesTallerThanTheirRow) {
+  EXPECT_THAT(InvalidArgumentOf([] { ComposePanels({{}}, 4); }), HasSubstr("an empty row"));
+  EXPECT_THAT(InvalidArgumentOf([] {
+                ComposePanels({{Solid(3, 2, 0), Solid(2, 2, 0)}}, 4);
+              }),
+              HasSubstr("a row 5 wide in an image 4 wide"));
+  EXPECT_THAT(InvalidArgumentOf([] {
+                ComposePanels({{Solid(2, 2, 0), Solid(2, 3, 0)}}, 4);
+              }),
+              HasSubstr("taller than its row's first"));
 }
 
 TEST(WritePngTest, WritesAFileOrThrowsADataError) {

@@ -587,25 +587,11 @@ TEST(PolicyGradientLoss, TheQScaleDividesLossAndGradientsByTheCriticsMeanMagnitu
 
 // ---------------------------------------------------------------------------------------------------------
 // The agent in the online loop (PointEnv).
+using testing::LoopRun;
+using testing::WithoutWallTime;
+
 RlConfig TinyConfig() {
-  RlConfig c;
-  c.model.encoder.latent_dim = 8;
-  c.model.encoder.state.hidden_dims = {16};
-  c.model.encoder.state.activation = nn::Activation::kELU;
-  c.model.mlp_dim = 16;
-  c.model.horizon = 3;
-  c.planner.iterations = 2;
-  c.planner.num_samples = 24;
-  c.planner.num_elites = 4;
-  c.planner.mixture_coef = 0.2;
-  c.train.batch_size = 8;
-  c.train.std_schedule = {0.5, 0.05, 100};
-  c.train.horizon_schedule = {1, 3, 100};
-  c.loop.seed_steps = 20;
-  c.loop.action_repeat = 1;
-  c.loop.eval_every = 20;
-  c.loop.eval_episodes = 2;
-  c.loop.checkpoint_every = 20;
+  RlConfig c = testing::TinyLoopConfig();
   DifftopRlConfig d;
   d.pg_batch_size = 4;
   d.solver.max_iterations = 3;
@@ -613,41 +599,9 @@ RlConfig TinyConfig() {
   return c;
 }
 
-struct LoopRun {
-  std::unique_ptr<RlAgent> agent;
-  LoopSummary summary;
-  std::vector<Json> log;
-};
-
 LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, uint64_t seed,
                 bool resume = false) {
-  testing::PointEnv env;
-  LoopRun run;
-  run.agent = MakeRlAgent("difftop_rl", config, "state", env.dims(), 2, seed);
-  LoopOptions options;
-  options.total_steps = steps;
-  options.seed = seed;
-  options.out_dir = dir;
-  options.resume = resume;
-  options.train_seed = [](int64_t i) { return static_cast<uint64_t>(1000 + i); };
-  options.eval_seed = [](int64_t j) { return static_cast<uint64_t>(j); };
-  OnlineLoop loop(&env, run.agent.get(), config.loop, options);
-  run.summary = loop.Run();
-  run.log = ReadJsonLines(RlLogPath(dir));
-  return run;
-}
-
-const TdmpcModel<float>& ModelOf(const LoopRun& r) {
-  return dynamic_cast<const TdmpcAgent&>(*r.agent).model();
-}
-
-std::vector<std::string> WithoutWallTime(std::vector<Json> log) {
-  std::vector<std::string> out;
-  for (Json& l : log) {
-    EraseKeys(&l, {"wall_s", "act_ms", "update_ms"});
-    out.push_back(DumpJson(l));
-  }
-  return out;
+  return testing::RunLoop("difftop_rl", config, dir, steps, seed, resume);
 }
 
 TEST(DifftopRlAgent, IsDeterministicForASeedAndLogsThePgLoss) {
@@ -656,8 +610,8 @@ TEST(DifftopRlAgent, IsDeterministicForASeedAndLogsThePgLoss) {
   const LoopRun r2 = RunLoop(TinyConfig(), b.path(), 50, 3);
   EXPECT_EQ(r1.agent->kind(), "difftop_rl");
   EXPECT_GT(r1.summary.updates, 0);
-  EXPECT_EQ(ModelOf(r1).model_parameters(), ModelOf(r2).model_parameters());
-  EXPECT_EQ(ModelOf(r1).pi_parameters(), ModelOf(r2).pi_parameters());
+  EXPECT_EQ(r1.model().model_parameters(), r2.model().model_parameters());
+  EXPECT_EQ(r1.model().pi_parameters(), r2.model().pi_parameters());
   EXPECT_EQ(WithoutWallTime(r1.log), WithoutWallTime(r2.log));
   int logged = 0, timed = 0;
   for (const Json& l : r1.log) {
@@ -684,8 +638,8 @@ TEST(DifftopRlAgent, ResultsDoNotDependOnTheThreadCount) {
   SetComputeThreads(2);
   const LoopRun two = RunLoop(config, b.path(), 40, 7);
   SetComputeThreads(before);
-  EXPECT_EQ(ModelOf(one).model_parameters(), ModelOf(two).model_parameters());
-  EXPECT_EQ(ModelOf(one).pi_parameters(), ModelOf(two).pi_parameters());
+  EXPECT_EQ(one.model().model_parameters(), two.model().model_parameters());
+  EXPECT_EQ(one.model().pi_parameters(), two.model().pi_parameters());
   EXPECT_EQ(WithoutWallTime(one.log), WithoutWallTime(two.log));
 }
 
@@ -698,8 +652,8 @@ TEST(DifftopRlAgent, ThePgLossChangesTheTrainingAndTheAblationsRun) {
   const LoopRun with = RunLoop(TinyConfig(), a.path(), 30, 3);
   const LoopRun without = RunLoop(no_pg, b.path(), 30, 3);
   const LoopRun with_mppi = RunLoop(mppi, c.path(), 30, 3);
-  EXPECT_NE(ModelOf(with).model_parameters(), ModelOf(without).model_parameters());
-  EXPECT_NE(ModelOf(with).model_parameters(), ModelOf(with_mppi).model_parameters());
+  EXPECT_NE(with.model().model_parameters(), without.model().model_parameters());
+  EXPECT_NE(with.model().model_parameters(), with_mppi.model().model_parameters());
   for (const Json& l : without.log) EXPECT_FALSE(l.contains("pg_loss"));
   EXPECT_EQ(dynamic_cast<const TdmpcAgent&>(*with_mppi.agent).lm_planner(), nullptr);
 }
@@ -713,9 +667,9 @@ TEST(DifftopRlAgent, AStoppedRunResumedEqualsTheUninterruptedRun) {
   const LoopRun resumed = RunLoop(config, split.path(), 60, 5, /*resume=*/true);
   EXPECT_TRUE(resumed.summary.resumed);
   EXPECT_EQ(resumed.summary.updates, uninterrupted.summary.updates);
-  EXPECT_EQ(ModelOf(uninterrupted).model_parameters(), ModelOf(resumed).model_parameters());
-  EXPECT_EQ(ModelOf(uninterrupted).pi_parameters(), ModelOf(resumed).pi_parameters());
-  EXPECT_EQ(ModelOf(uninterrupted).target_parameters(), ModelOf(resumed).target_parameters());
+  EXPECT_EQ(uninterrupted.model().model_parameters(), resumed.model().model_parameters());
+  EXPECT_EQ(uninterrupted.model().pi_parameters(), resumed.model().pi_parameters());
+  EXPECT_EQ(uninterrupted.model().target_parameters(), resumed.model().target_parameters());
   std::vector<Json> stopped_log = resumed.log;
   ASSERT_EQ(stopped_log.size(), uninterrupted.log.size());
   for (Json& l : stopped_log) {

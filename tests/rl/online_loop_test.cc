@@ -14,61 +14,14 @@
 namespace difftop {
 namespace {
 
-RlConfig TinyConfig() {
-  RlConfig c;
-  c.model.encoder.latent_dim = 8;
-  c.model.encoder.state.hidden_dims = {16};
-  c.model.encoder.state.activation = nn::Activation::kELU;
-  c.model.mlp_dim = 16;
-  c.model.horizon = 3;
-  c.planner.iterations = 2;
-  c.planner.num_samples = 24;
-  c.planner.num_elites = 4;
-  c.planner.mixture_coef = 0.2;
-  c.train.batch_size = 8;
-  c.train.std_schedule = {0.5, 0.05, 100};
-  c.train.horizon_schedule = {1, 3, 100};
-  c.loop.seed_steps = 20;
-  c.loop.action_repeat = 1;
-  c.loop.eval_every = 20;
-  c.loop.eval_episodes = 2;
-  c.loop.checkpoint_every = 20;
-  return c;
-}
+using testing::LoopRun;
+using testing::WithoutWallTime;
 
-struct LoopRun {
-  std::unique_ptr<TdmpcAgent> agent;
-  LoopSummary summary;
-  std::vector<Json> log;
-};
+RlConfig TinyConfig() { return testing::TinyLoopConfig(); }
 
 LoopRun RunLoop(const RlConfig& config, const std::string& dir, int64_t steps, uint64_t seed,
                 bool resume = false) {
-  testing::PointEnv env;
-  LoopRun run;
-  run.agent =
-      std::make_unique<TdmpcAgent>(config.model, config.planner, config.train, "state", env.dims(), 2, seed);
-  LoopOptions options;
-  options.total_steps = steps;
-  options.seed = seed;
-  options.out_dir = dir;
-  options.resume = resume;
-  options.train_seed = [](int64_t i) { return static_cast<uint64_t>(1000 + i); };
-  options.eval_seed = [](int64_t j) { return static_cast<uint64_t>(j); };
-  OnlineLoop loop(&env, run.agent.get(), config.loop, options);
-  run.summary = loop.Run();
-  run.log = ReadJsonLines(RlLogPath(dir));
-  return run;
-}
-
-// The log without the times (the only fields that may differ between identical runs).
-std::vector<std::string> WithoutWallTime(std::vector<Json> log) {
-  std::vector<std::string> out;
-  for (Json& l : log) {
-    EraseKeys(&l, {"wall_s", "act_ms", "update_ms"});
-    out.push_back(DumpJson(l));
-  }
-  return out;
+  return testing::RunLoop("tdmpc", config, dir, steps, seed, resume);
 }
 
 TEST(OnlineLoop, IsDeterministicForASeed) {
@@ -80,10 +33,10 @@ TEST(OnlineLoop, IsDeterministicForASeed) {
   EXPECT_EQ(r1.summary.episodes, 6);
   // Pretraining (one update per seed-step transition) then one per transition: one per step in all.
   EXPECT_EQ(r1.summary.updates, 60);
-  EXPECT_EQ(r1.agent->model().model_parameters(), r2.agent->model().model_parameters());
-  EXPECT_EQ(r1.agent->model().pi_parameters(), r2.agent->model().pi_parameters());
+  EXPECT_EQ(r1.model().model_parameters(), r2.model().model_parameters());
+  EXPECT_EQ(r1.model().pi_parameters(), r2.model().pi_parameters());
   EXPECT_EQ(WithoutWallTime(r1.log), WithoutWallTime(r2.log));
-  EXPECT_NE(r1.agent->model().model_parameters(), r3.agent->model().model_parameters());
+  EXPECT_NE(r1.model().model_parameters(), r3.model().model_parameters());
 }
 
 TEST(OnlineLoop, ResultsDoNotDependOnTheThreadCount) {
@@ -97,8 +50,8 @@ TEST(OnlineLoop, ResultsDoNotDependOnTheThreadCount) {
   SetComputeThreads(2);
   const LoopRun two = RunLoop(config, b.path(), 40, 7);
   SetComputeThreads(before);
-  EXPECT_EQ(one.agent->model().model_parameters(), two.agent->model().model_parameters());
-  EXPECT_EQ(one.agent->model().pi_parameters(), two.agent->model().pi_parameters());
+  EXPECT_EQ(one.model().model_parameters(), two.model().model_parameters());
+  EXPECT_EQ(one.model().pi_parameters(), two.model().pi_parameters());
   EXPECT_EQ(WithoutWallTime(one.log), WithoutWallTime(two.log));
 }
 
@@ -112,8 +65,8 @@ TEST(OnlineLoop, AStoppedRunResumedEqualsTheUninterruptedRun) {
   EXPECT_TRUE(resumed.summary.resumed);
   EXPECT_EQ(resumed.summary.resumed_from_step, 40);
   EXPECT_EQ(resumed.summary.updates, uninterrupted.summary.updates);
-  const TdmpcModel<float>& a = uninterrupted.agent->model();
-  const TdmpcModel<float>& b = resumed.agent->model();
+  const TdmpcModel<float>& a = uninterrupted.model();
+  const TdmpcModel<float>& b = resumed.model();
   EXPECT_EQ(a.model_parameters(), b.model_parameters());
   EXPECT_EQ(a.pi_parameters(), b.pi_parameters());
   EXPECT_EQ(a.target_parameters(), b.target_parameters());

@@ -84,4 +84,55 @@ SequenceBatchT<double> ToDouble(const SequenceBatch& batch) {
   return out;
 }
 
+RlConfig TinyLoopConfig() {
+  RlConfig c;
+  c.model.encoder.latent_dim = 8;
+  c.model.encoder.state.hidden_dims = {16};
+  c.model.encoder.state.activation = nn::Activation::kELU;
+  c.model.mlp_dim = 16;
+  c.model.horizon = 3;
+  c.planner.iterations = 2;
+  c.planner.num_samples = 24;
+  c.planner.num_elites = 4;
+  c.planner.mixture_coef = 0.2;
+  c.train.batch_size = 8;
+  c.train.std_schedule = {0.5, 0.05, 100};
+  c.train.horizon_schedule = {1, 3, 100};
+  c.loop.seed_steps = 20;
+  c.loop.action_repeat = 1;
+  c.loop.eval_every = 20;
+  c.loop.eval_episodes = 2;
+  c.loop.checkpoint_every = 20;
+  return c;
+}
+
+const TdmpcModel<float>& LoopRun::model() const { return dynamic_cast<const TdmpcAgent&>(*agent).model(); }
+
+LoopRun RunLoop(const std::string& kind, const RlConfig& config, const std::string& dir, int64_t steps,
+                uint64_t seed, bool resume) {
+  PointEnv env;
+  LoopRun run;
+  run.agent = MakeRlAgent(kind, config, "state", env.dims(), env.action_dim(), seed);
+  LoopOptions options;
+  options.total_steps = steps;
+  options.seed = seed;
+  options.out_dir = dir;
+  options.resume = resume;
+  options.train_seed = [](int64_t i) { return static_cast<uint64_t>(1000 + i); };
+  options.eval_seed = [](int64_t j) { return static_cast<uint64_t>(j); };
+  OnlineLoop loop(&env, run.agent.get(), config.loop, options);
+  run.summary = loop.Run();
+  run.log = ReadJsonLines(RlLogPath(dir));
+  return run;
+}
+
+std::vector<std::string> WithoutWallTime(std::vector<Json> log) {
+  std::vector<std::string> out;
+  for (Json& l : log) {
+    EraseKeys(&l, {"wall_s", "act_ms", "update_ms"});
+    out.push_back(DumpJson(l));
+  }
+  return out;
+}
+
 }  // namespace difftop::testing

@@ -2,10 +2,15 @@
 // Test helpers of the rl/ module: a toy environment without Bullet (a point moved towards a random target),
 // toy episodes, a scratch directory and double copies of float batches for finite-difference tests.
 #include <filesystem>
+#include <memory>
 #include <string>
+#include <vector>
 
+#include "core/json_io.h"
 #include "rl/online_loop.h"
 #include "rl/replay_buffer.h"
+#include "rl/rl_config.h"
+#include "rl/tdmpc_agent.h"
 
 namespace difftop::testing {
 
@@ -45,5 +50,26 @@ class ScratchDir {
 
 /// The batch in double precision.
 SequenceBatchT<double> ToDouble(const SequenceBatch& batch);
+
+/// A configuration small enough for loop tests: latent 8, 16-wide networks, horizon 3, a 2-iteration
+/// 24-sample planner, batch 8, 20 seed steps, evaluation (2 episodes) and checkpoints every 20 steps.
+RlConfig TinyLoopConfig();
+
+/// One run of the online loop on PointEnv: the agent after it, the loop's summary and its log.
+struct LoopRun {
+  std::unique_ptr<RlAgent> agent;
+  LoopSummary summary;
+  std::vector<Json> log;
+  /// The agent's model (both agent kinds are TdmpcAgents).
+  const TdmpcModel<float>& model() const;
+};
+
+/// Runs agent `kind` (MakeRlAgent) for `steps` environment steps into `dir`: train seeds 1000 + i,
+/// evaluation seeds j.
+LoopRun RunLoop(const std::string& kind, const RlConfig& config, const std::string& dir, int64_t steps,
+                uint64_t seed, bool resume = false);
+
+/// The log's lines without the times (the only fields that may differ between identical runs).
+std::vector<std::string> WithoutWallTime(std::vector<Json> log);
 
 }  // namespace difftop::testing
