@@ -76,7 +76,7 @@ void Update(benchmark::State& state, bool difftop) {
   uint64_t u = 0;
   for (auto _ : state) {
     Rng r(u++);
-    benchmark::DoNotOptimize(agent->Update(buffer, 20000, &r));
+    benchmark::DoNotOptimize(agent->Update(&buffer, 20000, &r));
   }
 }
 void BM_RlUpdateTdmpc(benchmark::State& state) { Update(state, false); }

@@ -5,6 +5,7 @@ add_library(difftop_rl
   difftop_rl.cc
   mppi.cc
   online_loop.cc
+  priority_tree.cc
   replay_buffer.cc
   return_residual.cc
   tdmpc_agent.cc

@@ -38,8 +38,12 @@ class RlAgent {
   /// `first_step`: the episode's first action; `eval`: no exploration.
   virtual Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval,
                               Rng* rng) = 0;
-  /// One gradient update from `buffer` at environment step `env_step`.
-  virtual RlUpdateInfo Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) = 0;
+  /// How the agent samples its replay buffer (sequence horizon, prioritized replay): the loop builds its
+  /// buffer with it.
+  virtual ReplaySampling replay_sampling() const = 0;
+  /// One gradient update from `buffer` (built with replay_sampling()) at environment step `env_step`; a
+  /// prioritized buffer gets the sampled sequences' new priorities.
+  virtual RlUpdateInfo Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng) = 0;
   /// Updates applied so far (saved with the agent).
   virtual int64_t updates() const = 0;
   /// The whole learning state; Load restores it exactly (DataError for a checkpoint of another agent

@@ -101,7 +101,8 @@ OnlineLoop::OnlineLoop(RlEnv* env, RlAgent* agent, const LoopConfig& config, Loo
       options_(std::move(options)),
       buffer_(
           env->dims(), env->action_dim(),
-          config.buffer_capacity > 0 ? config.buffer_capacity : std::max<int64_t>(1, options_.total_steps)) {
+          config.buffer_capacity > 0 ? config.buffer_capacity : std::max<int64_t>(1, options_.total_steps),
+          agent->replay_sampling()) {
   CheckValid(config_, "OnlineLoop");
   if (options_.total_steps < 1) throw std::invalid_argument("OnlineLoop: total_steps must be >= 1");
   if (!options_.train_seed || !options_.eval_seed)
@@ -172,7 +173,7 @@ void OnlineLoop::UpdateAgent(int new_transitions, Json* line) {
   const auto t0 = std::chrono::steady_clock::now();
   for (int64_t i = 0; i < n; ++i) {
     Rng rng = StreamRng(options_.seed, "update", static_cast<uint64_t>(agent_->updates()));
-    info = agent_->Update(buffer_, counters_.env_step, &rng);
+    info = agent_->Update(&buffer_, counters_.env_step, &rng);
   }
   if (n > 0) {
     (*line)["model_loss"] = info.model_loss;

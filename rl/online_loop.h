@@ -5,6 +5,7 @@
 ///   OnlineLoop loop(&env, &agent, config, options);
 ///   LoopSummary s = loop.Run();      // or options.resume = true to continue from options.out_dir
 ///
+/// Replay: the buffer samples as the agent asks (RlAgent::replay_sampling: uniform or prioritized).
 /// Steps. `env_step` counts environment (control) steps; the agent acts every action_repeat of them (the
 /// action is repeated and the rewards summed: one buffer transition). The first seed_steps environment
 /// steps take uniform random actions. Episodes always run to their end; the run stops at the first

@@ -108,9 +108,9 @@ void TdmpcAgent::PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::M
   dz0->leftCols(n) = dz;
 }
 
-RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) {
+RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng) {
   const int H = model_.config().horizon, B = train_.batch_size;
-  buffer.Sample(B, H, rng, &batch_);
+  buffer->Sample(B, H, rng, &batch_);
   TdmpcModel<float>::Targets targets;
   model_.ComputeTargets(batch_, rng, &targets);
   Eigen::VectorXf grad = Eigen::VectorXf::Zero(model_adam_.first_moment().size());
@@ -123,6 +123,7 @@ RlUpdateInfo TdmpcAgent::Update(const ReplayBuffer& buffer, int64_t env_step, Rn
     };
   }
   const TdmpcLosses losses = model_.ModelLoss(batch_, targets, rng, &grad, &zs, pg_adjoint);
+  if (buffer->prioritized()) buffer->UpdatePriorities(batch_.starts, losses.td_error);
   if (pg_) {
     // The problem's [dynamics, reward, q1, q2] follow the encoder in the model's parameters.
     const Eigen::Index enc = model_.encoder_num_parameters(), pi_n = model_.pi_parameters().size();

@@ -6,7 +6,10 @@
 /// One update (the reference's TDMPC.update): sample B sequences of H steps; compute the TD targets and
 /// the target latents without gradient; one Adam step on the model loss (encoder, dynamics, reward, Q1,
 /// Q2; gradient norm clipped); one Adam step on the pi loss over the detached latents z_0..z_H; every
-/// target_update_every updates, target = (1 - tau) target + tau online (encoder, Q1, Q2).
+/// target_update_every updates, target = (1 - tau) target + tau online (encoder, Q1, Q2). With
+/// train.per.alpha > 0 the buffer samples by priority, the model loss weights each sequence by its
+/// importance weight, and the sampled starts' priorities become their TD errors (TdmpcLosses::td_error,
+/// computed before the Adam step, as the reference).
 /// Acting: z = h(o), then the planner with horizon round(horizon_schedule(step)) (at most model.horizon)
 /// and sampling std floor std_schedule(step).
 ///
@@ -55,6 +58,9 @@ struct TdmpcTrainConfig {
   LinearSchedule std_schedule{0.5, 0.05, 25000};
   /// Planning horizon against environment steps (rounded, capped at model.horizon).
   LinearSchedule horizon_schedule{1.0, 5.0, 25000};
+  /// Prioritized replay (rl/replay_buffer.h). Default uniform (alpha 0), unlike the reference's 0.6 / 0.4
+  /// (rl/configs/tdmpc_paper.yaml and tdmpc_per.yaml set those).
+  PerConfig per;
 
   template <class A>
   void Serialize(A* a) {
@@ -64,6 +70,7 @@ struct TdmpcTrainConfig {
     a->Visit("target_update_every", &target_update_every, Constraint::Range(1, 1000000));
     a->Visit("std_schedule", &std_schedule);
     a->Visit("horizon_schedule", &horizon_schedule);
+    a->Visit("per", &per);
   }
 };
 
@@ -80,7 +87,8 @@ class TdmpcAgent final : public RlAgent, public PlanningModel {
   std::string kind() const override { return difftop_ ? "difftop_rl" : "tdmpc"; }
   Eigen::VectorXf Act(const Observation& obs, int64_t env_step, bool first_step, bool eval,
                       Rng* rng) override;
-  RlUpdateInfo Update(const ReplayBuffer& buffer, int64_t env_step, Rng* rng) override;
+  ReplaySampling replay_sampling() const override { return {train_.per, model_.config().horizon}; }
+  RlUpdateInfo Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng) override;
   int64_t updates() const override { return updates_; }
   void Save(CheckpointWriter* writer) const override;
   void Load(const CheckpointReader& reader) override;

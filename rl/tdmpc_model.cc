@@ -263,7 +263,11 @@ TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets,
   q2_ws_.resize(H);
   encoder_->Encode(batch.obs[0], nn::ForwardContext{rng != nullptr, rng}, &z_[0], &enc_ws_);
   std::vector<Matrix> dz(H + 1, Matrix::Zero(L, B)), dr(H), dq1(H), dq2(H);
+  const bool weighted = batch.weights.size() > 0;
+  if (weighted && (batch.weights.rows() != 1 || batch.weights.cols() != B))
+    throw std::invalid_argument("ModelLoss: the batch's weights must be 1 x batch");
   TdmpcLosses loss;
+  loss.td_error = Eigen::VectorXd::Zero(B);
   double rho_t = 1.0;
   for (int t = 0; t < H; ++t, rho_t *= config_.rho) {
     x_[t] = Concat(z_[t], batch.actions[t]);
@@ -274,6 +278,11 @@ TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets,
     const double w = rho_t / (static_cast<double>(H) * B);
     const Matrix dc = z_[t + 1] - targets.z_next[t];
     const Matrix er = r - batch.rewards[t], e1 = q1 - targets.td[t], e2 = q2 - targets.td[t];
+    loss.td_error += rho_t * (e1.cwiseAbs() + e2.cwiseAbs()).row(0).transpose().template cast<double>();
+    if (weighted) {
+      WeightedTerms(w, dc, er, e1, e2, batch.weights, &loss, &dz[t + 1], &dr[t], &dq1[t], &dq2[t]);
+      continue;
+    }
     loss.consistency += w * config_.consistency_coef * dc.squaredNorm() / L;
     loss.reward += w * config_.reward_coef * er.squaredNorm();
     loss.value += w * config_.value_coef * (e1.squaredNorm() + e2.squaredNorm());
@@ -293,6 +302,24 @@ TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets,
   }
   UnrollBackward(batch, &dz, dr, dq1, dq2, z0_adjoint ? &dz0_extra : nullptr, grad);
   return loss;
+}
+
+template <class T>
+void TdmpcModel<T>::WeightedTerms(double w, const Matrix& dc, const Matrix& er, const Matrix& e1, const Matrix& e2,
+                                  const Matrix& weights, TdmpcLosses* loss, Matrix* dz, Matrix* dr, Matrix* dq1,
+                                  Matrix* dq2) const {
+  // Each column (sequence) b scaled by weights(0, b): the terms of ModelLoss's unweighted branch.
+  const auto W = weights.row(0).array();
+  const int L = latent_dim_;
+  const Matrix dcw = (dc.array().rowwise() * W).matrix(), erw = (er.array() * W).matrix(),
+               e1w = (e1.array() * W).matrix(), e2w = (e2.array() * W).matrix();
+  loss->consistency += w * config_.consistency_coef * static_cast<double>(dc.cwiseProduct(dcw).sum()) / L;
+  loss->reward += w * config_.reward_coef * static_cast<double>(er.cwiseProduct(erw).sum());
+  loss->value += w * config_.value_coef * static_cast<double>(e1.cwiseProduct(e1w).sum() + e2.cwiseProduct(e2w).sum());
+  *dz = static_cast<T>(2.0 * w * config_.consistency_coef / L) * dcw;
+  *dr = static_cast<T>(2.0 * w * config_.reward_coef) * erw;
+  *dq1 = static_cast<T>(2.0 * w * config_.value_coef) * e1w;
+  *dq2 = static_cast<T>(2.0 * w * config_.value_coef) * e2w;
 }
 
 template <class T>

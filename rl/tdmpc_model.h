@@ -22,6 +22,10 @@
 /// noise = min_std * clip(N(0, 1), -noise_clip, noise_clip); actions are clamped to [-1, 1] with a
 /// straight-through gradient (the reference's TruncatedNormal). The reference's clamp of each loss at 1e4
 /// is not applied.
+/// Prioritized replay (a batch with weights, rl/replay_buffer.h): sequence b's terms in L are multiplied by
+/// its importance weight w_b (mean_b becomes mean_b w_b [...], as the reference's weighted_loss); L_pi is
+/// not weighted. Either way the loss reports each sequence's TD error for its new priority, the
+/// reference's priority_loss: sum_t rho^t (|Q1(z_t, a_t) - y_t| + |Q2(z_t, a_t) - y_t|).
 ///
 /// Parameter groups (flat vectors; tensors named "<net>.<layer>.<tensor>"):
 ///   model  = [encoder, dynamics, reward, q1, q2]  (one optimizer, one gradient-norm clip)
@@ -70,12 +74,14 @@ struct TdmpcConfig {
   }
 };
 
-/// The model loss's parts (each already weighted by its coefficient, rho^t and 1 / H; total = their sum).
+/// The model loss's parts (each already weighted by its coefficient, rho^t and 1 / H; total = their sum),
+/// and per sequence b the TD error sum_t rho^t (|Q1 - y_t| + |Q2 - y_t|) (B values: the new priorities).
 struct TdmpcLosses {
   double consistency = 0.0;
   double reward = 0.0;
   double value = 0.0;
   double total = 0.0;
+  Eigen::VectorXd td_error;
 };
 
 template <class T>
@@ -156,6 +162,11 @@ class TdmpcModel {
  private:
   void BuildHeads(Rng* rng);
   Matrix Concat(const Matrix& Z, const Matrix& A) const;
+  // ModelLoss's step terms with sequence b weighted by weights(0, b): adds to the losses, writes the
+  // adjoints of z_{t+1}, r_t, Q1 and Q2 (w: rho^t / (H B); dc, er, e1, e2: the step's errors).
+  void WeightedTerms(double w, const Matrix& dc, const Matrix& er, const Matrix& e1, const Matrix& e2,
+                     const Matrix& weights, TdmpcLosses* loss, Matrix* dz, Matrix* dr, Matrix* dq1,
+                     Matrix* dq2) const;
   // Backward of ModelLoss's unrolled forward; writes the per-network gradients.
   void UnrollBackward(const Batch& batch, std::vector<Matrix>* dz_cons, const std::vector<Matrix>& dr,
                       const std::vector<Matrix>& dq1, const std::vector<Matrix>& dq2, const Matrix* dz0_extra,

@@ -31,6 +31,7 @@ train:
   target_update_every: 2
   std_schedule: {start: 0.5, end: 0.05, steps: 10000}
   horizon_schedule: {start: 1, end: 5, steps: 10000}
+  per: {alpha: 0.0, beta: 0.4}   # prioritized replay off (uniform); rl/configs/tdmpc_per.yaml turns it on
 loop:
   seed_steps: 1000
   action_repeat: 2

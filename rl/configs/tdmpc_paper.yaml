@@ -30,6 +30,7 @@ train:
   target_update_every: 2
   std_schedule: {start: 0.5, end: 0.05, steps: 25000}
   horizon_schedule: {start: 1, end: 5, steps: 25000}
+  per: {alpha: 0.6, beta: 0.4}   # prioritized experience replay (per_alpha, per_beta)
 loop:
   seed_steps: 5000
   action_repeat: 2

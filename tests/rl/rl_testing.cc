@@ -81,6 +81,8 @@ SequenceBatchT<double> ToDouble(const SequenceBatch& batch) {
   }
   for (const Eigen::MatrixXf& a : batch.actions) out.actions.push_back(a.cast<double>());
   for (const Eigen::MatrixXf& r : batch.rewards) out.rewards.push_back(r.cast<double>());
+  out.starts = batch.starts;
+  out.weights = batch.weights.cast<double>();
   return out;
 }
 

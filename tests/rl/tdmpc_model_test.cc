@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "core/numdiff.h"
+#include "core/nn/sequential.h"
 #include "tests/rl/rl_testing.h"
 
 namespace difftop {
@@ -110,6 +111,72 @@ TEST(TdmpcModel, EachLossTermHasItsGradient) {
     EXPECT_LT(numdiff::Compare(grad, fd).error, 1e-6)
         << "term " << term << ": " << numdiff::Compare(grad, fd);
   }
+}
+
+TEST(TdmpcModel, TdErrorsAreEachSequencesDiscountedCriticErrors) {
+  // The priorities of prioritized replay: sum_t rho^t (|Q1 - y_t| + |Q2 - y_t|) along the unrolled latents.
+  TdmpcModel<double> model = RandomModel(2);
+  const SequenceBatchT<double> batch = testing::ToDouble(PointBatch(5, 3, 2));
+  TdmpcModel<double>::Targets targets;
+  Rng rng(3);
+  model.ComputeTargets(batch, &rng, &targets);
+  const TdmpcLosses loss = model.ModelLoss(batch, targets, nullptr, nullptr, nullptr);
+  ASSERT_EQ(loss.td_error.size(), 5);
+  Eigen::MatrixXd z, z_next, r;
+  model.Encode(batch.obs[0], {}, &z);
+  Eigen::VectorXd expected = Eigen::VectorXd::Zero(5);
+  nn::Sequential<double>::Workspace ws1, ws2;
+  double rho_t = 1.0;
+  for (int t = 0; t < 3; ++t, rho_t *= model.config().rho) {
+    Eigen::MatrixXd x(z.rows() + 2, 5);
+    x << z, batch.actions[t];
+    const Eigen::MatrixXd q1 = model.q1().Forward(x, &ws1), q2 = model.q2().Forward(x, &ws2);
+    for (int b = 0; b < 5; ++b) {
+      expected(b) += rho_t * (std::abs(q1(0, b) - targets.td[t](0, b)) + std::abs(q2(0, b) - targets.td[t](0, b)));
+    }
+    model.Next(z, batch.actions[t], &z_next, &r);
+    z = z_next;
+  }
+  EXPECT_LT((loss.td_error - expected).norm(), 1e-12 * expected.norm());
+  EXPECT_GT(expected.minCoeff(), 0.0);
+}
+
+TEST(TdmpcModel, ImportanceWeightsScaleEachSequencesTermsAndTheGradientFollows) {
+  TdmpcModel<double> model = RandomModel(4);
+  SequenceBatchT<double> batch = testing::ToDouble(PointBatch(5, 3, 6));
+  TdmpcModel<double>::Targets targets;
+  Rng rng(5);
+  model.ComputeTargets(batch, &rng, &targets);
+  const TdmpcLosses plain = model.ModelLoss(batch, targets, nullptr, nullptr, nullptr);
+  // Weighted by one-hot weights, the sequences' losses sum to the unweighted loss; any weights give the
+  // weighted sum of those, and leave the TD errors alone.
+  Eigen::MatrixXd w(1, 5);
+  w << 0.2, 1.0, 0.5, 0.9, 0.35;
+  double sum = 0.0, weighted_sum = 0.0;
+  for (int b = 0; b < 5; ++b) {
+    batch.weights = Eigen::MatrixXd::Zero(1, 5);
+    batch.weights(0, b) = 1.0;
+    const double l = model.ModelLoss(batch, targets, nullptr, nullptr, nullptr).total;
+    sum += l;
+    weighted_sum += w(0, b) * l;
+  }
+  EXPECT_NEAR(sum, plain.total, 1e-12 * plain.total);
+  batch.weights = w;
+  Eigen::VectorXd grad = Eigen::VectorXd::Zero(model.model_parameters().size());
+  const TdmpcLosses weighted = model.ModelLoss(batch, targets, nullptr, &grad, nullptr);
+  EXPECT_NEAR(weighted.total, weighted_sum, 1e-12 * weighted_sum);
+  EXPECT_NEAR(weighted.total, weighted.consistency + weighted.reward + weighted.value, 1e-12);
+  EXPECT_LT((weighted.td_error - plain.td_error).norm(), 1e-15);
+  const Eigen::VectorXd fd = numdiff::GradientOf(
+      [&](const Eigen::VectorXd& x) {
+        model.set_model_parameters(x);
+        return model.ModelLoss(batch, targets, nullptr, nullptr, nullptr).total;
+      },
+      model.model_parameters());
+  const numdiff::Comparison c = numdiff::Compare(grad, fd);
+  EXPECT_LT(c.error, 1e-6) << c;
+  batch.weights = Eigen::MatrixXd::Ones(2, 5);
+  EXPECT_THROW(model.ModelLoss(batch, targets, nullptr, nullptr, nullptr), std::invalid_argument);
 }
 
 TEST(TdmpcModel, PiLossGradientMatchesFiniteDifferences) {
