@@ -10,7 +10,8 @@ namespace difftop {
 PriorityTree::PriorityTree(int64_t leaves, double alpha) : leaves_(leaves), alpha_(alpha) {
   if (leaves < 1 || (leaves & (leaves - 1)) != 0)
     throw std::invalid_argument("PriorityTree: leaves must be a power of two, got " + std::to_string(leaves));
-  if (!(alpha >= 0.0) || !std::isfinite(alpha)) throw std::invalid_argument("PriorityTree: alpha must be >= 0");
+  if (!(alpha >= 0.0) || !std::isfinite(alpha))
+    throw std::invalid_argument("PriorityTree: alpha must be >= 0");
   sum_.assign(2 * leaves, 0.0);
   max_.assign(2 * leaves, 0.0);
 }

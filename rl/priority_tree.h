@@ -5,7 +5,8 @@
 ///
 ///   PriorityTree tree(/*leaves=*/1024, /*alpha=*/0.6);
 ///   tree.Set(17, 2.5);                                  // O(log n)
-///   const int64_t leaf = tree.Find(u * tree.total());   // u in [0, 1): leaf i with probability mass_i / total
+///   const int64_t leaf = tree.Find(u * tree.total());   // u in [0, 1): leaf i with probability mass_i /
+///   total
 ///
 /// Set recomputes each ancestor from its two children (left + right, max of both), so the tree's values are
 /// a function of its leaves alone, whatever the order of the updates: a tree rebuilt from saved leaves is the

@@ -117,7 +117,8 @@ void ReplayBuffer::Reserve(int64_t steps) {
 
 void ReplayBuffer::CheckPrioritized(const char* who) const {
   if (!prioritized())
-    throw std::logic_error(std::string("ReplayBuffer::") + who + ": the buffer samples uniformly (per.alpha 0)");
+    throw std::logic_error(std::string("ReplayBuffer::") + who +
+                           ": the buffer samples uniformly (per.alpha 0)");
 }
 
 std::pair<int, int> ReplayBuffer::LocateId(int64_t id) const {
@@ -146,7 +147,8 @@ void ReplayBuffer::UpdatePriorities(const std::vector<int64_t>& starts, const Ei
 double ReplayBuffer::Priority(int e, int t) const {
   CheckPrioritized("Priority");
   if (e < 0 || e >= num_episodes() || t < 0 || t >= episodes_[e].length())
-    throw std::out_of_range("ReplayBuffer::Priority: no step (" + std::to_string(e) + ", " + std::to_string(t) + ")");
+    throw std::out_of_range("ReplayBuffer::Priority: no step (" + std::to_string(e) + ", " +
+                            std::to_string(t) + ")");
   return tree_.priority(Slot(first_ids_[e] + t));
 }
 
@@ -296,7 +298,8 @@ void ReplayBuffer::SavePriorities(const h5::Group& group) const {
   // horizon), from which Load rebuilds the same tree.
   std::vector<double> priorities;
   priorities.reserve(num_steps_);
-  for (int64_t id = next_id_ - num_steps_; id < next_id_; ++id) priorities.push_back(tree_.priority(Slot(id)));
+  for (int64_t id = next_id_ - num_steps_; id < next_id_; ++id)
+    priorities.push_back(tree_.priority(Slot(id)));
   group.Write("priorities", priorities, {num_steps_});
   const std::vector<int64_t> ring = {next_id_ - num_steps_, tree_.leaves(), sampling_.horizon};
   group.Write("priority_ring", ring, {3});
@@ -325,8 +328,9 @@ void ReplayBuffer::Load(const h5::Group& group) {
       throw DataError({group.file_path()}, group.path() + "/" + what);
     };
     if (!group.HasDataset("priorities")) {
-      fail("priorities: missing (the buffer was saved by a run that sampled uniformly, per.alpha 0); resume "
-           "with that run's config");
+      fail(
+          "priorities: missing (the buffer was saved by a run that sampled uniformly, per.alpha 0); resume "
+          "with that run's config");
     }
     priorities = group.Read<double>("priorities", {steps});
     ring = group.Read<int64_t>("priority_ring", {3});

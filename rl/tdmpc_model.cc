@@ -305,9 +305,9 @@ TdmpcLosses TdmpcModel<T>::ModelLoss(const Batch& batch, const Targets& targets,
 }
 
 template <class T>
-void TdmpcModel<T>::WeightedTerms(double w, const Matrix& dc, const Matrix& er, const Matrix& e1, const Matrix& e2,
-                                  const Matrix& weights, TdmpcLosses* loss, Matrix* dz, Matrix* dr, Matrix* dq1,
-                                  Matrix* dq2) const {
+void TdmpcModel<T>::WeightedTerms(double w, const Matrix& dc, const Matrix& er, const Matrix& e1,
+                                  const Matrix& e2, const Matrix& weights, TdmpcLosses* loss, Matrix* dz,
+                                  Matrix* dr, Matrix* dq1, Matrix* dq2) const {
   // Each column (sequence) b scaled by weights(0, b): the terms of ModelLoss's unweighted branch.
   const auto W = weights.row(0).array();
   const int L = latent_dim_;
@@ -315,7 +315,8 @@ void TdmpcModel<T>::WeightedTerms(double w, const Matrix& dc, const Matrix& er, 
                e1w = (e1.array() * W).matrix(), e2w = (e2.array() * W).matrix();
   loss->consistency += w * config_.consistency_coef * static_cast<double>(dc.cwiseProduct(dcw).sum()) / L;
   loss->reward += w * config_.reward_coef * static_cast<double>(er.cwiseProduct(erw).sum());
-  loss->value += w * config_.value_coef * static_cast<double>(e1.cwiseProduct(e1w).sum() + e2.cwiseProduct(e2w).sum());
+  loss->value +=
+      w * config_.value_coef * static_cast<double>(e1.cwiseProduct(e1w).sum() + e2.cwiseProduct(e2w).sum());
   *dz = static_cast<T>(2.0 * w * config_.consistency_coef / L) * dcw;
   *dr = static_cast<T>(2.0 * w * config_.reward_coef) * erw;
   *dq1 = static_cast<T>(2.0 * w * config_.value_coef) * e1w;

@@ -7,7 +7,6 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-
 #include <map>
 
 #include "core/json_io.h"
@@ -142,7 +141,9 @@ TEST_P(OnlineLoopResume, AStoppedRunResumedEqualsTheUninterruptedRun) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Replay, OnlineLoopResume, ::testing::Bool(),
-                         [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "Prioritized" : "Uniform"; });
+                         [](const ::testing::TestParamInfo<bool>& i) {
+                           return i.param ? "Prioritized" : "Uniform";
+                         });
 
 TEST(OnlineLoop, PerAlphaZeroIsTheUniformRunExactly) {
   testing::ScratchDir a, b, c;
@@ -247,7 +248,9 @@ TEST_P(OnlineLoopLearns, TdmpcLearnsToReachAPoint) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Replay, OnlineLoopLearns, ::testing::Bool(),
-                         [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "Prioritized" : "Uniform"; });
+                         [](const ::testing::TestParamInfo<bool>& i) {
+                           return i.param ? "Prioritized" : "Uniform";
+                         });
 
 TEST(RlConfig, PerRejectsBadExponentsNamingTheKey) {
   auto error = [](const std::string& yaml) {
@@ -270,7 +273,7 @@ TEST(RlConfig, PerRejectsBadExponentsNamingTheKey) {
   }
   const RlConfig ok = LoadYamlString<RlConfig>("train: {per: {alpha: 0.6}}\n", "x.yaml", "rl");
   EXPECT_EQ(ok.train.per.alpha, 0.6);
-  EXPECT_EQ(ok.train.per.beta, 0.4);  // the reference's
+  EXPECT_EQ(ok.train.per.beta, 0.4);           // the reference's
   EXPECT_EQ(RlConfig{}.train.per.alpha, 0.0);  // uniform unless asked
 }
 

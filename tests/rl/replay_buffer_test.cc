@@ -163,9 +163,11 @@ std::vector<double> ExpectedProbabilities(double alpha) {
 }
 
 int StartIndex(const SequenceBatch& batch, int b) {
-  const int tag = static_cast<int>(batch.obs[0].proprio(0, b)), t = static_cast<int>(batch.obs[0].proprio(1, b));
+  const int tag = static_cast<int>(batch.obs[0].proprio(0, b)),
+            t = static_cast<int>(batch.obs[0].proprio(1, b));
   for (std::size_t i = 0; i < kStarts.size(); ++i) {
-    if (kStarts[i].first == (tag == 1 ? 0 : tag == 2 ? 1 : 2) && kStarts[i].second == t) return static_cast<int>(i);
+    if (kStarts[i].first == (tag == 1 ? 0 : tag == 2 ? 1 : 2) && kStarts[i].second == t)
+      return static_cast<int>(i);
   }
   return -1;
 }

@@ -5,8 +5,8 @@
 
 #include <gtest/gtest.h>
 
-#include "core/numdiff.h"
 #include "core/nn/sequential.h"
+#include "core/numdiff.h"
 #include "tests/rl/rl_testing.h"
 
 namespace difftop {
@@ -132,7 +132,8 @@ TEST(TdmpcModel, TdErrorsAreEachSequencesDiscountedCriticErrors) {
     x << z, batch.actions[t];
     const Eigen::MatrixXd q1 = model.q1().Forward(x, &ws1), q2 = model.q2().Forward(x, &ws2);
     for (int b = 0; b < 5; ++b) {
-      expected(b) += rho_t * (std::abs(q1(0, b) - targets.td[t](0, b)) + std::abs(q2(0, b) - targets.td[t](0, b)));
+      expected(b) +=
+          rho_t * (std::abs(q1(0, b) - targets.td[t](0, b)) + std::abs(q2(0, b) - targets.td[t](0, b)));
     }
     model.Next(z, batch.actions[t], &z_next, &r);
     z = z_next;
