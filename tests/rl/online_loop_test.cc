@@ -103,11 +103,11 @@ TEST(OnlineLoop, PerAlphaZeroIsTheUniformRunExactly) {
   const LoopRun uniform = RunLoop(TinyConfig(), a.path(), 60, 3);
   const LoopRun alpha0 = RunLoop(WithPer(TinyConfig(), 0.0, 0.9), b.path(), 60, 3);
   const LoopRun per = RunLoop(WithPer(TinyConfig()), c.path(), 60, 3);
-  EXPECT_EQ(uniform.agent->model().model_parameters(), alpha0.agent->model().model_parameters());
-  EXPECT_EQ(uniform.agent->model().pi_parameters(), alpha0.agent->model().pi_parameters());
+  EXPECT_EQ(uniform.model().model_parameters(), alpha0.model().model_parameters());
+  EXPECT_EQ(uniform.model().pi_parameters(), alpha0.model().pi_parameters());
   EXPECT_EQ(WithoutWallTime(uniform.log), WithoutWallTime(alpha0.log));
   // Prioritized replay is wired in: it changes the run.
-  EXPECT_NE(uniform.agent->model().model_parameters(), per.agent->model().model_parameters());
+  EXPECT_NE(uniform.model().model_parameters(), per.model().model_parameters());
 }
 
 TEST(TdmpcAgent, AnUpdateSetsTheSampledStartsPrioritiesToTheirTdErrors) {
