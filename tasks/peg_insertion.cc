@@ -410,15 +410,28 @@ std::map<std::string, double> PegInsertion::Metrics(const Scene& scene) const {
   return {{"insertion_depth_m", InsertionDepth(scene)}, {"xy_misalignment_m", XyMisalignment(scene)}};
 }
 
+Eigen::Matrix<float, PegInsertion::kYawFeatureDim, 1> PegInsertion::YawFeatures(double peg_yaw, double hole_yaw,
+                                                                                  double gripper_yaw) {
+  Eigen::Matrix<float, kYawFeatureDim, 1> f;
+  f << static_cast<float>(std::sin(4 * peg_yaw)), static_cast<float>(std::cos(4 * peg_yaw)),
+      static_cast<float>(std::sin(4 * hole_yaw)), static_cast<float>(std::cos(4 * hole_yaw)),
+      static_cast<float>(FoldQuarterTurn(peg_yaw - gripper_yaw)),
+      static_cast<float>(FoldQuarterTurn(hole_yaw - peg_yaw));
+  return f;
+}
+
+double PegInsertion::FoldQuarterTurn(double angle) { return NearestSymmetricYaw(angle, kQuarterTurn, 0.0); }
+
 Eigen::VectorXf PegInsertion::PrivilegedState(const Scene& scene) const {
   const Eigen::Isometry3d X_WP = scene.X_WO("peg");
   const Eigen::Isometry3d X_WHole = X_WH(scene);
   const Eigen::Vector3d p_GP = X_WP.translation() - scene.robot().X_WG().translation();
   const Eigen::Vector3d p_BH = X_WHole.translation() - PegBottom(scene);
-  Eigen::VectorXf s(23);
+  Eigen::VectorXf s(kStateDim);
   s << X_WP.translation().cast<float>(), Quaternion(X_WP), X_WHole.translation().cast<float>(),
       Quaternion(X_WHole), static_cast<float>(peg_width_), static_cast<float>(peg_height_),
-      static_cast<float>(hole_side_), p_GP.cast<float>(), p_BH.cast<float>();
+      static_cast<float>(hole_side_), p_GP.cast<float>(), p_BH.cast<float>(),
+      YawFeatures(YawOf(X_WP), YawOf(X_WHole), scene.robot().yaw());
   return s;
 }
 

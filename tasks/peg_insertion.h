@@ -28,9 +28,14 @@
 /// insert, with reach = ReachReward(|p_WP - p_WG|), grasp = 1 while both fingers touch the peg, align =
 /// ReachReward(distance from the peg's bottom-face centre to the hole's opening, not counting depth below
 /// it, scale 10 per metre), insert = clamp(insertion_depth_m / success.insertion_depth_m, 0, 1).
-/// PrivilegedState (23): p_WP (3), peg quaternion (x, y, z, w; w >= 0) (4), p_WH (3), hole quaternion
+/// PrivilegedState (29): p_WP (3), peg quaternion (x, y, z, w; w >= 0) (4), p_WH (3), hole quaternion
 /// (4), peg width, peg height, hole side (3, metres), p_WP - p_WG (3), p_WH - (peg's bottom-face centre)
-/// (3).
+/// (3), then the yaw features of YawFeatures (6, indices 23-28): sin and cos of 4x the peg's yaw, of 4x
+/// the hole's yaw, the peg's yaw relative to the gripper's and the hole's relative to the peg's, each
+/// folded to the quarter turn [-pi/4, pi/4] (the yaw turns the expert commands to grasp and to align).
+/// The square's yaw has period pi/2, so these are equal for its four equivalent yaws and continuous where
+/// the yaw itself crosses a fold (+-45 deg, +-135 deg); the quaternions are neither, and the expert's yaw
+/// commands are functions of the folded yaws (docs/peg_insertion_findings.md).
 /// Expert: grasp the peg 13 mm below its top (the fingertips end 25 mm below it, so they stay clear of
 /// the block at full depth) with the finger axis nearest the gripper's yaw at the start (a function of the
 /// peg's yaw alone, so a policy can regress it); lift the peg's bottom
@@ -55,6 +60,8 @@ class PegInsertion : public Task {
  public:
   /// Throws ConfigError for the geometry problems listed above.
   explicit PegInsertion(const TaskConfig& config);
+  static constexpr int kYawFeatureDim = 6;
+  static constexpr int kStateDim = 23 + kYawFeatureDim;
   static TaskSpec Spec();
   void BuildScene(Scene* scene, Rng* rng) override;
   bool Success(const Scene& scene) const override;
@@ -76,6 +83,15 @@ class PegInsertion : public Task {
   double XyMisalignment(const Scene& scene) const;
   /// Angle between the peg's long axis and world z, radians.
   double PegTilt(const Scene& scene) const;
+
+  /// The yaw features of PrivilegedState (indices 23-28) for the peg's, the hole's and the gripper's yaws
+  /// (radians, about world z): sin(4 peg_yaw), cos(4 peg_yaw), sin(4 hole_yaw), cos(4 hole_yaw),
+  /// FoldQuarterTurn(peg_yaw - gripper_yaw), FoldQuarterTurn(hole_yaw - peg_yaw). Unchanged when peg_yaw
+  /// or hole_yaw moves by a quarter turn; the last two jump (by pi/2) only where their difference is at
+  /// +-pi/4, where the expert's turn changes direction.
+  static Eigen::Matrix<float, kYawFeatureDim, 1> YawFeatures(double peg_yaw, double hole_yaw, double gripper_yaw);
+  /// The angle plus a multiple of pi/2 that lies in [-pi/4, pi/4].
+  static double FoldQuarterTurn(double angle);
 
   /// The hole block's geometry for a hole of side `side` through a block of outer extents `outer_m`:
   /// a compound of four boxes centred on the block's centre.

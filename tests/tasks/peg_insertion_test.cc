@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <functional>
 
 #include "envs/env.h"
@@ -164,7 +165,8 @@ TEST_F(PegInsertionTest, ResetsSampleTheGeometryAndKeepThePegClear) {
 
 TEST_F(PegInsertionTest, PrivilegedStateLayout) {
   const Eigen::VectorXf s = task().PrivilegedState(env_.scene());
-  ASSERT_EQ(s.size(), 23);
+  ASSERT_EQ(s.size(), 29);
+  ASSERT_EQ(PegInsertion::kStateDim, 29);
   const Eigen::Vector3f p_peg = env_.scene().X_WO("peg").translation().cast<float>();
   const Eigen::Vector3f p_hole = task().X_WH(env_.scene()).translation().cast<float>();
   const Eigen::Vector3f p_tcp = env_.scene().robot().X_WG().translation().cast<float>();
@@ -179,6 +181,61 @@ TEST_F(PegInsertionTest, PrivilegedStateLayout) {
   EXPECT_FLOAT_EQ(s[16], static_cast<float>(task().hole_side()));
   EXPECT_TRUE(s.segment<3>(17).isApprox(p_peg - p_tcp, 1e-5f));
   EXPECT_TRUE(s.segment<3>(20).isApprox(p_hole - p_bottom, 1e-5f));
+  const double peg_yaw = YawOf(env_.scene().X_WO("peg"));
+  const double hole_yaw = YawOf(task().X_WH(env_.scene()));
+  const double gripper_yaw = env_.scene().robot().yaw();
+  EXPECT_NEAR(s[23], std::sin(4 * peg_yaw), 1e-5);
+  EXPECT_NEAR(s[24], std::cos(4 * peg_yaw), 1e-5);
+  EXPECT_NEAR(s[25], std::sin(4 * hole_yaw), 1e-5);
+  EXPECT_NEAR(s[26], std::cos(4 * hole_yaw), 1e-5);
+  EXPECT_TRUE(s.segment<6>(23).isApprox(PegInsertion::YawFeatures(peg_yaw, hole_yaw, gripper_yaw), 1e-5f));
+}
+
+TEST(PegInsertionYawFeatures, FoldedTurnsAreTheExpertsTurns) {
+  // The peg at 50 deg, the gripper at 0: the nearest finger axis is at -40 deg; the hole at -80 deg is a
+  // face direction 40 deg from the peg's (at 10 deg), 130 deg the other way round.
+  const Eigen::Matrix<float, 6, 1> f = PegInsertion::YawFeatures(50 * M_PI / 180, -80 * M_PI / 180, 0.0);
+  EXPECT_NEAR(f[4], -40 * M_PI / 180, 1e-6);
+  EXPECT_NEAR(f[5], -40 * M_PI / 180, 1e-6);
+  for (double a : {-3.0, -0.9, -0.3, 0.0, 0.5, 2.0, 7.0}) {
+    const double folded = PegInsertion::FoldQuarterTurn(a);
+    EXPECT_LE(std::abs(folded), M_PI / 4 + 1e-12) << a;
+    const double quarters = (a - folded) / (M_PI / 2);
+    EXPECT_NEAR(quarters, std::round(quarters), 1e-9) << a;
+  }
+}
+
+TEST(PegInsertionYawFeatures, EqualForTheFourEquivalentYawsOfTheSquare) {
+  for (double peg : {-3.0, -1.2, -0.1, 0.4, 0.785, 2.5}) {
+    for (double hole : {-2.2, 0.0, 0.7, 3.1}) {
+      const double gripper = 0.3;
+      const Eigen::Matrix<float, 6, 1> f = PegInsertion::YawFeatures(peg, hole, gripper);
+      for (int k = -2; k <= 3; ++k) {
+        for (int m : {-1, 1, 2}) {
+          const Eigen::Matrix<float, 6, 1> g =
+              PegInsertion::YawFeatures(peg + k * M_PI / 2, hole + m * M_PI / 2, gripper);
+          EXPECT_LT((f - g).cwiseAbs().maxCoeff(), 1e-5f) << peg << " " << hole << " " << k << " " << m;
+        }
+      }
+    }
+  }
+}
+
+TEST(PegInsertionYawFeatures, ContinuousWhereTheYawCrossesAFold) {
+  // The folded yaw itself jumps by a quarter turn at +-45 and +-135 deg (this is what the quaternion-only
+  // state left the policy to regress); the features do not, for the peg's yaw nor for the hole's.
+  const double eps = 1e-4;
+  for (double fold : {M_PI / 4, -M_PI / 4, 3 * M_PI / 4, -3 * M_PI / 4}) {
+    EXPECT_NEAR(std::abs(PegInsertion::FoldQuarterTurn(fold + eps) - PegInsertion::FoldQuarterTurn(fold - eps)),
+                M_PI / 2, 1e-3);
+    // The other yaws 0.3 / 0.2 rad away, so no difference is at a fold.
+    const Eigen::Matrix<float, 6, 1> peg_below = PegInsertion::YawFeatures(fold - eps, fold + 0.3, fold - 0.2);
+    const Eigen::Matrix<float, 6, 1> peg_above = PegInsertion::YawFeatures(fold + eps, fold + 0.3, fold - 0.2);
+    EXPECT_LT((peg_below - peg_above).cwiseAbs().maxCoeff(), 1e-3f) << fold;
+    const Eigen::Matrix<float, 6, 1> hole_below = PegInsertion::YawFeatures(fold + 0.3, fold - eps, 0.1);
+    const Eigen::Matrix<float, 6, 1> hole_above = PegInsertion::YawFeatures(fold + 0.3, fold + eps, 0.1);
+    EXPECT_LT((hole_below - hole_above).cwiseAbs().maxCoeff(), 1e-3f) << fold;
+  }
 }
 
 ObjectConfig& Object(TaskConfig* config, const std::string& name) {
