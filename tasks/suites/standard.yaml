@@ -4,38 +4,36 @@
 # Budgets (docs/protocol.md rule 4): the state tasks' training lengths are where each policy's validation
 # success plateaus in results/budgets (the learning curves of tasks/suites/budgets.yaml), by the rule of
 # scripts/choose_budgets.py (results/budgets/budgets.md): bc 19000, diffusion 25000, residual+bc 3000,
-# difftop+bc 1000 (the last two on top of the 19000-step BC). Diffusion Policy's learning rate is the one
-# chosen on validation seeds by tasks/suites/tune_diffusion_lr.yaml (results/tune_diffusion_lr). At the
-# per-step costs of results/budgets/timing.md this is about 5-6 hours on 2 cores
-# (`difftop bench --suite standard --workers 2`); see tasks/suites/README.md.
+# difftop+bc 1000 (the last two on top of the 19000-step BC; residual+diffusion and difftop+diffusion take
+# the same 3000 / 1000 on top of the 25000-step Diffusion Policy). Diffusion Policy's learning rate is the
+# one chosen on validation seeds by tasks/suites/tune_diffusion_lr.yaml (results/tune_diffusion_lr). At the
+# per-step costs of results/budgets/timing.md this is about 9-10 hours on 2 cores
+# (`difftop bench --suite standard --workers 2 --resume`); see tasks/suites/README.md.
 #
-# Modes: the grasping, stacking and drawer tasks and Push-T use state observations (Diffusion Policy's
-# low-dimensional Push-T setting); peg insertion uses point clouds, where the clearance of the hole is a
-# geometric property the policy must see. A point-cloud training step costs far more than a state one,
-# so its cells train for fewer steps (the per-task `steps`; not chosen from curves: a point-cloud budgets
-# run is ~70x the cost of the state one, and docs/peg_insertion_findings.md shows the task needs about 10x
-# the demonstrations before training length matters).
+# Modes: every task uses state observations (Diffusion Policy's low-dimensional Push-T setting for push_t).
+# peg_insertion records 1000 demonstrations (the others 100): with 100, BC is at 0/50 on validation seeds
+# even with the yaw features of its state; with 1000 it reaches 0.86-0.94 over 3 training seeds
+# (docs/peg_insertion_findings.md, validation seeds only). Point-cloud peg insertion is not in this table:
+# the 5 mm voxel is coarser than the 4 mm clearance, and a point-cloud run at a working budget costs ~70x
+# the state one.
 name: standard
 description: >-
-  Every task, the main policies (BC, Diffusion Policy, Residual-on-BC, DiffTOP-on-BC), 5 training seeds,
-  50 evaluation episodes per cell; state observations except peg insertion (point clouds).
+  Every task, the main policies (BC, Diffusion Policy, and Residual and DiffTOP on each of them), 5 training
+  seeds, 50 evaluation episodes per cell, state observations.
 tasks:
   - {task: lift_cube}
   - {task: stack_cube}
   - {task: open_drawer}
-  - task: peg_insertion
-    observations: [pointcloud]
-    steps: {bc: 600, diffusion: 600, residual+bc: 300, difftop+bc: 200}
+  - {task: peg_insertion, demos: 1000}
   - {task: push_t}
 observations: [state]
 seeds: [0, 1, 2, 3, 4]
 demos: 100
 eval_episodes: 50
 videos: 2
-# Evaluation during training (rule 2): the first 10 validation seeds every 1000 steps (250 for
-# residual+bc, 100 for the DiffTOP entries; peg_insertion's 600-step BC and Diffusion runs only at their
-# end) and at the last step; the learning curves go to curves/, and the table reports the mean of each
-# seed's last 3 evaluations beside the headline (rule 3).
+# Evaluation during training (rule 2): the first 10 validation seeds every 1000 steps (250 for the
+# Residual entries, 100 for the DiffTOP entries) and at the last step; the learning curves go to curves/,
+# and the table reports the mean of each seed's last 3 evaluations beside the headline (rule 3).
 validation_eval: {every_steps: 1000, episodes: 10}
 validation_mean_last: 3
 # Same control (docs/protocol.md rule 5): every chunked headline entry predicts 8 actions and executes 4
@@ -48,6 +46,12 @@ policies:
   - {name: diffusion, steps: 25000, set: [policy.horizon=8, policy.n_action_steps=4]}
   - {name: residual+bc, policy: residual, base: bc, steps: 3000, validation_eval: {every_steps: 250, episodes: 10}}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 1000, validation_eval: {every_steps: 100, episodes: 10}}
+  # The paper's X = Diffusion Policy: Residual and DiffTOP on the 25000-step Diffusion Policy, with the
+  # budgets chosen for them on BC (residual 3000, DiffTOP 1000; not chosen separately on Diffusion).
+  - {name: residual+diffusion, policy: residual, base: diffusion, steps: 3000,
+     validation_eval: {every_steps: 250, episodes: 10}}
+  - {name: difftop+diffusion, policy: difftop, base: diffusion, steps: 1000,
+     validation_eval: {every_steps: 100, episodes: 10}}
   # Ablation of the replan rate (rule 5): BC and DiffTOP+BC executing all 8 actions of their chunk
   # before replanning, state tasks only.
   - {name: bc_replan8, policy: bc, steps: 19000, set: [policy.horizon=8, policy.n_action_steps=8], ablation: true,
@@ -61,3 +65,5 @@ policies:
 comparisons:
   - {a: difftop+bc, b: bc}
   - {a: difftop+bc, b: residual+bc}
+  - {a: difftop+diffusion, b: diffusion}
+  - {a: difftop+diffusion, b: residual+diffusion}
