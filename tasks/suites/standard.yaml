@@ -7,7 +7,7 @@
 # difftop+bc 1000 (the last two on top of the 19000-step BC; residual+diffusion and difftop+diffusion take
 # the same 3000 / 1000 on top of the 25000-step Diffusion Policy). Diffusion Policy's learning rate is the
 # one chosen on validation seeds by tasks/suites/tune_diffusion_lr.yaml (results/tune_diffusion_lr). At the
-# per-step costs of results/budgets/timing.md this is about 9-10 hours on 2 cores
+# per-step costs of results/budgets/timing.md this is about 10-11 hours on 2 cores
 # (`difftop bench --suite standard --workers 2 --resume`); see tasks/suites/README.md.
 #
 # Modes: every task uses state observations (Diffusion Policy's low-dimensional Push-T setting for push_t).
@@ -25,7 +25,9 @@ tasks:
   - {task: stack_cube}
   - {task: open_drawer}
   - {task: peg_insertion, demos: 1000}
-  - {task: push_t}
+  # push_t: Diffusion Policy trains 100000 steps (docs/push_t_findings.md, validation seeds: 0.10 success at
+  # 25000, 0.26 at 50000, 0.30 at 100000; its base-dependent entries build on that model).
+  - {task: push_t, steps: {diffusion: 100000}}
 observations: [state]
 seeds: [0, 1, 2, 3, 4]
 demos: 100
@@ -43,7 +45,11 @@ validation_mean_last: 3
 same_control: true
 policies:
   - {name: bc, steps: 19000, set: [policy.horizon=8, policy.n_action_steps=4]}
-  - {name: diffusion, steps: 25000, set: [policy.horizon=8, policy.n_action_steps=4]}
+  # Gradient clipping at norm 1 (the shipped config has none): without it a long run at lr 3e-3 diverged
+  # (push_t, step ~12000: loss 0.23 -> 5e4); healthy runs' gradient norms stay below 1.2, so it is all but
+  # inactive in them (docs/push_t_findings.md).
+  - {name: diffusion, steps: 25000,
+     set: [policy.horizon=8, policy.n_action_steps=4, policy.train.optimizer.grad_clip_norm=1.0]}
   - {name: residual+bc, policy: residual, base: bc, steps: 3000, validation_eval: {every_steps: 250, episodes: 10}}
   - {name: difftop+bc, policy: difftop, base: bc, steps: 1000, validation_eval: {every_steps: 100, episodes: 10}}
   # The paper's X = Diffusion Policy: Residual and DiffTOP on the 25000-step Diffusion Policy, with the
