@@ -30,9 +30,17 @@ class ReferencePolicy : public Policy {
 class NoopPolicy : public ReferencePolicy {
  public:
   NoopPolicy(const TaskConfig& task, const std::string& obs)
-      : ReferencePolicy("noop", obs, task.robot.action_dim()) {}
+      : ReferencePolicy("noop", obs, task.robot.action_dim()), robot_(task.robot) {}
   void Reset(uint64_t /*seed*/) override {}
-  Eigen::VectorXf Act(const Observation& /*obs*/) override { return Eigen::VectorXf::Zero(action_dim()); }
+  // The zero change; with absolute position actions, the TCP's own position (the zero action would
+  // drive it to the workspace centre).
+  Eigen::VectorXf Act(const Observation& obs) override {
+    if (!robot_.absolute_positions()) return Eigen::VectorXf::Zero(action_dim());
+    return robot_.HoldAction(obs.proprio.head<3>().cast<double>());
+  }
+
+ private:
+  RobotConfig robot_;
 };
 
 // The scripted expert on a replica of the evaluated environment (see the header).

@@ -3,7 +3,8 @@
 /// training, evaluated on the same seeds as every trained policy, so that a table shows what doing
 /// nothing and what the task's scripted expert score.
 ///
-///   noop    the zero action at every step (the starting state, e.g. push_t's starting overlap)
+///   noop    the zero action at every step (the starting state, e.g. push_t's starting overlap); with
+///           absolute position actions the TCP's own position (RobotConfig::HoldAction)
 ///   expert  the task's scripted expert (Task::MakeExpert, the one `difftop demos` records), seeded as
 ///           in recording: Rng(EpisodeSeed(task, "expert", seed))
 ///

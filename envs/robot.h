@@ -21,6 +21,12 @@
 /// The target is integrated from the previous target, clamped to the workspace box, and kept within
 /// max_target_lead_m of the actual TCP (no wind-up when blocked). Over one control period the target is
 /// interpolated linearly across the physics substeps.
+/// With `position_actions: absolute` the x, y, z components are instead the target position itself, the
+/// workspace box mapped onto [-1, 1] (RobotConfig::NormalizedPosition), as in Diffusion Policy's Push-T
+/// (the agent's target position): the target moves towards it by at most max_delta_pos_m per component
+/// and control step (then the same clamps). A chunk of absolute targets does not drift when executed
+/// open loop, where a chunk of steps adds up every step's tracking error. yaw stays a change; the zero
+/// action means the workspace centre, so a policy that holds still sends HoldAction.
 ///
 /// Proprioception (Observation::proprio), 6 values: p_WG (3, metres), sin(yaw), cos(yaw), finger
 /// opening (metres; 0 for the pusher).
@@ -51,6 +57,7 @@ struct RobotConfig {
   std::string kind = "gripper";  // gripper | pusher | none
   std::vector<std::string> actions = {"x", "y", "z", "yaw", "gripper"};
   double max_delta_pos_m = 0.02;
+  std::string position_actions = "delta";  // delta | absolute (see the header comment)
   double max_delta_yaw_rad = 0.2;
   double max_target_lead_m = 0.05;
   std::array<double, 3> workspace_min_m = {-0.35, -0.35, 0.0};
@@ -87,6 +94,7 @@ struct RobotConfig {
     a->Visit("actions", &actions,
              kind == "none" ? Constraint::NonEmpty() : Constraint::OneOf({"x", "y", "z", "yaw", "gripper"}));
     a->Visit("max_delta_pos_m", &max_delta_pos_m, Constraint::Range(1e-06, limits::kMaxDeltaPos));
+    a->Visit("position_actions", &position_actions, Constraint::OneOf({"delta", "absolute"}));
     a->Visit("max_delta_yaw_rad", &max_delta_yaw_rad, Constraint::Range(0.0, limits::kMaxDeltaYaw));
     a->Visit("max_target_lead_m", &max_target_lead_m, Constraint::Range(1e-06, limits::kMaxLength));
     a->Visit("workspace_min_m", &workspace_min_m, Constraint::Range(-limits::kMaxPosition, limits::kMaxPosition));
@@ -129,6 +137,8 @@ struct RobotConfig {
       a->Require(ordered,
                  "robot.actions must be a non-empty, duplicate-free subset of [x, y, z, yaw, gripper] in that order");
     }
+    a->Require(kind != "none" || position_actions == "delta",
+               "robot.position_actions: absolute needs a robot (kind gripper or pusher)");
     a->Require(kind == "gripper" || std::find(actions.begin(), actions.end(), "gripper") == actions.end(),
                "a pusher has no 'gripper' action");
     bool box_ok = true;
@@ -139,6 +149,27 @@ struct RobotConfig {
     a->Require(box_ok, "need workspace_min_m < workspace_max_m and home_position_m inside that box");
   }
   int action_dim() const { return static_cast<int>(actions.size()); }
+  bool absolute_positions() const { return position_actions == "absolute"; }
+  /// Position p (metres) along axis i (0: x, 1: y, 2: z) as an absolute position action: the workspace
+  /// box [workspace_min_m, workspace_max_m] mapped linearly onto [-1, 1] (not clipped).
+  double NormalizedPosition(int i, double p) const {
+    return 2.0 * (p - workspace_min_m[i]) / (workspace_max_m[i] - workspace_min_m[i]) - 1.0;
+  }
+  /// The inverse of NormalizedPosition.
+  double PositionOfAction(int i, double a) const {
+    return workspace_min_m[i] + 0.5 * (a + 1.0) * (workspace_max_m[i] - workspace_min_m[i]);
+  }
+  /// The action that keeps the TCP where it is (p_WG, e.g. Observation::proprio's first three values):
+  /// zero for delta actions; the normalized p_WG on x, y, z for absolute ones (yaw and gripper 0).
+  Eigen::VectorXf HoldAction(const Eigen::Vector3d& p_WG) const {
+    Eigen::VectorXf a = Eigen::VectorXf::Zero(action_dim());
+    if (!absolute_positions()) return a;
+    for (int i = 0; i < action_dim(); ++i) {
+      const int axis = actions[i] == "x" ? 0 : actions[i] == "y" ? 1 : actions[i] == "z" ? 2 : -1;
+      if (axis >= 0) a[i] = static_cast<float>(std::clamp(NormalizedPosition(axis, p_WG[axis]), -1.0, 1.0));
+    }
+    return a;
+  }
 };
 
 class Robot {

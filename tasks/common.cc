@@ -52,9 +52,13 @@ Eigen::VectorXf ActionTowards(const Robot& robot, const Eigen::Vector3d& p_WT, d
   for (int i = 0; i < rc.action_dim(); ++i) {
     const std::string& c = rc.actions[i];
     double v = 0.0;
-    if (c == "x") v = d.x();
-    if (c == "y") v = d.y();
-    if (c == "z") v = d.z();
+    const int axis = c == "x" ? 0 : c == "y" ? 1 : c == "z" ? 2 : -1;
+    if (axis >= 0) v = d[axis];
+    if (axis >= 0 && rc.absolute_positions()) {
+      // The same step, sent as the position it reaches.
+      const double p = robot.X_WG().translation()[axis] + std::clamp(v, -1.0, 1.0) * rc.max_delta_pos_m;
+      v = rc.NormalizedPosition(axis, p);
+    }
     if (c == "yaw") v = dyaw;
     if (c == "gripper") v = gripper;
     a[i] = static_cast<float>(std::clamp(v, -1.0, 1.0));

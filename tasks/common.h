@@ -36,7 +36,8 @@ bool Grasped(const Scene& scene, const std::string& name);
 
 /// A proportional controller in the normalized action space: moves the TCP towards p_WT and yaw_T
 /// (components the robot does not actuate are ignored), with the given gripper command. `gain` scales
-/// the step (1: reach the target in one control step when it is within max_delta).
+/// the step (1: reach the target in one control step when it is within max_delta). With absolute
+/// position actions (RobotConfig::position_actions) x, y, z carry the position that step reaches.
 Eigen::VectorXf ActionTowards(const Robot& robot, const Eigen::Vector3d& p_WT, double yaw_T, double gripper,
                               double gain = 1.0);
 

@@ -203,7 +203,7 @@ std::optional<Eigen::VectorXf> PushTExpert::StepRetreat(const View& v) {
 }
 
 Eigen::VectorXf PushTExpert::Stay(const Robot& robot) const {
-  return Eigen::VectorXf::Zero(robot.config().action_dim());
+  return robot.config().HoldAction(robot.X_WG().translation());
 }
 
 void PushTExpert::Next(Phase phase) {

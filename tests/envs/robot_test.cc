@@ -151,6 +151,43 @@ TEST(Robot, ResetPoseMovesTheRobotAndItsTarget) {
   EXPECT_NEAR(s.robot->X_WG().translation().z(), s.robot->config().workspace_max_m[2], 1e-12);
 }
 
+// position_actions: absolute: x, y are the target position (the workspace box on [-1, 1]), reached at
+// max_delta_pos_m per step at most; HoldAction keeps the pusher still; the same action repeated does not
+// drift (a delta action repeated moves the pusher every step).
+TEST(Robot, AbsolutePositionActionsAreRateLimitedTargets) {
+  RobotConfig rc;
+  rc.kind = "pusher";
+  rc.actions = {"x", "y"};
+  rc.position_actions = "absolute";
+  rc.home_position_m = {-0.2, 0.2, 0.01};
+  rc.workspace_min_m = {-0.4, -0.3, 0.0};
+  rc.workspace_max_m = {0.4, 0.5, 0.2};
+  EXPECT_DOUBLE_EQ(rc.NormalizedPosition(0, -0.4), -1.0);
+  EXPECT_DOUBLE_EQ(rc.NormalizedPosition(1, 0.1), 0.0);
+  EXPECT_DOUBLE_EQ(rc.PositionOfAction(1, rc.NormalizedPosition(1, 0.37)), 0.37);
+  Scene s(rc);
+  const Eigen::VectorXf hold = rc.HoldAction(s.robot->X_WG().translation());
+  EXPECT_NEAR(hold[0], rc.NormalizedPosition(0, -0.2), 1e-6);
+  EXPECT_NEAR(hold[1], rc.NormalizedPosition(1, 0.2), 1e-6);
+  for (int i = 0; i < 10; ++i) s.ControlStep(hold);
+  EXPECT_NEAR((s.robot->X_WG().translation().head<2>() - Eigen::Vector2d(-0.2, 0.2)).norm(), 0.0, 2e-3);
+  // A goal 0.1 m away along -y: one step moves the target by max_delta_pos_m only.
+  Eigen::VectorXf goal(2);
+  goal << static_cast<float>(rc.NormalizedPosition(0, -0.2)), static_cast<float>(rc.NormalizedPosition(1, 0.1));
+  s.ControlStep(goal);
+  EXPECT_NEAR(s.robot->target_position().y(), 0.2 - rc.max_delta_pos_m, 1e-6);
+  EXPECT_NEAR(s.robot->target_position().x(), -0.2, 1e-6);
+  // Repeated, it settles on the goal and stays there.
+  for (int i = 0; i < 20; ++i) s.ControlStep(goal);
+  EXPECT_NEAR(s.robot->X_WG().translation().y(), 0.1, 2e-3);
+  EXPECT_NEAR(s.robot->X_WG().translation().x(), -0.2, 2e-3);
+  EXPECT_NEAR(s.robot->target_position().y(), 0.1, 1e-6);
+  // Delta actions (the default) have zero as their hold action.
+  RobotConfig delta = rc;
+  delta.position_actions = "delta";
+  EXPECT_EQ(delta.HoldAction(Eigen::Vector3d(0.3, 0.3, 0.0)), Eigen::VectorXf::Zero(2));
+}
+
 TEST(Robot, RejectsWrongActionSize) {
   Scene s;
   EXPECT_THROW(s.robot->SetAction(Eigen::VectorXf::Zero(3)), std::invalid_argument);

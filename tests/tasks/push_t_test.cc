@@ -368,6 +368,43 @@ TEST(PushT, ModesAreDistinctStrategiesThatBothSucceed) {
   EXPECT_LT(t, std::min(left.size(), stem.size()));  // they part ways
 }
 
+// With absolute position actions (robot.position_actions: absolute, Diffusion Policy's Push-T action
+// space) the expert sends the position its step reaches: it still succeeds, each action is within one
+// max_delta_pos_m step of the pusher, and once finished it holds the pusher still (not the zero action,
+// which would drive the pusher to the workspace centre).
+TEST(PushT, ExpertSucceedsWithAbsolutePositionActions) {
+  TaskConfig c = Config();
+  c.robot.position_actions = "absolute";
+  c.end_on_success_steps = 0;
+  const RobotConfig& rc = c.robot;
+  Env env(MakeTask(c), EnvOptions{});
+  for (uint64_t seed = 0; seed < 3; ++seed) {
+    env.Reset(seed);
+    std::unique_ptr<Expert> expert = env.task().MakeExpert();
+    Rng rng(seed);
+    expert->Reset(&rng);
+    StepResult r;
+    double worst_step = 0.0;
+    std::vector<Eigen::Vector2d> positions;
+    do {
+      const Eigen::Vector2d p = env.scene().robot().X_WG().translation().head<2>();
+      positions.push_back(p);
+      const Eigen::VectorXf a = expert->Act(env.scene());
+      ASSERT_EQ(a.size(), 2);
+      const Eigen::Vector2d goal(rc.PositionOfAction(0, a[0]), rc.PositionOfAction(1, a[1]));
+      worst_step = std::max(worst_step, (goal - p).cwiseAbs().maxCoeff());
+      r = env.Step(a);
+    } while (!r.done);
+    EXPECT_TRUE(r.info.success) << "seed " << seed;
+    EXPECT_EQ(r.info.end_reason, "horizon") << "seed " << seed;
+    EXPECT_LE(worst_step, rc.max_delta_pos_m + 1e-6) << "seed " << seed;
+    // It finished before the horizon and held the pusher still (the zero action would have driven it to
+    // the workspace centre, under the block at the target).
+    const Eigen::Vector2d p_end = env.scene().robot().X_WG().translation().head<2>();
+    EXPECT_NEAR((positions[positions.size() - 10] - p_end).norm(), 0.0, 1e-3) << "seed " << seed;
+  }
+}
+
 TEST(PushT, TheEpisodeEndsWhenCoverageReachesTheThreshold) {
   // end_on_success_steps: 1 in push_t.yaml (Diffusion Policy's Push-T): with no stop requested by the
   // evaluation, the expert's episode ends at the first step of success, so success at the end is success
