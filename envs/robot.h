@@ -41,6 +41,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -57,7 +58,10 @@ struct RobotConfig {
   std::string kind = "gripper";  // gripper | pusher | none
   std::vector<std::string> actions = {"x", "y", "z", "yaw", "gripper"};
   double max_delta_pos_m = 0.02;
-  std::string position_actions = "delta";  // delta | absolute (see the header comment)
+  /// "delta" or "absolute" (see the header comment). Absent means delta; the key is written to the resolved
+  /// config only when set, so the tasks' resolved configs (and the benchmark runner's fingerprints of their
+  /// cells) stay what they were before the key existed.
+  std::optional<std::string> position_actions;
   double max_delta_yaw_rad = 0.2;
   double max_target_lead_m = 0.05;
   std::array<double, 3> workspace_min_m = {-0.35, -0.35, 0.0};
@@ -137,7 +141,7 @@ struct RobotConfig {
       a->Require(ordered,
                  "robot.actions must be a non-empty, duplicate-free subset of [x, y, z, yaw, gripper] in that order");
     }
-    a->Require(kind != "none" || position_actions == "delta",
+    a->Require(kind != "none" || !absolute_positions(),
                "robot.position_actions: absolute needs a robot (kind gripper or pusher)");
     a->Require(kind == "gripper" || std::find(actions.begin(), actions.end(), "gripper") == actions.end(),
                "a pusher has no 'gripper' action");
@@ -149,7 +153,7 @@ struct RobotConfig {
     a->Require(box_ok, "need workspace_min_m < workspace_max_m and home_position_m inside that box");
   }
   int action_dim() const { return static_cast<int>(actions.size()); }
-  bool absolute_positions() const { return position_actions == "absolute"; }
+  bool absolute_positions() const { return position_actions && *position_actions == "absolute"; }
   /// Position p (metres) along axis i (0: x, 1: y, 2: z) as an absolute position action: the workspace
   /// box [workspace_min_m, workspace_max_m] mapped linearly onto [-1, 1] (not clipped).
   double NormalizedPosition(int i, double p) const {

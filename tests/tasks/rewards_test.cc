@@ -141,6 +141,21 @@ TEST(RewardConfig, AbsentKeyIsDenseAndIsNotWrittenSoOldConfigsResolveToTheSameTe
   EXPECT_EQ(LoadTaskConfigFromString(yaml, "resolved.yaml").reward_kind(), "sparse");
 }
 
+// robot.position_actions likewise: absent means delta and is not written, so every shipped task resolves
+// to the text it had before the key existed (the benchmark runner's demos and cell fingerprints hash it).
+TEST(PositionActionsConfig, AbsentKeyIsDeltaAndIsNotWrittenSoOldConfigsResolveToTheSameText) {
+  for (const std::string& task : RegisteredTaskNames()) {
+    const TaskConfig config = LoadTaskConfig(task);
+    EXPECT_FALSE(config.robot.position_actions.has_value()) << task;
+    EXPECT_FALSE(config.robot.absolute_positions()) << task;
+    EXPECT_EQ(ToYaml(config).find("position_actions"), std::string::npos) << task;
+  }
+  const TaskConfig absolute = LoadTaskConfig("push_t", {"task.robot.position_actions=absolute"});
+  const std::string yaml = ToYaml(absolute);
+  EXPECT_THAT(yaml, HasSubstr("position_actions: absolute\n"));
+  EXPECT_TRUE(LoadTaskConfigFromString(yaml, "resolved.yaml").robot.absolute_positions());
+}
+
 TEST(RewardConfig, UnknownKindIsALocatedError) {
   const std::string yaml = testing::EditedTaskYaml("lift_cube", "horizon_steps: 60", "horizon_steps: 60\nreward: shaped");
   EXPECT_THAT(testing::TaskConfigErrorOf(yaml), HasSubstr("bad.yaml:5:"));
