@@ -1,6 +1,6 @@
 # The resolved suite (difftop bench)
 name: standard
-description: Every task, the main policies (BC, Diffusion Policy, Residual-on-BC, DiffTOP-on-BC), 5 training seeds, 50 evaluation episodes per cell; state observations except peg insertion (point clouds).
+description: Every task, the main policies (BC, Diffusion Policy, and Residual and DiffTOP on each of them), 5 training seeds, 50 evaluation episodes per cell, state observations.
 tasks:
   - task: lift_cube
     observations: [state]
@@ -24,22 +24,19 @@ tasks:
     steps:
       {}
   - task: peg_insertion
-    observations: [pointcloud]
-    demos: 100
+    observations: [state]
+    demos: 1000
     eval_episodes: 50
     eval_seed_start: 100000
     steps:
-      bc: 600
-      difftop+bc: 200
-      diffusion: 600
-      residual+bc: 300
+      {}
   - task: push_t
     observations: [state]
     demos: 100
     eval_episodes: 50
     eval_seed_start: 100000
     steps:
-      {}
+      diffusion: 100000
 observations: [state]
 policies:
   - name: bc
@@ -56,7 +53,7 @@ policies:
     base: ""
     steps: 25000
     observations: []
-    set: [policy.horizon=8, policy.n_action_steps=4]
+    set: [policy.horizon=8, policy.n_action_steps=4, policy.train.optimizer.grad_clip_norm=1.0]
     ablation: false
   - name: residual+bc
     policy: residual
@@ -73,6 +70,28 @@ policies:
     policy: difftop
     config: /work/main/policy/configs/difftop.yaml
     base: bc
+    steps: 1000
+    observations: []
+    set: []
+    validation_eval:
+      every_steps: 100
+      episodes: 10
+    ablation: false
+  - name: residual+diffusion
+    policy: residual
+    config: /work/main/baselines/configs/residual.yaml
+    base: diffusion
+    steps: 3000
+    observations: []
+    set: []
+    validation_eval:
+      every_steps: 250
+      episodes: 10
+    ablation: false
+  - name: difftop+diffusion
+    policy: difftop
+    config: /work/main/policy/configs/difftop.yaml
+    base: diffusion
     steps: 1000
     observations: []
     set: []
@@ -122,6 +141,10 @@ comparisons:
     b: bc
   - a: difftop+bc
     b: residual+bc
+  - a: difftop+diffusion
+    b: diffusion
+  - a: difftop+diffusion
+    b: residual+diffusion
 stop_after_success_steps: 0
 videos: 2
 checkpoint: last
