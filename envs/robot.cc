@@ -202,7 +202,7 @@ void Robot::SetAction(const Eigen::VectorXf& action) {
     // NaN actions are treated as 0 (no motion) rather than poisoning the simulation.
     const double a = std::isfinite(action[i]) ? std::clamp(static_cast<double>(action[i]), -1.0, 1.0) : 0.0;
     const std::string& c = config_.actions[i];
-    const int axis = c == "x" ? 0 : c == "y" ? 1 : c == "z" ? 2 : -1;
+    const int axis = RobotConfig::PositionAxis(c);
     if (axis >= 0 && config_.absolute_positions()) {
       const double step = config_.PositionOfAction(axis, a) - target_pos_[axis];
       delta[axis] = std::clamp(step, -config_.max_delta_pos_m, config_.max_delta_pos_m);

@@ -154,6 +154,10 @@ struct RobotConfig {
   }
   int action_dim() const { return static_cast<int>(actions.size()); }
   bool absolute_positions() const { return position_actions && *position_actions == "absolute"; }
+  /// The position axis an action component moves (0: x, 1: y, 2: z), or -1 for yaw and gripper.
+  static int PositionAxis(const std::string& action) {
+    return action == "x" ? 0 : action == "y" ? 1 : action == "z" ? 2 : -1;
+  }
   /// Position p (metres) along axis i (0: x, 1: y, 2: z) as an absolute position action: the workspace
   /// box [workspace_min_m, workspace_max_m] mapped linearly onto [-1, 1] (not clipped).
   double NormalizedPosition(int i, double p) const {
@@ -169,7 +173,7 @@ struct RobotConfig {
     Eigen::VectorXf a = Eigen::VectorXf::Zero(action_dim());
     if (!absolute_positions()) return a;
     for (int i = 0; i < action_dim(); ++i) {
-      const int axis = actions[i] == "x" ? 0 : actions[i] == "y" ? 1 : actions[i] == "z" ? 2 : -1;
+      const int axis = PositionAxis(actions[i]);
       if (axis >= 0) a[i] = static_cast<float>(std::clamp(NormalizedPosition(axis, p_WG[axis]), -1.0, 1.0));
     }
     return a;

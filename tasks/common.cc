@@ -52,7 +52,7 @@ Eigen::VectorXf ActionTowards(const Robot& robot, const Eigen::Vector3d& p_WT, d
   for (int i = 0; i < rc.action_dim(); ++i) {
     const std::string& c = rc.actions[i];
     double v = 0.0;
-    const int axis = c == "x" ? 0 : c == "y" ? 1 : c == "z" ? 2 : -1;
+    const int axis = RobotConfig::PositionAxis(c);
     if (axis >= 0) v = d[axis];
     if (axis >= 0 && rc.absolute_positions()) {
       // The same step, sent as the position it reaches.
