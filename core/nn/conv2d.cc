@@ -6,15 +6,11 @@
 
 #include "core/nn/init.h"
 #include "core/parallel.h"
+#include "core/sanitizers.h"
 
 // The masked AVX-512 row copy below reads (masked-off) lanes past a row's end, which AddressSanitizer may
 // count as an out-of-bounds access: sanitizer builds use the portable copy.
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define DIFFTOP_CONV2D_ASAN 1
-#endif
-#endif
-#if defined(__AVX512F__) && !defined(__SANITIZE_ADDRESS__) && !defined(DIFFTOP_CONV2D_ASAN)
+#if defined(__AVX512F__) && !defined(DIFFTOP_ASAN)
 #define DIFFTOP_CONV2D_AVX512 1
 #include <immintrin.h>
 #endif

@@ -13,14 +13,7 @@
 #include "core/nn/gru.h"
 #include "core/nn/max_pool_groups.h"
 #include "core/nn/sequential.h"
-
-#if defined(__SANITIZE_ADDRESS__)
-#define DIFFTOP_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define DIFFTOP_ASAN 1
-#endif
-#endif
+#include "core/sanitizers.h"
 
 namespace {
 std::atomic<bool> g_counting{false};

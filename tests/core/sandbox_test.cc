@@ -13,6 +13,8 @@
 #include <thread>
 #include <vector>
 
+#include "core/sanitizers.h"
+
 namespace difftop {
 namespace {
 
@@ -43,13 +45,6 @@ TEST(SandboxTest, ReportsFailureAndExceptionsWithTheirMessage) {
 // with status 1) and ASan's allocator aborts instead of throwing std::bad_alloc under RLIMIT_AS, so the
 // two tests of those outcomes describe the plain build only (scripts/sanitize.sh lists the reports such
 // children write as contained).
-#if defined(__SANITIZE_ADDRESS__)
-#define DIFFTOP_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define DIFFTOP_ASAN 1
-#endif
-#endif
 #ifdef DIFFTOP_ASAN
 #define SKIP_UNDER_ASAN() GTEST_SKIP() << "ASan handles SIGSEGV and out-of-memory itself"
 #else

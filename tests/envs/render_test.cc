@@ -18,6 +18,7 @@
 
 #include "core/errors.h"
 #include "core/paths.h"
+#include "core/sanitizers.h"
 #include "envs/render/mesh.h"
 #include "envs/render/renderer.h"
 
@@ -478,12 +479,8 @@ long ResidentBytes() {
 }
 
 TEST_F(RenderTest, ClearSceneFreesGpuMemoryAcrossManyResets) {
-#if defined(__SANITIZE_ADDRESS__)
+#ifdef DIFFTOP_ASAN
   GTEST_SKIP() << "built with AddressSanitizer, whose quarantine of freed blocks grows resident memory";
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-  GTEST_SKIP() << "built with AddressSanitizer, whose quarantine of freed blocks grows resident memory";
-#endif
 #endif
   // ~0.5 MB of vertex and index data per reset (~0.46 MB more resident memory per leaked reset, measured
   // by disabling ClearScene's deletions): 100 leaked resets would add ~46 MB.
