@@ -163,5 +163,16 @@ TEST(RewardConfig, UnknownKindIsALocatedError) {
   EXPECT_THAT(testing::TaskConfigErrorOf(yaml), HasSubstr("dense"));
 }
 
+TEST(PositionActionsConfig, UnknownModeAndAbsoluteWithoutARobotAreLocatedErrors) {
+  const std::string unknown = testing::EditedTaskYaml("push_t", "  actions: [x, y]\n",
+                                                      "  actions: [x, y]\n  position_actions: relative\n");
+  EXPECT_THAT(testing::TaskConfigErrorOf(unknown), HasSubstr("bad.yaml:"));
+  EXPECT_THAT(testing::TaskConfigErrorOf(unknown), HasSubstr("relative"));
+  EXPECT_THAT(testing::TaskConfigErrorOf(unknown), HasSubstr("absolute"));
+  const std::string no_robot = testing::EditedTaskYaml("cartpole_swingup", "  actions: [force]\n",
+                                                       "  actions: [force]\n  position_actions: absolute\n");
+  EXPECT_THAT(testing::TaskConfigErrorOf(no_robot), HasSubstr("position_actions: absolute needs a robot"));
+}
+
 }  // namespace
 }  // namespace difftop
