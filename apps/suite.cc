@@ -83,6 +83,23 @@ void CheckSuiteNameAndSeeds(const SuiteConfig& suite, const std::string& file) {
   }
 }
 
+// Every name in an entry's `tasks` filter is one of the suite's tasks (`task_index`: name -> index).
+void CheckEntryTaskFilters(const SuiteConfig& suite, const std::map<std::string, std::size_t>& task_index) {
+  std::vector<std::string> names;
+  for (const auto& entry : task_index) names.push_back(entry.first);
+  for (std::size_t k = 0; k < suite.policies.size(); ++k) {
+    const SuitePolicyConfig& p = suite.policies[k];
+    CheckNoRepeats(p.tasks, p.where, "policies[" + std::to_string(k) + "] (" + p.name + ").tasks");
+    for (const std::string& t : p.tasks) {
+      if (!task_index.count(t)) {
+        throw ConfigError(p.where, "policies[" + std::to_string(k) + "] (" + p.name + ").tasks: '" + t +
+                                       "' is not a task of this suite (its tasks: " + Join(names) +
+                                       "); name a task listed under `tasks:`");
+      }
+    }
+  }
+}
+
 // A task of the suite, loaded: its config, the file it came from and its resolved YAML (which enters the
 // demonstration files' names and the fingerprints).
 struct ResolvedTask {
@@ -133,9 +150,10 @@ class SuitePlanner {
   std::vector<std::string> config_texts_;  // of every entry's policy config (part of every fingerprint)
 };
 
-// A policy entry runs on `mode`.
-bool RunsOn(const SuitePolicyConfig& p, const std::string& mode) {
-  return p.observations.empty() || Contains(p.observations, mode);
+// A policy entry runs on (task, mode): its `tasks` and `observations` filters.
+bool RunsOn(const SuitePolicyConfig& p, const std::string& task, const std::string& mode) {
+  return (p.tasks.empty() || Contains(p.tasks, task)) &&
+         (p.observations.empty() || Contains(p.observations, mode));
 }
 
 SuitePlanner::SuitePlanner(const SuiteConfig& suite)
@@ -157,10 +175,12 @@ SuitePlan SuitePlanner::Plan() {
     const ResolvedTask task = ResolveTask(i);
     for (const std::string& mode : suite_.tasks[i].observations) ExpandTaskMode(suite_.tasks[i], task, mode);
   }
+  CheckEntryTaskFilters(suite_, task_index_);
   return std::move(plan_);
 }
 
 void SuitePlanner::CheckNameAndSeeds() const { CheckSuiteNameAndSeeds(suite_, file_); }
+
 
 // The suite's --set values are well formed, and the policy.* ones apply to every entry's config (the
 // task.* ones are checked as each task loads). Errors name the flag and the entry.
@@ -463,11 +483,13 @@ void SuitePlanner::CheckBasesRunWhereDependentsDo(const SuiteTaskConfig& t, cons
     if (p.base.empty()) continue;
     const SuitePolicyConfig& b = suite_.policies[policy_index_.at(p.base)];
     for (const std::string& m : t.observations) {
-      if (RunsOn(p, m) && !RunsOn(b, m)) {
+      if (RunsOn(p, task.name, m) && !RunsOn(b, task.name, m)) {
         throw ConfigError(p.where, "policies[" + std::to_string(k) + "] (" + p.name + ") runs on " +
                                        task.name + " with observation mode " + m + " but its base '" +
-                                       b.name + "' does not (its observations: " + Join(b.observations) +
-                                       ")");
+                                       b.name + "' does not (its tasks: " +
+                                       (b.tasks.empty() ? std::string("all") : Join(b.tasks)) +
+                                       "; its observations: " +
+                                       (b.observations.empty() ? std::string("all") : Join(b.observations)) + ")");
       }
     }
   }
@@ -497,7 +519,7 @@ void SuitePlanner::ExpandTaskMode(const SuiteTaskConfig& t, const ResolvedTask& 
   std::map<std::string, std::string> fingerprints;  // "<entry>/<seed>" -> fingerprint, for the bases
   for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
     const SuitePolicyConfig& p = suite_.policies[k];
-    if (!RunsOn(p, mode)) continue;
+    if (!RunsOn(p, name, mode)) continue;
     // A reference row is not trained: one cell per (task, mode), under the first training seed.
     const bool reference = IsReferenceKind(p.policy);
     for (uint64_t seed : suite_.seeds) {
@@ -652,6 +674,7 @@ SuitePlan RlSuitePlanner::Plan() {
     plan_.tasks.push_back(task);
     ExpandTask(i, path, task);
   }
+  CheckEntryTaskFilters(suite_, task_index_);
   return std::move(plan_);
 }
 
@@ -841,7 +864,7 @@ void RlSuitePlanner::ExpandTask(std::size_t i, const std::string& path, const Ta
   for (const std::string& mode : t.observations) {
     for (std::size_t k = 0; k < suite_.policies.size(); ++k) {
       const SuitePolicyConfig& p = suite_.policies[k];
-      if (!RunsOn(p, mode)) continue;
+      if (!RunsOn(p, task.name, mode)) continue;
       const auto it = t.steps.find(p.name);
       const std::optional<int64_t> steps = it != t.steps.end() ? std::optional<int64_t>(it->second) : p.steps;
       if (!steps) {

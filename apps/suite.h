@@ -21,6 +21,7 @@
 ///   policies:                            # columns, in order
 ///     - {name: bc, steps: 1000}
 ///     - {name: residual+bc, policy: residual, base: bc}
+///     - {name: bc_4k, policy: bc, steps: 4000, tasks: [lift_cube], ablation: true}   # only on lift_cube
 ///     - {name: noop}                     # reference rows: untrained (apps/reference_policies.h), one
 ///     - {name: expert}                   #   cell per (task, mode)
 ///   comparisons: [{a: residual+bc, b: bc}]   # paired differences in the report (apps/report.h)
@@ -124,6 +125,9 @@ struct SuitePolicyConfig {
   std::optional<int64_t> steps;
   /// Observation modes this policy runs on (a filter on each task's modes); empty: all of them.
   std::vector<std::string> observations;
+  /// Tasks this policy runs on (a filter on the suite's tasks, by task name, e.g. [lift_cube]); empty:
+  /// every task. An ablation that is affordable on one task only names it here.
+  std::vector<std::string> tasks;
   /// Overrides of this entry's policy config, "policy.<path>=<value>" (core/yaml_merge.h), applied before
   /// the suite's `set` (and `difftop bench --set`), e.g. [policy.n_action_steps=8].
   std::vector<std::string> set;
@@ -142,6 +146,7 @@ struct SuitePolicyConfig {
     a->Visit("base", &base);
     a->Visit("steps", &steps, Constraint::Range(1, limits::kMaxTrainSteps));
     a->Visit("observations", &observations, Constraint::OneOf({"state", "rgb", "pointcloud"}));
+    a->Visit("tasks", &tasks);
     a->Visit("set", &set);
     a->Visit("validation_eval", &validation_eval);
     a->Visit("ablation", &ablation);

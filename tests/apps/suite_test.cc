@@ -131,6 +131,32 @@ policies:
                                            "lift_cube/rgb/bc/seed0"}));
 }
 
+// An entry's `tasks` filter: its cells exist on those tasks only, and its fingerprints there are those it
+// has without the filter (adding a filtered entry to a suite keeps every finished cell of --resume).
+TEST(SuiteTest, PolicyTaskFiltersSelectTasks) {
+  const std::string head = "name: t\ntasks: [{task: lift_cube}, {task: push_t}]\ndemos: 4\npolicies:\n"
+                           "  - {name: bc, config: bc_tiny.yaml}\n";
+  const SuitePlan plan = Plan(head + "  - {name: bc_lift, policy: bc, config: bc_tiny.yaml, tasks: [lift_cube]}\n"
+                                     "  - {name: r, policy: residual, base: bc_lift, tasks: [lift_cube]}\n");
+  std::vector<std::string> ids;
+  for (const CellSpec& c : plan.cells) ids.push_back(c.id);
+  EXPECT_EQ(ids, (std::vector<std::string>{"lift_cube/state/bc/seed0", "lift_cube/state/bc_lift/seed0",
+                                           "lift_cube/state/r/seed0", "push_t/state/bc/seed0"}));
+  const SuitePlan unfiltered = Plan(head);
+  ASSERT_EQ(unfiltered.cells.size(), 2u);
+  EXPECT_EQ(plan.cells[0].fingerprint, unfiltered.cells[0].fingerprint);
+  EXPECT_EQ(plan.cells[3].fingerprint, unfiltered.cells[1].fingerprint);
+  // A name that is not one of the suite's tasks, a repeat, and a base that does not run where its
+  // dependent does are refused, located at the entry.
+  EXPECT_THAT(PlanError(head + "  - {name: x, policy: bc, tasks: [lift]}\n"),
+              HasSubstr("policies[1] (x).tasks: 'lift' is not a task of this suite (its tasks: lift_cube, push_t)"));
+  EXPECT_THAT(PlanError(head + "  - {name: x, policy: bc, tasks: [push_t, push_t]}\n"),
+              HasSubstr("policies[1] (x).tasks lists 'push_t' twice"));
+  EXPECT_THAT(PlanError(head + "  - {name: b, policy: bc, tasks: [push_t]}\n  - {name: r, policy: residual, base: b}\n"),
+              HasSubstr("policies[2] (r) runs on lift_cube with observation mode state but its base 'b' does not "
+                        "(its tasks: push_t; its observations: all)"));
+}
+
 TEST(SuiteTest, PerTaskStepsOverrideTheEntrysSteps) {
   const SuitePlan plan = Plan(R"(name: t
 tasks:
@@ -306,13 +332,13 @@ TEST(SuiteTest, ChoicesAreEnumsAndASuiteBuiltInCodeIsChecked) {
 TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
-  EXPECT_EQ(names, (std::vector<std::string>{"baselines", "budgets", "faithful", "full", "observations", "quick",
-                                             "rl", "rl_quick", "standard", "tune_diffusion_lr"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"baselines", "budgets", "claims", "faithful", "full", "observations",
+                                             "quick", "rl", "rl_quick", "standard", "tune_diffusion_lr"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, budgets, faithful, full, "
+    EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, budgets, claims, faithful, full, "
                                     "observations, quick, rl, rl_quick, standard, tune_diffusion_lr"));
   }
 }
@@ -420,7 +446,7 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   for (const std::string& name : ShippedSuiteNames()) {
     if (!LoadSuiteConfig(name).is_rl()) cells[name] = PlanSuite(LoadSuiteConfig(name)).cells.size();
   }
-  EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"faithful", 10},
+  EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"claims", 124}, {"faithful", 10},
                                                        {"full", 525},
                                                        {"observations", 30}, {"quick", 12}, {"standard", 210},
                                                        {"tune_diffusion_lr", 24}}));
@@ -434,6 +460,23 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
     EXPECT_EQ(t.observations.size(), 1u);
     EXPECT_EQ(*t.eval_episodes, 50);
   }
+
+  // The claims suite trains its BC, Diffusion, Residual+BC and DiffTOP+BC exactly as the standard suite
+  // does (tasks/suites/claims.yaml): the same cells, so their tables compare and one run's cells serve both.
+  const SuitePlan claims = PlanSuite(LoadSuiteConfig("claims"));
+  std::map<std::string, std::string> standard_fingerprints;
+  for (const CellSpec& c : standard.cells) standard_fingerprints[c.id] = c.fingerprint;
+  int shared = 0;
+  for (const CellSpec& c : claims.cells) {
+    if (c.policy == "bc" || c.policy == "diffusion" || c.policy == "residual+bc" || c.policy == "difftop+bc") {
+      EXPECT_EQ(c.fingerprint, standard_fingerprints[c.id]) << c.id;
+      ++shared;
+    }
+    if (c.policy == "difftop_zero_init" || c.policy == "bc_4k") {
+      EXPECT_EQ(c.task, "lift_cube") << c.id;
+    }
+  }
+  EXPECT_EQ(shared, 2 * 4 * 5);
 
   const SuitePlan full = PlanSuite(LoadSuiteConfig("full"));
   std::set<std::string> full_tasks;
