@@ -13,11 +13,15 @@ With --speedup BEFORE.json AFTER.json (Google Benchmark JSON of the train_step/ 
 results/bench/train_step_before.json and train_step.json), every measured step time is first scaled by
 AFTER / BEFORE of its (policy kind, observation mode) at one thread (the suites ran one thread per
 worker): an estimate of what the suites' steps cost with the newer code, without rerunning them.
+With --floor BEFORE.json AFTER.json GEMM.json instead, every step time is scaled by FLOOR / BEFORE, FLOOR
+the (policy, mode) row's FLOPs at the best one-thread f32 GEMM rate of GEMM.json (AFTER.json gives the
+FLOP counts; scripts/train_step_ceiling.py): a bound, what the suite would cost if every training step
+ran at GEMM speed with the same arithmetic.
 With --slurm NODES CORES (NODES a comma-separated list, e.g. 1,4,16), it also prints the wall time of
 the suite submitted with `difftop bench --launcher slurm --cpus-per-task 1` to NODES nodes of CORES
 cores (apps/slurm_launcher.h): the base cells' array (level 0), then, after all of it, the dependents'
 (level 1), each task taking the next free core in suite order; the demonstrations are left out.
-  scripts/estimate_full_cost.py [--speedup BEFORE.json AFTER.json] [--slurm NODES CORES] [results/<suite> ...]"""
+  scripts/estimate_full_cost.py [--speedup BEFORE.json AFTER.json | --floor BEFORE.json AFTER.json GEMM.json] [--slurm NODES CORES] [results/<suite> ...]"""
 import json, sys, os, statistics, yaml
 
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -33,6 +37,16 @@ if args[:1] == ['--speedup']:
     speedup = {k: after[k] / before[k] for k in before if k in after}
     print('step time after / before at one thread:', {f'{k[0]}_{k[1]}': round(v, 3) for k, v in sorted(speedup.items())})
     args = args[3:]
+elif args[:1] == ['--floor']:
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from train_step_before_after import rows
+    from train_step_ceiling import floors
+    before = {tuple(row.rsplit('_', 1)): ms for (row, threads), ms in rows(args[1])[0].items() if threads == '1'}
+    floor = {tuple(row.rsplit('_', 1)): ms for (row, threads), ms in floors(args[2], args[3]).items() if threads == 1}
+    speedup = {k: floor[k] / before[k] for k in before if k in floor}
+    print('step time at the GEMM floor / before at one thread:',
+          {f'{k[0]}_{k[1]}': round(v, 3) for k, v in sorted(speedup.items())})
+    args = args[4:]
 slurm = None
 if args[:1] == ['--slurm']:
     slurm = ([int(n) for n in args[1].split(',')], int(args[2]))

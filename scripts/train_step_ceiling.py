@@ -21,18 +21,21 @@ def benchmarks(path):
     return [b for r in runs for b in r['benchmarks']], runs[0]['context']
 
 
-def main():
-    if len(sys.argv) != 4:
-        sys.exit(__doc__)
-    ours, ctx = benchmarks(sys.argv[1])
-    gemm, gctx = benchmarks(sys.argv[3])
+def best_gemm_rate(gemm_path):
+    """(GFLOP/s, row name) of the fastest one-thread f32 GEMM shape in a gemm/ benchmark JSON."""
+    gemm, _ = benchmarks(gemm_path)
     # Single runs, or the medians of repeated ones (never their stddev / cv rows).
     rates = {b['name']: b['GFLOP/s'] for b in gemm if b['name'].startswith('gemm/f32') and 'GFLOP/s' in b
              and b.get('aggregate_name', 'median') == 'median'}
     if not rates:
-        sys.exit(f'{sys.argv[3]}: no gemm/f32* rows with a GFLOP/s counter')
-    best_name = max(rates, key=rates.get)
-    best = rates[best_name]
+        sys.exit(f'{gemm_path}: no gemm/f32* rows with a GFLOP/s counter')
+    name = max(rates, key=rates.get)
+    return rates[name], name
+
+
+def step_rows(train_step_path):
+    """{(<policy>_<obs>, threads): (fastest ms per step, FLOP per step)} of a train_step/ JSON."""
+    ours, _ = benchmarks(train_step_path)
     rows = {}
     for b in ours:
         parts = b['name'].split('/')  # train_step/<policy>_<obs>/threads:<n>[/manual_time]
@@ -42,6 +45,23 @@ def main():
         ms = b.get('ms/step_min', b['ms/step'])
         if key not in rows or ms < rows[key][0]:
             rows[key] = (ms, b['FLOP/step'])
+    return rows
+
+
+def floors(train_step_path, gemm_path):
+    """{(<policy>_<obs>, threads): floor ms} (the row's FLOPs at threads x the best GEMM rate)."""
+    best, _ = best_gemm_rate(gemm_path)
+    return {k: flop / (best * 1e9 * k[1]) * 1e3 for k, (ms, flop) in step_rows(train_step_path).items()}
+
+
+def main():
+    if len(sys.argv) != 4:
+        sys.exit(__doc__)
+    _, ctx = benchmarks(sys.argv[1])
+    _, gctx = benchmarks(sys.argv[3])
+    best, best_name = best_gemm_rate(sys.argv[3])
+    rows = step_rows(sys.argv[1])
+    floor_of = floors(sys.argv[1], sys.argv[3])
     peer = {}
     for line in open(sys.argv[2]):
         d = json.loads(line)
@@ -55,7 +75,7 @@ def main():
           'ceiling of peer / ours (peer / floor) |')
     print('|---' * 9 + '|')
     for (row, threads), (ms, flop) in sorted(rows.items()):
-        floor = flop / (best * 1e9 * threads) * 1e3
+        floor = floor_of[(row, threads)]
         p = peer.get((row, threads))
         cells = [row, str(threads), f'{flop / 1e9:.3g}', f'{floor:.2f}', f'{ms:.1f}', f'{ms / floor:.2f}']
         cells += [f'{p:.1f}', f'{p / ms:.2f}', f'{p / floor:.2f}'] if p else ['-'] * 3
