@@ -333,13 +333,14 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
   EXPECT_EQ(names, (std::vector<std::string>{"baselines", "budgets", "claims", "faithful", "full", "observations",
-                                             "quick", "rl", "rl_quick", "standard", "tune_diffusion_lr"}));
+                                             "perception", "quick", "rl", "rl_quick", "standard",
+                                             "tune_diffusion_lr"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
     EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, budgets, claims, faithful, full, "
-                                    "observations, quick, rl, rl_quick, standard, tune_diffusion_lr"));
+                                    "observations, perception, quick, rl, rl_quick, standard, tune_diffusion_lr"));
   }
 }
 
@@ -448,7 +449,7 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   }
   EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"claims", 124}, {"faithful", 10},
                                                        {"full", 525},
-                                                       {"observations", 30}, {"quick", 12}, {"standard", 210},
+                                                       {"observations", 30}, {"perception", 24}, {"quick", 12}, {"standard", 210},
                                                        {"tune_diffusion_lr", 24}}));
 
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
