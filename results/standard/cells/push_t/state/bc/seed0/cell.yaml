@@ -5,15 +5,22 @@ obs: state
 policy: bc
 policy_kind: bc
 policy_config: /work/main/baselines/configs/bc.yaml
-steps: 3000
+set: [policy.horizon=8, policy.n_action_steps=4]
+steps: 19000
 train_seed: 0
 base: ""
 base_cell: ""
 demos: push_t/state
-demos_file: demos/push_t-state-n100-4a351272e9704210.h5
+demos_file: demos/push_t-state-n100-9e57d1c3604c7b9f.h5
 demos_episodes: 100
+eval_split: test
 eval_seed_start: 100000
 eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 1000
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 0f83f77b3e87b7b3
+fingerprint: 095753c3d8143956

@@ -5,15 +5,22 @@ obs: state
 policy: residual+bc
 policy_kind: residual
 policy_config: /work/main/baselines/configs/residual.yaml
-steps: 1000
+set: []
+steps: 3000
 train_seed: 2
 base: bc
 base_cell: push_t/state/bc/seed2
 demos: push_t/state
-demos_file: demos/push_t-state-n100-4a351272e9704210.h5
+demos_file: demos/push_t-state-n100-9e57d1c3604c7b9f.h5
 demos_episodes: 100
+eval_split: test
 eval_seed_start: 100000
 eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 3db4b04916ee60a4
+fingerprint: d451fe4a4ca38418

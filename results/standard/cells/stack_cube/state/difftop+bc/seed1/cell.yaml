@@ -5,15 +5,22 @@ obs: state
 policy: difftop+bc
 policy_kind: difftop
 policy_config: /work/main/policy/configs/difftop.yaml
+set: []
 steps: 1000
 train_seed: 1
 base: bc
 base_cell: stack_cube/state/bc/seed1
 demos: stack_cube/state
-demos_file: demos/stack_cube-state-n100-c543579885c5522c.h5
+demos_file: demos/stack_cube-state-n100-8d0b622eb5a21780.h5
 demos_episodes: 100
+eval_split: test
 eval_seed_start: 100000
 eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 100
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 96b0db0cb1528b5c
+fingerprint: 1eb3e0555622d693

@@ -5,15 +5,22 @@ obs: state
 policy: diffusion
 policy_kind: diffusion
 policy_config: /work/main/baselines/configs/diffusion.yaml
-steps: 3000
+set: [policy.horizon=8, policy.n_action_steps=4, policy.train.optimizer.grad_clip_norm=1.0]
+steps: 25000
 train_seed: 1
 base: ""
 base_cell: ""
 demos: stack_cube/state
-demos_file: demos/stack_cube-state-n100-c543579885c5522c.h5
+demos_file: demos/stack_cube-state-n100-8d0b622eb5a21780.h5
 demos_episodes: 100
+eval_split: test
 eval_seed_start: 100000
 eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 1000
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 9cab88a331f6524a
+fingerprint: 6121417f8b0e4317

@@ -5,15 +5,22 @@ obs: state
 policy: residual+bc
 policy_kind: residual
 policy_config: /work/main/baselines/configs/residual.yaml
-steps: 1000
+set: []
+steps: 3000
 train_seed: 2
 base: bc
 base_cell: stack_cube/state/bc/seed2
 demos: stack_cube/state
-demos_file: demos/stack_cube-state-n100-c543579885c5522c.h5
+demos_file: demos/stack_cube-state-n100-8d0b622eb5a21780.h5
 demos_episodes: 100
+eval_split: test
 eval_seed_start: 100000
 eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 10
 stop_after_success_steps: 0
 videos: 2
-fingerprint: 8ea7d86711147c1c
+fingerprint: c60a9ad6b57c2829

@@ -1,0 +1,26 @@
+id: peg_insertion/state/difftop+bc/seed1
+task_path: /work/main/tasks/configs/peg_insertion.yaml
+task: peg_insertion
+obs: state
+policy: difftop+bc
+policy_kind: difftop
+policy_config: /work/main/policy/configs/difftop.yaml
+set: []
+steps: 1000
+train_seed: 1
+base: bc
+base_cell: peg_insertion/state/bc/seed1
+demos: peg_insertion/state
+demos_file: demos/peg_insertion-state-n1000-73fc1e22aadbf890.h5
+demos_episodes: 1000
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 100
+  episodes: 10
+stop_after_success_steps: 0
+videos: 2
+fingerprint: 067f35fdf1c05cab

@@ -1,0 +1,26 @@
+id: peg_insertion/state/residual+bc/seed3
+task_path: /work/main/tasks/configs/peg_insertion.yaml
+task: peg_insertion
+obs: state
+policy: residual+bc
+policy_kind: residual
+policy_config: /work/main/baselines/configs/residual.yaml
+set: []
+steps: 3000
+train_seed: 3
+base: bc
+base_cell: peg_insertion/state/bc/seed3
+demos: peg_insertion/state
+demos_file: demos/peg_insertion-state-n1000-73fc1e22aadbf890.h5
+demos_episodes: 1000
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 10
+stop_after_success_steps: 0
+videos: 2
+fingerprint: 0068cf1cacb0dd8a

@@ -1,0 +1,26 @@
+id: push_t/state/difftop+bc_replan8/seed1
+task_path: /work/main/tasks/configs/push_t.yaml
+task: push_t
+obs: state
+policy: difftop+bc_replan8
+policy_kind: difftop
+policy_config: /work/main/policy/configs/difftop.yaml
+set: [policy.n_action_steps=8]
+steps: 1000
+train_seed: 1
+base: bc
+base_cell: push_t/state/bc/seed1
+demos: push_t/state
+demos_file: demos/push_t-state-n100-9e57d1c3604c7b9f.h5
+demos_episodes: 100
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 100
+  episodes: 10
+stop_after_success_steps: 0
+videos: 2
+fingerprint: 1c56544ecd6a10f3

@@ -1,0 +1,26 @@
+id: push_t/state/difftop+diffusion/seed2
+task_path: /work/main/tasks/configs/push_t.yaml
+task: push_t
+obs: state
+policy: difftop+diffusion
+policy_kind: difftop
+policy_config: /work/main/policy/configs/difftop.yaml
+set: []
+steps: 1000
+train_seed: 2
+base: diffusion
+base_cell: push_t/state/diffusion/seed2
+demos: push_t/state
+demos_file: demos/push_t-state-n100-9e57d1c3604c7b9f.h5
+demos_episodes: 100
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 100
+  episodes: 10
+stop_after_success_steps: 0
+videos: 2
+fingerprint: 70f266e80d048330

@@ -1,0 +1,26 @@
+id: push_t/state/residual+bc/seed4
+task_path: /work/main/tasks/configs/push_t.yaml
+task: push_t
+obs: state
+policy: residual+bc
+policy_kind: residual
+policy_config: /work/main/baselines/configs/residual.yaml
+set: []
+steps: 3000
+train_seed: 4
+base: bc
+base_cell: push_t/state/bc/seed4
+demos: push_t/state
+demos_file: demos/push_t-state-n100-9e57d1c3604c7b9f.h5
+demos_episodes: 100
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 10
+stop_after_success_steps: 0
+videos: 2
+fingerprint: 7853ad5297ac46c6

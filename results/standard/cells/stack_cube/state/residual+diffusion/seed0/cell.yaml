@@ -1,0 +1,26 @@
+id: stack_cube/state/residual+diffusion/seed0
+task_path: /work/main/tasks/configs/stack_cube.yaml
+task: stack_cube
+obs: state
+policy: residual+diffusion
+policy_kind: residual
+policy_config: /work/main/baselines/configs/residual.yaml
+set: []
+steps: 3000
+train_seed: 0
+base: diffusion
+base_cell: stack_cube/state/diffusion/seed0
+demos: stack_cube/state
+demos_file: demos/stack_cube-state-n100-8d0b622eb5a21780.h5
+demos_episodes: 100
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 10
+stop_after_success_steps: 0
+videos: 2
+fingerprint: 38ee4b0b696f18aa
