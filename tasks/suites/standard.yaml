@@ -7,7 +7,8 @@
 # difftop+bc 1000 (the last two on top of the 19000-step BC; residual+diffusion and difftop+diffusion take
 # the same 3000 / 1000 on top of the 25000-step Diffusion Policy). Diffusion Policy's learning rate is the
 # one chosen on validation seeds by tasks/suites/tune_diffusion_lr.yaml (results/tune_diffusion_lr). At the
-# per-step costs of results/budgets/timing.md this is about 10-11 hours on 2 cores
+# per-step costs of results/budgets/timing.md this was estimated at 10-11 hours on 2 cores; measured: 9.8
+# hours of cell time, about 5 hours of wall time with 2 workers (results/standard/timing.md)
 # (`difftop bench --suite standard --workers 2 --resume`); see tasks/suites/README.md.
 #
 # Modes: every task uses state observations (Diffusion Policy's low-dimensional Push-T setting for push_t).
