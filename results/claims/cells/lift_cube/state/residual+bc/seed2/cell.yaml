@@ -1,0 +1,26 @@
+id: lift_cube/state/residual+bc/seed2
+task_path: /work/main/tasks/configs/lift_cube.yaml
+task: lift_cube
+obs: state
+policy: residual+bc
+policy_kind: residual
+policy_config: /work/main/baselines/configs/residual.yaml
+set: []
+steps: 3000
+train_seed: 2
+base: bc
+base_cell: lift_cube/state/bc/seed2
+demos: lift_cube/state
+demos_file: demos/lift_cube-state-n100-ae5e8bfe4d6721a8.h5
+demos_episodes: 100
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 10
+stop_after_success_steps: 0
+videos: 2
+fingerprint: 2358ccc0c65ab22e
