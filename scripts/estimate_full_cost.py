@@ -42,7 +42,7 @@ elif args[:1] == ['--floor']:
     from train_step_before_after import rows
     from train_step_ceiling import floors
     before = {tuple(row.rsplit('_', 1)): ms for (row, threads), ms in rows(args[1])[0].items() if threads == '1'}
-    floor = {tuple(row.rsplit('_', 1)): ms for (row, threads), ms in floors(args[2], args[3]).items() if threads == 1}
+    floor = {tuple(row.rsplit('_', 1)): ms for (row, threads), ms in floors(args[2], args[3]).items() if threads == '1'}
     speedup = {k: floor[k] / before[k] for k in before if k in floor}
     print('step time at the GEMM floor / before at one thread:',
           {f'{k[0]}_{k[1]}': round(v, 3) for k, v in sorted(speedup.items())})

@@ -72,20 +72,26 @@ def rows():
     return "\n".join(lines)
 
 
+def write_between_markers(begin, end, text):
+    """Replaces what lies between the markers `begin` and `end` in README.md by `text` (also used by
+    scripts/readme_results_table.py)."""
+    readme = os.path.join(ROOT, "README.md")
+    with open(readme) as f:
+        content = f.read()
+    if begin not in content or end not in content:
+        sys.exit(f"README.md lacks the markers {begin} / {end}: add them where the table belongs")
+    head, rest = content.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    with open(readme, "w") as f:
+        f.write(head + begin + "\n" + text.rstrip("\n") + "\n" + end + tail)
+
+
 def main():
     table = rows()
     if "--print" in sys.argv:
         print(table)
         return
-    readme = os.path.join(ROOT, "README.md")
-    with open(readme) as f:
-        text = f.read()
-    if BEGIN not in text or END not in text:
-        sys.exit(f"README.md lacks the markers {BEGIN} / {END}")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    with open(readme, "w") as f:
-        f.write(head + BEGIN + "\n" + table + "\n" + END + tail)
+    write_between_markers(BEGIN, END, table)
 
 
 if __name__ == "__main__":

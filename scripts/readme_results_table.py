@@ -13,7 +13,9 @@ is unfinished.
 import os
 import sys
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from readme_bench_table import ROOT, write_between_markers  # noqa: E402
+
 SECTIONS = ("Success (`success_once`), mean over training seeds",
             "Success (`success_at_end`), mean over training seeds",
             "Task metrics",
@@ -62,14 +64,7 @@ def main():
         print(text, end="")
         return
     name = os.path.basename(run_dir.rstrip("/"))
-    begin, end = f"<!-- results-table:{name}:begin -->", f"<!-- results-table:{name}:end -->"
-    readme_path = os.path.join(ROOT, "README.md")
-    readme = open(readme_path).read()
-    if begin not in readme or end not in readme:
-        sys.exit(f"README.md has no {begin} ... {end} markers: add them where the tables belong")
-    head, rest = readme.split(begin, 1)
-    _, tail = rest.split(end, 1)
-    open(readme_path, "w").write(head + begin + "\n" + text + end + tail)
+    write_between_markers(f"<!-- results-table:{name}:begin -->", f"<!-- results-table:{name}:end -->", text)
     print(f"README.md: {name}'s tables rewritten from {os.path.relpath(run_dir, ROOT)}/table.md")
 
 

@@ -12,72 +12,54 @@ TRAIN_STEP.json: `difftop_bench --benchmark_filter='^train_step/'` JSON (FLOP/st
 row, bench/train_step_bench.cc); TRAIN_STEP_PEER.jsonl: scripts/train_step_table.sh's peer lines (ms_min);
 GEMM.json: `difftop_bench --benchmark_filter='gemm/'` JSON (GFLOP/s per shape, bench/gemm_bench.cc)."""
 import json
+import os
 import sys
 
-
-def benchmarks(path):
-    runs = json.load(open(path))
-    runs = runs if isinstance(runs, list) else [runs]
-    return [b for r in runs for b in r['benchmarks']], runs[0]['context']
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from train_step_before_after import entries, peer_rows, step_ms  # the same reading of the runs' files
 
 
 def best_gemm_rate(gemm_path):
-    """(GFLOP/s, row name) of the fastest one-thread f32 GEMM shape in a gemm/ benchmark JSON."""
-    gemm, _ = benchmarks(gemm_path)
+    """(GFLOP/s, row name) of the fastest one-thread f32 GEMM shape in a gemm/ benchmark JSON, and its
+    context."""
+    runs = json.load(open(gemm_path))
+    runs = runs if isinstance(runs, list) else [runs]
     # Single runs, or the medians of repeated ones (never their stddev / cv rows).
-    rates = {b['name']: b['GFLOP/s'] for b in gemm if b['name'].startswith('gemm/f32') and 'GFLOP/s' in b
-             and b.get('aggregate_name', 'median') == 'median'}
+    rates = {b['name']: b['GFLOP/s'] for r in runs for b in r['benchmarks']
+             if b['name'].startswith('gemm/f32') and 'GFLOP/s' in b and b.get('aggregate_name', 'median') == 'median'}
     if not rates:
         sys.exit(f'{gemm_path}: no gemm/f32* rows with a GFLOP/s counter')
     name = max(rates, key=rates.get)
-    return rates[name], name
+    return rates[name], name, runs[0]['context']
 
 
-def step_rows(train_step_path):
-    """{(<policy>_<obs>, threads): (fastest ms per step, FLOP per step)} of a train_step/ JSON."""
-    ours, _ = benchmarks(train_step_path)
-    rows = {}
-    for b in ours:
-        parts = b['name'].split('/')  # train_step/<policy>_<obs>/threads:<n>[/manual_time]
-        if parts[0] != 'train_step' or b.get('run_type') == 'aggregate':
-            continue
-        key = (parts[1], int(parts[2].split(':')[1]))
-        ms = b.get('ms/step_min', b['ms/step'])
-        if key not in rows or ms < rows[key][0]:
-            rows[key] = (ms, b['FLOP/step'])
-    return rows
+def floor_ms(flop, threads, rate):
+    """The time of `flop` FLOPs at `threads` x `rate` GFLOP/s, in ms."""
+    return flop / (rate * 1e9 * int(threads)) * 1e3
 
 
 def floors(train_step_path, gemm_path):
-    """{(<policy>_<obs>, threads): floor ms} (the row's FLOPs at threads x the best GEMM rate)."""
-    best, _ = best_gemm_rate(gemm_path)
-    return {k: flop / (best * 1e9 * k[1]) * 1e3 for k, (ms, flop) in step_rows(train_step_path).items()}
+    """{(<policy>_<obs>, threads): floor ms} of a train_step/ JSON (threads a string, as entries())."""
+    rate = best_gemm_rate(gemm_path)[0]
+    return {k: floor_ms(b['FLOP/step'], k[1], rate) for k, b in entries(train_step_path)[0].items()}
 
 
 def main():
     if len(sys.argv) != 4:
         sys.exit(__doc__)
-    _, ctx = benchmarks(sys.argv[1])
-    _, gctx = benchmarks(sys.argv[3])
-    best, best_name = best_gemm_rate(sys.argv[3])
-    rows = step_rows(sys.argv[1])
-    floor_of = floors(sys.argv[1], sys.argv[3])
-    peer = {}
-    for line in open(sys.argv[2]):
-        d = json.loads(line)
-        if 'name' in d:
-            parts = d['name'].split('/')
-            key = (parts[1], int(parts[2].split(':')[1]))
-            peer[key] = min(peer.get(key, float('inf')), d['ms_min'])
+    ours, ctx = entries(sys.argv[1])
+    peer = peer_rows(sys.argv[2])
+    best, best_name, gctx = best_gemm_rate(sys.argv[3])
     print(f'ours: {ctx["executable"]}, {ctx["date"]}; GEMM: {gctx["date"]}, best f32 rate {best:.1f} GFLOP/s '
           f'({best_name}), one thread\n')
     print('| row | threads | GFLOP/step | floor ms | ours ms | ours / floor | peer ms | peer / ours | '
           'ceiling of peer / ours (peer / floor) |')
     print('|---' * 9 + '|')
-    for (row, threads), (ms, flop) in sorted(rows.items()):
-        floor = floor_of[(row, threads)]
+    for (row, threads), b in sorted(ours.items()):
+        ms, flop = step_ms(b), b['FLOP/step']
+        floor = floor_ms(flop, threads, best)
         p = peer.get((row, threads))
-        cells = [row, str(threads), f'{flop / 1e9:.3g}', f'{floor:.2f}', f'{ms:.1f}', f'{ms / floor:.2f}']
+        cells = [row, threads, f'{flop / 1e9:.3g}', f'{floor:.2f}', f'{ms:.1f}', f'{ms / floor:.2f}']
         cells += [f'{p:.1f}', f'{p / ms:.2f}', f'{p / floor:.2f}'] if p else ['-'] * 3
         print('| ' + ' | '.join(cells) + ' |')
 
