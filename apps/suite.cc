@@ -181,7 +181,6 @@ SuitePlan SuitePlanner::Plan() {
 
 void SuitePlanner::CheckNameAndSeeds() const { CheckSuiteNameAndSeeds(suite_, file_); }
 
-
 // The suite's --set values are well formed, and the policy.* ones apply to every entry's config (the
 // task.* ones are checked as each task loads). Errors name the flag and the entry.
 void SuitePlanner::CheckOverridesApply() const {
