@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -47,7 +48,9 @@ void ProgressBar::Finish(const std::string& status) {
 
 void ProgressBar::Draw(bool final_line) {
   const double elapsed = elapsed_s();
-  const double frac = total_ > 0 ? static_cast<double>(done_) / total_ : 1.0;
+  // A run may pass its total (an RL loop finishes the episode it is in): the bar is then full and no
+  // ETA is shown; the count shows the true number.
+  const double frac = total_ > 0 ? std::clamp(static_cast<double>(done_) / total_, 0.0, 1.0) : 1.0;
   const int width = 24;
   const int filled = static_cast<int>(std::round(frac * width));
   std::string bar(filled, '#');
@@ -55,7 +58,7 @@ void ProgressBar::Draw(bool final_line) {
   std::string timing;
   if (final_line) {
     timing = "in " + FormatDuration(elapsed);
-  } else if (done_ > 0) {
+  } else if (done_ > 0 && done_ < total_) {
     timing = "ETA " + FormatDuration(elapsed * (total_ - done_) / done_);
   }
   std::fprintf(stderr, "%s%s [%s] %lld/%lld %s%s%s%s", tty_ ? "\r\033[K" : "", label_.c_str(), bar.c_str(),

@@ -62,6 +62,19 @@ TEST_F(RlCommand, TrainsWritesItsFilesAndResumes) {
   EXPECT_EQ(ReadJsonLines(Path("run/train_log.jsonl")).size(), 3u);
 }
 
+// With its progress bar on (no --quiet) a run whose step count ends inside an episode (the loop finishes
+// the episode) completes and writes its final evaluation: the bar once threw std::length_error there.
+TEST_F(RlCommand, AStepCountInsideAnEpisodeFinishesWithTheProgressBarOn) {
+  std::string err;
+  const std::vector<std::string> args = {"rl", "--task", "reach", "--config", Path("tiny.yaml"), "--out", Path("run"),
+                                         "--steps", "50", "--final-eval-episodes", "1"};
+  ASSERT_EQ(testing::RunMain(args, &err), 0) << err;
+  const std::vector<Json> log = ReadJsonLines(Path("run/train_log.jsonl"));
+  ASSERT_EQ(log.size(), 2u);
+  EXPECT_EQ(log[1]["env_step"], 80);
+  EXPECT_TRUE(std::filesystem::exists(Path("run/eval.json")));
+}
+
 TEST_F(RlCommand, DifftopRlTrainsWithThePgLossAndResumes) {
   // The tiny config has no `difftop` section: the agent's defaults, written into the resolved config.
   std::string err;
