@@ -108,8 +108,9 @@ void WriteReturnsPlot(const std::string& out_dir, const std::string& title) {
 }
 
 // --config, or the agent's default config (rl/configs/<agent>.yaml), with the rl.* --set values applied
-// (e.g. --set rl.loop.action_repeat=8). DiffTOP-RL without a `difftop` section takes its defaults, written
-// into the resolved config.
+// (e.g. --set rl.loop.action_repeat=8). DiffTOP-RL without a `difftop` section takes its defaults, and
+// the offsets a config leaves out are derived (ResolveRlConfig), both written into the resolved config; a
+// `difftop` section for another agent is refused (it would be ignored).
 RlConfig LoadRlConfig(const ParsedArgs& args, const std::vector<std::string>& sets) {
   const std::string agent = args.get("agent");
   const std::string path =
@@ -117,6 +118,12 @@ RlConfig LoadRlConfig(const ParsedArgs& args, const std::vector<std::string>& se
   if (!FileExists(path)) throw ConfigError({"--config"}, "no such file: " + path);
   RlConfig config = LoadYamlFileWithOverrides<RlConfig>(path, "rl", sets, "rl");
   if (agent == "difftop_rl" && !config.difftop) config.difftop = DifftopRlConfig{};
+  if (agent != "difftop_rl" && config.difftop) {
+    throw ConfigError({"--config"}, path + " (with the --set values) has a `difftop` section, which only --agent "
+                                    "difftop_rl uses: remove it, or its rl.difftop.* --set values, for --agent " +
+                                        agent);
+  }
+  ResolveRlConfig(&config);
   return config;
 }
 

@@ -36,8 +36,8 @@ ReturnResidual<T>::ReturnResidual(const ReturnNetworks<T>& nets, int horizon, do
   }
   expect("policy input", nets.pi->in_rows(), nz_);
   expect("policy output", nets.pi->out_rows(), na_);
-  c_r_ = config.reward_offset;
-  c_v_ = config.value_offset;
+  c_r_ = config.reward_offset.value_or(1.0);
+  c_v_ = config.value_offset.value_or(DefaultValueOffset(c_r_));
   z0_ = Vec::Zero(nz_);
   dyn_ws_.resize(horizon);
   rew_ws_.resize(horizon);
@@ -49,6 +49,11 @@ ReturnResidual<T>::ReturnResidual(const ReturnNetworks<T>& nets, int horizon, do
   zdb_.resize(horizon + 1);
   ydot_.resize(horizon + 1);
   y_ = Vec::Zero(horizon + 1);
+}
+
+template <class T>
+double ReturnResidual<T>::DefaultValueOffset(double reward_offset) const {
+  return discount_ < 1.0 ? reward_offset / (1.0 - discount_) : reward_offset * (horizon_ + 1);
 }
 
 template <class T>
@@ -75,8 +80,8 @@ void ReturnResidual<T>::SetAnchor(const Vec& A_init) {
     throw std::invalid_argument("ReturnResidual::SetAnchor: expected " + std::to_string(num_actions()) +
                                 " actions, got " + std::to_string(A_init.size()));
   }
-  c_r_ = config_.reward_offset;
-  c_v_ = config_.value_offset;
+  c_r_ = config_.reward_offset.value_or(1.0);
+  c_v_ = config_.value_offset.value_or(DefaultValueOffset(c_r_));
   if (Forward(A_init)) {
     for (int k = 0; k < horizon_; ++k)
       c_r_ = std::max(c_r_, static_cast<double>(y_[k]) + config_.offset_margin);

@@ -25,6 +25,7 @@
 /// Parameters (theta, one flat vector): [dynamics, reward, q1, q2, pi] of the networks given (not owned;
 /// TdmpcModel's, see ReturnNetworksOf). Context: z_0 (latent_dim); no CVAE latent.
 
+#include <optional>
 #include <vector>
 
 #include "core/yaml_io.h"
@@ -53,9 +54,13 @@ ReturnNetworks<T> ReturnNetworksOf(const TdmpcModel<T>& model) {
 }
 
 struct ReturnResidualConfig {
-  /// Floors of c_R (per-transition reward) and c_V (value); see the file comment.
-  double reward_offset = 1.0;
-  double value_offset = 10.0;
+  /// Floors of c_R (per-transition reward) and c_V (value); see the file comment. Left out, they are the
+  /// bounds of the task's rewards: every task's reward is in [0, 1] per control step (docs/rewards.md), so
+  /// an RL config resolves them to loop.action_repeat and action_repeat / (1 - discount)
+  /// (ResolveRlConfig, rl/rl_config.h; written into the run's config.yaml). A residual built without them
+  /// takes 1 and 1 / (1 - gamma) (one control step per transition).
+  std::optional<double> reward_offset;
+  std::optional<double> value_offset;
   double offset_margin = 1.0;
 
   template <class A>
@@ -89,6 +94,8 @@ class ReturnResidual final : public ResidualProblem<T> {
   void SetAnchor(const Vec& A_init) override;
   /// Sets the offsets directly (tests).
   void SetOffsets(double reward_offset, double value_offset);
+  /// The value floor when the config leaves it out: reward_offset / (1 - discount).
+  double DefaultValueOffset(double reward_offset) const;
   double reward_offset() const { return c_r_; }
   double value_offset() const { return c_v_; }
 

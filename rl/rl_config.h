@@ -4,6 +4,7 @@
 /// which are perception/'s; rl/configs/tdmpc_paper.yaml states the reference's in full and
 /// rl/configs/tdmpc.yaml is the CPU-sized default (docs/rl.md).
 
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <string>
@@ -32,6 +33,20 @@ struct RlConfig {
   }
 };
 
+/// Fills what a config leaves to be derived: DiffTOP-RL's residual offsets (rl/return_residual.h), the
+/// bounds of a transition's reward and of a value when every control step's reward is in [0, 1] (every
+/// registered task's: docs/rewards.md): reward_offset = loop.action_repeat, value_offset = reward_offset /
+/// (1 - model.discount), rounded to 1e-6 so that the resolved config reads as the numbers (200, not
+/// 199.99999999999983). Offsets the config states are kept. Idempotent.
+inline void ResolveRlConfig(RlConfig* config) {
+  if (!config->difftop) return;
+  ReturnResidualConfig& r = config->difftop->residual;
+  if (!r.reward_offset) r.reward_offset = static_cast<double>(config->loop.action_repeat);
+  if (!r.value_offset && config->model.discount < 1.0) {
+    r.value_offset = std::round(*r.reward_offset / (1.0 - config->model.discount) * 1e6) / 1e6;
+  }
+}
+
 /// The agents `difftop rl --agent` offers.
 inline std::vector<std::string> RlAgentKinds() { return {"tdmpc", "difftop_rl"}; }
 
@@ -44,9 +59,11 @@ inline std::unique_ptr<RlAgent> MakeRlAgent(const std::string& kind, const RlCon
                                         action_dim, seed);
   }
   if (kind == "difftop_rl") {
-    return std::make_unique<TdmpcAgent>(config.model, config.planner, config.train,
-                                        config.difftop.value_or(DifftopRlConfig{}), obs_mode, dims, action_dim,
-                                        seed);
+    RlConfig resolved = config;
+    if (!resolved.difftop) resolved.difftop = DifftopRlConfig{};
+    ResolveRlConfig(&resolved);
+    return std::make_unique<TdmpcAgent>(resolved.model, resolved.planner, resolved.train, *resolved.difftop,
+                                        obs_mode, dims, action_dim, seed);
   }
   throw std::invalid_argument("MakeRlAgent: unknown agent '" + kind + "'");
 }

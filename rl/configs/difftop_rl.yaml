@@ -2,8 +2,9 @@
 # comparison with TD-MPC is fair), plus the `difftop` section: Levenberg-Marquardt planning over the return
 # (rl/return_residual.h) and the policy-gradient loss -min(Q1, Q2)(z_0, a*_0) through the solver
 # (rl/difftop_rl.h). The `planner` section (MPPI) is used only with difftop.planner: mppi (the ablation).
-# Residual offsets: reach's reward is 1 - tanh(5 d) per control step, at most 2 per transition at action
-# repeat 2, so c_R starts at 2 and the value's at 2 / (1 - 0.99) = 200; other tasks need their own.
+# Residual offsets left out: derived from the loop (every task's reward is in [0, 1] per control step, so a
+# transition earns at most action_repeat and a value at most action_repeat / (1 - discount): 2 and 200 here,
+# 8 and 800 at cartpole's action repeat 8); the run's config.yaml records them.
 model:
   encoder:
     kind: auto
@@ -57,4 +58,4 @@ difftop:
     action_lower: -1.0
     action_upper: 1.0
   backward: {mode: implicit_gn, truncated_steps: 5, implicit_damping: 1.0}
-  residual: {reward_offset: 2.0, value_offset: 200.0, offset_margin: 0.5}
+  residual: {offset_margin: 0.5}   # reward_offset, value_offset: derived (above)

@@ -1,7 +1,7 @@
 # DiffTOP-RL with DMC's action repeat for cartpole (8, as rl/configs/tdmpc_dmc_cartpole.yaml, whose model, losses,
-# training and loop it copies exactly): rl/configs/difftop_rl.yaml's `difftop` section with cartpole_swingup's
-# offsets: the reward is at most 1 per control step, so at most 8 per transition (c_R from 8) and the value
-# at most 8 / (1 - 0.99) = 800.
+# training and loop it copies exactly): rl/configs/difftop_rl.yaml's `difftop` section. The residual offsets
+# are derived from the action repeat (the reward is at most 1 per control step, so at most 8 per transition:
+# c_R from 8, and the value from 8 / (1 - 0.99) = 800); the run's config.yaml records them.
 model:
   encoder:
     kind: auto
@@ -55,4 +55,4 @@ difftop:
     action_lower: -1.0
     action_upper: 1.0
   backward: {mode: implicit_gn, truncated_steps: 5, implicit_damping: 1.0}
-  residual: {reward_offset: 8.0, value_offset: 800.0, offset_margin: 0.5}
+  residual: {offset_margin: 0.5}   # reward_offset 8, value_offset 800: derived (above)

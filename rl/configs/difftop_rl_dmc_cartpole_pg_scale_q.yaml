@@ -54,4 +54,4 @@ difftop:
     action_lower: -1.0
     action_upper: 1.0
   backward: {mode: implicit_gn, truncated_steps: 5, implicit_damping: 1.0}
-  residual: {reward_offset: 8.0, value_offset: 800.0, offset_margin: 0.5}
+  residual: {offset_margin: 0.5}   # reward_offset 8, value_offset 800: derived from the action repeat

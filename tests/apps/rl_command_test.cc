@@ -82,6 +82,9 @@ TEST_F(RlCommand, DifftopRlTrainsWithThePgLossAndResumes) {
   const std::string config = ReadFile(Path("run/config.yaml"));
   EXPECT_NE(config.find("difftop:"), std::string::npos) << config;
   EXPECT_NE(config.find("pg_loss: true"), std::string::npos) << config;
+  // The offsets derived from the loop's action repeat (the tiny config keeps tdmpc.yaml's 2) are recorded.
+  EXPECT_NE(config.find("reward_offset: 2"), std::string::npos) << config;
+  EXPECT_NE(config.find("value_offset: 200"), std::string::npos) << config;
   std::vector<Json> log = ReadJsonLines(Path("run/train_log.jsonl"));
   ASSERT_EQ(log.size(), 2u);
   EXPECT_TRUE(log[1].contains("pg_loss"));
@@ -185,6 +188,10 @@ TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
                              &err),
             2);
   EXPECT_NE(err.find("bad.yaml:1:11: unknown key 'num_sampels'"), std::string::npos) << err;
+  // A `difftop` section would be ignored by TD-MPC: refused, whether from the file or a --set.
+  EXPECT_EQ(Rl({"--steps", "80", "--set", "rl.difftop.pg_coef=0.5"}, &err), 2);
+  EXPECT_NE(err.find("has a `difftop` section, which only --agent difftop_rl uses"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(Path("run/train_log.jsonl")));
 }
 
 }  // namespace

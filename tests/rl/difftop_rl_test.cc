@@ -6,6 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+#include <tuple>
+
 #include "core/json_io.h"
 #include "core/numdiff.h"
 #include "core/parallel.h"
@@ -695,6 +698,48 @@ TEST(DifftopRlAgent, ShippedConfigsAreTdmpcsPlusTheDifftopSection) {
     t.difftop = d.difftop;
     EXPECT_EQ(ToYaml(d), ToYaml(t)) << difftop;
   }
+}
+
+TEST(DifftopRlConfig, OffsetsLeftOutAreTheRewardBoundsOfTheActionRepeat) {
+  const std::string dir = RepoRoot() + "/rl/configs/";
+  // The shipped configs leave them out; resolved, they are the values the committed runs were made with
+  // (results/rl: 2 and 200 on reach at action repeat 2, 8 and 800 on cartpole at 8).
+  for (const auto& [name, reward, value] :
+       {std::tuple{"difftop_rl", 2.0, 200.0}, {"difftop_rl_dmc_cartpole", 8.0, 800.0},
+        {"difftop_rl_dmc_cartpole_pg_scale_q", 8.0, 800.0}}) {
+    RlConfig c = LoadYamlFile<RlConfig>(dir + name + ".yaml", "rl");
+    ASSERT_TRUE(c.difftop.has_value()) << name;
+    EXPECT_FALSE(c.difftop->residual.reward_offset.has_value()) << name;
+    ResolveRlConfig(&c);
+    EXPECT_EQ(c.difftop->residual.reward_offset, reward) << name;
+    EXPECT_EQ(c.difftop->residual.value_offset, value) << name;  // rounded: exactly 200, not 199.99...
+    const RlConfig again = [&] { RlConfig x = c; ResolveRlConfig(&x); return x; }();
+    EXPECT_EQ(ToYaml(again), ToYaml(c)) << name;
+  }
+  // Reacher's action repeat 4 and another discount; stated offsets are kept.
+  RlConfig c = LoadYamlFile<RlConfig>(dir + "difftop_rl.yaml", "rl");
+  c.loop.action_repeat = 4;
+  c.model.discount = 0.9;
+  ResolveRlConfig(&c);
+  EXPECT_EQ(c.difftop->residual.reward_offset, 4.0);
+  EXPECT_EQ(c.difftop->residual.value_offset, 40.0);
+  RlConfig stated = LoadYamlFile<RlConfig>(dir + "difftop_rl.yaml", "rl");
+  stated.difftop->residual.reward_offset = 3.5;
+  ResolveRlConfig(&stated);
+  EXPECT_EQ(stated.difftop->residual.reward_offset, 3.5);
+  EXPECT_EQ(stated.difftop->residual.value_offset, 350.0);
+  // A TD-MPC config has nothing to resolve.
+  RlConfig tdmpc = LoadYamlFile<RlConfig>(dir + "tdmpc.yaml", "rl");
+  const std::string before = ToYaml(tdmpc);
+  ResolveRlConfig(&tdmpc);
+  EXPECT_EQ(ToYaml(tdmpc), before);
+}
+
+TEST(ReturnResidual, OffsetsLeftOutAreOneControlStepsBounds) {
+  ToyReturn toy;
+  ReturnResidual<double> residual(toy.networks(), 3, 0.9, ReturnResidualConfig{});
+  EXPECT_EQ(residual.reward_offset(), 1.0);
+  EXPECT_NEAR(residual.value_offset(), 10.0, 1e-12);
 }
 
 TEST(DifftopRlAgent, ATdmpcCheckpointIsNotADifftopRlOne) {
