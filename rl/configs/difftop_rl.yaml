@@ -5,6 +5,9 @@
 # Residual offsets left out: derived from the loop (every task's reward is in [0, 1] per control step, so a
 # transition earns at most action_repeat and a value at most action_repeat / (1 - discount): 2 and 200 here,
 # 8 and 800 at cartpole's action repeat 8); the run's config.yaml records them.
+# The PG loss is scaled by the critic's magnitude (pg_scale q, pg_coef 1) since 2026-12-24: on cartpole's
+# returns of hundreds, pg_scale none with pg_coef 0.1 let it dominate the model's gradient (docs/rl.md); the
+# earlier reach runs in results/rl were made with none and 0.1 (their config.yaml says so).
 model:
   encoder:
     kind: auto
@@ -44,8 +47,9 @@ loop:
 difftop:
   planner: lm
   pg_loss: true
-  pg_coef: 0.1
+  pg_coef: 1.0
   pg_batch_size: 32
+  pg_scale: q   # L_pg / max(1, mean |Q(z, pi(z))|): its size does not grow with the task's returns
   solver:
     max_iterations: 5
     damping: 1.0

@@ -11,11 +11,13 @@
 # 10.4 s (4); lift_cube 1.1x reach (a side-by-side pair of 4000-step runs: 114 s against 106 s wall, 24.3 s
 # against 21.4 s of CPU); reacher_hard as reacher_easy. Per TD-MPC seed: reach 20k 3.9 min + cartpole 100k
 # 7.4 + reacher_easy 100k 17.4 + reacher_hard 50k 8.7 + lift_cube 50k 10.8 = 48 min; 5 seeds = 4.0 h of
-# worker time. DiffTOP-RL's cost per step (an LM solve and its backward per action instead of MPPI) is not
-# measured yet (the agent lands with h-drl): at k times TD-MPC's, the suite takes 4.0 (1 + k) / 2 h of wall
-# time on 2 workers, within 10 h while k <= 4 (the paper's GPU ratio per action, 52 ms / 9.2 ms, is 5.6,
-# but an action is the smaller part of a step here: act_ms 4-5 ms against update_ms 9-15 ms). If the
-# measured k is larger, lower difftop_rl's steps in the tasks' `steps` maps (the 10k/25k/50k columns stay).
+# worker time. DiffTOP-RL's cost per step, measured on cartpole_swingup (results/rl, 100k steps, the
+# shipped pg_scale q with pg_coef 1): 973 s of wall time against TD-MPC's 445 s (k = 2.2; LM 0.35 ms per
+# action and 37.5 ms per update, against MPPI's 4.7 ms and 11.1 ms; both runs beside other work, so upper
+# bounds), so the suite takes about 4.0 (1 + 2.2) / 2 = 6.4 h of wall time on 2 workers (k = 4 would give
+# 10 h). With pg_scale none and pg_coef 0.1 (the earlier default) updates took 130 ms (k = 3.9).
+# DiffTOP-RL's residual offsets are derived from each cell's action repeat (rl/rl_config.h ResolveRlConfig:
+# 2/200 on reach and lift_cube, 4/400 on the reachers, 8/800 on cartpole).
 name: rl
 description: >-
   TD-MPC vs DiffTOP-RL from states on reach, cartpole_swingup, reacher_easy, reacher_hard and lift_cube,
