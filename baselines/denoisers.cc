@@ -164,7 +164,7 @@ typename Denoiser<T>::Vector Denoiser<T>::parameters() const {
 }
 
 template <class T>
-void Denoiser<T>::set_parameters(const Vector& theta) {
+void Denoiser<T>::set_parameters(const Eigen::Ref<const Vector>& theta) {
   if (theta.size() != num_parameters()) {
     throw std::invalid_argument("Denoiser::set_parameters: expected " + std::to_string(num_parameters()) +
                                 " values, got " + std::to_string(theta.size()));

@@ -158,7 +158,7 @@ class Denoiser {
   /// The flat parameter vector (the modules' parameters concatenated in build order).
   Vector parameters() const;
   /// Throws std::invalid_argument on a size mismatch.
-  void set_parameters(const Vector& theta);
+  void set_parameters(const Eigen::Ref<const Vector>& theta);
   /// "<module>.<layer>.<tensor>" with offsets into the flat vector.
   std::vector<nn::ParameterTensor> parameter_tensors() const;
   /// One line per module with its parameter count.

@@ -78,7 +78,7 @@ class Encoder {
   /// For optimizers; the size must not change.
   Vector* mutable_parameters() { return net_.mutable_parameters(); }
   /// Throws std::invalid_argument on a size mismatch.
-  void set_parameters(const Vector& theta) { net_.set_parameters(theta); }
+  void set_parameters(const Eigen::Ref<const Vector>& theta) { net_.set_parameters(theta); }
   /// Named tensors of the flat vector ("0.weight", ...: the network's layers, torch's naming).
   std::vector<nn::ParameterTensor> parameter_tensors() const { return net_.parameter_tensors(); }
   const nn::Sequential<T>& network() const { return net_; }

@@ -103,7 +103,7 @@ Vector<T> LatentModel<T>::parameters() const {
 }
 
 template <class T>
-void LatentModel<T>::set_parameters(const Vector<T>& theta) {
+void LatentModel<T>::set_parameters(const Eigen::Ref<const Vector<T>>& theta) {
   if (theta.size() != num_parameters()) {
     throw std::invalid_argument("LatentModel::set_parameters: expected " + std::to_string(num_parameters()) +
                                 " values, got " + std::to_string(theta.size()));

@@ -118,7 +118,7 @@ class LatentModel {
   nn::Index dynamics_offset() const { return 0; }
   nn::Index cost_offset() const { return dynamics_.num_parameters(); }
   nn::Vector<T> parameters() const;
-  void set_parameters(const nn::Vector<T>& theta);
+  void set_parameters(const Eigen::Ref<const nn::Vector<T>>& theta);
 
   /// Number of multiply-adds of one column through each network (for FLOP counts).
   double dynamics_macs() const;

@@ -130,7 +130,7 @@ Index Sequential<T>::OutputCols(Index in_cols) const {
 }
 
 template <class T>
-void Sequential<T>::set_parameters(const Vector<T>& theta) {
+void Sequential<T>::set_parameters(const Eigen::Ref<const Vector<T>>& theta) {
   if (theta.size() != params_.size()) {
     throw std::invalid_argument("Sequential::set_parameters: expected " + std::to_string(params_.size()) +
                                 " values, got " + std::to_string(theta.size()));

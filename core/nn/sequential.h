@@ -107,7 +107,8 @@ class Sequential {
   /// Add); with the network's identity it tells whether a PackedWeights is current.
   uint64_t parameter_version() const { return parameter_version_; }
   /// Replaces all parameters; throws std::invalid_argument on a size mismatch.
-  void set_parameters(const Vector<T>& theta);
+  /// Takes any contiguous vector (a segment of a flat vector too) without a copy of its own.
+  void set_parameters(const Eigen::Ref<const Vector<T>>& theta);
   /// Offset of layer i's slice in the flat vector.
   Index parameter_offset(Index i) const { return offsets_[i]; }
   /// All parameter tensors, named "<layer>.<tensor>", with absolute offsets.
