@@ -1,5 +1,6 @@
 #include "baselines/denoisers.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -27,6 +28,29 @@ void SinusoidalEmbedding(const std::vector<int>& timesteps, int dim, nn::Matrix<
       (*out)(half + i, b) = static_cast<T>(std::cos(arg));
     }
   }
+}
+
+template <class T>
+void CachedSinusoidalEmbedding(const std::vector<int>& timesteps, int dim, nn::Matrix<T>* table,
+                               nn::Matrix<T>* out) {
+  int max_t = -1;
+  bool negative = false;
+  for (int t : timesteps) {
+    max_t = std::max(max_t, t);
+    negative = negative || t < 0;
+  }
+  if (negative || dim < 4 || dim % 2 != 0) {  // computed directly (and a bad dim refused there)
+    SinusoidalEmbedding(timesteps, dim, out);
+    return;
+  }
+  if (table->rows() != dim) table->resize(dim, 0);
+  if (max_t >= table->cols()) {
+    std::vector<int> all(static_cast<std::size_t>(max_t) + 1);
+    for (int t = 0; t <= max_t; ++t) all[t] = t;
+    SinusoidalEmbedding(all, dim, table);
+  }
+  out->resize(dim, static_cast<Index>(timesteps.size()));
+  for (std::size_t b = 0; b < timesteps.size(); ++b) out->col(static_cast<Index>(b)) = table->col(timesteps[b]);
 }
 
 template <class T>
@@ -234,7 +258,7 @@ const typename Denoiser<T>::Matrix& Denoiser<T>::Forward(const Matrix& x, const 
                                 std::to_string(timesteps.size()) + " timesteps");
   }
   Prepare(ws);
-  SinusoidalEmbedding(timesteps, embed_dim_, &ws->temb);
+  CachedSinusoidalEmbedding(timesteps, embed_dim_, &ws->temb_table, &ws->temb);
   const Matrix& time = Run(time_, ws->temb, ws);
   ws->c.resize(film_dim(), x.cols());
   ws->c.topRows(embed_dim_) = time;
@@ -550,6 +574,10 @@ std::unique_ptr<Denoiser<T>> MakeDenoiser(const DenoiserConfig& config, int hori
 
 template void SinusoidalEmbedding<float>(const std::vector<int>&, int, nn::Matrix<float>*);
 template void SinusoidalEmbedding<double>(const std::vector<int>&, int, nn::Matrix<double>*);
+template void CachedSinusoidalEmbedding<float>(const std::vector<int>&, int, nn::Matrix<float>*,
+                                               nn::Matrix<float>*);
+template void CachedSinusoidalEmbedding<double>(const std::vector<int>&, int, nn::Matrix<double>*,
+                                                nn::Matrix<double>*);
 template void FilmForward<float>(const nn::Matrix<float>&, const nn::Matrix<float>&, Index,
                                  nn::Matrix<float>*);
 template void FilmForward<double>(const nn::Matrix<double>&, const nn::Matrix<double>&, Index,

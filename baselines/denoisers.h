@@ -118,6 +118,13 @@ struct DenoiserConfig {
 /// std::invalid_argument unless dim is even and >= 4.
 template <class T>
 void SinusoidalEmbedding(const std::vector<int>& timesteps, int dim, nn::Matrix<T>* out);
+/// The same values, copied from `table`: its column t is timestep t's embedding, computed by
+/// SinusoidalEmbedding the first time a timestep beyond the table is asked for (the table grows to it).
+/// A negative timestep is computed directly. A training step embeds a batch of timesteps out of a few
+/// hundred at most, so the table replaces dim / 2 exp, sin and cos per sample with a copy.
+template <class T>
+void CachedSinusoidalEmbedding(const std::vector<int>& timesteps, int dim, nn::Matrix<T>* table,
+                               nn::Matrix<T>* out);
 
 /// FiLM over time-major sequence columns: h is (L C) x B, scale_bias (2 C) x B = [scale; bias] per sample;
 /// y[l, c] = scale[c] h[l, c] + bias[c] (L = 1 for a dense layer).
@@ -142,6 +149,8 @@ class Denoiser {
     std::vector<Matrix> act, dact;
     std::vector<Vector> grads;
     Matrix temb, c, dc, dtime;
+    /// SinusoidalEmbedding's columns of timesteps 0 .. cols - 1, computed once (CachedSinusoidalEmbedding).
+    Matrix temb_table;
   };
 
   virtual ~Denoiser() = default;

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 
 #include "core/errors.h"
 #include "core/numdiff.h"
@@ -68,6 +69,24 @@ DenoiserConfig SmallConfig(DenoiserKind kind) {
   c.unet.kernel_size = 3;
   c.unet.n_groups = 2;
   return c;
+}
+
+TEST(Denoisers, CachedSinusoidalEmbeddingEqualsTheDirectOneBitForBit) {
+  nn::Matrix<float> table, cached, direct;
+  // The table grows as larger timesteps come (3, then 99), and repeats and order do not matter.
+  for (const std::vector<int>& ts : {std::vector<int>{3, 0, 3}, std::vector<int>{99, 5, 42, 0}, std::vector<int>{7}}) {
+    CachedSinusoidalEmbedding<float>(ts, 16, &table, &cached);
+    SinusoidalEmbedding<float>(ts, 16, &direct);
+    ASSERT_EQ(cached.rows(), direct.rows());
+    ASSERT_EQ(cached.cols(), direct.cols());
+    EXPECT_EQ(0, std::memcmp(cached.data(), direct.data(), sizeof(float) * direct.size()));
+  }
+  EXPECT_EQ(table.cols(), 100);
+  // A negative timestep is computed directly; a bad dim is refused as by the direct form.
+  CachedSinusoidalEmbedding<float>({-4, 2}, 16, &table, &cached);
+  SinusoidalEmbedding<float>({-4, 2}, 16, &direct);
+  EXPECT_EQ(0, std::memcmp(cached.data(), direct.data(), sizeof(float) * direct.size()));
+  EXPECT_THROW(CachedSinusoidalEmbedding<float>({1}, 5, &table, &cached), std::invalid_argument);
 }
 
 TEST(Denoisers, SinusoidalEmbeddingMatchesTheReference) {
