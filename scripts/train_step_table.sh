@@ -5,6 +5,7 @@
 # first (cmake --build build --target difftop_bench).
 #   scripts/train_step_table.sh                        # every row, 2 rounds, on an otherwise idle machine
 #   scripts/train_step_table.sh --rounds 3 --label "preliminary, loaded machine" --only 'bc|ibc'
+#   scripts/train_step_table.sh --modes state --out-dir /tmp/recheck   # the state rows only, elsewhere
 # Each round runs, row by row, ours (both thread counts, one process) then the peer at 1 and at 2 threads,
 # so ours and the peer alternate on the same machine state; each figure is the fastest step over the rounds
 # (ours: the benchmark's ms/step_min; the peer: its fastest step). The peer runs with Debian's torch
@@ -14,21 +15,24 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rounds=2
 label=""
 only=".*"
+modes_only=".*"
 min_time=1
+out="$root/results/bench"
 while (($#)); do
   case "$1" in
     --rounds) rounds="$2"; shift 2 ;;
     --label) label="$2"; shift 2 ;;
     --only) only="$2"; shift 2 ;;
+    --modes) modes_only="$2"; shift 2 ;;
     --min-time) min_time="$2"; shift 2 ;;
-    *) echo "usage: $0 [--rounds N] [--label TEXT] [--only POLICY_REGEX] [--min-time SECONDS]" >&2; exit 2 ;;
+    --out-dir) out="$2"; shift 2 ;;
+    *) echo "usage: $0 [--rounds N] [--label TEXT] [--only POLICY_REGEX] [--modes MODE_REGEX] [--out-dir DIR] [--min-time SECONDS]" >&2; exit 2 ;;
   esac
 done
 bench="$root/build/difftop_bench"
 [[ -x "$bench" ]] || { echo "$bench is missing: cmake --build build --target difftop_bench" >&2; exit 1; }
 peer_python=/usr/bin/python3
 openblas=/usr/lib/x86_64-linux-gnu/openblas-openmp
-out="$root/results/bench"
 mkdir -p "$out"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
@@ -45,6 +49,7 @@ for ((r = 1; r <= rounds; ++r)); do
   for p in "${policies[@]}"; do
     [[ "$p" =~ ^($only)$ ]] || continue
     for o in "${modes[@]}"; do
+      [[ "$o" =~ ^($modes_only)$ ]] || continue
       echo "round $r: $p $o" >&2
       "$bench" --benchmark_filter="^train_step/${p}_${o}/" --benchmark_min_time="$min_time" \
         --benchmark_format=json > "$work/ours_${r}_${p}_${o}.json"
