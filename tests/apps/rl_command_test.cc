@@ -171,6 +171,42 @@ TEST_F(RlCommand, AKilledRunResumesToTheUninterruptedResult) {
   EXPECT_FALSE(FileExists(Path("killed/buffer_160.h5")));  // superseded buffers are removed
 }
 
+// From pixels (the image CNN encoder over the task's rendered camera), both agents end to end with a final
+// test evaluation, and a rerun is bit-identical (log and every network).
+TEST_F(RlCommand, BothAgentsLearnFromPixelsDeterministically) {
+  for (const char* agent : {"tdmpc", "difftop_rl"}) {
+    std::string err;
+    for (const char* out : {"a", "b"}) {
+      ASSERT_EQ(testing::RunMain({"rl", "--task", "reach", "--config", Path("tiny.yaml"), "--agent", agent, "--obs",
+                                  "rgb", "--steps", "80", "--seed", "3", "--final-eval-episodes", "1", "--quiet",
+                                  "--out", Path(std::string(agent) + "_" + out)},
+                                 &err),
+                0)
+          << agent << ": " << err;
+    }
+    const std::string a = Path(std::string(agent) + "_a"), b = Path(std::string(agent) + "_b");
+    const std::vector<Json> log = ReadJsonLines(a + "/train_log.jsonl");
+    ASSERT_EQ(log.size(), 2u) << agent;
+    EXPECT_GT(log[1]["updates"].get<int64_t>(), 0) << agent;
+    EXPECT_TRUE(FileExists(a + "/eval.json")) << agent;
+    EXPECT_EQ(LogWithoutTimes(a), LogWithoutTimes(b)) << agent;
+    EXPECT_EQ(Networks(a), Networks(b)) << agent;
+  }
+  // The pixel model is the state model plus the CNN: more parameters than the same config from states.
+  std::string err;
+  ASSERT_EQ(testing::RunMain({"rl", "--task", "reach", "--config", Path("tiny.yaml"), "--obs", "state", "--steps",
+                              "40", "--seed", "3", "--quiet", "--out", Path("state")},
+                             &err),
+            0)
+      << err;
+  auto count = [](const std::vector<std::vector<float>>& nets) {
+    std::size_t n = 0;
+    for (const auto& t : nets) n += t.size();
+    return n;
+  };
+  EXPECT_GT(count(Networks(Path("tdmpc_a"))), count(Networks(Path("state"))) + 1000);
+}
+
 TEST_F(RlCommand, BadFlagsAreLocatedErrors) {
   std::string err;
   EXPECT_EQ(Rl({"--steps", "80", "--obs", "pointcloud"}, &err), 2);
