@@ -14,6 +14,7 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <thread>
 
 #include "apps/cell_job.h"
@@ -215,35 +216,36 @@ TEST_F(RlSuiteDirs, DifftopRlTakesRlOverridesAndAFinalTestEvaluation) {
   EXPECT_THAT(err, HasSubstr("--set rl.loop.nope=1"));
 }
 
-// The shipped RL suites plan with every agent they name that RlAgentKinds() offers; difftop_rl (issue
-// 16, item 4) is the only one they may name before it is merged.
+// The shipped RL suites plan: cells task x agent x seed, from states, 10 test episodes; rl_ablations'
+// tdmpc and difftop_rl cells are rl's (the same fingerprints: one run's cells serve both), its two
+// ablation entries are difftop_rl with their configs' one switch each.
 TEST(RlSuiteTest, ShippedRlSuitesPlan) {
-  const std::vector<std::string> kinds = RlAgentKinds();
-  const bool has_drl = std::find(kinds.begin(), kinds.end(), "difftop_rl") != kinds.end();
-  for (const char* name : {"rl", "rl_quick"}) {
+  std::map<std::string, std::size_t> expected = {{"rl", 5 * 2 * 5}, {"rl_quick", 1 * 2 * 2}, {"rl_ablations", 2 * 4 * 5}};
+  std::map<std::string, SuitePlan> plans;
+  for (const auto& [name, cells] : expected) {
     SuiteConfig suite = LoadSuiteConfig(name);
     ASSERT_TRUE(suite.is_rl()) << name;
-    if (!has_drl) {
-      std::string err;
-      try {
-        PlanSuite(suite);
-      } catch (const ConfigError& e) {
-        err = e.what();
-      }
-      EXPECT_THAT(err, HasSubstr("unknown RL agent 'difftop_rl'")) << name;
-      std::erase_if(suite.policies, [](const SuitePolicyConfig& p) { return p.name == "difftop_rl"; });
-      for (SuiteTaskConfig& t : suite.tasks) t.steps.erase("difftop_rl");
-    }
-    const SuitePlan plan = PlanSuite(suite);
-    const std::size_t agents = has_drl ? 2 : 1;
-    const std::size_t tasks = std::string(name) == "rl" ? 5 : 1, seeds = std::string(name) == "rl" ? 5 : 2;
-    EXPECT_EQ(plan.cells.size(), tasks * agents * seeds) << name;
+    const SuitePlan& plan = plans.emplace(name, PlanSuite(suite)).first->second;
+    EXPECT_EQ(plan.cells.size(), cells) << name;
     for (const CellSpec& c : plan.cells) {
       EXPECT_TRUE(c.is_rl());
       EXPECT_EQ(c.obs, "state");
       EXPECT_EQ(c.eval_episodes, 10);
     }
   }
+  std::map<std::string, std::string> rl_fingerprints;
+  for (const CellSpec& c : plans.at("rl").cells) rl_fingerprints[c.id] = c.fingerprint;
+  int shared = 0;
+  for (const CellSpec& c : plans.at("rl_ablations").cells) {
+    if (c.policy == "tdmpc" || c.policy == "difftop_rl") {
+      ASSERT_TRUE(rl_fingerprints.count(c.id)) << c.id;
+      EXPECT_EQ(c.fingerprint, rl_fingerprints.at(c.id)) << c.id;
+      ++shared;
+    } else {
+      EXPECT_FALSE(rl_fingerprints.count(c.id)) << c.id;
+    }
+  }
+  EXPECT_EQ(shared, 2 * 2 * 5);
 }
 
 // The lines of a log without its wall-clock fields.
@@ -348,8 +350,7 @@ TEST_F(RlSuiteDirs, ABenchKilledInsideAnRlCellResumesThatRun) {
   EXPECT_EQ(ReadFile(killed + "/episodes.jsonl"), ReadFile(straight + "/episodes.jsonl"));
 }
 
-// The shipped rl_quick suite, shrunk: its TD-MPC entry (and difftop_rl once RlAgentKinds() offers it)
-// with tiny networks, 80 steps and 2 test episodes; run by the local runner, as cell jobs, and as
+// The shipped rl_quick suite, shrunk: its TD-MPC and DiffTOP-RL entries with tiny networks, 80 steps and 2 test episodes; run by the local runner, as cell jobs, and as
 // Slurm array tasks (a fake sbatch; the tasks run by hand as Slurm would), all giving the same files.
 TEST_F(RlSuiteDirs, RlQuickRunsLocallyAsCellJobsAndAsSlurmArrays) {
   SuiteConfig suite = LoadSuiteConfig("rl_quick");

@@ -333,14 +333,15 @@ TEST(SuiteTest, ResolvesShippedNamesAndRejectsUnknownOnes) {
   EXPECT_EQ(ResolveSuitePath("quick"), RepoRoot() + "/tasks/suites/quick.yaml");
   const std::vector<std::string> names = ShippedSuiteNames();
   EXPECT_EQ(names, (std::vector<std::string>{"baselines", "budgets", "claims", "faithful", "full", "observations",
-                                             "perception", "quick", "rl", "rl_quick", "standard",
-                                             "tune_diffusion_lr"}));
+                                             "perception", "quick", "rl", "rl_ablations", "rl_quick",
+                                             "standard", "tune_diffusion_lr"}));
   try {
     ResolveSuitePath("quik");
     ADD_FAILURE() << "expected a ConfigError";
   } catch (const ConfigError& e) {
     EXPECT_THAT(e.what(), HasSubstr("unknown suite 'quik' (shipped: baselines, budgets, claims, faithful, full, "
-                                    "observations, perception, quick, rl, rl_quick, standard, tune_diffusion_lr"));
+                                    "observations, perception, quick, rl, rl_ablations, rl_quick, standard, "
+                                    "tune_diffusion_lr"));
   }
 }
 
