@@ -689,7 +689,8 @@ TEST(DifftopRlAgent, ShippedConfigsAreTdmpcsPlusTheDifftopSection) {
                                        {"difftop_rl_dmc_cartpole", "tdmpc_dmc_cartpole"},
                                        {"difftop_rl_no_pg", "tdmpc"},
                                        {"difftop_rl_mppi", "tdmpc"},
-                                       {"difftop_rl_dmc_cartpole_pg_scale_q", "tdmpc_dmc_cartpole"}}) {
+                                       {"difftop_rl_dmc_cartpole_pg_scale_q", "tdmpc_dmc_cartpole"},
+                                       {"difftop_rl_paper", "tdmpc_paper"}}) {
     const std::string dir = RepoRoot() + "/rl/configs/";
     const RlConfig d = LoadYamlFile<RlConfig>(dir + difftop + ".yaml", "rl");
     RlConfig t = LoadYamlFile<RlConfig>(dir + tdmpc + ".yaml", "rl");
