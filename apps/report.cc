@@ -521,9 +521,14 @@ std::string SeedMeanSection(const ResultsTable& t) {
 
 std::string SignedFixed(double x) { return (x >= 0.0 ? "+" : "") + FormatFixed(x, 2); }
 
-std::string PairedDifferencesSection(const ResultsTable& t, const std::vector<SuiteComparison>& comparisons) {
+// `headline`: the table's own success definition ("## Paired differences"); otherwise the section is
+// the other definition's, headed "## Paired differences (`<definition>`)".
+std::string PairedDifferencesSection(const ResultsTable& t, const std::vector<SuiteComparison>& comparisons,
+                                     bool headline) {
   const std::vector<PairedDifference> diffs = PairedDifferences(t, comparisons);
-  std::string md = "\n## Paired differences\n\nSuccess (`" + std::string(EnumName(t.success)) +
+  const std::string definition = EnumName(t.success);
+  std::string md = "\n## Paired differences" + (headline ? std::string() : " (`" + definition + "`)") +
+                   "\n\nSuccess (`" + definition +
                    "`) of a minus b per training seed (the same seed index and the same evaluation seeds), mean "
                    "[95% Student-t interval over seeds]; the average over tasks takes each seed's mean difference "
                    "over the tasks. A reference row is one run, paired with every seed.\n\n"
@@ -615,7 +620,12 @@ std::string FormatTableMarkdown(const ResultsTable& t, const ReportHeader& h, co
       }
     }
   }
-  if (!h.comparisons.empty()) md += PairedDifferencesSection(t, h.comparisons);
+  if (!h.comparisons.empty()) {
+    md += PairedDifferencesSection(t, h.comparisons, /*headline=*/true);
+    // The same comparisons under the other success definition (e.g. a policy that opens the drawer and
+    // pulls it back succeeds once but not at the end).
+    if (other != nullptr) md += PairedDifferencesSection(*other, h.comparisons, /*headline=*/false);
+  }
   if (!t.failures.empty()) {
     md += "\n## Failed cells\n\n";
     for (const CellStatus& f : t.failures) md += "- `" + f.cell + "`: " + OneLine(f.error) + "\n";

@@ -5,7 +5,7 @@ README.md, so no result in the README is typed by hand.
 The tables go between the markers <!-- results-table:<name>:begin --> and <!-- results-table:<name>:end -->,
 <name> the directory's base name (e.g. results/standard -> standard): the headline (`success_once`, mean
 over training seeds with its interval over seeds and the validation column), `success_at_end`, the task
-metrics and the paired differences, each under its heading from table.md, and the partial line if the run
+metrics and the paired differences (of both success definitions), each under its heading from table.md, and the partial line if the run
 is unfinished.
   scripts/readme_results_table.py results/standard            # rewrites README.md in place
   scripts/readme_results_table.py results/standard --print    # prints the block only
@@ -19,7 +19,8 @@ from readme_bench_table import ROOT, write_between_markers  # noqa: E402
 SECTIONS = ("Success (`success_once`), mean over training seeds",
             "Success (`success_at_end`), mean over training seeds",
             "Task metrics",
-            "Paired differences")
+            "Paired differences",
+            "Paired differences (`success_at_end`)")
 
 
 def sections(text):

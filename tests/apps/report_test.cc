@@ -217,6 +217,11 @@ TEST_F(ReportFilesTest, ReportRebuildsTheProtocolTablesFromEpisodesJsonl) {
   // 7/24 = 0.29; sd 0.1909: +- 0.474.
   EXPECT_THAT(md, HasSubstr("| a - b | state | **mean over 2 tasks** | +0.29 [-0.18, +0.77] | 3 |  |"));
   EXPECT_THAT(md, HasSubstr("| a - noop | state | lift_cube | +0.75 [+0.13, +1.37] | 3 |  |"));
+  // The same comparisons at the end of the episode, where b never succeeds: a's own rates.
+  const std::size_t at_end = md.find("## Paired differences (`success_at_end`)");
+  ASSERT_NE(at_end, std::string::npos) << md;
+  EXPECT_THAT(md.substr(at_end), HasSubstr("| a - b | state | lift_cube | +0.75 [+0.13, +1.37] | 3 |  |"));
+  EXPECT_THAT(md.substr(0, at_end), Not(HasSubstr("| a - b | state | lift_cube | +0.75")));
   EXPECT_THAT(md, HasSubstr("(docs/protocol.md)"));
   const std::string csv = ReadFile(Path("table.csv"));
   EXPECT_THAT(csv, HasSubstr("a (state) seed_mean,a (state) seed_t_lo,a (state) seed_t_hi,a (state) seeds,"
