@@ -1,0 +1,26 @@
+id: open_drawer/state/difftop+bc_no_anchor/seed4
+task_path: /work/wt-claims/tasks/configs/open_drawer.yaml
+task: open_drawer
+obs: state
+policy: difftop+bc_no_anchor
+policy_kind: difftop
+policy_config: /work/wt-claims/policy/configs/difftop.yaml
+set: [policy.model.magnitude_weight=0]
+steps: 1000
+train_seed: 4
+base: bc
+base_cell: open_drawer/state/bc/seed4
+demos: open_drawer/state
+demos_file: demos/open_drawer-state-n100-8756ae83e529f35d.h5
+demos_episodes: 100
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 100
+  episodes: 10
+stop_after_success_steps: 0
+videos: 1
+fingerprint: dd8de3cfde2c669c
