@@ -117,13 +117,11 @@ RlConfig LoadRlConfig(const ParsedArgs& args, const std::vector<std::string>& se
       args.has("config") ? args.get("config") : RepoRoot() + "/rl/configs/" + agent + ".yaml";
   if (!FileExists(path)) throw ConfigError({"--config"}, "no such file: " + path);
   RlConfig config = LoadYamlFileWithOverrides<RlConfig>(path, "rl", sets, "rl");
-  if (agent == "difftop_rl" && !config.difftop) config.difftop = DifftopRlConfig{};
-  if (agent != "difftop_rl" && config.difftop) {
+  if (!CompleteRlConfig(agent, &config)) {
     throw ConfigError({"--config"}, path + " (with the --set values) has a `difftop` section, which only --agent "
                                     "difftop_rl uses: remove it, or its rl.difftop.* --set values, for --agent " +
                                         agent);
   }
-  ResolveRlConfig(&config);
   return config;
 }
 

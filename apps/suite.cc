@@ -619,7 +619,7 @@ class RlSuitePlanner {
   std::string ResolveTaskPath(std::size_t i);
   void CheckTaskModesAndSteps(std::size_t i, const TaskConfig& task) const;
   std::vector<std::string> CellOverrides(std::size_t i, std::size_t k) const;
-  RlConfig ResolveRlConfig(std::size_t i, std::size_t k, const TaskConfig& task) const;
+  RlConfig LoadCellRlConfig(std::size_t i, std::size_t k, const TaskConfig& task) const;
   void CheckCellConfig(std::size_t i, std::size_t k, const TaskConfig& task, const RlConfig& config,
                        int64_t steps) const;
   void ExpandTask(std::size_t i, const std::string& path, const TaskConfig& task);
@@ -826,13 +826,21 @@ std::string RlSuitePlanner::What(std::size_t i, std::size_t k) const {
 }
 
 // The RL config of cell (task i, entry k), loaded completely (before any work starts).
-RlConfig RlSuitePlanner::ResolveRlConfig(std::size_t i, std::size_t k, const TaskConfig& task) const {
+RlConfig RlSuitePlanner::LoadCellRlConfig(std::size_t i, std::size_t k, const TaskConfig& task) const {
+  RlConfig config;
   try {
-    return LoadYamlFileWithOverrides<RlConfig>(suite_.policies[k].config, "rl", CellOverrides(i, k), "rl");
+    config = LoadYamlFileWithOverrides<RlConfig>(suite_.policies[k].config, "rl", CellOverrides(i, k), "rl");
   } catch (const InputError& e) {
     throw ConfigError(e.where().file.starts_with("--set ") ? e.where() : suite_.policies[k].where,
                       What(i, k) + " on " + task.name + ": the RL config does not load: " + e.what());
   }
+  // As `difftop rl` completes it (rl_config.h CompleteRlConfig): the fingerprint is the run's config.
+  if (!CompleteRlConfig(suite_.policies[k].policy, &config)) {
+    throw ConfigError(suite_.policies[k].where,
+                      What(i, k) + ": its RL config (with the overrides) has a `difftop` section, which only the "
+                                   "difftop_rl agent uses: remove it or its rl.difftop.* overrides for this entry");
+  }
+  return config;
 }
 
 // The loop's validation evaluations fit the task's validation seeds, and every report step the cell
@@ -870,7 +878,7 @@ void RlSuitePlanner::ExpandTask(std::size_t i, const std::string& path, const Ta
         throw ConfigError(p.where, What(i, k) + ": no environment steps: give the entry `steps: N` (or the task "
                                                 "`steps: {" + p.name + ": N}`)");
       }
-      const RlConfig config = ResolveRlConfig(i, k, task);
+      const RlConfig config = LoadCellRlConfig(i, k, task);
       CheckCellConfig(i, k, task, config, *steps);
       for (const uint64_t seed : suite_.seeds) {
         CellSpec c;

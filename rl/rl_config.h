@@ -47,6 +47,17 @@ inline void ResolveRlConfig(RlConfig* config) {
   }
 }
 
+/// What `difftop rl` and the RL suite planner do to an agent's loaded config, so that a suite cell's
+/// fingerprint is the resolved config its run uses: DiffTOP-RL without a `difftop` section takes the
+/// defaults, then ResolveRlConfig. Returns false (and changes nothing) when an agent other than
+/// difftop_rl has a `difftop` section, which it would ignore: the caller refuses that config.
+inline bool CompleteRlConfig(const std::string& kind, RlConfig* config) {
+  if (kind != "difftop_rl" && config->difftop) return false;
+  if (kind == "difftop_rl" && !config->difftop) config->difftop = DifftopRlConfig{};
+  ResolveRlConfig(config);
+  return true;
+}
+
 /// The agents `difftop rl --agent` offers.
 inline std::vector<std::string> RlAgentKinds() { return {"tdmpc", "difftop_rl"}; }
 

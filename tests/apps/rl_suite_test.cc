@@ -122,6 +122,22 @@ TEST(RlSuiteTest, ExpandsIntoDifftopRlCellsOnTestSeeds) {
   EXPECT_EQ(shadowed.cells[0].fingerprint, c.fingerprint);
 }
 
+// A DiffTOP-RL cell's fingerprint is the config its run resolves (CompleteRlConfig): offsets left out are
+// the action repeat's, so stating the derived values changes nothing and another action repeat does.
+TEST(RlSuiteTest, DifftopRlFingerprintsAreOfTheResolvedConfig) {
+  auto fingerprint = [](const std::string& set) {
+    return Plan("name: r\nrl: {report_steps: [40]}\ntasks: [{task: cartpole_swingup}]\nseeds: [0]\n" +
+                std::string(kTinySet) + "policies:\n  - {name: difftop_rl, steps: 80, set: [" + set + "]}\n")
+        .cells.at(0)
+        .fingerprint;
+  };
+  const std::string derived = fingerprint("rl.loop.action_repeat=8");
+  EXPECT_EQ(derived, fingerprint("rl.loop.action_repeat=8, rl.difftop.residual.reward_offset=8.0, "
+                                 "rl.difftop.residual.value_offset=800.0"));
+  EXPECT_NE(derived, fingerprint("rl.loop.action_repeat=8, rl.difftop.residual.reward_offset=2.0"));
+  EXPECT_NE(derived, fingerprint("rl.loop.action_repeat=4"));
+}
+
 TEST(RlSuiteTest, MistakesAreLocatedBeforeAnyWork) {
   const std::string head = "name: r\nrl: {report_steps: [40]}\n";
   const std::string tiny = kTinySet;
@@ -151,6 +167,10 @@ TEST(RlSuiteTest, MistakesAreLocatedBeforeAnyWork) {
   EXPECT_THAT(
       error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: [rl.loop.nope=1]}\n"),
       HasSubstr("the RL config does not load"));
+  // A difftop section for TD-MPC (which would ignore it) is refused at the entry, as `difftop rl` does.
+  EXPECT_THAT(error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, set: [rl.difftop.pg_coef=0.5]}\n"),
+              HasSubstr("inline_rl.yaml:5:5: tasks[0] (reach), policies[0] (tdmpc): its RL config (with the overrides) "
+                        "has a `difftop` section, which only the difftop_rl agent uses"));
   EXPECT_THAT(
       error("tasks: [{task: reach}]\npolicies:\n  - {name: tdmpc, steps: 80, config: missing.yaml}\n"),
       HasSubstr("policies[0].config: file 'missing.yaml' not found"));
