@@ -23,5 +23,5 @@ validation_eval:
   episodes: 10
 stop_after_success_steps: 0
 videos: 0
-fingerprint: 75e7a31a8b902422
+fingerprint: 02d9baf1868c5e80
 rl: true

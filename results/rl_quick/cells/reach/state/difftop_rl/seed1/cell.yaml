@@ -23,5 +23,5 @@ validation_eval:
   episodes: 10
 stop_after_success_steps: 0
 videos: 0
-fingerprint: 638b9b01a2399193
+fingerprint: f3845c6f9159dbc1
 rl: true
