@@ -36,8 +36,12 @@ ReturnResidual<T>::ReturnResidual(const ReturnNetworks<T>& nets, int horizon, do
   }
   expect("policy input", nets.pi->in_rows(), nz_);
   expect("policy output", nets.pi->out_rows(), na_);
-  c_r_ = config.reward_offset.value_or(1.0);
-  c_v_ = config.value_offset.value_or(DefaultValueOffset(c_r_));
+  // The floors, once: the config's, or one control step's reward bound and its discounted sum.
+  reward_floor_ = config.reward_offset.value_or(1.0);
+  value_floor_ = config.value_offset.value_or(discount < 1.0 ? reward_floor_ / (1.0 - discount)
+                                                             : reward_floor_ * (horizon + 1));
+  c_r_ = reward_floor_;
+  c_v_ = value_floor_;
   z0_ = Vec::Zero(nz_);
   dyn_ws_.resize(horizon);
   rew_ws_.resize(horizon);
@@ -49,11 +53,6 @@ ReturnResidual<T>::ReturnResidual(const ReturnNetworks<T>& nets, int horizon, do
   zdb_.resize(horizon + 1);
   ydot_.resize(horizon + 1);
   y_ = Vec::Zero(horizon + 1);
-}
-
-template <class T>
-double ReturnResidual<T>::DefaultValueOffset(double reward_offset) const {
-  return discount_ < 1.0 ? reward_offset / (1.0 - discount_) : reward_offset * (horizon_ + 1);
 }
 
 template <class T>
@@ -80,8 +79,8 @@ void ReturnResidual<T>::SetAnchor(const Vec& A_init) {
     throw std::invalid_argument("ReturnResidual::SetAnchor: expected " + std::to_string(num_actions()) +
                                 " actions, got " + std::to_string(A_init.size()));
   }
-  c_r_ = config_.reward_offset.value_or(1.0);
-  c_v_ = config_.value_offset.value_or(DefaultValueOffset(c_r_));
+  c_r_ = reward_floor_;
+  c_v_ = value_floor_;
   if (Forward(A_init)) {
     for (int k = 0; k < horizon_; ++k)
       c_r_ = std::max(c_r_, static_cast<double>(y_[k]) + config_.offset_margin);

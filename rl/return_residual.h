@@ -94,8 +94,6 @@ class ReturnResidual final : public ResidualProblem<T> {
   void SetAnchor(const Vec& A_init) override;
   /// Sets the offsets directly (tests).
   void SetOffsets(double reward_offset, double value_offset);
-  /// The value floor when the config leaves it out: reward_offset / (1 - discount).
-  double DefaultValueOffset(double reward_offset) const;
   double reward_offset() const { return c_r_; }
   double value_offset() const { return c_v_; }
 
@@ -127,6 +125,7 @@ class ReturnResidual final : public ResidualProblem<T> {
   int horizon_, nz_, na_;
   double discount_;
   ReturnResidualConfig config_;
+  double reward_floor_ = 0.0, value_floor_ = 0.0;  // the offsets' floors (config or default)
   double c_r_ = 0.0, c_v_ = 0.0;
   Vec z0_;
   // Forward / Jacobian pass (one column).

@@ -71,8 +71,7 @@ inline std::unique_ptr<RlAgent> MakeRlAgent(const std::string& kind, const RlCon
   }
   if (kind == "difftop_rl") {
     RlConfig resolved = config;
-    if (!resolved.difftop) resolved.difftop = DifftopRlConfig{};
-    ResolveRlConfig(&resolved);
+    CompleteRlConfig(kind, &resolved);  // always true for difftop_rl
     return std::make_unique<TdmpcAgent>(resolved.model, resolved.planner, resolved.train, *resolved.difftop,
                                         obs_mode, dims, action_dim, seed);
   }

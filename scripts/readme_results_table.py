@@ -5,8 +5,8 @@ README.md, so no result in the README is typed by hand.
 The tables go between the markers <!-- results-table:<name>:begin --> and <!-- results-table:<name>:end -->,
 <name> the directory's base name (e.g. results/standard -> standard): the headline (`success_once`, mean
 over training seeds with its interval over seeds and the validation column), `success_at_end`, the task
-metrics and the paired differences (of both success definitions), each under its heading from table.md, and the partial line if the run
-is unfinished.
+metrics and the paired differences (of both success definitions), each under its heading from table.md,
+and the partial line if the run is unfinished.
   scripts/readme_results_table.py results/standard            # rewrites README.md in place
   scripts/readme_results_table.py results/standard --print    # prints the block only
 """
