@@ -1,0 +1,26 @@
+id: lift_cube/state/difftop_gaussian_init/seed4
+task_path: /work/wt-claims/tasks/configs/lift_cube.yaml
+task: lift_cube
+obs: state
+policy: difftop_gaussian_init
+policy_kind: difftop
+policy_config: /work/wt-claims/policy/configs/difftop_gaussian_init.yaml
+set: [policy.model.magnitude_weight=0]
+steps: 5000
+train_seed: 4
+base: ""
+base_cell: ""
+demos: lift_cube/state
+demos_file: demos/lift_cube-state-n100-ae5e8bfe4d6721a8.h5
+demos_episodes: 100
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 250
+  episodes: 10
+stop_after_success_steps: 0
+videos: 1
+fingerprint: 0f34a0f103b97b55
