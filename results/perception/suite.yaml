@@ -20,7 +20,7 @@ observations: [rgb, pointcloud]
 policies:
   - name: bc
     policy: bc
-    config: /work/wt-claims/baselines/configs/bc.yaml
+    config: /work/main/baselines/configs/bc.yaml
     base: ""
     steps: 5000
     observations: []
