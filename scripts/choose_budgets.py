@@ -14,6 +14,7 @@ validation seeds) of every (task, policy) curve, averaged over training seeds at
      evaluation means the curve was still rising when training stopped (the budget is a lower bound);
   4. the policy's budget = the largest plateau step over the tasks it learns, rounded up to a multiple
      of --round.
+Curves of several observation modes (e.g. results/perception) get a budget per (policy, mode).
 """
 import argparse
 import collections
@@ -22,11 +23,15 @@ import math
 
 
 def read_curves(path):
-    """{(policy, task): [(step, mean success over seeds)]} sorted by step."""
+    """{(policy, task): [(step, mean success over seeds)]} sorted by step. When the curves hold more than
+    one observation mode, each mode is a policy of its own, "<policy> (<obs>)" (a budget per mode)."""
     acc = collections.defaultdict(lambda: collections.defaultdict(list))
     with open(path) as f:
-        for row in csv.DictReader(f):
-            acc[(row["policy"], row["task"])][int(row["step"])].append(float(row["success_once"]))
+        rows = list(csv.DictReader(f))
+    per_obs = len({row.get("obs", "") for row in rows}) > 1
+    for row in rows:
+        policy = f"{row['policy']} ({row['obs']})" if per_obs else row["policy"]
+        acc[(policy, row["task"])][int(row["step"])].append(float(row["success_once"]))
     return {k: sorted((s, sum(v) / len(v)) for s, v in steps.items()) for k, steps in acc.items()}
 
 
