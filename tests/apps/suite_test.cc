@@ -450,7 +450,7 @@ TEST(ShippedSuitesTest, EveryShippedSuitePlansAndQuickStandardFullHaveTheirShape
   }
   EXPECT_EQ(cells, (std::map<std::string, std::size_t>{{"baselines", 26}, {"budgets", 32}, {"claims", 124}, {"faithful", 10},
                                                        {"full", 525},
-                                                       {"observations", 30}, {"perception", 28}, {"quick", 12}, {"standard", 210},
+                                                       {"observations", 30}, {"perception", 38}, {"quick", 12}, {"standard", 210},
                                                        {"tune_diffusion_lr", 24}}));
 
   const SuitePlan standard = PlanSuite(LoadSuiteConfig("standard"));
