@@ -1,0 +1,25 @@
+id: open_drawer/pointcloud/expert/seed0
+task_path: /work/main/tasks/configs/open_drawer.yaml
+task: open_drawer
+obs: pointcloud
+policy: expert
+policy_kind: expert
+policy_config: ""
+set: []
+train_seed: 0
+base: ""
+base_cell: ""
+demos: ""
+demos_file: ""
+demos_episodes: 0
+eval_split: test
+eval_seed_start: 100000
+eval_episodes: 50
+validation_seed_start: 50000
+validation_episodes: 50
+validation_eval:
+  every_steps: 0
+  episodes: 10
+stop_after_success_steps: 0
+videos: 1
+fingerprint: 2b4d979f011c0808
