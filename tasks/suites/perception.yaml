@@ -15,11 +15,11 @@
 # demonstrations' validation loss keeps falling: BC from images and point clouds overfits 100
 # demonstrations of 27 steps. Single-seed checks on the worst seed (point clouds, seed 4; 20 validation
 # episodes; results/protocol_checks): an EMA of the weights falls the same way (0.95 at 2000, 0.50 at
-# 5000); 300 demonstrations hold 1.00 to 3500 steps, then fall to 0.70; 2000 steps end at 0.95.
+# 5000); 300 demonstrations hold 0.95-1.00 from 1500 to 3500 steps, then fall to 0.70; 2000 steps end at 0.95.
 # scripts/choose_budgets.py's rule (3-evaluation smoothing) cannot choose below 3000 on evaluations
 # every 1000 steps, so 2000 is chosen by reading the curves, not by the rule; bc_2k evaluates every
-# 250 steps so that its own curves show the plateau. open_drawer keeps 5000 (its validation success is
-# 1.00 to the end on every seed).
+# 250 steps so that its own curves show the plateau. open_drawer keeps 5000 (its validation success
+# ends at 1.00 on every seed of both modes; rgb is at 0.9-1.0 throughout).
 name: perception
 description: >-
   BC under rgb and point-cloud observations on lift_cube and open_drawer (5 training seeds, 5000 steps,
