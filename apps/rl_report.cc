@@ -30,11 +30,16 @@ double SuccessOf(const RlEvalPoint& p, SuccessMetric m) {
   return m == SuccessMetric::kSuccessOnce ? p.success_once : p.success_at_end;
 }
 
-// "12.3 [10.1, 14.5] (5 seeds)"; one value: "12.3 (1 seed)"; none: "-".
-std::string StatsText(const SeedStats& s, int digits) {
+// "12.3 [10.1, 14.5] (5 seeds)"; one value: "12.3 (1 seed)"; none: "-". unit: a rate, whose interval is
+// clipped to [0, 1] as the imitation tables' (the CSV keeps the unclipped ends).
+std::string StatsText(const SeedStats& s, int digits, bool unit = false) {
   if (s.n == 0) return "-";
   std::string text = FormatFixed(s.mean, digits);
-  if (s.n >= 2) text += " [" + FormatFixed(s.ci.lo, digits) + ", " + FormatFixed(s.ci.hi, digits) + "]";
+  if (s.n >= 2) {
+    const double lo = unit ? std::max(0.0, s.ci.lo) : s.ci.lo;
+    const double hi = unit ? std::min(1.0, s.ci.hi) : s.ci.hi;
+    text += " [" + FormatFixed(lo, digits) + ", " + FormatFixed(hi, digits) + "]";
+  }
   return text + " (" + std::to_string(s.n) + (s.n == 1 ? " seed)" : " seeds)");
 }
 
@@ -89,8 +94,8 @@ std::string SectionTable(const RlTable& t, bool success) {
   for (const RlRow& r : t.rows) {
     s += "| " + r.task + " | " + r.obs + " | " + r.agent + " |";
     const std::vector<SeedStats>& at = success ? r.success_at : r.return_at;
-    for (const SeedStats& st : at) s += " " + StatsText(st, digits) + " |";
-    std::string final_text = StatsText(success ? r.test_success : r.test_return, digits);
+    for (const SeedStats& st : at) s += " " + StatsText(st, digits, success) + " |";
+    std::string final_text = StatsText(success ? r.test_success : r.test_return, digits, success);
     if (r.failed > 0)
       final_text += ", " + std::to_string(r.failed) + "/" + std::to_string(r.cells) + " failed";
     if (r.pending > 0)
@@ -139,8 +144,8 @@ RgbImage CurvePanel(const std::vector<const RlCurve*>& curves, bool success, boo
       const double x = against_wall ? p.wall_s : p.env_step;
       for (LineSeries* line : {&mean, &lo, &hi}) line->x.push_back(x);
       mean.y.push_back(st.mean);
-      lo.y.push_back(st.ci.lo);
-      hi.y.push_back(st.ci.hi);
+      lo.y.push_back(success ? std::max(0.0, st.ci.lo) : st.ci.lo);
+      hi.y.push_back(success ? std::min(1.0, st.ci.hi) : st.ci.hi);
     }
     plot.series.push_back(std::move(mean));
     plot.series.push_back(std::move(lo));
@@ -277,7 +282,7 @@ std::string FormatRlTableMarkdown(const RlTable& t, const SuiteConfig& suite) {
   }
   md +=
       "Rule: every entry is the mean over training seeds with its 95% Student-t interval over seeds "
-      "[lo, hi] (n seeds; one seed: no interval). `@ S (validation)`: the RL loop's in-training evaluation "
+      "[lo, hi] (n seeds; one seed: no interval; success intervals clipped to [0, 1]). `@ S (validation)`: the RL loop's in-training evaluation "
       "on the task's validation seeds (loop.eval_episodes episodes without exploration), each seed's first "
       "at or after S environment steps: learning-curve points, not results. `final (test)`: the final "
       "agent (after the last training step, nothing selected) evaluated once on the first " +

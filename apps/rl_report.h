@@ -20,6 +20,8 @@
 ///     action, resp. per update, of that episode); per row and per agent, the mean over cells.
 ///   Success is the suite's definition (success_once or success_at_end), the validation evaluations'
 ///   "eval_success_once" / "eval_success".
+///   table.md and the curve plots clip a success interval to [0, 1], as the imitation tables do;
+///   table.csv and curves/rl_curves.csv keep its ends.
 /// Learning curves: the k-th validation evaluation of every seed of an (task, obs, agent) is one point:
 /// x the mean over seeds of its env_step (or of its wall_s, the loop's wall time), y the mean of return
 /// (success) with its t-interval; a point exists where at least one seed has k evaluations.

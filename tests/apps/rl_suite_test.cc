@@ -541,10 +541,15 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
                     ", " + FormatFixed(12.0 + t2 * 2.0 / std::sqrt(3.0), 1) + "] (3 seeds) | 25.0 ["));
   EXPECT_THAT(md, HasSubstr("5.0 [" + FormatFixed(5.0 - t2 * std::sqrt(3.0), 1) + ", " +
                             FormatFixed(5.0 + t2 * std::sqrt(3.0), 1) + "] (3 seeds), 1/4 failed |"));
+  // Final test success {0.5, 1, 0}: 0.5 +- 1.24, shown clipped to [0, 1]; the CSV keeps the ends.
+  EXPECT_THAT(md, HasSubstr("| 0.50 [0.00, 1.00] (3 seeds), 1/4 failed |"));
+  EXPECT_LT(r.test_success.ci.lo, 0.0);
+  EXPECT_GT(r.test_success.ci.hi, 1.0);
   EXPECT_THAT(md, HasSubstr("- reach/state/tdmpc/seed3: training: boom"));
   const std::string csv = ReadFile(dir + "/table.csv");
   EXPECT_THAT(csv, HasSubstr("task,obs,agent,cells,failed,pending,val_return@100 mean,val_return@100 t_lo"));
   EXPECT_THAT(csv, HasSubstr("reach,state,tdmpc,4,1,0,12,"));
+  EXPECT_THAT(csv, HasSubstr("," + FormatShortest(0.5 - t2 * 0.5 / std::sqrt(3.0)) + ","));
   // Curves: evaluation k of every seed; the second point has seeds 0, 1 and 2 (its log has no second eval).
   const std::vector<RlCurve> curves = BuildRlCurves(read, SuccessMetric::kSuccessOnce);
   ASSERT_EQ(curves.size(), 1u);
