@@ -80,6 +80,34 @@ std::map<std::string, std::pair<double, double>> TestMeans(const std::vector<Ben
   return out;
 }
 
+// "+1.2 [-0.3, +2.7] (5 seeds)": a signed difference; none: "-".
+std::string DiffText(const SeedStats& s, int digits) {
+  if (s.n == 0) return "-";
+  const auto sign = [digits](double x) { return (x >= 0.0 ? "+" : "") + FormatFixed(x, digits); };
+  std::string text = sign(s.mean);
+  if (s.n >= 2) text += " [" + sign(s.ci.lo) + ", " + sign(s.ci.hi) + "]";
+  return text + " (" + std::to_string(s.n) + (s.n == 1 ? " seed)" : " seeds)");
+}
+
+// The paired-difference table of return or success, one line per (task, obs, a - b).
+std::string PairedTable(const RlTable& t, bool success) {
+  const int digits = success ? 2 : 1;
+  const std::string what = success ? "success" : "return";
+  std::string s = "| task | obs | a - b |";
+  std::string rule = "|---|---|---|";
+  for (const int64_t step : t.report_steps) {
+    s += " " + what + " @ " + StepText(step) + " (validation) |";
+    rule += "---|";
+  }
+  s += " final " + what + " (test) |\n" + rule + "---|\n";
+  for (const RlPaired& d : t.paired) {
+    s += "| " + d.task + " | " + d.obs + " | " + d.a + " - " + d.b + " |";
+    for (const SeedStats& st : success ? d.success_at : d.return_at) s += " " + DiffText(st, digits) + " |";
+    s += " " + DiffText(success ? d.test_success : d.test_return, digits) + " |\n";
+  }
+  return s;
+}
+
 // The lines of the markdown table of `what` (return or success) with its report-step columns.
 std::string SectionTable(const RlTable& t, bool success) {
   const int digits = success ? 2 : 1;
@@ -215,6 +243,9 @@ RlTable BuildRlTable(const std::vector<CellStatus>& cells, const std::vector<RlC
   struct Values {
     std::vector<std::vector<double>> ret_at, succ_at;
     std::vector<double> test_ret, test_succ, act, upd;
+    // The same values by training seed, for the paired differences.
+    std::vector<std::map<uint64_t, double>> ret_at_seed, succ_at_seed;
+    std::map<uint64_t, double> test_ret_seed, test_succ_seed;
   };
   std::map<RowKey, Values> values;
   std::map<RowKey, std::size_t> row_index;
@@ -229,6 +260,8 @@ RlTable BuildRlTable(const std::vector<CellStatus>& cells, const std::vector<RlC
       t.rows.push_back(row);
       values[key].ret_at.resize(report_steps.size());
       values[key].succ_at.resize(report_steps.size());
+      values[key].ret_at_seed.resize(report_steps.size());
+      values[key].succ_at_seed.resize(report_steps.size());
     }
     RlRow& row = t.rows[row_index[key]];
     Values& v = values[key];
@@ -244,6 +277,8 @@ RlTable BuildRlTable(const std::vector<CellStatus>& cells, const std::vector<RlC
         if (const RlEvalPoint* p = EvalAt(l, report_steps[j])) {
           v.ret_at[j].push_back(p->ret);
           v.succ_at[j].push_back(SuccessOf(*p, success));
+          v.ret_at_seed[j][c.train_seed] = p->ret;
+          v.succ_at_seed[j][c.train_seed] = SuccessOf(*p, success);
         }
       }
       if (std::isfinite(l.act_ms)) v.act.push_back(l.act_ms);
@@ -252,6 +287,8 @@ RlTable BuildRlTable(const std::vector<CellStatus>& cells, const std::vector<RlC
     if (const auto it = tests.find(c.cell); it != tests.end() && c.status == CellState::kOk) {
       v.test_ret.push_back(it->second.first);
       v.test_succ.push_back(it->second.second);
+      v.test_ret_seed[c.train_seed] = it->second.first;
+      v.test_succ_seed[c.train_seed] = it->second.second;
     }
   }
   for (RlRow& row : t.rows) {
@@ -264,6 +301,36 @@ RlTable BuildRlTable(const std::vector<CellStatus>& cells, const std::vector<RlC
     row.test_success = MeanAndTInterval(v.test_succ);
     row.act_ms = MeanAndTInterval(v.act);
     row.update_ms = MeanAndTInterval(v.upd);
+  }
+  // Paired differences: every later agent of a (task, obs) minus its first, over the seeds both have.
+  const auto paired = [](const std::map<uint64_t, double>& a, const std::map<uint64_t, double>& b) {
+    std::vector<double> d;
+    for (const auto& [seed, x] : a) {
+      if (const auto it = b.find(seed); it != b.end()) d.push_back(x - it->second);
+    }
+    return MeanAndTInterval(d);
+  };
+  for (std::size_t i = 0; i < t.rows.size(); ++i) {
+    const RlRow& a = t.rows[i];
+    const RlRow* b = nullptr;
+    for (std::size_t k = 0; k < i && b == nullptr; ++k) {
+      if (t.rows[k].task == a.task && t.rows[k].obs == a.obs) b = &t.rows[k];
+    }
+    if (b == nullptr) continue;
+    const Values& va = values[{a.task, a.obs, a.agent}];
+    const Values& vb = values[{b->task, b->obs, b->agent}];
+    RlPaired d;
+    d.task = a.task;
+    d.obs = a.obs;
+    d.a = a.agent;
+    d.b = b->agent;
+    for (std::size_t j = 0; j < report_steps.size(); ++j) {
+      d.return_at.push_back(paired(va.ret_at_seed[j], vb.ret_at_seed[j]));
+      d.success_at.push_back(paired(va.succ_at_seed[j], vb.succ_at_seed[j]));
+    }
+    d.test_return = paired(va.test_ret_seed, vb.test_ret_seed);
+    d.test_success = paired(va.test_succ_seed, vb.test_succ_seed);
+    t.paired.push_back(std::move(d));
   }
   return t;
 }
@@ -293,6 +360,14 @@ std::string FormatRlTableMarkdown(const RlTable& t, const SuiteConfig& suite) {
       std::string(EnumName(t.success)) + "`.\n\n";
   md += "## Return\n\n" + SectionTable(t, false) + "\n";
   md += "## Success (" + std::string(EnumName(t.success)) + ")\n\n" + SectionTable(t, true) + "\n";
+  if (!t.paired.empty()) {
+    md += "## Paired differences\n\n"
+          "Each agent minus the first agent of its task (the suite's first policy entry), per training seed "
+          "(the same seed index, so the same validation and test seeds), over the seeds both have: mean "
+          "[95% Student-t interval over seeds] (n seeds). Positive: a is ahead of b. "
+          "`@ S (validation)` as above; `final (test)` on the test seeds.\n\n" +
+          PairedTable(t, false) + "\n" + PairedTable(t, true) + "\n";
+  }
   md += "## Compute (wall-clock ms, measured while training; mean over cells with its t-interval)\n\n" +
         ComputeSection(t) + "\n";
   if (!t.failures.empty()) {

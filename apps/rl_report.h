@@ -20,6 +20,9 @@
 ///     action, resp. per update, of that episode); per row and per agent, the mean over cells.
 ///   Success is the suite's definition (success_once or success_at_end), the validation evaluations'
 ///   "eval_success_once" / "eval_success".
+///   Paired differences (table.md): every agent of a (task, obs) after the first minus the first (the
+///   suite's first policy entry: the baseline), per training seed over the seeds both have (the same
+///   seed index, so the same validation and test seeds), mean with its t-interval.
 ///   table.md and the curve plots clip a success interval to [0, 1], as the imitation tables do;
 ///   table.csv and curves/rl_curves.csv keep its ends.
 /// Learning curves: the k-th validation evaluation of every seed of an (task, obs, agent) is one point:
@@ -71,10 +74,18 @@ struct RlRow {
   SeedStats test_return, test_success;
   SeedStats act_ms, update_ms;  // over cells
 };
+/// A paired difference: agent a minus agent b (the first agent of the same task and observation mode),
+/// per training seed over the seeds both have, at every report step and on the test seeds.
+struct RlPaired {
+  std::string task, obs, a, b;
+  std::vector<SeedStats> return_at, success_at;  // per report step
+  SeedStats test_return, test_success;
+};
 struct RlTable {
   std::vector<int64_t> report_steps;
   SuccessMetric success = SuccessMetric::kSuccessOnce;
   std::vector<RlRow> rows;  // in cell (suite) order
+  std::vector<RlPaired> paired;  // every row after the first of its (task, obs), minus that first
   std::vector<CellStatus> failures;
   int test_episodes = 0;  // per cell (the most any cell has)
 };

@@ -562,5 +562,73 @@ TEST_F(RlSuiteDirs, ReportTablesMatchValuesComputedByHand) {
   EXPECT_THAT(ReadFile(dir + "/curves/rl_curves.csv"), HasSubstr("reach,state,tdmpc,1,2,220,"));
 }
 
+
+TEST_F(RlSuiteDirs, PairedDifferencesAreEachAgentMinusTheFirstPerSeed) {
+  const std::string dir = Root("paired");
+  const double nan = std::nan("");
+  // Return at 100 (validation): tdmpc {10, 12, 14}, difftop_rl {13, 12, 20}: differences {3, 0, 6}.
+  // Final test returns: tdmpc {2, 5, 8}, difftop_rl {4, 4} (its seed 2 is pending): {2, -1} over seeds 0, 1.
+  const std::map<std::string, std::vector<double>> at100 = {{"tdmpc", {10, 12, 14}}, {"difftop_rl", {13, 12, 20}}};
+  const std::map<std::string, std::vector<double>> test = {{"tdmpc", {2, 5, 8}}, {"difftop_rl", {4, 4}}};
+  std::string cells, episodes;
+  for (const std::string agent : {"tdmpc", "difftop_rl"}) {
+    for (uint64_t s = 0; s < 3; ++s) {
+      const std::string id = "reach/state/" + agent + "/seed" + std::to_string(s);
+      const bool done = s < test.at(agent).size();
+      cells += DumpJson(CellStatusToJson({id, "reach", "state", agent, agent, s,
+                                          done ? CellState::kOk : CellState::kPending, ""})) +
+               "\n";
+      fs::create_directories(dir + "/cells/" + id + "/checkpoint");
+      std::ofstream(dir + "/cells/" + id + "/checkpoint/train_log.jsonl")
+          << DumpJson(EvalLine(100, at100.at(agent)[s], s == 0, s == 0, nan, nan)) + "\n";
+      if (!done) continue;
+      BenchEpisode e = TestEpisode(s, 7, test.at(agent)[s], true);
+      e.policy = e.policy_kind = e.record.policy = agent;
+      episodes += DumpJson(BenchEpisodeToJson(e)) + "\n";
+    }
+  }
+  std::ofstream(dir + "/cells.jsonl") << cells;
+  std::ofstream(dir + "/episodes.jsonl") << episodes;
+  std::ofstream(dir + "/suite.yaml") << "name: hand\nrl: {report_steps: [100]}\ntasks: [{task: reach}]\n"
+                                        "policies: [{name: tdmpc, steps: 100}, {name: difftop_rl, steps: 100}]\n";
+  WriteReport(dir);
+
+  std::vector<RlCellLog> read;
+  for (const std::string agent : {"tdmpc", "difftop_rl"}) {
+    for (uint64_t s = 0; s < 3; ++s) {
+      RlCellLog l = ReadRlCellLog(dir + "/cells/reach/state/" + agent + "/seed" + std::to_string(s) +
+                                  "/checkpoint/train_log.jsonl");
+      l.task = "reach";
+      l.obs = "state";
+      l.agent = agent;
+      l.seed = s;
+      read.push_back(std::move(l));
+    }
+  }
+  const RlTable t = BuildRlTable(ReadCellStatuses(dir + "/cells.jsonl"), read,
+                                 ReadBenchEpisodes(dir + "/episodes.jsonl"), {100}, SuccessMetric::kSuccessOnce);
+  ASSERT_EQ(t.paired.size(), 1u);  // the first agent has no row of its own
+  const RlPaired& d = t.paired[0];
+  EXPECT_EQ(d.a, "difftop_rl");
+  EXPECT_EQ(d.b, "tdmpc");
+  const double t2 = 4.302652729749464, t1 = 12.706204736174698;
+  ASSERT_EQ(d.return_at.size(), 1u);
+  EXPECT_EQ(d.return_at[0].n, 3);
+  EXPECT_DOUBLE_EQ(d.return_at[0].mean, 3.0);
+  EXPECT_NEAR(d.return_at[0].ci.hi, 3.0 + t2 * 3.0 / std::sqrt(3.0), 1e-9);
+  // Success at 100: seed 0 succeeded for both, the others for neither: differences {0, 0, 0}.
+  EXPECT_DOUBLE_EQ(d.success_at[0].mean, 0.0);
+  EXPECT_EQ(d.test_return.n, 2);
+  EXPECT_DOUBLE_EQ(d.test_return.mean, 0.5);
+  EXPECT_NEAR(d.test_return.ci.lo, 0.5 - t1 * std::sqrt(4.5) / std::sqrt(2.0), 1e-9);
+  EXPECT_DOUBLE_EQ(d.test_success.mean, 0.0);
+
+  const std::string md = ReadFile(dir + "/table.md");
+  EXPECT_THAT(md, HasSubstr("## Paired differences"));
+  EXPECT_THAT(md, HasSubstr("| reach | state | difftop_rl - tdmpc | +3.0 [" +
+                            FormatFixed(3.0 - t2 * std::sqrt(3.0), 1) + ", +" +
+                            FormatFixed(3.0 + t2 * std::sqrt(3.0), 1) + "] (3 seeds) | +0.5 ["));
+}
+
 }  // namespace
 }  // namespace difftop
