@@ -89,17 +89,23 @@ std::string DiffText(const SeedStats& s, int digits) {
   return text + " (" + std::to_string(s.n) + (s.n == 1 ? " seed)" : " seeds)");
 }
 
-// The paired-difference table of return or success, one line per (task, obs, a - b).
-std::string PairedTable(const RlTable& t, bool success) {
-  const int digits = success ? 2 : 1;
+// The header and rule of a table of return or success: task, obs, `third`, one column per report step
+// (validation) and the final one (test).
+std::string TableHeader(const RlTable& t, const std::string& third, bool success) {
   const std::string what = success ? "success" : "return";
-  std::string s = "| task | obs | a - b |";
+  std::string s = "| task | obs | " + third + " |";
   std::string rule = "|---|---|---|";
   for (const int64_t step : t.report_steps) {
     s += " " + what + " @ " + StepText(step) + " (validation) |";
     rule += "---|";
   }
-  s += " final " + what + " (test) |\n" + rule + "---|\n";
+  return s + " final " + what + " (test) |\n" + rule + "---|\n";
+}
+
+// The paired-difference table of return or success, one line per (task, obs, a - b).
+std::string PairedTable(const RlTable& t, bool success) {
+  const int digits = success ? 2 : 1;
+  std::string s = TableHeader(t, "a - b", success);
   for (const RlPaired& d : t.paired) {
     s += "| " + d.task + " | " + d.obs + " | " + d.a + " - " + d.b + " |";
     for (const SeedStats& st : success ? d.success_at : d.return_at) s += " " + DiffText(st, digits) + " |";
@@ -111,14 +117,7 @@ std::string PairedTable(const RlTable& t, bool success) {
 // The lines of the markdown table of `what` (return or success) with its report-step columns.
 std::string SectionTable(const RlTable& t, bool success) {
   const int digits = success ? 2 : 1;
-  const std::string what = success ? "success" : "return";
-  std::string s = "| task | obs | agent |";
-  std::string rule = "|---|---|---|";
-  for (const int64_t step : t.report_steps) {
-    s += " " + what + " @ " + StepText(step) + " (validation) |";
-    rule += "---|";
-  }
-  s += " final " + what + " (test) |\n" + rule + "---|\n";
+  std::string s = TableHeader(t, "agent", success);
   for (const RlRow& r : t.rows) {
     s += "| " + r.task + " | " + r.obs + " | " + r.agent + " |";
     const std::vector<SeedStats>& at = success ? r.success_at : r.return_at;
