@@ -19,7 +19,9 @@
 /// goes back through pi's rollout into pi, the dynamics and z_0; the implicit modes give no initializer
 /// gradient: the optimum does not depend on where the solve starts).
 
+#include <algorithm>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "core/yaml_io.h"
@@ -39,6 +41,13 @@ DIFFTOP_ENUM_NAMES(RlPlannerKind, {RlPlannerKind::kLm, "lm"}, {RlPlannerKind::kM
 enum class PgScale { kNone, kQ };
 DIFFTOP_ENUM_NAMES(PgScale, {PgScale::kNone, "none"}, {PgScale::kQ, "q"})
 
+/// The parts of the model that L_pg's gradient updates (DifftopRlConfig::pg_into): the encoder (through
+/// dL/dz_0), the problem's dynamics, reward, twin critics (their terminal value) and pi (the terminal
+/// value's action and, in the unrolled modes, the initializer).
+enum class PgTarget { kEncoder, kDynamics, kReward, kQ, kPi };
+DIFFTOP_ENUM_NAMES(PgTarget, {PgTarget::kEncoder, "encoder"}, {PgTarget::kDynamics, "dynamics"},
+                   {PgTarget::kReward, "reward"}, {PgTarget::kQ, "q"}, {PgTarget::kPi, "pi"})
+
 struct DifftopRlConfig {
   /// How the agent acts: lm (the paper) or mppi (the ablation; the PG loss still solves with LM).
   RlPlannerKind planner = RlPlannerKind::kLm;
@@ -48,6 +57,15 @@ struct DifftopRlConfig {
   /// Latents of each update's batch that get a PG solve (the first ones: the batch is random).
   int pg_batch_size = 32;
   PgScale pg_scale = PgScale::kNone;
+  /// Where L_pg's gradient goes; absent: every part (encoder, dynamics, reward, q, pi). The loss and its
+  /// full gradient are computed either way; the parts left out keep only their own losses' gradients.
+  /// (An option, not a list with that default, so that configs without it keep their text, and with it
+  /// the fingerprints of the suites run before it existed.)
+  std::optional<std::vector<PgTarget>> pg_into;
+  /// Whether the PG gradient reaches part `t` (pg_into absent: every part).
+  bool PgInto(PgTarget t) const {
+    return !pg_into || std::find(pg_into->begin(), pg_into->end(), t) != pg_into->end();
+  }
   SolverConfig solver = [] {
     SolverConfig c;
     c.max_iterations = 10;
@@ -69,9 +87,15 @@ struct DifftopRlConfig {
     a->Visit("pg_coef", &pg_coef, Constraint::NonNegative());
     a->Visit("pg_batch_size", &pg_batch_size, Constraint::Range(1, 100000));
     a->Visit("pg_scale", &pg_scale);
+    a->Visit("pg_into", &pg_into, Constraint::NonEmpty());
     a->Visit("solver", &solver);
     a->Visit("backward", &backward);
     a->Visit("residual", &residual);
+    a->Require(!pg_into || [&] {
+      std::vector<PgTarget> t = *pg_into;
+      std::sort(t.begin(), t.end());
+      return std::adjacent_find(t.begin(), t.end()) == t.end();
+    }(), "pg_into lists a part twice: list each part once");
     a->Require(solver.action_lower == -1.0 && solver.action_upper == 1.0,
                "the actions are normalized: keep solver.action_lower = -1 and action_upper = 1");
   }

@@ -105,7 +105,18 @@ void TdmpcAgent::PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::M
   info->has_pg = true;
   info->pg_solver_failures = stats.solver_failures + stats.backward_failures;
   dz0->setZero(z0.rows(), z0.cols());
-  dz0->leftCols(n) = dz;
+  if (difftop_->PgInto(PgTarget::kEncoder)) dz0->leftCols(n) = dz;
+  // The parts of [dynamics, reward, q1, q2, pi] that pg_into leaves out keep their own losses' gradients.
+  const std::pair<PgTarget, nn::Index> parts[] = {
+      {PgTarget::kDynamics, model_.dynamics().num_parameters()},
+      {PgTarget::kReward, model_.reward().num_parameters()},
+      {PgTarget::kQ, model_.q1().num_parameters() + model_.q2().num_parameters()},
+      {PgTarget::kPi, model_.pi().num_parameters()}};
+  nn::Index offset = 0;
+  for (const auto& [part, size] : parts) {
+    if (!difftop_->PgInto(part)) pg_grad_.segment(offset, size).setZero();
+    offset += size;
+  }
 }
 
 RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng) {

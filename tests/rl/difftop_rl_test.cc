@@ -6,15 +6,20 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+#include <memory>
 #include <string>
 #include <tuple>
 
+#include "core/errors.h"
 #include "core/json_io.h"
 #include "core/numdiff.h"
 #include "core/parallel.h"
 #include "core/paths.h"
 #include "rl/mppi.h"
+#include "rl/replay_buffer.h"
 #include "rl/rl_config.h"
+#include "rl/tdmpc_agent.h"
 #include "tests/rl/rl_testing.h"
 
 namespace difftop {
@@ -659,6 +664,86 @@ TEST(DifftopRlAgent, ThePgLossChangesTheTrainingAndTheAblationsRun) {
   EXPECT_NE(with.model().model_parameters(), with_mppi.model().model_parameters());
   for (const Json& l : without.log) EXPECT_FALSE(l.contains("pg_loss"));
   EXPECT_EQ(dynamic_cast<const TdmpcAgent&>(*with_mppi.agent).lm_planner(), nullptr);
+}
+
+// One update from the same model, batch and stream, with and without the PG loss: pg_into decides which
+// parameters the PG gradient changes. No gradient clip: a global clip would couple the parts.
+TEST(DifftopRlAgent, PgIntoLimitsThePgGradientToTheListedParts) {
+  RlConfig base = TinyConfig();
+  base.train.optimizer.grad_clip_norm = 0.0;
+  testing::PointEnv env;
+  const auto update = [&](const DifftopRlConfig& d) {
+    auto agent = std::make_unique<TdmpcAgent>(base.model, base.planner, base.train, d, "state", env.dims(), 2, 5);
+    // Nonzero critics and rewards (their last layers start at zero, where Q has no action gradient).
+    Rng init(3);
+    const Eigen::VectorXf theta = agent->model().model_parameters();
+    agent->model().set_model_parameters(theta + 0.3f * RandomVector(theta.size(), &init).cast<float>());
+    ReplayBuffer buffer(env.dims(), 2, 1000, agent->replay_sampling());
+    for (int tag = 0; tag < 4; ++tag) buffer.Add(testing::TaggedEpisode(tag, 10));
+    Rng rng(11);
+    agent->Update(&buffer, 100, &rng);
+    return agent;
+  };
+  DifftopRlConfig off = *base.difftop;
+  off.pg_loss = false;
+  const auto none = update(off);
+  const auto all = update(*base.difftop);
+  DifftopRlConfig listed = *base.difftop;
+  listed.pg_into = {PgTarget::kEncoder, PgTarget::kDynamics, PgTarget::kReward, PgTarget::kQ, PgTarget::kPi};
+  EXPECT_EQ(update(listed)->model().model_parameters(), all->model().model_parameters()) << "absent = every part";
+  EXPECT_EQ(update(listed)->model().pi_parameters(), all->model().pi_parameters());
+  // The model's parameters by part, [encoder, dynamics, reward, q1 q2] (TdmpcModel::model_tensors).
+  std::map<PgTarget, std::pair<nn::Index, nn::Index>> span;  // part -> (offset, size)
+  for (const nn::ParameterTensor& t : none->model().model_tensors()) {
+    const std::string head = t.name.substr(0, t.name.find('.'));
+    const PgTarget part = head == "encoder"    ? PgTarget::kEncoder
+                          : head == "dynamics" ? PgTarget::kDynamics
+                          : head == "reward"   ? PgTarget::kReward
+                                               : PgTarget::kQ;
+    auto [it, fresh] = span.try_emplace(part, t.offset, 0);
+    it->second.second = t.offset + t.size() - it->second.first;
+  }
+  ASSERT_EQ(span.size(), 4u);
+  for (const PgTarget into : {PgTarget::kEncoder, PgTarget::kDynamics, PgTarget::kReward, PgTarget::kQ,
+                              PgTarget::kPi}) {
+    DifftopRlConfig d = *base.difftop;
+    d.pg_into = {into};
+    const auto one = update(d);
+    const Eigen::VectorXf theta = one->model().model_parameters(), theta0 = none->model().model_parameters();
+    for (const auto& [part, s] : span) {
+      const float diff = (theta.segment(s.first, s.second) - theta0.segment(s.first, s.second)).norm();
+      if (part == into) {
+        EXPECT_GT(diff, 0.0f) << EnumName(into) << " takes the PG gradient";
+      } else {
+        EXPECT_EQ(diff, 0.0f) << EnumName(part) << " changed with pg_into [" << EnumName(into) << "]";
+      }
+    }
+    const float pi_diff = (one->model().pi_parameters() - none->model().pi_parameters()).norm();
+    if (into == PgTarget::kPi) {
+      EXPECT_GT(pi_diff, 0.0f) << "pi takes the PG gradient";
+    } else if (into != PgTarget::kQ) {  // pi's own loss reads the updated critics
+      EXPECT_EQ(pi_diff, 0.0f) << "pi changed with pg_into [" << EnumName(into) << "]";
+    }
+  }
+}
+
+TEST(DifftopRlConfig, PgIntoErrorsNameTheProblem) {
+  const auto load = [](const std::string& into) {
+    return LoadYamlString<DifftopRlConfig>("pg_into: " + into + "\n", "difftop.yaml", "difftop");
+  };
+  EXPECT_EQ(load("[encoder, dynamics]").pg_into->size(), 2u);
+  EXPECT_FALSE(LoadYamlString<DifftopRlConfig>("pg_loss: true\n", "difftop.yaml", "difftop").pg_into);
+  for (const auto& [text, expected] : {std::pair{"[]", "non-empty"}, {"[pi, pi]", "twice"}, {"[critic]", "critic"}}) {
+    try {
+      load(text);
+      ADD_FAILURE() << text << " loaded";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("difftop.yaml"), std::string::npos) << e.what();
+    }
+  }
+  // Left out, it writes no text: the configs (and suite fingerprints) made before it are unchanged.
+  EXPECT_EQ(ToYaml(DifftopRlConfig{}).find("pg_into"), std::string::npos);
 }
 
 TEST(DifftopRlAgent, AStoppedRunResumedEqualsTheUninterruptedRun) {
