@@ -44,6 +44,14 @@ class RlAgent {
   /// One gradient update from `buffer` (built with replay_sampling()) at environment step `env_step`; a
   /// prioritized buffer gets the sampled sequences' new priorities.
   virtual RlUpdateInfo Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng) = 0;
+  /// Called after each training episode is collected, before it joins the buffer and before its updates
+  /// (`env_step`: the steps taken so far, the episode included). An agent that learns from the episode
+  /// itself (DiffTOP-RL's pg_schedule: episode) does so here and returns true with what it did in *info;
+  /// the others return false.
+  virtual bool EndEpisode(const RlEpisode& episode, int64_t env_step, RlUpdateInfo* info) {
+    (void)episode, (void)env_step, (void)info;
+    return false;
+  }
   /// Updates applied so far (saved with the agent).
   virtual int64_t updates() const = 0;
   /// The whole learning state; Load restores it exactly (DataError for a checkpoint of another agent

@@ -160,6 +160,51 @@ double PolicyGradientLoss<T>::Compute(const Matrix& Z0, int horizon, double coef
   return loss;
 }
 
+template <class T>
+void MaskPgGradient(const DifftopRlConfig& config, const TdmpcModel<T>& model, nn::Vector<T>* grad) {
+  const std::pair<PgTarget, nn::Index> parts[] = {
+      {PgTarget::kDynamics, model.dynamics().num_parameters()},
+      {PgTarget::kReward, model.reward().num_parameters()},
+      {PgTarget::kQ, model.q1().num_parameters() + model.q2().num_parameters()},
+      {PgTarget::kPi, model.pi().num_parameters()}};
+  nn::Index offset = 0;
+  for (const auto& [part, size] : parts) {
+    if (!config.PgInto(part)) grad->segment(offset, size).setZero();
+    offset += size;
+  }
+}
+
+template <class T>
+double EpisodePgLoss(const DifftopRlConfig& config, TdmpcModel<T>* model, PolicyGradientLoss<T>* pg,
+                     const ObsBatchT<T>& obs, int horizon, nn::Vector<T>* grad_model, nn::Vector<T>* grad_pi,
+                     PgStats* stats) {
+  const nn::Index enc = model->encoder_num_parameters(), pi_n = model->pi_parameters().size();
+  if (grad_model->size() != model->model_parameters().size() || grad_pi->size() != pi_n)
+    throw std::invalid_argument("EpisodePgLoss: the gradients must have the model's and pi's sizes");
+  nn::Matrix<T> z, dz;
+  model->Encode(obs, nn::ForwardContext{}, &z);
+  nn::Vector<T> g = nn::Vector<T>::Zero(pg->num_parameters());
+  const double loss = pg->Compute(z, horizon, config.pg_coef, &dz, &g, stats);
+  MaskPgGradient(config, *model, &g);
+  // g is [dynamics, reward, q1, q2, pi]; the model's layout puts the encoder first.
+  grad_model->segment(enc, g.size() - pi_n) += g.head(g.size() - pi_n);
+  *grad_pi += g.tail(pi_n);
+  if (config.PgInto(PgTarget::kEncoder)) {
+    nn::Vector<T> g_enc = nn::Vector<T>::Zero(enc);
+    model->EncodeBackward(dz, &g_enc);
+    grad_model->head(enc) += g_enc;
+  }
+  return loss;
+}
+
+template void MaskPgGradient(const DifftopRlConfig&, const TdmpcModel<float>&, nn::Vector<float>*);
+template void MaskPgGradient(const DifftopRlConfig&, const TdmpcModel<double>&, nn::Vector<double>*);
+template double EpisodePgLoss(const DifftopRlConfig&, TdmpcModel<float>*, PolicyGradientLoss<float>*,
+                              const ObsBatchT<float>&, int, nn::Vector<float>*, nn::Vector<float>*, PgStats*);
+template double EpisodePgLoss(const DifftopRlConfig&, TdmpcModel<double>*, PolicyGradientLoss<double>*,
+                              const ObsBatchT<double>&, int, nn::Vector<double>*, nn::Vector<double>*,
+                              PgStats*);
+
 template class ReturnSolvers<float>;
 template class ReturnSolvers<double>;
 template class PolicyGradientLoss<float>;

@@ -48,6 +48,14 @@ enum class PgTarget { kEncoder, kDynamics, kReward, kQ, kPi };
 DIFFTOP_ENUM_NAMES(PgTarget, {PgTarget::kEncoder, "encoder"}, {PgTarget::kDynamics, "dynamics"},
                    {PgTarget::kReward, "reward"}, {PgTarget::kQ, "q"}, {PgTarget::kPi, "pi"})
 
+/// When L_pg trains (DifftopRlConfig::pg_schedule). update: at every update, on the first pg_batch_size
+/// latents of the batch, its gradient joining the model loss's before their Adam step and clip. episode
+/// (the DiffTORI authors' code): once per collected training episode, before the episode's updates, on the
+/// latents h(o_t) of the observations its actions were chosen at, by an Adam of its own (the model
+/// optimizer's lr) with its own clip (pg_grad_clip_norm).
+enum class PgSchedule { kUpdate, kEpisode };
+DIFFTOP_ENUM_NAMES(PgSchedule, {PgSchedule::kUpdate, "update"}, {PgSchedule::kEpisode, "episode"})
+
 struct DifftopRlConfig {
   /// How the agent acts: lm (the paper) or mppi (the ablation; the PG loss still solves with LM).
   RlPlannerKind planner = RlPlannerKind::kLm;
@@ -62,6 +70,15 @@ struct DifftopRlConfig {
   /// (An option, not a list with that default, so that configs without it keep their text, and with it
   /// the fingerprints of the suites run before it existed.)
   std::optional<std::vector<PgTarget>> pg_into;
+  /// When L_pg trains; absent: update. (These three are options for the same reason as pg_into.)
+  std::optional<PgSchedule> pg_schedule;
+  /// Environment steps before which there is no PG loss (the authors' code: 6000 control steps); absent: 0.
+  std::optional<int64_t> pg_start;
+  /// The episode schedule's gradient-norm clip; absent: 100 (the authors' grad_clip_norm_a).
+  std::optional<double> pg_grad_clip_norm;
+  PgSchedule schedule() const { return pg_schedule.value_or(PgSchedule::kUpdate); }
+  /// Whether the PG loss trains at environment step `env_step`.
+  bool PgActive(int64_t env_step) const { return pg_loss && env_step >= pg_start.value_or(0); }
   /// Whether the PG gradient reaches part `t` (pg_into absent: every part).
   bool PgInto(PgTarget t) const {
     return !pg_into || std::find(pg_into->begin(), pg_into->end(), t) != pg_into->end();
@@ -88,6 +105,12 @@ struct DifftopRlConfig {
     a->Visit("pg_batch_size", &pg_batch_size, Constraint::Range(1, 100000));
     a->Visit("pg_scale", &pg_scale);
     a->Visit("pg_into", &pg_into, Constraint::NonEmpty());
+    a->Visit("pg_schedule", &pg_schedule);
+    a->Visit("pg_start", &pg_start, Constraint::NonNegative());
+    a->Visit("pg_grad_clip_norm", &pg_grad_clip_norm, Constraint::NonNegative());
+    a->Require(!pg_grad_clip_norm || schedule() == PgSchedule::kEpisode,
+               "pg_grad_clip_norm is the episode schedule's own clip: set pg_schedule: episode or remove it "
+               "(the update schedule shares train.optimizer's clip)");
     a->Visit("solver", &solver);
     a->Visit("backward", &backward);
     a->Visit("residual", &residual);
@@ -181,6 +204,20 @@ class PolicyGradientLoss {
   std::vector<typename nn::Sequential<T>::Workspace> roll_pi_ws_, roll_dyn_ws_;
   Vector roll_g_dyn_, roll_g_pi_;
 };
+
+/// Zeroes the parts of a PolicyGradientLoss gradient ([dynamics, reward, q1, q2, pi]) that
+/// config.pg_into leaves out.
+template <class T>
+void MaskPgGradient(const DifftopRlConfig& config, const TdmpcModel<T>& model, nn::Vector<T>* grad);
+
+/// The episode schedule's loss: L_pg (coef: config.pg_coef) over z = h(o) for every observation window of
+/// `obs`, differentiated through the solver and the encoder. Accumulates dL/dtheta into *grad_model
+/// (model_parameters()'s layout, [encoder, dynamics, reward, q1, q2]) and *grad_pi, the parts outside
+/// config.pg_into left out; returns the loss.
+template <class T>
+double EpisodePgLoss(const DifftopRlConfig& config, TdmpcModel<T>* model, PolicyGradientLoss<T>* pg,
+                     const ObsBatchT<T>& obs, int horizon, nn::Vector<T>* grad_model, nn::Vector<T>* grad_pi,
+                     PgStats* stats = nullptr);
 
 extern template class ReturnSolvers<float>;
 extern template class ReturnSolvers<double>;

@@ -269,6 +269,11 @@ LoopSummary OnlineLoop::Run() {
     Json line = Json::object();
     RlEpisode episode = RunTrainingEpisode(&line);
     const int transitions = episode.length();
+    if (RlUpdateInfo pg; agent_->EndEpisode(episode, counters_.env_step, &pg)) {
+      line["episode_pg_loss"] = pg.pg_loss;
+      line["episode_pg_failures"] = pg.pg_solver_failures;
+      line["episode_pg_grad_norm"] = pg.grad_norm;
+    }
     buffer_.Add(std::move(episode));
     UpdateAgent(transitions, &line);
     const bool last = counters_.env_step >= options_.total_steps;

@@ -54,6 +54,20 @@ TdmpcAgent::TdmpcAgent(const TdmpcConfig& model, const MppiConfig& planner, cons
     planner_ = std::move(lm);
   }
   if (difftop.pg_loss) pg_ = std::make_unique<PolicyGradientLoss<float>>(difftop, &model_);
+  if (pg_ && difftop.schedule() == PgSchedule::kEpisode) {
+    nn::AdamConfig c = train.optimizer;
+    c.grad_clip_norm = difftop.pg_grad_clip_norm.value_or(100.0);
+    pg_adam_.emplace(model_.model_parameters().size() + model_.pi_parameters().size(), c);
+  }
+}
+
+std::vector<nn::ParameterTensor> TdmpcAgent::PgTensors() const {
+  std::vector<nn::ParameterTensor> t = model_.model_tensors();
+  for (nn::ParameterTensor p : model_.pi_tensors()) {
+    p.offset += model_.model_parameters().size();
+    t.push_back(std::move(p));
+  }
+  return t;
 }
 
 int TdmpcAgent::PlanHorizon(int64_t env_step) const {
@@ -106,17 +120,7 @@ void TdmpcAgent::PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::M
   info->pg_solver_failures = stats.solver_failures + stats.backward_failures;
   dz0->setZero(z0.rows(), z0.cols());
   if (difftop_->PgInto(PgTarget::kEncoder)) dz0->leftCols(n) = dz;
-  // The parts of [dynamics, reward, q1, q2, pi] that pg_into leaves out keep their own losses' gradients.
-  const std::pair<PgTarget, nn::Index> parts[] = {
-      {PgTarget::kDynamics, model_.dynamics().num_parameters()},
-      {PgTarget::kReward, model_.reward().num_parameters()},
-      {PgTarget::kQ, model_.q1().num_parameters() + model_.q2().num_parameters()},
-      {PgTarget::kPi, model_.pi().num_parameters()}};
-  nn::Index offset = 0;
-  for (const auto& [part, size] : parts) {
-    if (!difftop_->PgInto(part)) pg_grad_.segment(offset, size).setZero();
-    offset += size;
-  }
+  MaskPgGradient(*difftop_, model_, &pg_grad_);
 }
 
 RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng) {
@@ -128,14 +132,15 @@ RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng
   std::vector<Eigen::MatrixXf> zs;
   RlUpdateInfo info;
   TdmpcModel<float>::Z0Adjoint pg_adjoint;
-  if (pg_) {
+  const bool pg = pg_ && !pg_adam_ && difftop_->PgActive(env_step);  // the update schedule's PG loss
+  if (pg) {
     pg_adjoint = [&](const Eigen::MatrixXf& z0, Eigen::MatrixXf* dz0) {
       PgAdjoint(z0, env_step, dz0, &info);
     };
   }
   const TdmpcLosses losses = model_.ModelLoss(batch_, targets, rng, &grad, &zs, pg_adjoint);
   if (buffer->prioritized()) buffer->UpdatePriorities(batch_.starts, losses.td_error);
-  if (pg_) {
+  if (pg) {
     // The problem's [dynamics, reward, q1, q2] follow the encoder in the model's parameters.
     const Eigen::Index enc = model_.encoder_num_parameters(), pi_n = model_.pi_parameters().size();
     grad.segment(enc, pg_grad_.size() - pi_n) += pg_grad_.head(pg_grad_.size() - pi_n);
@@ -154,7 +159,7 @@ RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng
   Eigen::VectorXf pi_grad = Eigen::VectorXf::Zero(model_.pi_parameters().size());
   const double pi_loss =
       model_.PiLoss(Z, weights, model_.DrawNoise((H + 1) * B, model_.config().min_std, rng), &pi_grad);
-  if (pg_) pi_grad += pg_grad_.tail(pi_grad.size());
+  if (pg) pi_grad += pg_grad_.tail(pi_grad.size());
   Eigen::VectorXf pi_theta = model_.pi_parameters();
   pi_adam_.Step(pi_grad, &pi_theta);
   model_.set_pi_parameters(pi_theta);
@@ -172,6 +177,29 @@ RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng
   return info;
 }
 
+bool TdmpcAgent::EndEpisode(const RlEpisode& episode, int64_t env_step, RlUpdateInfo* info) {
+  if (!pg_adam_ || !difftop_->PgActive(env_step) || updates_ == 0) return false;
+  // The states the episode's actions were chosen at (its last frame has none).
+  std::vector<int> windows(static_cast<std::size_t>(episode.length()));
+  for (int t = 0; t < episode.length(); ++t) windows[static_cast<std::size_t>(t)] = t;
+  SelectWindows(episode.obs, dims_, windows, &episode_obs_);
+  const Eigen::Index n_model = model_.model_parameters().size(), n_pi = model_.pi_parameters().size();
+  Eigen::VectorXf g_model = Eigen::VectorXf::Zero(n_model), g_pi = Eigen::VectorXf::Zero(n_pi);
+  PgStats stats;
+  *info = RlUpdateInfo{};
+  info->pg_loss =
+      EpisodePgLoss(*difftop_, &model_, pg_.get(), episode_obs_, PlanHorizon(env_step), &g_model, &g_pi, &stats);
+  info->has_pg = true;
+  info->pg_solver_failures = stats.solver_failures + stats.backward_failures;
+  Eigen::VectorXf grad(n_model + n_pi), theta(n_model + n_pi);
+  grad << g_model, g_pi;
+  theta << model_.model_parameters(), model_.pi_parameters();
+  info->grad_norm = pg_adam_->Step(grad, &theta).grad_norm;
+  model_.set_model_parameters(theta.head(n_model));
+  model_.set_pi_parameters(theta.tail(n_pi));
+  return true;
+}
+
 void TdmpcAgent::Save(CheckpointWriter* w) const {
   w->SetMetadata("agent_kind", kind());
   w->SetMetadata("agent_updates", std::to_string(updates_));
@@ -181,6 +209,7 @@ void TdmpcAgent::Save(CheckpointWriter* w) const {
   w->WriteAdam("model", model_.model_tensors(), model_adam_);
   w->WriteAdam("pi", model_.pi_tensors(), pi_adam_);
   w->WriteEma("target", model_.target_tensors(), target_ema_);
+  if (pg_adam_) w->WriteAdam("pg", PgTensors(), *pg_adam_);
 }
 
 void TdmpcAgent::Load(const CheckpointReader& r) {
@@ -197,6 +226,7 @@ void TdmpcAgent::Load(const CheckpointReader& r) {
   r.ReadAdam("model", model_.model_tensors(), &model_adam_);
   r.ReadAdam("pi", model_.pi_tensors(), &pi_adam_);
   r.ReadEma("target", model_.target_tensors(), &target_ema_);
+  if (pg_adam_) r.ReadAdam("pg", PgTensors(), &*pg_adam_);
   updates_ = std::stoll(r.GetMetadata("agent_updates"));
 }
 

@@ -89,6 +89,8 @@ class TdmpcAgent final : public RlAgent, public PlanningModel {
                       Rng* rng) override;
   ReplaySampling replay_sampling() const override { return {train_.per, model_.config().horizon}; }
   RlUpdateInfo Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng) override;
+  /// DiffTOP-RL with pg_schedule: episode: one step of the PG loss's own Adam on the episode's states.
+  bool EndEpisode(const RlEpisode& episode, int64_t env_step, RlUpdateInfo* info) override;
   int64_t updates() const override { return updates_; }
   void Save(CheckpointWriter* writer) const override;
   void Load(const CheckpointReader& reader) override;
@@ -112,6 +114,8 @@ class TdmpcAgent final : public RlAgent, public PlanningModel {
   // DiffTOP-RL's PG loss on the first columns of z_0: dL/dz_0 (L x B) for ModelLoss, the problem's
   // parameter gradient into pg_grad_.
   void PgAdjoint(const Eigen::MatrixXf& z0, int64_t env_step, Eigen::MatrixXf* dz0, RlUpdateInfo* info);
+  // The tensors of pg_adam_'s vector: the model's, then pi's.
+  std::vector<nn::ParameterTensor> PgTensors() const;
 
   TdmpcModel<float> model_;
   TdmpcTrainConfig train_;
@@ -122,10 +126,11 @@ class TdmpcAgent final : public RlAgent, public PlanningModel {
   std::unique_ptr<PolicyGradientLoss<float>> pg_;
   Eigen::VectorXf pg_grad_;  // [dynamics, reward, q1, q2, pi] of the last PG loss
   nn::Adam<float> model_adam_, pi_adam_;
+  std::optional<nn::Adam<float>> pg_adam_;  // pg_schedule: episode, over [model parameters, pi]
   nn::Ema<float> target_ema_;
   int64_t updates_ = 0;
   SequenceBatch batch_;
-  ObsBatch obs_;
+  ObsBatch obs_, episode_obs_;
 };
 
 }  // namespace difftop

@@ -184,6 +184,11 @@ void TdmpcModel<T>::Encode(const ObsBatchT<T>& obs, const nn::ForwardContext& ct
 }
 
 template <class T>
+void TdmpcModel<T>::EncodeBackward(const Matrix& dL_dz, Vector* grad) {
+  encoder_->Backward(dL_dz, &enc_eval_ws_, grad);
+}
+
+template <class T>
 void TdmpcModel<T>::Next(const Matrix& Z, const Matrix& A, Matrix* Z_next, Matrix* R) {
   const Matrix X = Concat(Z, A);
   *Z_next = dynamics_.Forward(X, &eval_ws_[1]);

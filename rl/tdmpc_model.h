@@ -131,6 +131,9 @@ class TdmpcModel {
 
   /// z = h(obs) (L x B), online encoder; `ctx.training` augments images.
   void Encode(const ObsBatchT<T>& obs, const nn::ForwardContext& ctx, Matrix* z);
+  /// Backward of the last Encode: accumulates dL/d(encoder parameters) for dL/dz (L x B, the batch of
+  /// that Encode) into *grad (encoder_num_parameters()).
+  void EncodeBackward(const Matrix& dL_dz, Vector* grad);
   /// Z_next = d(Z, A), R = R(Z, A).
   void Next(const Matrix& Z, const Matrix& A, Matrix* Z_next, Matrix* R);
   /// pi(Z) + noise, clamped to [-1, 1]; noise: A x N or empty (none).

@@ -512,6 +512,24 @@ TEST(PolicyGradientLoss, TheFullGradientThroughSolverAndEncoderMatchesFiniteDiff
   const numdiff::Comparison c = numdiff::Compare(full, fd);
   EXPECT_LT(c.error, 1e-4) << c;
   EXPECT_GT(full.head(enc).norm(), 1e-4) << "the encoder gets a gradient through z_0";
+  // The episode schedule's path (encode, L_pg, the encoder's backward) gives the same gradient.
+  m.set_model_parameters(p0.head(grad.size()));
+  m.set_pi_parameters(p0.tail(m.pi_parameters().size()));
+  DifftopRlConfig episode = config;
+  episode.pg_coef = coef;
+  PolicyGradientLoss<double> pg_episode(episode, &m);
+  Vec g_model = Vec::Zero(grad.size()), g_pi = Vec::Zero(m.pi_parameters().size());
+  EpisodePgLoss(episode, &m, &pg_episode, batch.obs[0], 1, &g_model, &g_pi);
+  Vec episode_full(full.size());
+  episode_full << g_model, g_pi;
+  EXPECT_LT((episode_full - full).norm(), 1e-9 * full.norm());
+  // pg_into leaves parts out of it: without the encoder, its gradient is zero and the rest unchanged.
+  episode.pg_into = {PgTarget::kDynamics, PgTarget::kReward, PgTarget::kQ, PgTarget::kPi};
+  g_model.setZero();
+  g_pi.setZero();
+  EpisodePgLoss(episode, &m, &pg_episode, batch.obs[0], 1, &g_model, &g_pi);
+  EXPECT_EQ(g_model.head(enc).norm(), 0.0);
+  EXPECT_LT((g_model.tail(grad.size() - enc) - full.segment(enc, grad.size() - enc)).norm(), 1e-9 * full.norm());
 }
 
 TEST(PolicyGradientLoss, TheUnrolledGradientReachesPiAndTheDynamicsThroughTheInitializer) {
@@ -727,6 +745,40 @@ TEST(DifftopRlAgent, PgIntoLimitsThePgGradientToTheListedParts) {
   }
 }
 
+// pg_schedule: episode (the authors' code): one step of an Adam of its own per collected episode from
+// pg_start on, no PG term in the updates; deterministic, and a stopped run resumes to the same weights.
+TEST(DifftopRlAgent, TheEpisodeScheduleStepsOncePerEpisodeFromPgStart) {
+  RlConfig config = TinyConfig();
+  config.difftop->pg_schedule = PgSchedule::kEpisode;
+  config.difftop->pg_start = 30;
+  config.loop.eval_every = 30;
+  testing::ScratchDir a, b, c, d;
+  const LoopRun r1 = RunLoop(config, a.path(), 60, 3);
+  const LoopRun r2 = RunLoop(config, b.path(), 60, 3);
+  EXPECT_EQ(r1.model().model_parameters(), r2.model().model_parameters());
+  EXPECT_EQ(WithoutWallTime(r1.log), WithoutWallTime(r2.log));
+  int stepped = 0;
+  for (const Json& l : r1.log) {
+    EXPECT_FALSE(l.contains("pg_loss")) << "no PG term in the updates";
+    const bool has = l.contains("episode_pg_loss");
+    EXPECT_EQ(has, l["env_step"].get<int64_t>() >= 30 && l.contains("model_loss")) << l.dump();
+    if (has) {
+      ++stepped;
+      EXPECT_TRUE(std::isfinite(l["episode_pg_loss"].get<double>()));
+      EXPECT_EQ(l["episode_pg_failures"].get<int>(), 0);
+    }
+  }
+  EXPECT_GT(stepped, 0);
+  RlConfig off = config;
+  off.difftop->pg_loss = false;
+  const LoopRun without = RunLoop(off, c.path(), 60, 3);
+  EXPECT_NE(without.model().model_parameters(), r1.model().model_parameters());
+  RunLoop(config, d.path(), 40, 3);
+  const LoopRun resumed = RunLoop(config, d.path(), 60, 3, /*resume=*/true);
+  EXPECT_EQ(resumed.model().model_parameters(), r1.model().model_parameters());
+  EXPECT_EQ(resumed.model().pi_parameters(), r1.model().pi_parameters());
+}
+
 TEST(DifftopRlConfig, PgIntoErrorsNameTheProblem) {
   const auto load = [](const std::string& into) {
     return LoadYamlString<DifftopRlConfig>("pg_into: " + into + "\n", "difftop.yaml", "difftop");
@@ -742,8 +794,18 @@ TEST(DifftopRlConfig, PgIntoErrorsNameTheProblem) {
       EXPECT_NE(std::string(e.what()).find("difftop.yaml"), std::string::npos) << e.what();
     }
   }
-  // Left out, it writes no text: the configs (and suite fingerprints) made before it are unchanged.
-  EXPECT_EQ(ToYaml(DifftopRlConfig{}).find("pg_into"), std::string::npos);
+  try {
+    LoadYamlString<DifftopRlConfig>("pg_grad_clip_norm: 10\n", "difftop.yaml", "difftop");
+    ADD_FAILURE() << "a clip for the update schedule loaded";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pg_schedule: episode"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(LoadYamlString<DifftopRlConfig>("pg_schedule: episode\npg_start: 48000\n", "d.yaml", "difftop")
+                .pg_start.value(),
+            48000);
+  // Left out, they write no text: the configs (and suite fingerprints) made before them are unchanged.
+  for (const char* key : {"pg_into", "pg_schedule", "pg_start", "pg_grad_clip_norm"})
+    EXPECT_EQ(ToYaml(DifftopRlConfig{}).find(key), std::string::npos) << key;
 }
 
 TEST(DifftopRlAgent, AStoppedRunResumedEqualsTheUninterruptedRun) {
