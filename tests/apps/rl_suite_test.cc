@@ -237,21 +237,29 @@ TEST_F(RlSuiteDirs, DifftopRlTakesRlOverridesAndAFinalTestEvaluation) {
 }
 
 // The shipped RL suites plan: cells task x agent x seed, from states, 10 test episodes; rl_ablations'
-// tdmpc and difftop_rl cells are rl's (the same fingerprints: one run's cells serve both), its two
-// ablation entries are difftop_rl with their configs' one switch each.
+// tdmpc and difftop_rl cells are rl's (the same fingerprints: one run's cells serve both), its three
+// ablation entries are difftop_rl with their configs' one switch each. The cells committed in results/
+// carry the fingerprints the suites plan today, so `--resume` on them keeps them (a config key added
+// with a default written out would change every fingerprint and redo the suites).
 TEST(RlSuiteTest, ShippedRlSuitesPlan) {
-  std::map<std::string, std::size_t> expected = {{"rl", 5 * 2 * 5}, {"rl_quick", 1 * 2 * 2}, {"rl_ablations", 2 * 4 * 5}};
+  std::map<std::string, std::size_t> expected = {{"rl", 5 * 2 * 5}, {"rl_quick", 1 * 2 * 2}, {"rl_ablations", 2 * 5 * 5}};
   std::map<std::string, SuitePlan> plans;
   for (const auto& [name, cells] : expected) {
     SuiteConfig suite = LoadSuiteConfig(name);
     ASSERT_TRUE(suite.is_rl()) << name;
     const SuitePlan& plan = plans.emplace(name, PlanSuite(suite)).first->second;
     EXPECT_EQ(plan.cells.size(), cells) << name;
+    int committed = 0;
     for (const CellSpec& c : plan.cells) {
       EXPECT_TRUE(c.is_rl());
       EXPECT_EQ(c.obs, "state");
       EXPECT_EQ(c.eval_episodes, 10);
+      const std::string result = RepoRoot() + "/results/" + name + "/cells/" + c.id + "/result.json";
+      if (!FileExists(result)) continue;
+      ++committed;
+      EXPECT_EQ(ReadJsonFile(result).at("fingerprint").get<std::string>(), c.fingerprint) << result;
     }
+    if (name != "rl_quick") EXPECT_GT(committed, 0) << name << ": no committed cells to compare";
   }
   std::map<std::string, std::string> rl_fingerprints;
   for (const CellSpec& c : plans.at("rl").cells) rl_fingerprints[c.id] = c.fingerprint;

@@ -836,6 +836,7 @@ TEST(DifftopRlAgent, ShippedConfigsAreTdmpcsPlusTheDifftopSection) {
                                        {"difftop_rl_dmc_cartpole", "tdmpc_dmc_cartpole"},
                                        {"difftop_rl_no_pg", "tdmpc"},
                                        {"difftop_rl_mppi", "tdmpc"},
+                                       {"difftop_rl_pg_episode", "tdmpc"},
                                        {"difftop_rl_dmc_cartpole_pg_scale_q", "tdmpc_dmc_cartpole"},
                                        {"difftop_rl_paper", "tdmpc_paper"}}) {
     const std::string dir = RepoRoot() + "/rl/configs/";
