@@ -1,6 +1,6 @@
 # The resolved suite (difftop bench)
 name: rl_ablations
-description: "DiffTOP-RL's ablations on cartpole_swingup and reacher_easy (state, 100k steps, DMC action repeats): TD-MPC, DiffTOP-RL, DiffTOP-RL without the PG loss, and MPPI acting with the PG-trained model; 5 seeds."
+description: "DiffTOP-RL's ablations on cartpole_swingup and reacher_easy (state, 100k steps, DMC action repeats): TD-MPC, DiffTOP-RL, DiffTOP-RL without the PG loss, MPPI acting with the PG-trained model, and the PG loss on the authors' schedule (once per episode); 5 seeds."
 tasks:
   - task: cartpole_swingup
     observations: [state]
@@ -46,6 +46,15 @@ policies:
   - name: difftop_rl_mppi
     policy: difftop_rl
     config: /work/main/rl/configs/difftop_rl_mppi.yaml
+    base: ""
+    steps: 100000
+    observations: []
+    tasks: []
+    set: []
+    ablation: false
+  - name: difftop_rl_pg_episode
+    policy: difftop_rl
+    config: /work/main/rl/configs/difftop_rl_pg_episode.yaml
     base: ""
     steps: 100000
     observations: []
