@@ -178,6 +178,7 @@ RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng
 }
 
 bool TdmpcAgent::EndEpisode(const RlEpisode& episode, int64_t env_step, RlUpdateInfo* info) {
+  // Not before the first update either: until the loop's pretraining the networks are their initialization.
   if (!pg_adam_ || !difftop_->PgActive(env_step) || updates_ == 0) return false;
   // The states the episode's actions were chosen at (its last frame has none).
   std::vector<int> windows(static_cast<std::size_t>(episode.length()));
