@@ -132,7 +132,7 @@ RlUpdateInfo TdmpcAgent::Update(ReplayBuffer* buffer, int64_t env_step, Rng* rng
   std::vector<Eigen::MatrixXf> zs;
   RlUpdateInfo info;
   TdmpcModel<float>::Z0Adjoint pg_adjoint;
-  const bool pg = pg_ && !pg_adam_ && difftop_->PgActive(env_step);  // the update schedule's PG loss
+  const bool pg = pg_ && difftop_->schedule() == PgSchedule::kUpdate && difftop_->PgActive(env_step);
   if (pg) {
     pg_adjoint = [&](const Eigen::MatrixXf& z0, Eigen::MatrixXf* dz0) {
       PgAdjoint(z0, env_step, dz0, &info);
